@@ -1,0 +1,93 @@
+"""Pieces shared by the subcommands: problem arguments, JSON output."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from .potential import Cubic, Washboard
+from .problem import DEFAULT_DT, Problem, parse_sign
+
+__all__ = ["add_problem_args", "problem_from_args", "positive_int", "print_json"]
+
+
+def add_problem_args(p: argparse.ArgumentParser, *, integrator: bool) -> None:
+    g = p.add_argument_group("potential and damping")
+    g.add_argument("--potential", choices=("cubic", "washboard"), default="cubic",
+                   help="cubic U = a x - b x^3/3 (default) or washboard U = sin x - tilt x")
+    g.add_argument("--a", type=float, default=Cubic.a, help="cubic: a (default %(default)s)")
+    g.add_argument("--b", type=float, default=Cubic.b, help="cubic: b (default %(default)s)")
+    g.add_argument("--tilt", type=float, default=Washboard.tilt,
+                   help="washboard: tilt in (0, 1) (default %(default)s)")
+    g.add_argument("--alpha", type=float, default=0.5, help="damping (default %(default)s)")
+    n = p.add_argument_group(
+        "noise: either (--D, --lam, --rate) or (--theta, --ratio, --current)")
+    n.add_argument("--D", type=float, help="Gaussian intensity D (force sqrt(alpha D) xi)")
+    n.add_argument("--lam", type=float, help="pulse amplitude lambda")
+    n.add_argument("--rate", type=float, help="pulse rate Lambda")
+    n.add_argument("--theta", type=float, help="effective intensity alpha D + lambda^2 Lambda")
+    n.add_argument("--ratio", type=float, help="shot-noise share lambda^2 Lambda / theta in [0,1]")
+    n.add_argument("--current", type=float, help="bias I = lambda Lambda")
+    n.add_argument("--sign", required=True, help="+ (pulses towards the barrier) or -")
+    if integrator:
+        i = p.add_argument_group("integrator")
+        i.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step (default %(default)s)")
+        i.add_argument("--x-exit", type=float, default=None,
+                       help="exit point past the barrier (default x_max + (x_max - x_min))")
+        i.add_argument("--scheme", choices=("count", "exact"), default="count",
+                       help="shot noise: Poisson count per step (paper) or exact pulse times")
+        i.add_argument("--precision", choices=("float32", "float64"), default="float32")
+
+
+def problem_from_args(args: argparse.Namespace, *, integrator: bool = True) -> Problem:
+    """Build (and so validate) the ``Problem`` the arguments describe; ``ValueError`` if bad."""
+    if args.potential == "cubic":
+        potential = Cubic(a=args.a, b=args.b)
+    else:
+        potential = Washboard(tilt=args.tilt)
+    raw = {"D": args.D, "lam": args.lam, "rate": args.rate}
+    grp = {"theta": args.theta, "ratio": args.ratio, "current": args.current}
+    have_raw = any(v is not None for v in raw.values())
+    have_grp = any(v is not None for v in grp.values())
+    if have_raw and have_grp:
+        raise ValueError("give the noise either as --D/--lam/--rate or as --theta/--ratio/--current")
+    if not (have_raw or have_grp):
+        raise ValueError("no noise given: use --D/--lam/--rate or --theta/--ratio/--current")
+    kw = {"potential": potential, "alpha": args.alpha, "sign": parse_sign(args.sign)}
+    if integrator:
+        kw.update(dt=args.dt, x_exit=args.x_exit, scheme=args.scheme, precision=args.precision)
+    if have_grp:
+        if args.theta is None or args.ratio is None:
+            raise ValueError("--theta and --ratio are both needed (and --current when ratio > 0)")
+        return Problem.from_groups(args.theta, args.ratio, args.current, **kw)
+    return Problem(D=args.D or 0.0, lam=args.lam or 0.0, rate=args.rate or 0.0, **kw)
+
+
+def positive_int(name: str, value) -> int:
+    if value is None:
+        return None
+    if value <= 0:
+        raise ValueError(f"{name} must be an integer > 0, got {value}")
+    return value
+
+
+def print_json(obj) -> None:
+    """Print one JSON object (NumPy scalars as numbers, non-finite floats as null)."""
+    print(json.dumps(_clean(obj)))
+
+
+def _clean(o):
+    import numpy as np
+
+    if isinstance(o, dict):
+        return {str(k): _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _clean(o.tolist())
+    if isinstance(o, np.generic):
+        o = o.item()
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return o

@@ -1,0 +1,53 @@
+"""``escape simulate``: one run; prints T (or one JSON object) and appends it to an archive."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import add_problem_args, positive_int, print_json, problem_from_args
+
+
+def register(sub) -> None:
+    s = sub.add_parser("simulate", help="simulate escapes; print T and optionally archive them")
+    add_problem_args(s, integrator=True)
+    r = s.add_argument_group("run")
+    r.add_argument("--events", type=int, required=True, help="escapes to record")
+    r.add_argument("--particles", type=int, default=None,
+                   help="parallel particles (default: chosen for the device)")
+    r.add_argument("--max-steps", type=int, default=None,
+                   help="budget of particle-steps (default: unlimited)")
+    r.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--out", default=None, help="HDF5 archive to append the run to")
+    r.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    problem = problem_from_args(args)
+    events = positive_int("--events", args.events)
+    particles = positive_int("--particles", args.particles)
+    max_steps = positive_int("--max-steps", args.max_steps)
+    if args.seed < 0:
+        raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")
+    from .. import archive
+    from ..simulate import simulate
+
+    if args.out is not None:
+        archive.check_writable(args.out)
+    result = simulate(problem, events=events, particles=particles, max_steps=max_steps,
+                      device=args.device, seed=args.seed, progress=not args.json)
+    run_id = archive.append_run(args.out, result) if args.out is not None else None
+    summary = result.summary()
+    if run_id is not None:
+        summary["archive"] = {"file": str(args.out), "run": run_id}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"T = {result.mean_time:.6g} +/- {result.stderr:.3g}  "
+              f"({result.events} escapes, {result.censored} censored, naive mean "
+              f"{result.naive_mean:.6g}, {result.particle_steps:.3e} particle-steps in "
+              f"{result.wall_s:.2f} s on {result.device})")
+        if run_id is not None:
+            print(f"written to {args.out} as {run_id}")
+    return 0
