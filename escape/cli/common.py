@@ -6,8 +6,8 @@ import argparse
 import json
 import math
 
-from .potential import Cubic, Washboard
-from .problem import DEFAULT_DT, Problem, parse_sign
+from ..potential import Cubic, Washboard
+from ..problem import DEFAULT_DT, Problem, parse_sign
 
 __all__ = ["add_problem_args", "problem_from_args", "positive_int", "print_json"]
 
