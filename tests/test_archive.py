@@ -1,0 +1,504 @@
+"""The HDF5 archive: round trip, append isolation, crash safety, errors, shards, storage layout.
+
+The runs are ``SimulationResult`` objects built from synthetic data (exponential escape times
+rounded to whole steps, as the kernel reports them), so these tests need no simulator.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import h5py
+import numpy as np
+import pytest
+
+from escape import archive
+from escape.potential import Cubic, Washboard
+from escape.problem import Problem
+from escape.result import SimulationResult
+
+
+def make_result(seed: int = 0, n: int = 1000, problem: Problem | None = None, **changes) -> SimulationResult:
+    """A result with exponential times of mean 50 on the step grid of ``problem.dt``."""
+    problem = problem or Problem(D=0.7, alpha=0.5, dt=0.02)
+    rng = np.random.default_rng(seed)
+    steps = np.round(rng.exponential(50.0, n) / problem.dt).astype(np.int64)
+    times = steps * problem.dt
+    particle_steps = int(steps.sum()) + 12345
+    mean = particle_steps * problem.dt / n if n else math.inf
+    stderr = mean / math.sqrt(n) if n else math.inf
+    kw = dict(problem=problem, escape_times=times, mean_time=mean, stderr=stderr,
+              naive_mean=float(times.mean()) if n else math.nan, events=n, censored=17,
+              particle_steps=particle_steps, wall_s=1.25 + seed, device="cpu", seed=seed, particles=256,
+              status="complete", info={"launches": 3, "steps_per_launch": 1000, "note": "synthetic"})
+    kw.update(changes)
+    return SimulationResult(**kw)
+
+
+def assert_same_result(a: SimulationResult, b: SimulationResult) -> None:
+    """Every field equal, exactly; the times array bit-identical (NaN == NaN)."""
+    for f in dataclasses.fields(SimulationResult):
+        va, vb = getattr(a, f.name), getattr(b, f.name)
+        if f.name == "escape_times":
+            assert vb.dtype == np.float64 and vb.shape == va.shape
+            assert va.tobytes() == np.asarray(vb, dtype=np.float64).tobytes()
+        elif isinstance(va, float) and math.isnan(va):
+            assert isinstance(vb, float) and math.isnan(vb), f.name
+        else:
+            assert type(vb) is type(va), (f.name, type(va), type(vb))
+            assert vb == va, f.name
+
+
+def _canon(f: h5py.File, v):
+    """An attribute value in a comparable form: bytes for numbers, names for object references."""
+    if isinstance(v, h5py.Reference):
+        return f[v].name if v else None
+    if isinstance(v, np.ndarray):
+        if v.dtype.kind in "OV":
+            return ("array", v.dtype.str, v.shape, [_canon(f, x) for x in v.ravel().tolist()])
+        return (v.dtype.str, v.shape, v.tobytes())
+    if isinstance(v, (tuple, list, np.void)):
+        return tuple(_canon(f, x) for x in v)
+    if isinstance(v, np.generic):
+        return (v.dtype.str, v.tobytes())
+    return (type(v).__name__, v)
+
+
+def snapshot(path) -> dict:
+    """Every group and dataset of a file: attributes, data bytes, and where the chunks are stored."""
+    out = {}
+    with h5py.File(path, "r") as f:
+        def visit(name, obj):
+            entry = {"attrs": {k: _canon(f, obj.attrs[k]) for k in obj.attrs}}
+            if isinstance(obj, h5py.Dataset):
+                entry["data"] = (obj.dtype.str, obj.shape, obj[()].tobytes())
+                entry["chunks"] = [tuple(obj.id.get_chunk_info(i)) for i in range(obj.id.get_num_chunks())] \
+                    if obj.chunks else obj.id.get_offset()
+            out[name] = entry
+        visit("/", f)
+        f.visititems(visit)
+    return out
+
+
+# ------------------------------------------------------------------------------------ round trip
+def test_round_trip_every_field(tmp_path):
+    path = tmp_path / "a.h5"
+    # Non-default everything: washboard, shot noise, s = -1, exact pulses, float64, a seed that
+    # needs uint64, more times than one chunk (two chunks and a bit), nested info.
+    p = Problem(potential=Washboard(0.98), alpha=0.4, D=1e-3, lam=0.01, rate=2.0, sign=-1, dt=0.005,
+                x_exit=0.6, scheme="exact", precision="float64")
+    r = make_result(seed=2**64 - 1, n=2 * archive.CHUNK + 17, problem=p, device="cuda:0",
+                    particles=1 << 20, status="budget", wall_s=12.5,
+                    info={"launches": 7, "nested": {"a": [1, 2.5, "x"], "b": None}, "flag": True})
+    rid = archive.append_run(path, r)
+    assert rid == "run-0000"
+    back = archive.read_run(path, rid)
+    assert_same_result(r, back)
+    assert back.problem == p and back.problem.x_exit == 0.6
+    assert back.info == {"launches": 7, "nested": {"a": [1, 2.5, "x"], "b": None}, "flag": True}
+
+    # Zero events: mean and stderr are inf, naive mean NaN; still a faithful round trip.
+    r0 = make_result(seed=3, n=0)
+    assert math.isinf(r0.mean_time) and math.isnan(r0.naive_mean)
+    assert_same_result(r0, archive.read_run(path, archive.append_run(path, r0)))
+
+
+def test_attributes_are_readable_without_escape(tmp_path):
+    path = tmp_path / "a.h5"
+    r = make_result(seed=5, problem=Problem(potential=Cubic(1.0, 1.0), D=0.7, sign="-", dt=0.02))
+    rid = archive.append_run(path, r, extra_attrs={"sweep_point": 4, "label": "cubic-", "grid": {"i": 1}})
+    with h5py.File(path, "r") as f:
+        assert f.attrs["format_version"] == archive.FORMAT_VERSION
+        assert list(f["h5md"].attrs["version"]) == [1, 1]
+        assert f["h5md/creator"].attrs["name"] == "escape"
+        assert f["h5md/creator"].attrs["version"] == __import__("escape").__version__
+        assert "name" in f["h5md/author"].attrs
+        par = f["parameters"].attrs
+        for k in ("escape", "warp", "numpy", "h5py", "python"):
+            assert isinstance(par[f"version.{k}"], str) and par[f"version.{k}"]
+        g = f["runs"][rid]
+        a = g.attrs
+        assert a["status"] == "complete" and a["format_version"] == archive.FORMAT_VERSION
+        assert a["problem.potential.name"] == "cubic" and a["problem.potential.a"] == 1.0
+        assert a["problem.sign"] == -1 and a["problem.D"] == 0.7 and a["problem.alpha"] == 0.5
+        assert a["scheme"] == "count" and a["dt"] == 0.02 and a["seed"] == 5 and a["device"] == "cpu"
+        assert a["particles"] == 256 and a["derived.theta"] == pytest.approx(0.35, rel=1e-15)
+        assert a["sweep_point"] == 4 and a["label"] == "cubic-" and a["grid"] == '{"i": 1}'
+        # creation time: UTC ISO 8601
+        from datetime import datetime, timedelta
+        created = datetime.fromisoformat(a["created"])
+        assert created.utcoffset() == timedelta(0)
+        s = g["summary"].attrs
+        assert s["events"] == r.events and s["censored"] == 17 and s["particle_steps"] == r.particle_steps
+        assert s["mean_time"] == r.mean_time and s["stderr"] == r.stderr and s["naive_mean"] == r.naive_mean
+        assert s["wall_s"] == r.wall_s and s["total_time"] == r.particle_steps * 0.02
+    with pytest.raises(ValueError, match="reserved"):
+        archive.append_run(path, r, extra_attrs={"seed": 1})
+
+
+def test_auto_ids_and_replace(tmp_path):
+    path = tmp_path / "a.h5"
+    r0, r1, r2 = make_result(0), make_result(1), make_result(2)
+    assert [archive.append_run(path, r) for r in (r0, r1)] == ["run-0000", "run-0001"]
+    assert archive.append_run(path, r2, run_id="theta-3") == "theta-3"
+    assert archive.append_run(path, r2) == "run-0002"
+    with pytest.raises(ValueError, match="exists already"):
+        archive.append_run(path, r2, run_id="run-0000")
+    assert_same_result(r0, archive.read_run(path, "run-0000"))
+    assert archive.append_run(path, r2, run_id="run-0000", replace=True) == "run-0000"
+    assert_same_result(r2, archive.read_run(path, "run-0000"))
+    assert archive.list_runs(path) == ["run-0000", "run-0001", "run-0002", "theta-3"]
+    for bad in ("", ".hidden", "a/b"):
+        with pytest.raises(ValueError, match="run_id"):
+            archive.append_run(path, r2, run_id=bad)
+    with pytest.raises(ValueError, match="no run 'nope'"):
+        archive.read_run(path, "nope")
+
+
+# ------------------------------------------------------------------------------------ isolation
+def test_append_leaves_every_other_object_bit_identical(tmp_path):
+    path = tmp_path / "a.h5"
+    archive.append_run(path, make_result(0, n=archive.CHUNK + 5))
+    archive.append_run(path, make_result(1))
+    archive.set_parameters(path, {"sweep_spec": "[sweep]\ntheta = [1, 2]\n", "seed_entropy": 2**70})
+    archive.write_analysis(path, "fits/plus", {"S": 0.0018, "theta": np.linspace(1, 2, 5)})
+    before = snapshot(path)
+    rid = archive.append_run(path, make_result(2, n=3000))
+    after = snapshot(path)
+    new = {k for k in after if k == f"runs/{rid}" or k.startswith(f"runs/{rid}/")}
+    assert new == {f"runs/{rid}", f"runs/{rid}/escape_time", f"runs/{rid}/event", f"runs/{rid}/summary"}
+    assert set(after) - new == set(before)
+    for k in before:
+        assert after[k] == before[k], k
+
+
+# ------------------------------------------------------------------------------------ interruption
+def _fail_on_second_write(monkeypatch, exc):
+    orig = h5py.Dataset.__setitem__
+    calls = {"n": 0}
+
+    def patched(self, key, value):
+        if self.name.endswith("/escape_time"):
+            calls["n"] += 1
+            if calls["n"] == 2:
+                raise exc
+        return orig(self, key, value)
+
+    monkeypatch.setattr(h5py.Dataset, "__setitem__", patched)
+    return calls
+
+
+@pytest.mark.parametrize("exc", [OSError(28, "No space left on device"), RuntimeError("interrupted")])
+def test_exception_mid_write_leaves_no_run(tmp_path, monkeypatch, exc):
+    path = tmp_path / "a.h5"
+    first = make_result(0)
+    archive.append_run(path, first)
+    before = snapshot(path)
+    calls = _fail_on_second_write(monkeypatch, exc)
+    expected = archive.ArchiveError if isinstance(exc, OSError) else RuntimeError
+    with pytest.raises(expected) as info:
+        archive.append_run(path, make_result(1, n=2 * archive.CHUNK))
+    assert calls["n"] == 2  # the failure really happened between two chunk writes
+    if isinstance(exc, OSError):
+        msg = str(info.value)
+        assert "\n" not in msg and str(path) in msg and "No space left" in msg
+    monkeypatch.undo()
+    assert archive.list_runs(path) == ["run-0000"]
+    assert archive.list_runs(path, complete_only=False) == ["run-0000"]  # partial group removed
+    assert snapshot(path) == before
+    assert_same_result(first, archive.read_run(path, "run-0000"))
+    assert archive.append_run(path, make_result(2)) == "run-0001"  # the file stays usable
+
+
+_CHILD = textwrap.dedent("""
+    import os, signal, sys
+    import h5py
+    sys.path.insert(0, {tests!r})
+    from test_archive import make_result
+    from escape import archive
+    where = {where!r}
+
+    def die(objid):
+        # Worst case: everything HDF5 holds in memory reached the disk just before the kill.
+        h5py.h5f.flush(objid)
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    if where == "data":  # between two chunks of escape_time
+        orig = h5py.Dataset.__setitem__
+        n = [0]
+        def patched(self, key, value):
+            n[0] += 1
+            if n[0] == 2:
+                die(self.id)
+            return orig(self, key, value)
+        h5py.Dataset.__setitem__ = patched
+    elif where == "rename":  # data flushed, group not yet renamed
+        h5py.Group.move = lambda self, a, b: die(self.id)
+    elif where == "status":  # renamed, status not yet "complete"
+        orig = h5py.AttributeManager.__setitem__
+        def patched(self, key, value):
+            if key == "status" and value == "complete":
+                die(self._id)
+            return orig(self, key, value)
+        h5py.AttributeManager.__setitem__ = patched
+    archive.append_run({path!r}, make_result(1, n=2 * archive.CHUNK + 3))
+    print("not killed")
+""")
+
+
+@pytest.mark.parametrize("where", ["data", "rename", "status"])
+def test_sigkill_mid_write_leaves_no_complete_group(tmp_path, where):
+    path = tmp_path / "a.h5"
+    first = make_result(0)
+    archive.append_run(path, first)
+    code = _CHILD.format(tests=os.path.dirname(__file__), where=where, path=str(path))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    assert archive.list_runs(path) == ["run-0000"]
+    left = [n for n in archive.list_runs(path, complete_only=False) if n != "run-0000"]
+    # What the killed writer left on disk: a temporary group, or (killed after the rename) the
+    # final name without status "complete". Either way it is there, and no reader accepts it.
+    assert len(left) == 1
+    assert left[0].startswith(archive.PARTIAL_PREFIX) if where != "status" else left[0] == "run-0001"
+    with pytest.raises(ValueError, match="incomplete"):
+        archive.read_run(path, left[0])
+    with pytest.raises(ValueError, match="no run 'run-0001'|incomplete"):
+        archive.read_run(path, "run-0001")
+    assert_same_result(first, archive.read_run(path, "run-0000"))
+    second = make_result(2)
+    rid = archive.append_run(path, second)
+    assert archive.list_runs(path) == ["run-0000", rid]
+    assert_same_result(second, archive.read_run(path, rid))
+
+
+def test_incomplete_group_is_never_read(tmp_path):
+    # A group under its final name whose status is not "complete" (e.g. written by a buggy tool).
+    path = tmp_path / "a.h5"
+    archive.append_run(path, make_result(0))
+    with h5py.File(path, "a") as f:
+        f["runs/run-0000"].attrs["status"] = "writing"
+    assert archive.list_runs(path) == []
+    assert archive.list_runs(path, complete_only=False) == ["run-0000"]
+    with pytest.raises(ValueError, match="incomplete"):
+        archive.read_run(path, "run-0000")
+
+
+# ------------------------------------------------------------------------------------ errors
+def test_format_version_mismatch(tmp_path):
+    path = tmp_path / "a.h5"
+    archive.append_run(path, make_result(0))
+    with h5py.File(path, "a") as f:
+        f.attrs["format_version"] = archive.FORMAT_VERSION + 1
+    raw = path.read_bytes()
+    for call in (lambda: archive.check_writable(path), lambda: archive.append_run(path, make_result(1)),
+                 lambda: archive.read_run(path, "run-0000"), lambda: archive.list_runs(path)):
+        with pytest.raises(ValueError, match="format version") as info:
+            call()
+        msg = str(info.value)
+        assert str(path) in msg and "\n" not in msg
+    assert path.read_bytes() == raw
+
+
+def test_non_hdf5_and_foreign_files(tmp_path):
+    text = tmp_path / "notes.h5"
+    text.write_text("not hdf5\n")
+    empty = tmp_path / "empty.h5"
+    empty.write_bytes(b"")
+    foreign = tmp_path / "foreign.h5"
+    with h5py.File(foreign, "w") as f:
+        f["x"] = np.arange(3)
+    for path, what in ((text, "not HDF5"), (empty, "not HDF5"), (foreign, "not an escape archive")):
+        raw = path.read_bytes()
+        with pytest.raises(ValueError, match=what) as info:
+            archive.check_writable(path)
+        assert str(path) in str(info.value) and "\n" not in str(info.value)
+        with pytest.raises(ValueError, match=what):
+            archive.append_run(path, make_result(0))
+        assert path.read_bytes() == raw
+    # An empty HDF5 file (no objects, no attributes) is adopted.
+    blank = tmp_path / "blank.h5"
+    h5py.File(blank, "w").close()
+    archive.check_writable(blank)
+    assert archive.append_run(blank, make_result(0)) == "run-0000"
+
+
+def test_missing_directory(tmp_path):
+    path = tmp_path / "nope" / "a.h5"
+    with pytest.raises(ValueError, match="does not exist") as info:
+        archive.check_writable(path)
+    assert str(path) in str(info.value)
+    assert not path.parent.exists()
+
+
+def _deny_write(monkeypatch, target):
+    real = os.access
+
+    def access(p, mode, *a, **k):
+        if os.fspath(p) == os.fspath(target) and mode & os.W_OK:
+            return False
+        return real(p, mode, *a, **k)
+
+    monkeypatch.setattr(archive.os, "access", access)
+
+
+def test_read_only_directory_and_file(tmp_path, monkeypatch):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    path = ro / "a.h5"
+    # Tests run as root here, where chmod does not stop writing: emulate the permission check.
+    _deny_write(monkeypatch, ro)
+    with pytest.raises(ValueError, match="not writable") as info:
+        archive.check_writable(path)
+    assert str(path) in str(info.value)
+    with pytest.raises(ValueError, match="not writable"):
+        archive.append_run(path, make_result(0))
+    assert not path.exists()
+    monkeypatch.undo()
+    archive.append_run(path, make_result(0))
+    _deny_write(monkeypatch, path)
+    with pytest.raises(ValueError, match="read-only"):
+        archive.check_writable(path)
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root ignores directory permissions")
+def test_read_only_directory_real_permissions(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        with pytest.raises(ValueError, match="not writable"):
+            archive.check_writable(ro / "a.h5")
+    finally:
+        ro.chmod(0o755)
+
+
+# ------------------------------------------------------------------------------------ shards
+def test_shard_write_and_merge(tmp_path):
+    main, shard = tmp_path / "main.h5", tmp_path / "point-3.h5"
+    base = make_result(0)
+    archive.append_run(main, base)
+    before = snapshot(main)
+    r = make_result(7, n=archive.CHUNK + 100)
+    assert archive.write_shard(shard, r, "point-3") == str(shard)
+    assert shard.exists() and not os.path.exists(str(shard) + ".tmp")
+    assert archive.list_runs(shard) == ["point-3"]
+    shard_attrs = archive.run_attrs(shard, "point-3")
+    assert archive.merge_shard(main, shard) == "point-3"
+    assert not shard.exists()
+    assert archive.list_runs(main) == ["point-3", "run-0000"]
+    assert_same_result(r, archive.read_run(main, "point-3"))
+    merged = archive.run_attrs(main, "point-3")
+    for k, v in shard_attrs.items():  # creation time, uuid, versions: the shard's, verbatim
+        assert np.array_equal(merged[k], v) if isinstance(v, np.ndarray) else merged[k] == v, k
+    after = snapshot(main)
+    assert all(after[k] == v for k, v in before.items())
+    with h5py.File(main, "r") as f:
+        ds = f["runs/point-3/escape_time"]
+        assert ds.dims[0][0].name == "/runs/point-3/event"
+        assert ds.chunks == (archive.CHUNK,) and ds.compression == "gzip" and ds.shuffle
+
+
+def test_merge_is_idempotent_and_refuses_a_different_run_of_the_same_id(tmp_path):
+    main, shard, other = tmp_path / "main.h5", tmp_path / "s.h5", tmp_path / "t.h5"
+    r = make_result(1)
+    archive.write_shard(shard, r, "p")
+    archive.merge_shard(main, shard, remove=False)
+    before = snapshot(main)
+    # A driver that crashed after copying but before deleting the shard merges it again.
+    assert archive.merge_shard(main, shard) == "p" and not shard.exists()
+    assert snapshot(main) == before
+    archive.write_shard(other, make_result(2), "p")
+    with pytest.raises(ValueError, match="exists already"):
+        archive.merge_shard(main, other)
+    assert other.exists()
+    assert_same_result(r, archive.read_run(main, "p"))
+
+
+def test_failed_shard_write_leaves_no_files(tmp_path, monkeypatch):
+    shard = tmp_path / "s.h5"
+    _fail_on_second_write(monkeypatch, OSError(28, "No space left on device"))
+    with pytest.raises(archive.ArchiveError, match="No space left"):
+        archive.write_shard(shard, make_result(1, n=2 * archive.CHUNK), "p")
+    assert sorted(os.listdir(tmp_path)) == []
+
+
+# ------------------------------------------------------------------------------------ storage
+def test_chunking_compression_and_dimension_scale(tmp_path):
+    path = tmp_path / "a.h5"
+    n = 3 * archive.CHUNK
+    r = make_result(4, n=n)
+    rid = archive.append_run(path, r)
+    with h5py.File(path, "r") as f:
+        g = f["runs"][rid]
+        ds = g["escape_time"]
+        assert ds.dtype == np.float64 and ds.shape == (n,) and ds.maxshape == (None,)
+        assert ds.chunks == (131072,) and ds.chunks[0] * ds.dtype.itemsize == 2**20  # 1 MiB
+        plist = ds.id.get_create_plist()
+        filters = [plist.get_filter(i)[0] for i in range(plist.get_nfilters())]
+        assert filters == [h5py.h5z.FILTER_SHUFFLE, h5py.h5z.FILTER_DEFLATE]  # shuffle, then gzip
+        # Times are whole steps times dt, as the kernel reports them: shuffle + gzip must save
+        # at least 20 % (measured ~45 %); random float64 mantissas would not compress at all.
+        assert ds.id.get_storage_size() < 0.8 * n * 8
+        ev = g["event"]
+        assert h5py.h5ds.is_scale(ev.id) and ev.attrs["NAME"] == b"event"
+        assert h5py.h5ds.is_attached(ds.id, ev.id, 0)
+        assert len(ds.dims[0]) == 1 and ds.dims[0][0].name == ev.name
+        assert np.array_equal(ev[()], np.arange(n))
+        assert "units" in ds.attrs
+
+
+def test_xarray_opens_a_run_group(tmp_path):
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("h5netcdf")
+    path = tmp_path / "a.h5"
+    r = make_result(0, n=500)
+    rid = archive.append_run(path, r)
+    ds = xr.open_dataset(path, engine="h5netcdf", group=f"runs/{rid}", phony_dims="access")
+    assert ds["escape_time"].dims == ("event",)
+    np.testing.assert_array_equal(ds["escape_time"].values, r.escape_times)
+    ds.close()
+
+
+# ------------------------------------------------------------------------------------ analysis, parameters
+def test_analysis_replaces_and_touches_no_run(tmp_path):
+    path = tmp_path / "a.h5"
+    archive.append_run(path, make_result(0))
+    first = {"S": 0.00187, "Z": 30.5, "theta": np.linspace(1e-4, 5e-4, 7), "cov": np.eye(2),
+             "labels": ["plus", "minus"], "fit": {"chi2": 3.2, "dof": 5, "converged": True}}
+    archive.write_analysis(path, "scaling/plus", first)
+    got = archive.read_analysis(path, "scaling/plus")
+    assert set(got) == set(first)
+    assert got["S"] == 0.00187 and got["Z"] == 30.5 and got["labels"] == ["plus", "minus"]
+    assert got["fit"] == {"chi2": 3.2, "dof": 5, "converged": True}
+    np.testing.assert_array_equal(got["theta"], first["theta"])
+    np.testing.assert_array_equal(got["cov"], np.eye(2))
+    runs_before = {k: v for k, v in snapshot(path).items() if k.startswith("runs")}
+    archive.write_analysis(path, "scaling/plus", {"S": 0.0019})
+    assert archive.read_analysis(path, "scaling/plus") == {"S": 0.0019}  # old keys gone
+    assert {k: v for k, v in snapshot(path).items() if k.startswith("runs")} == runs_before
+    assert archive.list_runs(path) == ["run-0000"]
+    with h5py.File(path, "r") as f:
+        assert not [n for n in f["analysis"] if n.startswith(".")]
+    with pytest.raises(ValueError, match="no analysis"):
+        archive.read_analysis(path, "scaling/minus")
+    with pytest.raises(ValueError, match="cannot store"):
+        archive.write_analysis(path, "bad", {"x": object()})
+    assert archive.read_analysis(path, "scaling/plus") == {"S": 0.0019}
+
+
+def test_parameters(tmp_path):
+    path = tmp_path / "a.h5"
+    spec = '[sweep]\ntheta = [1e-4, 2e-4]  # verbatim, comments kept\n'
+    archive.set_parameters(path, {"sweep_spec": spec, "seed_entropy": 2**100 + 7, "workers": 4})
+    p = archive.get_parameters(path)
+    assert p["sweep_spec"] == spec and p["workers"] == 4
+    assert int(p["seed_entropy"]) == 2**100 + 7  # too wide for an integer attribute: kept as text
+    assert p["version.h5py"] == h5py.__version__
+    archive.append_run(path, make_result(0))
+    assert archive.get_parameters(path)["sweep_spec"] == spec
