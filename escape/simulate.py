@@ -1,0 +1,544 @@
+"""Run the Warp escape kernel: ``simulate(problem, events=...)`` and its small driver class.
+
+The driver follows Warp's examples: ``EscapeSimulation`` allocates everything in ``__init__``
+(per-particle state, event buffers) and advances all particles by one launch in ``step()``;
+the device comes from ``wp.ScopedDevice``. ``simulate`` runs launches until the escape target
+is met and every particle has run at least ``min_time`` (start-up transient, below), or the
+particle-step budget is spent, and returns a ``SimulationResult``.
+
+Start-up transient
+------------------
+Every particle (re)starts at ``(x_min, 0)``; its escape hazard settles only after a lag
+``t_lag`` (relaxation in the well plus the run from the barrier to ``x_exit``). For a renewal
+process with delayed-exponential intervals (mean ``mu = T``, lag ``t_lag << T``) the expected
+number of renewals in a run of length ``L`` is ``L/mu + (sigma^2 - mu^2)/(2 mu^2) ~ L/mu -
+t_lag/mu``, so ``T_hat = L / N`` is biased high by about ``t_lag / L``. The default
+``min_time`` is ``TRANSIENT_FACTOR * transient_time(problem)`` with ``TRANSIENT_FACTOR = 100``:
+a bias below ~1 %. ``transient_time`` is a deliberately generous estimate (for the paper's
+cubic it gives ~27 against the 20-25 measured; see its docstring).
+
+CPU parallelism
+---------------
+Warp's CPU device runs one launch on one thread. Warp releases the GIL during a CPU launch
+(measured: two 0.3 s launches from two Python threads take 0.32 s), so on CPU the particles
+are split into ``chunks`` (default: the number of available cores) launched from a thread
+pool. A particle's random numbers depend only on ``(seed, particle id, step)``, so the
+results do not depend on the chunking, the launch shape or ``steps_per_launch``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from .fit import censored_exponential_mle
+from .problem import Problem
+from .result import SimulationResult
+
+__all__ = [
+    "simulate",
+    "EscapeSimulation",
+    "resolve_device",
+    "transient_time",
+    "default_min_time",
+    "stationary_moments",
+    "TRANSIENT_FACTOR",
+    "DEFAULT_PARTICLES",
+]
+
+#: ``min_time = TRANSIENT_FACTOR * transient_time(problem)`` by default (bias ~ 1/FACTOR).
+TRANSIENT_FACTOR = 100.0
+#: Default number of particles per device type.
+DEFAULT_PARTICLES = {"cpu": 4096, "cuda": 1 << 20}
+#: Target particle-steps per launch and chunk (CPU: ~0.1-0.2 s; CUDA: ~1 s on an H100).
+_STEPS_PER_LAUNCH_TARGET = {"cpu": 1 << 23, "cuda": 1 << 34}
+
+_MAX_STEPS_PER_LAUNCH = 1_000_000
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def resolve_device(device: str = "auto") -> str:
+    """Map ``"auto" | "cpu" | "cuda" | "cuda:N"`` to a Warp device name.
+
+    ``"auto"`` is ``"cuda:0"`` when a CUDA device is available, else ``"cpu"``. Asking for
+    CUDA without one raises ``ValueError`` naming ``device``.
+    """
+    import warp as wp
+
+    wp.init()
+    if not isinstance(device, str):
+        raise ValueError(f"device must be 'auto', 'cpu', 'cuda' or 'cuda:N', got {device!r}")
+    name = device.strip().lower()
+    if name == "auto":
+        return "cuda:0" if wp.is_cuda_available() else "cpu"
+    if name == "cpu":
+        return "cpu"
+    if name == "cuda" or name.startswith("cuda:"):
+        if not wp.is_cuda_available():
+            raise ValueError(f"device {device!r} requested but no CUDA device is available "
+                             "(use device='cpu' or 'auto')")
+        name = "cuda:0" if name == "cuda" else name
+        try:
+            wp.get_device(name)
+        except Exception as exc:  # noqa: BLE001 - report any lookup failure as bad input
+            raise ValueError(f"device {device!r} is not available: {exc}") from None
+        return name
+    raise ValueError(f"device must be 'auto', 'cpu', 'cuda' or 'cuda:N', got {device!r}")
+
+
+def transient_time(problem: Problem) -> float:
+    """Generous estimate of the start-up lag ``t_lag`` of the escape hazard (time units).
+
+    ``3 / gamma_slow + 3 / lambda_plus``: three e-foldings of the slowest linear relaxation
+    in the well (``gamma_slow = alpha/2 - Re sqrt(alpha^2/4 - w0^2)``, amplitude decay rate)
+    plus three e-foldings of the unstable growth at the barrier (``lambda_plus =
+    sqrt(alpha^2/4 + wb^2) - alpha/2``) for the run from the barrier to ``x_exit``. Paper's
+    cubic, ``alpha = 0.5``: 12 + 15.4 = 27 (an independent code measured 20-25).
+    """
+    a = problem.alpha
+    w0 = problem.potential.omega0
+    wb = problem.potential.omega_b
+    disc = a * a / 4.0 - w0 * w0
+    gamma_slow = a / 2.0 - (math.sqrt(disc) if disc > 0.0 else 0.0)
+    lam_plus = math.sqrt(a * a / 4.0 + wb * wb) - a / 2.0
+    return 3.0 / gamma_slow + 3.0 / lam_plus
+
+
+def default_min_time(problem: Problem) -> float:
+    """Default minimum run time per particle: ``TRANSIENT_FACTOR * transient_time(problem)``."""
+    return TRANSIENT_FACTOR * transient_time(problem)
+
+
+def _float_type(precision: str):
+    import warp as wp
+
+    return {"float32": wp.float32, "float64": wp.float64}[precision]
+
+
+def _noise_params(alpha, D, lam, rate, sign, dt) -> dict:
+    """Host-side constants of the step (float64 Python numbers)."""
+    current = lam * rate
+    mu = rate * dt
+    return {
+        "g": math.sqrt(alpha * D * dt),  # Gaussian increment scale sqrt(alpha D dt)
+        "kick": sign * lam,  # velocity jump of one pulse
+        "drift": sign * current * dt,  # bias removed per step
+        "mu": mu,  # pulses per step (Poisson mean)
+        "emu": math.exp(-mu),
+        "gsq": alpha * D,
+        "sdrift": sign * current,
+        "rate": rate,
+    }
+
+
+def _default_chunks(device: str) -> int:
+    if device != "cpu":
+        return 1
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - non-Linux
+        n = os.cpu_count() or 1
+    return max(1, min(n, 16))
+
+
+# ----------------------------------------------------------------------------- driver
+
+
+class _Chunk:
+    """State and event buffer of particles ``pid0 .. pid0 + n - 1`` on one device."""
+
+    def __init__(self, wp, T, n: int, pid0: int, device: str, capacity: int):
+        self.n = n
+        self.pid0 = pid0
+        self.x = wp.empty(n, dtype=T, device=device)
+        self.y = wp.empty(n, dtype=T, device=device)
+        self.step = wp.zeros(n, dtype=wp.int64, device=device)
+        self.start = wp.zeros(n, dtype=wp.int64, device=device)
+        self.tau = wp.empty(n, dtype=wp.float64, device=device)
+        self.count = wp.zeros(1, dtype=wp.int32, device=device)
+        self._alloc_events(wp, capacity, device)
+
+    def _alloc_events(self, wp, capacity: int, device: str) -> None:
+        self.capacity = int(capacity)
+        self.ev_pid = wp.empty(self.capacity, dtype=wp.int32, device=device)
+        self.ev_steps = wp.empty(self.capacity, dtype=wp.int64, device=device)
+
+
+class EscapeSimulation:
+    """Particles of one ``Problem`` on one Warp device, advanced launch by launch.
+
+    Parameters
+    ----------
+    problem : Problem
+    particles : int
+        Number of parallel particles (global ids ``0 .. particles - 1``).
+    device : str
+        Warp device name (``"cpu"``, ``"cuda:0"``); see ``resolve_device``.
+    seed : int
+        Seed in ``[0, 2^32)`` of the Philox streams (key ``(particle, seed)``).
+    steps_per_launch : int
+        Steps each particle advances per launch.
+    chunks : int or None
+        Particle groups launched concurrently from host threads (CPU); default: cores.
+
+    After ``step()``, ``drain()`` returns the escapes recorded since the last drain as
+    ``(particle ids int32, steps since restart int64)``.
+    """
+
+    def __init__(self, problem: Problem, *, particles: int, device: str, seed: int = 0,
+                 steps_per_launch: int = 1000, chunks: int | None = None):
+        import warp as wp
+
+        from .kernels import escape_kernel as ek
+
+        if not (isinstance(particles, (int, np.integer)) and particles >= 1):
+            raise ValueError(f"particles must be an integer >= 1, got {particles!r}")
+        if not (isinstance(seed, (int, np.integer)) and 0 <= seed < 2**32):
+            raise ValueError(f"seed must be an integer in [0, 2^32), got {seed!r}")
+        if not (isinstance(steps_per_launch, (int, np.integer)) and 1 <= steps_per_launch):
+            raise ValueError(f"steps_per_launch must be an integer >= 1, got {steps_per_launch!r}")
+        self.wp = wp
+        self.problem = problem
+        self.particles = int(particles)
+        self.device = device
+        self.seed = int(seed)
+        self.steps_per_launch = int(steps_per_launch)
+        self.T = _float_type(problem.precision)
+        self._kernels = ek.OVERLOADS[self.T]
+        nchunks = _default_chunks(device) if chunks is None else int(chunks)
+        nchunks = max(1, min(nchunks, self.particles))
+        bounds = np.linspace(0, self.particles, nchunks + 1).astype(np.int64)
+        self.launches = 0
+        self.overflows = 0
+        T = self.T
+        pot = problem.potential
+        self._np = _noise_params(problem.alpha, problem.D, problem.lam, problem.rate, problem.sign,
+                                 problem.dt)
+        self._scheme = 0 if problem.scheme == "count" else 1
+        with wp.ScopedDevice(device):
+            self.chunks = []
+            for c in range(nchunks):
+                n = int(bounds[c + 1] - bounds[c])
+                cap = max(1024, 2 * n)
+                ch = _Chunk(wp, T, n, int(bounds[c]), device, cap)
+                wp.launch(self._kernels["init"], dim=n,
+                          inputs=[ch.x, ch.y, ch.step, ch.start, ch.tau, T(pot.x_min),
+                                  float(problem.rate), ch.pid0, wp.uint32(self.seed)])
+                self.chunks.append(ch)
+            wp.synchronize_device(device)
+        self._pool = ThreadPoolExecutor(max_workers=nchunks) if (nchunks > 1 and device == "cpu") else None
+        self._pending: list[tuple[np.ndarray, np.ndarray]] = []
+
+    # -- launching ----------------------------------------------------------------------
+    def _launch(self, ch: _Chunk, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        wp = self.wp
+        p = self.problem
+        T = self.T
+        q = self._np
+        pot = p.potential
+        p0, p1 = pot.params
+        with wp.ScopedDevice(self.device):
+            wp.launch(self._kernels["escape"], dim=ch.n, inputs=[
+                ch.x, ch.y, ch.step, ch.start, ch.tau, wp.int64(n_steps), ch.pid0,
+                wp.uint32(self.seed), self._scheme, pot.kind, T(p0), T(p1), T(p.alpha), T(p.dt),
+                T(q["g"]), T(q["kick"]), T(q["drift"]), T(p.x_exit), T(pot.x_min),
+                q["mu"], q["emu"], q["gsq"], q["sdrift"], q["rate"],
+                ch.count, ch.ev_pid, ch.ev_steps, ch.capacity])
+            recorded = int(ch.count.numpy()[0])
+            m = min(recorded, ch.capacity)
+            pids = ch.ev_pid.numpy()[:m].copy()
+            steps = ch.ev_steps.numpy()[:m].copy()
+            ch.count.zero_()
+            if recorded > ch.capacity:
+                # some particles are parked past x_exit; they record at the next launch
+                self.overflows += 1
+                ch._alloc_events(wp, 2 * max(ch.capacity, recorded), self.device)
+        return pids, steps
+
+    def step(self, n_steps: int | None = None) -> int:
+        """Advance every particle by ``n_steps`` (default ``steps_per_launch``); return escapes."""
+        n = self.steps_per_launch if n_steps is None else int(n_steps)
+        if n < 1:
+            return 0
+        if self._pool is not None:
+            out = list(self._pool.map(lambda ch: self._launch(ch, n), self.chunks))
+        else:
+            out = [self._launch(ch, n) for ch in self.chunks]
+        self.launches += 1
+        self._pending.extend(out)
+        return sum(len(o[0]) for o in out)
+
+    def drain(self) -> tuple[np.ndarray, np.ndarray]:
+        """Escapes recorded since the last drain: ``(particle ids, steps since restart)``."""
+        if not self._pending:
+            return np.zeros(0, np.int32), np.zeros(0, np.int64)
+        pids = np.concatenate([o[0] for o in self._pending])
+        steps = np.concatenate([o[1] for o in self._pending])
+        self._pending = []
+        return pids, steps
+
+    # -- state --------------------------------------------------------------------------
+    def step_counts(self) -> np.ndarray:
+        """int64 array (particles,): steps each particle has run in total."""
+        return np.concatenate([ch.step.numpy() for ch in self.chunks])
+
+    def in_flight(self) -> int:
+        """Particles with a running clock (run time since their last restart > 0)."""
+        return int(sum(int(np.count_nonzero(ch.step.numpy() > ch.start.numpy())) for ch in self.chunks))
+
+    def state(self) -> dict:
+        """Host copies of the per-particle state (for tests and checkpoints)."""
+        cat = np.concatenate
+        return {
+            "x": cat([ch.x.numpy() for ch in self.chunks]),
+            "y": cat([ch.y.numpy() for ch in self.chunks]),
+            "step": cat([ch.step.numpy() for ch in self.chunks]),
+            "start": cat([ch.start.numpy() for ch in self.chunks]),
+            "tau": cat([ch.tau.numpy() for ch in self.chunks]),
+        }
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+
+def _default_steps_per_launch(device: str, particles: int, chunks: int) -> int:
+    kind = "cpu" if device == "cpu" else "cuda"
+    per_chunk = max(1, particles // max(chunks, 1))
+    spl = _STEPS_PER_LAUNCH_TARGET[kind] // per_chunk
+    return int(min(max(spl, 100), _MAX_STEPS_PER_LAUNCH))
+
+
+def simulate(
+    problem: Problem,
+    *,
+    events: int,
+    particles: int | None = None,
+    max_steps: int | None = None,
+    device: str = "auto",
+    seed: int = 0,
+    progress: bool = True,
+    steps_per_launch: int | None = None,
+    min_time: float | None = None,
+    chunks: int | None = None,
+) -> SimulationResult:
+    """Simulate escapes of ``problem`` until ``events`` are recorded.
+
+    Parameters
+    ----------
+    problem : Problem
+        What to simulate (potential, noise, ``dt``, ``x_exit``, scheme, precision).
+    events : int
+        Escapes to record (>= 1).
+    particles : int, optional
+        Parallel particles; default ``DEFAULT_PARTICLES`` of the device type (CPU 4096,
+        CUDA 2^20).
+    max_steps : int, optional
+        Budget of particle-steps (all particles together); when spent first the result has
+        ``status = "budget"``. Default: unlimited.
+    device : {"auto", "cpu", "cuda", "cuda:N"}
+        ``"auto"``: CUDA if available, else CPU. ``"cuda"`` without a GPU: ``ValueError``.
+    seed : int
+        Seed in ``[0, 2^32)``; the same seed (and particles) gives identical escape times.
+    progress : bool
+        Show a tqdm bar (escapes recorded of target, rate, ETA).
+    steps_per_launch : int, optional
+        Steps per particle per launch; default ~2^23 particle-steps per CPU chunk launch
+        (2^34 on CUDA), at least 100.
+    min_time : float, optional
+        Minimum simulated time per particle before stopping (start-up-transient rule);
+        default ``default_min_time(problem)`` (bias of ``T_hat`` below ~1 %). 0 disables it.
+    chunks : int, optional
+        Concurrent particle groups (CPU threads); default: available cores on CPU, 1 on CUDA.
+
+    Returns
+    -------
+    SimulationResult
+        ``mean_time = particle_steps * dt / events`` (censoring-aware MLE) and its standard
+        error, the plain mean of completed times, escape times (float64, sorted by particle,
+        then chronologically), counts, wall time, device and ``info`` (launch facts).
+    """
+    import warp as wp
+
+    if not isinstance(problem, Problem):
+        raise ValueError(f"problem must be a Problem, got {type(problem).__name__}")
+    if not (isinstance(events, (int, np.integer)) and events >= 1):
+        raise ValueError(f"events must be an integer >= 1, got {events!r}")
+    if max_steps is not None and not (isinstance(max_steps, (int, np.integer)) and max_steps >= 1):
+        raise ValueError(f"max_steps must be an integer >= 1 or None, got {max_steps!r}")
+    dev = resolve_device(device)
+    kind = "cpu" if dev == "cpu" else "cuda"
+    if particles is None:
+        particles = DEFAULT_PARTICLES[kind]
+    if not (isinstance(particles, (int, np.integer)) and particles >= 1):
+        raise ValueError(f"particles must be an integer >= 1, got {particles!r}")
+    nchunks = _default_chunks(dev) if chunks is None else int(chunks)
+    if steps_per_launch is None:
+        steps_per_launch = _default_steps_per_launch(dev, int(particles), nchunks)
+    if min_time is None:
+        min_time = default_min_time(problem)
+    min_time = float(min_time)
+    if not (math.isfinite(min_time) and min_time >= 0.0):
+        raise ValueError(f"min_time must be finite and >= 0, got {min_time!r}")
+    min_steps_needed = int(math.ceil(min_time / problem.dt - 1e-9)) if min_time > 0 else 0
+
+    t0 = time.perf_counter()
+    sim = EscapeSimulation(problem, particles=int(particles), device=dev, seed=int(seed),
+                           steps_per_launch=int(steps_per_launch), chunks=nchunks)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=int(events), desc="escapes", unit="esc", dynamic_ncols=True, leave=False)
+    all_pids: list[np.ndarray] = []
+    all_steps: list[np.ndarray] = []
+    n_events = 0
+    particle_steps = 0
+    status = "complete"
+    try:
+        while True:
+            counts = sim.step_counts()
+            particle_steps = int(counts.sum())
+            min_run = int(counts.min())
+            if n_events >= events and min_run >= min_steps_needed:
+                status = "complete"
+                break
+            if max_steps is not None and particle_steps >= max_steps:
+                status = "budget"
+                break
+            n = sim.steps_per_launch
+            if n_events >= events:
+                n = min(n, min_steps_needed - min_run)
+            if max_steps is not None:
+                n = min(n, -(-(max_steps - particle_steps) // sim.particles))
+            got = sim.step(max(int(n), 1))
+            pids, steps = sim.drain()
+            all_pids.append(pids)
+            all_steps.append(steps)
+            n_events += got
+            if bar is not None:
+                bar.update(min(got, max(0, events - bar.n)))
+                t_est = (particle_steps + sim.particles * n) * problem.dt / max(n_events, 1)
+                bar.set_postfix_str(f"T~{t_est:.4g}" + ("" if n_events < events else " (min_time)"),
+                                    refresh=False)
+        censored = sim.in_flight()
+        counts_final = sim.step_counts()
+    finally:
+        if bar is not None:
+            bar.close()
+        sim.close()
+    wall = time.perf_counter() - t0
+
+    pids = np.concatenate(all_pids) if all_pids else np.zeros(0, np.int32)
+    steps = np.concatenate(all_steps) if all_steps else np.zeros(0, np.int64)
+    order = np.argsort(pids, kind="stable")  # per particle, chronological (buffer order)
+    escape_steps = steps[order]
+    escape_times = escape_steps.astype(np.float64) * problem.dt
+    total_time = particle_steps * problem.dt
+    mean_time, stderr = censored_exponential_mle(total_time, n_events)
+    naive = float(escape_times.mean()) if n_events else math.inf
+    info = {
+        "steps_per_launch": sim.steps_per_launch,
+        "launches": sim.launches,
+        "chunks": len(sim.chunks),
+        "buffer_overflows": sim.overflows,
+        "min_time": min_time,
+        "transient_time": transient_time(problem),
+        "min_particle_time": float(counts_final.min() * problem.dt),
+        "max_particle_time": float(counts_final.max() * problem.dt),
+        "warp_version": wp.config.version,
+        "numpy_version": np.__version__,
+        "particle_steps_per_s": particle_steps / wall if wall > 0 else math.nan,
+    }
+    return SimulationResult(
+        problem=problem,
+        escape_times=escape_times,
+        mean_time=float(mean_time),
+        stderr=float(stderr),
+        naive_mean=naive,
+        events=int(n_events),
+        censored=int(censored),
+        particle_steps=int(particle_steps),
+        wall_s=float(wall),
+        device=dev,
+        seed=int(seed),
+        particles=int(particles),
+        status=status,
+        info=info,
+    )
+
+
+# ----------------------------------------------------------------------------- moments
+
+
+def stationary_moments(*, omega2: float, alpha: float, D: float, lam: float, rate: float,  # noqa: N803
+                       sign: int = 1, dt: float, scheme: str = "count", precision: str = "float64",
+                       particles: int, t_burn: float, t_sample: float, stride: int = 10,
+                       seed: int = 0, device: str = "cpu", chunks: int | None = None) -> np.ndarray:
+    """Linear oscillator ``x'' + alpha x' + omega2 x = sqrt(alpha D) xi + s(zeta - I)``.
+
+    Every particle starts at ``(0, 0)``, runs ``t_burn`` (discarded), then ``t_sample``,
+    adding ``x, x^2, x^3, x^4, y, y^2, y^3, y^4, x y`` every ``stride`` steps. Uses the same
+    step functions as the escape kernel (harmonic test potential, kind 2).
+
+    Returns
+    -------
+    ndarray, shape (particles, 10)
+        Per-particle time averages of the nine power sums (columns 0-8) and, in column 9,
+        the number of samples per particle. Particles are independent, so the spread of the
+        rows gives honest error bars.
+    """
+    import warp as wp
+
+    from .kernels import escape_kernel as ek
+
+    dev = resolve_device(device)
+    T = _float_type(precision)
+    kern = ek.OVERLOADS[T]
+    q = _noise_params(alpha, D, lam, rate, sign, dt)
+    n_burn = int(round(t_burn / dt))
+    n_sample = int(round(t_sample / dt)) // stride * stride
+    nchunks = (_default_chunks(dev) if chunks is None else int(chunks)) if dev == "cpu" else 1
+    nchunks = max(1, min(nchunks, particles))
+    bounds = np.linspace(0, particles, nchunks + 1).astype(np.int64)
+    sch = 0 if scheme == "count" else 1
+
+    def run(c: int) -> np.ndarray:
+        n = int(bounds[c + 1] - bounds[c])
+        pid0 = int(bounds[c])
+        with wp.ScopedDevice(dev):
+            x = wp.empty(n, dtype=T)
+            y = wp.empty(n, dtype=T)
+            st = wp.zeros(n, dtype=wp.int64)
+            s0 = wp.zeros(n, dtype=wp.int64)
+            tau = wp.empty(n, dtype=wp.float64)
+            sums = wp.zeros((n, ek.N_SUMS), dtype=wp.float64)
+            wp.launch(kern["init"], dim=n, inputs=[x, y, st, s0, tau, T(0.0), float(rate), pid0,
+                                                   wp.uint32(seed)])
+            wp.launch(kern["moments"], dim=n, inputs=[
+                x, y, st, tau, wp.int64(n_burn), wp.int64(n_sample), wp.int64(stride), pid0,
+                wp.uint32(seed), sch, 2, T(omega2), T(0.0), T(alpha), T(dt), T(q["g"]), T(q["kick"]),
+                T(q["drift"]), q["mu"], q["emu"], q["gsq"], q["sdrift"], q["rate"], sums])
+            return sums.numpy().copy()
+
+    with wp.ScopedDevice(dev):
+        # load the module once before threads use it
+        wp.load_module(ek, device=dev)
+    if nchunks > 1:
+        with ThreadPoolExecutor(max_workers=nchunks) as pool:
+            parts = list(pool.map(run, range(nchunks)))
+    else:
+        parts = [run(0)]
+    sums = np.concatenate(parts)
+    ns = n_sample // stride
+    out = np.empty((particles, ek.N_SUMS + 1))
+    out[:, : ek.N_SUMS] = sums / ns
+    out[:, ek.N_SUMS] = ns
+    return out

@@ -1,0 +1,296 @@
+"""The escape kernel (one thread per particle, many steps per launch) and its helpers.
+
+Per-particle state lives in arrays that persist between launches and in registers during
+one: position ``x``, velocity ``y`` (float32 or float64), the particle's int64 step index
+``step`` (never reset: it is also the RNG counter), the step of its last (re)start
+``start``, and ``tau``, the float64 time to the next pulse ('exact' scheme).
+
+An escape is the first crossing ``x >= x_exit``. The kernel appends ``(particle, steps since
+the restart)`` to an event buffer through ``wp.atomic_add`` on a counter and restarts the
+particle at ``(x_min, 0)`` (renewal). If the buffer is full, the particle stops where it is
+(past ``x_exit``, its step index frozen) and records the escape at the start of the next
+launch, after the host has drained the buffer: nothing is lost and no time is counted twice.
+Time is an integer step count throughout; the host multiplies by ``dt`` in float64.
+
+Kernels:
+
+- ``init_kernel``: particles at ``(x0, 0)``, step 0, first waiting time drawn.
+- ``escape_kernel``: advance every particle by ``n_steps`` steps (fewer if blocked).
+- ``moments_kernel``: run without exit (e.g. the harmonic test potential) and accumulate
+  per-particle power sums of ``x`` and ``y`` every ``stride`` steps (stationary moments).
+
+Scalars are passed flat and typed (Warp generics: ``Any`` resolved by ``OVERLOADS``).
+"""
+
+from typing import Any
+
+import warp as wp
+
+from .integrator import count_increment, exact_step, heun
+from .potentials import potential_dU
+from .rng import TAG_INIT, TAG_STEP, exponential, normal_pair, poisson, random_bits, stream_key
+
+SCHEME_COUNT = wp.constant(0)
+SCHEME_EXACT = wp.constant(1)
+
+#: Number of power sums accumulated by ``moments_kernel``:
+#: x, x^2, x^3, x^4, y, y^2, y^3, y^4, x*y.
+N_SUMS = 9
+
+
+@wp.func
+def draw_pair(key: wp.vec2ui, m: wp.int64, like: Any):
+    """Random numbers of steps ``2m`` and ``2m + 1``: normals ``zA, zB``, uniform words ``uA, uB``."""
+    r = random_bits(key, m, TAG_STEP, wp.uint32(0))
+    za, zb = normal_pair(r[0], r[1], like)
+    return za, zb, r[2], r[3]
+
+
+@wp.func
+def advance(scheme: int, kind: int, p0: Any, p1: Any, alpha: Any, dt: Any, g: Any, kick: Any,
+            drift: Any, mu: wp.float64, emu: wp.float64, gsq: wp.float64, sdrift: wp.float64,
+            rate: wp.float64, x: Any, y: Any, tau: wp.float64, z: Any, uw: wp.uint32,
+            key: wp.vec2ui, k: wp.int64):
+    """One time step of either scheme; returns ``(x, y, tau)``."""
+    if scheme == 0:
+        n = wp.int32(0)
+        if mu > wp.float64(0.0):
+            u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
+            n = poisson(u, mu, emu, key, k)
+        xn, yn = heun(kind, p0, p1, alpha, x, y, dt, count_increment(z, n, g, kick, drift))
+        return xn, yn, tau
+    xe, ye, te = exact_step(kind, p0, p1, alpha, x, y, dt, z, g, gsq, kick, sdrift, tau, rate, key, k)
+    return xe, ye, te
+
+
+@wp.kernel(enable_backward=False)
+def init_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.array(dtype=wp.int64),
+                start: wp.array(dtype=wp.int64), tau: wp.array(dtype=wp.float64), x0: Any,
+                rate: wp.float64, pid0: int, seed: wp.uint32):
+    tid = wp.tid()
+    key = stream_key(pid0 + tid, seed)
+    x[tid] = x0
+    y[tid] = type(x0)(0.0)
+    step[tid] = wp.int64(0)
+    start[tid] = wp.int64(0)
+    t = wp.float64(1.0e300)
+    if rate > wp.float64(0.0):
+        r = random_bits(key, wp.int64(0), TAG_INIT, wp.uint32(0))
+        t = exponential(r[0], rate)
+    tau[tid] = t
+
+
+@wp.kernel(enable_backward=False)
+def escape_kernel(
+    x: wp.array(dtype=Any),
+    y: wp.array(dtype=Any),
+    step: wp.array(dtype=wp.int64),
+    start: wp.array(dtype=wp.int64),
+    tau: wp.array(dtype=wp.float64),
+    n_steps: wp.int64,
+    pid0: int,
+    seed: wp.uint32,
+    scheme: int,
+    kind: int,
+    p0: Any,
+    p1: Any,
+    alpha: Any,
+    dt: Any,
+    g: Any,
+    kick: Any,
+    drift: Any,
+    x_exit: Any,
+    x_min: Any,
+    mu: wp.float64,
+    emu: wp.float64,
+    gsq: wp.float64,
+    sdrift: wp.float64,
+    rate: wp.float64,
+    ev_count: wp.array(dtype=wp.int32),
+    ev_pid: wp.array(dtype=wp.int32),
+    ev_steps: wp.array(dtype=wp.int64),
+    capacity: int,
+):
+    """Advance each particle ``n_steps`` steps, recording escapes and restarting escaped ones.
+
+    Events: ``ev_pid[i]`` (global particle id ``pid0 + tid``) and ``ev_steps[i]`` (steps from
+    the restart to the crossing) for ``i < min(ev_count[0], capacity)``.
+    """
+    tid = wp.tid()
+    pid = pid0 + tid
+    key = stream_key(pid, seed)
+    xi = x[tid]
+    yi = y[tid]
+    k = step[tid]
+    k0 = start[tid]
+    tc = tau[tid]
+    k_end = k + n_steps
+    blocked = wp.int32(0)
+    zero = type(xi)(0.0)
+    # an escape that found the buffer full in the previous launch is recorded first
+    if xi >= x_exit:
+        slot = wp.atomic_add(ev_count, 0, 1)
+        if slot < capacity:
+            ev_pid[slot] = pid
+            ev_steps[slot] = k - k0
+            xi = x_min
+            yi = zero
+            k0 = k
+        else:
+            blocked = 1
+    za = zero
+    zb = zero
+    ua = wp.uint32(0)
+    ub = wp.uint32(0)
+    fresh = wp.int32(1)
+    while k < k_end and blocked == 0:
+        odd = (k & wp.int64(1)) == wp.int64(1)
+        if fresh == 1 or not odd:
+            za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
+            fresh = 0
+        z = za
+        uw = ua
+        if odd:
+            z = zb
+            uw = ub
+        xi, yi, tc = advance(scheme, kind, p0, p1, alpha, dt, g, kick, drift, mu, emu, gsq, sdrift, rate,
+                             xi, yi, tc, z, uw, key, k)
+        k = k + wp.int64(1)
+        if xi >= x_exit:
+            slot = wp.atomic_add(ev_count, 0, 1)
+            if slot < capacity:
+                ev_pid[slot] = pid
+                ev_steps[slot] = k - k0
+                xi = x_min
+                yi = zero
+                k0 = k
+            else:
+                blocked = 1
+    x[tid] = xi
+    y[tid] = yi
+    step[tid] = k
+    start[tid] = k0
+    tau[tid] = tc
+
+
+@wp.kernel(enable_backward=False)
+def moments_kernel(
+    x: wp.array(dtype=Any),
+    y: wp.array(dtype=Any),
+    step: wp.array(dtype=wp.int64),
+    tau: wp.array(dtype=wp.float64),
+    n_burn: wp.int64,
+    n_sample: wp.int64,
+    stride: wp.int64,
+    pid0: int,
+    seed: wp.uint32,
+    scheme: int,
+    kind: int,
+    p0: Any,
+    p1: Any,
+    alpha: Any,
+    dt: Any,
+    g: Any,
+    kick: Any,
+    drift: Any,
+    mu: wp.float64,
+    emu: wp.float64,
+    gsq: wp.float64,
+    sdrift: wp.float64,
+    rate: wp.float64,
+    sums: wp.array2d(dtype=wp.float64),
+):
+    """Run ``n_burn`` steps, then ``n_sample`` more, adding power sums every ``stride`` steps.
+
+    ``sums[tid, :]`` gets ``x, x^2, x^3, x^4, y, y^2, y^3, y^4, x y`` (float64) at the grid
+    times ``n_burn + stride, n_burn + 2 stride, ...`` (no exit, no renewal).
+    """
+    tid = wp.tid()
+    key = stream_key(pid0 + tid, seed)
+    xi = x[tid]
+    yi = y[tid]
+    k = step[tid]
+    tc = tau[tid]
+    k_begin = k + n_burn
+    k_end = k_begin + n_sample
+    zero = type(xi)(0.0)
+    za = zero
+    zb = zero
+    ua = wp.uint32(0)
+    ub = wp.uint32(0)
+    fresh = wp.int32(1)
+    s1 = wp.float64(0.0)
+    s2 = wp.float64(0.0)
+    s3 = wp.float64(0.0)
+    s4 = wp.float64(0.0)
+    q1 = wp.float64(0.0)
+    q2 = wp.float64(0.0)
+    q3 = wp.float64(0.0)
+    q4 = wp.float64(0.0)
+    sxy = wp.float64(0.0)
+    while k < k_end:
+        odd = (k & wp.int64(1)) == wp.int64(1)
+        if fresh == 1 or not odd:
+            za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
+            fresh = 0
+        z = za
+        uw = ua
+        if odd:
+            z = zb
+            uw = ub
+        xi, yi, tc = advance(scheme, kind, p0, p1, alpha, dt, g, kick, drift, mu, emu, gsq, sdrift, rate,
+                             xi, yi, tc, z, uw, key, k)
+        k = k + wp.int64(1)
+        if k > k_begin and (k - k_begin) % stride == wp.int64(0):
+            xd = wp.float64(xi)
+            yd = wp.float64(yi)
+            s1 = s1 + xd
+            s2 = s2 + xd * xd
+            s3 = s3 + xd * xd * xd
+            s4 = s4 + xd * xd * xd * xd
+            q1 = q1 + yd
+            q2 = q2 + yd * yd
+            q3 = q3 + yd * yd * yd
+            q4 = q4 + yd * yd * yd * yd
+            sxy = sxy + xd * yd
+    x[tid] = xi
+    y[tid] = yi
+    step[tid] = k
+    tau[tid] = tc
+    sums[tid, 0] = sums[tid, 0] + s1
+    sums[tid, 1] = sums[tid, 1] + s2
+    sums[tid, 2] = sums[tid, 2] + s3
+    sums[tid, 3] = sums[tid, 3] + s4
+    sums[tid, 4] = sums[tid, 4] + q1
+    sums[tid, 5] = sums[tid, 5] + q2
+    sums[tid, 6] = sums[tid, 6] + q3
+    sums[tid, 7] = sums[tid, 7] + q4
+    sums[tid, 8] = sums[tid, 8] + sxy
+
+
+@wp.kernel(enable_backward=False)
+def dU_kernel(kind: int, p0: Any, p1: Any, xs: wp.array(dtype=Any), out: wp.array(dtype=Any)):  # noqa: N802
+    """``out[i] = U'(xs[i])`` through the device function (host/device twin tests)."""
+    i = wp.tid()
+    out[i] = potential_dU(kind, p0, p1, xs[i])
+
+
+def _overloads():
+    table = {}
+    for T in (wp.float32, wp.float64):
+        arr = wp.array(dtype=T)
+        table[T] = {
+            "init": wp.overload(init_kernel, {"x": arr, "y": arr, "x0": T}),
+            "escape": wp.overload(escape_kernel, {
+                "x": arr, "y": arr, "p0": T, "p1": T, "alpha": T, "dt": T, "g": T, "kick": T,
+                "drift": T, "x_exit": T, "x_min": T}),
+            "moments": wp.overload(moments_kernel, {
+                "x": arr, "y": arr, "p0": T, "p1": T, "alpha": T, "dt": T, "g": T, "kick": T,
+                "drift": T}),
+            "dU": wp.overload(dU_kernel, {"p0": T, "p1": T, "xs": arr, "out": arr}),
+        }
+    return table
+
+
+#: ``OVERLOADS[wp.float32 | wp.float64][name]`` with name in init, escape, moments, dU.
+OVERLOADS = _overloads()

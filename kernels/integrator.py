@@ -1,0 +1,91 @@
+"""The stochastic Heun step for ``x'' + alpha x' + U'(x) = sqrt(alpha D) xi + s (zeta - I)``.
+
+State ``(x, y = x')``, drift ``f(x, y) = -alpha y - U'(x)``. The noise is additive, so the
+stochastic Heun scheme (trapezoidal predictor-corrector) is weak order 2 in the drift for
+Gaussian noise; the noise increment ``dn`` of the step enters both the predictor and the
+corrector::
+
+    f0 = f(x, y)
+    xp = x + y h,            yp = y + f0 h + dn                      (predictor, Euler)
+    x' = x + (y + yp) h/2,   y' = y + (f0 + f(xp, yp)) h/2 + dn      (corrector)
+
+Shot noise, two schemes (both signs ``s``):
+
+- ``count`` (the paper's): ``n ~ Poisson(Lambda dt)`` pulses per step give the velocity
+  increment ``dn = sqrt(alpha D dt) z + s (lam n - I dt)``. The pulses act as if at the start
+  of the step: a weak error O(dt).
+- ``exact``: pulse times are exponential waiting times; the step is split at each pulse
+  inside it, the Heun sub-step of length ``h`` carries ``sqrt(alpha D h) z_j - s I h`` and the
+  pulse adds ``s lam`` to ``y`` at its own time. The time to the next pulse is kept in a
+  float64 register (``tau``) across steps, launches and renewals (the pulse train is
+  memoryless and independent of the particle).
+
+All functions are generic in the float type of the state (float32 or float64); rates, means
+and waiting times are float64.
+"""
+
+from typing import Any
+
+import warp as wp
+
+from .potentials import potential_dU
+from .rng import TAG_PULSE, exponential, normal_pair, random_bits
+
+
+@wp.func
+def heun(kind: int, p0: Any, p1: Any, alpha: Any, x: Any, y: Any, h: Any, dn: Any):
+    """One additive-noise Heun step of length ``h`` with velocity noise increment ``dn``."""
+    f0 = -alpha * y - potential_dU(kind, p0, p1, x)
+    xp = x + y * h
+    yp = y + f0 * h + dn
+    f1 = -alpha * yp - potential_dU(kind, p0, p1, xp)
+    half = type(x)(0.5)
+    return x + half * (y + yp) * h, y + half * (f0 + f1) * h + dn
+
+
+@wp.func
+def count_increment(z: Any, n: wp.int32, g: Any, kick: Any, drift: Any):
+    """Velocity increment of one step, 'count' scheme: ``g z + kick n - drift``.
+
+    ``g = sqrt(alpha D dt)``, ``kick = s lam``, ``drift = s I dt``.
+    """
+    return g * z + kick * type(z)(n) - drift
+
+
+@wp.func
+def exact_step(kind: int, p0: Any, p1: Any, alpha: Any, x: Any, y: Any, dt: Any,
+               z: Any, g: Any, gsq: wp.float64, kick: Any, sdrift: wp.float64,
+               tau: wp.float64, rate: wp.float64, key: wp.vec2ui, k: wp.int64):
+    """One step ``dt`` of the 'exact' scheme; returns ``(x, y, tau)``.
+
+    ``z``: the step's standard normal; ``g = sqrt(alpha D dt)``; ``gsq = alpha D``;
+    ``kick = s lam``; ``sdrift = s I`` (float64); ``tau``: time to the next pulse;
+    ``rate = Lambda``. The j-th pulse inside step ``k`` draws its new waiting time and the
+    normal of the following sub-step from counter ``(k, TAG_PULSE, j)``.
+    """
+    dt64 = wp.float64(dt)
+    if tau >= dt64:
+        # no pulse in this step (the common case): one plain Heun step
+        xn, yn = heun(kind, p0, p1, alpha, x, y, dt, g * z - type(x)(sdrift * dt64))
+        return xn, yn, tau - dt64
+    rem = dt64
+    zc = z
+    xc = x
+    yc = y
+    tc = tau
+    j = wp.uint32(0)
+    while tc < rem:
+        h = type(x)(tc)
+        dn = type(x)(wp.sqrt(gsq * tc)) * zc - type(x)(sdrift * tc)
+        xc, yc = heun(kind, p0, p1, alpha, xc, yc, h, dn)
+        yc = yc + kick
+        rem = rem - tc
+        r = random_bits(key, k, TAG_PULSE, j)
+        tc = exponential(r[0], rate)
+        z1, z2 = normal_pair(r[1], r[2], x)
+        zc = z1
+        j = j + wp.uint32(1)
+    h = type(x)(rem)
+    dn = type(x)(wp.sqrt(gsq * rem)) * zc - type(x)(sdrift * rem)
+    xc, yc = heun(kind, p0, p1, alpha, xc, yc, h, dn)
+    return xc, yc, tc - rem

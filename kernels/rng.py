@@ -1,0 +1,222 @@
+"""Counter-based random numbers on the device: Philox4x32-10 and the draws built on it.
+
+Philox4x32-10 (Salmon, Moraes, Dror, Shaw, "Parallel random numbers: as easy as 1, 2, 3",
+SC'11; the Random123 library) maps a 128-bit counter and a 64-bit key to 128 random bits
+through ten rounds of multiply/xor. It has no state: the numbers of a particle are a pure
+function of ``(key, counter)``. ``escape`` keys it on ``(particle, seed)`` and puts the step
+index (and a small tag for the kind of draw) into the counter, so
+
+- every particle has its own stream (different keys), independent of the others;
+- a run is reproducible bit for bit, whatever the launch shape, the number of steps per
+  launch or the way particles are split between launches;
+- the period per stream is 2^128 draws (no cycle in reach of any simulation).
+
+Warp's built-in ``rand_init``/``randf`` are not used for the noise: they iterate a 32-bit
+hash, and with ~10^6 particles the streams fall on shared cycles (DESIGN section 2).
+
+Counter layout used by the kernels (``c0, c1`` = low/high 32 bits of the particle's int64
+step index ``k``)::
+
+    (c0, c1, TAG_STEP, 0)    the draw of step k: lanes 0, 1 -> two normals (Box-Muller),
+                             lanes 2, 3 -> two uniforms; kernels use the pair of steps
+                             (2m, 2m+1) on counter m = k >> 1 (one Philox call per two steps)
+    (c0, c1, TAG_PULSE, j)   'exact' scheme: the j-th pulse inside step k (waiting time and
+                             the normal of the sub-step after the pulse)
+    (c0, c1, TAG_POISSON, j) large-mean Poisson (PTRS rejection), attempt pairs j
+    (0, 0, TAG_INIT, 0)      initial waiting time to the first pulse
+
+Uniforms are in the open interval (0, 1) (never 0, so ``log`` is safe, never 1).
+"""
+
+from typing import Any
+
+import warp as wp
+
+PHILOX_M0 = wp.constant(wp.uint64(0xD2511F53))
+PHILOX_M1 = wp.constant(wp.uint64(0xCD9E8D57))
+PHILOX_W0 = wp.constant(wp.uint32(0x9E3779B9))
+PHILOX_W1 = wp.constant(wp.uint32(0xBB67AE85))
+
+TAG_STEP = wp.constant(wp.uint32(0))
+TAG_PULSE = wp.constant(wp.uint32(1))
+TAG_POISSON = wp.constant(wp.uint32(2))
+TAG_INIT = wp.constant(wp.uint32(3))
+
+#: Means below this use inversion (one uniform); at or above, PTRS rejection (Hoermann 1993).
+POISSON_PTRS_MIN = wp.constant(wp.float64(10.0))
+
+TWO_PI = wp.constant(6.283185307179586)
+
+
+@wp.func
+def philox4x32_10(c: wp.vec4ui, k: wp.vec2ui) -> wp.vec4ui:
+    """Philox4x32 with 10 rounds: 128 random bits from counter ``c`` and key ``k``."""
+    c0 = c[0]
+    c1 = c[1]
+    c2 = c[2]
+    c3 = c[3]
+    k0 = k[0]
+    k1 = k[1]
+    for _r in range(10):
+        p0 = wp.uint64(c0) * PHILOX_M0
+        p1 = wp.uint64(c2) * PHILOX_M1
+        hi0 = wp.uint32(p0 >> wp.uint64(32))
+        lo0 = wp.uint32(p0 & wp.uint64(0xFFFFFFFF))
+        hi1 = wp.uint32(p1 >> wp.uint64(32))
+        lo1 = wp.uint32(p1 & wp.uint64(0xFFFFFFFF))
+        c0 = hi1 ^ c1 ^ k0
+        c1 = lo1
+        c2 = hi0 ^ c3 ^ k1
+        c3 = lo0
+        k0 = k0 + PHILOX_W0
+        k1 = k1 + PHILOX_W1
+    return wp.vec4ui(c0, c1, c2, c3)
+
+
+@wp.func
+def stream_key(particle: wp.int32, seed: wp.uint32) -> wp.vec2ui:
+    """The key of one particle's stream: ``(particle, seed)``."""
+    return wp.vec2ui(wp.uint32(particle), seed)
+
+
+@wp.func
+def step_counter(k: wp.int64, tag: wp.uint32, j: wp.uint32) -> wp.vec4ui:
+    """Counter ``(low32(k), high32(k), tag, j)`` for the int64 index ``k`` (k >= 0)."""
+    ku = wp.uint64(k)
+    return wp.vec4ui(wp.uint32(ku & wp.uint64(0xFFFFFFFF)), wp.uint32(ku >> wp.uint64(32)), tag, j)
+
+
+@wp.func
+def random_bits(key: wp.vec2ui, k: wp.int64, tag: wp.uint32, j: wp.uint32) -> wp.vec4ui:
+    """Philox output for step/draw index ``k``, tag and sub-index ``j``."""
+    return philox4x32_10(step_counter(k, tag, j), key)
+
+
+# ----------------------------------------------------------------------------- uniforms
+
+
+@wp.func
+def uniform_open(r: wp.uint32, like: wp.float32) -> wp.float32:
+    """Uniform in (0, 1) from 23 random bits: ``(m + 1/2) 2^-23``, exact in float32.
+
+    Range ``[2^-24, 1 - 2^-24]``: never 0 (so ``log`` is finite) and never 1.
+    """
+    return (wp.float32(r >> wp.uint32(9)) + wp.float32(0.5)) * wp.float32(1.1920928955078125e-07)
+
+
+@wp.func
+def uniform_open(r: wp.uint32, like: wp.float64) -> wp.float64:  # noqa: F811 - Warp overload
+    """Uniform in (0, 1) from 32 random bits: ``(r + 1/2) 2^-32``, exact in float64."""
+    return (wp.float64(r) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10)
+
+
+@wp.func
+def normal_pair(r0: wp.uint32, r1: wp.uint32, like: Any):
+    """Two independent standard normals from two random words (Box-Muller, both outputs).
+
+    The largest |z| is ``sqrt(-2 ln u_min)``: 5.6 in float32, 6.8 in float64.
+    """
+    u1 = uniform_open(r0, like)
+    u2 = uniform_open(r1, like)
+    rad = wp.sqrt(type(like)(-2.0) * wp.log(u1))
+    phi = type(like)(TWO_PI) * u2
+    return rad * wp.cos(phi), rad * wp.sin(phi)
+
+
+@wp.func
+def exponential(r: wp.uint32, rate: wp.float64) -> wp.float64:
+    """Exponential waiting time with the given rate (> 0), in float64: ``-ln(u) / rate``."""
+    return -wp.log(uniform_open(r, wp.float64(0.0))) / rate
+
+
+# ----------------------------------------------------------------------------- Poisson
+
+
+@wp.func
+def poisson_inversion(u: wp.float64, mu: wp.float64, emu: wp.float64) -> wp.int32:
+    """Poisson(mu) by sequential inversion of one uniform ``u``; ``emu = exp(-mu)``.
+
+    Exact (up to rounding) for ``mu < POISSON_PTRS_MIN``; the common case ``u <= exp(-mu)``
+    (no pulse, probability ``1 - mu`` for small ``mu``) costs one comparison. The loop stops
+    at n = 200 (P(n > 200 | mu < 10) < 1e-180) so rounding of the cumulative sum can never
+    make it run away.
+    """
+    p = emu
+    cdf = emu
+    n = wp.int32(0)
+    while u > cdf and n < 200:
+        n = n + 1
+        p = p * mu / wp.float64(n)
+        cdf = cdf + p
+    return n
+
+
+@wp.func
+def log_factorial(k: wp.int32) -> wp.float64:
+    """``ln(k!) = lgamma(k + 1)`` (Stirling series with upward shift, as NumPy's loggam)."""
+    x = wp.float64(k) + wp.float64(1.0)
+    if x <= wp.float64(2.0):
+        return wp.float64(0.0)
+    n = wp.int32(0)
+    if x < wp.float64(7.0):
+        n = wp.int32(wp.float64(7.0) - x)
+    x0 = x + wp.float64(n)
+    x2 = wp.float64(1.0) / (x0 * x0)
+    gl0 = wp.float64(-1.39243221690590e00)
+    gl0 = gl0 * x2 + wp.float64(1.796443723688307e-01)
+    gl0 = gl0 * x2 + wp.float64(-2.955065359477124e-02)
+    gl0 = gl0 * x2 + wp.float64(6.410256410256410e-03)
+    gl0 = gl0 * x2 + wp.float64(-1.917526917526918e-03)
+    gl0 = gl0 * x2 + wp.float64(8.417508417508418e-04)
+    gl0 = gl0 * x2 + wp.float64(-5.952380952380952e-04)
+    gl0 = gl0 * x2 + wp.float64(7.936507936507937e-04)
+    gl0 = gl0 * x2 + wp.float64(-2.777777777777778e-03)
+    gl0 = gl0 * x2 + wp.float64(8.333333333333333e-02)
+    gl = gl0 / x0 + wp.float64(0.9189385332046727) + (x0 - wp.float64(0.5)) * wp.log(x0) - x0
+    for _i in range(n):
+        x0 = x0 - wp.float64(1.0)
+        gl = gl - wp.log(x0)
+    return gl
+
+
+@wp.func
+def poisson_ptrs(mu: wp.float64, key: wp.vec2ui, k: wp.int64) -> wp.int32:
+    """Poisson(mu) for ``mu >= 10`` by Hoermann's transformed rejection (PTRS, 1993).
+
+    Uniform pairs come from counters ``(k, TAG_POISSON, j)``, two attempts per Philox call;
+    the acceptance rate is above 0.9, so the loop almost always ends at once.
+    """
+    slam = wp.sqrt(mu)
+    loglam = wp.log(mu)
+    b = wp.float64(0.931) + wp.float64(2.53) * slam
+    a = wp.float64(-0.059) + wp.float64(0.02483) * b
+    invalpha = wp.float64(1.1239) + wp.float64(1.1328) / (b - wp.float64(3.4))
+    vr = wp.float64(0.9277) - wp.float64(3.6224) / (b - wp.float64(2.0))
+    one = wp.float64(0.0)
+    result = wp.int32(-1)
+    j = wp.uint32(0)
+    while result < 0:
+        r = random_bits(key, k, TAG_POISSON, j)
+        j = j + wp.uint32(1)
+        for half in range(2):
+            if result < 0:
+                uu = uniform_open(r[2 * half], one) - wp.float64(0.5)
+                v = uniform_open(r[2 * half + 1], one)
+                us = wp.float64(0.5) - wp.abs(uu)
+                kk = wp.int32(wp.floor((wp.float64(2.0) * a / us + b) * uu + mu + wp.float64(0.43)))
+                if us >= wp.float64(0.07) and v <= vr:
+                    result = kk
+                elif kk >= 0 and not (us < wp.float64(0.013) and v > us):
+                    lhs = wp.log(v) + wp.log(invalpha) - wp.log(a / (us * us) + b)
+                    rhs = -mu + wp.float64(kk) * loglam - log_factorial(kk)
+                    if lhs <= rhs:
+                        result = kk
+    return result
+
+
+@wp.func
+def poisson(u: wp.float64, mu: wp.float64, emu: wp.float64, key: wp.vec2ui, k: wp.int64) -> wp.int32:
+    """Poisson(mu) count for any mean: inversion on ``u`` below 10, PTRS (own draws) above."""
+    if mu < POISSON_PTRS_MIN:
+        return poisson_inversion(u, mu, emu)
+    return poisson_ptrs(mu, key, k)
