@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
 
 from .common import add_problem_args, positive_int, print_json, problem_from_args
 
 
 def register(sub) -> None:
     s = sub.add_parser("simulate", help="simulate escapes; print T and optionally archive them")
+    s.error = _one_line_error(s)
     add_problem_args(s, integrator=True)
     r = s.add_argument_group("run")
     r.add_argument("--events", type=int, required=True, help="escapes to record")
@@ -23,6 +26,15 @@ def register(sub) -> None:
     s.set_defaults(func=run)
 
 
+def _one_line_error(parser: argparse.ArgumentParser):
+    """``parser.error`` that prints one line (no usage block) and exits with status 2."""
+
+    def error(message: str):
+        parser.exit(2, f"{parser.prog}: error: {' '.join(str(message).split())}\n")
+
+    return error
+
+
 def run(args: argparse.Namespace) -> int:
     problem = problem_from_args(args)
     events = positive_int("--events", args.events)
@@ -35,9 +47,19 @@ def run(args: argparse.Namespace) -> int:
 
     if args.out is not None:
         archive.check_writable(args.out)
-    result = simulate(problem, events=events, particles=particles, max_steps=max_steps,
-                      device=args.device, seed=args.seed, progress=not args.json)
-    run_id = archive.append_run(args.out, result) if args.out is not None else None
+    # With --json, stdout carries exactly one JSON object: Warp's start-up and module-load
+    # messages go to stderr instead.
+    quiet = contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext()
+    with quiet:
+        result = simulate(problem, events=events, particles=particles, max_steps=max_steps,
+                          device=args.device, seed=args.seed, progress=not args.json)
+    run_id = None
+    if args.out is not None:
+        try:
+            run_id = archive.append_run(args.out, result)
+        except archive.ArchiveError as exc:
+            print(f"escape: error: run not archived: {exc}", file=sys.stderr)
+            return 1
     summary = result.summary()
     if run_id is not None:
         summary["archive"] = {"file": str(args.out), "run": run_id}
