@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 import h5py
 import numpy as np
@@ -502,3 +503,50 @@ def test_parameters(tmp_path):
     assert p["version.h5py"] == h5py.__version__
     archive.append_run(path, make_result(0))
     assert archive.get_parameters(path)["sweep_spec"] == spec
+
+
+_WRITER = textwrap.dedent("""
+    import sys
+    sys.path.insert(0, {tests!r})
+    from test_archive import make_result
+    from escape import archive
+    for i in range(6):
+        archive.append_run({path!r}, make_result({base} + i, n=20000), run_id=f"w{base}-{{i}}")
+""")
+
+
+def test_two_writers_at_once_lose_nothing(tmp_path):
+    # Two processes append to one file at the same time: HDF5's file lock serialises them
+    # (the loser of each race retries), and every run of both arrives complete and intact.
+    path = tmp_path / "a.h5"
+    archive.append_run(path, make_result(0))
+    procs = [subprocess.Popen([sys.executable, "-c", _WRITER.format(tests=os.path.dirname(__file__),
+                                                                    path=str(path), base=base)],
+                              stderr=subprocess.PIPE, text=True) for base in (100, 200)]
+    for p in procs:
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+    expected = ["run-0000"] + [f"w{b}-{i}" for b in (100, 200) for i in range(6)]
+    assert archive.list_runs(path) == sorted(expected)
+    assert archive.list_runs(path, complete_only=False) == sorted(expected)
+    for b in (100, 200):
+        for i in range(6):
+            assert_same_result(make_result(b + i, n=20000), archive.read_run(path, f"w{b}-{i}"))
+
+
+def test_append_waits_for_a_lock_held_by_another_process(tmp_path):
+    path = tmp_path / "a.h5"
+    archive.append_run(path, make_result(0))
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time, h5py\n"
+         f"f = h5py.File({str(path)!r}, 'a')\nprint('locked', flush=True)\ntime.sleep(1.5)\nf.close()"],
+        stdout=subprocess.PIPE, text=True)
+    assert holder.stdout.readline().strip() == "locked"
+    with pytest.raises(OSError, match="lock"):  # a plain open fails while the lock is held ...
+        h5py.File(path, "r").close()
+    t0 = time.monotonic()
+    rid = archive.append_run(path, make_result(1))  # ... append_run waits for it
+    waited = time.monotonic() - t0
+    holder.wait(timeout=30)
+    assert waited > 0.5, waited
+    assert archive.list_runs(path) == ["run-0000", rid]

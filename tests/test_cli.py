@@ -127,3 +127,45 @@ def test_end_to_end_json_and_archive(tmp_path):
     assert np.max(np.abs(k - np.round(k))) < 1e-6
     assert float(back.escape_times.mean()) == pytest.approx(summary["naive_mean"], rel=1e-12)
     assert float(back.escape_times.sum()) <= summary["particle_steps"] * 0.02
+
+
+@pytest.fixture
+def fake_simulate(monkeypatch):
+    """Replace the Warp driver by one that returns a synthetic result and chats on stdout."""
+    pytest.importorskip("escape.simulate")
+    import escape.simulate as sim
+    from escape.result import SimulationResult
+
+    def fake(problem, *, events, particles, max_steps, device, seed, progress):
+        print("Warp 1.x initialized (a message on stdout)")
+        t = np.arange(1, events + 1) * problem.dt
+        steps = int(round(t.sum() / problem.dt)) + 100
+        T = steps * problem.dt / events
+        return SimulationResult(problem=problem, escape_times=t, mean_time=T, stderr=T / math.sqrt(events),
+                                naive_mean=float(t.mean()), events=events, censored=4, particle_steps=steps,
+                                wall_s=0.5, device="cpu", seed=seed, particles=particles or 4)
+
+    monkeypatch.setattr(sim, "simulate", fake)
+
+
+def test_json_stdout_is_one_object_and_archive_matches(tmp_path, capsys, fake_simulate):
+    out = tmp_path / "a.h5"
+    assert run_cli(["simulate", *GOOD, "--json", "--out", str(out), "--seed", "9"]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    assert "initialized" in captured.err  # the driver's chatter went to stderr
+    back = archive.read_run(out, summary["archive"]["run"])
+    assert back.seed == 9 and back.events == 10 and back.mean_time == summary["mean_time"]
+
+
+def test_archive_os_error_is_one_line_exit_1(tmp_path, capsys, fake_simulate, monkeypatch):
+    out = tmp_path / "a.h5"
+
+    def full(path, result, **kw):
+        raise archive.ArchiveError(f"{path}: cannot write run run-0000: [Errno 28] No space left on device")
+
+    monkeypatch.setattr(archive, "append_run", full)
+    assert run_cli(["simulate", *GOOD, "--json", "--out", str(out)]) == 1
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 2 and "initialized" in lines[0]
+    assert "No space left" in lines[1] and str(out) in lines[1]
