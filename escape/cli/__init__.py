@@ -15,7 +15,7 @@ from importlib import import_module
 __all__ = ["main", "build_parser"]
 
 #: Subcommand modules, in the order ``escape --help`` lists them.
-COMMANDS = ("simulate", "action")
+COMMANDS = ("simulate", "action", "sweep", "analyze", "figures")
 
 
 def build_parser() -> argparse.ArgumentParser:

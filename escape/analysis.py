@@ -1,0 +1,282 @@
+"""Analysis of a sweep archive: scaling fits per constrained scan, asymmetry factors, WKB theory.
+
+``analyze(archive_path)`` reads the sweep spec from ``/parameters`` (what ``run_sweep``
+stored), groups the complete runs by the spec's groups and signs, fits
+``log T = S/theta + log Z`` for each (``escape.fit.fit_scaling``), computes the WKB actions
+(all cumulants and the third-cumulant truncation) and the asymmetry factors
+
+- ``Gamma_T^n = T_+/T_- - 1`` from the simulated times at the group's reference ``theta``
+  (from the two fitted lines there when no point sits exactly at it),
+- ``Gamma_S^n = exp((S_+ - S_-)/theta_ref) - 1`` from the fitted actions,
+- ``Gamma_S`` (all cumulants) and ``Gamma_S^3`` from the WKB actions,
+
+and stores everything in ``/analysis/sweep`` (replaced on every rerun).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from .fit import fit_scaling, gamma_S, gamma_T, gamma_T_from_fits
+from .problem import Problem
+
+__all__ = ["analyze", "load_sweep", "wkb_actions", "format_table", "ANALYSIS_NAME", "SIGN_KEYS"]
+
+#: Name of the analysis group under ``/analysis``.
+ANALYSIS_NAME = "sweep"
+#: Keys of the two signs in the results.
+SIGN_KEYS = {1: "plus", -1: "minus"}
+_NAN = float("nan")
+
+
+def load_sweep(archive_path):
+    """The ``Sweep`` whose spec ``run_sweep`` stored in ``/parameters`` of the archive."""
+    from . import archive
+    from .sweep import parse_spec
+
+    try:
+        params = archive.get_parameters(archive_path)
+    except KeyError:
+        params = {}
+    text = params.get("sweep_spec")
+    if not text:
+        raise ValueError(f"{archive_path}: no sweep spec in /parameters (not written by 'escape sweep')")
+    return parse_spec(text, source=f"{archive_path}:/parameters/sweep_spec")
+
+
+def wkb_actions(problem: Problem) -> dict:
+    """WKB actions of ``problem`` for both cumulant modes.
+
+    Returns
+    -------
+    dict
+        ``{"all": {...}, "3": {...}}``, each with ``S``, ``S_over_dU`` (NaN without a
+        solution), ``exists`` and ``status`` (a message if the WKB module is missing or fails).
+    """
+    out = {}
+    try:
+        from . import wkb
+    except ImportError as exc:  # the theory module is optional for the simulation side
+        return {m: {"S": _NAN, "S_over_dU": _NAN, "exists": False, "status": f"no wkb module: {exc}"}
+                for m in ("all", "3")}
+    params = wkb.WKBParams.from_problem(problem)
+    for mode in ("all", "3"):
+        try:
+            r = wkb.action(params, cumulants=mode)
+            ok = bool(r.exists)
+            out[mode] = {"S": float(r.S) if ok else _NAN, "S_over_dU": float(r.S_over_dU) if ok else _NAN,
+                         "exists": ok, "status": str(getattr(r, "status", ""))}
+        except Exception as exc:  # noqa: BLE001 - report, don't abort the whole analysis
+            out[mode] = {"S": _NAN, "S_over_dU": _NAN, "exists": False,
+                         "status": f"error: {type(exc).__name__}: {exc}"}
+    return out
+
+
+def _sign_block(pts, runs, dU):
+    theta = np.array([p.problem.theta for p in pts])
+    T = np.array([runs[p.id].mean_time for p in pts])  # noqa: N806
+    err = np.array([runs[p.id].stderr for p in pts])
+    order = np.argsort(1.0 / theta)
+    pts = [pts[i] for i in order]
+    theta, T, err = theta[order], T[order], err[order]  # noqa: N806
+    fit_mask = np.array([p.fit for p in pts], dtype=bool)
+    block = {
+        "points": {
+            "id": [p.id for p in pts],
+            "theta": theta,
+            "inv_theta": 1.0 / theta,
+            "dU_over_theta": dU / theta,
+            "T": T,
+            "T_err": err,
+            "naive_mean": np.array([runs[p.id].naive_mean for p in pts]),
+            "events": np.array([runs[p.id].events for p in pts], dtype=np.int64),
+            "censored": np.array([runs[p.id].censored for p in pts], dtype=np.int64),
+            "particle_steps": np.array([runs[p.id].particle_steps for p in pts], dtype=np.int64),
+            "wall_s": np.array([runs[p.id].wall_s for p in pts]),
+            "fit": fit_mask,
+        },
+        "escapes": int(sum(runs[p.id].events for p in pts)),
+        "wall_s": float(sum(runs[p.id].wall_s for p in pts)),
+    }
+    ok = fit_mask & np.isfinite(T) & (err > 0)
+    if ok.sum() >= 2 and np.ptp(1.0 / theta[ok]) > 0:
+        f = fit_scaling(theta[ok], T[ok], err[ok])
+        fd = f.to_dict()
+        fd["S_over_dU"] = f.S / dU
+        fd["S_over_dU_err"] = f.S_err / dU
+        fd["cov_logZ_logZ"] = float(f.cov[1, 1])
+        fd["cov_S_S"] = float(f.cov[0, 0])
+        # Residuals of every point (fitted or not) in standard errors: where scaling holds.
+        block["points"]["residual"] = (np.log(T) - f.log_T(theta)) / (err / T)
+        block["fit"] = fd
+        block["_fit"] = f
+    return block
+
+
+def analyze(archive_path, *, write: bool = True, theory: bool = True) -> dict:
+    """Fit every constrained scan of a sweep archive and compute the asymmetry factors.
+
+    Parameters
+    ----------
+    archive_path : str or os.PathLike
+        Archive written by ``run_sweep`` (complete runs only are used; missing points are
+        listed under ``"missing"``).
+    write : bool
+        Store the results in ``/analysis/sweep`` (replacing a previous analysis).
+    theory : bool
+        Compute the WKB actions (all cumulants and third cumulant) of every group and sign.
+
+    Returns
+    -------
+    dict
+        ``{"archive", "sweep", "delta_U", "missing", "groups": {group id: {...}}}``; each group
+        holds ``scan``, ``theta_ref``, the WKB groups (``ratio``, ``current``,
+        ``lam_over_theta``, ``gauss_share``, ``alpha``), per sign (``"plus"``, ``"minus"``) the
+        points (``theta``, ``T``, ``T_err``, ...), the fit (``S``, ``S_err``, ``logZ``,
+        ``S_over_dU``, ``chi2``, ``dof``, ``p_value``, ...) and the theory, and ``gamma``
+        (``gamma_T_n``, ``gamma_T_fit``, ``gamma_S_n`` with ``_err``, ``gamma_S_all``,
+        ``gamma_S_3``).
+    """
+    from . import archive
+
+    sweep = load_sweep(archive_path)
+    complete = set(archive.list_runs(archive_path))
+    runs = {p.id: archive.read_run(archive_path, p.id) for p in sweep.points if p.id in complete}
+    missing = [p.id for p in sweep.points if p.id not in complete]
+    out: dict = {"archive": str(archive_path), "sweep": sweep.name, "missing": missing, "groups": {}}
+    dUs = {p.problem.delta_U for p in sweep.points}
+    out["delta_U"] = float(next(iter(dUs))) if len(dUs) == 1 else _NAN
+    for gid, g in sweep.groups.items():
+        gpts = [p for p in sweep.points if p.group == gid and p.id in runs]
+        allpts = [p for p in sweep.points if p.group == gid]
+        if not allpts:
+            continue
+        ref = allpts[0].problem
+        dU = ref.delta_U
+        wg = ref.wkb_groups
+        res: dict = {"scan": g.scan, "theta_ref": g.theta_ref if g.theta_ref is not None else _NAN,
+                     "description": g.description, "ratio": float(ref.ratio), "current": float(ref.current),
+                     "inv_current": 1.0 / ref.current if ref.current > 0 else _NAN,
+                     "lam_over_theta": float(wg["lam_over_theta"]), "gauss_share": float(wg["gauss_share"]),
+                     "alpha": float(ref.alpha), "delta_U": float(dU),
+                     "points_total": len(allpts), "points_done": len(gpts)}
+        fits = {}
+        for s, key in SIGN_KEYS.items():
+            spts = [p for p in gpts if p.problem.sign == s]
+            sall = [p for p in allpts if p.problem.sign == s]
+            if not sall:
+                continue
+            block = _sign_block(spts, runs, dU) if spts else {"escapes": 0, "wall_s": 0.0}
+            if "_fit" in block:
+                fits[s] = block.pop("_fit")
+            if theory:
+                block["theory"] = wkb_actions(sall[0].problem)
+            res[key] = block
+        res["gamma"] = _gammas(res, fits, g.theta_ref, ref)
+        res["escapes"] = int(sum(res[k].get("escapes", 0) for k in SIGN_KEYS.values() if k in res))
+        res["wall_s"] = float(sum(res[k].get("wall_s", 0.0) for k in SIGN_KEYS.values() if k in res))
+        out["groups"][gid] = res
+    if write:
+        archive.write_analysis(archive_path, ANALYSIS_NAME, _storable(out))
+    return out
+
+
+def _gammas(res: dict, fits: dict, theta_ref, ref: Problem) -> dict:
+    gam = {k: _NAN for k in ("gamma_T_n", "gamma_T_n_err", "gamma_T_fit", "gamma_T_fit_err",
+                             "gamma_S_n", "gamma_S_n_err", "gamma_S_all", "gamma_S_3")}
+    gam["theta_ref"] = _NAN if theta_ref is None else float(theta_ref)
+    gam["gamma_T_n_source"] = "none"
+    if theta_ref is None or "plus" not in res or "minus" not in res:
+        return gam
+    if 1 in fits and -1 in fits:
+        gam["gamma_S_n"], gam["gamma_S_n_err"] = gamma_S(fits[1].S, fits[1].S_err, fits[-1].S,
+                                                         fits[-1].S_err, theta_ref)
+        gam["gamma_T_fit"], gam["gamma_T_fit_err"] = gamma_T_from_fits(fits[1], fits[-1], theta_ref)
+    at = {}
+    for s, key in SIGN_KEYS.items():
+        p = res[key].get("points")
+        if p is None:
+            continue
+        hit = [i for i, th in enumerate(p["theta"]) if math.isclose(th, theta_ref, rel_tol=1e-9)]
+        if hit:
+            at[s] = (p["T"][hit[0]], p["T_err"][hit[0]])
+    if 1 in at and -1 in at:
+        gam["gamma_T_n"], gam["gamma_T_n_err"] = gamma_T(*at[1], *at[-1])
+        gam["gamma_T_n_source"] = "points"
+    elif np.isfinite(gam["gamma_T_fit"]):
+        gam["gamma_T_n"], gam["gamma_T_n_err"] = gam["gamma_T_fit"], gam["gamma_T_fit_err"]
+        gam["gamma_T_n_source"] = "fits"
+    th = {}
+    for mode in ("all", "3"):
+        tp = res["plus"].get("theory", {}).get(mode, {})
+        tm = res["minus"].get("theory", {}).get(mode, {})
+        if tp.get("exists") and tm.get("exists"):
+            th[mode] = math.exp((tp["S"] - tm["S"]) / theta_ref) - 1.0
+        else:
+            th[mode] = _NAN
+    gam["gamma_S_all"], gam["gamma_S_3"] = th["all"], th["3"]
+    return gam
+
+
+def _storable(o):
+    """Mappings of arrays, numbers and strings that ``archive.write_analysis`` accepts."""
+    if isinstance(o, Mapping):
+        return {str(k): _storable(v) for k, v in o.items() if v is not None}
+    if isinstance(o, list):
+        if o and all(isinstance(v, str) for v in o):
+            return o
+        if not o:
+            return np.zeros(0)
+        return np.asarray(o)
+    return o
+
+
+# ==================================================================================== printing
+def _fmt(v, err=None, digits=4) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    if err is None or not math.isfinite(err):
+        return f"{v:.{digits}g}"
+    return f"{v:.{digits}g}+-{err:.2g}"
+
+
+def format_table(result: Mapping) -> str:
+    """The analysis as a plain-text table (what ``escape analyze`` prints)."""
+    lines = [f"archive {result['archive']}  sweep {result['sweep']}  DeltaU = {_fmt(result['delta_U'])}"]
+    if result.get("missing"):
+        lines.append(f"missing points ({len(result['missing'])}): {', '.join(result['missing'][:8])}"
+                     + (" ..." if len(result["missing"]) > 8 else ""))
+    hdr = (f"{'group':<20} {'sign':<5} {'r':>5} {'1/I':>7} {'pts':>4} {'escapes':>9} "
+           f"{'S/dU (fit)':>18} {'S/dU all':>9} {'S/dU 3rd':>9} {'chi2/dof':>10} {'p':>6}")
+    lines += ["", hdr, "-" * len(hdr)]
+    for gid, g in result["groups"].items():
+        for key in ("plus", "minus"):
+            b = g.get(key)
+            if b is None:
+                continue
+            f = b.get("fit", {})
+            th = b.get("theory", {})
+            npts = len(b["points"]["theta"]) if "points" in b else 0
+            chi = f"{f['chi2']:.2f}/{f['dof']}" if f else "-"
+            sign = "+" if key == "plus" else "-"
+            lines.append(
+                f"{gid:<20} {sign:<5} {g['ratio']:>5.2f} {_fmt(g['inv_current']):>7} "
+                f"{npts:>4} {b.get('escapes', 0):>9} "
+                f"{_fmt(f.get('S_over_dU'), f.get('S_over_dU_err')):>18} "
+                f"{_fmt(th.get('all', {}).get('S_over_dU')):>9} {_fmt(th.get('3', {}).get('S_over_dU')):>9} "
+                f"{chi:>10} {_fmt(f.get('p_value'), digits=2):>6}")
+    hdr = (f"{'group':<20} {'theta_ref':>10} {'Gamma_T^n':>18} {'Gamma_S^n':>18} "
+           f"{'Gamma_S all':>12} {'Gamma_S 3rd':>12}")
+    lines += ["", hdr, "-" * len(hdr)]
+    for gid, g in result["groups"].items():
+        gm = g["gamma"]
+        if not math.isfinite(gm.get("theta_ref", _NAN)) or "plus" not in g or "minus" not in g:
+            continue
+        lines.append(f"{gid:<20} {_fmt(gm['theta_ref']):>10} "
+                     f"{_fmt(gm['gamma_T_n'], gm['gamma_T_n_err']):>18} "
+                     f"{_fmt(gm['gamma_S_n'], gm['gamma_S_n_err']):>18} "
+                     f"{_fmt(gm['gamma_S_all']):>12} {_fmt(gm['gamma_S_3']):>12}")
+    return "\n".join(lines)

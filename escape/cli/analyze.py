@@ -1,0 +1,32 @@
+"""``escape analyze ARCHIVE.h5``: scaling fits, asymmetry factors and WKB actions of a sweep."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import print_json
+
+
+def register(sub) -> None:
+    a = sub.add_parser("analyze", help="fit S and log Z per scan, Gamma factors, WKB theory; "
+                                       "stores /analysis in the archive")
+    a.add_argument("archive", help="archive written by 'escape sweep'")
+    a.add_argument("--json", action="store_true", help="print one JSON object")
+    a.add_argument("--no-theory", action="store_true", help="skip the WKB actions")
+    a.add_argument("--no-write", action="store_true", help="do not store /analysis in the archive")
+    a.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ..analysis import analyze, format_table
+
+    if not Path(args.archive).is_file():
+        raise ValueError(f"archive {args.archive} does not exist")
+    result = analyze(args.archive, write=not args.no_write, theory=not args.no_theory)
+    if args.json:
+        print_json(result)
+    else:
+        print(format_table(result))
+    return 0
