@@ -460,10 +460,13 @@ def test_xarray_opens_a_run_group(tmp_path):
     path = tmp_path / "a.h5"
     r = make_result(0, n=500)
     rid = archive.append_run(path, r)
-    ds = xr.open_dataset(path, engine="h5netcdf", group=f"runs/{rid}", phony_dims="access")
-    assert ds["escape_time"].dims == ("event",)
-    np.testing.assert_array_equal(ds["escape_time"].values, r.escape_times)
-    ds.close()
+    with xr.open_dataset(path, engine="h5netcdf", group=f"runs/{rid}") as ds:
+        assert ds["escape_time"].dims == ("event",)
+        np.testing.assert_array_equal(ds["escape_time"].values, r.escape_times)
+        np.testing.assert_array_equal(ds["event"].values, np.arange(500))
+        assert ds.attrs["seed"] == 0 and ds.attrs["problem.D"] == 0.7
+    with xr.open_dataset(path, engine="h5netcdf", group=f"runs/{rid}/summary") as s:
+        assert s.attrs["events"] == 500 and s.attrs["mean_time"] == r.mean_time
 
 
 # ------------------------------------------------------------------------------------ analysis, parameters
