@@ -416,9 +416,13 @@ def spec_from_dict(d: Mapping, *, text: str | None = None, source: str = "<strin
             raise _err(source, where, f"unknown field(s) {sorted(unknown)} "
                                       f"(allowed: {sorted(_POINT_FIELDS)})")
         merged = dict(defaults)
-        # A point's noise replaces the defaults' noise as a whole (either form).
-        if any(k in pd for k in _RAW_NOISE + _GROUP_NOISE):
-            for k in _RAW_NOISE + _GROUP_NOISE:
+        # Noise written in one form (D/lam/rate or theta/ratio/current) at the point drops the
+        # defaults' noise of the other form; within one form the keys merge.
+        if any(k in pd for k in _RAW_NOISE):
+            for k in _GROUP_NOISE:
+                merged.pop(k, None)
+        if any(k in pd for k in _GROUP_NOISE):
+            for k in _RAW_NOISE:
                 merged.pop(k, None)
         merged.update(pd)
         problem = _problem(source, where, merged)
@@ -499,8 +503,19 @@ def estimate_T(problem: Problem, S: float | None = None) -> float:
     return kramers_prefactor(problem.potential, problem.alpha) * math.exp(S / problem.theta) + T_LAG
 
 
-def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | None = None) -> dict:
-    """Estimated particle-steps per point: ``events * estimate_T / dt``.
+def _min_time(problem: Problem) -> float:
+    from .simulate import default_min_time
+
+    return default_min_time(problem)
+
+
+def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | None = None,
+                  default_particles: int = 4096) -> dict:
+    """Estimated particle-steps per point: ``max(events * T_est, particles * min_time) / dt``.
+
+    ``T_est = estimate_T(problem, S)``; ``min_time`` is the simulator's start-up-transient
+    rule (every particle runs at least that long), ``particles`` the point's or
+    ``default_particles`` (the simulator's CPU default).
 
     Parameters
     ----------
@@ -522,7 +537,8 @@ def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | N
         key = (p.group, p.problem.sign) if p.group is not None else (p.id,)
         if key not in cache:
             cache[key] = action(p.problem)
-        steps = p.events * estimate_T(p.problem, cache[key]) / p.problem.dt
+        n = p.particles or default_particles
+        steps = max(p.events * estimate_T(p.problem, cache[key]), n * _min_time(p.problem)) / p.problem.dt
         out["points"][p.id] = steps
         out["groups"][p.group] = out["groups"].get(p.group, 0.0) + steps
         out["total"] += steps

@@ -1,0 +1,374 @@
+"""Sweep specs (validation, generators, seeds) and the sweep runner on the real simulator (CPU)."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from escape import archive
+from escape.analysis import analyze
+from escape.problem import Problem
+from escape.sweep import (
+    build_spec,
+    estimate_cost,
+    fig2_scan,
+    gauss_scan,
+    load_spec,
+    paper_quick_spec,
+    paper_spec,
+    parse_spec,
+    point_seed,
+    poisson_scan,
+    ratio_scan,
+    run_sweep,
+    spec_from_dict,
+    to_toml,
+)
+
+DU = 0.0017
+
+
+def fake_action(p: Problem) -> float:
+    """A sign- and ratio-dependent stand-in for the WKB action (grids differ per sign)."""
+    return 2 * p.alpha * p.delta_U * (1.0 - 0.2 * p.sign * p.ratio)
+
+
+# ------------------------------------------------------------------------------ generators
+def _constants(p: Problem) -> tuple:
+    """The paper's constants C1..C4 (its Eq. 21): alpha D/theta, lam Lambda, lam/theta, theta Lambda."""
+    return (p.alpha * p.D / p.theta, p.lam * p.rate, p.lam / p.theta, p.theta * p.rate)
+
+
+@pytest.mark.parametrize("which", ["fig2", "ratio", "poisson", "gauss"])
+def test_generated_scans_are_constrained(which):
+    if which == "fig2":
+        parts = fig2_scan(events=100, exponents=(1.0, 2.0, 4.0, 8.0), action=fake_action)
+    elif which == "ratio":
+        parts = ratio_scan(events=100, exponents=(2.0, 3.5, 5.0), action=fake_action)
+    elif which == "poisson":
+        parts = poisson_scan(events=100, exponents=(2.0, 3.5, 5.0), inv_currents=(1.0, 20.0, 100.0),
+                             action=fake_action)
+    else:
+        parts = gauss_scan(events=100, exponents=(2.0, 3.0, 4.0), action=fake_action)
+    sweep = spec_from_dict(build_spec("t", 1, [parts]))
+    # Through TOML and back: the problems are the same to the last bit.
+    again = parse_spec(to_toml(build_spec("t", 1, [parts])))
+    assert [p.problem for p in again.points] == [p.problem for p in sweep.points]
+    by = {}
+    for p in sweep.points:
+        by.setdefault((p.group, p.problem.sign), []).append(p.problem)
+    assert len(by) >= 2 if which != "gauss" else len(by) == 1
+    for (gid, _sign), probs in by.items():
+        assert len(probs) >= 3
+        c0 = _constants(probs[0])
+        thetas = [q.theta for q in probs]
+        assert max(thetas) / min(thetas) > 1.4  # theta really varies
+        for q in probs[1:]:
+            for a, b in zip(c0, _constants(q), strict=True):
+                assert a == pytest.approx(b, rel=1e-12, abs=1e-300)
+        # The exponents S_s/theta of the grid are the requested ones (reference point aside).
+        S = fake_action(probs[0])
+        e = sorted(S / q.theta for q in probs)
+        if which == "ratio":
+            g = sweep.groups[gid]
+            assert g.theta_ref == 0.00042
+            # I = r theta0 / lam0, lam/theta = 0.0084/0.00042 = 20 for every r.
+            assert probs[0].current == pytest.approx(probs[0].ratio / 20, rel=1e-12)
+            if probs[0].ratio > 0:
+                assert probs[0].lam / probs[0].theta == pytest.approx(20.0, rel=1e-12)
+            assert e[0] == pytest.approx(2.0, rel=1e-12) and e[-1] == pytest.approx(5.0, rel=1e-12)
+        if which == "poisson":
+            assert probs[0].ratio == 1.0 and probs[0].D == 0.0
+            inv = sweep.groups[gid].meta["inv_current"]
+            assert probs[0].lam / probs[0].theta == pytest.approx(inv, rel=1e-12)
+        if which == "fig2":
+            assert probs[0].ratio == pytest.approx(0.3, rel=1e-12)
+            assert probs[0].current == pytest.approx(0.015, rel=1e-12)
+
+
+def test_reference_points_sit_at_theta_ref_for_both_signs():
+    groups, pts = ratio_scan(events=10, exponents=(2.0, 3.0), ratios=(0.5,), action=fake_action)
+    sw = spec_from_dict(build_spec("t", 1, [(groups, pts)]))
+    refs = [p for p in sw.points if math.isclose(p.problem.theta, 0.00042, rel_tol=1e-12)]
+    assert sorted(p.problem.sign for p in refs) == [-1, 1]
+    # Reference exponents S/theta_ref = 4.05 * (1 -+ 0.1) lie outside [2, 3]: shown, not fitted.
+    assert not any(p.fit for p in refs)
+
+
+def test_paper_specs_on_disk_match_generators_and_cost():
+    root = Path(__file__).resolve().parents[1] / "scripts"
+    full, quick = load_spec(root / "paper.toml"), load_spec(root / "paper_quick.toml")
+    assert min(p.events for p in full.points) >= 20000
+    assert {g.scan for g in full.groups.values()} == {"fig2", "ratio", "poisson"}
+    assert "gauss" in {g.scan for g in quick.groups.values()}
+    # All seeds distinct (uint32 collisions among ~400 ids would have probability ~2e-5).
+    for sw in (full, quick):
+        seeds = [p.seed for p in sw.points]
+        assert len(set(seeds)) == len(seeds)
+    # The quick spec's estimated cost fits the 10-minute CPU budget at a pessimistic 1e7 steps/s.
+    assert estimate_cost(quick)["total"] < 600 * 1e7
+
+
+def test_generators_are_deterministic():
+    a = to_toml(paper_quick_spec(action=fake_action))
+    b = to_toml(paper_quick_spec(action=fake_action))
+    assert a == b
+    full = spec_from_dict(paper_spec(action=fake_action))
+    assert len(full) > 100
+
+
+# ------------------------------------------------------------------------------ validation
+GOOD = """format = 1
+[sweep]
+name = "v"
+seed = 3
+[defaults]
+events = 100
+ratio = 0.3
+current = 0.015
+[groups.g]
+scan = "fig2"
+theta_ref = 0.0012
+[[points]]
+id = "a"
+group = "g"
+sign = "+"
+theta = 0.0017
+[[points]]
+id = "b"
+group = "g"
+sign = "-"
+theta = 0.0012
+"""
+
+
+def test_good_spec_parses():
+    sw = parse_spec(GOOD)
+    assert sw.ids() == ["a", "b"] and sw.seed == 3
+    a = sw.point("a").problem
+    assert (a.theta, a.ratio, a.current, a.sign) == pytest.approx((0.0017, 0.3, 0.015, 1), rel=1e-14)
+
+
+@pytest.mark.parametrize("old,new,match", [
+    ('theta = 0.0017', 'theta = 0.0017 x', r"TOML syntax error.*line 16"),
+    ('theta = 0.0017', 'thetaa = 0.0017', r"point 'a' \(#1\): unknown field.*'thetaa'"),
+    ('theta = 0.0017', 'theta = -0.0017', r"point 'a' \(#1\): field 'theta'"),
+    ('theta = 0.0017', 'theta = "big"', r"point 'a' \(#1\): field 'theta'"),
+    ('theta = 0.0012', 'theta = 0.0012\nratio = 1.5', r"point 'b' \(#2\): field 'ratio'"),
+    ('sign = "+"', 'sign = "up"', r"point 'a' \(#1\): field 'sign'"),
+    ('sign = "+"\n', '', r"point 'a' \(#1\): field 'sign' is missing"),
+    ('events = 100', 'events = 0', r"point 'a' \(#1\): field 'events'"),
+    ('events = 100', 'events = 2.5', r"field 'events' must be an integer"),
+    ('id = "b"', 'id = "a"', r"point 'a' \(#2\): field 'id': duplicate"),
+    ('id = "b"', 'id = "x/y"', r"field 'id'"),
+    ('group = "g"\nsign = "-"', 'group = "h"\nsign = "-"', r"point 'b' \(#2\): field 'group': 'h'"),
+    ('theta = 0.0012', 'theta = 0.0012\ncurrent = 0.02', r"group 'g'.*not a constrained theta scan: "
+                                                        r"lam_over_theta"),
+    ('theta = 0.0012', 'theta = 0.0012\nD = 1.0', r"point 'b' \(#2\): give the noise either"),
+    ('theta = 0.0012', 'theta = 0.0012\npotential = {name = "quartic"}', r"field 'potential'"),
+    ('theta = 0.0012', 'theta = 0.0012\npotential = {name = "cubic", c = 1}', r"field 'potential'"),
+    ('theta = 0.0012', 'theta = 0.0012\ndt = 0.9', r"point 'b' \(#2\): field 'dt'"),
+    ('theta = 0.0012', 'theta = 0.0012\nparticles = -4', r"field 'particles'"),
+    ('theta = 0.0012', 'theta = 0.0012\nfit = "yes"', r"field 'fit'"),
+    ('theta = 0.0012', 'theta = 0.0012\nscheme = "euler"', r"field 'scheme'"),
+    ('seed = 3', 'seed = -3', r"\[sweep\]: field 'seed'"),
+    ('scan = "fig2"', 'scan = 4', r"group 'g': field 'scan'"),
+    ('theta_ref = 0.0012', 'theta_ref = 0', r"group 'g': field 'theta_ref'"),
+    ('events = 100', 'events = 100\nbogus = 1', r"\[defaults\]: unknown field.*'bogus'"),
+])
+def test_validation_errors_name_the_point_and_field(old, new, match):
+    assert old in GOOD
+    with pytest.raises(ValueError, match=match):
+        parse_spec(GOOD.replace(old, new, 1), source="s.toml")
+
+
+def test_validation_error_names_the_file(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text(GOOD.replace("events = 100", "events = 0"))
+    with pytest.raises(ValueError, match=r"bad\.toml: point 'a'"):
+        load_spec(p)
+
+
+# ------------------------------------------------------------------------------ seeds
+def test_point_seeds_are_stable_distinct_and_local():
+    # Regression values: changing the derivation would silently change every archived sweep.
+    assert point_seed(0, "a") == 3327331908
+    assert point_seed(20120417, "gauss-p00") == 4194827464
+    assert point_seed(1, "a") != point_seed(0, "a")
+    ids = [f"p{k:04d}" for k in range(2000)]
+    seeds = {point_seed(5, i) for i in ids}
+    assert len(seeds) == len(ids)
+    assert all(0 <= s < 2**32 for s in seeds)
+    sw = parse_spec(GOOD)
+    # A point's seed depends on the sweep seed and its id only: not on the other points.
+    assert sw.subset(["b"]).point("b").seed == sw.point("b").seed == point_seed(3, "b")
+    other = parse_spec(GOOD.replace('id = "a"', 'id = "zz"'))
+    assert other.point("b").seed == sw.point("b").seed
+
+
+# ------------------------------------------------------------------------------ running (real simulator)
+TINY = """format = 1
+[sweep]
+name = "tiny"
+seed = 11
+[defaults]
+particles = 16
+ratio = 0.3
+current = 0.015
+[groups.g]
+scan = "fig2"
+theta_ref = 0.0012
+{points}
+"""
+
+
+def _tiny(events=(150, 150, 150), signs=("+", "+", "-"), thetas=(0.0017, 0.0012, 0.0012)):
+    pts = []
+    for k, (ev, s, th) in enumerate(zip(events, signs, thetas, strict=True)):
+        pts.append(f'[[points]]\nid = "pt{k}"\ngroup = "g"\nsign = "{s}"\ntheta = {th!r}\nevents = {ev}\n')
+    return TINY.format(points="\n".join(pts))
+
+
+def _times(path, run_id):
+    with h5py.File(path, "r") as f:
+        g = f["runs"][run_id]
+        return g["escape_time"][()], g.attrs["uuid"]
+
+
+@pytest.fixture(autouse=True)
+def _warp_cache(monkeypatch):
+    monkeypatch.setenv("WARP_CACHE_PATH", os.environ.get("WARP_CACHE_PATH", "/tmp/warpcache-sweep"))
+
+
+def test_tiny_sweep_into_archive(tmp_path):
+    text = _tiny()
+    sw = parse_spec(text, source="tiny.toml")
+    out = tmp_path / "a.h5"
+    rep = run_sweep(sw, out, device="cpu", progress=False)
+    assert rep.ran == ["pt0", "pt1", "pt2"] and rep.skipped == []
+    assert archive.list_runs(out) == ["pt0", "pt1", "pt2"]
+    params = archive.get_parameters(out)
+    assert params["sweep_spec"] == text  # verbatim
+    assert params["sweep_digest"] == sw.digest()
+    attrs = archive.run_attrs(out, "pt1")
+    assert attrs["seed"] == sw.point("pt1").seed and attrs["sweep.group"] == "g"
+    for p in sw.points:
+        r = archive.read_run(out, p.id)
+        assert r.problem == p.problem and r.events >= p.events
+        # tiny barrier DeltaU/theta = 1.0 and 1.4: T of order Z e^(dU/theta) ~ 100-150.
+        assert 40 < r.mean_time < 400
+    # Refuses to overwrite an archive that holds points; resume is a no-op here.
+    with pytest.raises(ValueError, match="already holds 3 run"):
+        run_sweep(sw, out, device="cpu", progress=False)
+    rep = run_sweep(sw, out, device="cpu", progress=False, resume=True)
+    assert rep.ran == [] and rep.skipped == ["pt0", "pt1", "pt2"]
+    # A different spec cannot resume it.
+    with pytest.raises(ValueError, match="another sweep spec"):
+        run_sweep(parse_spec(_tiny(events=(150, 150, 151))), out, device="cpu", progress=False, resume=True)
+    # Any point reruns alone identically (its seed depends on the sweep seed and its id only).
+    alone = tmp_path / "alone.h5"
+    run_sweep(sw.subset(["pt2"]), alone, device="cpu", progress=False)
+    np.testing.assert_array_equal(_times(alone, "pt2")[0], _times(out, "pt2")[0])
+
+    res = analyze(out, theory=False)
+    g = res["groups"]["g"]
+    r0 = archive.read_run(out, "pt0")
+    assert g["plus"]["points"]["T"][0] == r0.mean_time  # sorted by 1/theta: pt0 first
+    assert g["plus"]["fit"]["dof"] == 0 and "fit" not in g["minus"]
+    gm = g["gamma"]
+    t_p, t_m = archive.read_run(out, "pt1"), archive.read_run(out, "pt2")
+    assert gm["gamma_T_n_source"] == "points"
+    assert gm["gamma_T_n"] == pytest.approx(t_p.mean_time / t_m.mean_time - 1, rel=1e-12)
+    stored = archive.read_analysis(out, "sweep")
+    assert stored["groups"]["g"]["gamma"]["gamma_T_n"] == pytest.approx(gm["gamma_T_n"], rel=1e-15)
+    analyze(out, theory=False)  # a rerun replaces the group
+    assert archive.read_analysis(out, "sweep")["sweep"] == "tiny"
+
+
+def test_executor_runs_points_through_shards(tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    sw = parse_spec(_tiny())
+    out = tmp_path / "x.h5"
+    with ThreadPoolExecutor(max_workers=1) as ex:
+        rep = run_sweep(sw, out, device="cpu", progress=False, executor=ex)
+    assert sorted(rep.ran) == ["pt0", "pt1", "pt2"]
+    assert archive.list_runs(out) == ["pt0", "pt1", "pt2"]
+    assert not Path(str(out) + ".shards").exists()
+    serial = tmp_path / "s.h5"
+    run_sweep(sw.subset(["pt1"]), serial, device="cpu", progress=False)
+    np.testing.assert_array_equal(_times(out, "pt1")[0], _times(serial, "pt1")[0])
+
+
+def test_killed_sweep_resumes_to_complete_archive_with_finished_points_unchanged(tmp_path):
+    """SIGKILL after the first point is archived; --resume completes; finished runs are untouched."""
+    spec = tmp_path / "k.toml"
+    # First point small; the others large enough (~1-3 s each on the CPU) to be killed among.
+    spec.write_text(_tiny(events=(150, 20000, 20000, 20000), signs=("+", "+", "-", "-"),
+                          thetas=(0.0017, 0.0012, 0.0012, 0.0017)))
+    out = tmp_path / "k.h5"
+    cmd = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())",
+           "sweep", str(spec), "--out", str(out), "--device", "cpu", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    done: list = []
+    t0 = time.time()
+    try:
+        while time.time() - t0 < 120 and proc.poll() is None:
+            if out.exists():
+                try:
+                    done = archive.list_runs(out)
+                except (OSError, ValueError):
+                    done = []
+                if done:
+                    break
+            time.sleep(0.02)
+        assert proc.poll() is None, "the sweep finished before it could be killed: make points larger"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == -signal.SIGKILL
+    before = {rid: _times(out, rid) for rid in archive.list_runs(out)}
+    assert 1 <= len(before) < 4
+    assert "pt0" in before
+    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert f"{4 - len(before)} point(s) run, {len(before)} already complete" in r.stdout
+    assert archive.list_runs(out) == ["pt0", "pt1", "pt2", "pt3"]
+    for rid, (times, uid) in before.items():
+        t2, uid2 = _times(out, rid)
+        assert uid2 == uid  # the same group, not rewritten
+        assert t2.dtype == times.dtype and t2.tobytes() == times.tobytes()  # bit-identical
+
+
+def test_cli_sweep_errors_are_one_line(tmp_path):
+    spec = tmp_path / "bad.toml"
+    spec.write_text(GOOD.replace("events = 100", "events = -1"))
+    cmd = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())",
+           "sweep", str(spec), "--out", str(tmp_path / "o.h5")]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0 and "field 'events'" in r.stderr
+    assert not (tmp_path / "o.h5").exists()
+
+
+def test_cost_estimate_model():
+    sw = parse_spec(GOOD)
+    c = estimate_cost(sw, action=lambda p: DU)
+    p = sw.point("a").problem
+    # Kramers prefactor of the paper's cubic at alpha = 0.5 is about 32 (DESIGN.md numbers).
+    from escape.sweep import kramers_prefactor
+
+    z = kramers_prefactor(p.potential, p.alpha)
+    assert z == pytest.approx(32.1, rel=0.01)
+    assert c["points"]["a"] >= 100 * (z * math.exp(DU / 0.0017) + 25.0) / 0.01 * (1 - 1e-12)
+    json.dumps(c)
