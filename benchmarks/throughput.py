@@ -1,0 +1,178 @@
+"""Throughput of the escape kernel against the same scheme in NumPy and PyTorch.
+
+At the paper's Fig. 2 parameters (``r = 0.3``, ``I = 0.015``, ``DeltaU/theta = 4``, cubic,
+``alpha = 0.5``, default ``dt``) this measures particle-steps/s and escapes/s of
+``EscapeSimulation.step`` (counter-based RNG and event recording on) for both shot-noise
+schemes and both precisions, after a warm-up launch, over several repetitions (median and
+min-max spread); then the ``count`` scheme written as a user would: vectorised NumPy on the
+CPU and, where PyTorch is installed, elementwise PyTorch and ``torch.compile`` on the GPU.
+
+    python benchmarks/throughput.py --device cuda --out throughput.json
+    python benchmarks/throughput.py --device cpu
+
+Prints a table and writes JSON (``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+from baselines import numpy_run, torch_run  # noqa: E402
+
+from escape import Problem  # noqa: E402
+from escape.potential import Cubic  # noqa: E402
+
+
+def fig2_problem(scheme: str = "count", precision: str = "float32") -> Problem:
+    theta = Cubic().delta_U / 4.0
+    return Problem.from_groups(theta, 0.3, 0.015, sign=1, scheme=scheme, precision=precision)
+
+
+def _stats(samples: list[dict]) -> dict:
+    rates = [s["particle_steps"] / s["wall_s"] for s in samples]
+    esc = [s["escapes"] / s["wall_s"] for s in samples]
+    return {
+        "steps_per_s": statistics.median(rates),
+        "steps_per_s_min": min(rates),
+        "steps_per_s_max": max(rates),
+        "escapes_per_s": statistics.median(esc),
+        "reps": len(samples),
+        "samples": samples,
+    }
+
+
+def bench_warp(problem: Problem, device: str, particles: int, steps: int, reps: int,
+               chunks: int | None = None, graph: bool = False) -> dict:
+    import warp as wp
+
+    from escape.simulate import EscapeSimulation, resolve_device
+
+    dev = resolve_device(device)
+    sim = EscapeSimulation(problem, particles=particles, device=dev, seed=1, steps_per_launch=steps,
+                           chunks=chunks)
+    try:
+        sim.step()  # warm-up: module load, first launch
+        sim.drain()
+        samples = []
+        for _ in range(reps):
+            wp.synchronize_device(dev)
+            t0 = time.perf_counter()
+            got = sim.step()
+            wp.synchronize_device(dev)
+            wall = time.perf_counter() - t0
+            sim.drain()
+            samples.append({"wall_s": wall, "particle_steps": particles * steps, "escapes": got})
+        out = _stats(samples)
+        out["chunks"] = len(sim.chunks)
+    finally:
+        sim.close()
+    out.update(device=dev, particles=particles, steps_per_launch=steps)
+    return out
+
+
+def bench_numpy(problem: Problem, particles: int, steps: int, reps: int) -> dict:
+    samples = [numpy_run(problem, particles, steps, seed=i) for i in range(reps)]
+    out = _stats(samples)
+    out.update(particles=particles, steps=steps)
+    return out
+
+
+def bench_torch(problem: Problem, particles: int, steps: int, reps: int, compile: bool) -> dict:
+    samples = [torch_run(problem, particles, steps, seed=i, compile=compile) for i in range(reps)]
+    out = _stats(samples)
+    out.update(particles=particles, steps=steps, compile=compile)
+    return out
+
+
+def device_description(device: str) -> str:
+    import warp as wp
+
+    from escape.simulate import resolve_device
+
+    d = wp.get_device(resolve_device(device))
+    if d.is_cuda:
+        return f"{d.name} ({d.alias})"
+    return f"cpu: {platform.processor() or platform.machine()}, {os.cpu_count()} logical cores"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--particles", type=int, default=None, help="default: 2^20 CUDA, 2^14 CPU")
+    ap.add_argument("--steps", type=int, default=None, help="steps per launch (default 2000 CUDA, 400 CPU)")
+    ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--chunks", type=int, default=None, help="CPU threads (default: cores)")
+    ap.add_argument("--schemes", default="count,exact")
+    ap.add_argument("--precisions", default="float32,float64")
+    ap.add_argument("--skip-baselines", action="store_true")
+    ap.add_argument("--baseline-particles", type=int, default=None)
+    ap.add_argument("--baseline-steps", type=int, default=200)
+    ap.add_argument("--out", default=None, help="write JSON here")
+    args = ap.parse_args(argv)
+
+    import numpy as np
+    import warp as wp
+
+    from escape.simulate import resolve_device
+
+    dev = resolve_device(args.device)
+    cuda = dev != "cpu"
+    particles = args.particles or (1 << 20 if cuda else 1 << 14)
+    steps = args.steps or (2000 if cuda else 400)
+    report = {
+        "device": device_description(dev),
+        "warp": wp.config.version,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+        "problem": fig2_problem().to_dict(),
+        "warp_runs": [],
+        "baselines": [],
+        "command": " ".join([os.path.basename(sys.argv[0])] + (argv if argv is not None else sys.argv[1:])),
+    }
+    rows = []
+    for scheme in args.schemes.split(","):
+        for prec in args.precisions.split(","):
+            r = bench_warp(fig2_problem(scheme, prec), dev, particles, steps, args.reps, args.chunks)
+            r.update(scheme=scheme, precision=prec)
+            report["warp_runs"].append(r)
+            rows.append((f"warp {scheme} {prec}", r))
+    if not args.skip_baselines:
+        bp = args.baseline_particles or (1 << 20 if cuda else 1 << 16)
+        npp = min(bp, 1 << 16)
+        r = bench_numpy(fig2_problem(), npp, args.baseline_steps, 3)
+        r.update(name="numpy count float32 (cpu)")
+        report["baselines"].append(r)
+        rows.append((r["name"], r))
+        try:
+            import torch
+        except ImportError:
+            torch = None
+        if torch is not None and torch.cuda.is_available() and cuda:
+            report["torch"] = torch.__version__
+            for comp in (False, True):
+                r = bench_torch(fig2_problem(), bp, args.baseline_steps, 3, comp)
+                r.update(name=f"torch{' compile' if comp else ''} count float32 (cuda)")
+                report["baselines"].append(r)
+                rows.append((r["name"], r))
+    print(f"device: {report['device']}   warp {report['warp']}   particles {particles}   "
+          f"steps/launch {steps}")
+    print(f"{'variant':34s} {'steps/s (median)':>17s} {'min':>10s} {'max':>10s} {'escapes/s':>10s}")
+    for name, r in rows:
+        print(f"{name:34s} {r['steps_per_s']:17.3e} {r['steps_per_s_min']:10.3e} "
+              f"{r['steps_per_s_max']:10.3e} {r['escapes_per_s']:10.3e}")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(report, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
