@@ -1,0 +1,211 @@
+"""Stochastic Heun step with Gaussian and shot noise, checked on the linear oscillator.
+
+``x'' + alpha x' + w^2 x = sqrt(alpha D) xi + s (zeta - I)`` has stationary cumulants given
+by Campbell's theorem, ``kappa_n = s^n Lambda lam^n int_0^inf h(t)^n dt`` (``h``: impulse
+response of x or y; the Gaussian part adds ``alpha D int h^2`` to n = 2):
+
+    var x = theta / (2 alpha w^2)           var y = theta / (2 alpha)        <x y> = 0
+    kappa3(x) = s lam^3 Lambda 2 / (3 w^2 (w^2 + 2 alpha^2))
+    kappa3(y) = s lam^3 Lambda 2 alpha / (3 (w^2 + 2 alpha^2))
+    kappa4(x) = 3 lam^4 Lambda / (4 alpha w^2 (3 alpha^2 + 4 w^2))
+    kappa4(y) = 3 lam^4 Lambda (alpha^2 + w^2) / (4 alpha (3 alpha^2 + 4 w^2))
+
+``test_campbell_closed_forms`` derives them with sympy. The simulations run the escape
+kernels' own step functions (harmonic test potential, kind 2) for an ensemble of independent
+particles, each averaging power sums over a long stationary window on the time grid (never
+"just after a pulse"). Error bars: jackknife over 64 groups of particles (independent by
+construction), so time correlation along a trajectory is accounted for. A check passes when
+``|estimate - exact| < Z * stderr`` with ``Z = 4.5`` (about 40 checks per device: a false
+alarm rate of ~3e-4 for the fixed seeds used; a real defect, e.g. a wrong sign or a lost
+factor of a cumulant, is tens of standard errors).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+import warp as wp
+from escape.kernels import escape_kernel as ek
+
+from escape import Cubic, Washboard
+from escape.simulate import stationary_moments
+
+Z = 4.5
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def closed_forms(w2: float, alpha: float, D: float, lam: float, rate: float, sign: int) -> dict:
+    """Exact stationary cumulants of the linear oscillator (see the module docstring)."""
+    a = alpha
+    theta = a * D + lam**2 * rate
+    return {
+        "mean_x": 0.0,
+        "var_x": theta / (2 * a * w2),
+        "k3_x": sign * lam**3 * rate * 2 / (3 * w2 * (w2 + 2 * a * a)),
+        "k4_x": 3 * lam**4 * rate / (4 * a * w2 * (3 * a * a + 4 * w2)),
+        "var_y": theta / (2 * a),
+        "k3_y": sign * lam**3 * rate * 2 * a / (3 * (w2 + 2 * a * a)),
+        "k4_y": 3 * lam**4 * rate * (a * a + w2) / (4 * a * (3 * a * a + 4 * w2)),
+        "cov_xy": 0.0,
+    }
+
+
+def _cumulants(m: np.ndarray) -> dict:
+    """Pooled cumulants from per-particle averages of power sums (columns as stationary_moments)."""
+    mx = m[:, 0:4].mean(axis=0)
+    my = m[:, 4:8].mean(axis=0)
+    mxy = m[:, 8].mean()
+
+    def k(mo):
+        m1, m2, m3, m4 = mo
+        k2 = m2 - m1**2
+        k3 = m3 - 3 * m1 * m2 + 2 * m1**3
+        k4 = m4 - 4 * m3 * m1 - 3 * m2**2 + 12 * m2 * m1**2 - 6 * m1**4
+        return m1, k2, k3, k4
+
+    x1, x2, x3, x4 = k(mx)
+    y1, y2, y3, y4 = k(my)
+    return {"mean_x": x1, "var_x": x2, "k3_x": x3, "k4_x": x4, "mean_y": y1, "var_y": y2,
+            "k3_y": y3, "k4_y": y4, "cov_xy": mxy - x1 * y1}
+
+
+def cumulants_with_errors(m: np.ndarray, groups: int = 64) -> tuple[dict, dict]:
+    """Cumulants and their jackknife standard errors over ``groups`` groups of particles."""
+    full = _cumulants(m)
+    g = np.arange(len(m)) % groups
+    loo = [_cumulants(m[g != i]) for i in range(groups)]
+    se = {}
+    for key in full:
+        v = np.array([d[key] for d in loo])
+        se[key] = math.sqrt((groups - 1) / groups * ((v - v.mean()) ** 2).sum())
+    return full, se
+
+
+# ----------------------------------------------------------------------------- closed forms
+
+
+def test_campbell_closed_forms():
+    """Campbell integrals of h_x^n, h_y^n (n = 2, 3, 4) equal the closed forms above.
+
+    ``h_x = (e^{r1 t} - e^{r2 t}) / (r1 - r2)``, ``h_y = h_x'``, with ``r1, r2`` the roots of
+    ``r^2 + alpha r + w^2``; ``int_0^inf e^{(k r1 + (n-k) r2) t} dt = -1 / (k r1 + (n-k) r2)``.
+    """
+    a, w = sp.symbols("alpha omega", positive=True)
+    r1, r2 = sp.symbols("r1 r2")
+
+    def campbell(n, deriv):
+        c1, c2 = (r1, r2) if deriv else (1, 1)
+        tot = 0
+        for k in range(n + 1):
+            tot += sp.binomial(n, k) * c1**k * (-c2) ** (n - k) * (-1) / (k * r1 + (n - k) * r2)
+        return tot / (r1 - r2) ** n
+
+    q = sp.sqrt(a**2 / 4 - w**2)
+    roots = {r1: -a / 2 + q, r2: -a / 2 - q}
+    expected = {
+        ("x", 2): 1 / (2 * a * w**2),
+        ("y", 2): 1 / (2 * a),
+        ("x", 3): 2 / (3 * w**2 * (w**2 + 2 * a**2)),
+        ("y", 3): 2 * a / (3 * (w**2 + 2 * a**2)),
+        ("x", 4): 3 / (4 * a * w**2 * (3 * a**2 + 4 * w**2)),
+        ("y", 4): 3 * (a**2 + w**2) / (4 * a * (3 * a**2 + 4 * w**2)),
+    }
+    for (var, n), form in expected.items():
+        got = sp.simplify(sp.radsimp(campbell(n, var == "y").subs(roots)))
+        assert sp.simplify(got - form) == 0, (var, n, got)
+
+
+# ----------------------------------------------------------------------------- twin test
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_device_dU_matches_host(device, precision):  # noqa: N802
+    """kernels/potentials.py's U' is the twin of escape.potential's dU for every kind."""
+    T = {"float32": wp.float32, "float64": wp.float64}[precision]
+    npT = np.float32 if precision == "float32" else np.float64
+    rtol = 1e-6 if precision == "float32" else 1e-13
+    cases = [(Cubic(), np.linspace(-0.5, 0.5, 101)), (Cubic(1.0, 1.0), np.linspace(-3, 3, 101)),
+             (Washboard(), np.linspace(-4, 4, 101)), (Washboard(0.3), np.linspace(-4, 4, 101))]
+    for pot, xs in cases:
+        p0, p1 = pot.params
+        out = wp.zeros(len(xs), dtype=T, device=device)
+        wp.launch(ek.OVERLOADS[T]["dU"], len(xs), device=device,
+                  inputs=[pot.kind, T(p0), T(p1), wp.array(xs.astype(npT), dtype=T, device=device), out])
+        ref = pot.dU(xs.astype(npT).astype(np.float64))
+        scale = np.max(np.abs(ref)) + max(abs(p0), abs(p1))
+        np.testing.assert_allclose(out.numpy(), ref, rtol=0, atol=rtol * scale * 10)
+    # kind 2 (harmonic, test only): U' = p0 x
+    xs = np.linspace(-2, 2, 11)
+    out = wp.zeros(len(xs), dtype=T, device=device)
+    wp.launch(ek.OVERLOADS[T]["dU"], len(xs), device=device,
+              inputs=[2, T(2.5), T(0.0), wp.array(xs.astype(npT), dtype=T, device=device), out])
+    np.testing.assert_allclose(out.numpy(), 2.5 * xs, rtol=rtol * 10)
+
+
+# ----------------------------------------------------------------------------- Campbell
+
+
+# alpha = 1, w = 1: relaxation rate alpha/2 = 0.5, so t_burn = 20 leaves e^-10 of the start.
+# lam = 0.5, Lambda = 4 (I = 2), alpha D = 0.5: theta = 1.5, shot share 2/3, skewness of
+# x ~ 0.17 (well resolved: stderr ~ 1.5 % of kappa3). dt = 0.02: the measured dt errors of
+# both schemes are below 1 stderr there (docs/dt_study.md).
+OSC = {"w2": 1.0, "alpha": 1.0, "D": 0.5, "lam": 0.5, "rate": 4.0}
+
+
+@pytest.mark.parametrize("scheme", ["count", "exact"])
+@pytest.mark.parametrize("sign", [1, -1])
+def test_linear_oscillator_cumulants(device, scheme, sign):
+    m = stationary_moments(omega2=OSC["w2"], alpha=OSC["alpha"], D=OSC["D"], lam=OSC["lam"],
+                           rate=OSC["rate"], sign=sign, dt=0.02, scheme=scheme, precision="float32",
+                           particles=8192, t_burn=20.0, t_sample=200.0, stride=25, seed=17 + sign,
+                           device=device)
+    est, se = cumulants_with_errors(m)
+    exact = closed_forms(OSC["w2"], OSC["alpha"], OSC["D"], OSC["lam"], OSC["rate"], sign)
+    for key, value in exact.items():
+        assert abs(est[key] - value) < Z * se[key], (key, est[key], value, se[key])
+    # the asymmetry is really there and has the sign s
+    assert est["k3_x"] * sign > 10 * se["k3_x"] and est["k3_y"] * sign > 10 * se["k3_y"]
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_linear_oscillator_gaussian_only(device, precision):
+    """Pure Gaussian noise: variances as above, kappa3 = kappa4 = 0 (both precisions)."""
+    m = stationary_moments(omega2=2.0, alpha=0.8, D=1.0, lam=0.0, rate=0.0, sign=1, dt=0.02,
+                           scheme="count", precision=precision, particles=4096, t_burn=30.0,
+                           t_sample=150.0, stride=25, seed=5, device=device)
+    est, se = cumulants_with_errors(m)
+    exact = closed_forms(2.0, 0.8, 1.0, 0.0, 0.0, 1)
+    for key, value in exact.items():
+        assert abs(est[key] - value) < Z * se[key], (key, est[key], value, se[key])
+
+
+@pytest.mark.parametrize("scheme", ["count", "exact"])
+def test_weak_convergence_in_dt(device, scheme):
+    """The dt error of both schemes shrinks as dt does (dt = 0.4, 0.2, 0.1 at w = 1).
+
+    Measured (8192 particles, both signs similar): relative error of var y
+    count -6.7 %, -2.0 %, -0.7 %; exact -2.5 %, -1.1 %, -0.3 %; stderr 0.1 %. We assert that
+    the error is resolved at the largest dt, falls monotonically by more than the combined
+    error bars, and that the observed order ``log2(e(0.2)/e(0.1))`` is at least 0.8
+    (weak order 1 or better).
+    """
+    errs = {}
+    for dt in (0.4, 0.2, 0.1):
+        m = stationary_moments(omega2=OSC["w2"], alpha=OSC["alpha"], D=OSC["D"], lam=OSC["lam"],
+                               rate=OSC["rate"], sign=1, dt=dt, scheme=scheme, precision="float32",
+                               particles=8192, t_burn=20.0, t_sample=200.0, stride=max(1, round(0.4 / dt)),
+                               seed=3, device=device)
+        est, se = cumulants_with_errors(m)
+        exact = closed_forms(OSC["w2"], OSC["alpha"], OSC["D"], OSC["lam"], OSC["rate"], 1)
+        errs[dt] = (est["var_y"] - exact["var_y"], se["var_y"])
+    e4, e2, e1 = (errs[d][0] for d in (0.4, 0.2, 0.1))
+    s4, s2, s1 = (errs[d][1] for d in (0.4, 0.2, 0.1))
+    assert abs(e4) > 10 * s4
+    assert abs(e4) - abs(e2) > 3 * math.hypot(s4, s2)
+    assert abs(e2) - abs(e1) > 3 * math.hypot(s2, s1)
+    assert math.log2(abs(e2) / abs(e1)) > 0.8
