@@ -25,11 +25,15 @@ Times are in the model's dimensionless time units (those of ``Problem.dt``).
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import platform
+import re
 import secrets
+import shutil
 import subprocess
+import tempfile
 import time
 import uuid
 from collections.abc import Mapping
@@ -58,6 +62,7 @@ __all__ = [
     "read_analysis",
     "write_shard",
     "merge_shard",
+    "repair",
 ]
 
 #: Version of this layout; readers refuse other versions, writers refuse to append to them.
@@ -86,6 +91,77 @@ class ArchiveError(OSError):
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     return text or type(exc).__name__
+
+
+#: Bytes reserved on top of the data for HDF5 metadata (group and attribute storage, B-trees).
+METADATA_MARGIN = 1 << 20
+
+
+def _run_bytes(n: int) -> int:
+    """Upper bound on the bytes a run of ``n`` times adds: both datasets uncompressed, their
+    last chunks stored in full, plus the metadata margin."""
+    return 16 * int(n) + 2 * CHUNK * 8 + METADATA_MARGIN
+
+
+def _reserve(path, nbytes: int) -> None:
+    """Make sure ``nbytes`` more can be written next to ``path`` before touching the file.
+
+    HDF5 does not survive a write that fails half-way (a full disk can leave a file whose
+    superblock points past its end), so the space is claimed first: a scratch file of
+    ``nbytes`` is allocated in the same directory (``posix_fallocate``, which honours quotas)
+    and removed again; the per-process file-size limit is checked too. Raises
+    ``ArchiveError`` (one line naming ``path``) when the space is not there.
+    """
+    p = Path(path)
+    d = p.parent if str(p.parent) else Path(".")
+    size = p.stat().st_size if p.exists() else 0
+    need = f"{nbytes / 2**20:.1f} MiB"
+    try:
+        import resource
+
+        soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+        if soft != resource.RLIM_INFINITY and size + nbytes > soft:
+            raise ArchiveError(f"{p}: writing {need} more would exceed the file-size limit "
+                               f"({soft} bytes); nothing written")
+    except ImportError:  # pragma: no cover - not on POSIX
+        pass
+    fallocate = getattr(os, "posix_fallocate", None)
+    try:
+        fd, scratch = tempfile.mkstemp(dir=d, prefix=".escape-reserve-")
+    except OSError as exc:
+        raise ArchiveError(f"{p}: no room to write {need}: {_one_line(exc)}; nothing written") from exc
+    try:
+        if fallocate is not None:
+            fallocate(fd, 0, nbytes)
+        elif shutil.disk_usage(d).free < nbytes:  # pragma: no cover - platforms without fallocate
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    except OSError as exc:
+        if exc.errno in (errno.EOPNOTSUPP, errno.EINVAL, getattr(errno, "ENOTSUP", errno.EOPNOTSUPP)):
+            if shutil.disk_usage(d).free >= nbytes:
+                return
+        raise ArchiveError(f"{p}: no room to write {need}: {_one_line(exc)}; nothing written") from exc
+    finally:
+        os.close(fd)
+        os.remove(scratch)
+
+
+def _io_error(exc: BaseException) -> bool:
+    """An operating-system level failure: OSError, or the RuntimeError h5py raises when the
+    HDF5 library's own writes fail (e.g. "Unable to flush file's cached information")."""
+    return isinstance(exc, (OSError, RuntimeError)) and not isinstance(exc, ArchiveError)
+
+
+def _abandon(f: h5py.File | None, group: h5py.Group | None, tmp: str | None, exc: BaseException) -> None:
+    """Clean up after a failed write: remove the partial group unless the failure was an I/O
+    error (then HDF5 is not asked to write anything more; readers skip the partial group)."""
+    if f is None:
+        return
+    try:
+        if not _io_error(exc) and group is not None and tmp is not None and tmp in group:
+            del group[tmp]
+        f.close()
+    except Exception:  # noqa: BLE001 - the original error is the one to report
+        pass
 
 
 def _now_iso() -> str:
@@ -187,7 +263,8 @@ def _open(path, mode: str) -> h5py.File:
         try:
             return h5py.File(path, mode, locking="best-effort")
         except OSError as exc:
-            if "lock" not in str(exc).lower() or time.monotonic() > deadline:
+            # HDF5: "unable to lock file, errno = 11, ..." (not "sblock->..." of other errors)
+            if "unable to lock file" not in str(exc).lower() or time.monotonic() > deadline:
                 raise
             time.sleep(delay)
             delay = min(2 * delay, 1.0)
@@ -370,8 +447,10 @@ def _store(path, attrs: Mapping, summary: Mapping, times: np.ndarray, run_id: st
     check_writable(path)
     if run_id is not None:
         run_id = _valid_id(run_id)
+    _reserve(path, _run_bytes(times.size))
     tmp = None
     f = None
+    runs = None
     try:
         f = _open(path, "a")
         _initialise(f)
@@ -401,15 +480,11 @@ def _store(path, attrs: Mapping, summary: Mapping, times: np.ndarray, run_id: st
         f = None
         return run_id
     except BaseException as exc:
-        if f is not None:
-            try:
-                if tmp is not None and tmp in f["runs"]:
-                    del f["runs"][tmp]
-                f.close()
-            except Exception:  # noqa: BLE001 - the original error is the one to report
-                pass
-        if isinstance(exc, OSError) and not isinstance(exc, ArchiveError):
-            raise ArchiveError(f"{path}: cannot write run {run_id or ''}: {_one_line(exc)}") from exc
+        _abandon(f, runs, tmp, exc)
+        if _io_error(exc):
+            raise ArchiveError(f"{path}: cannot write run {run_id or ''}: {_one_line(exc)} "
+                               f"(earlier runs are kept; if the file no longer opens, "
+                               f"escape.archive.repair() restores it)") from exc
         raise
 
 
@@ -539,15 +614,18 @@ def set_parameters(path, mapping: Mapping) -> None:
     are stored as they are; mappings, None and mixed lists as JSON text.
     """
     check_writable(path)
+    values = {str(k): _attr_value(v) for k, v in mapping.items()}
+    _reserve(path, METADATA_MARGIN + sum(len(v) if isinstance(v, str) else np.asarray(v).nbytes
+                                         for v in values.values()))
     try:
         with _open(path, "a") as f:
             _initialise(f)
             _check_format(f, path)
             p = f.require_group("parameters")
-            for k, v in mapping.items():
-                p.attrs[str(k)] = _attr_value(v)
-    except OSError as exc:
-        if isinstance(exc, ArchiveError):
+            for k, v in values.items():
+                p.attrs[k] = v
+    except (OSError, RuntimeError) as exc:
+        if not _io_error(exc):
             raise
         raise ArchiveError(f"{path}: cannot write parameters: {_one_line(exc)}") from exc
 
@@ -585,6 +663,21 @@ def _write_mapping(g: h5py.Group, mapping: Mapping, where: str) -> None:
                          "(use arrays, numbers, strings or mappings)")
 
 
+def _mapping_bytes(mapping) -> int:
+    total = 0
+    for v in mapping.values():
+        if isinstance(v, Mapping):
+            total += _mapping_bytes(v) + 4096
+        elif isinstance(v, (np.ndarray, list, tuple)):
+            try:
+                total += np.asarray(v).nbytes + 4096
+            except (TypeError, ValueError):
+                total += 4096
+        else:
+            total += 4096
+    return total
+
+
 def _read_mapping(g: h5py.Group) -> dict:
     out: dict = {k: _py(v) for k, v in g.attrs.items()}
     for k, item in g.items():
@@ -618,8 +711,10 @@ def write_analysis(path, name: str, mapping: Mapping) -> None:
     """
     name = _analysis_name(name)
     check_writable(path)
+    _reserve(path, METADATA_MARGIN + _mapping_bytes(mapping))
     f = None
     tmp = None
+    ana = None
     try:
         f = _open(path, "a")
         _initialise(f)
@@ -639,14 +734,8 @@ def write_analysis(path, name: str, mapping: Mapping) -> None:
         f.close()
         f = None
     except BaseException as exc:
-        if f is not None:
-            try:
-                if tmp is not None and tmp in f["analysis"]:
-                    del f["analysis"][tmp]
-                f.close()
-            except Exception:  # noqa: BLE001
-                pass
-        if isinstance(exc, OSError) and not isinstance(exc, ArchiveError):
+        _abandon(f, ana, tmp, exc)
+        if _io_error(exc):
             raise ArchiveError(f"{path}: cannot write analysis {name}: {_one_line(exc)}") from exc
         raise
 
@@ -681,7 +770,7 @@ def write_shard(shard_path, result: SimulationResult, run_id: str, *,
             os.remove(tmp)
         except OSError:
             pass
-        if isinstance(exc, OSError) and not isinstance(exc, ArchiveError):
+        if _io_error(exc):
             raise ArchiveError(f"{shard_path}: cannot write shard: {_one_line(exc)}") from exc
         raise
     return shard_path
@@ -715,3 +804,51 @@ def merge_shard(archive_path, shard_path, *, replace: bool = False, remove: bool
     if remove:
         os.remove(shard_path)
     return run_id
+
+
+# ------------------------------------------------------------------------------------ repair
+_TRUNCATED = re.compile(r"truncated file: eof = (\d+).*?stored_eof = (\d+)")
+
+
+def repair(path, *, drop_partial: bool = True) -> list[str]:
+    """Make an archive usable again after a write that failed half-way; return what was done.
+
+    - A write that failed for lack of space can leave the file shorter than its superblock
+      says (HDF5 then refuses to open it: "truncated file"). The missing tail only ever held
+      the unfinished run, so the file is extended with zeros to the recorded length; the runs
+      written before are untouched.
+    - With ``drop_partial``, the ``.partial-*`` groups of interrupted writes are deleted
+      (their space is reclaimed only by ``h5repack``).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Archive file.
+    drop_partial : bool
+        Delete temporary groups left by interrupted writes.
+
+    Returns
+    -------
+    list of str
+        One line per action taken (empty if the file was fine).
+    """
+    done: list[str] = []
+    try:
+        _open(path, "r").close()
+    except OSError as exc:
+        m = _TRUNCATED.search(" ".join(str(exc).split()))
+        if m is None:
+            raise ValueError(f"{path}: cannot be repaired: {_one_line(exc)}") from None
+        eof, stored = int(m.group(1)), int(m.group(2))
+        if stored <= eof or eof != os.path.getsize(path):
+            raise ValueError(f"{path}: cannot be repaired: {_one_line(exc)}") from None
+        os.truncate(path, stored)
+        done.append(f"extended {path} from {eof} to {stored} bytes (the length HDF5 recorded)")
+    if drop_partial:
+        with _open(path, "a") as f:
+            for top in ("runs", "analysis"):
+                if top in f:
+                    for name in [n for n in f[top] if n.startswith(PARTIAL_PREFIX)]:
+                        del f[top][name]
+                        done.append(f"removed /{top}/{name}")
+    return done

@@ -195,26 +195,105 @@ def _fail_on_second_write(monkeypatch, exc):
     return calls
 
 
-@pytest.mark.parametrize("exc", [OSError(28, "No space left on device"), RuntimeError("interrupted")])
+@pytest.mark.parametrize("exc", [OSError(28, "No space left on device"),
+                                 RuntimeError("Unable to flush file's cached information"),
+                                 KeyboardInterrupt()])
 def test_exception_mid_write_leaves_no_run(tmp_path, monkeypatch, exc):
     path = tmp_path / "a.h5"
     first = make_result(0)
     archive.append_run(path, first)
     before = snapshot(path)
     calls = _fail_on_second_write(monkeypatch, exc)
-    expected = archive.ArchiveError if isinstance(exc, OSError) else RuntimeError
-    with pytest.raises(expected) as info:
+    io_error = not isinstance(exc, KeyboardInterrupt)
+    with pytest.raises(archive.ArchiveError if io_error else KeyboardInterrupt) as info:
         archive.append_run(path, make_result(1, n=2 * archive.CHUNK))
     assert calls["n"] == 2  # the failure really happened between two chunk writes
-    if isinstance(exc, OSError):
+    if io_error:  # h5py reports failed library writes as RuntimeError: also an I/O error
         msg = str(info.value)
-        assert "\n" not in msg and str(path) in msg and "No space left" in msg
+        assert "\n" not in msg and str(path) in msg and str(exc) in msg
     monkeypatch.undo()
     assert archive.list_runs(path) == ["run-0000"]
-    assert archive.list_runs(path, complete_only=False) == ["run-0000"]  # partial group removed
-    assert snapshot(path) == before
+    left = [n for n in archive.list_runs(path, complete_only=False) if n != "run-0000"]
+    # After an I/O error nothing more is asked of HDF5 (the partial group stays, unread);
+    # after an interruption the partial group is removed.
+    assert all(n.startswith(archive.PARTIAL_PREFIX) for n in left) and len(left) <= int(io_error)
+    after = snapshot(path)
+    assert {k: after[k] for k in before} == before
+    assert all(k.startswith(f"runs/{archive.PARTIAL_PREFIX}") for k in set(after) - set(before))
     assert_same_result(first, archive.read_run(path, "run-0000"))
-    assert archive.append_run(path, make_result(2)) == "run-0001"  # the file stays usable
+    rid = archive.append_run(path, make_result(2))  # the file stays usable
+    assert rid == ("run-0002" if left else "run-0001")  # the partial id is not reused
+    assert archive.repair(path) == [f"removed /runs/{n}" for n in left]
+    assert archive.list_runs(path, complete_only=False) == ["run-0000", rid]
+
+
+def test_no_space_is_refused_before_writing(tmp_path, monkeypatch):
+    path = tmp_path / "a.h5"
+    archive.append_run(path, make_result(0))
+    raw = path.read_bytes()
+    asked = []
+
+    def no_space(fd, offset, length):
+        asked.append(length)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(archive.os, "posix_fallocate", no_space)
+    n = 3 * archive.CHUNK
+    for call in (lambda: archive.append_run(path, make_result(1, n=n)),
+                 lambda: archive.write_analysis(path, "x", {"a": np.zeros(10)}),
+                 lambda: archive.set_parameters(path, {"k": 1})):
+        with pytest.raises(archive.ArchiveError, match="No space left") as info:
+            call()
+        assert str(path) in str(info.value) and "\n" not in str(info.value)
+    assert asked[0] >= 16 * n  # the reservation covers both datasets uncompressed
+    assert path.read_bytes() == raw
+    assert os.listdir(tmp_path) == ["a.h5"]  # no scratch file left behind
+
+
+_FSIZE_CHILD = textwrap.dedent("""
+    import os, resource, signal, sys
+    sys.path.insert(0, {tests!r})
+    from test_archive import make_result
+    from escape import archive
+    if {bypass!r}:
+        archive._run_bytes = lambda n: 0  # defeat the reservation: the write itself fails
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG from write(2) instead of a signal
+    size = os.path.getsize({path!r})
+    resource.setrlimit(resource.RLIMIT_FSIZE, (size + 200_000, resource.RLIM_INFINITY))
+    try:
+        archive.append_run({path!r}, make_result(1, n=400_000))
+        print("written")
+    except archive.ArchiveError as exc:
+        print("ArchiveError:", exc)
+    sys.stdout.flush()
+    os._exit(0)  # skip h5py's teardown of a file whose writes failed
+""")
+
+
+@pytest.mark.parametrize("bypass", [False, True])
+def test_real_file_size_limit(tmp_path, bypass):
+    # A real OS-level write failure (EFBIG from RLIMIT_FSIZE, the same code path as ENOSPC).
+    # Normally the reservation refuses the run before the file is touched; with it bypassed
+    # the HDF5 write fails half-way, and repair() gives back a file with the earlier run.
+    path = tmp_path / "a.h5"
+    first = make_result(0)
+    archive.append_run(path, first)
+    raw = path.read_bytes()
+    code = _FSIZE_CHILD.format(tests=os.path.dirname(__file__), path=str(path), bypass=bypass)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = proc.stdout.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ArchiveError:") and str(path) in lines[0], proc.stdout
+    if not bypass:
+        assert "file-size limit" in lines[0] and "nothing written" in lines[0]
+        assert path.read_bytes() == raw
+    else:
+        assert "File too large" in lines[0] and "repair" in lines[0]
+        archive.repair(path)
+    assert archive.list_runs(path, complete_only=False) == ["run-0000"]
+    assert_same_result(first, archive.read_run(path, "run-0000"))
+    second = make_result(2)
+    assert_same_result(second, archive.read_run(path, archive.append_run(path, second)))
 
 
 _CHILD = textwrap.dedent("""
