@@ -54,8 +54,10 @@ __all__ = [
 TRANSIENT_FACTOR = 100.0
 #: Default number of particles per device type.
 DEFAULT_PARTICLES = {"cpu": 4096, "cuda": 1 << 20}
-#: Target particle-steps per launch and chunk (CPU: ~0.1-0.2 s; CUDA: ~1 s on an H100).
-_STEPS_PER_LAUNCH_TARGET = {"cpu": 1 << 23, "cuda": 1 << 34}
+#: Target particle-steps per launch (all chunks; CPU: ~0.2 s on 2 cores; CUDA: ~1 s on an
+#: H100). The default steps per launch depends only on this and the particle count, so a seed
+#: gives the same run on any machine of the same device type.
+_STEPS_PER_LAUNCH_TARGET = {"cpu": 1 << 24, "cuda": 1 << 34}
 
 _MAX_STEPS_PER_LAUNCH = 1_000_000
 
@@ -186,13 +188,17 @@ class EscapeSimulation:
         Steps each particle advances per launch.
     chunks : int or None
         Particle groups launched concurrently from host threads (CPU); default: cores.
+    capacity : int or None
+        Initial event-buffer slots per chunk (default ``max(1024, 2 n)``); a full buffer parks
+        the particles that escape until the next launch and the buffer is doubled.
 
     After ``step()``, ``drain()`` returns the escapes recorded since the last drain as
     ``(particle ids int32, steps since restart int64)``.
     """
 
     def __init__(self, problem: Problem, *, particles: int, device: str, seed: int = 0,
-                 steps_per_launch: int = 1000, chunks: int | None = None):
+                 steps_per_launch: int = 1000, chunks: int | None = None,
+                 capacity: int | None = None):
         import warp as wp
 
         from .kernels import escape_kernel as ek
@@ -225,7 +231,7 @@ class EscapeSimulation:
             self.chunks = []
             for c in range(nchunks):
                 n = int(bounds[c + 1] - bounds[c])
-                cap = max(1024, 2 * n)
+                cap = max(1024, 2 * n) if capacity is None else max(1, int(capacity))
                 ch = _Chunk(wp, T, n, int(bounds[c]), device, cap)
                 wp.launch(self._kernels["init"], dim=n,
                           inputs=[ch.x, ch.y, ch.step, ch.start, ch.tau, T(pot.x_min),
@@ -309,10 +315,9 @@ class EscapeSimulation:
             self._pool = None
 
 
-def _default_steps_per_launch(device: str, particles: int, chunks: int) -> int:
+def _default_steps_per_launch(device: str, particles: int) -> int:
     kind = "cpu" if device == "cpu" else "cuda"
-    per_chunk = max(1, particles // max(chunks, 1))
-    spl = _STEPS_PER_LAUNCH_TARGET[kind] // per_chunk
+    spl = _STEPS_PER_LAUNCH_TARGET[kind] // max(1, particles)
     return int(min(max(spl, 100), _MAX_STEPS_PER_LAUNCH))
 
 
@@ -350,8 +355,8 @@ def simulate(
     progress : bool
         Show a tqdm bar (escapes recorded of target, rate, ETA).
     steps_per_launch : int, optional
-        Steps per particle per launch; default ~2^23 particle-steps per CPU chunk launch
-        (2^34 on CUDA), at least 100.
+        Steps per particle per launch; default ``2^24 / particles`` on CPU (``2^34 /
+        particles`` on CUDA), clipped to [100, 10^6].
     min_time : float, optional
         Minimum simulated time per particle before stopping (start-up-transient rule);
         default ``default_min_time(problem)`` (bias of ``T_hat`` below ~1 %). 0 disables it.
@@ -381,7 +386,7 @@ def simulate(
         raise ValueError(f"particles must be an integer >= 1, got {particles!r}")
     nchunks = _default_chunks(dev) if chunks is None else int(chunks)
     if steps_per_launch is None:
-        steps_per_launch = _default_steps_per_launch(dev, int(particles), nchunks)
+        steps_per_launch = _default_steps_per_launch(dev, int(particles))
     if min_time is None:
         min_time = default_min_time(problem)
     min_time = float(min_time)

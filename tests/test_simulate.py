@@ -1,0 +1,302 @@
+"""escape.simulate: Kramers' rate, estimator invariances, reproducibility, the driver's contract.
+
+Problems use ``Cubic(a=1, b=1)`` (``DeltaU = 4/3``, ``w0 = wb = sqrt 2``, ``x_min = -1``,
+``x_max = 1``, default ``x_exit = 3``): the same physics as the paper's cubic on a ~4x faster
+time scale, so CPU tests stay cheap. Statistical checks use ``Z = 3.5`` standard errors of
+the censoring-aware estimator (``T_hat / sqrt(n)``); differences of independent runs use the
+combined error.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+from escape import Cubic, Problem
+from escape.simulate import EscapeSimulation, default_min_time, resolve_device, simulate, transient_time
+
+Z = 3.5
+POT = Cubic(1.0, 1.0)
+
+
+def gaussian(barrier_kT: float, **kw) -> Problem:  # noqa: N803
+    """Pure Gaussian noise with ``DeltaU / kT = barrier_kT`` (``kT = D / 2``), alpha = 0.5."""
+    kT = POT.delta_U / barrier_kT
+    return Problem(potential=POT, alpha=0.5, D=2.0 * kT, **kw)
+
+
+def agree(a, b, z=Z) -> bool:
+    return abs(a.mean_time - b.mean_time) < z * math.hypot(a.stderr, b.stderr)
+
+
+# ----------------------------------------------------------------------------- Kramers
+
+
+def kramers_reference(problem: Problem) -> dict:
+    """Kramers' moderate-damping time and the computed size of its leading corrections.
+
+    - ``T_K = (wb / lambda_+) (2 pi / w0) exp(DeltaU / kT)``, ``lambda_+ = sqrt(alpha^2/4 +
+      wb^2) - alpha/2``.
+    - Energy diffusion (Mel'nikov-Meshkov 1986): the rate carries the depopulation factor
+      ``A(Delta) = exp[(1/pi) int ln(1 - exp(-Delta (x^2 + 1/4))) / (x^2 + 1/4) dx]``,
+      ``Delta = alpha I_b / kT`` with ``I_b = oint y dx`` on the separatrix (6.788 for this
+      cubic). At 6 kT: ``Delta = 15.3``, ``A = 0.9885`` (T longer by 1.2 %).
+    - Finite barrier, well side: the population of the well is ``Z_well = int e^{-U/kT}``,
+      not its harmonic value; the exact ratio (quadrature) is 1.030 at 6 kT (first-order
+      Laplace: ``1 + (5/24) U'''^2 / U''^3 kT = 1.023``).
+    - Finite barrier, both sides: no closed form at moderate damping; its size is bracketed
+      by the overdamped limit, where the exact mean first-passage time (quadrature) exceeds
+      Kramers-Smoluchowski by 6.0 % at 6 kT (well 3.0 % + barrier 2.9 %).
+
+    The simulated ``T`` must lie in ``[T_K Z_well/Z_harm / A, T_K R_od / A]`` up to ``Z``
+    standard errors (plus 1 % for the transient lag ``~15 / T`` and the start-up bias rule).
+    """
+    pot = problem.potential
+    a = problem.alpha
+    kT = problem.D / 2.0
+    barrier = pot.delta_U / kT
+    w0, wb = pot.omega0, pot.omega_b
+    lam_plus = math.sqrt(a * a / 4 + wb * wb) - a / 2
+    t_k = (wb / lam_plus) * (2 * math.pi / w0) * math.exp(barrier)
+    U = lambda x: float(pot.U(x))  # noqa: E731
+    u_min, e_b = U(pot.x_min), U(pot.x_max)
+    # separatrix: from the left turning point (U = e_b) to the barrier top
+    x_turn = float(np.roots([-pot.b / 3, 0.0, pot.a, -e_b]).real.min())
+    i_b = 2 * integrate.quad(lambda x: math.sqrt(max(0.0, 2 * (e_b - U(x)))), x_turn, pot.x_max)[0]
+    delta = a * i_b / kT
+
+    def f(x):
+        return math.log1p(-math.exp(-delta * (x * x + 0.25))) / (x * x + 0.25)
+
+    A = math.exp(integrate.quad(f, -np.inf, np.inf, limit=200)[0] / math.pi)
+    z_well = integrate.quad(lambda x: math.exp(-(U(x) - u_min) / kT), x_turn - 2.0, pot.x_max)[0]
+    c_well = z_well / (math.sqrt(2 * math.pi * kT) / w0)
+    # overdamped exact MFPT (friction a, D_x = kT / a) from x_min to x_exit vs Kramers-Smoluchowski
+    inner = lambda x: integrate.quad(lambda y: math.exp(-(U(y) - u_min) / kT), x_turn - 4.0, x)[0]  # noqa: E731
+    t_od = (a / kT) * integrate.quad(lambda x: math.exp((U(x) - u_min) / kT) * inner(x), pot.x_min,
+                                     problem.x_exit, limit=200)[0]
+    r_od = t_od / (2 * math.pi * a / (w0 * wb) * math.exp(barrier))
+    return {"T_K": t_k, "A": A, "Delta": delta, "I_b": i_b, "c_well": c_well, "r_od": r_od,
+            "lo": t_k * c_well / A, "hi": t_k * r_od / A * 1.01}
+
+
+def test_kramers_reference_numbers():
+    ref = kramers_reference(gaussian(6.0))
+    assert ref["I_b"] == pytest.approx(2 * math.sqrt(2 / 3) * (2 * 3**1.5 - 0.4 * 3**2.5), rel=1e-9)
+    assert ref["T_K"] == pytest.approx(2137.0, rel=1e-3)
+    assert ref["A"] == pytest.approx(0.9885, abs=2e-4)
+    assert ref["c_well"] == pytest.approx(1.030, abs=1e-3)
+    assert ref["r_od"] == pytest.approx(1.060, abs=1e-3)
+
+
+def test_kramers_rate_6kT(device):  # noqa: N802
+    """Gaussian escape over a 6 kT barrier vs Kramers (with the corrections above).
+
+    Measured (CPU, 8090 escapes, seed 42): T = 2240 +/- 25 against T_K = 2137, band
+    [2227, 2291]; T / T_K = 1.048 +/- 0.012.
+    """
+    p = gaussian(6.0, dt=0.01, precision="float32")
+    r = simulate(p, events=3000, particles=1000, device=device, seed=6, progress=False)
+    ref = kramers_reference(p)
+    assert r.status == "complete"
+    assert ref["lo"] - Z * r.stderr < r.mean_time < ref["hi"] + Z * r.stderr, (r.mean_time, r.stderr, ref)
+    # and the bare asymptotic formula is within its O(kT/DeltaU) = 17 % reach
+    assert abs(r.mean_time / ref["T_K"] - 1) < 0.12
+
+
+@pytest.mark.slow
+def test_kramers_rate_8kT(device):  # noqa: N802
+    p = gaussian(8.0, dt=0.01, precision="float32")
+    r = simulate(p, events=4000, particles=2000, device=device, seed=8, progress=False)
+    ref = kramers_reference(p)
+    assert ref["lo"] - Z * r.stderr < r.mean_time < ref["hi"] + Z * r.stderr, (r.mean_time, r.stderr, ref)
+
+
+# ----------------------------------------------------------------------------- invariances
+
+
+def test_mean_time_independent_of_particle_count(device):
+    """Same escape target with 10^2, 10^3, 10^4 particles (default min_time rule)."""
+    p = gaussian(4.0, dt=0.01)
+    runs = [simulate(p, events=2000, particles=n, device=device, seed=100 + i, progress=False)
+            for i, n in enumerate((100, 1000, 10_000))]
+    for r in runs:
+        assert r.info["min_particle_time"] >= default_min_time(p) - p.dt
+    for a in runs:
+        for b in runs:
+            assert agree(a, b), [(r.particles, r.mean_time, r.stderr) for r in runs]
+
+
+def test_transient_bias_without_min_time(device):
+    """Why the min_time rule exists: 10^4 particles run only L ~ 65 each are biased high."""
+    p = gaussian(4.0, dt=0.01)
+    short = simulate(p, events=2000, particles=10_000, device=device, seed=1, progress=False, min_time=0)
+    ref = simulate(p, events=2000, particles=100, device=device, seed=2, progress=False)
+    assert short.info["max_particle_time"] < 100
+    assert short.mean_time - ref.mean_time > Z * math.hypot(short.stderr, ref.stderr)
+
+
+@pytest.mark.slow
+def test_mean_time_independent_of_particle_count_1e5(device):
+    p = gaussian(4.0, dt=0.01)
+    big = simulate(p, events=2000, particles=100_000, device=device, seed=7, progress=False)
+    small = simulate(p, events=4000, particles=200, device=device, seed=8, progress=False)
+    assert agree(big, small)
+
+
+def test_mean_time_independent_of_x_exit(device):
+    """x_exit = 2, 3 (default), 5: the run from past the barrier adds only a few time units."""
+    runs = [simulate(gaussian(4.0, dt=0.01, x_exit=xe), events=2000, particles=500, device=device,
+                     seed=200 + i, progress=False) for i, xe in enumerate((2.0, 3.0, 5.0))]
+    for a in runs:
+        for b in runs:
+            assert agree(a, b), [(r.problem.x_exit, r.mean_time, r.stderr) for r in runs]
+
+
+@pytest.mark.parametrize("scheme", ["count", "exact"])
+def test_float32_agrees_with_float64(device, scheme):
+    """Mixed Gaussian + shot noise, both precisions, independent seeds."""
+    base = Problem.from_groups(POT.delta_U / 3.5, 0.6, 0.5, potential=POT, dt=0.01, scheme=scheme)
+    r32 = simulate(base.replace(precision="float32"), events=2000, particles=500, device=device, seed=1,
+                   progress=False)
+    r64 = simulate(base.replace(precision="float64"), events=2000, particles=500, device=device, seed=2,
+                   progress=False)
+    assert agree(r32, r64), (r32.mean_time, r32.stderr, r64.mean_time, r64.stderr)
+
+
+def test_schemes_agree_and_sign_matters(device):
+    """count and exact give the same T for both signs; pulses towards the barrier (s = +1)
+    escape faster than s = -1 (the asymmetry the project measures)."""
+    res = {}
+    for sign in (1, -1):
+        for scheme in ("count", "exact"):
+            p = Problem.from_groups(POT.delta_U / 3.5, 0.8, 0.4, potential=POT, dt=0.01, scheme=scheme,
+                                    sign=sign)
+            res[sign, scheme] = simulate(p, events=2000, particles=500, device=device, seed=300 + sign,
+                                         progress=False)
+    for sign in (1, -1):
+        assert agree(res[sign, "count"], res[sign, "exact"])
+    for scheme in ("count", "exact"):
+        plus, minus = res[1, scheme], res[-1, scheme]
+        assert minus.mean_time - plus.mean_time > Z * math.hypot(plus.stderr, minus.stderr)
+
+
+# ----------------------------------------------------------------------------- reproducibility
+
+
+def _small(**kw) -> Problem:
+    return Problem.from_groups(POT.delta_U / 2.0, 0.5, 0.5, potential=POT, dt=0.02, **kw)
+
+
+@pytest.mark.parametrize("scheme", ["count", "exact"])
+def test_same_seed_same_times_other_seed_different(device, scheme):
+    p = _small(scheme=scheme)
+    kw = dict(events=10**9, particles=64, max_steps=64 * 20_000, device=device, progress=False)
+    a = simulate(p, seed=5, **kw)
+    b = simulate(p, seed=5, **kw)
+    c = simulate(p, seed=6, **kw)
+    assert a.status == "budget" and a.events > 100
+    np.testing.assert_array_equal(a.escape_times, b.escape_times)
+    assert a.particle_steps == b.particle_steps == 64 * 20_000
+    assert a.escape_times.dtype == np.float64
+    assert not (a.events == c.events and np.array_equal(a.escape_times, c.escape_times))
+
+
+@pytest.mark.parametrize("scheme", ["count", "exact"])
+def test_independent_of_steps_per_launch_and_chunks(device, scheme):
+    p = _small(scheme=scheme, precision="float64")
+    kw = dict(events=10**9, particles=50, max_steps=50 * 12_000, device=device, progress=False, seed=9)
+    ref = simulate(p, steps_per_launch=12_000, chunks=1, **kw)
+    for spl, chunks in ((1000, 1), (3000, 2), (777, 3)):
+        r = simulate(p, steps_per_launch=spl, chunks=chunks, **kw)
+        np.testing.assert_array_equal(r.escape_times, ref.escape_times)
+        assert r.particle_steps == ref.particle_steps
+        assert r.info["launches"] == math.ceil(12_000 / spl)
+
+
+def _per_particle(sim: EscapeSimulation, pids, steps):
+    out = {i: [] for i in range(sim.particles)}
+    for p_, s_ in zip(pids, steps, strict=True):
+        out[int(p_)].append(int(s_))
+    return out
+
+
+def test_full_event_buffer_loses_nothing(device):
+    """A tiny buffer parks escaped particles until the host drains it: every step is
+    accounted for (sum of a particle's escape steps + its running time = its step count) and
+    each particle's escapes are a prefix of the unconstrained run's."""
+    p = _small()
+    n = 40
+    tight = EscapeSimulation(p, particles=n, device=device, seed=3, steps_per_launch=5000, capacity=4)
+    loose = EscapeSimulation(p, particles=n, device=device, seed=3, steps_per_launch=5000)
+    for _ in range(4):
+        tight.step()
+        loose.step()
+    assert tight.overflows >= 1 and loose.overflows == 0
+    ev_t = _per_particle(tight, *tight.drain())
+    ev_l = _per_particle(loose, *loose.drain())
+    st_t, st_l = tight.state(), loose.state()
+    for i in range(n):
+        assert sum(ev_t[i]) + st_t["step"][i] - st_t["start"][i] == st_t["step"][i]
+        assert sum(ev_l[i]) + st_l["step"][i] - st_l["start"][i] == st_l["step"][i]
+        assert ev_t[i] == ev_l[i][: len(ev_t[i])]
+    assert sum(map(len, ev_t.values())) > 40
+    tight.close()
+    loose.close()
+
+
+# ----------------------------------------------------------------------------- contract
+
+
+def test_result_contract(device):
+    p = gaussian(3.0, dt=0.02)
+    r = simulate(p, events=300, particles=100, device=device, seed=1, progress=False, min_time=50.0)
+    assert r.status == "complete" and r.events >= 300
+    assert r.device == device and r.particles == 100 and r.seed == 1
+    assert r.mean_time == pytest.approx(r.particle_steps * p.dt / r.events)
+    assert r.stderr == pytest.approx(r.mean_time / math.sqrt(r.events))
+    assert r.naive_mean == pytest.approx(r.escape_times.mean())
+    assert r.naive_mean < r.mean_time  # censoring biases the plain mean low
+    assert 0 < r.censored <= r.particles
+    assert r.escape_times.shape == (r.events,) and np.all(r.escape_times > 0)
+    assert r.info["min_particle_time"] >= 50.0 - p.dt
+    for key in ("steps_per_launch", "launches", "warp_version", "chunks", "min_time"):
+        assert key in r.info
+
+
+def test_budget_status(device):
+    p = gaussian(8.0, dt=0.02)
+    r = simulate(p, events=10**6, particles=64, max_steps=64 * 1000, device=device, progress=False)
+    assert r.status == "budget" and r.particle_steps == 64 * 1000
+
+
+def test_progress_bar_runs(device, capsys):
+    simulate(gaussian(3.0, dt=0.02), events=50, particles=32, device=device, progress=True, min_time=10.0)
+
+
+def test_device_errors():
+    from conftest import cuda_available
+
+    with pytest.raises(ValueError, match="device"):
+        resolve_device("tpu")
+    if not cuda_available():
+        with pytest.raises(ValueError, match="device 'cuda'"):
+            simulate(gaussian(4.0), events=1, device="cuda", progress=False)
+        assert resolve_device("auto") == "cpu"
+
+
+def test_bad_arguments():
+    p = gaussian(4.0)
+    for kw in ({"events": 0}, {"events": 1, "particles": 0}, {"events": 1, "max_steps": 0},
+               {"events": 1, "min_time": -1.0}, {"events": 1, "seed": -1}):
+        with pytest.raises(ValueError):
+            simulate(p, device="cpu", progress=False, **kw)
+
+
+def test_transient_time_estimate():
+    """Paper's cubic at alpha = 0.5: ~27 (an independent code measured 20-25)."""
+    assert transient_time(Problem(D=0.001)) == pytest.approx(27.4, abs=0.5)
+    assert default_min_time(Problem(D=0.001)) == pytest.approx(100 * 27.4, rel=0.02)
