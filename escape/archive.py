@@ -557,7 +557,20 @@ def list_runs(path, *, complete_only: bool = True) -> list[str]:
 
 
 def run_attrs(path, run_id: str) -> dict:
-    """Attributes of ``/runs/<run_id>`` as plain Python values (``status`` included)."""
+    """Attributes of ``/runs/<run_id>`` as plain Python values (``status`` included).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Archive file.
+    run_id : str
+        Group name under ``/runs`` (complete or not).
+
+    Returns
+    -------
+    dict
+        Attribute name to value (str, int, float, bool or ndarray).
+    """
     with _open(path, "r") as f:
         _check_format(f, path)
         return {k: _py(v) for k, v in _run_group(f, path, run_id, complete=False).attrs.items()}
@@ -576,6 +589,19 @@ def _run_group(f: h5py.File, path, run_id: str, complete: bool = True) -> h5py.G
 
 def read_run(path, run_id: str) -> SimulationResult:
     """Read ``/runs/<run_id>`` back as the ``SimulationResult`` that was appended.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Archive file.
+    run_id : str
+        Group name under ``/runs``.
+
+    Returns
+    -------
+    SimulationResult
+        Every field equal to the one given to ``append_run``; ``escape_times`` float64 of shape
+        ``(events,)``; ``info`` as JSON gives it back (tuples become lists).
 
     Raises
     ------
@@ -610,8 +636,21 @@ def read_run(path, run_id: str) -> SimulationResult:
 def set_parameters(path, mapping: Mapping) -> None:
     """Set attributes of ``/parameters`` (sweep spec verbatim, seed entropy, ...).
 
-    Existing keys are overwritten, others kept. Strings, numbers, booleans and numeric arrays
-    are stored as they are; mappings, None and mixed lists as JSON text.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Archive file (created if missing).
+    mapping : mapping
+        Attribute name to value. Existing keys are overwritten, others kept. Strings, numbers,
+        booleans and numeric arrays are stored as they are; mappings, None, mixed lists and
+        integers wider than 64 bits as (JSON) text.
+
+    Raises
+    ------
+    ValueError
+        ``check_writable`` fails.
+    ArchiveError
+        Not enough space, or an I/O error.
     """
     check_writable(path)
     values = {str(k): _attr_value(v) for k, v in mapping.items()}
@@ -631,7 +670,18 @@ def set_parameters(path, mapping: Mapping) -> None:
 
 
 def get_parameters(path) -> dict:
-    """Attributes of ``/parameters`` as plain Python values."""
+    """Attributes of ``/parameters`` as plain Python values.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Archive file.
+
+    Returns
+    -------
+    dict
+        Versions, git commit, creation time and whatever ``set_parameters`` stored.
+    """
     with _open(path, "r") as f:
         _check_format(f, path)
         return {k: _py(v) for k, v in f["parameters"].attrs.items()}
@@ -741,7 +791,21 @@ def write_analysis(path, name: str, mapping: Mapping) -> None:
 
 
 def read_analysis(path, name: str) -> dict:
-    """Contents of ``/analysis/<name>`` as written by ``write_analysis`` (arrays as ndarrays)."""
+    """Contents of ``/analysis/<name>`` as written by ``write_analysis``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Archive file.
+    name : str
+        Group name under ``/analysis``.
+
+    Returns
+    -------
+    dict
+        Datasets as ndarrays, attributes as Python scalars, strings or lists of strings,
+        subgroups as nested dicts.
+    """
     name = _analysis_name(name)
     with _open(path, "r") as f:
         _check_format(f, path)
@@ -756,7 +820,24 @@ def write_shard(shard_path, result: SimulationResult, run_id: str, *,
     """Write a one-run archive to ``shard_path`` atomically (``.tmp`` then ``os.replace``).
 
     For worker processes of a sweep: each writes its own shard, the driver merges them with
-    ``merge_shard`` (one writer of the main file). Returns ``str(shard_path)``.
+    ``merge_shard`` (one writer of the main file). A crash leaves at most ``<shard>.tmp``,
+    never a shard that looks finished.
+
+    Parameters
+    ----------
+    shard_path : str or os.PathLike
+        Final shard file; ``shard_path + ".tmp"`` is the scratch name.
+    result : SimulationResult
+        The run.
+    run_id : str
+        Its id in the shard and, after merging, in the main archive.
+    extra_attrs : mapping, optional
+        As for ``append_run``.
+
+    Returns
+    -------
+    str
+        ``shard_path``.
     """
     shard_path = os.fspath(shard_path)
     tmp = shard_path + ".tmp"
@@ -782,6 +863,17 @@ def merge_shard(archive_path, shard_path, *, replace: bool = False, remove: bool
     The run keeps its id and every attribute (creation time, uuid, versions). Merging the same
     shard twice (e.g. after a crash between the copy and the deletion) is a no-op that only
     deletes the shard; another run of the same id is refused unless ``replace``.
+
+    Parameters
+    ----------
+    archive_path : str or os.PathLike
+        Main archive (created if missing); only this process should write it.
+    shard_path : str or os.PathLike
+        Shard written by ``write_shard``.
+    replace : bool
+        Overwrite a run of the same id in the main archive.
+    remove : bool
+        Delete the shard after the merge.
 
     Returns
     -------
