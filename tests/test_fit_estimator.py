@@ -27,12 +27,14 @@ from escape.fit import censored_exponential_mle
 T_TRUE = 37.5  # any positive value; in model time units
 
 
-def renewal(rng: np.random.Generator, T: float, L: float, shape) -> tuple[np.ndarray, np.ndarray]:
+def renewal(rng: np.random.Generator, T: float, L: float, shape,
+            lag: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Exponential renewal per particle up to the budget ``L``.
 
     Returns the number of completed escapes and the sum of the completed times per particle
     (arrays of ``shape``). Each round draws the next waiting time of every particle still
-    running; a particle stops at its first waiting time that would end past ``L``.
+    running; a particle stops at its first waiting time that would end past ``L``. ``lag``
+    adds a fixed start-up time to every waiting time (``lag + Exp(T)``).
     """
     size = int(np.prod(shape))
     clock = np.zeros(size)
@@ -40,7 +42,7 @@ def renewal(rng: np.random.Generator, T: float, L: float, shape) -> tuple[np.nda
     done_sum = np.zeros(size)
     active = np.arange(size)
     while active.size:
-        wait = rng.exponential(T, active.size)
+        wait = lag + rng.exponential(T, active.size)
         fits = clock[active] + wait <= L
         hit = active[fits]
         clock[hit] += wait[fits]
@@ -100,6 +102,26 @@ def test_stderr_coverage():
     for k, p in ((1, 0.6827), (2, 0.9545)):
         frac = np.mean(z < k)
         assert abs(frac - p) < 3 * math.sqrt(p * (1 - p) / n_rep), (k, frac)
+
+
+def test_startup_lag_biases_the_mle_high_as_renewal_theory_says():
+    # Escape times lag + Exp(T0) (a start-up transient after every restart), mean mu, variance
+    # T0^2. Renewal theory: E N(L) = L/mu + (sigma^2/mu^2 - 1)/2 + o(1), so the MLE tends to
+    # mu / (1 - b), b = (mu^2 - sigma^2) / (2 mu L) ~ lag / L: the size of bias the driver avoids
+    # by running every particle long past the transient (DESIGN section 2). With lag = 0.3 mu
+    # and L = 10 mu, b = 2.55 %, 30 standard errors of the replica mean.
+    mu = T_TRUE
+    lag, T0 = 0.3 * mu, 0.7 * mu
+    L = 10 * mu
+    n_rep, particles = 400, 400
+    rng = np.random.default_rng(7)
+    count, _ = renewal(rng, T0, L, (n_rep, particles), lag=lag)
+    n = count.sum(axis=1)
+    t_hat = np.array([censored_exponential_mle(particles * L, int(k))[0] for k in n])
+    se = t_hat.std(ddof=1) / math.sqrt(n_rep)
+    b = (mu**2 - T0**2) / (2 * mu * L)
+    assert abs(t_hat.mean() - mu / (1 - b)) < 3 * se + mu / n.mean(), (t_hat.mean() / mu, 1 / (1 - b))
+    assert t_hat.mean() - mu > 20 * se
 
 
 def test_estimator_edge_cases():
