@@ -119,8 +119,11 @@ def test_kramers_rate_8kT(device):  # noqa: N802
 
 
 def test_mean_time_independent_of_particle_count(device):
-    """Same escape target with 10^2, 10^3, 10^4 particles (default min_time rule)."""
-    p = gaussian(4.0, dt=0.01)
+    """Same escape target with 10^2, 10^3, 10^4 particles (default min_time rule).
+
+    dt = 0.02 (w0 dt = 0.03) halves the cost; the 10^4 run is dominated by min_time.
+    """
+    p = gaussian(4.0, dt=0.02)
     runs = [simulate(p, events=2000, particles=n, device=device, seed=100 + i, progress=False)
             for i, n in enumerate((100, 1000, 10_000))]
     for r in runs:
@@ -131,17 +134,21 @@ def test_mean_time_independent_of_particle_count(device):
 
 
 def test_transient_bias_without_min_time(device):
-    """Why the min_time rule exists: 10^4 particles run only L ~ 65 each are biased high."""
-    p = gaussian(4.0, dt=0.01)
-    short = simulate(p, events=2000, particles=10_000, device=device, seed=1, progress=False, min_time=0)
+    """Why the min_time rule exists: 3 10^4 particles run only L ~ 25 each are biased high.
+
+    Measured: 10^4 particles, L = 84: +7 % (t_lag / L with t_lag ~ 6); L ~ 25: ~ +20 %.
+    """
+    p = gaussian(4.0, dt=0.02)
+    short = simulate(p, events=2000, particles=30_000, device=device, seed=1, progress=False, min_time=0)
     ref = simulate(p, events=2000, particles=100, device=device, seed=2, progress=False)
-    assert short.info["max_particle_time"] < 100
+    assert short.info["max_particle_time"] < 40
+    assert short.mean_time / ref.mean_time - 1 > 0.08
     assert short.mean_time - ref.mean_time > Z * math.hypot(short.stderr, ref.stderr)
 
 
 @pytest.mark.slow
 def test_mean_time_independent_of_particle_count_1e5(device):
-    p = gaussian(4.0, dt=0.01)
+    p = gaussian(4.0, dt=0.02)
     big = simulate(p, events=2000, particles=100_000, device=device, seed=7, progress=False)
     small = simulate(p, events=4000, particles=200, device=device, seed=8, progress=False)
     assert agree(big, small)
