@@ -26,8 +26,10 @@ __all__ = ["Problem", "SCHEMES", "PRECISIONS", "parse_sign"]
 SCHEMES = ("count", "exact")
 PRECISIONS = ("float32", "float64")
 
-#: Default time step (dimensionless time units). Chosen from the dt study in docs/dt_study.md.
-DEFAULT_DT = 0.01
+#: Default time step (dimensionless time units), chosen from the dt study in docs/dt_study.md:
+#: at the paper's scales (w0 = 0.369, alpha = 0.5) the weak error of the noise variance is
+#: ~0.025 % (T biased < 0.4 % up to S/theta = 15); keep w0 * dt <~ 0.02 for faster potentials.
+DEFAULT_DT = 0.05
 
 
 def parse_sign(value) -> int:

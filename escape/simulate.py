@@ -59,7 +59,7 @@ DEFAULT_PARTICLES = {"cpu": 4096, "cuda": 1 << 20}
 #: gives the same run on any machine of the same device type.
 _STEPS_PER_LAUNCH_TARGET = {"cpu": 1 << 24, "cuda": 1 << 34}
 
-_MAX_STEPS_PER_LAUNCH = 1_000_000
+_MAX_STEPS_PER_LAUNCH = 100_000
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -258,8 +258,8 @@ class EscapeSimulation:
                 ch.count, ch.ev_pid, ch.ev_steps, ch.capacity])
             recorded = int(ch.count.numpy()[0])
             m = min(recorded, ch.capacity)
-            pids = ch.ev_pid.numpy()[:m].copy()
-            steps = ch.ev_steps.numpy()[:m].copy()
+            pids = ch.ev_pid[:m].numpy().copy() if m else np.zeros(0, np.int32)
+            steps = ch.ev_steps[:m].numpy().copy() if m else np.zeros(0, np.int64)
             ch.count.zero_()
             if recorded > ch.capacity:
                 # some particles are parked past x_exit; they record at the next launch
@@ -356,7 +356,7 @@ def simulate(
         Show a tqdm bar (escapes recorded of target, rate, ETA).
     steps_per_launch : int, optional
         Steps per particle per launch; default ``2^24 / particles`` on CPU (``2^34 /
-        particles`` on CUDA), clipped to [100, 10^6].
+        particles`` on CUDA), clipped to [100, 10^5].
     min_time : float, optional
         Minimum simulated time per particle before stopping (start-up-transient rule);
         default ``default_min_time(problem)`` (bias of ``T_hat`` below ~1 %). 0 disables it.
