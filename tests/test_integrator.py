@@ -209,3 +209,16 @@ def test_weak_convergence_in_dt(device, scheme):
     assert abs(e4) - abs(e2) > 3 * math.hypot(s4, s2)
     assert abs(e2) - abs(e1) > 3 * math.hypot(s2, s1)
     assert math.log2(abs(e2) / abs(e1)) > 0.8
+
+
+@pytest.mark.parametrize("scheme", ["count", "exact"])
+def test_linear_oscillator_many_pulses_per_step(device, scheme):
+    """Lambda dt = 12: the count scheme takes its large-mean Poisson branch (PTRS), the exact
+    scheme splits each step at ~12 pulse times. Same closed forms, same tolerance."""
+    w2, alpha, D, lam, rate = 1.0, 1.0, 0.2, 0.05, 600.0
+    m = stationary_moments(omega2=w2, alpha=alpha, D=D, lam=lam, rate=rate, sign=1, dt=0.02, scheme=scheme,
+                           precision="float64", particles=2048, t_burn=20.0, t_sample=100.0, stride=25,
+                           seed=23, device=device)
+    est, se = cumulants_with_errors(m)
+    for key, value in closed_forms(w2, alpha, D, lam, rate, 1).items():
+        assert abs(est[key] - value) < Z * se[key], (key, est[key], value, se[key])
