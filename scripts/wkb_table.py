@@ -1,0 +1,173 @@
+"""Produce docs/wkb_table.md: WKB actions S_+/DeltaU, S_-/DeltaU (all cumulants and the
+third-cumulant truncation) and Gamma_S along the paper's Fig. 3 and Fig. 5 scans.
+
+    python scripts/wkb_table.py [--out docs/wkb_table.md] [--json FILE]
+
+(a) Fig. 3: theta = 0.00042, lambda = 0.0084 (so lambda/theta = 20), shot share r = 0..1,
+    I = r theta/lambda, Gaussian share 1 - r. Gamma_S = exp((S_+ - S_-)/theta) - 1 at that theta.
+(b) Fig. 5: pure Poisson noise (D = 0), 1/I = 1..100 (lambda/theta = 1/I, so theta drops out of
+    S); Gamma_S at DeltaU/theta = 4 (theta = DeltaU/4), stated in the table.
+Each curve is computed by continuation (escape.wkb.action_scan) on a fine grid; where the
+third-cumulant s = -1 connection ends, the end is located by bisection in 1/I.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+from escape import wkb
+from escape.potential import Cubic
+
+THETA3 = 0.00042
+LAM3 = 0.0084
+
+
+def fig3_rows():
+    rs = np.round(np.linspace(0.0, 1.0, 21), 10)
+    curves = {}
+    for cum in ("all", "3"):
+        for s in (1, -1):
+            ps = [wkb.WKBParams.from_groups(THETA3, r, r * THETA3 / LAM3 if r > 0 else None, sign=s)
+                  for r in rs]
+            curves[(cum, s)] = wkb.action_scan(ps, cumulants=cum)
+    rows = []
+    for i, r in enumerate(rs):
+        row = {"r": float(r), "I": float(r * THETA3 / LAM3)}
+        for cum in ("all", "3"):
+            sp, sm = curves[(cum, 1)][i], curves[(cum, -1)][i]
+            row[f"Sp_{cum}"] = sp.S_over_dU
+            row[f"Sm_{cum}"] = sm.S_over_dU
+            row[f"G_{cum}"] = math.expm1((sp.S - sm.S) / THETA3) if sp.exists and sm.exists else math.nan
+        rows.append(row)
+    return rows
+
+
+def _exists_at(inv, guess):
+    p = wkb.WKBParams.pure_poisson(1.0 / inv, sign=-1)
+    return wkb.action(p, cumulants="3", guess=guess, method="bvp")
+
+
+def fig5_rows():
+    dU = Cubic().delta_U
+    theta5 = dU / 4.0
+    grid = np.arange(1.0, 100.0 + 1e-9, 0.5)
+    curves = {}
+    for cum in ("all", "3"):
+        for s in (1, -1):
+            ps = [wkb.WKBParams.pure_poisson(1.0 / v, sign=s) for v in grid]
+            curves[(cum, s)] = wkb.action_scan(ps, cumulants=cum)
+    # End of the third-cumulant s = -1 connection: bisection between the last good point
+    # (continuation from its orbit) and the first failed one.
+    c3m = curves[("3", -1)]
+    ok = [r.exists for r in c3m]
+    end = None
+    if not all(ok):
+        k = ok.index(False)
+        lo, hi, g = grid[k - 1], grid[k], c3m[k - 1]
+        for _ in range(14):
+            mid = 0.5 * (lo + hi)
+            r = _exists_at(mid, g)
+            if r.exists:
+                lo, g = mid, r
+            else:
+                hi = mid
+        end = {"inv_I_last": float(lo), "inv_I_first_missing": float(hi),
+               "S_over_dU_last": g.S_over_dU, "T_last": g.info.get("T")}
+    rows = []
+    for i, v in enumerate(grid):
+        row = {"inv_I": float(v)}
+        for cum in ("all", "3"):
+            sp, sm = curves[(cum, 1)][i], curves[(cum, -1)][i]
+            row[f"Sp_{cum}"] = sp.S_over_dU
+            row[f"Sm_{cum}"] = sm.S_over_dU
+            row[f"st_m_{cum}"] = sm.status
+            row[f"G_{cum}"] = math.expm1((sp.S - sm.S) / theta5) if sp.exists and sm.exists else math.nan
+        rows.append(row)
+    return rows, end, theta5
+
+
+def _f(v, fmt="{:.6f}"):
+    return "—" if v is None or not math.isfinite(v) else fmt.format(v)
+
+
+def render(rows3, rows5, end, theta5, elapsed) -> str:
+    dU = Cubic().delta_U
+    out = ["# WKB actions along the paper's scans", "",
+           "Produced by `python scripts/wkb_table.py` (escape.wkb, solve_bvp with continuation; "
+           f"{elapsed:.0f} s). Cubic potential a = 0.0093101, b = 0.4965 "
+           f"(DeltaU = {dU:.7f}), alpha = 0.5. `S+`, `S-`: pulses towards / away from the barrier; "
+           "`all`: all cumulants; `3`: third-cumulant truncation; `—`: no connection "
+           "(status 1, S = nan).", "",
+           "## (a) Fig. 3 scan: theta = 0.00042, lambda = 0.0084, shot share r = 0..1", "",
+           "I = r theta/lambda; Gamma_S = exp((S+ - S-)/theta) - 1 at theta = 0.00042.", "",
+           "| r | I | S+/dU all | S-/dU all | Gamma_S all | S+/dU 3 | S-/dU 3 | Gamma_S 3 |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in rows3:
+        out.append(f"| {r['r']:.2f} | {r['I']:.4f} | {_f(r['Sp_all'])} | {_f(r['Sm_all'])} | "
+                   f"{_f(r['G_all'], '{:.4g}')} | {_f(r['Sp_3'])} | {_f(r['Sm_3'])} | "
+                   f"{_f(r['G_3'], '{:.4g}')} |")
+    out += ["", "## (b) Fig. 5 scan: pure Poisson noise (D = 0), 1/I = 1..100", "",
+            "For D = 0, lambda/theta = 1/I and S depends on I only. Gamma_S = exp((S+ - S-)/theta) - 1 "
+            f"is evaluated at DeltaU/theta = 4 (theta = {theta5:.6g}). Computed on a grid of step 0.5 "
+            "in 1/I; rows shown every 1 up to 10, then every 5 (and around the end of the "
+            "third-cumulant S- connection).", ""]
+    if end:
+        out += [f"Third-cumulant s = -1 connection: exists up to 1/I = {end['inv_I_last']:.4f}, "
+                f"not at 1/I = {end['inv_I_first_missing']:.4f} (bisection); at the last point "
+                f"S-/dU = {end['S_over_dU_last']:.5f}, orbit duration T = {end['T_last']:.1f} "
+                "(T grows without bound towards the end: the orbit is caught by another "
+                "fixed point of the Hamiltonian flow).", ""]
+    sm = np.array([r["Sm_all"] for r in rows5])
+    if np.all(np.isfinite(sm)):
+        k = int(np.argmax(sm))
+        mono = bool(np.all(np.diff(sm) > 0))
+        if mono:
+            msg = (f"All-cumulant S-/dU increases monotonically over the whole range; largest value "
+                   f"{sm[k]:.5f} at 1/I = {rows5[k]['inv_I']:.1f} (no interior maximum).")
+        else:
+            msg = f"All-cumulant S-/dU: maximum {sm[k]:.5f} at 1/I = {rows5[k]['inv_I']:.1f}."
+        out += [msg, ""]
+    else:
+        out += ["All-cumulant S-: no connection found at some points (see the table).", ""]
+    out += ["| 1/I | S+/dU all | S-/dU all | Gamma_S all | S+/dU 3 | S-/dU 3 | Gamma_S 3 |",
+            "|---|---|---|---|---|---|---|"]
+    near = end["inv_I_last"] if end else -1
+    for r in rows5:
+        v = r["inv_I"]
+        show = (v <= 10 and v == int(v)) or (v % 5 == 0) or (abs(v - near) <= 1.0)
+        if show:
+            out.append(f"| {v:g} | {_f(r['Sp_all'])} | {_f(r['Sm_all'])} | {_f(r['G_all'], '{:.4g}')} | "
+                       f"{_f(r['Sp_3'])} | {_f(r['Sm_3'])} | {_f(r['G_3'], '{:.4g}')} |")
+    out.append("")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="docs/wkb_table.md")
+    ap.add_argument("--json", default=None, help="also write the rows as JSON")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    rows3 = fig3_rows()
+    print(f"fig 3 scan done ({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+    rows5, end, theta5 = fig5_rows()
+    elapsed = time.perf_counter() - t0
+    print(f"fig 5 scan done ({elapsed:.1f} s); third-cumulant end: {end}", file=sys.stderr)
+    text = render(rows3, rows5, end, theta5, elapsed)
+    with open(args.out, "w") as fh:
+        fh.write(text)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"fig3": rows3, "fig5": rows5, "third_cumulant_end": end, "theta_fig5": theta5},
+                      fh, indent=1, default=float)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
