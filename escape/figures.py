@@ -588,7 +588,8 @@ def _theta_ref(result: dict, scans, default: float = 0.00042) -> float:
     return default
 
 
-def draw_all(archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf")) -> dict:
+def draw_all(archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf"),
+             curve_points: int = 21) -> dict:
     """Draw every figure of the paper from a sweep archive into ``out_dir``.
 
     Parameters
@@ -600,6 +601,10 @@ def draw_all(archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf
         and the same as PDF.
     theory : bool
         Draw the WKB lines (and compute the actions of the analysis).
+    formats : sequence of str
+        File types (matplotlib names).
+    curve_points : int
+        Points per theory curve (the ratio curve; the 1/I curve gets about 1.5 times as many).
 
     Returns
     -------
@@ -620,7 +625,7 @@ def draw_all(archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf
     th_r = _theta_ref(result, ("ratio",))
     curves_r = None
     if theory:
-        rs = np.linspace(0.0, 1.0, 21)
+        rs = np.linspace(0.0, 1.0, max(curve_points, 2))
         curves_r = theory_curves(
             "ratio", rs, theta=th_r, alpha=alpha, lam_over_theta=_lam_over_theta(result), cache=cache
         )
@@ -632,7 +637,8 @@ def draw_all(archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf
     if theory:
         data = _poisson_data(result)
         top = max(40.0, float(data[:, 0].max()) * 1.1 if data.size else 40.0)
-        xs = np.unique(np.concatenate([np.linspace(1.0, 10.0, 10), np.linspace(10.0, top, 25)]))
+        n = max(curve_points, 4)
+        xs = np.unique(np.concatenate([np.linspace(1.0, 10.0, n // 2), np.linspace(10.0, top, n)]))
         curves_p = theory_curves("poisson", xs, theta=th_p, alpha=alpha, cache=cache)
     for name, v in fig5_6(result, out, curves_p, th_p, formats).items():
         report[name] = v if isinstance(v, str) else f"{v[1]} ({', '.join(v[0])})"

@@ -521,17 +521,25 @@ def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | N
     ----------
     sweep : Sweep
     action : callable, optional
-        ``problem -> S`` (default: the WKB action where it exists, else ``2 alpha dU``).
-        Along a constrained scan ``S`` is the same for every point: it is computed once per
-        group and sign.
+        ``problem -> S``. Default: the action a generator recorded in the group's
+        ``meta.S_grid_plus``/``S_grid_minus``, else the WKB action where it exists, else
+        ``2 alpha dU``. Along a constrained scan ``S`` is the same for every point: it is
+        computed once per group and sign.
 
     Returns
     -------
     dict
         ``{"points": {id: steps}, "groups": {group: steps}, "total": steps}``.
     """
-    action = action or _wkb_S
     cache: dict = {}
+    if action is None:
+        # The generators record the action they built each grid from (meta.S_grid_plus/minus).
+        for gid, g in sweep.groups.items():
+            for s, k in ((1, "S_grid_plus"), (-1, "S_grid_minus")):
+                v = g.meta.get(k)
+                if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
+                    cache[(gid, s)] = float(v)
+    action = action or _wkb_S
     out: dict = {"points": {}, "groups": {}, "total": 0.0}
     for p in sweep.points:
         key = (p.group, p.problem.sign) if p.group is not None else (p.id,)
@@ -722,7 +730,8 @@ def _sign_tag(sign: int) -> str:
 def constrained_scan(group: str, scan: str, *, ratio: float, current: float | None,
                      exponents: Sequence[float], events: int, signs: Sequence[int] = (1, -1),
                      theta_ref: float | None = None, action: Callable[[Problem], float | None] | None = None,
-                     particles: int | None = None, max_steps: int | None = None,
+                     particles: int | str | None = None, max_steps: int | None = None,
+                     budget_factor: float | None = None, fallback: dict | None = None,
                      problem_kw: Mapping | None = None, meta: Mapping | None = None,
                      description: str = "") -> tuple[dict, list[dict]]:
     """A constrained ``theta`` scan at fixed ``(ratio, I)`` (so fixed ``lam/theta = ratio/I``).
@@ -749,7 +758,18 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
         exponent lies within ``exponents``' range) unless the grid already has it.
     action : callable, optional
         ``problem -> S`` (None: unknown). Default: the WKB action, else ``2 alpha dU``.
-    particles, max_steps : int, optional
+    particles : int or "gpu", optional
+        Parallel particles of every point; ``"gpu"``: per point, the power of two nearest to
+        ``events * T_est / min_time`` within ``[2^14, 2^20]`` (so that the start-up-transient
+        rule does not multiply the work, while a GPU stays full).
+    max_steps : int, optional
+        Particle-step budget of every point.
+    budget_factor : float, optional
+        Instead: a budget of ``budget_factor`` times the point's estimated cost (a guard
+        against a runaway point whose action the estimate gets wrong).
+    fallback : dict, optional
+        ``sign -> S`` used when ``action`` has no solution; updated with every action found
+        (``poisson_scan`` chains it along increasing ``1/I``).
     problem_kw : mapping, optional
         Other ``Problem`` fields (potential as a dict, alpha, dt, scheme, precision, x_exit).
     meta : mapping, optional
@@ -775,16 +795,26 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
                  **dict(meta or {})}
     points: list[dict] = []
 
-    def point(pid, theta, sign, fit):
+    def point(pid, theta, sign, fit, S):
         d = {"id": pid, "group": group, "sign": "+" if sign > 0 else "-", "theta": float(theta),
              "ratio": float(ratio)}
         if ratio > 0:
             d["current"] = float(current)
         d["events"] = int(events)
-        if particles is not None:
-            d["particles"] = int(particles)
-        if max_steps is not None:
-            d["max_steps"] = int(max_steps)
+        prob = Problem.from_groups(theta, ratio, current if ratio > 0 else None, sign=sign, **kw)
+        t_est = estimate_T(prob, S)
+        n = particles
+        if particles == "gpu":
+            want = events * t_est / _min_time(prob)
+            n = int(2 ** min(20, max(14, round(math.log2(max(want, 1.0))))))
+        if n is not None:
+            d["particles"] = int(n)
+        budget = max_steps
+        if budget_factor is not None:
+            steps = max(events * t_est, (n or 4096) * _min_time(prob)) / prob.dt
+            budget = int(math.ceil(budget_factor * steps))
+        if budget is not None:
+            d["max_steps"] = int(budget)
         if not fit:
             d["fit"] = False
         for k, v in problem_kw.items():
@@ -795,14 +825,21 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
         probe = Problem.from_groups(theta_ref or THETA0, ratio, current if ratio > 0 else None,
                                     sign=s, **{k: v for k, v in kw.items() if k != "x_exit"})
         S = action(probe)
+        source = "action"
         if S is None or not (S > 0):
-            S = 2 * probe.alpha * probe.delta_U
+            S = (fallback or {}).get(s, 2 * probe.alpha * probe.delta_U)
+            source = "fallback"
+        elif fallback is not None:
+            fallback[s] = S
+        g["meta"][f"S_grid_{'plus' if s > 0 else 'minus'}"] = float(S)
+        g["meta"][f"S_grid_{'plus' if s > 0 else 'minus'}_source"] = source
         thetas = [S / e for e in exponents]
         for k, th in enumerate(thetas):
-            points.append(point(f"{group}-{_sign_tag(s)}{k:02d}", th, s, True))
+            points.append(point(f"{group}-{_sign_tag(s)}{k:02d}", th, s, True, S))
         if theta_ref is not None and not any(math.isclose(th, theta_ref, rel_tol=1e-9) for th in thetas):
             e_ref = S / theta_ref
-            points.append(point(f"{group}-{_sign_tag(s)}ref", theta_ref, s, lo - 1e-9 <= e_ref <= hi + 1e-9))
+            points.append(point(f"{group}-{_sign_tag(s)}ref", theta_ref, s,
+                                lo - 1e-9 <= e_ref <= hi + 1e-9, S))
     return g, points
 
 
@@ -846,11 +883,12 @@ def poisson_scan(*, events: int, exponents: Sequence[float], inv_currents: Seque
     ``D = 0``, ``lam/theta = 1/I``, ``Lambda theta = I^2``.
     """
     groups, points = {}, []
-    for inv in inv_currents:
-        inv = float(inv)
+    fallback: dict = {}
+    for inv in sorted(float(v) for v in inv_currents):
         gid = f"poisson-invI{inv:g}"
         g, pts = constrained_scan(gid, "poisson", ratio=1.0, current=1.0 / inv, exponents=exponents,
-                                  events=events, theta_ref=theta_ref, meta={"inv_current": inv}, **kw)
+                                  events=events, theta_ref=theta_ref, meta={"inv_current": inv},
+                                  fallback=fallback, **kw)
         groups[gid] = g
         points += pts
     return groups, points
@@ -899,47 +937,51 @@ PAPER_INV_CURRENTS = (1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 16.0, 20.0, 25.0, 32.0, 40.
 def paper_spec(*, events: int = 20000, seed: int = 20120417, action=None) -> dict:
     """The full reproduction: Fig. 2, ratio (Figs. 3-4) and pure-Poisson (Figs. 5-6) scans.
 
-    ``S_s/theta`` from 2 to 7 for every group and sign (Fig. 2: from 1 to 8, fitted from 2),
-    ``events`` escapes per point (the paper: more than 20,000).
+    ``S_s/theta`` from 2 to 7 for every group and sign (Fig. 2: from 1 to 8 in steps of 0.5,
+    fitted from 2: below, the points show where the scaling ends), a point of each sign at
+    ``theta_ref = 0.00042``, ``events`` escapes per point (the paper: more than 20,000),
+    particles sized for a GPU and a step budget of 20 times the estimated cost per point.
     """
-    kw = {"action": action}
+    kw = {"action": action, "particles": "gpu", "budget_factor": 20.0}
     fig2 = fig2_scan(events=events, exponents=tuple(np.arange(1.0, 8.01, 0.5)), **kw)
     ratio = ratio_scan(events=events, exponents=(2.0, 3.0, 4.0, 5.0, 6.0, 7.0), **kw)
     poisson = poisson_scan(events=events, exponents=(2.0, 3.0, 4.0, 5.0, 6.0, 7.0),
                            inv_currents=PAPER_INV_CURRENTS, **kw)
     spec = build_spec("paper", seed, [fig2, ratio, poisson], defaults=PAPER_DEFAULTS,
                       description="Full reproduction of Figs. 2-6 (>= 20,000 escapes per point)")
-    _mark_fit_window(spec, "fig2", 2.0, action)  # below S/theta = 2: shown, not fitted
+    _mark_fit_window(spec, "fig2", 2.0)  # below S/theta = 2: shown, not fitted
     return spec
 
 
-def _mark_fit_window(spec: dict, group: str, e_min: float, action) -> None:
-    """Set ``fit = false`` on the points of ``group`` whose exponent ``S/theta`` is below ``e_min``."""
-    action = action or _wkb_S
+def _mark_fit_window(spec: dict, group: str, e_min: float) -> None:
+    """Set ``fit = false`` on the points of ``group`` whose exponent ``S/theta`` is below ``e_min``
+    (``S`` as the generator chose the grid: the group's ``meta.S_grid_*``)."""
     defaults = spec.get("defaults", {})
-    cache: dict = {}
+    meta = spec["groups"][group]["meta"]
     for p in spec["points"]:
         if p.get("group") != group:
             continue
-        merged = {**defaults, **p}
-        prob = _problem("generator", p["id"], merged)
-        if prob.sign not in cache:
-            S = action(prob)
-            cache[prob.sign] = S if S else 2 * prob.alpha * prob.delta_U
-        if cache[prob.sign] / prob.theta < e_min - 1e-9:
+        prob = _problem("generator", p["id"], {**defaults, **p})
+        S = meta[f"S_grid_{'plus' if prob.sign > 0 else 'minus'}"]
+        if S / prob.theta < e_min - 1e-9:
             p["fit"] = False
 
 
 def paper_quick_spec(*, seed: int = 20120417, action=None) -> dict:
     """The quick reproduction (a few minutes on a 2-core CPU): small barriers, few escapes.
 
-    A Gaussian scan (its ``S`` must equal ``2 alpha dU``), the ratio scan at ``r = 0.3, 0.6, 1``
-    and the Poisson scan at ``1/I = 2, 8, 32``, each at ``S/theta`` = 1.5, 2.5, 3.5.
+    - a Gaussian scan (``r = 0``, one sign: they are equivalent) at ``S/theta`` = 2 ... 4 with
+      2000 escapes per point: its ``S`` must equal ``2 alpha dU``;
+    - the ratio scan at ``r = 0.3`` (Fig. 2's parameters), 0.6 and 1 and the pure-Poisson scan
+      at ``1/I = 2, 8, 32``, both signs, at ``S_s/theta = 2, 3, 4`` plus ``theta_ref = 0.00042``,
+      800 escapes per point.
+
+    64 particles per point (so each runs far past the start-up transient).
     """
     kw = {"action": action, "particles": 64}
-    gauss = gauss_scan(events=2000, exponents=(2.0, 2.75, 3.5, 4.25), theta_ref=None, **kw)
-    ratio = ratio_scan(events=600, exponents=(1.5, 2.5, 3.5), ratios=(0.3, 0.6, 1.0), **kw)
-    poisson = poisson_scan(events=600, exponents=(1.5, 2.5, 3.5), inv_currents=(2.0, 8.0, 32.0), **kw)
+    gauss = gauss_scan(events=2000, exponents=(2.0, 2.5, 3.0, 3.5, 4.0), theta_ref=None, **kw)
+    ratio = ratio_scan(events=800, exponents=(2.0, 3.0, 4.0), ratios=(0.3, 0.6, 1.0), **kw)
+    poisson = poisson_scan(events=800, exponents=(2.0, 3.0, 4.0), inv_currents=(2.0, 8.0, 32.0), **kw)
     return build_spec("paper_quick", seed, [gauss, ratio, poisson], defaults=PAPER_DEFAULTS,
                       description="Quick reproduction on a 2-core CPU: small barriers, few escapes")
 
