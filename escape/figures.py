@@ -236,7 +236,7 @@ def fig2(result: dict, out: Path, formats=("png", "pdf")):
     allx = np.concatenate(
         [np.asarray(g[k]["points"]["inv_theta"]) for k in SIGN_KEYS.values() if "points" in g.get(k, {})]
     )
-    zoom_hi = allx.min() + 0.35 * np.ptp(allx) if allx.size > 1 else allx.max()
+    zoom_hi = allx.min() + 0.5 * np.ptp(allx) if allx.size > 1 else allx.max()
     for ax, zoom in zip(axes, (False, True), strict=True):
         for s, key in SIGN_KEYS.items():
             b = g.get(key, {})

@@ -372,3 +372,29 @@ def test_cost_estimate_model():
     assert z == pytest.approx(32.1, rel=0.01)
     assert c["points"]["a"] >= 100 * (z * math.exp(DU / 0.0017) + 25.0) / 0.01 * (1 - 1e-12)
     json.dumps(c)
+
+
+@pytest.mark.slow
+def test_quick_reproduction_gaussian_action_equals_2_alpha_dU():
+    """The README's quick sweep: its Gaussian scan gives S = 2 alpha DeltaU within its error bar.
+
+    Runs only the ``gauss`` group of scripts/paper_quick.toml (5 points, 2000 escapes each, about
+    1e9 particle-steps, ~20-60 s on 2 CPU cores); the seeds are those of the full quick sweep.
+    Measured: S/DeltaU = 0.987 +- 0.014. The finite-barrier prefactor at DeltaU/theta = 2-4
+    biases S low by ~0.5-1 % (measured separately with 4000 escapes per point), below the error
+    bar; tolerance 2 standard errors (95 %). The error bar itself must be below 2 % of DeltaU,
+    else the test would not test anything.
+    """
+    path = Path(__file__).resolve().parents[1] / "scripts" / "paper_quick.toml"
+    sw = load_spec(path)
+    gauss = sw.subset([p.id for p in sw.points if p.group == "gauss"])
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "g.h5"
+        run_sweep(gauss, out, device="cpu", progress=False)
+        f = analyze(out, write=False, theory=False)["groups"]["gauss"]["plus"]["fit"]
+    p0 = gauss.points[0].problem
+    target = 2 * p0.alpha * p0.delta_U
+    assert f["S_err"] < 0.02 * target
+    assert abs(f["S"] - target) < 2 * f["S_err"], (f["S"] / target, f["S_err"] / target)
