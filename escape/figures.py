@@ -290,7 +290,9 @@ def fig2(result: dict, out: Path, formats=("png", "pdf")):
         ax.set_title("(b) zoom" if zoom else "(a)", loc="left")
         ax.legend(frameon=False, fontsize=7)
     fig.suptitle(
-        rf"$\lambda^2\Lambda/\theta = {g['ratio']:g}$, $I = {g['current']:g}$  (group {g['id']})", fontsize=9
+        rf"$\lambda^2\Lambda/\theta = {g['ratio']:g}$, $I = {g['current']:g}$  (group {g['id']})",
+        fontsize=9,
+        y=1.06,
     )
     return _save(fig, out, "fig2", formats), f"group {g['id']}"
 
@@ -588,8 +590,9 @@ def _theta_ref(result: dict, scans, default: float = 0.00042) -> float:
     return default
 
 
-def draw_all(archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf"),
-             curve_points: int = 21) -> dict:
+def draw_all(
+    archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf"), curve_points: int = 21
+) -> dict:
     """Draw every figure of the paper from a sweep archive into ``out_dir``.
 
     Parameters
