@@ -307,3 +307,15 @@ def test_transient_time_estimate():
     """Paper's cubic at alpha = 0.5: ~27 (an independent code measured 20-25)."""
     assert transient_time(Problem(D=0.001)) == pytest.approx(27.4, abs=0.5)
     assert default_min_time(Problem(D=0.001)) == pytest.approx(100 * 27.4, rel=0.02)
+
+
+def test_washboard_matches_cubic(device):
+    """The paper replaces one well of the washboard by the cubic (same w0, wb, DeltaU to
+    <0.1 %); at DeltaU/theta = 3 their mean escape times agree within the statistics."""
+    from escape import Washboard
+
+    out = []
+    for i, pot in enumerate((Cubic(), Washboard())):
+        p = Problem.from_groups(pot.delta_U / 3.0, 0.5, 0.015, potential=pot)
+        out.append(simulate(p, events=2000, particles=200, device=device, seed=40 + i, progress=False))
+    assert agree(out[0], out[1]), [(r.mean_time, r.stderr) for r in out]
