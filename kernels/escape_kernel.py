@@ -22,6 +22,7 @@ Kernels:
 Scalars are passed flat and typed (Warp generics: ``Any`` resolved by ``OVERLOADS``).
 """
 
+import os
 from typing import Any
 
 import warp as wp
@@ -29,6 +30,13 @@ import warp as wp
 from .integrator import count_increment, exact_step, heun
 from .potentials import potential_dU
 from .rng import TAG_INIT, TAG_STEP, exponential, normal_pair, poisson, random_bits, stream_key
+
+#: CUDA builds of this module use fast math (``__logf``, ``__sinf``, ``__cosf``, approximate
+#: ``sqrt`` and division): the Box-Muller transform is the costliest part of a step after the
+#: generator itself. The physics tests pass with it on the GPU; ``ESCAPE_FAST_MATH=0`` turns
+#: it off (for A/B benchmarks). Warp's CPU builds ignore the option.
+FAST_MATH = os.environ.get("ESCAPE_FAST_MATH", "1") != "0"
+wp.set_module_options({"fast_math": FAST_MATH})
 
 SCHEME_COUNT = wp.constant(0)
 SCHEME_EXACT = wp.constant(1)
@@ -48,13 +56,20 @@ def draw_pair(key: wp.vec2ui, m: wp.int64, like: Any):
 
 @wp.func
 def advance(scheme: int, kind: int, p0: Any, p1: Any, alpha: Any, dt: Any, g: Any, kick: Any,
-            drift: Any, mu: wp.float64, emu: wp.float64, gsq: wp.float64, sdrift: wp.float64,
-            rate: wp.float64, x: Any, y: Any, tau: wp.float64, z: Any, uw: wp.uint32,
-            key: wp.vec2ui, k: wp.int64):
-    """One time step of either scheme; returns ``(x, y, tau)``."""
+            drift: Any, mu: wp.float64, emu: wp.float64, thr: wp.int64, gsq: wp.float64,
+            sdrift: wp.float64, rate: wp.float64, x: Any, y: Any, tau: wp.float64, z: Any,
+            uw: wp.uint32, key: wp.vec2ui, k: wp.int64):
+    """One time step of either scheme; returns ``(x, y, tau)``.
+
+    ``thr``: integer form of the no-pulse test of the 'count' scheme. The uniform word ``uw``
+    gives no pulse exactly when ``(uw + 1/2) 2^-32 <= exp(-mu)``, i.e. ``uw <= thr`` with
+    ``thr = floor(exp(-mu) 2^32 - 1/2)`` (host side, ``poisson_threshold``); ``thr = -1``
+    sends every step to the general sampler (large means), ``2^32`` none (no shot noise).
+    The common case then costs one integer comparison and no float64 arithmetic.
+    """
     if scheme == 0:
         n = wp.int32(0)
-        if mu > wp.float64(0.0):
+        if wp.int64(uw) > thr:
             u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
             n = poisson(u, mu, emu, key, k)
         xn, yn = heun(kind, p0, p1, alpha, x, y, dt, count_increment(z, n, g, kick, drift))
@@ -103,6 +118,7 @@ def escape_kernel(
     x_min: Any,
     mu: wp.float64,
     emu: wp.float64,
+    thr: wp.int64,
     gsq: wp.float64,
     sdrift: wp.float64,
     rate: wp.float64,
@@ -153,8 +169,8 @@ def escape_kernel(
         if odd:
             z = zb
             uw = ub
-        xi, yi, tc = advance(scheme, kind, p0, p1, alpha, dt, g, kick, drift, mu, emu, gsq, sdrift, rate,
-                             xi, yi, tc, z, uw, key, k)
+        xi, yi, tc = advance(scheme, kind, p0, p1, alpha, dt, g, kick, drift, mu, emu, thr, gsq, sdrift,
+                             rate, xi, yi, tc, z, uw, key, k)
         k = k + wp.int64(1)
         if xi >= x_exit:
             slot = wp.atomic_add(ev_count, 0, 1)
@@ -195,6 +211,7 @@ def moments_kernel(
     drift: Any,
     mu: wp.float64,
     emu: wp.float64,
+    thr: wp.int64,
     gsq: wp.float64,
     sdrift: wp.float64,
     rate: wp.float64,
@@ -238,8 +255,8 @@ def moments_kernel(
         if odd:
             z = zb
             uw = ub
-        xi, yi, tc = advance(scheme, kind, p0, p1, alpha, dt, g, kick, drift, mu, emu, gsq, sdrift, rate,
-                             xi, yi, tc, z, uw, key, k)
+        xi, yi, tc = advance(scheme, kind, p0, p1, alpha, dt, g, kick, drift, mu, emu, thr, gsq, sdrift,
+                             rate, xi, yi, tc, z, uw, key, k)
         k = k + wp.int64(1)
         if k > k_begin and (k - k_begin) % stride == wp.int64(0):
             xd = wp.float64(xi)

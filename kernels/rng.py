@@ -119,7 +119,8 @@ def normal_pair(r0: wp.uint32, r1: wp.uint32, like: Any):
     u1 = uniform_open(r0, like)
     u2 = uniform_open(r1, like)
     rad = wp.sqrt(type(like)(-2.0) * wp.log(u1))
-    phi = type(like)(TWO_PI) * u2
+    # angle in (-pi, pi): the range where CUDA's fast-math __sinf/__cosf are most accurate
+    phi = type(like)(TWO_PI) * (u2 - type(like)(0.5))
     return rad * wp.cos(phi), rad * wp.sin(phi)
 
 
