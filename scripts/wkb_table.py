@@ -48,6 +48,11 @@ def fig3_rows():
     return rows
 
 
+def _missing(p):
+    """Placeholder past the end of a connection (not recomputed): reported as none."""
+    return wkb._failure(p, "3", wkb.STATUS_NO_CONNECTION, "skipped")
+
+
 def _exists_at(inv, guess):
     p = wkb.WKBParams.pure_poisson(1.0 / inv, sign=-1)
     return wkb.action(p, cumulants="3", guess=guess, method="bvp")
@@ -61,7 +66,22 @@ def fig5_rows():
     for cum in ("all", "3"):
         for s in (1, -1):
             ps = [wkb.WKBParams.pure_poisson(1.0 / v, sign=s) for v in grid]
-            curves[(cum, s)] = wkb.action_scan(ps, cumulants=cum)
+            if (cum, s) != ("3", -1):
+                curves[(cum, s)] = wkb.action_scan(ps, cumulants=cum)
+                continue
+            # Continue until the connection ends; past it, check only the shown rows with a
+            # full (cold) action call each -- a missing connection costs seconds per point.
+            res, last = [], None
+            for v, p in zip(grid, ps, strict=True):
+                if last is False:
+                    res.append(wkb.action(p, cumulants=cum) if v % 5 == 0 else None)
+                    continue
+                r = wkb.action(p, cumulants=cum, guess=last, method="bvp" if last else "auto")
+                if last is not None and not r.exists:
+                    r = wkb._substeps(last, p, cum, 4, {}) or wkb.action(p, cumulants=cum, guess=last)
+                res.append(r)
+                last = r if r.exists else False
+            curves[(cum, s)] = [r if r is not None else _missing(p) for r, p in zip(res, ps, strict=True)]
     # End of the third-cumulant s = -1 connection: bisection between the last good point
     # (continuation from its orbit) and the first failed one.
     c3m = curves[("3", -1)]
