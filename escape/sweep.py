@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .potential import Cubic, Potential, potential_from_dict
-from .problem import Problem, parse_sign
+from .problem import DEFAULT_DT, Problem, parse_sign
 
 __all__ = [
     "SPEC_FORMAT",
@@ -924,9 +924,10 @@ def build_spec(name: str, seed: int, parts: Iterable[tuple[dict, list]], *, desc
 
 
 #: Common problem settings of the paper's sweeps: cubic well, alpha = 0.5, the count scheme
-#: (the paper's), the default time step.
+#: (the paper's), the package's default time step (0.05: docs/dt_study.md), written into the
+#: spec so that the spec does not change meaning if the default does.
 PAPER_DEFAULTS = {"potential": {"name": "cubic", "a": 0.0093101, "b": 0.4965}, "alpha": 0.5,
-                  "dt": 0.01, "scheme": "count", "precision": "float32"}
+                  "dt": DEFAULT_DT, "scheme": "count", "precision": "float32"}
 
 #: 1/I values of the pure-Poisson scan (Fig. 5: "1/I < 5" for panel b, the third cumulant's
 #: end near 32, the loss of scaling for s = -1 beyond about 90).
@@ -937,19 +938,23 @@ PAPER_INV_CURRENTS = (1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 16.0, 20.0, 25.0, 32.0, 40.
 def paper_spec(*, events: int = 20000, seed: int = 20120417, action=None) -> dict:
     """The full reproduction: Fig. 2, ratio (Figs. 3-4) and pure-Poisson (Figs. 5-6) scans.
 
-    ``S_s/theta`` from 2 to 7 for every group and sign (Fig. 2: from 1 to 8 in steps of 0.5,
-    fitted from 2: below, the points show where the scaling ends), a point of each sign at
+    ``S_s/theta`` = 2, 3, ..., 8 for every group and sign (Fig. 2: 1 to 8 in steps of 0.5),
+    fitted from 4 (the points below show where the scaling ends), a point of each sign at
     ``theta_ref = 0.00042``, ``events`` escapes per point (the paper: more than 20,000),
     particles sized for a GPU and a step budget of 20 times the estimated cost per point.
     """
     kw = {"action": action, "particles": "gpu", "budget_factor": 20.0}
+    grid = (2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
     fig2 = fig2_scan(events=events, exponents=tuple(np.arange(1.0, 8.01, 0.5)), **kw)
-    ratio = ratio_scan(events=events, exponents=(2.0, 3.0, 4.0, 5.0, 6.0, 7.0), **kw)
-    poisson = poisson_scan(events=events, exponents=(2.0, 3.0, 4.0, 5.0, 6.0, 7.0),
-                           inv_currents=PAPER_INV_CURRENTS, **kw)
+    ratio = ratio_scan(events=events, exponents=grid, **kw)
+    poisson = poisson_scan(events=events, exponents=grid, inv_currents=PAPER_INV_CURRENTS, **kw)
     spec = build_spec("paper", seed, [fig2, ratio, poisson], defaults=PAPER_DEFAULTS,
                       description="Full reproduction of Figs. 2-6 (>= 20,000 escapes per point)")
-    _mark_fit_window(spec, "fig2", 2.0)  # below S/theta = 2: shown, not fitted
+    # Below S/theta = 4 the points are shown (with their residuals) but not fitted: the ~25
+    # time units of relaxation and exit run in T are 1.4 % of T at S/theta = 4 and 10 % at 2,
+    # against a statistical error of 0.7 % (20,000 escapes).
+    for gid in spec["groups"]:
+        _mark_fit_window(spec, gid, 4.0)
     return spec
 
 
@@ -970,18 +975,23 @@ def _mark_fit_window(spec: dict, group: str, e_min: float) -> None:
 def paper_quick_spec(*, seed: int = 20120417, action=None) -> dict:
     """The quick reproduction (a few minutes on a 2-core CPU): small barriers, few escapes.
 
-    - a Gaussian scan (``r = 0``, one sign: they are equivalent) at ``S/theta`` = 2 ... 4 with
-      2000 escapes per point: its ``S`` must equal ``2 alpha dU``;
+    - a Gaussian scan (``r = 0``, one sign: they are equivalent) at ``S/theta`` = 5 ... 7 with
+      1500 escapes per point: its ``S`` must equal ``2 alpha dU``. Lower barriers bias the
+      fitted ``S`` low: ``T`` holds parts that do not grow as ``exp(S/theta)`` (relaxation in
+      the well and the run from the barrier to ``x_exit``, about 25 time units, and the
+      finite-barrier corrections of the prefactor, ``O(theta/S)``); measured over
+      ``S/theta`` = 3 ... 5 and 4 ... 6 with 2500-3000 escapes per point and six seeds or kernel
+      versions: ``S/dU = 0.967 ... 0.992`` (mean 0.980, each +- 0.011-0.013);
     - the ratio scan at ``r = 0.3`` (Fig. 2's parameters), 0.6 and 1 and the pure-Poisson scan
       at ``1/I = 2, 8, 32``, both signs, at ``S_s/theta = 2, 3, 4`` plus ``theta_ref = 0.00042``,
-      800 escapes per point.
+      1500 escapes per point.
 
     64 particles per point (so each runs far past the start-up transient).
     """
     kw = {"action": action, "particles": 64}
-    gauss = gauss_scan(events=2000, exponents=(2.0, 2.5, 3.0, 3.5, 4.0), theta_ref=None, **kw)
-    ratio = ratio_scan(events=800, exponents=(2.0, 3.0, 4.0), ratios=(0.3, 0.6, 1.0), **kw)
-    poisson = poisson_scan(events=800, exponents=(2.0, 3.0, 4.0), inv_currents=(2.0, 8.0, 32.0), **kw)
+    gauss = gauss_scan(events=1500, exponents=(5.0, 5.5, 6.0, 6.5, 7.0), theta_ref=None, **kw)
+    ratio = ratio_scan(events=1500, exponents=(2.0, 3.0, 4.0), ratios=(0.3, 0.6, 1.0), **kw)
+    poisson = poisson_scan(events=1500, exponents=(2.0, 3.0, 4.0), inv_currents=(2.0, 8.0, 32.0), **kw)
     return build_spec("paper_quick", seed, [gauss, ratio, poisson], defaults=PAPER_DEFAULTS,
                       description="Quick reproduction on a 2-core CPU: small barriers, few escapes")
 

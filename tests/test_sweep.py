@@ -378,12 +378,15 @@ def test_cost_estimate_model():
 def test_quick_reproduction_gaussian_action_equals_2_alpha_dU():
     """The README's quick sweep: its Gaussian scan gives S = 2 alpha DeltaU within its error bar.
 
-    Runs only the ``gauss`` group of scripts/paper_quick.toml (5 points, 2000 escapes each, about
-    1e9 particle-steps, ~20-60 s on 2 CPU cores); the seeds are those of the full quick sweep.
-    Measured: S/DeltaU = 0.987 +- 0.014. The finite-barrier prefactor at DeltaU/theta = 2-4
-    biases S low by ~0.5-1 % (measured separately with 4000 escapes per point), below the error
-    bar; tolerance 2 standard errors (95 %). The error bar itself must be below 2 % of DeltaU,
-    else the test would not test anything.
+    Runs only the ``gauss`` group of scripts/paper_quick.toml (DeltaU/theta = 5 ... 7, 5 points,
+    1500 escapes each, about 2.5e9 particle-steps, ~30 s on 2 CPU cores); the seeds are those
+    of the full quick sweep. Measured with this seed and kernel: S/DeltaU = 0.9957 +- 0.016.
+    Lower barriers are biased low: over DeltaU/theta = 3 ... 5 and 4 ... 6 (2500-3000 escapes
+    per point) six seeds or kernel versions gave 0.967 ... 0.992, mean 0.980 (each +- 0.011-0.013):
+    T holds ~25 time units of relaxation and exit run and finite-barrier prefactor corrections
+    O(theta/S) that do not grow as exp(S/theta); dt = 0.05 and 0.01 agree (0.997 vs 0.989,
+    +- 0.010). Tolerance 2 standard errors (95 %); the error bar itself must be below 2 % of
+    DeltaU, else the test would not test anything.
     """
     path = Path(__file__).resolve().parents[1] / "scripts" / "paper_quick.toml"
     sw = load_spec(path)
