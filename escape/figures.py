@@ -273,7 +273,7 @@ def fig2(result: dict, out: Path, formats=("png", "pdf")):
                 )
             f = b.get("fit")
             if f:
-                xx = np.linspace(x[sel].min(), x[sel].max(), 50)
+                xx = np.linspace(allx.min(), zoom_hi if zoom else allx.max(), 50)
                 ax.plot(
                     xx,
                     np.exp(f["S"] * xx + f["logZ"]),
@@ -288,12 +288,9 @@ def fig2(result: dict, out: Path, formats=("png", "pdf")):
         ax.set_ylabel(r"$T_\pm$")
         _top_axis(ax, lambda v, dU=dU: v * dU, lambda v, dU=dU: v / dU, r"$\Delta U/\theta$")
         ax.set_title("(b) zoom" if zoom else "(a)", loc="left")
+        ax.text(0.98, 0.03, rf"$\lambda^2\Lambda/\theta = {g['ratio']:g}$, $I = {g['current']:g}$",
+                transform=ax.transAxes, ha="right", va="bottom", fontsize=8)
         ax.legend(frameon=False, fontsize=7)
-    fig.suptitle(
-        rf"$\lambda^2\Lambda/\theta = {g['ratio']:g}$, $I = {g['current']:g}$  (group {g['id']})",
-        fontsize=9,
-        y=1.06,
-    )
     return _save(fig, out, "fig2", formats), f"group {g['id']}"
 
 
