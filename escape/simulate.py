@@ -133,28 +133,36 @@ def _noise_params(alpha, D, lam, rate, sign, dt) -> dict:
         "drift": sign * current * dt,  # bias removed per step
         "mu": mu,  # pulses per step (Poisson mean)
         "emu": math.exp(-mu),
-        "thr": poisson_threshold(mu),
+        "thr": poisson_thresholds(mu),
         "gsq": alpha * D,
         "sdrift": sign * current,
         "rate": rate,
     }
 
 
-def poisson_threshold(mu: float) -> int:
-    """Integer no-pulse threshold of the 'count' scheme for ``n ~ Poisson(mu)`` per step.
+def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
+    """Integer inversion thresholds of the 'count' scheme for ``n ~ Poisson(mu)`` per step.
 
-    The kernel draws one 32-bit word ``uw``; inversion gives ``n = 0`` exactly when
-    ``(uw + 1/2) 2^-32 <= exp(-mu)``, i.e. ``uw <= floor(exp(-mu) 2^32 - 1/2)``. Returns that
-    bound, ``2^32`` when ``mu = 0`` (never a pulse) and ``-1`` for ``mu >= POISSON_PTRS_MIN``
-    (always the general sampler).
+    The kernel draws one 32-bit word ``uw``; float64 inversion of ``u = (uw + 1/2) 2^-32``
+    gives ``n <= j`` exactly when ``u <= F(j)``, i.e. ``uw <= floor(F(j) 2^32 - 1/2)``, with
+    the CDF ``F`` summed as the device's sequential inversion sums it. Returns those bounds
+    for ``j = 0..3``; ``(2^32,) * 4`` when ``mu = 0`` (never a pulse) and ``(-1,) * 4`` for
+    ``mu >= POISSON_PTRS_MIN`` (always the general sampler).
     """
     from .kernels.rng import POISSON_PTRS_MIN
 
     if mu <= 0.0:
-        return 1 << 32
+        return (1 << 32,) * 4
     if mu >= float(POISSON_PTRS_MIN):
-        return -1
-    return int(math.floor(math.exp(-mu) * 2.0**32 - 0.5))
+        return (-1,) * 4
+    p = cdf = math.exp(-mu)
+    out = []
+    for j in range(4):
+        if j:
+            p = p * mu / j
+            cdf = cdf + p
+        out.append(min(int(math.floor(cdf * 2.0**32 - 0.5)), (1 << 32) - 1))
+    return tuple(out)
 
 
 def _default_chunks(device: str) -> int:
@@ -268,11 +276,11 @@ class EscapeSimulation:
         pot = p.potential
         p0, p1 = pot.params
         with wp.ScopedDevice(self.device):
-            wp.launch(self._kernels["escape"], dim=ch.n, inputs=[
+            wp.launch(self._kernels["escape"][self._scheme], dim=ch.n, inputs=[
                 ch.x, ch.y, ch.step, ch.start, ch.tau, wp.int64(n_steps), ch.pid0,
                 wp.uint32(self.seed), self._scheme, pot.kind, T(p0), T(p1), T(p.alpha), T(p.dt),
                 T(q["g"]), T(q["kick"]), T(q["drift"]), T(p.x_exit), T(pot.x_min),
-                q["mu"], q["emu"], wp.int64(q["thr"]), q["gsq"], q["sdrift"], q["rate"],
+                q["mu"], q["emu"], *[wp.int64(t) for t in q["thr"]], q["gsq"], q["sdrift"], q["rate"],
                 ch.count, ch.ev_pid, ch.ev_steps, ch.capacity])
             recorded = int(ch.count.numpy()[0])
             m = min(recorded, ch.capacity)
@@ -548,8 +556,8 @@ def stationary_moments(*, omega2: float, alpha: float, D: float, lam: float, rat
             wp.launch(kern["moments"], dim=n, inputs=[
                 x, y, st, tau, wp.int64(n_burn), wp.int64(n_sample), wp.int64(stride), pid0,
                 wp.uint32(seed), sch, 2, T(omega2), T(0.0), T(alpha), T(dt), T(q["g"]), T(q["kick"]),
-                T(q["drift"]), q["mu"], q["emu"], wp.int64(q["thr"]), q["gsq"], q["sdrift"], q["rate"],
-                sums])
+                T(q["drift"]), q["mu"], q["emu"], *[wp.int64(t) for t in q["thr"]], q["gsq"], q["sdrift"],
+                q["rate"], sums])
             return sums.numpy().copy()
 
     with wp.ScopedDevice(dev):

@@ -55,23 +55,39 @@ def draw_pair(key: wp.vec2ui, m: wp.int64, like: Any):
 
 
 @wp.func
-def advance(scheme: int, kind: int, p0: Any, p1: Any, alpha: Any, dt: Any, g: Any, kick: Any,
-            drift: Any, mu: wp.float64, emu: wp.float64, thr: wp.int64, gsq: wp.float64,
-            sdrift: wp.float64, rate: wp.float64, x: Any, y: Any, tau: wp.float64, z: Any,
-            uw: wp.uint32, key: wp.vec2ui, k: wp.int64):
-    """One time step of either scheme; returns ``(x, y, tau)``.
+def pulse_count(uw: wp.uint32, thr0: wp.int64, thr1: wp.int64, thr2: wp.int64, thr3: wp.int64,
+                mu: wp.float64, emu: wp.float64, key: wp.vec2ui, k: wp.int64) -> wp.int32:
+    """Pulses in one step of the 'count' scheme, ``n ~ Poisson(mu)``, from the uniform word ``uw``.
 
-    ``thr``: integer form of the no-pulse test of the 'count' scheme. The uniform word ``uw``
-    gives no pulse exactly when ``(uw + 1/2) 2^-32 <= exp(-mu)``, i.e. ``uw <= thr`` with
-    ``thr = floor(exp(-mu) 2^32 - 1/2)`` (host side, ``poisson_threshold``); ``thr = -1``
-    sends every step to the general sampler (large means), ``2^32`` none (no shot noise).
-    The common case then costs one integer comparison and no float64 arithmetic.
+    Inversion with integer thresholds: ``thr_j = floor(F(j) 2^32 - 1/2)`` for the Poisson
+    CDF ``F`` (host side, ``escape.simulate.poisson_thresholds``), so ``n = j`` exactly when
+    ``thr_{j-1} < uw <= thr_j``, as the float64 inversion on ``(uw + 1/2) 2^-32`` would give.
+    The common counts 0-3 cost four integer comparisons and no branch; only ``uw > thr3``
+    (``n >= 4``, probability ~ mu^4/24) or a large mean (all thresholds -1) takes the general
+    sampler. No shot noise: all thresholds 2^32.
     """
+    u64 = wp.int64(uw)
+    n = wp.int32(0)
+    if u64 > thr0:
+        n = n + 1
+    if u64 > thr1:
+        n = n + 1
+    if u64 > thr2:
+        n = n + 1
+    if u64 > thr3:
+        u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
+        n = poisson(u, mu, emu, key, k)
+    return n
+
+
+@wp.func
+def advance(scheme: int, kind: int, p0: Any, p1: Any, alpha: Any, dt: Any, g: Any, kick: Any,
+            drift: Any, mu: wp.float64, emu: wp.float64, thr0: wp.int64, thr1: wp.int64,
+            thr2: wp.int64, thr3: wp.int64, gsq: wp.float64, sdrift: wp.float64, rate: wp.float64,
+            x: Any, y: Any, tau: wp.float64, z: Any, uw: wp.uint32, key: wp.vec2ui, k: wp.int64):
+    """One time step of either scheme (runtime ``scheme``); returns ``(x, y, tau)``."""
     if scheme == 0:
-        n = wp.int32(0)
-        if wp.int64(uw) > thr:
-            u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
-            n = poisson(u, mu, emu, key, k)
+        n = pulse_count(uw, thr0, thr1, thr2, thr3, mu, emu, key, k)
         xn, yn = heun(kind, p0, p1, alpha, x, y, dt, count_increment(z, n, g, kick, drift))
         return xn, yn, tau
     xe, ye, te = exact_step(kind, p0, p1, alpha, x, y, dt, z, g, gsq, kick, sdrift, tau, rate, key, k)
@@ -95,83 +111,67 @@ def init_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.array(d
     tau[tid] = t
 
 
-@wp.kernel(enable_backward=False)
-def escape_kernel(
-    x: wp.array(dtype=Any),
-    y: wp.array(dtype=Any),
-    step: wp.array(dtype=wp.int64),
-    start: wp.array(dtype=wp.int64),
-    tau: wp.array(dtype=wp.float64),
-    n_steps: wp.int64,
-    pid0: int,
-    seed: wp.uint32,
-    scheme: int,
-    kind: int,
-    p0: Any,
-    p1: Any,
-    alpha: Any,
-    dt: Any,
-    g: Any,
-    kick: Any,
-    drift: Any,
-    x_exit: Any,
-    x_min: Any,
-    mu: wp.float64,
-    emu: wp.float64,
-    thr: wp.int64,
-    gsq: wp.float64,
-    sdrift: wp.float64,
-    rate: wp.float64,
-    ev_count: wp.array(dtype=wp.int32),
-    ev_pid: wp.array(dtype=wp.int32),
-    ev_steps: wp.array(dtype=wp.int64),
-    capacity: int,
-):
-    """Advance each particle ``n_steps`` steps, recording escapes and restarting escaped ones.
+def make_escape_kernel(SCHEME: int):  # noqa: N803 - a compile-time constant
+    """The escape kernel specialised for one shot-noise scheme (``SCHEME`` 0: count, 1: exact).
 
-    Events: ``ev_pid[i]`` (global particle id ``pid0 + tid``) and ``ev_steps[i]`` (steps from
-    the restart to the crossing) for ``i < min(ev_count[0], capacity)``.
+    ``SCHEME`` is fixed when the kernel is built, so the code of the other scheme (the
+    float64 pulse-splitting loop of 'exact') is not compiled in: fewer registers per thread,
+    higher occupancy. The ``scheme`` argument is kept for a uniform launch signature and must
+    equal ``SCHEME``.
     """
-    tid = wp.tid()
-    pid = pid0 + tid
-    key = stream_key(pid, seed)
-    xi = x[tid]
-    yi = y[tid]
-    k = step[tid]
-    k0 = start[tid]
-    tc = tau[tid]
-    k_end = k + n_steps
-    blocked = wp.int32(0)
-    zero = type(xi)(0.0)
-    # an escape that found the buffer full in the previous launch is recorded first
-    if xi >= x_exit:
-        slot = wp.atomic_add(ev_count, 0, 1)
-        if slot < capacity:
-            ev_pid[slot] = pid
-            ev_steps[slot] = k - k0
-            xi = x_min
-            yi = zero
-            k0 = k
-        else:
-            blocked = 1
-    za = zero
-    zb = zero
-    ua = wp.uint32(0)
-    ub = wp.uint32(0)
-    fresh = wp.int32(1)
-    while k < k_end and blocked == 0:
-        odd = (k & wp.int64(1)) == wp.int64(1)
-        if fresh == 1 or not odd:
-            za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
-            fresh = 0
-        z = za
-        uw = ua
-        if odd:
-            z = zb
-            uw = ub
-        xi, yi, tc = advance(scheme, kind, p0, p1, alpha, dt, g, kick, drift, mu, emu, thr, gsq, sdrift,
-                             rate, xi, yi, tc, z, uw, key, k)
-        k = k + wp.int64(1)
+
+    @wp.kernel(enable_backward=False, module="unique", module_options={"fast_math": FAST_MATH})
+    def escape_kernel(
+        x: wp.array(dtype=Any),
+        y: wp.array(dtype=Any),
+        step: wp.array(dtype=wp.int64),
+        start: wp.array(dtype=wp.int64),
+        tau: wp.array(dtype=wp.float64),
+        n_steps: wp.int64,
+        pid0: int,
+        seed: wp.uint32,
+        scheme: int,
+        kind: int,
+        p0: Any,
+        p1: Any,
+        alpha: Any,
+        dt: Any,
+        g: Any,
+        kick: Any,
+        drift: Any,
+        x_exit: Any,
+        x_min: Any,
+        mu: wp.float64,
+        emu: wp.float64,
+        thr0: wp.int64,
+        thr1: wp.int64,
+        thr2: wp.int64,
+        thr3: wp.int64,
+        gsq: wp.float64,
+        sdrift: wp.float64,
+        rate: wp.float64,
+        ev_count: wp.array(dtype=wp.int32),
+        ev_pid: wp.array(dtype=wp.int32),
+        ev_steps: wp.array(dtype=wp.int64),
+        capacity: int,
+    ):
+        """Advance each particle ``n_steps`` steps, recording escapes and restarting escaped ones.
+
+        Events: ``ev_pid[i]`` (global particle id ``pid0 + tid``) and ``ev_steps[i]`` (steps from
+        the restart to the crossing) for ``i < min(ev_count[0], capacity)``.
+        """
+        tid = wp.tid()
+        pid = pid0 + tid
+        key = stream_key(pid, seed)
+        xi = x[tid]
+        yi = y[tid]
+        k = step[tid]
+        k0 = start[tid]
+        tc = tau[tid]
+        k_end = k + n_steps
+        blocked = wp.int32(0)
+        zero = type(xi)(0.0)
+        # an escape that found the buffer full in the previous launch is recorded first
         if xi >= x_exit:
             slot = wp.atomic_add(ev_count, 0, 1)
             if slot < capacity:
@@ -182,11 +182,45 @@ def escape_kernel(
                 k0 = k
             else:
                 blocked = 1
-    x[tid] = xi
-    y[tid] = yi
-    step[tid] = k
-    start[tid] = k0
-    tau[tid] = tc
+        za = zero
+        zb = zero
+        ua = wp.uint32(0)
+        ub = wp.uint32(0)
+        fresh = wp.int32(1)
+        while k < k_end and blocked == 0:
+            odd = (k & wp.int64(1)) == wp.int64(1)
+            if fresh == 1 or not odd:
+                za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
+                fresh = 0
+            z = za
+            uw = ua
+            if odd:
+                z = zb
+                uw = ub
+            if wp.static(SCHEME == 0):
+                n = pulse_count(uw, thr0, thr1, thr2, thr3, mu, emu, key, k)
+                xi, yi = heun(kind, p0, p1, alpha, xi, yi, dt, count_increment(z, n, g, kick, drift))
+            else:
+                xi, yi, tc = exact_step(kind, p0, p1, alpha, xi, yi, dt, z, g, gsq, kick, sdrift, tc, rate,
+                                        key, k)
+            k = k + wp.int64(1)
+            if xi >= x_exit:
+                slot = wp.atomic_add(ev_count, 0, 1)
+                if slot < capacity:
+                    ev_pid[slot] = pid
+                    ev_steps[slot] = k - k0
+                    xi = x_min
+                    yi = zero
+                    k0 = k
+                else:
+                    blocked = 1
+        x[tid] = xi
+        y[tid] = yi
+        step[tid] = k
+        start[tid] = k0
+        tau[tid] = tc
+
+    return escape_kernel
 
 
 @wp.kernel(enable_backward=False)
@@ -211,7 +245,10 @@ def moments_kernel(
     drift: Any,
     mu: wp.float64,
     emu: wp.float64,
-    thr: wp.int64,
+    thr0: wp.int64,
+    thr1: wp.int64,
+    thr2: wp.int64,
+    thr3: wp.int64,
     gsq: wp.float64,
     sdrift: wp.float64,
     rate: wp.float64,
@@ -255,8 +292,8 @@ def moments_kernel(
         if odd:
             z = zb
             uw = ub
-        xi, yi, tc = advance(scheme, kind, p0, p1, alpha, dt, g, kick, drift, mu, emu, thr, gsq, sdrift,
-                             rate, xi, yi, tc, z, uw, key, k)
+        xi, yi, tc = advance(scheme, kind, p0, p1, alpha, dt, g, kick, drift, mu, emu, thr0, thr1, thr2, thr3,
+                             gsq, sdrift, rate, xi, yi, tc, z, uw, key, k)
         k = k + wp.int64(1)
         if k > k_begin and (k - k_begin) % stride == wp.int64(0):
             xd = wp.float64(xi)
@@ -292,15 +329,18 @@ def dU_kernel(kind: int, p0: Any, p1: Any, xs: wp.array(dtype=Any), out: wp.arra
     out[i] = potential_dU(kind, p0, p1, xs[i])
 
 
+_ESCAPE_KERNELS = [make_escape_kernel(0), make_escape_kernel(1)]
+
+
 def _overloads():
     table = {}
     for T in (wp.float32, wp.float64):
         arr = wp.array(dtype=T)
         table[T] = {
             "init": wp.overload(init_kernel, {"x": arr, "y": arr, "x0": T}),
-            "escape": wp.overload(escape_kernel, {
+            "escape": [wp.overload(_ESCAPE_KERNELS[sch], {
                 "x": arr, "y": arr, "p0": T, "p1": T, "alpha": T, "dt": T, "g": T, "kick": T,
-                "drift": T, "x_exit": T, "x_min": T}),
+                "drift": T, "x_exit": T, "x_min": T}) for sch in (0, 1)],
             "moments": wp.overload(moments_kernel, {
                 "x": arr, "y": arr, "p0": T, "p1": T, "alpha": T, "dt": T, "g": T, "kick": T,
                 "drift": T}),
@@ -309,5 +349,6 @@ def _overloads():
     return table
 
 
-#: ``OVERLOADS[wp.float32 | wp.float64][name]`` with name in init, escape, moments, dU.
+#: ``OVERLOADS[wp.float32 | wp.float64][name]`` with name in init, escape, moments, dU;
+#: ``escape`` is a list indexed by scheme (0: count, 1: exact).
 OVERLOADS = _overloads()

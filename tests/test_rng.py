@@ -15,8 +15,11 @@ import math
 import numpy as np
 import pytest
 import warp as wp
+from escape.kernels import escape_kernel as ek
 from escape.kernels import rng
 from scipy import stats
+
+from escape.simulate import poisson_thresholds
 
 wp.config.quiet = True
 Z = 5.0
@@ -284,3 +287,35 @@ def test_seeds_give_different_streams(device):
     wp.launch(_stream_kernel, P, inputs=[wp.uint32(1), J, a], device=device)
     wp.launch(_stream_kernel, P, inputs=[wp.uint32(2), J, b], device=device)
     assert np.count_nonzero(a.numpy() == b.numpy()) < 5  # chance matches of 32-bit words only
+
+
+@wp.kernel(enable_backward=False)
+def _pulse_count_kernel(words: wp.array(dtype=wp.uint32), thr0: wp.int64, thr1: wp.int64, thr2: wp.int64,
+                        thr3: wp.int64, mu: wp.float64, emu: wp.float64,
+                        fast: wp.array(dtype=wp.int32), ref: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    uw = words[i]
+    key = wp.vec2ui(wp.uint32(1), wp.uint32(2))
+    fast[i] = ek.pulse_count(uw, thr0, thr1, thr2, thr3, mu, emu, key, wp.int64(i))
+    u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
+    ref[i] = rng.poisson(u, mu, emu, key, wp.int64(i))
+
+
+@pytest.mark.parametrize("mu", [1e-6, 0.0883, 0.5, 3.0, 9.5, 12.0])
+def test_integer_pulse_count_equals_float64_inversion(device, mu):
+    """The kernel's integer-threshold count (``pulse_count``) must give exactly the count of the
+    float64 inversion of the same word, at the boundary words of every threshold and on random
+    words: the fast path is an exact rewrite, not an approximation."""
+    thr = poisson_thresholds(mu)
+    edges = [t + d for t in thr if 0 <= t < 2**32 for d in (-1, 0, 1) if 0 <= t + d < 2**32]
+    words = np.concatenate([np.array(edges, dtype=np.uint32),
+                            np.random.default_rng(5).integers(0, 2**32, 200_000, dtype=np.uint32)])
+    w = wp.array(words, dtype=wp.uint32, device=device)
+    fast = wp.zeros(len(words), dtype=wp.int32, device=device)
+    ref = wp.zeros(len(words), dtype=wp.int32, device=device)
+    wp.launch(_pulse_count_kernel, len(words), device=device,
+              inputs=[w, *[wp.int64(t) for t in thr], mu, math.exp(-mu), fast, ref])
+    np.testing.assert_array_equal(fast.numpy(), ref.numpy())
+    if mu < 10:  # the thresholds really split the counts 0..3 at the boundary words
+        counts = fast.numpy()[: len(edges)]
+        assert set(counts[: 3]) <= {0, 1} and counts.min() == 0
