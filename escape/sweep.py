@@ -568,8 +568,14 @@ def _simulate(point: SweepPoint, device: str, progress: bool):
 
 
 def _run_point_shard(point: SweepPoint, attrs: dict, shard_path: str, device: str) -> str:
-    """Worker side of an executor: simulate one point and write it to a shard file."""
-    result = _simulate(point, device, False)
+    """Worker side of an executor: simulate one point and write it to a shard file.
+
+    A worker pinned to a device (the ``gpus`` executor of ``escape.executors``) runs the point
+    there, whatever ``device`` says.
+    """
+    from .executors import worker_device
+
+    result = _simulate(point, worker_device(device), False)
     _archive().write_shard(shard_path, result, point.id, extra_attrs=attrs)
     return shard_path
 
@@ -694,8 +700,17 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
         else:
             from concurrent.futures import as_completed
 
+            from .executors import recover_shards
+
             shard_dir = Path(archive_path + ".shards")
             shard_dir.mkdir(exist_ok=True)
+            # Shards finished before a crash of the driver are merged, not run again.
+            recovered = recover_shards(archive_path, shard_dir, [p.id for p in todo], done=done,
+                                       stale=stale)
+            report.ran += recovered
+            if bar is not None:
+                bar.update(len(recovered))
+            todo = [p for p in todo if p.id not in recovered]
             futures = {executor.submit(_run_point_shard, p, p.archive_attrs(sweep),
                                        str(shard_dir / f"{p.id}.h5"), device): p for p in todo}
             for fut in as_completed(futures):
