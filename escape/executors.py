@@ -242,8 +242,8 @@ def make_executor(kind: str | None = None, *, scheduler: str | None = None, gpus
     if kind is None and scheduler is not None:
         kind = "dask"
     if kind is None or kind == "inline":
-        if scheduler is not None:
-            raise ValueError("scheduler: only the dask executor takes a scheduler address")
+        if workers is not None:
+            raise ValueError("workers: only the processes and dask executors take a worker count")
         return None
     if kind not in EXECUTORS:
         raise ValueError(f"executor must be one of {EXECUTORS}, got {kind!r}")
@@ -255,10 +255,7 @@ def make_executor(kind: str | None = None, *, scheduler: str | None = None, gpus
         n = _positive("workers", workers, os.cpu_count() or 1)
         warm_kernel_cache("cpu" if device in ("auto", "cpu") else device)
         return _cpu_pool(n)
-    devices = gpu_devices(gpus)
-    if workers is not None and _positive("workers", workers, 1) != len(devices):
-        raise ValueError(f"workers = {workers}: the gpus executor runs one worker per GPU "
-                         f"({len(devices)} selected)")
+    devices = _check_gpu_workers(gpu_devices(gpus), workers)
     _warm_architectures(devices)
     return pinned_pool(devices)
 
@@ -274,6 +271,13 @@ def _warm_architectures(devices: Sequence[str]) -> None:
         if arch not in seen:
             seen.add(arch)
             warm_kernel_cache(d)
+
+
+def _check_gpu_workers(devices: list[str], workers) -> list[str]:
+    if workers is not None and _positive("workers", workers, 1) != len(devices):
+        raise ValueError(f"workers = {workers}: the gpus executor runs one worker per GPU "
+                         f"({len(devices)} selected)")
+    return devices
 
 
 def _cpu_pool(n: int) -> cf.ProcessPoolExecutor:

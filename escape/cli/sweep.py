@@ -14,6 +14,15 @@ def register(sub) -> None:
     s.add_argument("--resume", action="store_true",
                    help="complete an interrupted sweep: skip points already complete in --out")
     s.add_argument("--no-progress", action="store_true", help="no progress bars")
+    x = s.add_argument_group("executors (where the points run; README: Sweeps on a cluster)")
+    x.add_argument("--executor", choices=("inline", "processes", "gpus", "dask"), default=None,
+                   help="inline: in this process, one point after the other (default); processes: "
+                        "--workers spawned CPU processes; gpus: one process per visible GPU; "
+                        "dask: a dask.distributed cluster (--scheduler, else a local one)")
+    x.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the processes executor or of a local dask cluster")
+    x.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="dask scheduler address, e.g. tcp://host:8786 (implies --executor dask)")
     s.add_argument("--cost", action="store_true",
                    help="only validate the spec and print its estimated cost (particle-steps)")
     s.set_defaults(func=run)
@@ -29,13 +38,29 @@ def run(args: argparse.Namespace) -> int:
             print(f"{gid or '(no group)':<24} {steps:.3e} particle-steps")
         print(f"{'total':<24} {c['total']:.3e} particle-steps ({len(sweep)} points)")
         return 0
+    from ..archive import check_writable
+    from ..executors import make_executor
+
+    check_writable(args.out)  # before any worker starts
+    executor = make_executor(args.executor, scheduler=args.scheduler, workers=args.workers,
+                             device=args.device)
     try:
         report = run_sweep(sweep, args.out, device=args.device, resume=args.resume,
-                           progress=not args.no_progress)
+                           progress=not args.no_progress, executor=executor)
     except KeyboardInterrupt:
         print(f"escape: interrupted; finished points are kept in {args.out}: rerun with --resume "
               "to complete the sweep", file=sys.stderr)
         return 130
+    except OSError as exc:  # ArchiveError (disk full, I/O error) and other OS-level failures
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        if str(args.out) not in msg:
+            msg = f"{args.out}: {msg}"
+        print(f"escape: error: {msg}; finished points are kept: rerun with --resume when fixed",
+              file=sys.stderr)
+        return 1
+    finally:
+        if executor is not None:
+            executor.shutdown(wait=False, cancel_futures=True)
     print(f"sweep {sweep.name}: {len(report.ran)} point(s) run, {len(report.skipped)} already complete, "
           f"{report.wall_s:.1f} s -> {args.out}")
     return 0
