@@ -1,0 +1,317 @@
+"""Crash safety of ``escape sweep``: SIGKILL at random moments, full disk, read-only paths, other
+format versions. Everything goes through the command line in a subprocess.
+
+The slow test kills the driver at least 20 times at seeded random moments (start-up, simulation,
+archive writes, shard merges), resuming each time with ``--resume``: after every kill the archive
+opens, the points finished before are bit-identical (escape times, run and summary attributes),
+every finished point equals an uninterrupted reference run, and the last resume completes.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import resource
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from escape import archive
+from escape.sweep import parse_spec, run_sweep
+
+CLI = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())"]
+CACHE = os.environ.get("WARP_CACHE_PATH", "/tmp/warpcache-exec")
+DU = 4.0 / 3.0  # Cubic(a=1, b=1)
+
+
+def spec_text(n: int, particles: int = 256, events: int = 300) -> str:
+    """``n`` points on Cubic(a=1, b=1), DeltaU/theta from 1.5 to 2, both signs."""
+    head = textwrap.dedent(f"""\
+        format = 1
+        [sweep]
+        name = "crash"
+        seed = 99
+        [defaults]
+        potential = {{name = "cubic", a = 1.0, b = 1.0}}
+        alpha = 0.5
+        ratio = 0.5
+        current = 0.5
+        particles = {particles}
+        events = {events}
+        """)
+    pts = []
+    for k in range(n):
+        e = 1.5 + 0.5 * k / max(1, n - 1)
+        pts.append(f'[[points]]\nid = "q{k:02d}"\nsign = "{"+-"[k % 2]}"\ntheta = {DU / e!r}\n')
+    return head + "\n".join(pts)
+
+
+@pytest.fixture(autouse=True)
+def _warp_cache(monkeypatch):
+    monkeypatch.setenv("WARP_CACHE_PATH", CACHE)
+
+
+def snapshot(path) -> dict:
+    """{run id: (escape_time bytes, run attrs, summary attrs)} of the complete runs."""
+    out = {}
+    with h5py.File(path, "r") as f:
+        for rid in archive.list_runs(path):
+            g = f["runs"][rid]
+            attrs = {k: _plain(v) for k, v in g.attrs.items()}
+            summ = {k: _plain(v) for k, v in g["summary"].attrs.items()}
+            out[rid] = (g["escape_time"][()].tobytes(), attrs, summ)
+    return out
+
+
+def _plain(v):
+    return (v.dtype.str, v.shape, v.tobytes()) if isinstance(v, np.ndarray) else v
+
+
+def sweep_cmd(spec, out, *extra):
+    return [*CLI, "sweep", str(spec), "--out", str(out), "--device", "cpu", "--no-progress", *extra]
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        import psutil
+    except ImportError:
+        return []
+    try:
+        return [c.pid for c in psutil.Process(pid).children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is dead
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+# ------------------------------------------------------------------------------ SIGKILL
+@pytest.mark.slow
+def test_random_sigkills_then_resume(tmp_path):
+    rng = random.Random(20240606)
+    n_points = 12
+    text = spec_text(n_points, particles=1024)
+    spec = tmp_path / "crash.toml"
+    spec.write_text(text)
+    ref_path = tmp_path / "ref.h5"
+    run_sweep(parse_spec(text), ref_path, device="cpu", progress=False)
+    ref = {rid: v[0] for rid, v in snapshot(ref_path).items()}
+    assert len(ref) == n_points
+
+    out = tmp_path / "a.h5"
+    kills, during_work, orphans_checked = 0, 0, 0
+    seen: dict = {}
+    log = []
+    for it in range(200):
+        if kills >= 24:
+            break
+        # Every third run through spawned workers (shards merged by the driver), the rest inline.
+        extra = ["--executor", "processes", "--workers", "2"] if it % 3 == 2 else []
+        proc = subprocess.Popen(sweep_cmd(spec, out, "--resume", *extra), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE)
+        delay = rng.uniform(0.3, 4.0)
+        t0 = time.monotonic()
+        kids: list = []
+        while time.monotonic() - t0 < delay and proc.poll() is None:
+            kids = _children(proc.pid) or kids
+            time.sleep(0.01)
+        if proc.poll() is None:
+            kids = _children(proc.pid) or kids
+            proc.send_signal(signal.SIGKILL)
+            proc.wait(timeout=30)
+            assert proc.returncode == -signal.SIGKILL
+            kills += 1
+            before = len(seen)
+        else:
+            _, err = proc.communicate()
+            assert proc.returncode == 0, err.decode()[-2000:]
+            before = None
+        # Spawned workers leave when their driver is gone.
+        for pid in kids:
+            deadline = time.monotonic() + 15
+            while _alive(pid) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert not _alive(pid), f"worker {pid} outlived its killed driver"
+            orphans_checked += 1
+        if out.exists() and out.stat().st_size > 0:
+            now = snapshot(out)  # the archive opens after every kill
+            for rid, v in seen.items():
+                assert now[rid] == v, f"kill {kills}: finished point {rid} changed"
+            for rid, v in now.items():
+                assert v[0] == ref[rid], f"point {rid} differs from the uninterrupted run"
+            assert archive.get_parameters(out)["sweep_digest"] == parse_spec(text).digest()
+            seen = now
+        if before is not None and len(seen) < n_points:
+            during_work += 1
+        log.append((round(delay, 2), "kill" if before is not None else "done", len(seen), extra != []))
+    assert kills >= 20, log
+    assert during_work >= 10, log  # most kills hit a sweep with work left
+    r = subprocess.run(sweep_cmd(spec, out, "--resume"), capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    final = snapshot(out)
+    assert sorted(final) == sorted(ref)
+    for rid, v in seen.items():
+        assert final[rid] == v
+    for rid, v in final.items():
+        assert v[0] == ref[rid]
+    print(f"\n{kills} kills ({during_work} with work left, {orphans_checked} workers checked gone); "
+          f"log (delay, outcome, points done, spawned workers): {log}")
+
+
+# ------------------------------------------------------------------------------ full disk
+def _limit_fsize(limit: int):
+    def pre():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG from write(2), not a signal
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, resource.RLIM_INFINITY))
+    return pre
+
+
+def _one_line_error(r, path) -> str:
+    """The error of a failed CLI run: one line naming ``path`` (Warp's own start-up warnings on a
+    machine without a CUDA driver, "Warp CUDA warning: ...", are not the program's output)."""
+    err = "\n".join(line for line in r.stderr.strip().splitlines() if not line.startswith("Warp "))
+    assert r.returncode not in (0, None), r
+    assert err.count("\n") == 0, err
+    assert err.startswith("escape: error:") and str(path) in err, err
+    assert "Traceback" not in err
+    return err
+
+
+def test_full_disk_from_the_start_is_one_line_and_writes_nothing(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text(spec_text(2))
+    out = tmp_path / "a.h5"
+    r = subprocess.run(sweep_cmd(spec, out), capture_output=True, text=True, timeout=120,
+                       preexec_fn=_limit_fsize(256 * 1024))
+    err = _one_line_error(r, out)
+    assert r.returncode == 1 and "file-size limit" in err and "nothing written" in err
+    assert not out.exists() or out.stat().st_size == 0
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"] or sorted(os.listdir(tmp_path)) == ["a.h5", "s.toml"]
+
+
+_FILL_AFTER_FIRST = textwrap.dedent("""
+    import os, resource, signal, sys
+    from escape import archive
+    orig = archive.append_run
+    def append_then_fill(path, *a, **kw):
+        rid = orig(path, *a, **kw)
+        # The disk fills up after the first point: no file may grow by more than 100 kB.
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        size = os.path.getsize(path)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size + 100_000, resource.RLIM_INFINITY))
+        return rid
+    archive.append_run = append_then_fill
+    from escape.cli import main
+    code = main(sys.argv[1:])
+    sys.stdout.flush(); sys.stderr.flush()
+    os._exit(code)
+""")
+
+
+def test_disk_full_mid_sweep_keeps_finished_points_and_resumes(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text(spec_text(3))
+    out = tmp_path / "a.h5"
+    args = ["sweep", str(spec), "--out", str(out), "--device", "cpu", "--no-progress"]
+    r = subprocess.run([sys.executable, "-c", _FILL_AFTER_FIRST, *args], capture_output=True, text=True,
+                       timeout=120)
+    err = _one_line_error(r, out)
+    assert r.returncode == 1 and ("file-size limit" in err or "No space" in err or "too large" in err), err
+    first = snapshot(out)
+    assert sorted(first) == ["q00"]
+    ref = tmp_path / "ref.h5"
+    run_sweep(parse_spec(spec.read_text()), ref, device="cpu", progress=False)
+    assert first["q00"][0] == snapshot(ref)["q00"][0]
+    r = subprocess.run(sweep_cmd(spec, out, "--resume"), capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "2 point(s) run, 1 already complete" in r.stdout
+    final = snapshot(out)
+    assert final["q00"] == first["q00"]  # the same group, untouched
+    assert {k: v[0] for k, v in final.items()} == {k: v[0] for k, v in snapshot(ref).items()}
+
+
+# ------------------------------------------------------------------------------ read-only, other version
+def _make_read_only(path: Path) -> bool:
+    """chmod a-w (or, as root, who ignores modes: chattr +i); False if neither is possible."""
+    if os.geteuid() != 0:
+        path.chmod(path.stat().st_mode & ~0o222)
+        return True
+    return subprocess.run(["chattr", "+i", str(path)], capture_output=True).returncode == 0
+
+
+def _undo_read_only(path: Path) -> None:
+    if os.geteuid() == 0:
+        subprocess.run(["chattr", "-i", str(path)], capture_output=True)
+    else:
+        path.chmod(path.stat().st_mode | 0o200)
+
+
+@pytest.fixture
+def finished(tmp_path):
+    """A spec and an archive holding its first point only (the rest to be resumed)."""
+    text = spec_text(2)
+    spec = tmp_path / "s.toml"
+    spec.write_text(text)
+    out = tmp_path / "a.h5"
+    sw = parse_spec(text, source=str(spec))
+    run_sweep(sw, out, device="cpu", progress=False)
+    with h5py.File(out, "a") as f:  # as if killed before the second point was archived
+        del f["runs/q01"]
+    return spec, out
+
+
+def test_read_only_archive_is_one_line_and_untouched(finished):
+    spec, out = finished
+    raw = out.read_bytes()
+    if not _make_read_only(out):
+        pytest.skip("cannot make a file read-only here")
+    try:
+        r = subprocess.run(sweep_cmd(spec, out, "--resume"), capture_output=True, text=True, timeout=120)
+    finally:
+        _undo_read_only(out)
+    err = _one_line_error(r, out)
+    assert r.returncode == 2 and "read-only" in err
+    assert out.read_bytes() == raw
+
+
+def test_read_only_directory_is_one_line(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text(spec_text(1))
+    d = tmp_path / "ro"
+    d.mkdir()
+    if not _make_read_only(d):
+        pytest.skip("cannot make a directory read-only here")
+    try:
+        r = subprocess.run(sweep_cmd(spec, d / "a.h5"), capture_output=True, text=True, timeout=120)
+        assert os.listdir(d) == []
+    finally:
+        _undo_read_only(d)
+    err = _one_line_error(r, d / "a.h5")
+    assert r.returncode == 2 and "not writable" in err
+
+
+def test_archive_of_another_format_version_is_one_line_and_untouched(finished):
+    spec, out = finished
+    with h5py.File(out, "a") as f:
+        f.attrs["format_version"] = np.int64(archive.FORMAT_VERSION + 1)
+    raw = out.read_bytes()
+    r = subprocess.run(sweep_cmd(spec, out, "--resume"), capture_output=True, text=True, timeout=120)
+    err = _one_line_error(r, out)
+    assert r.returncode == 2 and f"format version {archive.FORMAT_VERSION + 1}" in err
+    assert out.read_bytes() == raw
