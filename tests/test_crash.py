@@ -31,8 +31,9 @@ CACHE = os.environ.get("WARP_CACHE_PATH", "/tmp/warpcache-exec")
 DU = 4.0 / 3.0  # Cubic(a=1, b=1)
 
 
-def spec_text(n: int, particles: int = 256, events: int = 300) -> str:
-    """``n`` points on Cubic(a=1, b=1), DeltaU/theta from 1.5 to 2, both signs."""
+def spec_text(n: int, particles: int = 256, events: int = 300, big: int | None = None) -> str:
+    """``n`` points on Cubic(a=1, b=1), DeltaU/theta from 1.5 to 2, both signs; every third
+    point (from the third) with ``big`` particles (a few seconds on the CPU) if given."""
     head = textwrap.dedent(f"""\
         format = 1
         [sweep]
@@ -49,7 +50,8 @@ def spec_text(n: int, particles: int = 256, events: int = 300) -> str:
     pts = []
     for k in range(n):
         e = 1.5 + 0.5 * k / max(1, n - 1)
-        pts.append(f'[[points]]\nid = "q{k:02d}"\nsign = "{"+-"[k % 2]}"\ntheta = {DU / e!r}\n')
+        extra = f"particles = {big}\n" if big and k % 3 == 2 else ""
+        pts.append(f'[[points]]\nid = "q{k:02d}"\nsign = "{"+-"[k % 2]}"\ntheta = {DU / e!r}\n{extra}')
     return head + "\n".join(pts)
 
 
@@ -105,8 +107,9 @@ def _alive(pid: int) -> bool:
 @pytest.mark.slow
 def test_random_sigkills_then_resume(tmp_path):
     rng = random.Random(20240606)
-    n_points = 12
-    text = spec_text(n_points, particles=1024)
+    # ~25 s of work: 10 points of ~2 s and 20 of ~0.2 s (so that kills also land in writes).
+    n_points = 30
+    text = spec_text(n_points, big=4096)
     spec = tmp_path / "crash.toml"
     spec.write_text(text)
     ref_path = tmp_path / "ref.h5"
@@ -125,7 +128,7 @@ def test_random_sigkills_then_resume(tmp_path):
         extra = ["--executor", "processes", "--workers", "2"] if it % 3 == 2 else []
         proc = subprocess.Popen(sweep_cmd(spec, out, "--resume", *extra), stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE)
-        delay = rng.uniform(0.3, 4.0)
+        delay = rng.uniform(0.2, 3.0)
         t0 = time.monotonic()
         kids: list = []
         while time.monotonic() - t0 < delay and proc.poll() is None:

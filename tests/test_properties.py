@@ -1,0 +1,357 @@
+"""Property-based tests of bad input (hypothesis): problems and sweep specs.
+
+Every input is either accepted or rejected with a ``ValueError`` whose message names the field;
+never another exception, a hang or a NaN. A bounded subset of accepted problems (barriers
+``DeltaU/theta`` in [0.5, 2], a small escape target and a step budget) is simulated: the result
+is finite (or ``status == "budget"``) with no NaN anywhere in its summary.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from escape.potential import Cubic, Washboard
+from escape.problem import Problem
+from escape.sweep import parse_spec, spec_from_dict
+
+CLI = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())"]
+
+# Numbers of every kind: NaN, +-inf, negative, zero, huge and tiny. The main properties use
+# magnitudes in [1e-100, 1e100] (and 0, inf, NaN): beyond them the known defects pinned by the
+# strict-xfail tests below (overflow in problem.py and potential.py) would mask everything else.
+floats = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).filter(
+        lambda x: not math.isfinite(x) or x == 0 or 1e-100 <= abs(x) <= 1e100),
+    st.sampled_from([0.0, -0.0, -1.0, 1e-100, 1e100, -1e100, 0.5, 1.0, 2.0]),
+)
+extreme = st.sampled_from([1e300, 1e308, -1e300, 1e-300, 5e-324, 1e200, 1e-200])
+junk = st.one_of(
+    floats,
+    st.integers(min_value=-(2**70), max_value=2**70),
+    st.booleans(),
+    st.none(),
+    st.text(max_size=6),
+    st.sampled_from(["nan", "inf", "1.0", "+", "-", "", "count", "float32"]),
+    st.lists(st.integers(), max_size=2),
+    st.dictionaries(st.sampled_from(["a", "name"]), st.integers(), max_size=1),
+)
+
+VALID = {"alpha": 0.5, "D": 0.002, "lam": 0.01, "rate": 0.1, "sign": 1, "dt": 0.05, "x_exit": None,
+         "scheme": "count", "precision": "float32"}
+
+
+def names(field: str, msg: str) -> bool:
+    """Whether ``msg`` names ``field`` (as a word: 'D' in 'give D > 0', not in 'Devices')."""
+    return re.search(rf"(?<![A-Za-z_]){re.escape(field)}(?![A-Za-z_])", msg) is not None
+
+
+def _finite_summary(res) -> None:
+    for k in ("mean_time", "stderr", "naive_mean"):
+        v = getattr(res, k)
+        assert not math.isnan(v), (k, v)
+    assert res.events >= 0 and res.particle_steps > 0 and res.censored >= 0
+    assert np.all(np.isfinite(res.escape_times)) and np.all(res.escape_times > 0)
+    assert all(not (isinstance(v, float) and math.isnan(v)) for v in res.info.values()), res.info
+
+
+# ------------------------------------------------------------------------------ Problem
+@settings(max_examples=400, deadline=None)
+@given(field=st.sampled_from(sorted(VALID)), value=junk)
+def test_problem_accepts_or_names_the_bad_field(field, value):
+    kw = dict(VALID, **{field: value})
+    try:
+        p = Problem(**kw)
+    except ValueError as exc:
+        msg = str(exc)
+        # lam = 0 with rate > 0, or no noise left at all: the message names the field or theta.
+        assert names(field, msg) or (field in ("D", "lam", "rate", "alpha") and names("theta", msg)), msg
+        return
+    for k in ("alpha", "D", "lam", "rate", "dt", "x_exit"):
+        v = getattr(p, k)
+        assert isinstance(v, float) and math.isfinite(v), (k, v)
+    assert p.alpha > 0 and 0 < p.dt <= 0.5 and p.x_exit > p.x_max and p.theta > 0
+    assert p.sign in (1, -1) and p.scheme in ("count", "exact") and p.precision in ("float32", "float64")
+    assert Problem.from_dict(p.to_dict()) == p
+
+
+@settings(max_examples=300, deadline=None)
+@given(theta=floats, ratio=floats, current=st.one_of(floats, st.none()), alpha=floats)
+def test_problem_from_groups_accepts_or_names_the_field(theta, ratio, current, alpha):
+    try:
+        p = Problem.from_groups(theta, ratio, current, alpha=alpha)
+    except ValueError as exc:
+        msg = str(exc)
+        assert any(names(f, msg) for f in ("theta", "ratio", "current", "alpha", "D", "lam", "rate")), msg
+        return
+    assert 0 <= ratio <= 1 and theta > 0
+    assert math.isclose(p.theta, theta, rel_tol=1e-6)
+    assert math.isclose(p.ratio, ratio, rel_tol=1e-6, abs_tol=1e-9)
+    for v in (p.D, p.lam, p.rate, p.theta, p.current):
+        assert math.isfinite(v)
+
+
+@settings(max_examples=200, deadline=None)
+@given(a=floats, b=floats, tilt=floats)
+def test_potentials_accept_or_name_the_parameter(a, b, tilt):
+    for make, field in ((lambda: Cubic(a=a, b=1.0), "a"), (lambda: Cubic(a=1.0, b=b), "b"),
+                        (lambda: Washboard(tilt=tilt), "tilt")):
+        try:
+            pot = make()
+        except ValueError as exc:
+            assert names(field, str(exc)), str(exc)
+            continue
+        assert math.isfinite(pot.delta_U) and pot.delta_U > 0 and pot.x_max > pot.x_min
+        if field == "tilt":
+            assert 0 < tilt < 1
+
+
+@pytest.mark.xfail(strict=True, reason="potential.py: a non-number parameter raises TypeError or an "
+                   "unnamed ValueError (float(value) before the check); the sweep spec wraps it")
+@settings(max_examples=30, deadline=None)
+@given(value=st.one_of(st.text(min_size=1, max_size=4).filter(lambda s: not _is_number(s)),
+                       st.lists(st.integers(), max_size=2)))
+def test_potential_wrong_types_name_the_parameter(value):
+    try:
+        Cubic(a=value)
+    except ValueError as exc:
+        assert names("a", str(exc)), str(exc)
+
+
+def _is_number(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
+
+
+# ------------------------------------------------------------------------------ simulation
+@st.composite
+def cheap_problems(draw):
+    """Accepted problems that simulate in well under a second: DeltaU/theta in [0.5, 2]."""
+    if draw(st.booleans()):
+        pot = Cubic(a=draw(st.floats(0.3, 2.0)), b=draw(st.floats(0.3, 2.0)))
+    else:
+        pot = Washboard(tilt=draw(st.floats(0.5, 0.95)))
+    theta = pot.delta_U / draw(st.floats(0.5, 2.0))
+    # rate = current^2 / (ratio theta) pulses per unit time: ratio >= 0.1 and current <= 1 keep
+    # it below ~150 (the exact scheme's cost grows with the pulses per step).
+    ratio = draw(st.sampled_from([0.0, 1.0]) | st.floats(0.1, 1.0))
+    current = draw(st.floats(0.05, 1.0))
+    x_exit = pot.x_max + draw(st.floats(0.01, 2.0)) * (pot.x_max - pot.x_min)
+    return Problem.from_groups(theta, ratio, current if ratio > 0 else None,
+                               potential=pot, alpha=draw(st.floats(0.2, 2.0)),
+                               sign=draw(st.sampled_from([1, -1])), dt=draw(st.floats(0.005, 0.1)),
+                               x_exit=x_exit, scheme=draw(st.sampled_from(["count", "exact"])),
+                               precision=draw(st.sampled_from(["float32", "float64"])))
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(problem=cheap_problems(), events=st.integers(1, 40), particles=st.integers(1, 48),
+       max_steps=st.integers(1, 400_000), seed=st.integers(0, 2**32 - 1))
+def test_cheap_problems_simulate_to_finite_results(monkeypatch_env, problem, events, particles,
+                                                   max_steps, seed):
+    from escape.simulate import simulate
+
+    res = simulate(problem, events=events, particles=particles, max_steps=max_steps, device="cpu",
+                   seed=seed, progress=False, chunks=1)
+    assert res.status in ("complete", "budget")
+    _finite_summary(res)
+    if res.status == "complete":
+        assert res.events >= events and math.isfinite(res.mean_time) and res.mean_time > 0
+        assert math.isfinite(res.stderr)
+    else:
+        assert res.particle_steps >= max_steps
+        assert res.mean_time > 0  # finite, or inf when nothing escaped: never NaN
+        assert math.isfinite(res.mean_time) or res.events == 0
+
+
+@pytest.fixture(scope="module")
+def monkeypatch_env():
+    old = os.environ.get("WARP_CACHE_PATH")
+    os.environ["WARP_CACHE_PATH"] = old or "/tmp/warpcache-exec"
+    yield
+    if old is None:
+        os.environ.pop("WARP_CACHE_PATH", None)
+
+
+# ------------------------------------------------------------------------------ sweep specs
+def base_spec() -> dict:
+    return {
+        "format": 1,
+        "sweep": {"name": "prop", "seed": 3},
+        "defaults": {"ratio": 0.3, "current": 0.015, "events": 10},
+        "groups": {"g": {"scan": "fig2", "theta_ref": 0.0012}},
+        "points": [{"id": "a", "group": "g", "sign": "+", "theta": 0.0017},
+                   {"id": "b", "group": "g", "sign": "-", "theta": 0.0012, "particles": 8,
+                    "max_steps": 1000}],
+    }
+
+
+POINT_FIELDS = ["theta", "ratio", "current", "events", "particles", "max_steps", "alpha", "dt", "x_exit",
+                "sign", "scheme", "precision", "potential", "group", "fit", "id"]
+RAW_FIELDS = ["D", "lam", "rate"]
+potentials = st.one_of(
+    junk,
+    st.fixed_dictionaries({"name": st.sampled_from(["cubic", "washboard", "quartic", ""])},
+                          optional={"a": junk, "b": junk, "tilt": junk, "c": junk}),
+)
+
+
+@settings(max_examples=400, deadline=None)
+@given(where=st.sampled_from(["point", "defaults"]), field=st.sampled_from(POINT_FIELDS),
+       value=junk, pot=potentials)
+def test_spec_accepts_or_names_the_field(where, field, value, pot):
+    d = base_spec()
+    if field == "potential":
+        value = pot
+    if where == "defaults" and field == "id":
+        field = "events"
+    target = d["points"][1] if where == "point" else d["defaults"]
+    target[field] = value
+    try:
+        sw = spec_from_dict(d)
+    except ValueError as exc:
+        msg = str(exc)
+        # A point of group 'g' whose changed noise or damping breaks the group's constraint
+        # is refused by the group check, which names both points and the broken group.
+        constraint = "not a constrained theta scan" in msg and "'b'" in msg and field in (
+            "theta", "ratio", "current", "alpha", "group")
+        assert f"'{field}'" in msg or names(field, msg) or constraint, msg
+        assert "\n" not in msg
+        return
+    p = sw.point(value if field == "id" else "b").problem
+    assert math.isfinite(p.theta) and p.theta > 0 and math.isfinite(p.x_exit)
+    for pt in sw.points:
+        assert pt.events >= 1 and 0 <= pt.seed < 2**32
+        assert pt.particles is None or pt.particles >= 1
+
+
+@settings(max_examples=200, deadline=None)
+@given(field=st.sampled_from(RAW_FIELDS), value=junk)
+def test_spec_raw_noise_accepts_or_names_the_field(field, value):
+    d = base_spec()
+    d["points"][1] = {"id": "b", "sign": "-", "D": 0.002, "lam": 0.01, "rate": 0.1, field: value}
+    try:
+        sw = spec_from_dict(d)
+    except ValueError as exc:
+        msg = str(exc)
+        assert f"'{field}'" in msg or names(field, msg) or names("theta", msg), msg
+        return
+    assert math.isfinite(sw.point("b").problem.theta)
+
+
+@settings(max_examples=100, deadline=None)
+@given(field=st.sampled_from(["name", "seed", "description", "format"]), value=junk)
+def test_spec_top_level_accepts_or_names_the_field(field, value):
+    d = base_spec()
+    if field == "format":
+        d["format"] = value
+    else:
+        d["sweep"][field] = value
+    try:
+        spec_from_dict(d)
+    except ValueError as exc:
+        assert f"'{field}'" in str(exc) or names(field, str(exc)), str(exc)
+
+
+GOOD_TEXT = """format = 1
+[sweep]
+name = "prop"
+seed = 3
+[defaults]
+ratio = 0.3
+current = 0.015
+events = 10
+[groups.g]
+scan = "fig2"
+[[points]]
+id = "a"
+group = "g"
+sign = "+"
+theta = 0.0017
+"""
+
+
+@settings(max_examples=100, deadline=None)
+@given(line=st.integers(0, GOOD_TEXT.count("\n") - 1),
+       junk_line=st.sampled_from(["x = = 1", "[[points", "theta = 0.0.1", "id = \"a", "= 3", "sign + \"-\"",
+                                  "[sweep]", "a.b = {", "theta = nan nan"]))
+def test_malformed_toml_names_the_line(line, junk_line):
+    lines = GOOD_TEXT.splitlines()
+    lines[line] = junk_line
+    text = "\n".join(lines) + "\n"
+    import tomllib
+
+    try:
+        tomllib.loads(text)
+    except tomllib.TOMLDecodeError:
+        with pytest.raises(ValueError) as info:
+            parse_spec(text, source="bad.toml")
+        msg = str(info.value)
+        assert msg.startswith("bad.toml: TOML syntax error") and "\n" not in msg
+        m = re.search(r"at line (\d+)", msg)
+        assert m, msg
+        # The line replaced, or the next (an unterminated table header or inline table), or the
+        # first header it duplicates.
+        assert int(m.group(1)) in (line + 1, line + 2) or "twice" in msg, (msg, line + 1)
+        return
+    assume(False)  # the junk happened to be valid TOML here (e.g. a new key)
+
+
+def test_malformed_toml_through_the_cli(tmp_path):
+    lines = GOOD_TEXT.splitlines()
+    lines[12] = 'sign = "+'  # line 13: unterminated string
+    spec = tmp_path / "bad.toml"
+    spec.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "a.h5"
+    r = subprocess.run([*CLI, "sweep", str(spec), "--out", str(out)], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2
+    err = r.stderr.strip()
+    assert err.count("\n") == 0 and str(spec) in err and "line 13" in err, err
+    assert not out.exists()
+
+
+# ------------------------------------------------------------------------------ known defects
+# Found by these properties in files this suite does not own (problem.py, potential.py). Each is
+# a strict xfail: it fails now and turns into an error as soon as the defect is fixed (then drop
+# the marker, and widen ``floats`` above to the extreme values).
+@pytest.mark.xfail(strict=True, raises=(OverflowError, ZeroDivisionError, AssertionError),
+                   reason="problem.py: theta = alpha D + lam**2 rate and from_groups' lam, rate "
+                          "overflow (OverflowError) or divide by an underflowed zero "
+                          "(ZeroDivisionError) for |x| > ~1e150 or subnormal theta")
+@settings(max_examples=60, deadline=None, database=None, report_multiple_bugs=False)
+@given(field=st.sampled_from(["lam", "rate", "D", "alpha", "theta", "current"]), value=extreme)
+def test_known_defect_extreme_noise_values(field, value):
+    try:
+        if field in ("theta", "current"):
+            kw = {"theta": 0.002, "ratio": 0.5, "current": 0.015, field: value}
+            Problem.from_groups(kw["theta"], kw["ratio"], kw["current"])
+        else:
+            Problem(**dict(VALID, **{field: value}))
+    except ValueError as exc:
+        assert names(field, str(exc)), str(exc)  # from_groups names lam for an overflowed theta
+
+
+@pytest.mark.xfail(strict=True, raises=(OverflowError, AssertionError),
+                   reason="potential.py: Cubic(a=1e300) overflows in __post_init__; "
+                          "Cubic(b=5e-324) is accepted with an infinite barrier")
+@settings(max_examples=30, deadline=None, database=None, report_multiple_bugs=False)
+@given(field=st.sampled_from(["a", "b"]), value=extreme)
+def test_known_defect_extreme_cubic_parameters(field, value):
+    try:
+        pot = Cubic(**{field: value})
+    except ValueError as exc:
+        assert names(field, str(exc)), str(exc)
+        return
+    assert math.isfinite(pot.delta_U) and math.isfinite(pot.x_max)
