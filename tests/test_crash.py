@@ -107,9 +107,9 @@ def _alive(pid: int) -> bool:
 @pytest.mark.slow
 def test_random_sigkills_then_resume(tmp_path):
     rng = random.Random(20240606)
-    # ~25 s of work: 10 points of ~2 s and 20 of ~0.2 s (so that kills also land in writes).
+    # 10 points of ~1 s and 20 of ~0.2 s on 2 cores (so that kills also land in writes).
     n_points = 30
-    text = spec_text(n_points, big=4096)
+    text = spec_text(n_points, big=1536)
     spec = tmp_path / "crash.toml"
     spec.write_text(text)
     ref_path = tmp_path / "ref.h5"
