@@ -22,10 +22,27 @@ __all__ = ["Potential", "Cubic", "Washboard", "potential_from_dict"]
 
 
 def _finite_positive(name: str, value: float) -> float:
-    value = float(value)
-    if not math.isfinite(value) or value <= 0.0:
+    if isinstance(value, bool):
         raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return value
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    return v
+
+
+def _check_geometry(pot: Potential, names: str) -> None:
+    """Reject parameters whose extrema or barrier are not finite positive numbers."""
+    try:
+        ok = all(math.isfinite(v) for v in (pot.x_min, pot.x_max, pot.delta_U, pot.omega0, pot.omega_b))
+        ok = ok and pot.delta_U > 0.0 and pot.x_max > pot.x_min
+    except (OverflowError, ValueError, ZeroDivisionError):
+        ok = False
+    if not ok:
+        raise ValueError(f"{names}: the potential has no finite barrier for these values ({pot!r}); "
+                         "use moderate magnitudes (e.g. 1e-12 .. 1e12)")
 
 
 @dataclass(frozen=True)
@@ -98,6 +115,7 @@ class Cubic(Potential):
     def __post_init__(self):
         object.__setattr__(self, "a", _finite_positive("potential.a", self.a))
         object.__setattr__(self, "b", _finite_positive("potential.b", self.b))
+        _check_geometry(self, "potential.a, potential.b")
 
     def U(self, x):  # noqa: N802
         x = np.asarray(x, dtype=float)
@@ -121,7 +139,7 @@ class Cubic(Potential):
 
     @property
     def delta_U(self) -> float:  # noqa: N802
-        return 4.0 / 3.0 * math.sqrt(self.a**3 / self.b)
+        return 4.0 / 3.0 * self.a * math.sqrt(self.a / self.b)
 
     @property
     def params(self) -> tuple[float, float]:
@@ -144,12 +162,16 @@ class Washboard(Potential):
     name: ClassVar[str] = "washboard"
 
     def __post_init__(self):
-        tilt = float(self.tilt)
+        try:
+            tilt = float(self.tilt) if not isinstance(self.tilt, bool) else math.nan
+        except (TypeError, ValueError, OverflowError):
+            tilt = math.nan
         if not math.isfinite(tilt) or not (0.0 < tilt < 1.0):
             raise ValueError(
-                f"potential.tilt must lie in (0, 1) for the washboard to have a barrier, got {tilt!r}"
+                f"potential.tilt must lie in (0, 1) for the washboard to have a barrier, got {self.tilt!r}"
             )
         object.__setattr__(self, "tilt", tilt)
+        _check_geometry(self, "potential.tilt")
 
     def U(self, x):  # noqa: N802
         x = np.asarray(x, dtype=float)

@@ -31,6 +31,11 @@ PRECISIONS = ("float32", "float64")
 #: ~0.025 % (T biased < 0.4 % up to S/theta = 15); keep w0 * dt <~ 0.02 for faster potentials.
 DEFAULT_DT = 0.05
 
+#: Largest mean number of pulses per step ``rate * dt`` each scheme accepts. 'exact' costs one
+#: sub-step per pulse; 'count' draws one Poisson count per step at any mean, but past ~1e6
+#: pulses per step the float32 kick sum loses the drift it must cancel.
+MAX_PULSES_PER_STEP = {"count": 1e6, "exact": 100.0}
+
 
 def parse_sign(value) -> int:
     """Accept ``+1, -1, '+', '-', '+1', '-1', 'plus', 'minus'``; return +1 or -1."""
@@ -46,10 +51,12 @@ def parse_sign(value) -> int:
 
 def _check(name: str, value, *, lo: float | None = None, lo_open: bool = False,
            hi: float | None = None, hi_open: bool = False) -> float:
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be a number, got {value!r}")
     try:
         v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
     lo_s = "-inf" if lo is None else f"{lo:g}"
     hi_s = "inf" if hi is None else f"{hi:g}"
     rng = f"{'(' if lo_open or lo is None else '['}{lo_s}, {hi_s}{')' if hi_open or hi is None else ']'}"
@@ -115,8 +122,16 @@ class Problem:
         s(self, "dt", _check("dt", self.dt, lo=0.0, lo_open=True, hi=0.5))
         if self.rate > 0.0 and self.lam == 0.0:
             raise ValueError("lam must be > 0 when rate > 0 (pulses without amplitude)")
-        if self.theta <= 0.0:
-            raise ValueError("theta = alpha*D + lam^2*rate must be > 0: give D > 0 or lam, rate > 0")
+        if not (math.isfinite(self.theta) and self.theta > 0.0):
+            raise ValueError("theta = alpha*D + lam^2*rate must be finite and > 0: give D > 0 or "
+                             f"lam, rate > 0 (got theta = {self.theta!r})")
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
+        lim = MAX_PULSES_PER_STEP[self.scheme]
+        if self.rate * self.dt > lim:
+            raise ValueError(f"rate*dt = {self.rate * self.dt:.3g} pulses per step exceeds {lim:g} for the "
+                             f"'{self.scheme}' scheme: lower rate (or dt); such noise is Gaussian "
+                             "for all purposes (use D)")
         xe = self.potential.default_x_exit() if self.x_exit is None else self.x_exit
         xe = _check("x_exit", xe, lo=self.potential.x_max, lo_open=True)
         s(self, "x_exit", xe)
@@ -144,8 +159,18 @@ class Problem:
             raise ValueError("current must be given (finite, > 0) when ratio > 0")
         current = _check("current", current, lo=0.0, lo_open=True)
         lam = ratio * theta / current
-        rate = current**2 / (ratio * theta)
-        return cls(alpha=alpha, D=(1.0 - ratio) * theta / alpha, lam=lam, rate=rate, **kwargs)
+        shot = ratio * theta
+        rate = current * current / shot if shot > 0.0 else math.inf
+        for name, v in (("theta", lam), ("current", rate)):
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"{name}: theta = {theta!r}, ratio = {ratio!r}, current = {current!r} give "
+                                 f"lam = {lam!r}, rate = {rate!r}; use moderate magnitudes")
+        try:
+            return cls(alpha=alpha, D=(1.0 - ratio) * theta / alpha, lam=lam, rate=rate, **kwargs)
+        except ValueError as exc:
+            if str(exc).startswith(("rate", "lam", "theta", "D ")):
+                raise ValueError(f"theta, ratio, current = {theta!r}, {ratio!r}, {current!r}: {exc}") from None
+            raise
 
     @classmethod
     def pure_poisson(cls, theta: float, current: float, **kwargs) -> Problem:
@@ -160,7 +185,7 @@ class Problem:
     @property
     def theta(self) -> float:
         """Effective intensity ``alpha D + lam^2 Lambda``."""
-        return self.alpha * self.D + self.lam**2 * self.rate
+        return self.alpha * self.D + self.lam * self.lam * self.rate
 
     @property
     def current(self) -> float:
@@ -170,7 +195,7 @@ class Problem:
     @property
     def ratio(self) -> float:
         """Shot-noise share ``lam^2 Lambda / theta`` in [0, 1]."""
-        return self.lam**2 * self.rate / self.theta
+        return self.lam * self.lam * self.rate / self.theta
 
     @property
     def x_min(self) -> float:

@@ -106,3 +106,14 @@ def test_parse_sign():
     assert [parse_sign(s) for s in ("+", "-", "+1", "-1", 1, -1)] == [1, -1, 1, -1, 1, -1]
     with pytest.raises(ValueError, match="sign"):
         parse_sign("0")
+
+
+def test_pulse_rate_per_step_is_bounded():
+    """A tiny shot share at fixed current means a huge pulse rate (Lambda = I^2/(r theta)): the
+    'exact' scheme would take one sub-step per pulse and never finish, so it is refused."""
+    with pytest.raises(ValueError, match="rate"):
+        Problem.from_groups(0.001, 1e-12, 0.015, scheme="exact")
+    with pytest.raises(ValueError, match="rate"):
+        Problem(lam=1e-6, rate=1e9, dt=0.05)  # 5e7 pulses per step, beyond the count limit
+    p = Problem.from_groups(0.001, 1e-3, 0.015, scheme="count")  # Lambda dt = 11: accepted
+    assert p.rate * p.dt == pytest.approx(0.015**2 / 1e-6 * 0.05)

@@ -25,13 +25,10 @@ from escape.sweep import parse_spec, spec_from_dict
 
 CLI = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())"]
 
-# Numbers of every kind: NaN, +-inf, negative, zero, huge and tiny. The main properties use
-# magnitudes in [1e-100, 1e100] (and 0, inf, NaN): beyond them the known defects pinned by the
-# strict-xfail tests below (overflow in problem.py and potential.py) would mask everything else.
+# Numbers of every kind: NaN, +-inf, negative, zero, huge, tiny and subnormal.
 floats = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True).filter(
-        lambda x: not math.isfinite(x) or x == 0 or 1e-100 <= abs(x) <= 1e100),
-    st.sampled_from([0.0, -0.0, -1.0, 1e-100, 1e100, -1e100, 0.5, 1.0, 2.0]),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0.0, -0.0, -1.0, 1e-100, 1e100, -1e100, 0.5, 1.0, 2.0, 1e308, 5e-324]),
 )
 extreme = st.sampled_from([1e300, 1e308, -1e300, 1e-300, 5e-324, 1e200, 1e-200])
 junk = st.one_of(
@@ -114,8 +111,6 @@ def test_potentials_accept_or_name_the_parameter(a, b, tilt):
             assert 0 < tilt < 1
 
 
-@pytest.mark.xfail(strict=True, reason="potential.py: a non-number parameter raises TypeError or an "
-                   "unnamed ValueError (float(value) before the check); the sweep spec wraps it")
 @settings(max_examples=30, deadline=None)
 @given(value=st.one_of(st.text(min_size=1, max_size=4).filter(lambda s: not _is_number(s)),
                        st.lists(st.integers(), max_size=2)))
@@ -322,14 +317,10 @@ def test_malformed_toml_through_the_cli(tmp_path):
     assert not out.exists()
 
 
-# ------------------------------------------------------------------------------ known defects
-# Found by these properties in files this suite does not own (problem.py, potential.py). Each is
-# a strict xfail: it fails now and turns into an error as soon as the defect is fixed (then drop
-# the marker, and widen ``floats`` above to the extreme values).
-@pytest.mark.xfail(strict=True, raises=(OverflowError, ZeroDivisionError, AssertionError),
-                   reason="problem.py: theta = alpha D + lam**2 rate and from_groups' lam, rate "
-                          "overflow (OverflowError) or divide by an underflowed zero "
-                          "(ZeroDivisionError) for |x| > ~1e150 or subnormal theta")
+# ------------------------------------------------------------------------------ extreme values
+# Regression tests for defects these properties found (overflow to OverflowError, division by an
+# underflowed zero, an infinite barrier accepted): extreme magnitudes must give a ValueError that
+# names the field, or a problem with finite derived quantities.
 @settings(max_examples=60, deadline=None, database=None, report_multiple_bugs=False)
 @given(field=st.sampled_from(["lam", "rate", "D", "alpha", "theta", "current"]), value=extreme)
 def test_known_defect_extreme_noise_values(field, value):
@@ -343,9 +334,6 @@ def test_known_defect_extreme_noise_values(field, value):
         assert names(field, str(exc)), str(exc)  # from_groups names lam for an overflowed theta
 
 
-@pytest.mark.xfail(strict=True, raises=(OverflowError, AssertionError),
-                   reason="potential.py: Cubic(a=1e300) overflows in __post_init__; "
-                          "Cubic(b=5e-324) is accepted with an infinite barrier")
 @settings(max_examples=30, deadline=None, database=None, report_multiple_bugs=False)
 @given(field=st.sampled_from(["a", "b"]), value=extreme)
 def test_known_defect_extreme_cubic_parameters(field, value):
