@@ -169,7 +169,8 @@ class Problem:
             return cls(alpha=alpha, D=(1.0 - ratio) * theta / alpha, lam=lam, rate=rate, **kwargs)
         except ValueError as exc:
             if str(exc).startswith(("rate", "lam", "theta", "D ")):
-                raise ValueError(f"theta, ratio, current = {theta!r}, {ratio!r}, {current!r}: {exc}") from None
+                given = f"theta, ratio, current = {theta!r}, {ratio!r}, {current!r}"
+                raise ValueError(f"{given}: {exc}") from None
             raise
 
     @classmethod
