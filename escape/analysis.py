@@ -145,8 +145,22 @@ def analyze(archive_path, *, write: bool = True, theory: bool = True) -> dict:
     sweep = load_sweep(archive_path)
     complete = set(archive.list_runs(archive_path))
     runs = {p.id: archive.read_run(archive_path, p.id) for p in sweep.points if p.id in complete}
-    missing = [p.id for p in sweep.points if p.id not in complete]
-    out: dict = {"archive": str(archive_path), "sweep": sweep.name, "missing": missing, "groups": {}}
+    out = analyze_runs(sweep, runs, theory=theory, source=str(archive_path))
+    if write:
+        archive.write_analysis(archive_path, ANALYSIS_NAME, _storable(out))
+    return out
+
+
+def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "") -> dict:
+    """The analysis of ``analyze`` from run summaries instead of an archive.
+
+    ``runs`` maps point ids of ``sweep`` to objects with ``mean_time``, ``stderr``,
+    ``naive_mean``, ``events``, ``censored``, ``particle_steps`` and ``wall_s`` (a
+    ``SimulationResult``, or the per-run summaries ``SimulationResult.summary()`` exported from
+    an archive that stayed elsewhere). Points without an entry are listed as missing.
+    """
+    missing = [p.id for p in sweep.points if p.id not in runs]
+    out: dict = {"archive": source, "sweep": sweep.name, "missing": missing, "groups": {}}
     dUs = {p.problem.delta_U for p in sweep.points}
     out["delta_U"] = float(next(iter(dUs))) if len(dUs) == 1 else _NAN
     for gid, g in sweep.groups.items():
@@ -179,8 +193,6 @@ def analyze(archive_path, *, write: bool = True, theory: bool = True) -> dict:
         res["escapes"] = int(sum(res[k].get("escapes", 0) for k in SIGN_KEYS.values() if k in res))
         res["wall_s"] = float(sum(res[k].get("wall_s", 0.0) for k in SIGN_KEYS.values() if k in res))
         out["groups"][gid] = res
-    if write:
-        archive.write_analysis(archive_path, ANALYSIS_NAME, _storable(out))
     return out
 
 

@@ -611,9 +611,15 @@ def draw_all(
     dict
         Figure name -> what was drawn (the data used, "theory only: ...", or "skipped: ...").
     """
+    result = analyze(archive_path, write=False, theory=theory)
+    return draw_result(result, out_dir, theory=theory, formats=formats, curve_points=curve_points)
+
+
+def draw_result(result: dict, out_dir, *, theory: bool = True, formats=("png", "pdf"),
+                curve_points: int = 21) -> dict:
+    """``draw_all`` from an analysis result (``escape.analysis.analyze`` or ``analyze_runs``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    result = analyze(archive_path, write=False, theory=theory)
     report = {}
     report["fig1b"] = f"drawn ({', '.join(fig1b(out, formats))})"
     report["fig1c"] = f"drawn ({', '.join(fig1c(out, formats))})"

@@ -298,13 +298,23 @@ class EscapeSimulation:
         n = self.steps_per_launch if n_steps is None else int(n_steps)
         if n < 1:
             return 0
-        if self._pool is not None:
-            out = list(self._pool.map(lambda ch: self._launch(ch, n), self.chunks))
-        else:
-            out = [self._launch(ch, n) for ch in self.chunks]
+        before = self.overflows
+        out = self._launch_all(n)
         self.launches += 1
+        # Particles parked past x_exit by a full buffer have escaped but are not recorded yet.
+        # Record them now with launches of zero steps (the buffer has grown): a run must never
+        # stop with parked particles, whose time would count without their escape (T biased
+        # high; seen on the GPU, where one launch covers many escapes per particle).
+        while self.overflows > before:
+            before = self.overflows
+            out += self._launch_all(0)
         self._pending.extend(out)
         return sum(len(o[0]) for o in out)
+
+    def _launch_all(self, n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        if self._pool is not None:
+            return list(self._pool.map(lambda ch: self._launch(ch, n), self.chunks))
+        return [self._launch(ch, n) for ch in self.chunks]
 
     def drain(self) -> tuple[np.ndarray, np.ndarray]:
         """Escapes recorded since the last drain: ``(particle ids, steps since restart)``."""

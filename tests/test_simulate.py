@@ -254,8 +254,26 @@ def test_full_event_buffer_loses_nothing(device):
         assert sum(ev_l[i]) + st_l["step"][i] - st_l["start"][i] == st_l["step"][i]
         assert ev_t[i] == ev_l[i][: len(ev_t[i])]
     assert sum(map(len, ev_t.values())) > 40
+    assert (st_t["x"] < p.x_exit).all()  # no particle left parked after step(): all recorded
     tight.close()
     loose.close()
+
+
+def test_overflowing_launches_do_not_bias_T(device):
+    """Launches long enough for many escapes per particle overflow the event buffer; the escapes
+    of particles parked past x_exit must be recorded before the run stops, or their time counts
+    without their escape and T is biased high (a bug the first GPU reproduction found: ~1e5
+    steps per launch, 16384 particles, T up to 40 % too high). Long launches must agree with
+    short ones within the statistical error."""
+    p = gaussian(2.0, dt=0.02)
+    # 2000 particles, ~8 escapes each per long launch: 16000 escapes against a buffer of
+    # 2 x particles, so half the particles end the first launch parked (a +50 % bias unflushed)
+    long_ = simulate(p, events=3000, particles=2000, device=device, seed=11, progress=False,
+                     steps_per_launch=20_000, min_time=0)
+    short = simulate(p, events=3000, particles=2000, device=device, seed=11, progress=False,
+                     steps_per_launch=200, min_time=0)
+    assert long_.info["buffer_overflows"] >= 1
+    assert abs(long_.mean_time - short.mean_time) < Z * math.hypot(long_.stderr, short.stderr)
 
 
 # ----------------------------------------------------------------------------- contract

@@ -1,0 +1,67 @@
+"""Analyse and draw a sweep from exported run summaries, when the archive itself stayed elsewhere.
+
+The full reproduction's archive (``scripts/paper.toml``: 480 runs, 30 million escape times,
+about 120 MB) was written on the GPU machine; what came back are the per-run summaries
+(``SimulationResult.summary()`` of every complete run, ``docs/data/paper_summaries.json``).
+Those hold everything the fits and figures use (T, its standard error, counts), so this script
+runs the same analysis as ``escape analyze`` / ``escape figures`` on them:
+
+    python scripts/analyze_summaries.py scripts/paper.toml docs/data/paper_summaries.json \
+        --figures docs/figures/paper --json docs/data/paper_analysis.json
+
+It checks that every summary belongs to the spec (same problem and seed as the spec's point).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from types import SimpleNamespace
+
+from escape.analysis import _storable, analyze_runs, format_table
+from escape.problem import Problem
+from escape.sweep import load_spec
+
+
+def load_runs(sweep, path) -> dict:
+    data = json.load(open(path))
+    runs = data.get("runs", data)
+    by_id = {p.id: p for p in sweep.points}
+    out = {}
+    for rid, r in runs.items():
+        if rid not in by_id:
+            raise ValueError(f"{path}: run {rid!r} is not a point of sweep {sweep.name!r}")
+        point = by_id[rid]
+        if Problem.from_dict(r["problem"]) != point.problem or int(r["seed"]) != point.seed:
+            raise ValueError(f"{path}: run {rid!r} does not match the spec's problem/seed")
+        out[rid] = SimpleNamespace(**{k: r[k] for k in ("mean_time", "stderr", "naive_mean", "events",
+                                                        "censored", "particle_steps", "wall_s")})
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("spec")
+    ap.add_argument("summaries")
+    ap.add_argument("--figures", default=None, help="draw the figures into this folder")
+    ap.add_argument("--json", default=None, help="write the analysis here")
+    ap.add_argument("--no-theory", action="store_true")
+    a = ap.parse_args(argv)
+    sweep = load_spec(a.spec)
+    runs = load_runs(sweep, a.summaries)
+    result = analyze_runs(sweep, runs, theory=not a.no_theory, source=a.summaries)
+    print(format_table(result))
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(_storable(result), f, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+    if a.figures:
+        from escape.figures import draw_result
+
+        for name, what in draw_result(result, a.figures, theory=not a.no_theory, formats=("png",)).items():
+            print(f"{name}: {what}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
