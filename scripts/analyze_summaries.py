@@ -10,6 +10,9 @@ runs the same analysis as ``escape analyze`` / ``escape figures`` on them:
         --figures docs/figures/paper --json docs/data/paper_analysis.json
 
 It checks that every summary belongs to the spec (same problem and seed as the spec's point).
+On the machine that holds the archive, write the summaries with
+
+    python scripts/analyze_summaries.py --export paper.h5 summaries.json
 """
 
 from __future__ import annotations
@@ -40,7 +43,27 @@ def load_runs(sweep, path) -> dict:
     return out
 
 
+def export(archive_path, out_path) -> int:
+    """Write ``{"runs": {id: summary + problem}}`` of every complete run of an archive."""
+    from escape import archive
+
+    runs = {}
+    for rid in archive.list_runs(archive_path):
+        r = archive.read_run(archive_path, rid)
+        runs[rid] = dict(r.summary(), problem=r.problem.to_dict(), info=r.info)
+    with open(out_path, "w") as f:
+        json.dump({"source": str(archive_path), "runs": runs}, f,
+                  default=lambda o: o.item() if hasattr(o, "item") else str(o))
+    print(f"{len(runs)} runs -> {out_path}")
+    return 0
+
+
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--export":
+        if len(argv) != 3:
+            raise SystemExit("usage: analyze_summaries.py --export ARCHIVE.h5 OUT.json")
+        return export(argv[1], argv[2])
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("spec")
     ap.add_argument("summaries")
