@@ -46,27 +46,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .potential import Cubic, Potential, Washboard
+from .potential import Potential
 
 __all__ = ["NoiseTerm", "Hamiltonian", "d3U", "parse_cumulants"]
 
 
 def d3U(potential: Potential, x):  # noqa: N802 - physics notation
-    """Third derivative ``U'''(x)`` of a potential (needed only for the Jacobian).
-
-    Uses ``potential.d3U`` if the class provides it, the closed forms of ``Cubic``
-    (``-2 b``) and ``Washboard`` (``-cos x``), else a central difference of ``d2U``.
-    """
+    """Third derivative ``d^3U/dx^3`` of a potential (needed only for the Jacobian): the
+    potential's own ``d3U``, else a central difference of ``d2U``."""
     x = np.asarray(x, dtype=float)
-    f = getattr(potential, "d3U", None)
-    if callable(f):
-        return f(x)
-    if isinstance(potential, Cubic):
-        return np.full_like(x, -2.0 * potential.b)
-    if isinstance(potential, Washboard):
-        return -np.cos(x)
-    h = 1e-5 * (potential.x_max - potential.x_min)
-    return (potential.d2U(x + h) - potential.d2U(x - h)) / (2.0 * h)
+    try:
+        return potential.d3U(x)
+    except NotImplementedError:
+        h = 1e-5 * (potential.x_max - potential.x_min)
+        return (potential.d2U(x + h) - potential.d2U(x - h)) / (2.0 * h)
 
 
 def parse_cumulants(cumulants) -> int | None:

@@ -62,6 +62,9 @@ class Potential:
     def d2U(self, x):  # noqa: N802
         raise NotImplementedError
 
+    def d3U(self, x):  # noqa: N802
+        raise NotImplementedError
+
     @property
     def x_min(self) -> float:
         raise NotImplementedError
@@ -129,6 +132,10 @@ class Cubic(Potential):
         x = np.asarray(x, dtype=float)
         return -2.0 * self.b * x
 
+    def d3U(self, x):  # noqa: N802
+        x = np.asarray(x, dtype=float)
+        return np.full_like(x, -2.0 * self.b)
+
     @property
     def x_min(self) -> float:
         return -math.sqrt(self.a / self.b)
@@ -184,6 +191,10 @@ class Washboard(Potential):
     def d2U(self, x):  # noqa: N802
         x = np.asarray(x, dtype=float)
         return -np.sin(x)
+
+    def d3U(self, x):  # noqa: N802
+        x = np.asarray(x, dtype=float)
+        return -np.cos(x)
 
     @property
     def x_min(self) -> float:

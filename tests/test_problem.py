@@ -35,6 +35,8 @@ def test_derivatives_match_finite_differences():
         np.testing.assert_allclose(pot.dU(x), (pot.U(x + h) - pot.U(x - h)) / (2 * h), atol=1e-8)
         np.testing.assert_allclose(pot.d2U(x), (pot.dU(x + h) - pot.dU(x - h)) / (2 * h),
                                    atol=1e-8)
+        np.testing.assert_allclose(pot.d3U(x), (pot.d2U(x + h) - pot.d2U(x - h)) / (2 * h),
+                                   atol=1e-8)
 
 
 def test_from_groups_inverts_the_mapping():
