@@ -295,9 +295,11 @@ def fig2(result: dict, out: Path, formats=("png", "pdf")):
 
 
 # ==================================================================================== Figs. 3-4
-def _ratio_data(result):
+def _scan_rows(result, scans, x_key: str):
+    """One row per group of ``scans`` with a fit: ``(x, S+/dU, err, S-/dU, err, Gamma_S^n,
+    err, Gamma_T^n, err, theta_ref)``, sorted by ``x = group[x_key]`` (ratio or 1/I)."""
     rows = []
-    for g in _groups_of(result, ("ratio", "gauss")):
+    for g in _groups_of(result, scans):
         sp, ep = _fit_value(g, "plus")
         sm, em = _fit_value(g, "minus")
         if g["scan"] == "gauss" and not math.isfinite(sm):
@@ -305,22 +307,15 @@ def _ratio_data(result):
         if not math.isfinite(sp) and not math.isfinite(sm):
             continue
         gm = g["gamma"]
-        rows.append(
-            (
-                g["ratio"],
-                sp,
-                ep,
-                sm,
-                em,
-                gm.get("gamma_S_n", _NAN),
-                gm.get("gamma_S_n_err", _NAN),
-                gm.get("gamma_T_n", _NAN),
-                gm.get("gamma_T_n_err", _NAN),
-                gm.get("theta_ref", _NAN),
-            )
-        )
+        rows.append((g[x_key], sp, ep, sm, em)
+                    + tuple(gm.get(k, _NAN) for k in ("gamma_S_n", "gamma_S_n_err", "gamma_T_n",
+                                                      "gamma_T_n_err", "theta_ref")))
     rows.sort()
     return np.array(rows, dtype=float).reshape(-1, 10)
+
+
+def _ratio_data(result):
+    return _scan_rows(result, ("ratio", "gauss"), "ratio")
 
 
 def _lam_over_theta(result, default=20.0):
@@ -438,28 +433,7 @@ def fig3_4(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
 
 # ==================================================================================== Figs. 5-6
 def _poisson_data(result):
-    rows = []
-    for g in _groups_of(result, ("poisson",)):
-        sp, ep = _fit_value(g, "plus")
-        sm, em = _fit_value(g, "minus")
-        if not math.isfinite(sp) and not math.isfinite(sm):
-            continue
-        gm = g["gamma"]
-        rows.append(
-            (
-                g["inv_current"],
-                sp,
-                ep,
-                sm,
-                em,
-                gm.get("gamma_S_n", _NAN),
-                gm.get("gamma_S_n_err", _NAN),
-                gm.get("gamma_T_n", _NAN),
-                gm.get("gamma_T_n_err", _NAN),
-            )
-        )
-    rows.sort()
-    return np.array(rows, dtype=float).reshape(-1, 9)
+    return _scan_rows(result, ("poisson",), "inv_current")
 
 
 def fig5_6(result: dict, out: Path, curves: dict | None, theta_ref: float, formats=("png", "pdf")):

@@ -83,7 +83,7 @@ def test_plotted_data_are_the_analysis_values(small_archive):
     assert rd.shape == (1, 10) and rd[0, 0] == pytest.approx(0.3)
     assert rd[0, 1] == g["plus"]["fit"]["S_over_dU"] and rd[0, 3] == g["minus"]["fit"]["S_over_dU"]
     assert rd[0, 7] == g["gamma"]["gamma_T_n"]
-    assert pd.shape == (1, 9) and pd[0, 0] == pytest.approx(8.0)
+    assert pd.shape == (1, 10) and pd[0, 0] == pytest.approx(8.0)
     # Two-point fits at DeltaU/theta = 1 and 1.42 with ~3000 escapes each (8 particles run for
     # the transient rule): S/DeltaU within a few tenths of 1.
     assert 0.5 < rd[0, 1] < 1.5 and 0.5 < pd[0, 3] < 1.5
