@@ -92,6 +92,32 @@ def bench_torch(problem: Problem, particles: int, steps: int, reps: int, compile
     return out
 
 
+def scaling(args) -> int:
+    """Throughput of ``count``/float32 against particles (10^4..10^7) and steps per launch."""
+    import numpy as np
+
+    from escape.simulate import resolve_device
+
+    dev = resolve_device(args.device)
+    cuda = dev != "cpu"
+    counts = [10**4, 10**5, 10**6, 10**7] if cuda else [10**3, 10**4, 10**5]
+    steps = [100, 1000, 10000] if cuda else [100, 1000]
+    rows = []
+    for n in counts:
+        for k in steps:
+            if not cuda and n * k > 2e8:
+                continue  # keep the CPU scan within a minute
+            r = bench_warp(fig2_problem(), dev, n, k, max(2, args.reps // 2), args.chunks)
+            rows.append({"particles": n, "steps_per_launch": k, "steps_per_s": r["steps_per_s"],
+                         "steps_per_s_min": r["steps_per_s_min"], "steps_per_s_max": r["steps_per_s_max"]})
+            print(f"particles {n:>9d}  steps/launch {k:>6d}  {r['steps_per_s']:.3e} steps/s")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"device": device_description(dev), "numpy": np.__version__, "scaling": rows}, f,
+                      indent=1)
+    return 0
+
+
 def device_description(device: str) -> str:
     import warp as wp
 
@@ -116,7 +142,11 @@ def main(argv=None) -> int:
     ap.add_argument("--baseline-particles", type=int, default=None)
     ap.add_argument("--baseline-steps", type=int, default=200)
     ap.add_argument("--out", default=None, help="write JSON here")
+    ap.add_argument("--scaling", action="store_true",
+                    help="instead: count/float32 throughput against particle count and steps per launch")
     args = ap.parse_args(argv)
+    if args.scaling:
+        return scaling(args)
 
     import numpy as np
     import warp as wp
