@@ -4,7 +4,8 @@
 #
 #   bash scripts/gpu_reproduce.sh OUTDIR [SWEEP_TIMEOUT_S]
 #
-# Writes OUTDIR/cuda_tests.log, throughput.json/.log, sweep.log, paper_summaries.json. The
+# Writes OUTDIR/cuda_tests.log, throughput.json/.log, scaling.json/.log, sweep.log,
+# paper_summaries.json. The
 # archive itself is paper.h5 in $ESCAPE_ARCHIVE_DIR (default /root); rerunning resumes it.
 # Then, on any machine:
 #   python scripts/analyze_summaries.py scripts/paper.toml OUTDIR/paper_summaries.json \
@@ -23,6 +24,8 @@ nvidia-smi -L
 python3 -m pytest -q -m cuda -p no:cacheprovider > "$out/cuda_tests.log" 2>&1; tail -2 "$out/cuda_tests.log"
 python3 benchmarks/throughput.py --device cuda --reps 5 --out "$out/throughput.json" > "$out/throughput.log" 2>&1
 tail -8 "$out/throughput.log"
+python3 benchmarks/throughput.py --device cuda --scaling --reps 4 --out "$out/scaling.json" > "$out/scaling.log" 2>&1
+tail -12 "$out/scaling.log"
 resume=""; [ -f "$adir/paper.h5" ] && resume="--resume"
 ( time timeout "$limit" python3 -c "import sys; from escape.cli import main; sys.exit(main())" \
     sweep scripts/paper.toml --out "$adir/paper.h5" --device cuda --no-progress $resume ) > "$out/sweep.log" 2>&1
