@@ -246,6 +246,15 @@ def _err(source: str, where: str, msg: str) -> ValueError:
     return ValueError(f"{source}: {where}: {msg}")
 
 
+def _check_table(source: str, where: str, value, allowed) -> None:
+    """``value`` must be a TOML table whose keys are all in ``allowed``."""
+    if not isinstance(value, Mapping):
+        raise _err(source, where, "must be a table")
+    unknown = set(value) - allowed
+    if unknown:
+        raise _err(source, where, f"unknown field(s) {sorted(unknown)} (allowed: {sorted(allowed)})")
+
+
 def _int_field(source, where, name, value, *, optional=False):
     if value is None and optional:
         return None
@@ -342,12 +351,7 @@ def spec_from_dict(d: Mapping, *, text: str | None = None, source: str = "<strin
     if fmt != SPEC_FORMAT:
         raise _err(source, "top level", f"format must be {SPEC_FORMAT}, got {fmt!r}")
     sw = d.get("sweep", {})
-    if not isinstance(sw, Mapping):
-        raise _err(source, "[sweep]", "must be a table")
-    unknown = set(sw) - _SWEEP_FIELDS
-    if unknown:
-        raise _err(source, "[sweep]", f"unknown field(s) {sorted(unknown)} "
-                                      f"(allowed: {sorted(_SWEEP_FIELDS)})")
+    _check_table(source, "[sweep]", sw, _SWEEP_FIELDS)
     name = sw.get("name", Path(source).stem if source != "<string>" else "sweep")
     if not isinstance(name, str) or not name:
         raise _err(source, "[sweep]", f"field 'name' must be a non-empty string, got {name!r}")
@@ -361,12 +365,7 @@ def spec_from_dict(d: Mapping, *, text: str | None = None, source: str = "<strin
         raise _err(source, "[sweep]", "field 'description' must be a string")
 
     defaults = d.get("defaults", {})
-    if not isinstance(defaults, Mapping):
-        raise _err(source, "[defaults]", "must be a table")
-    unknown = set(defaults) - _DEFAULT_FIELDS
-    if unknown:
-        raise _err(source, "[defaults]", f"unknown field(s) {sorted(unknown)} "
-                                         f"(allowed: {sorted(_DEFAULT_FIELDS)})")
+    _check_table(source, "[defaults]", defaults, _DEFAULT_FIELDS)
 
     groups: dict = {}
     graw = d.get("groups", {})
@@ -376,12 +375,7 @@ def spec_from_dict(d: Mapping, *, text: str | None = None, source: str = "<strin
         where = f"group {gid!r}"
         if not _ID_RE.match(gid):
             raise _err(source, where, "a group id is letters, digits and _.+=- (no '/', no spaces)")
-        if not isinstance(gd, Mapping):
-            raise _err(source, where, "must be a table")
-        unknown = set(gd) - _GROUP_FIELDS
-        if unknown:
-            raise _err(source, where, f"unknown field(s) {sorted(unknown)} "
-                                      f"(allowed: {sorted(_GROUP_FIELDS)})")
+        _check_table(source, where, gd, _GROUP_FIELDS)
         scan = gd.get("scan")
         if not isinstance(scan, str) or not _ID_RE.match(scan):
             raise _err(source, where, f"field 'scan' must be a name (letters, digits, _.+=-), got {scan!r}")
@@ -411,10 +405,7 @@ def spec_from_dict(d: Mapping, *, text: str | None = None, source: str = "<strin
         if pid in seen:
             raise _err(source, where, f"field 'id': duplicate of point #{seen[pid] + 1}")
         seen[pid] = i
-        unknown = set(pd) - _POINT_FIELDS
-        if unknown:
-            raise _err(source, where, f"unknown field(s) {sorted(unknown)} "
-                                      f"(allowed: {sorted(_POINT_FIELDS)})")
+        _check_table(source, where, pd, _POINT_FIELDS)
         merged = dict(defaults)
         # Noise written in one form (D/lam/rate or theta/ratio/current) at the point drops the
         # defaults' noise of the other form; within one form the keys merge.
