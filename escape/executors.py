@@ -76,11 +76,14 @@ def _warm_here(device: str = "auto") -> str:
 
 # ==================================================================================== helpers
 def warm_kernel_cache(device: str = "cpu") -> str:
-    """Load the escape kernel modules for ``device`` (compiling them into Warp's kernel cache
-    if they are not there yet) and return the Warp device name.
+    """Load the kernel modules for ``device`` (compiling them into Warp's kernel cache if they
+    are not there yet) and return the Warp device name.
 
-    The escape kernels of both noise schemes live in modules of their own (``module="unique"``),
-    the other kernels in the module of ``escape.kernels.escape_kernel``; all are loaded.
+    The escape kernel is specialised per (scheme, potential, Poisson regime) and each variant
+    lives in a module of its own (``module="unique"``). Warmed here: both schemes for the
+    cubic and washboard potentials in float32 and float64 (the paper's cases), and the module
+    of ``escape.kernels.escape_kernel`` (init, moments). Other variants (the harmonic test
+    potential, a Poisson mean per step of 10 or more) compile on first use.
     """
     import warp as wp
 
@@ -89,8 +92,9 @@ def warm_kernel_cache(device: str = "cpu") -> str:
 
     dev = resolve_device(device)
     wp.load_module(ek, device=dev)
-    for kernel in ek._ESCAPE_KERNELS:
-        kernel.module.load(wp.get_device(dev))
+    for scheme in (0, 1):
+        for kind in (0, 1):
+            wp.load_module(ek.escape_kernel(wp.float32, scheme, kind, 0).module, device=dev)
     return dev
 
 

@@ -153,6 +153,9 @@ class Problem:
         theta = _check("theta", theta, lo=0.0, lo_open=True)
         ratio = _check("ratio", ratio, lo=0.0, hi=1.0)
         alpha = _check("alpha", kwargs.pop("alpha", 0.5), lo=0.0, lo_open=True)
+        if ratio < 1.0 and not math.isfinite((1.0 - ratio) * theta / alpha):
+            raise ValueError(f"alpha = {alpha!r} is too small for theta = {theta!r}: D = (1 - ratio) theta "
+                             "/ alpha overflows; use moderate magnitudes")
         if ratio == 0.0:
             return cls(alpha=alpha, D=theta / alpha, lam=0.0, rate=0.0, **kwargs)
         if current is None:

@@ -131,6 +131,8 @@ def _noise_params(alpha, D, lam, rate, sign, dt) -> dict:
         "g": math.sqrt(alpha * D * dt),  # Gaussian increment scale sqrt(alpha D dt)
         "kick": sign * lam,  # velocity jump of one pulse
         "drift": sign * current * dt,  # bias removed per step
+        # shot-noise velocity increment of a step with j = 1, 2, 3 pulses (count scheme)
+        "jumps": tuple(sign * (lam * j - current * dt) for j in (1, 2, 3)),
         "mu": mu,  # pulses per step (Poisson mean)
         "emu": math.exp(-mu),
         "thr": poisson_thresholds(mu),
@@ -146,23 +148,30 @@ def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
     The kernel draws one 32-bit word ``uw``; float64 inversion of ``u = (uw + 1/2) 2^-32``
     gives ``n <= j`` exactly when ``u <= F(j)``, i.e. ``uw <= floor(F(j) 2^32 - 1/2)``, with
     the CDF ``F`` summed as the device's sequential inversion sums it. Returns those bounds
-    for ``j = 0..3``; ``(2^32,) * 4`` when ``mu = 0`` (never a pulse) and ``(-1,) * 4`` for
-    ``mu >= POISSON_PTRS_MIN`` (always the general sampler).
+    for ``j = 0..3`` as unsigned 32-bit values; ``(2^32 - 1,) * 4`` (never exceeded) when
+    ``mu = 0`` (no pulse ever) and for ``mu >= POISSON_PTRS_MIN``, where every count comes
+    from the rejection sampler and the thresholds are not used.
     """
     from .kernels.rng import POISSON_PTRS_MIN
 
-    if mu <= 0.0:
-        return (1 << 32,) * 4
-    if mu >= float(POISSON_PTRS_MIN):
-        return (-1,) * 4
+    never = (1 << 32) - 1
+    if mu <= 0.0 or mu >= float(POISSON_PTRS_MIN):
+        return (never,) * 4
     p = cdf = math.exp(-mu)
     out = []
     for j in range(4):
         if j:
             p = p * mu / j
             cdf = cdf + p
-        out.append(min(int(math.floor(cdf * 2.0**32 - 0.5)), (1 << 32) - 1))
+        out.append(min(int(math.floor(cdf * 2.0**32 - 0.5)), never))
     return tuple(out)
+
+
+def uses_ptrs(mu: float) -> int:
+    """1 when the count scheme's Poisson mean per step needs the rejection sampler, else 0."""
+    from .kernels.rng import POISSON_PTRS_MIN
+
+    return int(mu >= float(POISSON_PTRS_MIN))
 
 
 def _default_chunks(device: str) -> int:
@@ -253,6 +262,9 @@ class EscapeSimulation:
         self._np = _noise_params(problem.alpha, problem.D, problem.lam, problem.rate, problem.sign,
                                  problem.dt)
         self._scheme = 0 if problem.scheme == "count" else 1
+        self._escape_kernel = ek.escape_kernel(T, self._scheme, pot.kind, uses_ptrs(self._np["mu"]))
+        # load (compile) it here, not concurrently from the launch threads
+        wp.load_module(self._escape_kernel.module, device=device)
         with wp.ScopedDevice(device):
             self.chunks = []
             for c in range(nchunks):
@@ -276,11 +288,12 @@ class EscapeSimulation:
         pot = p.potential
         p0, p1 = pot.params
         with wp.ScopedDevice(self.device):
-            wp.launch(self._kernels["escape"][self._scheme], dim=ch.n, inputs=[
+            wp.launch(self._escape_kernel, dim=ch.n, inputs=[
                 ch.x, ch.y, ch.step, ch.start, ch.tau, wp.int64(n_steps), ch.pid0,
                 wp.uint32(self.seed), self._scheme, pot.kind, T(p0), T(p1), T(p.alpha), T(p.dt),
-                T(q["g"]), T(q["kick"]), T(q["drift"]), T(p.x_exit), T(pot.x_min),
-                q["mu"], q["emu"], *[wp.int64(t) for t in q["thr"]], q["gsq"], q["sdrift"], q["rate"],
+                T(q["g"]), T(q["kick"]), T(q["drift"]), *[T(c) for c in q["jumps"]], T(p.x_exit),
+                T(pot.x_min), q["mu"], q["emu"], *[wp.uint32(t) for t in q["thr"]], q["gsq"], q["sdrift"],
+                q["rate"],
                 ch.count, ch.ev_pid, ch.ev_steps, ch.capacity])
             recorded = int(ch.count.numpy()[0])
             m = min(recorded, ch.capacity)
@@ -565,9 +578,9 @@ def stationary_moments(*, omega2: float, alpha: float, D: float, lam: float, rat
                                                    wp.uint32(seed)])
             wp.launch(kern["moments"], dim=n, inputs=[
                 x, y, st, tau, wp.int64(n_burn), wp.int64(n_sample), wp.int64(stride), pid0,
-                wp.uint32(seed), sch, 2, T(omega2), T(0.0), T(alpha), T(dt), T(q["g"]), T(q["kick"]),
-                T(q["drift"]), q["mu"], q["emu"], *[wp.int64(t) for t in q["thr"]], q["gsq"], q["sdrift"],
-                q["rate"], sums])
+                wp.uint32(seed), sch, 2, uses_ptrs(q["mu"]), T(omega2), T(0.0), T(alpha), T(dt), T(q["g"]),
+                T(q["kick"]), T(q["drift"]), *[T(c) for c in q["jumps"]], q["mu"], q["emu"],
+                *[wp.uint32(t) for t in q["thr"]], q["gsq"], q["sdrift"], q["rate"], sums])
             return sums.numpy().copy()
 
     with wp.ScopedDevice(dev):

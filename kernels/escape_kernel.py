@@ -15,7 +15,9 @@ Time is an integer step count throughout; the host multiplies by ``dt`` in float
 Kernels:
 
 - ``init_kernel``: particles at ``(x0, 0)``, step 0, first waiting time drawn.
-- ``escape_kernel``: advance every particle by ``n_steps`` steps (fewer if blocked).
+- ``escape_kernel(T, scheme, kind, ptrs)``: advance every particle by ``n_steps`` steps
+  (fewer if blocked); built per (scheme, potential, Poisson regime) so that each variant
+  compiles only its own code (``make_escape_kernel``).
 - ``moments_kernel``: run without exit (e.g. the harmonic test potential) and accumulate
   per-particle power sums of ``x`` and ``y`` every ``stride`` steps (stationary moments).
 
@@ -27,9 +29,18 @@ from typing import Any
 
 import warp as wp
 
-from .integrator import count_increment, exact_step, heun
+from .integrator import exact_step, heun
 from .potentials import potential_dU
-from .rng import TAG_INIT, TAG_STEP, exponential, normal_pair, poisson, random_bits, stream_key
+from .rng import (
+    TAG_INIT,
+    TAG_STEP,
+    exponential,
+    normal_pair,
+    poisson_inversion,
+    poisson_ptrs,
+    random_bits,
+    stream_key,
+)
 
 #: CUDA builds of this module use fast math (``__logf``, ``__sinf``, ``__cosf``, approximate
 #: ``sqrt`` and division): the Box-Muller transform is the costliest part of a step after the
@@ -37,6 +48,11 @@ from .rng import TAG_INIT, TAG_STEP, exponential, normal_pair, poisson, random_b
 #: it off (for A/B benchmarks). Warp's CPU builds ignore the option.
 FAST_MATH = os.environ.get("ESCAPE_FAST_MATH", "1") != "0"
 wp.set_module_options({"fast_math": FAST_MATH})
+
+#: Register cap of the CUDA escape kernels (``__maxnreg__``; 0: the compiler's choice).
+#: Occupancy steps at 80 (3 blocks of 256 threads per SM), 64 (4) and 40 (6) registers.
+#: ``ESCAPE_MAX_REGISTERS`` overrides it (for A/B benchmarks).
+MAX_REGISTERS = int(os.environ.get("ESCAPE_MAX_REGISTERS", "0"))
 
 SCHEME_COUNT = wp.constant(0)
 SCHEME_EXACT = wp.constant(1)
@@ -47,7 +63,7 @@ N_SUMS = 9
 
 
 @wp.func
-def draw_pair(key: wp.vec2ui, m: wp.int64, like: Any):
+def draw_pair(key: wp.vec3ui, m: wp.int64, like: Any):
     """Random numbers of steps ``2m`` and ``2m + 1``: normals ``zA, zB``, uniform words ``uA, uB``."""
     r = random_bits(key, m, TAG_STEP, wp.uint32(0))
     za, zb = normal_pair(r[0], r[1], like)
@@ -55,40 +71,73 @@ def draw_pair(key: wp.vec2ui, m: wp.int64, like: Any):
 
 
 @wp.func
-def pulse_count(uw: wp.uint32, thr0: wp.int64, thr1: wp.int64, thr2: wp.int64, thr3: wp.int64,
-                mu: wp.float64, emu: wp.float64, key: wp.vec2ui, k: wp.int64) -> wp.int32:
-    """Pulses in one step of the 'count' scheme, ``n ~ Poisson(mu)``, from the uniform word ``uw``.
+def pulse_count(uw: wp.uint32, thr0: wp.uint32, thr1: wp.uint32, thr2: wp.uint32, thr3: wp.uint32,
+                mu: wp.float64, emu: wp.float64) -> wp.int32:
+    """Pulses in one step of the 'count' scheme, ``n ~ Poisson(mu)`` with ``mu < POISSON_PTRS_MIN``.
 
-    Inversion with integer thresholds: ``thr_j = floor(F(j) 2^32 - 1/2)`` for the Poisson
-    CDF ``F`` (host side, ``escape.simulate.poisson_thresholds``), so ``n = j`` exactly when
-    ``thr_{j-1} < uw <= thr_j``, as the float64 inversion on ``(uw + 1/2) 2^-32`` would give.
-    The common counts 0-3 cost four integer comparisons and no branch; only ``uw > thr3``
-    (``n >= 4``, probability ~ mu^4/24) or a large mean (all thresholds -1) takes the general
-    sampler. No shot noise: all thresholds 2^32.
+    Inversion of the uniform word ``uw`` with integer thresholds: ``thr_j = floor(F(j) 2^32 -
+    1/2)`` for the Poisson CDF ``F`` (host side, ``escape.simulate.poisson_thresholds``), so
+    ``n = j`` exactly when ``thr_{j-1} < uw <= thr_j``, as the float64 inversion on ``(uw +
+    1/2) 2^-32`` would give. The common counts 0-3 cost four integer comparisons and no
+    branch; only ``uw > thr3`` (``n >= 4``, probability ~ mu^4/24) takes the float64
+    inversion loop. No shot noise: all thresholds ``2^32 - 1`` (never exceeded).
     """
-    u64 = wp.int64(uw)
     n = wp.int32(0)
-    if u64 > thr0:
+    if uw > thr0:
         n = n + 1
-    if u64 > thr1:
+    if uw > thr1:
         n = n + 1
-    if u64 > thr2:
+    if uw > thr2:
         n = n + 1
-    if u64 > thr3:
+    if uw > thr3:
         u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
-        n = poisson(u, mu, emu, key, k)
+        n = poisson_inversion(u, mu, emu)
     return n
 
 
 @wp.func
-def advance(scheme: int, kind: int, p0: Any, p1: Any, alpha: Any, dt: Any, g: Any, kick: Any,
-            drift: Any, mu: wp.float64, emu: wp.float64, thr0: wp.int64, thr1: wp.int64,
-            thr2: wp.int64, thr3: wp.int64, gsq: wp.float64, sdrift: wp.float64, rate: wp.float64,
-            x: Any, y: Any, tau: wp.float64, z: Any, uw: wp.uint32, key: wp.vec2ui, k: wp.int64):
-    """One time step of either scheme (runtime ``scheme``); returns ``(x, y, tau)``."""
+def pulse_jump(uw: wp.uint32, thr0: wp.uint32, thr1: wp.uint32, thr2: wp.uint32, thr3: wp.uint32,
+               mu: wp.float64, emu: wp.float64, kick: Any, drift: Any, jump1: Any, jump2: Any, jump3: Any):
+    """Shot-noise part of a 'count' step's velocity increment, ``kick n - drift``, for the count
+    ``n = pulse_count(uw, ...)``.
+
+    ``jump_j = s lam j - s I dt`` (``j = 1, 2, 3``, rounded once from float64 on the host) are
+    selected by the same threshold comparisons as ``pulse_count`` (three selects, no
+    conversion or multiply); ``n >= 4`` computes ``kick n - drift``.
+    """
+    c = -drift
+    if uw > thr0:
+        c = jump1
+    if uw > thr1:
+        c = jump2
+    if uw > thr2:
+        c = jump3
+    if uw > thr3:
+        u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
+        c = kick * type(kick)(poisson_inversion(u, mu, emu)) - drift
+    return c
+
+
+@wp.func
+def advance(scheme: int, kind: int, ptrs: int, p0: Any, p1: Any, alpha: Any, dt: Any, g: Any, kick: Any,
+            drift: Any, jump1: Any, jump2: Any, jump3: Any, mu: wp.float64, emu: wp.float64,
+            thr0: wp.uint32, thr1: wp.uint32, thr2: wp.uint32, thr3: wp.uint32, gsq: wp.float64,
+            sdrift: wp.float64, rate: wp.float64, x: Any, y: Any, tau: wp.float64, z: Any, uw: wp.uint32,
+            key: wp.vec3ui, k: wp.int64):
+    """Step ``k`` of either scheme from ``(x, y, tau)``; returns the new ``(x, y, tau)``.
+
+    The one definition of a step, for every kernel: the escape kernels pass ``scheme``,
+    ``kind`` and ``ptrs`` as compile-time constants (the compiler drops the other branches),
+    the moments kernel as runtime values. ``ptrs = 1``: the count scheme's Poisson mean per
+    step is ``>= POISSON_PTRS_MIN`` and counts come from the rejection sampler.
+    """
     if scheme == 0:
-        n = pulse_count(uw, thr0, thr1, thr2, thr3, mu, emu, key, k)
-        xn, yn = heun(kind, p0, p1, alpha, x, y, dt, count_increment(z, n, g, kick, drift))
+        c = -drift
+        if ptrs == 1:
+            c = kick * type(kick)(poisson_ptrs(mu, key, k)) - drift
+        else:
+            c = pulse_jump(uw, thr0, thr1, thr2, thr3, mu, emu, kick, drift, jump1, jump2, jump3)
+        xn, yn = heun(kind, p0, p1, alpha, x, y, dt, g * z + c)
         return xn, yn, tau
     xe, ye, te = exact_step(kind, p0, p1, alpha, x, y, dt, z, g, gsq, kick, sdrift, tau, rate, key, k)
     return xe, ye, te
@@ -111,16 +160,36 @@ def init_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.array(d
     tau[tid] = t
 
 
-def make_escape_kernel(SCHEME: int):  # noqa: N803 - a compile-time constant
-    """The escape kernel specialised for one shot-noise scheme (``SCHEME`` 0: count, 1: exact).
+def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # noqa: N803 - compile-time constants
+    """The escape kernel specialised for one scheme, one potential and one Poisson regime.
 
-    ``SCHEME`` is fixed when the kernel is built, so the code of the other scheme (the
-    float64 pulse-splitting loop of 'exact') is not compiled in: fewer registers per thread,
-    higher occupancy. The ``scheme`` argument is kept for a uniform launch signature and must
-    equal ``SCHEME``.
+    ``SCHEME`` (0: count, 1: exact), ``KIND`` (the potential, ``potentials.potential_dU``) and
+    ``PTRS`` (1: the count scheme's mean per step is ``>= POISSON_PTRS_MIN``, every count
+    comes from the rejection sampler; 0: integer inversion thresholds) are fixed when the
+    kernel is built, so only the code of that case is compiled in: fewer instructions per
+    step and fewer registers per thread (higher occupancy). The ``scheme`` and ``kind``
+    arguments are kept for a uniform launch signature and must equal ``SCHEME`` and ``KIND``.
+
+    The step loop is unrolled by two: one Philox call gives the normals and uniform words of
+    the pair of steps ``(2m, 2m + 1)``. A launch that starts at an odd step (a particle that
+    was parked on a full buffer) first takes one step alone, and an odd ``n_steps`` ends with
+    one; the random numbers of step ``k`` are the same whatever the launch shape.
     """
+    SC, KD, PT = SCHEME, KIND, PTRS  # noqa: N806 - short names for wp.static below
 
-    @wp.kernel(enable_backward=False, module="unique", module_options={"fast_math": FAST_MATH})
+    @wp.func
+    def record(k: wp.int64, k0: wp.int64, pid: int, ev_count: wp.array(dtype=wp.int32),
+               ev_pid: wp.array(dtype=wp.int32), ev_steps: wp.array(dtype=wp.int64), capacity: int):
+        """Append the escape ``(pid, k - k0)``; 1 if it found a slot, 0 if the buffer is full."""
+        slot = wp.atomic_add(ev_count, 0, 1)
+        if slot < capacity:
+            ev_pid[slot] = pid
+            ev_steps[slot] = k - k0
+            return wp.int32(1)
+        return wp.int32(0)
+
+    @wp.kernel(enable_backward=False, module="unique", module_options={"fast_math": FAST_MATH},
+               cuda_max_registers=MAXREG or None)
     def escape_kernel(
         x: wp.array(dtype=Any),
         y: wp.array(dtype=Any),
@@ -139,14 +208,17 @@ def make_escape_kernel(SCHEME: int):  # noqa: N803 - a compile-time constant
         g: Any,
         kick: Any,
         drift: Any,
+        jump1: Any,
+        jump2: Any,
+        jump3: Any,
         x_exit: Any,
         x_min: Any,
         mu: wp.float64,
         emu: wp.float64,
-        thr0: wp.int64,
-        thr1: wp.int64,
-        thr2: wp.int64,
-        thr3: wp.int64,
+        thr0: wp.uint32,
+        thr1: wp.uint32,
+        thr2: wp.uint32,
+        thr3: wp.uint32,
         gsq: wp.float64,
         sdrift: wp.float64,
         rate: wp.float64,
@@ -169,46 +241,57 @@ def make_escape_kernel(SCHEME: int):  # noqa: N803 - a compile-time constant
         k0 = start[tid]
         tc = tau[tid]
         k_end = k + n_steps
-        blocked = wp.int32(0)
         zero = type(xi)(0.0)
+        blocked = wp.int32(0)
         # an escape that found the buffer full in the previous launch is recorded first
         if xi >= x_exit:
-            slot = wp.atomic_add(ev_count, 0, 1)
-            if slot < capacity:
-                ev_pid[slot] = pid
-                ev_steps[slot] = k - k0
+            if record(k, k0, pid, ev_count, ev_pid, ev_steps, capacity) == 1:
                 xi = x_min
                 yi = zero
                 k0 = k
             else:
                 blocked = 1
-        za = zero
-        zb = zero
-        ua = wp.uint32(0)
-        ub = wp.uint32(0)
-        fresh = wp.int32(1)
+        m_end = k_end >> wp.int64(1)  # pairs (2m, 2m + 1) with 2m + 1 < k_end
+        # One pass per escape (plus at most two): run to the next escape or to k_end, then
+        # record it and restart the particle.
         while k < k_end and blocked == 0:
-            odd = (k & wp.int64(1)) == wp.int64(1)
-            if fresh == 1 or not odd:
+            if (k & wp.int64(1)) == wp.int64(1) or k + wp.int64(1) == k_end:
+                # a step alone: the second of its pair (odd k, after an escape or a parked
+                # launch) or the last of an odd n_steps
                 za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
-                fresh = 0
-            z = za
-            uw = ua
-            if odd:
-                z = zb
-                uw = ub
-            if wp.static(SCHEME == 0):
-                n = pulse_count(uw, thr0, thr1, thr2, thr3, mu, emu, key, k)
-                xi, yi = heun(kind, p0, p1, alpha, xi, yi, dt, count_increment(z, n, g, kick, drift))
+                if (k & wp.int64(1)) == wp.int64(1):
+                    za = zb
+                    ua = ub
+                xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g, kick,
+                                     drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift,
+                                     rate, xi, yi, tc, za, ua, key, k)
+                k = k + wp.int64(1)
             else:
-                xi, yi, tc = exact_step(kind, p0, p1, alpha, xi, yi, dt, z, g, gsq, kick, sdrift, tc, rate,
-                                        key, k)
-            k = k + wp.int64(1)
+                # the hot loop: pairs of steps (2m, 2m + 1) on one Philox call, until an exit;
+                # an int32 pair counter j (a launch has fewer than 2^31 pairs)
+                m = k >> wp.int64(1)
+                n_pairs = wp.int32(m_end - m)
+                j = wp.int32(0)
+                half = wp.int64(0)
+                while j < n_pairs:
+                    mj = m + wp.int64(j)
+                    za, zb, ua, ub = draw_pair(key, mj, xi)
+                    xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
+                                         kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3,
+                                         gsq, sdrift, rate, xi, yi, tc, za, ua, key, mj + mj)
+                    if xi >= x_exit:
+                        half = wp.int64(1)
+                        break
+                    xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
+                                         kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3,
+                                         gsq, sdrift, rate, xi, yi, tc, zb, ub, key, mj + mj + wp.int64(1))
+                    j = j + 1
+                    if xi >= x_exit:
+                        break
+                m = m + wp.int64(j)
+                k = m + m + half
             if xi >= x_exit:
-                slot = wp.atomic_add(ev_count, 0, 1)
-                if slot < capacity:
-                    ev_pid[slot] = pid
-                    ev_steps[slot] = k - k0
+                if record(k, k0, pid, ev_count, ev_pid, ev_steps, capacity) == 1:
                     xi = x_min
                     yi = zero
                     k0 = k
@@ -236,6 +319,7 @@ def moments_kernel(
     seed: wp.uint32,
     scheme: int,
     kind: int,
+    ptrs: int,
     p0: Any,
     p1: Any,
     alpha: Any,
@@ -243,12 +327,15 @@ def moments_kernel(
     g: Any,
     kick: Any,
     drift: Any,
+    jump1: Any,
+    jump2: Any,
+    jump3: Any,
     mu: wp.float64,
     emu: wp.float64,
-    thr0: wp.int64,
-    thr1: wp.int64,
-    thr2: wp.int64,
-    thr3: wp.int64,
+    thr0: wp.uint32,
+    thr1: wp.uint32,
+    thr2: wp.uint32,
+    thr3: wp.uint32,
     gsq: wp.float64,
     sdrift: wp.float64,
     rate: wp.float64,
@@ -292,8 +379,8 @@ def moments_kernel(
         if odd:
             z = zb
             uw = ub
-        xi, yi, tc = advance(scheme, kind, p0, p1, alpha, dt, g, kick, drift, mu, emu, thr0, thr1, thr2, thr3,
-                             gsq, sdrift, rate, xi, yi, tc, z, uw, key, k)
+        xi, yi, tc = advance(scheme, kind, ptrs, p0, p1, alpha, dt, g, kick, drift, jump1, jump2, jump3, mu,
+                             emu, thr0, thr1, thr2, thr3, gsq, sdrift, rate, xi, yi, tc, z, uw, key, k)
         k = k + wp.int64(1)
         if k > k_begin and (k - k_begin) % stride == wp.int64(0):
             xd = wp.float64(xi)
@@ -329,26 +416,46 @@ def dU_kernel(kind: int, p0: Any, p1: Any, xs: wp.array(dtype=Any), out: wp.arra
     out[i] = potential_dU(kind, p0, p1, xs[i])
 
 
-_ESCAPE_KERNELS = [make_escape_kernel(0), make_escape_kernel(1)]
-
-
 def _overloads():
     table = {}
     for T in (wp.float32, wp.float64):
         arr = wp.array(dtype=T)
         table[T] = {
             "init": wp.overload(init_kernel, {"x": arr, "y": arr, "x0": T}),
-            "escape": [wp.overload(_ESCAPE_KERNELS[sch], {
-                "x": arr, "y": arr, "p0": T, "p1": T, "alpha": T, "dt": T, "g": T, "kick": T,
-                "drift": T, "x_exit": T, "x_min": T}) for sch in (0, 1)],
             "moments": wp.overload(moments_kernel, {
                 "x": arr, "y": arr, "p0": T, "p1": T, "alpha": T, "dt": T, "g": T, "kick": T,
-                "drift": T}),
+                "drift": T, "jump1": T, "jump2": T, "jump3": T}),
             "dU": wp.overload(dU_kernel, {"p0": T, "p1": T, "xs": arr, "out": arr}),
         }
     return table
 
 
-#: ``OVERLOADS[wp.float32 | wp.float64][name]`` with name in init, escape, moments, dU;
-#: ``escape`` is a list indexed by scheme (0: count, 1: exact).
+_ESCAPE_KERNELS: dict = {}
+
+
+def escape_kernel(T, scheme: int, kind: int, ptrs: int = 0):
+    """The escape kernel overload for float type ``T``, ``scheme`` (0 count, 1 exact), potential
+    ``kind`` and Poisson regime ``ptrs`` (1 when the count scheme's mean per step is at least
+    ``POISSON_PTRS_MIN``; ignored for 'exact'), built on first use with the register cap
+    ``MAX_REGISTERS``, then cached."""
+    ptrs = int(ptrs) if scheme == 0 else 0
+    key = (int(scheme), int(kind), ptrs, MAX_REGISTERS)
+    if key not in _ESCAPE_KERNELS:
+        if key[0] not in (0, 1) or key[1] not in (0, 1, 2):
+            raise ValueError(f"no escape kernel for scheme {scheme!r}, potential kind {kind!r}")
+        kern = make_escape_kernel(*key)
+        # both float types at once: the module's hash (its kernel-cache entry) depends on the
+        # overloads registered when it is loaded, so it must not depend on the order of use
+        by_type = {}
+        for F in (wp.float32, wp.float64):  # noqa: N806
+            arr = wp.array(dtype=F)
+            by_type[F] = wp.overload(kern, {"x": arr, "y": arr, "p0": F, "p1": F, "alpha": F, "dt": F, "g": F,
+                                            "kick": F, "drift": F, "jump1": F, "jump2": F, "jump3": F,
+                                            "x_exit": F, "x_min": F})
+        _ESCAPE_KERNELS[key] = by_type
+    return _ESCAPE_KERNELS[key][T]
+
+
+#: ``OVERLOADS[wp.float32 | wp.float64][name]`` with name in init, moments, dU (the escape
+#: kernels, specialised per case, come from ``escape_kernel``).
 OVERLOADS = _overloads()

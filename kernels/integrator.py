@@ -34,28 +34,23 @@ from .rng import TAG_PULSE, exponential, normal_pair, random_bits
 
 @wp.func
 def heun(kind: int, p0: Any, p1: Any, alpha: Any, x: Any, y: Any, h: Any, dn: Any):
-    """One additive-noise Heun step of length ``h`` with velocity noise increment ``dn``."""
+    """One additive-noise Heun step of length ``h`` with velocity noise increment ``dn``.
+
+    The corrector is written ``y' = yp + (f1 - f0) h/2``, which is ``y + (f0 + f1) h/2 + dn``
+    (the predictor ``yp`` already holds ``y + f0 h + dn``) with two operations fewer.
+    """
     f0 = -alpha * y - potential_dU(kind, p0, p1, x)
     xp = x + y * h
     yp = y + f0 * h + dn
     f1 = -alpha * yp - potential_dU(kind, p0, p1, xp)
-    half = type(x)(0.5)
-    return x + half * (y + yp) * h, y + half * (f0 + f1) * h + dn
-
-
-@wp.func
-def count_increment(z: Any, n: wp.int32, g: Any, kick: Any, drift: Any):
-    """Velocity increment of one step, 'count' scheme: ``g z + kick n - drift``.
-
-    ``g = sqrt(alpha D dt)``, ``kick = s lam``, ``drift = s I dt``.
-    """
-    return g * z + kick * type(z)(n) - drift
+    hh = type(x)(0.5) * h
+    return x + (y + yp) * hh, yp + (f1 - f0) * hh
 
 
 @wp.func
 def exact_step(kind: int, p0: Any, p1: Any, alpha: Any, x: Any, y: Any, dt: Any,
                z: Any, g: Any, gsq: wp.float64, kick: Any, sdrift: wp.float64,
-               tau: wp.float64, rate: wp.float64, key: wp.vec2ui, k: wp.int64):
+               tau: wp.float64, rate: wp.float64, key: wp.vec3ui, k: wp.int64):
     """One step ``dt`` of the 'exact' scheme; returns ``(x, y, tau)``.
 
     ``z``: the step's standard normal; ``g = sqrt(alpha D dt)``; ``gsq = alpha D``;

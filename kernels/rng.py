@@ -3,10 +3,11 @@
 Philox4x32-10 (Salmon, Moraes, Dror, Shaw, "Parallel random numbers: as easy as 1, 2, 3",
 SC'11; the Random123 library) maps a 128-bit counter and a 64-bit key to 128 random bits
 through ten rounds of multiply/xor. It has no state: the numbers of a particle are a pure
-function of ``(key, counter)``. ``escape`` keys it on ``(particle, seed)`` and puts the step
-index (and a small tag for the kind of draw) into the counter, so
+function of ``(key, counter)``. ``escape`` keys it on the run's seed and puts the particle id,
+the step index and a small tag for the kind of draw into the counter (counter mode, as
+cuRAND's Philox does with its subsequences), so
 
-- every particle has its own stream (different keys), independent of the others;
+- every particle has its own stream (disjoint counters), independent of the others;
 - a run is reproducible bit for bit, whatever the launch shape, the number of steps per
   launch or the way particles are split between launches;
 - the period per stream is 2^128 draws (no cycle in reach of any simulation).
@@ -14,16 +15,22 @@ index (and a small tag for the kind of draw) into the counter, so
 Warp's built-in ``rand_init``/``randf`` are not used for the noise: they iterate a 32-bit
 hash, and with ~10^6 particles the streams fall on shared cycles (DESIGN section 2).
 
-Counter layout used by the kernels (``c0, c1`` = low/high 32 bits of the particle's int64
-step index ``k``)::
+Key ``(seed, 0)``; counter ``(c0, c1, p, tag << 24 | j)`` with ``c0, c1`` the low/high 32
+bits of an int64 index ``k`` and ``p`` the particle id::
 
-    (c0, c1, TAG_STEP, 0)    the draw of step k: lanes 0, 1 -> two normals (Box-Muller),
-                             lanes 2, 3 -> two uniforms; kernels use the pair of steps
-                             (2m, 2m+1) on counter m = k >> 1 (one Philox call per two steps)
-    (c0, c1, TAG_PULSE, j)   'exact' scheme: the j-th pulse inside step k (waiting time and
-                             the normal of the sub-step after the pulse)
-    (c0, c1, TAG_POISSON, j) large-mean Poisson (PTRS rejection), attempt pairs j
-    (0, 0, TAG_INIT, 0)      initial waiting time to the first pulse
+    (c0, c1, p, TAG_STEP << 24)        the draw of steps (2k, 2k+1): lanes 0, 1 -> two
+                                       normals (Box-Muller), lanes 2, 3 -> two uniform words,
+                                       the first of each pair for step 2k (one Philox call
+                                       per two steps)
+    (c0, c1, p, TAG_PULSE << 24 | j)   'exact' scheme: the j-th pulse inside step k (waiting
+                                       time and the normal of the sub-step after the pulse)
+    (c0, c1, p, TAG_POISSON << 24 | j) large-mean Poisson at step k (PTRS rejection),
+                                       attempt pairs j
+    (0, 0, p, TAG_INIT << 24)          initial waiting time to the first pulse
+
+The key is the same for every particle of a launch, so its ten-round schedule is uniform
+across a warp (computed once, kept in uniform registers) and only the counter varies per
+thread: on the GPU that saves a register and an add per round against a per-particle key.
 
 Uniforms are in the open interval (0, 1) (never 0, so ``log`` is safe, never 1).
 """
@@ -32,8 +39,8 @@ from typing import Any
 
 import warp as wp
 
-PHILOX_M0 = wp.constant(wp.uint64(0xD2511F53))
-PHILOX_M1 = wp.constant(wp.uint64(0xCD9E8D57))
+PHILOX_M0 = wp.constant(wp.uint32(0xD2511F53))
+PHILOX_M1 = wp.constant(wp.uint32(0xCD9E8D57))
 PHILOX_W0 = wp.constant(wp.uint32(0x9E3779B9))
 PHILOX_W1 = wp.constant(wp.uint32(0xBB67AE85))
 
@@ -48,6 +55,28 @@ POISSON_PTRS_MIN = wp.constant(wp.float64(10.0))
 TWO_PI = wp.constant(6.283185307179586)
 
 
+_MUL_WIDE = """
+#if defined(__CUDA_ARCH__)
+    wp::uint64 r;
+    asm("mul.wide.u32 %0, %1, %2;" : "=l"(r) : "r"(a), "r"(b));
+    return r;
+#else
+    return wp::uint64(a) * wp::uint64(b);
+#endif
+"""
+
+
+@wp.func_native(_MUL_WIDE)
+def mul_wide(a: wp.uint32, b: wp.uint32) -> wp.uint64:
+    """The full 64-bit product of two 32-bit words.
+
+    On CUDA it is one ``mul.wide.u32`` whose two halves Philox uses; written as a uint64
+    product the compiler splits it into a ``mul.wide`` for the high word and a second
+    ``mul.lo`` for the low word (one multiply more per Philox multiply).
+    """
+    ...
+
+
 @wp.func
 def philox4x32_10(c: wp.vec4ui, k: wp.vec2ui) -> wp.vec4ui:
     """Philox4x32 with 10 rounds: 128 random bits from counter ``c`` and key ``k``."""
@@ -58,12 +87,12 @@ def philox4x32_10(c: wp.vec4ui, k: wp.vec2ui) -> wp.vec4ui:
     k0 = k[0]
     k1 = k[1]
     for _r in range(10):
-        p0 = wp.uint64(c0) * PHILOX_M0
-        p1 = wp.uint64(c2) * PHILOX_M1
+        p0 = mul_wide(c0, PHILOX_M0)
+        p1 = mul_wide(c2, PHILOX_M1)
         hi0 = wp.uint32(p0 >> wp.uint64(32))
-        lo0 = wp.uint32(p0 & wp.uint64(0xFFFFFFFF))
+        lo0 = wp.uint32(p0)
         hi1 = wp.uint32(p1 >> wp.uint64(32))
-        lo1 = wp.uint32(p1 & wp.uint64(0xFFFFFFFF))
+        lo1 = wp.uint32(p1)
         c0 = hi1 ^ c1 ^ k0
         c1 = lo1
         c2 = hi0 ^ c3 ^ k1
@@ -74,22 +103,24 @@ def philox4x32_10(c: wp.vec4ui, k: wp.vec2ui) -> wp.vec4ui:
 
 
 @wp.func
-def stream_key(particle: wp.int32, seed: wp.uint32) -> wp.vec2ui:
-    """The key of one particle's stream: ``(particle, seed)``."""
-    return wp.vec2ui(wp.uint32(particle), seed)
+def stream_key(particle: wp.int32, seed: wp.uint32) -> wp.vec3ui:
+    """One particle's stream: ``(seed, 0)`` (the Philox key) and the particle id."""
+    return wp.vec3ui(seed, wp.uint32(0), wp.uint32(particle))
 
 
 @wp.func
-def step_counter(k: wp.int64, tag: wp.uint32, j: wp.uint32) -> wp.vec4ui:
-    """Counter ``(low32(k), high32(k), tag, j)`` for the int64 index ``k`` (k >= 0)."""
+def step_counter(stream: wp.vec3ui, k: wp.int64, tag: wp.uint32, j: wp.uint32) -> wp.vec4ui:
+    """Counter ``(low32(k), high32(k), particle, tag << 24 | j)`` for the int64 index ``k >= 0``
+    and ``j < 2^24``."""
     ku = wp.uint64(k)
-    return wp.vec4ui(wp.uint32(ku & wp.uint64(0xFFFFFFFF)), wp.uint32(ku >> wp.uint64(32)), tag, j)
+    return wp.vec4ui(wp.uint32(ku & wp.uint64(0xFFFFFFFF)), wp.uint32(ku >> wp.uint64(32)), stream[2],
+                     (tag << wp.uint32(24)) | j)
 
 
 @wp.func
-def random_bits(key: wp.vec2ui, k: wp.int64, tag: wp.uint32, j: wp.uint32) -> wp.vec4ui:
-    """Philox output for step/draw index ``k``, tag and sub-index ``j``."""
-    return philox4x32_10(step_counter(k, tag, j), key)
+def random_bits(stream: wp.vec3ui, k: wp.int64, tag: wp.uint32, j: wp.uint32) -> wp.vec4ui:
+    """Philox output of one particle's stream for index ``k``, tag and sub-index ``j``."""
+    return philox4x32_10(step_counter(stream, k, tag, j), wp.vec2ui(stream[0], stream[1]))
 
 
 # ----------------------------------------------------------------------------- uniforms
@@ -101,13 +132,15 @@ def uniform_open(r: wp.uint32, like: wp.float32) -> wp.float32:
 
     Range ``[2^-24, 1 - 2^-24]``: never 0 (so ``log`` is finite) and never 1.
     """
-    return (wp.float32(r >> wp.uint32(9)) + wp.float32(0.5)) * wp.float32(1.1920928955078125e-07)
+    # m 2^-23 + 2^-24 = (2m + 1) 2^-24 (exact): one fused multiply-add
+    m = wp.float32(r >> wp.uint32(9))
+    return m * wp.float32(1.1920928955078125e-07) + wp.float32(5.9604644775390625e-08)
 
 
 @wp.func
 def uniform_open(r: wp.uint32, like: wp.float64) -> wp.float64:  # noqa: F811 - Warp overload
     """Uniform in (0, 1) from 32 random bits: ``(r + 1/2) 2^-32``, exact in float64."""
-    return (wp.float64(r) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10)
+    return wp.float64(r) * wp.float64(2.3283064365386963e-10) + wp.float64(1.1641532182693481e-10)
 
 
 @wp.func
@@ -118,7 +151,7 @@ def normal_pair(r0: wp.uint32, r1: wp.uint32, like: Any):
     """
     u1 = uniform_open(r0, like)
     u2 = uniform_open(r1, like)
-    rad = wp.sqrt(type(like)(-2.0) * wp.log(u1))
+    rad = wp.sqrt(type(like)(-1.3862943611198906) * wp.log2(u1))  # -2 ln u1 = -2 ln(2) log2(u1)
     # angle in (-pi, pi): the range where CUDA's fast-math __sinf/__cosf are most accurate
     phi = type(like)(TWO_PI) * (u2 - type(like)(0.5))
     return rad * wp.cos(phi), rad * wp.sin(phi)
@@ -181,7 +214,7 @@ def log_factorial(k: wp.int32) -> wp.float64:
 
 
 @wp.func
-def poisson_ptrs(mu: wp.float64, key: wp.vec2ui, k: wp.int64) -> wp.int32:
+def poisson_ptrs(mu: wp.float64, key: wp.vec3ui, k: wp.int64) -> wp.int32:
     """Poisson(mu) for ``mu >= 10`` by Hoermann's transformed rejection (PTRS, 1993).
 
     Uniform pairs come from counters ``(k, TAG_POISSON, j)``, two attempts per Philox call;
@@ -216,7 +249,7 @@ def poisson_ptrs(mu: wp.float64, key: wp.vec2ui, k: wp.int64) -> wp.int32:
 
 
 @wp.func
-def poisson(u: wp.float64, mu: wp.float64, emu: wp.float64, key: wp.vec2ui, k: wp.int64) -> wp.int32:
+def poisson(u: wp.float64, mu: wp.float64, emu: wp.float64, key: wp.vec3ui, k: wp.int64) -> wp.int32:
     """Poisson(mu) count for any mean: inversion on ``u`` below 10, PTRS (own draws) above."""
     if mu < POISSON_PTRS_MIN:
         return poisson_inversion(u, mu, emu)

@@ -188,8 +188,10 @@ def test_linear_oscillator_gaussian_only(device, precision):
 def test_weak_convergence_in_dt(device, scheme):
     """The dt error of both schemes shrinks as dt does (dt = 0.4, 0.2, 0.1 at w = 1).
 
-    Measured (8192 particles, both signs similar): relative error of var y
-    count -6.7 %, -2.0 %, -0.7 %; exact -2.5 %, -1.1 %, -0.3 %; stderr 0.1 %. We assert that
+    Measured (32768 particles, sign +1): relative error of var y count -6.65 %, -1.90 %,
+    -0.40 %; exact -2.58 %, -1.06 %, -0.43 %; stderr 0.05-0.06 %. (With 8192 particles the
+    exact scheme's step from 0.2 to 0.1, ~0.6 %, was only ~3.5 of its standard errors: too
+    close to the 3-sigma bar for a reliable test.) We assert that
     the error is resolved at the largest dt, falls monotonically by more than the combined
     error bars, and that the observed order ``log2(e(0.2)/e(0.1))`` is at least 0.8
     (weak order 1 or better).
@@ -198,7 +200,7 @@ def test_weak_convergence_in_dt(device, scheme):
     for dt in (0.4, 0.2, 0.1):
         m = stationary_moments(omega2=OSC["w2"], alpha=OSC["alpha"], D=OSC["D"], lam=OSC["lam"],
                                rate=OSC["rate"], sign=1, dt=dt, scheme=scheme, precision="float32",
-                               particles=8192, t_burn=20.0, t_sample=200.0, stride=max(1, round(0.4 / dt)),
+                               particles=32768, t_burn=20.0, t_sample=200.0, stride=max(1, round(0.4 / dt)),
                                seed=3, device=device)
         est, se = cumulants_with_errors(m)
         exact = closed_forms(OSC["w2"], OSC["alpha"], OSC["D"], OSC["lam"], OSC["rate"], 1)
@@ -222,3 +224,57 @@ def test_linear_oscillator_many_pulses_per_step(device, scheme):
     est, se = cumulants_with_errors(m)
     for key, value in closed_forms(w2, alpha, D, lam, rate, 1).items():
         assert abs(est[key] - value) < Z * se[key], (key, est[key], value, se[key])
+
+
+# ----------------------------------------------------------------------------- kernel twins
+
+
+@pytest.mark.parametrize("scheme", ["count", "exact"])
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_escape_kernel_steps_like_moments_kernel(device, scheme, precision):
+    """The escape kernel (specialised per case, two steps per Philox call, odd launches split
+    off) and the moments kernel (runtime case, one step at a time) take the same steps: with
+    no exit in reach (harmonic potential), 1001 + 999 + 1 escape-kernel steps end bit for bit
+    where 2001 moments-kernel steps do. The Campbell tests above check the moments kernel's
+    statistics, so this carries them over to the kernel the simulations use."""
+    from escape.simulate import _noise_params, uses_ptrs
+
+    T = {"float32": wp.float32, "float64": wp.float64}[precision]
+    sch = 0 if scheme == "count" else 1
+    n, seed, dt = 512, 77, 0.05
+    q = _noise_params(OSC["alpha"], OSC["D"], OSC["lam"], OSC["rate"], -1, dt)
+    assert uses_ptrs(q["mu"]) == 0 and q["mu"] > 0.1  # pulses in most pairs of steps
+    thr = [wp.uint32(t) for t in q["thr"]]
+    jumps = [T(c) for c in q["jumps"]]
+
+    def fresh():
+        arrs = [wp.empty(n, dtype=T, device=device), wp.empty(n, dtype=T, device=device),
+                wp.zeros(n, dtype=wp.int64, device=device), wp.zeros(n, dtype=wp.int64, device=device),
+                wp.empty(n, dtype=wp.float64, device=device)]
+        wp.launch(ek.OVERLOADS[T]["init"], n, device=device,
+                  inputs=[*arrs, T(0.3), float(OSC["rate"]), 0, wp.uint32(seed)])
+        return arrs
+
+    x, y, st, s0, tau = fresh()
+    count = wp.zeros(1, dtype=wp.int32, device=device)
+    ev_pid = wp.zeros(16, dtype=wp.int32, device=device)
+    ev_steps = wp.zeros(16, dtype=wp.int64, device=device)
+    kern = ek.escape_kernel(T, sch, 2, 0)
+    for n_steps in (1001, 999, 1):
+        wp.launch(kern, n, device=device, inputs=[
+            x, y, st, s0, tau, wp.int64(n_steps), 0, wp.uint32(seed), sch, 2, T(OSC["w2"]), T(0.0),
+            T(OSC["alpha"]), T(dt), T(q["g"]), T(q["kick"]), T(q["drift"]), *jumps, T(1e30), T(0.0),
+            q["mu"], q["emu"], *thr, q["gsq"], q["sdrift"], q["rate"], count, ev_pid, ev_steps, 16])
+    mx, my, mst, _, mtau = fresh()
+    sums = wp.zeros((n, ek.N_SUMS), dtype=wp.float64, device=device)
+    wp.launch(ek.OVERLOADS[T]["moments"], n, device=device, inputs=[
+        mx, my, mst, mtau, wp.int64(2001), wp.int64(0), wp.int64(1), 0, wp.uint32(seed), sch, 2, 0,
+        T(OSC["w2"]), T(0.0), T(OSC["alpha"]), T(dt), T(q["g"]), T(q["kick"]), T(q["drift"]), *jumps,
+        q["mu"], q["emu"], *thr, q["gsq"], q["sdrift"], q["rate"], sums])
+    assert int(count.numpy()[0]) == 0
+    np.testing.assert_array_equal(st.numpy(), np.full(n, 2001))
+    np.testing.assert_array_equal(mst.numpy(), np.full(n, 2001))
+    np.testing.assert_array_equal(x.numpy(), mx.numpy())
+    np.testing.assert_array_equal(y.numpy(), my.numpy())
+    np.testing.assert_array_equal(tau.numpy(), mtau.numpy())
+    assert np.std(x.numpy()) > 0.1  # the particles really moved, each its own way

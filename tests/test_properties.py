@@ -16,7 +16,7 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from escape.potential import Cubic, Washboard
@@ -205,6 +205,7 @@ potentials = st.one_of(
 @settings(max_examples=400, deadline=None)
 @given(where=st.sampled_from(["point", "defaults"]), field=st.sampled_from(POINT_FIELDS),
        value=junk, pot=potentials)
+@example(where="point", field="alpha", value=5e-324, pot=None)  # found: D overflowed, named 'D'
 def test_spec_accepts_or_names_the_field(where, field, value, pot):
     d = base_spec()
     if field == "potential":

@@ -61,7 +61,7 @@ def _philox_kernel(c: wp.array(dtype=wp.vec4ui), k: wp.array(dtype=wp.vec2ui),
 
 @wp.kernel(enable_backward=False)
 def _stream_kernel(seed: wp.uint32, n_draws: int, out: wp.array2d(dtype=wp.vec4ui)):
-    """out[p, j] = draw j (counter (j, 0, TAG_STEP, 0)) of particle p."""
+    """out[p, j] = draw j (counter (j, 0, p, TAG_STEP << 24)) of particle p."""
     p = wp.tid()
     key = rng.stream_key(p, seed)
     for j in range(n_draws):
@@ -139,14 +139,30 @@ def test_device_matches_reference_on_random_inputs(device):
 
 
 def test_stream_layout(device):
-    """Particle p, draw j is Philox(counter=(j, 0, TAG_STEP, 0), key=(p, seed))."""
+    """Particle p, draw j is Philox(counter=(j, 0, p, TAG_STEP << 24), key=(seed, 0)); the
+    other tags and sub-indices sit in the top byte and low 24 bits of the fourth word."""
     seed, P, J = 123456789, 8, 5
     out = wp.zeros((P, J), dtype=wp.vec4ui, device=device)
     wp.launch(_stream_kernel, P, inputs=[wp.uint32(seed), J, out], device=device)
     got = out.numpy()
     for p in range(P):
         for j in range(J):
-            assert tuple(int(v) for v in got[p, j]) == philox_ref((j, 0, 0, 0), (p, seed))
+            assert tuple(int(v) for v in got[p, j]) == philox_ref((j, 0, p, 0), (seed, 0))
+    tagged = wp.zeros(3, dtype=wp.vec4ui, device=device)
+    wp.launch(_tagged_kernel, 1, inputs=[wp.uint32(seed), tagged], device=device)
+    want = [philox_ref(((2**33 + 5) & M32, 2, 7, (1 << 24) | 3), (seed, 0)),
+            philox_ref((9, 0, 7, (2 << 24) | 0xFFFFFF), (seed, 0)),
+            philox_ref((0, 0, 7, 3 << 24), (seed, 0))]
+    assert [tuple(int(v) for v in row) for row in tagged.numpy()] == want
+
+
+@wp.kernel(enable_backward=False)
+def _tagged_kernel(seed: wp.uint32, out: wp.array(dtype=wp.vec4ui)):
+    key = rng.stream_key(7, seed)
+    k = wp.int64(2) * wp.int64(4294967296) + wp.int64(5)
+    out[0] = rng.random_bits(key, k, rng.TAG_PULSE, wp.uint32(3))
+    out[1] = rng.random_bits(key, wp.int64(9), rng.TAG_POISSON, wp.uint32(0xFFFFFF))
+    out[2] = rng.random_bits(key, wp.int64(0), rng.TAG_INIT, wp.uint32(0))
 
 
 # ----------------------------------------------------------------------------- draws
@@ -290,32 +306,45 @@ def test_seeds_give_different_streams(device):
 
 
 @wp.kernel(enable_backward=False)
-def _pulse_count_kernel(words: wp.array(dtype=wp.uint32), thr0: wp.int64, thr1: wp.int64, thr2: wp.int64,
-                        thr3: wp.int64, mu: wp.float64, emu: wp.float64,
-                        fast: wp.array(dtype=wp.int32), ref: wp.array(dtype=wp.int32)):
+def _pulse_count_kernel(words: wp.array(dtype=wp.uint32), thr0: wp.uint32, thr1: wp.uint32, thr2: wp.uint32,
+                        thr3: wp.uint32, mu: wp.float64, emu: wp.float64, kick: wp.float64,
+                        drift: wp.float64, j1: wp.float64, j2: wp.float64, j3: wp.float64,
+                        fast: wp.array(dtype=wp.int32), ref: wp.array(dtype=wp.int32),
+                        jump: wp.array(dtype=wp.float64)):
     i = wp.tid()
     uw = words[i]
-    key = wp.vec2ui(wp.uint32(1), wp.uint32(2))
-    fast[i] = ek.pulse_count(uw, thr0, thr1, thr2, thr3, mu, emu, key, wp.int64(i))
+    key = rng.stream_key(1, wp.uint32(2))
+    fast[i] = ek.pulse_count(uw, thr0, thr1, thr2, thr3, mu, emu)
+    jump[i] = ek.pulse_jump(uw, thr0, thr1, thr2, thr3, mu, emu, kick, drift, j1, j2, j3)
     u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
     ref[i] = rng.poisson(u, mu, emu, key, wp.int64(i))
 
 
-@pytest.mark.parametrize("mu", [1e-6, 0.0883, 0.5, 3.0, 9.5, 12.0])
+@pytest.mark.parametrize("mu", [1e-6, 0.0883, 0.5, 3.0, 9.5, 9.999])
 def test_integer_pulse_count_equals_float64_inversion(device, mu):
     """The kernel's integer-threshold count (``pulse_count``) must give exactly the count of the
     float64 inversion of the same word, at the boundary words of every threshold and on random
-    words: the fast path is an exact rewrite, not an approximation."""
+    words: the fast path is an exact rewrite, not an approximation. (At means of
+    ``POISSON_PTRS_MIN`` and above the kernels call the rejection sampler directly.)"""
     thr = poisson_thresholds(mu)
-    edges = [t + d for t in thr if 0 <= t < 2**32 for d in (-1, 0, 1) if 0 <= t + d < 2**32]
+    edges = [t + d for t in thr for d in (-1, 0, 1) if 0 <= t + d < 2**32]
     words = np.concatenate([np.array(edges, dtype=np.uint32),
                             np.random.default_rng(5).integers(0, 2**32, 200_000, dtype=np.uint32)])
     w = wp.array(words, dtype=wp.uint32, device=device)
     fast = wp.zeros(len(words), dtype=wp.int32, device=device)
     ref = wp.zeros(len(words), dtype=wp.int32, device=device)
+    jump = wp.zeros(len(words), dtype=wp.float64, device=device)
+    kick, drift = -0.37, -0.37 * mu  # s = -1, lam = 0.37, I dt = lam mu
+    jumps = [kick * j - drift for j in (1, 2, 3)]
     wp.launch(_pulse_count_kernel, len(words), device=device,
-              inputs=[w, *[wp.int64(t) for t in thr], mu, math.exp(-mu), fast, ref])
+              inputs=[w, *[wp.uint32(t) for t in thr], mu, math.exp(-mu), kick, drift, *jumps, fast, ref,
+                      jump])
     np.testing.assert_array_equal(fast.numpy(), ref.numpy())
+    # pulse_jump selects kick n - drift for the same n (the table for n <= 3, computed above)
+    n = fast.numpy()
+    want = np.where(n <= 3, np.array([-drift, *jumps])[np.minimum(n, 3)], kick * n - drift)
+    np.testing.assert_array_equal(jump.numpy(), want)
+    assert n.max() >= (4 if mu > 0.5 else 1)
     if mu < 10:  # the thresholds really split the counts 0..3 at the boundary words
         counts = fast.numpy()[: len(edges)]
         assert set(counts[: 3]) <= {0, 1} and counts.min() == 0
