@@ -113,9 +113,16 @@ def scaling(args) -> int:
             print(f"particles {n:>9d}  steps/launch {k:>6d}  {r['steps_per_s']:.3e} steps/s")
     if args.out:
         with open(args.out, "w") as f:
-            json.dump({"device": device_description(dev), "numpy": np.__version__, "scaling": rows}, f,
+            json.dump({"device": device_description(dev), "numpy": np.__version__,
+                       "max_registers": _max_registers(), "scaling": rows}, f,
                       indent=1)
     return 0
+
+
+def _max_registers() -> int:
+    from escape.kernels import escape_kernel as ek
+
+    return ek.MAX_REGISTERS
 
 
 def device_description(device: str) -> str:
@@ -163,6 +170,7 @@ def main(argv=None) -> int:
         "numpy": np.__version__,
         "python": platform.python_version(),
         "problem": fig2_problem().to_dict(),
+        "max_registers": _max_registers(),
         "warp_runs": [],
         "baselines": [],
         "command": " ".join([os.path.basename(sys.argv[0])] + (argv if argv is not None else sys.argv[1:])),
@@ -193,7 +201,7 @@ def main(argv=None) -> int:
                 report["baselines"].append(r)
                 rows.append((r["name"], r))
     print(f"device: {report['device']}   warp {report['warp']}   particles {particles}   "
-          f"steps/launch {steps}")
+          f"steps/launch {steps}   max registers {report['max_registers'] or 'auto'}")
     print(f"{'variant':34s} {'steps/s (median)':>17s} {'min':>10s} {'max':>10s} {'escapes/s':>10s}")
     for name, r in rows:
         print(f"{name:34s} {r['steps_per_s']:17.3e} {r['steps_per_s_min']:10.3e} "

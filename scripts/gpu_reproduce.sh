@@ -1,33 +1,62 @@
 #!/usr/bin/env bash
-# The full reproduction on a GPU machine in one go: CUDA tests, throughput, the paper sweep
+# The full reproduction on a GPU machine: CUDA tests, throughput, the paper sweep
 # (resumable), and the per-run summaries for analysis elsewhere.
 #
-#   bash scripts/gpu_reproduce.sh OUTDIR [SWEEP_TIMEOUT_S]
+#   bash scripts/gpu_reproduce.sh OUTDIR [SWEEP_TIMEOUT_S] [PHASES]
 #
-# Writes OUTDIR/cuda_tests.log, throughput.json/.log, scaling.json/.log, sweep.log,
-# paper_summaries.json. The
-# archive itself is paper.h5 in $ESCAPE_ARCHIVE_DIR (default /root); rerunning resumes it.
+# PHASES (comma-separated, default all): tests, regs (register-cap A/B of the escape kernel),
+# throughput, scaling, profile (Nsight Compute), sweep, export. A machine call is limited to
+# ~10 minutes, so run the phases over several calls, e.g. "tests,regs", then
+# "sweep,export", then "throughput,scaling".
+# Writes OUTDIR/cuda_tests.log, regs_*.json/.log, throughput.json/.log, scaling.json/.log,
+# profile.log, sweep.log, paper_summaries.json. The archive itself is paper.h5 in
+# $ESCAPE_ARCHIVE_DIR (default /root); rerunning the sweep phase resumes it.
 # Then, on any machine:
 #   python scripts/analyze_summaries.py scripts/paper.toml OUTDIR/paper_summaries.json \
 #       --figures docs/figures/paper --json docs/paper_analysis.json
 # Needs warp-lang importable (e.g. PYTHONPATH=/root/site from ../shared/tools/warp-wheel-parts).
 set -u
-out=${1:?usage: gpu_reproduce.sh OUTDIR [SWEEP_TIMEOUT_S]}
+out=${1:?usage: gpu_reproduce.sh OUTDIR [SWEEP_TIMEOUT_S] [PHASES]}
 limit=${2:-540}
+phases=",${3:-tests,throughput,scaling,sweep,export},"
 adir=${ESCAPE_ARCHIVE_DIR:-/root}
 cd "$(dirname "$0")/.."
 mkdir -p "$out"
 # escape.kernels is the folder kernels/ (package-dir mapping); without an install, link it.
 python3 -c "import escape.kernels.rng" 2>/dev/null || ln -sfn ../kernels escape/kernels
 export PYTHONPATH="${PYTHONPATH:-}:$PWD" PYTHONUNBUFFERED=1
+has() { [[ "$phases" == *",$1,"* ]]; }
 nvidia-smi -L
-python3 -m pytest -q -m cuda -p no:cacheprovider > "$out/cuda_tests.log" 2>&1; tail -2 "$out/cuda_tests.log"
-python3 benchmarks/throughput.py --device cuda --reps 5 --out "$out/throughput.json" > "$out/throughput.log" 2>&1
-tail -8 "$out/throughput.log"
-python3 benchmarks/throughput.py --device cuda --scaling --reps 4 --out "$out/scaling.json" > "$out/scaling.log" 2>&1
-tail -12 "$out/scaling.log"
-resume=""; [ -f "$adir/paper.h5" ] && resume="--resume"
-( time timeout "$limit" python3 -c "import sys; from escape.cli import main; sys.exit(main())" \
-    sweep scripts/paper.toml --out "$adir/paper.h5" --device cuda --no-progress $resume ) > "$out/sweep.log" 2>&1
-tail -4 "$out/sweep.log"
-python3 scripts/analyze_summaries.py --export "$adir/paper.h5" "$out/paper_summaries.json"
+if has tests; then
+  python3 -m pytest -q -m cuda -p no:cacheprovider > "$out/cuda_tests.log" 2>&1; tail -3 "$out/cuda_tests.log"
+fi
+if has regs; then
+  for r in 0 64 72; do
+    ESCAPE_MAX_REGISTERS=$r python3 benchmarks/throughput.py --device cuda --reps 5 --skip-baselines \
+      --precisions float32 --out "$out/regs_$r.json" > "$out/regs_$r.log" 2>&1
+    echo "max registers $r:"; tail -3 "$out/regs_$r.log"
+  done
+fi
+if has throughput; then
+  python3 benchmarks/throughput.py --device cuda --reps 5 --out "$out/throughput.json" > "$out/throughput.log" 2>&1
+  tail -9 "$out/throughput.log"
+fi
+if has scaling; then
+  python3 benchmarks/throughput.py --device cuda --scaling --reps 4 --out "$out/scaling.json" > "$out/scaling.log" 2>&1
+  tail -14 "$out/scaling.log"
+fi
+if has profile; then
+  ncu --kernel-name regex:escape_kernel --launch-skip 1 --launch-count 1 --section SpeedOfLight \
+      --section Occupancy --section LaunchStats --section InstructionStats --section ComputeWorkloadAnalysis \
+      python3 benchmarks/profile_launch.py --scheme count --precision float32 > "$out/profile.log" 2>&1
+  grep -E "Registers Per|Achieved Occupancy|Theoretical Occupancy|Executed Instructions  |Issue Slots Busy|SM Busy|Duration" "$out/profile.log"
+fi
+if has sweep; then
+  resume=""; [ -f "$adir/paper.h5" ] && resume="--resume"
+  ( time timeout "$limit" python3 -c "import sys; from escape.cli import main; sys.exit(main())" \
+      sweep scripts/paper.toml --out "$adir/paper.h5" --device cuda --no-progress $resume ) >> "$out/sweep.log" 2>&1
+  tail -4 "$out/sweep.log"
+fi
+if has export; then
+  python3 scripts/analyze_summaries.py --export "$adir/paper.h5" "$out/paper_summaries.json"
+fi
