@@ -342,8 +342,11 @@ def test_integer_pulse_count_equals_float64_inversion(device, mu):
     np.testing.assert_array_equal(fast.numpy(), ref.numpy())
     # pulse_jump selects kick n - drift for the same n (the table for n <= 3, computed above)
     n = fast.numpy()
-    want = np.where(n <= 3, np.array([-drift, *jumps])[np.minimum(n, 3)], kick * n - drift)
-    np.testing.assert_array_equal(jump.numpy(), want)
+    got = jump.numpy()
+    table = np.array([-drift, *jumps])
+    np.testing.assert_array_equal(got[n <= 3], table[n[n <= 3]])
+    # n >= 4 computes kick n - drift on the device (CUDA contracts it to one fma: 1 ulp)
+    np.testing.assert_allclose(got[n > 3], kick * n[n > 3] - drift, rtol=1e-15, atol=0)
     assert n.max() >= (4 if mu > 0.5 else 1)
     if mu < 10:  # the thresholds really split the counts 0..3 at the boundary words
         counts = fast.numpy()[: len(edges)]
