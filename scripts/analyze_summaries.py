@@ -66,14 +66,20 @@ def main(argv=None) -> int:
         return export(argv[1], argv[2])
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("spec")
-    ap.add_argument("summaries")
+    ap.add_argument("summaries", nargs="+", help="one or more exports (e.g. of sweeps run with --only)")
     ap.add_argument("--figures", default=None, help="draw the figures into this folder")
     ap.add_argument("--json", default=None, help="write the analysis here")
     ap.add_argument("--no-theory", action="store_true")
     a = ap.parse_args(argv)
     sweep = load_spec(a.spec)
-    runs = load_runs(sweep, a.summaries)
-    result = analyze_runs(sweep, runs, theory=not a.no_theory, source=a.summaries)
+    runs = {}
+    for path in a.summaries:
+        part = load_runs(sweep, path)
+        twice = sorted(set(part) & set(runs))
+        if twice:
+            raise SystemExit(f"{path}: run(s) {twice[:5]} already read from an earlier file")
+        runs.update(part)
+    result = analyze_runs(sweep, runs, theory=not a.no_theory, source=", ".join(a.summaries))
     print(format_table(result))
     if a.json:
         with open(a.json, "w") as f:

@@ -9,10 +9,11 @@
 # ~10 minutes, so run the phases over several calls, e.g. "tests,regs", then
 # "sweep,export", then "throughput,scaling".
 # Writes OUTDIR/cuda_tests.log, regs_*.json/.log, throughput.json/.log, scaling.json/.log,
-# profile.log, sweep.log, paper_summaries.json. The archive itself is paper.h5 in
-# $ESCAPE_ARCHIVE_DIR (default /root); rerunning the sweep phase resumes it.
+# profile.log, sweep_PART.log, summaries_PART.json. The archives themselves are
+# paper_PART.h5 in $ESCAPE_ARCHIVE_DIR (default /root); rerunning the sweep phase resumes them.
+# SWEEP_PARTS (space-separated group patterns, default "all") splits the sweep.
 # Then, on any machine:
-#   python scripts/analyze_summaries.py scripts/paper.toml OUTDIR/paper_summaries.json \
+#   python scripts/analyze_summaries.py scripts/paper.toml OUTDIR/summaries_*.json \
 #       --figures docs/figures/paper --json docs/paper_analysis.json
 # Needs warp-lang importable (e.g. PYTHONPATH=/root/site from ../shared/tools/warp-wheel-parts).
 set -u
@@ -51,12 +52,20 @@ if has profile; then
       python3 benchmarks/profile_launch.py --scheme count --precision float32 > "$out/profile.log" 2>&1
   grep -E "Registers Per|Achieved Occupancy|Theoretical Occupancy|Executed Instructions  |Issue Slots Busy|SM Busy|Duration" "$out/profile.log"
 fi
-if has sweep; then
-  resume=""; [ -f "$adir/paper.h5" ] && resume="--resume"
-  ( time timeout "$limit" python3 -c "import sys; from escape.cli import main; sys.exit(main())" \
-      sweep scripts/paper.toml --out "$adir/paper.h5" --device cuda --no-progress $resume ) >> "$out/sweep.log" 2>&1
-  tail -4 "$out/sweep.log"
-fi
-if has export; then
-  python3 scripts/analyze_summaries.py --export "$adir/paper.h5" "$out/paper_summaries.json"
-fi
+# The sweep in parts (--only: each part has the full sweep's seeds), each into its own archive
+# and exported at once, so that a machine lost mid-call costs only the part it was running.
+# PART is a group pattern list; the parts of scripts/paper.toml: "fig2,ratio-*" "poisson-*".
+for part in ${SWEEP_PARTS:-all}; do
+  tag=$(echo "$part" | tr -c 'a-zA-Z0-9\n' '_' | sed 's/_*$//')
+  only=""; [ "$part" != all ] && only="--only $part"
+  if has sweep; then
+    resume=""; [ -f "$adir/paper_$tag.h5" ] && resume="--resume"
+    ( time timeout "$limit" python3 -c "import sys; from escape.cli import main; sys.exit(main())" \
+        sweep scripts/paper.toml --out "$adir/paper_$tag.h5" --device cuda --no-progress $only $resume ) \
+        >> "$out/sweep_$tag.log" 2>&1
+    tail -4 "$out/sweep_$tag.log"
+  fi
+  if has export && [ -f "$adir/paper_$tag.h5" ]; then
+    python3 scripts/analyze_summaries.py --export "$adir/paper_$tag.h5" "$out/summaries_$tag.json"
+  fi
+done

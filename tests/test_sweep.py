@@ -401,3 +401,26 @@ def test_quick_reproduction_gaussian_action_equals_2_alpha_dU():
     target = 2 * p0.alpha * p0.delta_U
     assert f["S_err"] < 0.02 * target
     assert abs(f["S"] - target) < 2 * f["S_err"], (f["S"] / target, f["S_err"] / target)
+
+
+def test_cli_sweep_only_runs_the_chosen_groups_with_the_full_sweeps_seeds(tmp_path):
+    """``--only`` keeps the points of the matching groups, each as it runs in the full sweep."""
+    text = _tiny(events=(60, 60, 60)).replace("{points}", "")
+    text += '\n[groups.h]\nscan = "fig2"\ntheta_ref = 0.0012\n'
+    text += '[[points]]\nid = "q0"\ngroup = "h"\nsign = "-"\ntheta = 0.0017\nevents = 60\n'
+    spec = tmp_path / "two.toml"
+    spec.write_text(text)
+    cli = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())", "sweep", str(spec)]
+    full, part = tmp_path / "full.h5", tmp_path / "part.h5"
+    r = subprocess.run(cli + ["--out", str(full), "--device", "cpu", "--no-progress"], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run(cli + ["--out", str(part), "--device", "cpu", "--no-progress", "--only", "h*"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert archive.list_runs(full) == ["pt0", "pt1", "pt2", "q0"] and archive.list_runs(part) == ["q0"]
+    np.testing.assert_array_equal(_times(part, "q0")[0], _times(full, "q0")[0])
+    r = subprocess.run(cli + ["--out", str(tmp_path / "none.h5"), "--only", "nope"], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 2 and "no group" in r.stderr and "g, h" in r.stderr
+    assert not (tmp_path / "none.h5").exists()

@@ -23,6 +23,10 @@ def register(sub) -> None:
                    help="worker processes of the processes executor or of a local dask cluster")
     x.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="dask scheduler address, e.g. tcp://host:8786 (implies --executor dask)")
+    s.add_argument("--only", metavar="GROUPS", default=None,
+                   help="run only the points of these groups: comma-separated names or shell patterns "
+                        "(e.g. 'fig2,poisson-*'); seeds are those of the full sweep, so the points equal "
+                        "its points (write them to an archive of their own)")
     s.add_argument("--cost", action="store_true",
                    help="only validate the spec and print its estimated cost (particle-steps)")
     s.set_defaults(func=run)
@@ -32,6 +36,8 @@ def run(args: argparse.Namespace) -> int:
     from ..sweep import estimate_cost, load_spec, run_sweep
 
     sweep = load_spec(args.spec)  # validates every point before anything runs
+    if args.only is not None:
+        sweep = _only(sweep, args.only)
     if args.cost:
         c = estimate_cost(sweep)
         for gid, steps in c["groups"].items():
@@ -64,3 +70,17 @@ def run(args: argparse.Namespace) -> int:
     print(f"sweep {sweep.name}: {len(report.ran)} point(s) run, {len(report.skipped)} already complete, "
           f"{report.wall_s:.1f} s -> {args.out}")
     return 0
+
+
+def _only(sweep, patterns: str):
+    """``sweep`` restricted to the points whose group matches one of the patterns."""
+    from fnmatch import fnmatchcase
+
+    pats = [p.strip() for p in patterns.split(",") if p.strip()]
+    if not pats:
+        raise ValueError(f"--only: no group names in {patterns!r}")
+    ids = [p.id for p in sweep.points if any(fnmatchcase(p.group or "", pat) for pat in pats)]
+    if not ids:
+        raise ValueError(f"--only {patterns!r}: no group of {sweep.source} matches "
+                         f"(groups: {', '.join(sorted(sweep.groups)) or 'none'})")
+    return sweep.subset(ids)
