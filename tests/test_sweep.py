@@ -410,7 +410,8 @@ def test_cli_sweep_only_runs_the_chosen_groups_with_the_full_sweeps_seeds(tmp_pa
     text += '[[points]]\nid = "q0"\ngroup = "h"\nsign = "-"\ntheta = 0.0017\nevents = 60\n'
     spec = tmp_path / "two.toml"
     spec.write_text(text)
-    cli = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())", "sweep", str(spec)]
+    cli = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())", "sweep",
+           str(spec)]
     full, part = tmp_path / "full.h5", tmp_path / "part.h5"
     r = subprocess.run(cli + ["--out", str(full), "--device", "cpu", "--no-progress"], capture_output=True,
                        text=True, timeout=300)
