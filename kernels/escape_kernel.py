@@ -2,15 +2,17 @@
 
 Per-particle state lives in arrays that persist between launches and in registers during
 one: position ``x``, velocity ``y`` (float32 or float64), the particle's int64 step index
-``step`` (never reset: it is also the RNG counter), the step of its last (re)start
-``start``, and ``tau``, the float64 time to the next pulse ('exact' scheme).
+``step`` (never reset: it is also the RNG counter) and ``tau``, the float64 time to the next
+pulse ('exact' scheme).
 
-An escape is the first crossing ``x >= x_exit``. The kernel appends ``(particle, steps since
-the restart)`` to an event buffer through ``wp.atomic_add`` on a counter and restarts the
-particle at ``(x_min, 0)`` (renewal). If the buffer is full, the particle stops where it is
-(past ``x_exit``, its step index frozen) and records the escape at the start of the next
-launch, after the host has drained the buffer: nothing is lost and no time is counted twice.
-Time is an integer step count throughout; the host multiplies by ``dt`` in float64.
+An escape is the first crossing ``x >= x_exit``. The kernel appends ``(particle, step index of
+the crossing)`` to an event buffer through ``wp.atomic_add`` on a counter and restarts the
+particle at ``(x_min, 0)`` (renewal); the host turns the step indices into times since each
+particle's previous restart (``escape.simulate``), so the kernel keeps no restart step in a
+register. If the buffer is full, the particle stops where it is (past ``x_exit``, its step
+index frozen) and records the escape at the start of the next launch, after the host has
+drained the buffer: nothing is lost and no time is counted twice. Time is an integer step
+count throughout; the host multiplies by ``dt`` in float64.
 
 Kernels:
 
@@ -145,14 +147,12 @@ def advance(scheme: int, kind: int, ptrs: int, p0: Any, p1: Any, alpha: Any, dt:
 
 @wp.kernel(enable_backward=False)
 def init_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.array(dtype=wp.int64),
-                start: wp.array(dtype=wp.int64), tau: wp.array(dtype=wp.float64), x0: Any,
-                rate: wp.float64, pid0: int, seed: wp.uint32):
+                tau: wp.array(dtype=wp.float64), x0: Any, rate: wp.float64, pid0: int, seed: wp.uint32):
     tid = wp.tid()
     key = stream_key(pid0 + tid, seed)
     x[tid] = x0
     y[tid] = type(x0)(0.0)
     step[tid] = wp.int64(0)
-    start[tid] = wp.int64(0)
     t = wp.float64(1.0e300)
     if rate > wp.float64(0.0):
         r = random_bits(key, wp.int64(0), TAG_INIT, wp.uint32(0))
@@ -178,15 +178,19 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
     SC, KD, PT = SCHEME, KIND, PTRS  # noqa: N806 - short names for wp.static below
 
     @wp.func
-    def record(k: wp.int64, k0: wp.int64, pid: int, ev_count: wp.array(dtype=wp.int32),
-               ev_pid: wp.array(dtype=wp.int32), ev_steps: wp.array(dtype=wp.int64), capacity: int):
-        """Append the escape ``(pid, k - k0)``; 1 if it found a slot, 0 if the buffer is full."""
-        slot = wp.atomic_add(ev_count, 0, 1)
-        if slot < capacity:
-            ev_pid[slot] = pid
-            ev_steps[slot] = k - k0
-            return wp.int32(1)
-        return wp.int32(0)
+    def exited(xi: Any, yi: Any, k: wp.int64, x_exit: Any, x_min: Any, pid: int,
+               ev_count: wp.array(dtype=wp.int32), ev_pid: wp.array(dtype=wp.int32),
+               ev_steps: wp.array(dtype=wp.int64), capacity: int):
+        """Record an escape at step ``k`` if ``xi >= x_exit`` and restart the particle; returns
+        ``(x, y, blocked)``, ``blocked = 1`` (state kept) when the buffer is full."""
+        if xi >= x_exit:
+            slot = wp.atomic_add(ev_count, 0, 1)
+            if slot < capacity:
+                ev_pid[slot] = pid
+                ev_steps[slot] = k
+                return x_min, type(xi)(0.0), wp.int32(0)
+            return xi, yi, wp.int32(1)
+        return xi, yi, wp.int32(0)
 
     @wp.kernel(enable_backward=False, module="unique", module_options={"fast_math": FAST_MATH},
                cuda_max_registers=MAXREG or None)
@@ -194,7 +198,6 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
         x: wp.array(dtype=Any),
         y: wp.array(dtype=Any),
         step: wp.array(dtype=wp.int64),
-        start: wp.array(dtype=wp.int64),
         tau: wp.array(dtype=wp.float64),
         n_steps: wp.int64,
         pid0: int,
@@ -229,8 +232,8 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
     ):
         """Advance each particle ``n_steps`` steps, recording escapes and restarting escaped ones.
 
-        Events: ``ev_pid[i]`` (global particle id ``pid0 + tid``) and ``ev_steps[i]`` (steps from
-        the restart to the crossing) for ``i < min(ev_count[0], capacity)``.
+        Events: ``ev_pid[i]`` (global particle id ``pid0 + tid``) and ``ev_steps[i]`` (the step
+        index after the crossing step) for ``i < min(ev_count[0], capacity)``.
         """
         tid = wp.tid()
         pid = pid0 + tid
@@ -238,69 +241,56 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
         xi = x[tid]
         yi = y[tid]
         k = step[tid]
-        k0 = start[tid]
         tc = tau[tid]
         k_end = k + n_steps
-        zero = type(xi)(0.0)
-        blocked = wp.int32(0)
         # an escape that found the buffer full in the previous launch is recorded first
-        if xi >= x_exit:
-            if record(k, k0, pid, ev_count, ev_pid, ev_steps, capacity) == 1:
-                xi = x_min
-                yi = zero
-                k0 = k
-            else:
-                blocked = 1
-        m_end = k_end >> wp.int64(1)  # pairs (2m, 2m + 1) with 2m + 1 < k_end
-        # One pass per escape (plus at most two): run to the next escape or to k_end, then
-        # record it and restart the particle.
-        while k < k_end and blocked == 0:
-            if (k & wp.int64(1)) == wp.int64(1) or k + wp.int64(1) == k_end:
-                # a step alone: the second of its pair (odd k, after an escape or a parked
-                # launch) or the last of an odd n_steps
-                za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
-                if (k & wp.int64(1)) == wp.int64(1):
-                    za = zb
-                    ua = ub
-                xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g, kick,
-                                     drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift,
-                                     rate, xi, yi, tc, za, ua, key, k)
-                k = k + wp.int64(1)
-            else:
-                # the hot loop: pairs of steps (2m, 2m + 1) on one Philox call, until an exit;
-                # an int32 pair counter j (a launch has fewer than 2^31 pairs)
-                m = k >> wp.int64(1)
-                n_pairs = wp.int32(m_end - m)
-                j = wp.int32(0)
-                half = wp.int64(0)
-                while j < n_pairs:
-                    mj = m + wp.int64(j)
-                    za, zb, ua, ub = draw_pair(key, mj, xi)
-                    xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
-                                         kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3,
-                                         gsq, sdrift, rate, xi, yi, tc, za, ua, key, mj + mj)
-                    if xi >= x_exit:
-                        half = wp.int64(1)
-                        break
-                    xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
-                                         kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3,
-                                         gsq, sdrift, rate, xi, yi, tc, zb, ub, key, mj + mj + wp.int64(1))
-                    j = j + 1
-                    if xi >= x_exit:
-                        break
-                m = m + wp.int64(j)
-                k = m + m + half
-            if xi >= x_exit:
-                if record(k, k0, pid, ev_count, ev_pid, ev_steps, capacity) == 1:
-                    xi = x_min
-                    yi = zero
-                    k0 = k
-                else:
-                    blocked = 1
+        xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, ev_count, ev_pid, ev_steps, capacity)
+        if blocked == 0 and (k & wp.int64(1)) == wp.int64(1) and k < k_end:
+            # odd start (a particle parked at an odd step): the second step of its pair alone
+            za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
+            xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g, kick,
+                                 drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift,
+                                 rate, xi, yi, tc, zb, ub, key, k)
+            k = k + wp.int64(1)
+            xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, ev_count, ev_pid, ev_steps, capacity)
+        if blocked == 0 and (k & wp.int64(1)) == wp.int64(0):
+            # the hot loop: pairs of steps (2m, 2m + 1) on one Philox call, escapes recorded in
+            # place (the warp reconverges right after); i counts the steps taken (int32: a launch
+            # has fewer than 2^31 steps)
+            m = k >> wp.int64(1)
+            n_loop = wp.int32(((k_end >> wp.int64(1)) - m) * wp.int64(2))
+            i = wp.int32(0)
+            while i < n_loop:
+                mj = m + wp.int64(i >> 1)
+                za, zb, ua, ub = draw_pair(key, mj, xi)
+                xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
+                                     kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3,
+                                     gsq, sdrift, rate, xi, yi, tc, za, ua, key, mj + mj)
+                i = i + 1
+                xi, yi, blocked = exited(xi, yi, mj + mj + wp.int64(1), x_exit, x_min, pid, ev_count, ev_pid,
+                                         ev_steps, capacity)
+                if blocked == 1:
+                    break
+                xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
+                                     kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3,
+                                     gsq, sdrift, rate, xi, yi, tc, zb, ub, key, mj + mj + wp.int64(1))
+                i = i + 1
+                xi, yi, blocked = exited(xi, yi, mj + mj + wp.int64(2), x_exit, x_min, pid, ev_count, ev_pid,
+                                         ev_steps, capacity)
+                if blocked == 1:
+                    break
+            k = m + m + wp.int64(i)
+        if blocked == 0 and k < k_end:
+            # odd n_steps: the last step alone (k even: the first of its pair)
+            za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
+            xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g, kick,
+                                 drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift,
+                                 rate, xi, yi, tc, za, ua, key, k)
+            k = k + wp.int64(1)
+            xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, ev_count, ev_pid, ev_steps, capacity)
         x[tid] = xi
         y[tid] = yi
         step[tid] = k
-        start[tid] = k0
         tau[tid] = tc
 
     return escape_kernel

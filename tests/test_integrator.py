@@ -249,23 +249,22 @@ def test_escape_kernel_steps_like_moments_kernel(device, scheme, precision):
 
     def fresh():
         arrs = [wp.empty(n, dtype=T, device=device), wp.empty(n, dtype=T, device=device),
-                wp.zeros(n, dtype=wp.int64, device=device), wp.zeros(n, dtype=wp.int64, device=device),
-                wp.empty(n, dtype=wp.float64, device=device)]
+                wp.zeros(n, dtype=wp.int64, device=device), wp.empty(n, dtype=wp.float64, device=device)]
         wp.launch(ek.OVERLOADS[T]["init"], n, device=device,
                   inputs=[*arrs, T(0.3), float(OSC["rate"]), 0, wp.uint32(seed)])
         return arrs
 
-    x, y, st, s0, tau = fresh()
+    x, y, st, tau = fresh()
     count = wp.zeros(1, dtype=wp.int32, device=device)
     ev_pid = wp.zeros(16, dtype=wp.int32, device=device)
     ev_steps = wp.zeros(16, dtype=wp.int64, device=device)
     kern = ek.escape_kernel(T, sch, 2, 0)
     for n_steps in (1001, 999, 1):
         wp.launch(kern, n, device=device, inputs=[
-            x, y, st, s0, tau, wp.int64(n_steps), 0, wp.uint32(seed), sch, 2, T(OSC["w2"]), T(0.0),
+            x, y, st, tau, wp.int64(n_steps), 0, wp.uint32(seed), sch, 2, T(OSC["w2"]), T(0.0),
             T(OSC["alpha"]), T(dt), T(q["g"]), T(q["kick"]), T(q["drift"]), *jumps, T(1e30), T(0.0),
             q["mu"], q["emu"], *thr, q["gsq"], q["sdrift"], q["rate"], count, ev_pid, ev_steps, 16])
-    mx, my, mst, _, mtau = fresh()
+    mx, my, mst, mtau = fresh()
     sums = wp.zeros((n, ek.N_SUMS), dtype=wp.float64, device=device)
     wp.launch(ek.OVERLOADS[T]["moments"], n, device=device, inputs=[
         mx, my, mst, mtau, wp.int64(2001), wp.int64(0), wp.int64(1), 0, wp.uint32(seed), sch, 2, 0,

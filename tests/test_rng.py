@@ -345,8 +345,10 @@ def test_integer_pulse_count_equals_float64_inversion(device, mu):
     got = jump.numpy()
     table = np.array([-drift, *jumps])
     np.testing.assert_array_equal(got[n <= 3], table[n[n <= 3]])
-    # n >= 4 computes kick n - drift on the device (CUDA contracts it to one fma: 1 ulp)
-    np.testing.assert_allclose(got[n > 3], kick * n[n > 3] - drift, rtol=1e-15, atol=0)
+    # n >= 4 computes kick n - drift on the device (CUDA fuses it: an ulp of kick n)
+    big = n > 3
+    want = kick * n[big] - drift
+    assert np.all(np.abs(got[big] - want) <= 2 * np.spacing(np.abs(kick * n[big])))
     assert n.max() >= (4 if mu > 0.5 else 1)
     if mu < 10:  # the thresholds really split the counts 0..3 at the boundary words
         counts = fast.numpy()[: len(edges)]
