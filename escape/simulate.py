@@ -187,29 +187,6 @@ def _default_chunks(device: str) -> int:
 # ----------------------------------------------------------------------------- driver
 
 
-def _waiting_steps(pids: np.ndarray, ks: np.ndarray, ch) -> tuple[np.ndarray, np.ndarray]:
-    """Events ``(particle, absolute step of the escape)`` of one launch as ``(particle, steps
-    since its previous restart)``, ordered by particle and then in time; updates ``ch.start``.
-
-    A particle's escapes within a launch are consecutive renewals: the first waited since
-    ``ch.start``, each later one since the one before.
-    """
-    if len(pids) == 0:
-        return pids, ks
-    local = pids.astype(np.int64) - ch.pid0
-    order = np.lexsort((ks, local))
-    p, k = local[order], ks[order]
-    first = np.ones(len(p), dtype=bool)
-    first[1:] = p[1:] != p[:-1]
-    prev = np.empty_like(k)
-    prev[1:] = k[:-1]
-    prev[first] = ch.start[p[first]]
-    last = np.ones(len(p), dtype=bool)
-    last[:-1] = first[1:]
-    ch.start[p[last]] = k[last]
-    return pids[order], k - prev
-
-
 class _Chunk:
     """State and event buffer of particles ``pid0 .. pid0 + n - 1`` on one device."""
 
@@ -219,9 +196,7 @@ class _Chunk:
         self.x = wp.empty(n, dtype=T, device=device)
         self.y = wp.empty(n, dtype=T, device=device)
         self.step = wp.zeros(n, dtype=wp.int64, device=device)
-        # step index of each particle's last (re)start, kept on the host: the kernel records
-        # the absolute step of every escape and the host turns it into a waiting time
-        self.start = np.zeros(n, dtype=np.int64)
+        self.start = wp.zeros(n, dtype=wp.int64, device=device)  # step of the last (re)start
         self.tau = wp.empty(n, dtype=wp.float64, device=device)
         self.count = wp.zeros(1, dtype=wp.int32, device=device)
         self._alloc_events(wp, capacity, device)
@@ -314,7 +289,7 @@ class EscapeSimulation:
         p0, p1 = pot.params
         with wp.ScopedDevice(self.device):
             wp.launch(self._escape_kernel, dim=ch.n, inputs=[
-                ch.x, ch.y, ch.step, ch.tau, wp.int64(n_steps), ch.pid0,
+                ch.x, ch.y, ch.step, ch.start, ch.tau, wp.int64(n_steps), ch.pid0,
                 wp.uint32(self.seed), self._scheme, pot.kind, T(p0), T(p1), T(p.alpha), T(p.dt),
                 T(q["g"]), T(q["kick"]), T(q["drift"]), *[T(c) for c in q["jumps"]], T(p.x_exit),
                 T(pot.x_min), q["mu"], q["emu"], *[wp.uint32(t) for t in q["thr"]], q["gsq"], q["sdrift"],
@@ -324,7 +299,6 @@ class EscapeSimulation:
             m = min(recorded, ch.capacity)
             pids = ch.ev_pid[:m].numpy().copy() if m else np.zeros(0, np.int32)
             steps = ch.ev_steps[:m].numpy().copy() if m else np.zeros(0, np.int64)
-            pids, steps = _waiting_steps(pids, steps, ch)
             ch.count.zero_()
             if recorded > ch.capacity:
                 # some particles are parked past x_exit; they record at the next launch
@@ -371,7 +345,7 @@ class EscapeSimulation:
 
     def in_flight(self) -> int:
         """Particles with a running clock (run time since their last restart > 0)."""
-        return int(sum(int(np.count_nonzero(ch.step.numpy() > ch.start)) for ch in self.chunks))
+        return int(sum(int(np.count_nonzero(ch.step.numpy() > ch.start.numpy())) for ch in self.chunks))
 
     def state(self) -> dict:
         """Host copies of the per-particle state (for tests and checkpoints)."""
@@ -380,7 +354,7 @@ class EscapeSimulation:
             "x": cat([ch.x.numpy() for ch in self.chunks]),
             "y": cat([ch.y.numpy() for ch in self.chunks]),
             "step": cat([ch.step.numpy() for ch in self.chunks]),
-            "start": cat([ch.start for ch in self.chunks]),
+            "start": cat([ch.start.numpy() for ch in self.chunks]),
             "tau": cat([ch.tau.numpy() for ch in self.chunks]),
         }
 

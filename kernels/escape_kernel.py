@@ -2,14 +2,14 @@
 
 Per-particle state lives in arrays that persist between launches and in registers during
 one: position ``x``, velocity ``y`` (float32 or float64), the particle's int64 step index
-``step`` (never reset: it is also the RNG counter) and ``tau``, the float64 time to the next
-pulse ('exact' scheme).
+``step`` (never reset: it is also the RNG counter), the step of its last (re)start ``start``
+and ``tau``, the float64 time to the next pulse ('exact' scheme).
 
-An escape is the first crossing ``x >= x_exit``. The kernel appends ``(particle, step index of
-the crossing)`` to an event buffer through ``wp.atomic_add`` on a counter and restarts the
-particle at ``(x_min, 0)`` (renewal); the host turns the step indices into times since each
-particle's previous restart (``escape.simulate``), so the kernel keeps no restart step in a
-register. If the buffer is full, the particle stops where it is (past ``x_exit``, its step
+An escape is the first crossing ``x >= x_exit``. The kernel appends ``(particle, steps since
+the restart)`` to an event buffer through ``wp.atomic_add`` on a counter and restarts the
+particle at ``(x_min, 0)`` (renewal). The step of the last restart, ``start``, is read and
+written in memory only when a particle escapes, so the hot loop keeps no register (and no
+select) for it. If the buffer is full, the particle stops where it is (past ``x_exit``, its step
 index frozen) and records the escape at the start of the next launch, after the host has
 drained the buffer: nothing is lost and no time is counted twice. Time is an integer step
 count throughout; the host multiplies by ``dt`` in float64.
@@ -179,15 +179,16 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
 
     @wp.func
     def exited(xi: Any, yi: Any, k: wp.int64, x_exit: Any, x_min: Any, pid: int,
-               ev_count: wp.array(dtype=wp.int32), ev_pid: wp.array(dtype=wp.int32),
-               ev_steps: wp.array(dtype=wp.int64), capacity: int):
+               start: wp.array(dtype=wp.int64), tid: int, ev_count: wp.array(dtype=wp.int32),
+               ev_pid: wp.array(dtype=wp.int32), ev_steps: wp.array(dtype=wp.int64), capacity: int):
         """Record an escape at step ``k`` if ``xi >= x_exit`` and restart the particle; returns
         ``(x, y, blocked)``, ``blocked = 1`` (state kept) when the buffer is full."""
         if xi >= x_exit:
             slot = wp.atomic_add(ev_count, 0, 1)
             if slot < capacity:
                 ev_pid[slot] = pid
-                ev_steps[slot] = k
+                ev_steps[slot] = k - start[tid]
+                start[tid] = k
                 return x_min, type(xi)(0.0), wp.int32(0)
             return xi, yi, wp.int32(1)
         return xi, yi, wp.int32(0)
@@ -198,6 +199,7 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
         x: wp.array(dtype=Any),
         y: wp.array(dtype=Any),
         step: wp.array(dtype=wp.int64),
+        start: wp.array(dtype=wp.int64),
         tau: wp.array(dtype=wp.float64),
         n_steps: wp.int64,
         pid0: int,
@@ -232,8 +234,8 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
     ):
         """Advance each particle ``n_steps`` steps, recording escapes and restarting escaped ones.
 
-        Events: ``ev_pid[i]`` (global particle id ``pid0 + tid``) and ``ev_steps[i]`` (the step
-        index after the crossing step) for ``i < min(ev_count[0], capacity)``.
+        Events: ``ev_pid[i]`` (global particle id ``pid0 + tid``) and ``ev_steps[i]`` (steps from
+        the restart to the crossing) for ``i < min(ev_count[0], capacity)``.
         """
         tid = wp.tid()
         pid = pid0 + tid
@@ -244,7 +246,8 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
         tc = tau[tid]
         k_end = k + n_steps
         # an escape that found the buffer full in the previous launch is recorded first
-        xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, ev_count, ev_pid, ev_steps, capacity)
+        xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, start, tid, ev_count, ev_pid, ev_steps,
+                                 capacity)
         if blocked == 0 and (k & wp.int64(1)) == wp.int64(1) and k < k_end:
             # odd start (a particle parked at an odd step): the second step of its pair alone
             za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
@@ -252,7 +255,8 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
                                  drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift,
                                  rate, xi, yi, tc, zb, ub, key, k)
             k = k + wp.int64(1)
-            xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, ev_count, ev_pid, ev_steps, capacity)
+            xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, start, tid, ev_count, ev_pid, ev_steps,
+                                 capacity)
         if blocked == 0 and (k & wp.int64(1)) == wp.int64(0):
             # the hot loop: pairs of steps (2m, 2m + 1) on one Philox call, escapes recorded in
             # place (the warp reconverges right after); i counts the steps taken (int32: a launch
@@ -267,16 +271,16 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
                                      kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3,
                                      gsq, sdrift, rate, xi, yi, tc, za, ua, key, mj + mj)
                 i = i + 1
-                xi, yi, blocked = exited(xi, yi, mj + mj + wp.int64(1), x_exit, x_min, pid, ev_count, ev_pid,
-                                         ev_steps, capacity)
+                xi, yi, blocked = exited(xi, yi, mj + mj + wp.int64(1), x_exit, x_min, pid, start, tid,
+                                         ev_count, ev_pid, ev_steps, capacity)
                 if blocked == 1:
                     break
                 xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
                                      kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3,
                                      gsq, sdrift, rate, xi, yi, tc, zb, ub, key, mj + mj + wp.int64(1))
                 i = i + 1
-                xi, yi, blocked = exited(xi, yi, mj + mj + wp.int64(2), x_exit, x_min, pid, ev_count, ev_pid,
-                                         ev_steps, capacity)
+                xi, yi, blocked = exited(xi, yi, mj + mj + wp.int64(2), x_exit, x_min, pid, start, tid,
+                                         ev_count, ev_pid, ev_steps, capacity)
                 if blocked == 1:
                     break
             k = m + m + wp.int64(i)
@@ -287,7 +291,8 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
                                  drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift,
                                  rate, xi, yi, tc, za, ua, key, k)
             k = k + wp.int64(1)
-            xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, ev_count, ev_pid, ev_steps, capacity)
+            xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, start, tid, ev_count, ev_pid, ev_steps,
+                                 capacity)
         x[tid] = xi
         y[tid] = yi
         step[tid] = k

@@ -255,13 +255,14 @@ def test_escape_kernel_steps_like_moments_kernel(device, scheme, precision):
         return arrs
 
     x, y, st, tau = fresh()
+    s0 = wp.zeros(n, dtype=wp.int64, device=device)
     count = wp.zeros(1, dtype=wp.int32, device=device)
     ev_pid = wp.zeros(16, dtype=wp.int32, device=device)
     ev_steps = wp.zeros(16, dtype=wp.int64, device=device)
     kern = ek.escape_kernel(T, sch, 2, 0)
     for n_steps in (1001, 999, 1):
         wp.launch(kern, n, device=device, inputs=[
-            x, y, st, tau, wp.int64(n_steps), 0, wp.uint32(seed), sch, 2, T(OSC["w2"]), T(0.0),
+            x, y, st, s0, tau, wp.int64(n_steps), 0, wp.uint32(seed), sch, 2, T(OSC["w2"]), T(0.0),
             T(OSC["alpha"]), T(dt), T(q["g"]), T(q["kick"]), T(q["drift"]), *jumps, T(1e30), T(0.0),
             q["mu"], q["emu"], *thr, q["gsq"], q["sdrift"], q["rate"], count, ev_pid, ev_steps, 16])
     mx, my, mst, mtau = fresh()

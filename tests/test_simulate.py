@@ -341,19 +341,3 @@ def test_washboard_matches_cubic(device):
         out.append(simulate(p, events=2000, particles=200, device=device, seed=40 + i, progress=False))
     assert agree(out[0], out[1]), [(r.mean_time, r.stderr) for r in out]
 
-
-def test_waiting_steps_from_absolute_escape_steps():
-    """The kernel records the absolute step of each escape; the host turns a launch's events
-    into waiting times since each particle's previous restart and moves the restarts on."""
-    from types import SimpleNamespace
-
-    from escape.simulate import _waiting_steps
-
-    ch = SimpleNamespace(pid0=10, start=np.array([0, 5, 7], dtype=np.int64))
-    pids = np.array([12, 10, 12, 11], dtype=np.int32)
-    ks = np.array([20, 3, 9, 6], dtype=np.int64)
-    p, w = _waiting_steps(pids, ks, ch)
-    assert p.tolist() == [10, 11, 12, 12] and w.tolist() == [3, 1, 2, 11]
-    assert ch.start.tolist() == [3, 6, 20]
-    p, w = _waiting_steps(np.array([12], np.int32), np.array([25], np.int64), ch)
-    assert w.tolist() == [5] and ch.start.tolist() == [3, 6, 25]
