@@ -51,10 +51,11 @@ from .rng import (
 FAST_MATH = os.environ.get("ESCAPE_FAST_MATH", "1") != "0"
 wp.set_module_options({"fast_math": FAST_MATH})
 
-#: Register cap of the CUDA escape kernels (``__maxnreg__``; 0: the compiler's choice).
-#: Occupancy steps at 80 (3 blocks of 256 threads per SM), 64 (4) and 40 (6) registers.
-#: ``ESCAPE_MAX_REGISTERS`` overrides it (for A/B benchmarks).
-MAX_REGISTERS = int(os.environ.get("ESCAPE_MAX_REGISTERS", "0"))
+#: Register cap of the CUDA escape kernels (``__maxnreg__``; 0: the compiler's choice, 76-80
+#: for the float32 count kernel). Occupancy steps at 80 (3 blocks of 256 threads per SM), 64
+#: (4) and 40 (6) registers; 64 spills nothing in the step loop and measured fastest on an
+#: H100 (docs/performance.md). ``ESCAPE_MAX_REGISTERS`` overrides it (for A/B benchmarks).
+MAX_REGISTERS = int(os.environ.get("ESCAPE_MAX_REGISTERS", "64"))
 
 SCHEME_COUNT = wp.constant(0)
 SCHEME_EXACT = wp.constant(1)
