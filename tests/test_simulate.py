@@ -281,7 +281,11 @@ def test_overflowing_launches_do_not_bias_T(device):
 
 def test_result_contract(device):
     p = gaussian(3.0, dt=0.02)
-    r = simulate(p, events=300, particles=100, device=device, seed=1, progress=False, min_time=50.0)
+    # 1000 steps (20 time units) per launch: with CUDA's default (1e5 steps for 100 particles)
+    # one launch holds ~17 escapes per particle, the buffer fills, every particle ends parked
+    # and freshly restarted, and no running time is left to censor (seen on an H100)
+    r = simulate(p, events=300, particles=100, device=device, seed=1, progress=False, min_time=50.0,
+                 steps_per_launch=1000)
     assert r.status == "complete" and r.events >= 300
     assert r.device == device and r.particles == 100 and r.seed == 1
     assert r.mean_time == pytest.approx(r.particle_steps * p.dt / r.events)
