@@ -174,7 +174,11 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
     The step loop is unrolled by two: one Philox call gives the normals and uniform words of
     the pair of steps ``(2m, 2m + 1)``. A launch that starts at an odd step (a particle that
     was parked on a full buffer) first takes one step alone, and an odd ``n_steps`` ends with
-    one; the random numbers of step ``k`` are the same whatever the launch shape.
+    one; the random numbers of step ``k`` are the same whatever the launch shape. Escapes are
+    recorded where they happen, inside the loop: leaving the loop to record one (and
+    re-entering it) made the escaped thread wait, on the GPU, for the rest of its warp to
+    finish the launch (docs/performance.md, version 4). ``MAXREG`` caps the registers of the
+    CUDA build (0: no cap).
     """
     SC, KD, PT = SCHEME, KIND, PTRS  # noqa: N806 - short names for wp.static below
 
