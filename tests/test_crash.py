@@ -138,10 +138,10 @@ def test_random_sigkills_then_resume(tmp_path):
             kids = _children(proc.pid) or kids
             proc.send_signal(signal.SIGKILL)
             proc.wait(timeout=30)
-            assert proc.returncode == -signal.SIGKILL
+        if proc.returncode == -signal.SIGKILL:
             kills += 1
             before = len(seen)
-        else:
+        else:  # finished on its own (possibly in the instant before the kill)
             _, err = proc.communicate()
             assert proc.returncode == 0, err.decode()[-2000:]
             before = None
