@@ -152,10 +152,8 @@ def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
     ``mu = 0`` (no pulse ever) and for ``mu >= POISSON_PTRS_MIN``, where every count comes
     from the rejection sampler and the thresholds are not used.
     """
-    from .kernels.rng import POISSON_PTRS_MIN
-
     never = (1 << 32) - 1
-    if mu <= 0.0 or mu >= float(POISSON_PTRS_MIN):
+    if mu <= 0.0 or uses_ptrs(mu):
         return (never,) * 4
     p = cdf = math.exp(-mu)
     out = []

@@ -261,7 +261,7 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
                                  rate, xi, yi, tc, zb, ub, key, k)
             k = k + wp.int64(1)
             xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, start, tid, ev_count, ev_pid, ev_steps,
-                                 capacity)
+                                     capacity)
         if blocked == 0 and (k & wp.int64(1)) == wp.int64(0):
             # the hot loop: pairs of steps (2m, 2m + 1) on one Philox call, escapes recorded in
             # place (the warp reconverges right after); i counts the steps taken (int32: a launch
