@@ -17,6 +17,7 @@ cumulant of the total noise), shot-noise share ``ratio = lam^2 Lambda / theta``,
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field, replace
 
 from .potential import Cubic, Potential, potential_from_dict
@@ -153,11 +154,13 @@ class Problem:
         theta = _check("theta", theta, lo=0.0, lo_open=True)
         ratio = _check("ratio", ratio, lo=0.0, hi=1.0)
         alpha = _check("alpha", kwargs.pop("alpha", 0.5), lo=0.0, lo_open=True)
-        if ratio < 1.0 and not math.isfinite((1.0 - ratio) * theta / alpha):
-            raise ValueError(f"alpha = {alpha!r} is too small for theta = {theta!r}: D = (1 - ratio) theta "
-                             "/ alpha overflows; use moderate magnitudes")
+        D = (1.0 - ratio) * theta / alpha  # noqa: N806 - the paper's symbol
+        if ratio < 1.0 and not (math.isfinite(D) and D >= sys.float_info.min):
+            # overflow, or a subnormal D that no longer carries theta to full precision
+            raise ValueError(f"alpha = {alpha!r} does not suit theta = {theta!r}: D = (1 - ratio) theta / "
+                             f"alpha = {D!r} over- or underflows; use moderate magnitudes")
         if ratio == 0.0:
-            return cls(alpha=alpha, D=theta / alpha, lam=0.0, rate=0.0, **kwargs)
+            return cls(alpha=alpha, D=D, lam=0.0, rate=0.0, **kwargs)
         if current is None:
             raise ValueError("current must be given (finite, > 0) when ratio > 0")
         current = _check("current", current, lo=0.0, lo_open=True)
@@ -169,7 +172,7 @@ class Problem:
                 raise ValueError(f"{name}: theta = {theta!r}, ratio = {ratio!r}, current = {current!r} give "
                                  f"lam = {lam!r}, rate = {rate!r}; use moderate magnitudes")
         try:
-            return cls(alpha=alpha, D=(1.0 - ratio) * theta / alpha, lam=lam, rate=rate, **kwargs)
+            return cls(alpha=alpha, D=D, lam=lam, rate=rate, **kwargs)
         except ValueError as exc:
             if str(exc).startswith(("rate", "lam", "theta", "D ")):
                 given = f"theta, ratio, current = {theta!r}, {ratio!r}, {current!r}"

@@ -82,6 +82,7 @@ def test_problem_accepts_or_names_the_bad_field(field, value):
 
 @settings(max_examples=300, deadline=None)
 @given(theta=floats, ratio=floats, current=st.one_of(floats, st.none()), alpha=floats)
+@example(theta=1e-100, ratio=0.0, current=None, alpha=1.3684718175963215e+218)  # D subnormal
 def test_problem_from_groups_accepts_or_names_the_field(theta, ratio, current, alpha):
     try:
         p = Problem.from_groups(theta, ratio, current, alpha=alpha)
