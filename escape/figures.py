@@ -390,30 +390,7 @@ def fig3_4(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
                         label=f"$S_{st['label']}$ simulation",
                     )
             else:
-                ok = np.isfinite(data[:, 5])
-                ax.errorbar(
-                    r[ok],
-                    data[ok, 5],
-                    yerr=data[ok, 6],
-                    ls="none",
-                    marker="+",
-                    ms=9,
-                    color="tab:purple",
-                    capsize=2,
-                    label=r"$\Gamma_S^n$",
-                )
-                ok = np.isfinite(data[:, 7])
-                ax.errorbar(
-                    r[ok],
-                    data[ok, 7],
-                    yerr=data[ok, 8],
-                    ls="none",
-                    marker="x",
-                    ms=7,
-                    color="tab:orange",
-                    capsize=2,
-                    label=r"$\Gamma_T^n$",
-                )
+                _gamma_points(ax, data)
             notes[name] = f"{len(data)} group(s) of the ratio scan"
         else:
             notes[name] = "theory only: no ratio scan in the archive"
@@ -520,36 +497,23 @@ def fig5_6(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
             label=r"$\Gamma_S$ (all cumulants)",
         )
     if data.size:
-        ok = np.isfinite(data[:, 5])
-        ax.errorbar(
-            data[ok, 0],
-            data[ok, 5],
-            yerr=data[ok, 6],
-            ls="none",
-            marker="+",
-            ms=9,
-            color="tab:purple",
-            capsize=2,
-            label=r"$\Gamma_S^n$",
-        )
-        ok = np.isfinite(data[:, 7])
-        ax.errorbar(
-            data[ok, 0],
-            data[ok, 7],
-            yerr=data[ok, 8],
-            ls="none",
-            marker="x",
-            ms=7,
-            color="tab:orange",
-            capsize=2,
-            label=r"$\Gamma_T^n$",
-        )
+        _gamma_points(ax, data)
     ax.set_xlabel("$1/I$")
     ax.set_ylabel(r"$\Gamma$")
     ax.set_title(rf"$\theta = {theta_ref:g}$", fontsize=9)
     ax.legend(frameon=False, fontsize=7)
     notes["fig6"] = (_save(fig, out, "fig6", formats), note)
     return notes
+
+
+def _gamma_points(ax, data) -> None:
+    """The measured ``Gamma_S^n`` (columns 5, 6) and ``Gamma_T^n`` (7, 8) of a scan's rows
+    (column 0: the scan variable), where finite (Figs. 4 and 6)."""
+    for col, marker, ms, color, label in ((5, "+", 9, "tab:purple", r"$\Gamma_S^n$"),
+                                          (7, "x", 7, "tab:orange", r"$\Gamma_T^n$")):
+        ok = np.isfinite(data[:, col])
+        ax.errorbar(data[ok, 0], data[ok, col], yerr=data[ok, col + 1], ls="none", marker=marker, ms=ms,
+                    color=color, capsize=2, label=label)
 
 
 # ==================================================================================== driver
