@@ -139,7 +139,7 @@ def device_description(device: str) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="auto")
-    ap.add_argument("--particles", type=int, default=None, help="default: 2^20 CUDA, 2^14 CPU")
+    ap.add_argument("--particles", type=int, default=None, help="default: 2^23 CUDA, 2^14 CPU")
     ap.add_argument("--steps", type=int, default=None, help="steps per launch (default 2000 CUDA, 400 CPU)")
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--chunks", type=int, default=None, help="CPU threads (default: cores)")
@@ -162,7 +162,7 @@ def main(argv=None) -> int:
 
     dev = resolve_device(args.device)
     cuda = dev != "cpu"
-    particles = args.particles or (1 << 20 if cuda else 1 << 14)
+    particles = args.particles or (1 << 23 if cuda else 1 << 14)
     steps = args.steps or (2000 if cuda else 400)
     report = {
         "device": device_description(dev),

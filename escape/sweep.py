@@ -55,6 +55,9 @@ __all__ = [
     "ratio_scan",
     "poisson_scan",
     "gauss_scan",
+    "ChainedAction",
+    "FALLBACK_FACTOR",
+    "REF_EXPONENT_MAX",
     "build_spec",
     "paper_spec",
     "paper_quick_spec",
@@ -487,6 +490,52 @@ def _wkb_S(problem: Problem) -> float | None:
     return float(res.S) if res.exists else None
 
 
+#: A scan point without a WKB action gets ``FALLBACK_FACTOR`` times the last action found along
+#: its scan (same sign) for its ``theta`` grid. An over-estimate is the safe side: the grid then
+#: probes smaller exponents ``S/theta`` than planned (``T`` stays in reach, the fit is still
+#: in the exponential regime), whereas an under-estimate puts ``T`` out of reach. Measured in the
+#: full run (docs/results.md): ``s = -1``, ``1/I = 120``: ``S/dU = 5.85``, against 3.82 at 100.
+FALLBACK_FACTOR = 2.0
+
+
+#: A reference point (``theta_ref``) is simulated only where its exponent ``S/theta_ref`` is at
+#: most this: ``T ~ 32 e^12 ~ 5e6`` time units, 20,000 escapes ~ 2e12 particle-steps at
+#: ``dt = 0.05``. Beyond it (``s = -1`` at ``1/I >= 100``: 15.5 and more) the group's meta
+#: records the exponent as ``ref_skipped_plus/minus``, and the analysis takes ``Gamma_T`` at
+#: ``theta_ref`` from the two fits instead of measured times.
+REF_EXPONENT_MAX = 12.0
+
+
+class ChainedAction:
+    """WKB action along a scan of nearby problems, continued from the last orbit found.
+
+    Called on problems in scan order (``poisson_scan``: increasing ``1/I``): the single-point
+    solve first (``escape.wkb.action``); where it finds no connection, continuation from the
+    last orbit of the same sign (``escape.wkb.action_scan``, with its step halving). At
+    ``s = -1`` the single-point solve fails from ``1/I = 100`` while continuation from
+    ``1/I = 90`` reaches ``S/dU = 3.82`` (docs/wkb_table.md). Returns None where both fail.
+    """
+
+    def __init__(self, cumulants="all"):
+        self.cumulants = cumulants
+        self.last: dict = {}  # sign -> the last ActionResult that exists
+
+    def __call__(self, problem: Problem) -> float | None:
+        try:
+            from . import wkb
+        except ImportError:
+            return None
+        params = wkb.WKBParams.from_problem(problem)
+        res = wkb.action(params, cumulants=self.cumulants)
+        prev = self.last.get(problem.sign)
+        if not res.exists and prev is not None:
+            res = wkb.action_scan([prev.params, params], cumulants=self.cumulants)[-1]
+        if not res.exists:
+            return None
+        self.last[problem.sign] = res
+        return float(res.S)
+
+
 def estimate_T(problem: Problem, S: float | None = None) -> float:
     """Rough mean escape time ``Z_Kramers exp(S/theta) + T_LAG`` (``S`` default ``2 alpha dU``)."""
     if S is None:
@@ -761,7 +810,8 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
     signs : sequence of {+1, -1}
     theta_ref : float, optional
         Reference ``theta``: a point of each sign is added there (``fit`` true only when its
-        exponent lies within ``exponents``' range) unless the grid already has it.
+        exponent lies within ``exponents``' range) unless the grid already has it or its
+        exponent exceeds ``REF_EXPONENT_MAX`` (recorded as ``meta.ref_skipped_plus/minus``).
     action : callable, optional
         ``problem -> S`` (None: unknown). Default: the WKB action, else ``2 alpha dU``.
     particles : int or "gpu", optional
@@ -774,8 +824,10 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
         Instead: a budget of ``budget_factor`` times the point's estimated cost (a guard
         against a runaway point whose action the estimate gets wrong).
     fallback : dict, optional
-        ``sign -> S`` used when ``action`` has no solution; updated with every action found
-        (``poisson_scan`` chains it along increasing ``1/I``).
+        ``sign -> S`` of the last action found along the scan, updated with every action found
+        (``poisson_scan`` chains it along increasing ``1/I``); where ``action`` has no solution
+        the grid uses ``FALLBACK_FACTOR`` times it (an over-estimate; without one, ``2 alpha
+        dU``).
     problem_kw : mapping, optional
         Other ``Problem`` fields (potential as a dict, alpha, dt, scheme, precision, x_exit).
     meta : mapping, optional
@@ -833,7 +885,8 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
         S = action(probe)
         source = "action"
         if S is None or not (S > 0):
-            S = (fallback or {}).get(s, 2 * probe.alpha * probe.delta_U)
+            last = (fallback or {}).get(s)
+            S = FALLBACK_FACTOR * last if last is not None else 2 * probe.alpha * probe.delta_U
             source = "fallback"
         elif fallback is not None:
             fallback[s] = S
@@ -844,8 +897,11 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
             points.append(point(f"{group}-{_sign_tag(s)}{k:02d}", th, s, True, S))
         if theta_ref is not None and not any(math.isclose(th, theta_ref, rel_tol=1e-9) for th in thetas):
             e_ref = S / theta_ref
-            points.append(point(f"{group}-{_sign_tag(s)}ref", theta_ref, s,
-                                lo - 1e-9 <= e_ref <= hi + 1e-9, S))
+            if e_ref <= REF_EXPONENT_MAX:
+                points.append(point(f"{group}-{_sign_tag(s)}ref", theta_ref, s,
+                                    lo - 1e-9 <= e_ref <= hi + 1e-9, S))
+            else:
+                g["meta"][f"ref_skipped_{'plus' if s > 0 else 'minus'}"] = float(e_ref)
     return g, points
 
 
@@ -886,10 +942,14 @@ def poisson_scan(*, events: int, exponents: Sequence[float], inv_currents: Seque
                  theta_ref: float = THETA0, **kw) -> tuple[dict, list]:
     """The pure-Poisson scan of Figs. 5-6: for each ``1/I`` a constrained scan at ``r = 1``.
 
-    ``D = 0``, ``lam/theta = 1/I``, ``Lambda theta = I^2``.
+    ``D = 0``, ``lam/theta = 1/I``, ``Lambda theta = I^2``. The default ``action`` is the WKB
+    action continued along increasing ``1/I`` (``ChainedAction``); where it fails too, the grid
+    uses ``FALLBACK_FACTOR`` times the last action found.
     """
     groups, points = {}, []
     fallback: dict = {}
+    if kw.get("action") is None:
+        kw["action"] = ChainedAction()
     for inv in sorted(float(v) for v in inv_currents):
         gid = f"poisson-invI{inv:g}"
         g, pts = constrained_scan(gid, "poisson", ratio=1.0, current=1.0 / inv, exponents=exponents,

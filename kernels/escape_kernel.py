@@ -198,6 +198,28 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
             return xi, yi, wp.int32(1)
         return xi, yi, wp.int32(0)
 
+    @wp.func
+    def single(xi: Any, yi: Any, tc: wp.float64, k: wp.int64, key: wp.vec3ui, p0: Any, p1: Any, alpha: Any,
+               dt: Any, g: Any, kick: Any, drift: Any, jump1: Any, jump2: Any, jump3: Any, mu: wp.float64,
+               emu: wp.float64, thr0: wp.uint32, thr1: wp.uint32, thr2: wp.uint32, thr3: wp.uint32,
+               gsq: wp.float64, sdrift: wp.float64, rate: wp.float64, x_exit: Any, x_min: Any, pid: int,
+               start: wp.array(dtype=wp.int64), tid: int, ev_count: wp.array(dtype=wp.int32),
+               ev_pid: wp.array(dtype=wp.int32), ev_steps: wp.array(dtype=wp.int64), capacity: int):
+        """Step ``k`` alone (a launch's odd first or last step), with the random numbers of its
+        lane of the pair ``k >> 1``; returns ``(x, y, tau, k + 1, blocked)``."""
+        za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
+        z = za
+        uw = ua
+        if (k & wp.int64(1)) == wp.int64(1):
+            z = zb
+            uw = ub
+        xn, yn, tn = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g, kick, drift,
+                             jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift, rate, xi, yi,
+                             tc, z, uw, key, k)
+        xn, yn, blocked = exited(xn, yn, k + wp.int64(1), x_exit, x_min, pid, start, tid, ev_count, ev_pid,
+                                 ev_steps, capacity)
+        return xn, yn, tn, k + wp.int64(1), blocked
+
     @wp.kernel(enable_backward=False, module="unique", module_options={"fast_math": FAST_MATH},
                cuda_max_registers=MAXREG or None)
     def escape_kernel(
@@ -255,49 +277,67 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
                                  capacity)
         if blocked == 0 and (k & wp.int64(1)) == wp.int64(1) and k < k_end:
             # odd start (a particle parked at an odd step): the second step of its pair alone
-            za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
-            xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g, kick,
-                                 drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift,
-                                 rate, xi, yi, tc, zb, ub, key, k)
-            k = k + wp.int64(1)
-            xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, start, tid, ev_count, ev_pid, ev_steps,
-                                     capacity)
+            xi, yi, tc, k, blocked = single(xi, yi, tc, k, key, p0, p1, alpha, dt, g, kick, drift, jump1,
+                                            jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift,
+                                            rate, x_exit, x_min, pid, start, tid, ev_count, ev_pid,
+                                            ev_steps, capacity)
         if blocked == 0 and (k & wp.int64(1)) == wp.int64(0):
-            # the hot loop: pairs of steps (2m, 2m + 1) on one Philox call, escapes recorded in
-            # place (the warp reconverges right after); i counts the steps taken (int32: a launch
-            # has fewer than 2^31 steps)
+            # the hot loop: pairs of steps (2m, 2m + 1) on one Philox call and one exit branch
+            # per pair; i counts the steps taken (int32: a launch has fewer than 2^31 steps)
             m = k >> wp.int64(1)
             n_loop = wp.int32(((k_end >> wp.int64(1)) - m) * wp.int64(2))
             i = wp.int32(0)
             while i < n_loop:
-                mj = m + wp.int64(i >> 1)
-                za, zb, ua, ub = draw_pair(key, mj, xi)
-                xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
+                k0 = (m + wp.int64(i >> 1)) * wp.int64(2)
+                za, zb, ua, ub = draw_pair(key, k0 >> wp.int64(1), xi)
+                xa, ya, ta = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
                                      kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3,
-                                     gsq, sdrift, rate, xi, yi, tc, za, ua, key, mj + mj)
-                i = i + 1
-                xi, yi, blocked = exited(xi, yi, mj + mj + wp.int64(1), x_exit, x_min, pid, start, tid,
-                                         ev_count, ev_pid, ev_steps, capacity)
-                if blocked == 1:
-                    break
-                xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
+                                     gsq, sdrift, rate, xi, yi, tc, za, ua, key, k0)
+                xb, yb, tb = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
                                      kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3,
-                                     gsq, sdrift, rate, xi, yi, tc, zb, ub, key, mj + mj + wp.int64(1))
-                i = i + 1
-                xi, yi, blocked = exited(xi, yi, mj + mj + wp.int64(2), x_exit, x_min, pid, start, tid,
-                                         ev_count, ev_pid, ev_steps, capacity)
-                if blocked == 1:
-                    break
+                                     gsq, sdrift, rate, xa, ya, ta, zb, ub, key, k0 + wp.int64(1))
+                if xa >= x_exit or xb >= x_exit:
+                    # rare: replay the pair's exit tests in order; when the first step exited,
+                    # the second is redone from the restart (same random numbers, so the result
+                    # is the one of testing after every step). The branch ends in continue or
+                    # break, so the hot path below needs no merge of its values.
+                    first = xa >= x_exit
+                    xr, yr, blocked = exited(xa, ya, k0 + wp.int64(1), x_exit, x_min, pid, start, tid,
+                                             ev_count, ev_pid, ev_steps, capacity)
+                    if blocked == 1:
+                        xi = xr
+                        yi = yr
+                        tc = ta
+                        i = i + 1
+                        break
+                    xs = xb
+                    ys = yb
+                    ts = tb
+                    if first:
+                        xs, ys, ts = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt,
+                                             g, kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2,
+                                             thr3, gsq, sdrift, rate, xr, yr, ta, zb, ub, key,
+                                             k0 + wp.int64(1))
+                    xs, ys, blocked = exited(xs, ys, k0 + wp.int64(2), x_exit, x_min, pid, start, tid,
+                                             ev_count, ev_pid, ev_steps, capacity)
+                    xi = xs
+                    yi = ys
+                    tc = ts
+                    i = i + 2
+                    if blocked == 1:
+                        break
+                    continue
+                xi = xb
+                yi = yb
+                tc = tb
+                i = i + 2
             k = m + m + wp.int64(i)
         if blocked == 0 and k < k_end:
             # odd n_steps: the last step alone (k even: the first of its pair)
-            za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
-            xi, yi, tc = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g, kick,
-                                 drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift,
-                                 rate, xi, yi, tc, za, ua, key, k)
-            k = k + wp.int64(1)
-            xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, start, tid, ev_count, ev_pid, ev_steps,
-                                 capacity)
+            xi, yi, tc, k, blocked = single(xi, yi, tc, k, key, p0, p1, alpha, dt, g, kick, drift, jump1,
+                                            jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift,
+                                            rate, x_exit, x_min, pid, start, tid, ev_count, ev_pid,
+                                            ev_steps, capacity)
         x[tid] = xi
         y[tid] = yi
         step[tid] = k

@@ -17,6 +17,9 @@ from escape import archive
 from escape.analysis import analyze
 from escape.problem import Problem
 from escape.sweep import (
+    FALLBACK_FACTOR,
+    REF_EXPONENT_MAX,
+    ChainedAction,
     build_spec,
     estimate_cost,
     fig2_scan,
@@ -101,6 +104,51 @@ def test_reference_points_sit_at_theta_ref_for_both_signs():
     assert sorted(p.problem.sign for p in refs) == [-1, 1]
     # Reference exponents S/theta_ref = 4.05 * (1 -+ 0.1) lie outside [2, 3]: shown, not fitted.
     assert not any(p.fit for p in refs)
+
+
+def test_scan_without_action_over_estimates_from_the_last_action_found():
+    # A stand-in action with no solution for s = -1 beyond 1/I = 50: those groups' grids use
+    # FALLBACK_FACTOR times the 1/I = 50 action (an over-estimate), recorded as the source.
+    def action(p):
+        if p.sign < 0 and p.lam / p.theta > 50.5:
+            return None
+        return fake_action(p) * (1 + p.lam / p.theta / 100)
+
+    groups, pts = poisson_scan(events=10, exponents=(2.0, 4.0), inv_currents=(20.0, 50.0, 100.0, 120.0),
+                               action=action)
+    s50 = groups["poisson-invI50"]["meta"]["S_grid_minus"]
+    assert groups["poisson-invI50"]["meta"]["S_grid_minus_source"] == "action"
+    for inv in (100, 120):
+        meta = groups[f"poisson-invI{inv}"]["meta"]
+        assert meta["S_grid_minus_source"] == "fallback"
+        assert meta["S_grid_minus"] == FALLBACK_FACTOR * s50
+        assert meta["S_grid_plus_source"] == "action"
+    assert FALLBACK_FACTOR > 1  # over-estimate, never under
+    # Reference points only where T at theta_ref is in reach (S/theta_ref <= REF_EXPONENT_MAX).
+    ids = {p["id"] for p in pts}
+    for gid, g in groups.items():
+        e_ref = g["meta"]["S_grid_minus"] / 0.00042
+        assert (f"{gid}-mref" in ids) == (e_ref <= REF_EXPONENT_MAX)
+        assert ("ref_skipped_minus" in g["meta"]) == (e_ref > REF_EXPONENT_MAX)
+    assert "poisson-invI120-mref" not in ids and "poisson-invI20-mref" in ids
+
+
+def test_chained_action_continues_the_orbit_where_the_single_point_solve_fails():
+    # s = -1, pure Poisson: the single-point WKB solve finds no connection at 1/I = 100; the
+    # chained action continues the 1/I = 90 orbit there. Its S/(2 alpha dU) = 3.82 lies within
+    # 2 % of the full GPU run's fit, 3.86 (docs/results.md), and the 1/I = 90 value is unchanged.
+    from escape import wkb
+
+    def problem(inv):
+        return Problem.from_groups(0.00042, 1.0, 1.0 / inv, sign=-1, alpha=0.5)  # the paper's cubic
+
+    assert not wkb.action(wkb.WKBParams.from_problem(problem(100.0)), cumulants="all").exists
+    chain = ChainedAction()
+    s90, s100 = chain(problem(90.0)), chain(problem(100.0))
+    du2 = 2 * 0.5 * problem(90.0).delta_U
+    assert s90 == pytest.approx(wkb.action(wkb.WKBParams.from_problem(problem(90.0))).S, rel=1e-12)
+    assert s90 / du2 == pytest.approx(2.447, abs=0.01)
+    assert s100 / du2 == pytest.approx(3.86, rel=0.02)
 
 
 def test_paper_specs_on_disk_match_generators_and_cost():
