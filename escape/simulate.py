@@ -198,11 +198,55 @@ class _Chunk:
         self.tau = wp.empty(n, dtype=wp.float64, device=device)
         self.count = wp.zeros(1, dtype=wp.int32, device=device)
         self._alloc_events(wp, capacity, device)
+        # Events accumulate on the host until drained, in buffers reused between launches and
+        # grown by doubling; on CUDA they are page-locked and filled by DMA straight from the
+        # device buffer. (Fresh arrays per launch cost ~7 ms of host time per launch at 5e5
+        # escapes, 12 % of a 56 ms launch on an H200, mostly page faults: docs/performance.md.)
+        self.cuda = device != "cpu"
+        self.h_count = wp.zeros(1, dtype=wp.int32, device="cpu", pinned=self.cuda)
+        self.acc_n = 0
+        self.acc_pid = wp.empty(4096, dtype=wp.int32, device="cpu", pinned=self.cuda)
+        self.acc_steps = wp.empty(4096, dtype=wp.int64, device="cpu", pinned=self.cuda)
 
     def _alloc_events(self, wp, capacity: int, device: str) -> None:
         self.capacity = int(capacity)
         self.ev_pid = wp.empty(self.capacity, dtype=wp.int32, device=device)
         self.ev_steps = wp.empty(self.capacity, dtype=wp.int64, device=device)
+
+    def read_events(self, wp) -> int:
+        """Append the last launch's events (the first ``min(recorded, capacity)``) to the host
+        buffers; returns ``recorded`` (more than ``capacity``: some particles are parked).
+        Waits for the launch to finish."""
+        if self.cuda:
+            wp.copy(self.h_count, self.count)
+            wp.synchronize_stream(self.count.device.stream)
+            recorded = int(self.h_count.numpy()[0])
+        else:
+            recorded = int(self.count.numpy()[0])
+        m = min(recorded, self.capacity)
+        if m == 0:
+            return recorded
+        need = self.acc_n + m
+        if need > self.acc_pid.shape[0]:
+            size = max(need, 2 * self.acc_pid.shape[0])
+            for name, dtype in (("acc_pid", wp.int32), ("acc_steps", wp.int64)):
+                new = wp.empty(size, dtype=dtype, device="cpu", pinned=self.cuda)
+                new.numpy()[: self.acc_n] = getattr(self, name).numpy()[: self.acc_n]
+                setattr(self, name, new)
+        if self.cuda:
+            wp.copy(self.acc_pid, self.ev_pid, dest_offset=self.acc_n, count=m)
+            wp.copy(self.acc_steps, self.ev_steps, dest_offset=self.acc_n, count=m)
+            wp.synchronize_stream(self.count.device.stream)
+        else:
+            self.acc_pid.numpy()[self.acc_n:need] = self.ev_pid.numpy()[:m]
+            self.acc_steps.numpy()[self.acc_n:need] = self.ev_steps.numpy()[:m]
+        self.acc_n = need
+        return recorded
+
+    def take_events(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the accumulated events, in the order recorded; empties the buffers."""
+        n, self.acc_n = self.acc_n, 0
+        return self.acc_pid.numpy()[:n].copy(), self.acc_steps.numpy()[:n].copy()
 
 
 class EscapeSimulation:
@@ -275,10 +319,9 @@ class EscapeSimulation:
                 self.chunks.append(ch)
             wp.synchronize_device(device)
         self._pool = ThreadPoolExecutor(max_workers=nchunks) if (nchunks > 1 and device == "cpu") else None
-        self._pending: list[tuple[np.ndarray, np.ndarray]] = []
 
     # -- launching ----------------------------------------------------------------------
-    def _launch(self, ch: _Chunk, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    def _launch(self, ch: _Chunk, n_steps: int) -> int:
         wp = self.wp
         p = self.problem
         T = self.T
@@ -293,16 +336,14 @@ class EscapeSimulation:
                 T(pot.x_min), q["mu"], q["emu"], *[wp.uint32(t) for t in q["thr"]], q["gsq"], q["sdrift"],
                 q["rate"],
                 ch.count, ch.ev_pid, ch.ev_steps, ch.capacity])
-            recorded = int(ch.count.numpy()[0])
-            m = min(recorded, ch.capacity)
-            pids = ch.ev_pid[:m].numpy().copy() if m else np.zeros(0, np.int32)
-            steps = ch.ev_steps[:m].numpy().copy() if m else np.zeros(0, np.int64)
+            recorded = ch.read_events(wp)
             ch.count.zero_()
+            kept = min(recorded, ch.capacity)
             if recorded > ch.capacity:
                 # some particles are parked past x_exit; they record at the next launch
                 self.overflows += 1
                 ch._alloc_events(wp, 2 * max(ch.capacity, recorded), self.device)
-        return pids, steps
+        return kept
 
     def step(self, n_steps: int | None = None) -> int:
         """Advance every particle by ``n_steps`` (default ``steps_per_launch``); return escapes."""
@@ -319,21 +360,19 @@ class EscapeSimulation:
         while self.overflows > before:
             before = self.overflows
             out += self._launch_all(0)
-        self._pending.extend(out)
-        return sum(len(o[0]) for o in out)
+        return out
 
-    def _launch_all(self, n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    def _launch_all(self, n: int) -> int:
         if self._pool is not None:
-            return list(self._pool.map(lambda ch: self._launch(ch, n), self.chunks))
-        return [self._launch(ch, n) for ch in self.chunks]
+            return sum(self._pool.map(lambda ch: self._launch(ch, n), self.chunks))
+        return sum(self._launch(ch, n) for ch in self.chunks)
 
     def drain(self) -> tuple[np.ndarray, np.ndarray]:
-        """Escapes recorded since the last drain: ``(particle ids, steps since restart)``."""
-        if not self._pending:
-            return np.zeros(0, np.int32), np.zeros(0, np.int64)
-        pids = np.concatenate([o[0] for o in self._pending])
-        steps = np.concatenate([o[1] for o in self._pending])
-        self._pending = []
+        """Escapes recorded since the last drain: ``(particle ids, steps since restart)``, chunk
+        by chunk (each particle's escapes in the order they happened)."""
+        parts = [ch.take_events() for ch in self.chunks]
+        pids = np.concatenate([p[0] for p in parts])
+        steps = np.concatenate([p[1] for p in parts])
         return pids, steps
 
     # -- state --------------------------------------------------------------------------
