@@ -787,6 +787,7 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
                      theta_ref: float | None = None, action: Callable[[Problem], float | None] | None = None,
                      particles: int | str | None = None, max_steps: int | None = None,
                      budget_factor: float | None = None, fallback: dict | None = None,
+                     min_dU_over_theta: float | None = None, fit_from: float | None = None,
                      problem_kw: Mapping | None = None, meta: Mapping | None = None,
                      description: str = "") -> tuple[dict, list[dict]]:
     """A constrained ``theta`` scan at fixed ``(ratio, I)`` (so fixed ``lam/theta = ratio/I``).
@@ -828,6 +829,14 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
         (``poisson_scan`` chains it along increasing ``1/I``); where ``action`` has no solution
         the grid uses ``FALLBACK_FACTOR`` times it (an over-estimate; without one, ``2 alpha
         dU``).
+    min_dU_over_theta, fit_from : float, optional
+        Keep the fit window at ``theta <= dU / min_dU_over_theta``: where the exponent
+        ``fit_from`` (the first fitted one) would put a point at a larger ``theta`` (a large
+        action: ``S/dU > fit_from / min_dU_over_theta``), the sign's whole grid moves to larger
+        exponents by the shift that puts it at ``dU/theta = min_dU_over_theta`` (recorded as
+        ``meta.exponent_shift_plus/minus``; ``_mark_fit_window`` adds it). Near ``theta = dU``
+        ``T`` is no longer ``Z exp(S/theta)`` (docs/results.md, item 4), so a fixed exponent
+        window would test the exponential scaling outside its regime.
     problem_kw : mapping, optional
         Other ``Problem`` fields (potential as a dict, alpha, dt, scheme, precision, x_exit).
     meta : mapping, optional
@@ -890,16 +899,22 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
             source = "fallback"
         elif fallback is not None:
             fallback[s] = S
-        g["meta"][f"S_grid_{'plus' if s > 0 else 'minus'}"] = float(S)
-        g["meta"][f"S_grid_{'plus' if s > 0 else 'minus'}_source"] = source
-        thetas = [S / e for e in exponents]
+        tag = "plus" if s > 0 else "minus"
+        g["meta"][f"S_grid_{tag}"] = float(S)
+        g["meta"][f"S_grid_{tag}_source"] = source
+        shift = 0.0
+        if min_dU_over_theta is not None and fit_from is not None:
+            shift = max(0.0, min_dU_over_theta * S / probe.delta_U - fit_from)
+            if shift > 0:
+                g["meta"][f"exponent_shift_{tag}"] = float(shift)
+        thetas = [S / (e + shift) for e in exponents]
         for k, th in enumerate(thetas):
             points.append(point(f"{group}-{_sign_tag(s)}{k:02d}", th, s, True, S))
         if theta_ref is not None and not any(math.isclose(th, theta_ref, rel_tol=1e-9) for th in thetas):
             e_ref = S / theta_ref
             if e_ref <= REF_EXPONENT_MAX:
                 points.append(point(f"{group}-{_sign_tag(s)}ref", theta_ref, s,
-                                    lo - 1e-9 <= e_ref <= hi + 1e-9, S))
+                                    lo + shift - 1e-9 <= e_ref <= hi + shift + 1e-9, S))
             else:
                 g["meta"][f"ref_skipped_{'plus' if s > 0 else 'minus'}"] = float(e_ref)
     return g, points
@@ -1008,8 +1023,12 @@ def paper_spec(*, events: int = 20000, seed: int = 20120417, action=None) -> dic
     fitted from 4 (the points below show where the scaling ends), a point of each sign at
     ``theta_ref = 0.00042``, ``events`` escapes per point (the paper: more than 20,000),
     particles sized for a GPU and a step budget of 20 times the estimated cost per point.
+    Where ``S_s/dU > 8/3`` (``s = -1`` at ``1/I >= 100``) the sign's grid moves to larger
+    exponents, so that its fitted points keep ``dU/theta >= 1.5`` (``constrained_scan``'s
+    ``min_dU_over_theta``).
     """
-    kw = {"action": action, "particles": "gpu", "budget_factor": 20.0}
+    kw = {"action": action, "particles": "gpu", "budget_factor": 20.0, "min_dU_over_theta": 1.5,
+          "fit_from": 4.0}
     grid = (2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
     fig2 = fig2_scan(events=events, exponents=tuple(np.arange(1.0, 8.01, 0.5)), **kw)
     ratio = ratio_scan(events=events, exponents=grid, **kw)
@@ -1026,15 +1045,17 @@ def paper_spec(*, events: int = 20000, seed: int = 20120417, action=None) -> dic
 
 def _mark_fit_window(spec: dict, group: str, e_min: float) -> None:
     """Set ``fit = false`` on the points of ``group`` whose exponent ``S/theta`` is below ``e_min``
-    (``S`` as the generator chose the grid: the group's ``meta.S_grid_*``)."""
+    (``S`` as the generator chose the grid: the group's ``meta.S_grid_*``) plus the sign's
+    ``meta.exponent_shift_*``."""
     defaults = spec.get("defaults", {})
     meta = spec["groups"][group]["meta"]
     for p in spec["points"]:
         if p.get("group") != group:
             continue
         prob = _problem("generator", p["id"], {**defaults, **p})
-        S = meta[f"S_grid_{'plus' if prob.sign > 0 else 'minus'}"]
-        if S / prob.theta < e_min - 1e-9:
+        tag = "plus" if prob.sign > 0 else "minus"
+        S = meta[f"S_grid_{tag}"]
+        if S / prob.theta < e_min + meta.get(f"exponent_shift_{tag}", 0.0) - 1e-9:
             p["fit"] = False
 
 

@@ -133,6 +133,32 @@ def test_scan_without_action_over_estimates_from_the_last_action_found():
     assert "poisson-invI120-mref" not in ids and "poisson-invI20-mref" in ids
 
 
+def test_large_action_grid_moves_to_keep_the_fit_window_below_theta_dU():
+    # S-/dU = 4 > fit_from / min_dU_over_theta = 8/3: the s = -1 grid moves up by
+    # 1.5 * 4 - 4 = 2 in S/theta, so its first fitted point sits at dU/theta = 1.5; the s = +1
+    # grid (S+/dU = 0.9) is unchanged.
+    from escape.sweep import _mark_fit_window
+
+    def action(p):
+        return (4.0 if p.sign < 0 else 0.9) * p.delta_U
+
+    grid = (2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
+    spec = build_spec("t", 1, [poisson_scan(events=10, exponents=grid, inv_currents=(50.0,), action=action,
+                                            min_dU_over_theta=1.5, fit_from=4.0)])
+    _mark_fit_window(spec, "poisson-invI50", 4.0)
+    sw = spec_from_dict(spec)
+    meta = sw.groups["poisson-invI50"].meta
+    assert meta["exponent_shift_minus"] == pytest.approx(2.0, rel=1e-12)
+    assert "exponent_shift_plus" not in meta
+    for sign, S_dU, shift in ((-1, 4.0, 2.0), (1, 0.9, 0.0)):
+        pts = [p for p in sw.points if p.problem.sign == sign and not p.id.endswith("ref")]
+        e = sorted(S_dU * p.problem.delta_U / p.problem.theta for p in pts)
+        assert e == pytest.approx([x + shift for x in grid], rel=1e-12)
+        fitted = [p.problem.delta_U / p.problem.theta for p in pts if p.fit]
+        assert len(fitted) == 5
+        assert min(fitted) == pytest.approx(1.5 if sign < 0 else 4.0 / 0.9, rel=1e-12)
+
+
 def test_chained_action_continues_the_orbit_where_the_single_point_solve_fails():
     # s = -1, pure Poisson: the single-point WKB solve finds no connection at 1/I = 100; the
     # chained action continues the 1/I = 90 orbit there. Its S/(2 alpha dU) = 3.82 lies within
