@@ -82,8 +82,9 @@ def warm_kernel_cache(device: str = "cpu") -> str:
     The escape kernel is specialised per (scheme, potential, Poisson regime) and each variant
     lives in a module of its own (``module="unique"``). Warmed here: both schemes for the
     cubic and washboard potentials in float32 and float64 (the paper's cases), and the module
-    of ``escape.kernels.escape_kernel`` (init, moments). Other variants (the harmonic test
-    potential, a Poisson mean per step of 10 or more) compile on first use.
+    of ``escape.kernels.escape_kernel`` (init, moments), and on the CPU the lanes kernel of the
+    cubic. Other variants (the harmonic test potential, a Poisson mean per step of 10 or more)
+    compile on first use.
     """
     import warp as wp
 
@@ -95,6 +96,11 @@ def warm_kernel_cache(device: str = "cpu") -> str:
     for scheme in (0, 1):
         for kind in (0, 1):
             wp.load_module(ek.escape_kernel(wp.float32, scheme, kind, 0).module, device=dev)
+    if dev == "cpu":
+        from .simulate import CPU_LANES
+
+        if CPU_LANES:
+            wp.load_module(ek.escape_kernel(wp.float32, 0, 0, 0, CPU_LANES).module, device=dev)
     return dev
 
 

@@ -36,6 +36,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from .fit import censored_exponential_mle
+from .kernels.cpu_lanes import LANES
 from .problem import Problem
 from .result import SimulationResult
 
@@ -58,6 +59,20 @@ DEFAULT_PARTICLES = {"cpu": 4096, "cuda": 1 << 20}
 #: H100). The default steps per launch depends only on this and the particle count, so a seed
 #: gives the same run on any machine of the same device type.
 _STEPS_PER_LAUNCH_TARGET = {"cpu": 1 << 24, "cuda": 1 << 34}
+
+#: CPU lanes kernel (``kernels/cpu_lanes.py``: 16 particles per thread, vectorised) for the
+#: cases it covers ('count', float32, cubic or harmonic potential, Poisson mean per step below
+#: 10): ``ESCAPE_CPU_LANES=0`` turns it off (the scalar kernel, as on CUDA), ``2`` selects its
+#: libm Box-Muller (bit for bit the scalar kernel; for tests and A/B benchmarks).
+CPU_LANES = int(os.environ.get("ESCAPE_CPU_LANES", "1"))
+
+
+def cpu_lanes_mode(problem: Problem, device: str, mu: float, mode: int | None = None) -> int:
+    """The lanes mode (0: scalar kernel) the simulator uses for ``problem`` on ``device``."""
+    mode = CPU_LANES if mode is None else int(mode)
+    ok = (device == "cpu" and problem.scheme == "count" and problem.precision == "float32"
+          and problem.potential.kind in (0, 2) and not uses_ptrs(mu))
+    return mode if ok else 0
 
 _MAX_STEPS_PER_LAUNCH = 100_000
 
@@ -268,6 +283,8 @@ class EscapeSimulation:
     capacity : int or None
         Initial event-buffer slots per chunk (default ``max(1024, 2 n)``); a full buffer parks
         the particles that escape until the next launch and the buffer is doubled.
+    lanes : int or None
+        CPU lanes kernel mode (``CPU_LANES``, default 1 where it applies; 0: scalar kernel).
 
     After ``step()``, ``drain()`` returns the escapes recorded since the last drain as
     ``(particle ids int32, steps since restart int64)``.
@@ -275,7 +292,7 @@ class EscapeSimulation:
 
     def __init__(self, problem: Problem, *, particles: int, device: str, seed: int = 0,
                  steps_per_launch: int = 1000, chunks: int | None = None,
-                 capacity: int | None = None):
+                 capacity: int | None = None, lanes: int | None = None):
         import warp as wp
 
         from .kernels import escape_kernel as ek
@@ -304,7 +321,9 @@ class EscapeSimulation:
         self._np = _noise_params(problem.alpha, problem.D, problem.lam, problem.rate, problem.sign,
                                  problem.dt)
         self._scheme = 0 if problem.scheme == "count" else 1
-        self._escape_kernel = ek.escape_kernel(T, self._scheme, pot.kind, uses_ptrs(self._np["mu"]))
+        self.lanes = cpu_lanes_mode(problem, device, self._np["mu"], lanes)
+        self._escape_kernel = ek.escape_kernel(T, self._scheme, pot.kind, uses_ptrs(self._np["mu"]),
+                                               self.lanes)
         # load (compile) it here, not concurrently from the launch threads
         wp.load_module(self._escape_kernel.module, device=device)
         with wp.ScopedDevice(device):
@@ -329,7 +348,8 @@ class EscapeSimulation:
         pot = p.potential
         p0, p1 = pot.params
         with wp.ScopedDevice(self.device):
-            wp.launch(self._escape_kernel, dim=ch.n, inputs=[
+            dim = -(-ch.n // LANES) if self.lanes else ch.n
+            wp.launch(self._escape_kernel, dim=dim, inputs=[
                 ch.x, ch.y, ch.step, ch.start, ch.tau, wp.int64(n_steps), ch.pid0,
                 wp.uint32(self.seed), self._scheme, pot.kind, T(p0), T(p1), T(p.alpha), T(p.dt),
                 T(q["g"]), T(q["kick"]), T(q["drift"]), *[T(c) for c in q["jumps"]], T(p.x_exit),

@@ -31,6 +31,7 @@ from typing import Any
 
 import warp as wp
 
+from . import cpu_lanes
 from .integrator import exact_step, heun
 from .potentials import potential_dU
 from .rng import (
@@ -161,7 +162,7 @@ def init_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.array(d
     tau[tid] = t
 
 
-def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # noqa: N803 - compile-time constants
+def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES: int = 0):  # noqa: N803
     """The escape kernel specialised for one scheme, one potential and one Poisson regime.
 
     ``SCHEME`` (0: count, 1: exact), ``KIND`` (the potential, ``potentials.potential_dU``) and
@@ -179,6 +180,14 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
     re-entering it) made the escaped thread wait, on the GPU, for the rest of its warp to
     finish the launch (docs/performance.md, version 4). ``MAXREG`` caps the registers of the
     CUDA build (0: no cap).
+
+    ``LANES`` (CPU only; 'count', float32, cubic or harmonic, ``PTRS = 0``): 1 builds the lanes
+    kernel instead, one thread per ``cpu_lanes.LANES`` particles, whose regular particles go
+    through the vectorised ``cpu_lanes.advance_lanes`` and the others (parked, odd step
+    index, the odd last step) through the scalar ``run_particle``; 2 the same with libm's
+    Box-Muller (bit-for-bit equal to the scalar kernel, for the tests); 3 (tests) stores the
+    normals of each particle's next pair in ``x, y`` instead of advancing. Launch it with
+    ``dim = ceil(n / cpu_lanes.LANES)``.
     """
     SC, KD, PT = SCHEME, KIND, PTRS  # noqa: N806 - short names for wp.static below
 
@@ -220,9 +229,9 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
                                  ev_steps, capacity)
         return xn, yn, tn, k + wp.int64(1), blocked
 
-    @wp.kernel(enable_backward=False, module="unique", module_options={"fast_math": FAST_MATH},
-               cuda_max_registers=MAXREG or None)
-    def escape_kernel(
+    @wp.func
+    def run_particle(
+        tid: int,
         x: wp.array(dtype=Any),
         y: wp.array(dtype=Any),
         step: wp.array(dtype=wp.int64),
@@ -231,8 +240,6 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
         n_steps: wp.int64,
         pid0: int,
         seed: wp.uint32,
-        scheme: int,
-        kind: int,
         p0: Any,
         p1: Any,
         alpha: Any,
@@ -259,12 +266,9 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
         ev_steps: wp.array(dtype=wp.int64),
         capacity: int,
     ):
-        """Advance each particle ``n_steps`` steps, recording escapes and restarting escaped ones.
-
-        Events: ``ev_pid[i]`` (global particle id ``pid0 + tid``) and ``ev_steps[i]`` (steps from
-        the restart to the crossing) for ``i < min(ev_count[0], capacity)``.
-        """
-        tid = wp.tid()
+        """Advance particle ``tid`` of the arrays by ``n_steps`` steps, recording its escapes (the
+        body of ``escape_kernel``; ``lanes_kernel`` runs it for the particles it does not
+        vectorise)."""
         pid = pid0 + tid
         key = stream_key(pid, seed)
         xi = x[tid]
@@ -343,7 +347,128 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0):  # n
         step[tid] = k
         tau[tid] = tc
 
-    return escape_kernel
+    @wp.kernel(enable_backward=False, module="unique", module_options={"fast_math": FAST_MATH},
+               cuda_max_registers=MAXREG or None)
+    def escape_kernel(
+        x: wp.array(dtype=Any),
+        y: wp.array(dtype=Any),
+        step: wp.array(dtype=wp.int64),
+        start: wp.array(dtype=wp.int64),
+        tau: wp.array(dtype=wp.float64),
+        n_steps: wp.int64,
+        pid0: int,
+        seed: wp.uint32,
+        scheme: int,
+        kind: int,
+        p0: Any,
+        p1: Any,
+        alpha: Any,
+        dt: Any,
+        g: Any,
+        kick: Any,
+        drift: Any,
+        jump1: Any,
+        jump2: Any,
+        jump3: Any,
+        x_exit: Any,
+        x_min: Any,
+        mu: wp.float64,
+        emu: wp.float64,
+        thr0: wp.uint32,
+        thr1: wp.uint32,
+        thr2: wp.uint32,
+        thr3: wp.uint32,
+        gsq: wp.float64,
+        sdrift: wp.float64,
+        rate: wp.float64,
+        ev_count: wp.array(dtype=wp.int32),
+        ev_pid: wp.array(dtype=wp.int32),
+        ev_steps: wp.array(dtype=wp.int64),
+        capacity: int,
+    ):
+        """Advance each particle ``n_steps`` steps, recording escapes and restarting escaped ones.
+
+        Events: ``ev_pid[i]`` (global particle id ``pid0 + tid``) and ``ev_steps[i]`` (steps from
+        the restart to the crossing) for ``i < min(ev_count[0], capacity)``.
+        """
+        tid = wp.tid()
+        run_particle(tid, x, y, step, start, tau, n_steps, pid0, seed, p0, p1, alpha, dt, g, kick,
+                     drift, jump1, jump2, jump3, x_exit, x_min, mu, emu, thr0, thr1, thr2, thr3,
+                     gsq, sdrift, rate, ev_count, ev_pid, ev_steps, capacity)
+
+    if not LANES:
+        return escape_kernel
+    if SC != 0 or PT != 0 or KD not in (0, 2):
+        raise ValueError("the lanes kernel covers the count scheme, cubic or harmonic, PTRS = 0")
+    NL, LIBM, PROBE = cpu_lanes.LANES, int(LANES == 2), int(LANES == 3)  # noqa: N806
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def lanes_kernel(
+        x: wp.array(dtype=wp.float32),
+        y: wp.array(dtype=wp.float32),
+        step: wp.array(dtype=wp.int64),
+        start: wp.array(dtype=wp.int64),
+        tau: wp.array(dtype=wp.float64),
+        n_steps: wp.int64,
+        pid0: int,
+        seed: wp.uint32,
+        scheme: int,
+        kind: int,
+        p0: wp.float32,
+        p1: wp.float32,
+        alpha: wp.float32,
+        dt: wp.float32,
+        g: wp.float32,
+        kick: wp.float32,
+        drift: wp.float32,
+        jump1: wp.float32,
+        jump2: wp.float32,
+        jump3: wp.float32,
+        x_exit: wp.float32,
+        x_min: wp.float32,
+        mu: wp.float64,
+        emu: wp.float64,
+        thr0: wp.uint32,
+        thr1: wp.uint32,
+        thr2: wp.uint32,
+        thr3: wp.uint32,
+        gsq: wp.float64,
+        sdrift: wp.float64,
+        rate: wp.float64,
+        ev_count: wp.array(dtype=wp.int32),
+        ev_pid: wp.array(dtype=wp.int32),
+        ev_steps: wp.array(dtype=wp.int64),
+        capacity: int,
+    ):
+        """``escape_kernel`` for the particles ``NL tid .. NL tid + NL - 1`` (CPU)."""
+        base = wp.tid() * wp.static(NL)
+        n = x.shape[0]
+        mask = int(0)  # noqa: UP018 - a dynamic int (Warp: mutated below)
+        for lane in range(wp.static(NL)):
+            i = base + lane
+            if i < n:
+                if n_steps >= wp.int64(2) and (step[i] & wp.int64(1)) == wp.int64(0) and x[i] < x_exit:
+                    mask = mask | (1 << lane)
+                else:
+                    run_particle(i, x, y, step, start, tau, n_steps, pid0, seed, p0, p1, alpha, dt, g, kick,
+                                 drift, jump1, jump2, jump3, x_exit, x_min, mu, emu, thr0, thr1, thr2, thr3,
+                                 gsq, sdrift, rate, ev_count, ev_pid, ev_steps, capacity)
+        if mask != 0:
+            parked = cpu_lanes.advance_lanes(x, y, step, start, base, mask, int(n_steps >> wp.int64(1)), pid0,
+                                             seed, wp.static(KD), p0, p1, alpha, dt, g, kick, drift, jump1,
+                                             jump2, jump3, x_exit, x_min, mu, emu, thr0, thr1, thr2, thr3,
+                                             ev_count, ev_pid, ev_steps, capacity, wp.static(LIBM),
+                                             wp.static(PROBE))
+            if (n_steps & wp.int64(1)) == wp.int64(1):
+                # the odd last step of the vectorised particles, one by one
+                for lane in range(wp.static(NL)):
+                    if ((mask >> lane) & 1) == 1 and ((parked >> lane) & 1) == 0:
+                        run_particle(base + lane, x, y, step, start, tau, wp.int64(1), pid0, seed, p0, p1,
+                                     alpha, dt, g, kick, drift, jump1, jump2, jump3, x_exit, x_min, mu, emu,
+                                     thr0, thr1, thr2, thr3, gsq, sdrift, rate, ev_count, ev_pid, ev_steps,
+                                     capacity)
+
+    return lanes_kernel
 
 
 @wp.kernel(enable_backward=False)
@@ -473,17 +598,20 @@ def _overloads():
 _ESCAPE_KERNELS: dict = {}
 
 
-def escape_kernel(T, scheme: int, kind: int, ptrs: int = 0):
+def escape_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = 0):
     """The escape kernel overload for float type ``T``, ``scheme`` (0 count, 1 exact), potential
     ``kind`` and Poisson regime ``ptrs`` (1 when the count scheme's mean per step is at least
     ``POISSON_PTRS_MIN``; ignored for 'exact'), built on first use with the register cap
     ``MAX_REGISTERS``, then cached."""
     ptrs = int(ptrs) if scheme == 0 else 0
-    key = (int(scheme), int(kind), ptrs, MAX_REGISTERS)
+    key = (int(scheme), int(kind), ptrs, MAX_REGISTERS, int(lanes))
     if key not in _ESCAPE_KERNELS:
         if key[0] not in (0, 1) or key[1] not in (0, 1, 2):
             raise ValueError(f"no escape kernel for scheme {scheme!r}, potential kind {kind!r}")
         kern = make_escape_kernel(*key)
+        if lanes:
+            _ESCAPE_KERNELS[key] = {wp.float32: kern}
+            return kern
         # both float types at once: the module's hash (its kernel-cache entry) depends on the
         # overloads registered when it is loaded, so it must not depend on the order of use
         by_type = {}
