@@ -154,6 +154,31 @@ def _fit_value(g: dict, skey: str, name: str = "S_over_dU"):
     return f[name], f[name + "_err"]
 
 
+#: A fit whose chi-square p-value is below this is not an exponential (e.g. ``s = -1`` at
+#: ``1/I = 120``: p = 2e-72); its slope is drawn with a cross, not as a measured action.
+REJECT_P = 1e-4
+
+
+def _fit_p(g: dict, skey: str) -> float:
+    f = g.get(skey, {}).get("fit")
+    return float(f.get("p_value", _NAN)) if f else _NAN
+
+
+def _S_points(ax, data, sel=None):  # noqa: N802
+    """The simulated ``S_pm/DeltaU`` of ``_scan_rows`` (columns 1-4), fits with p >= REJECT_P as
+    open markers with error bars, rejected ones (columns 10-11) as crosses."""
+    sel = np.ones(len(data), bool) if sel is None else sel
+    for s, (ci, ce, cp) in {1: (1, 2, 10), -1: (3, 4, 11)}.items():
+        st = _STYLE[s]
+        bad = sel & (data[:, cp] < REJECT_P)
+        good = sel & ~bad
+        ax.errorbar(data[good, 0], data[good, ci], yerr=data[good, ce], ls="none", marker=st["marker"],
+                    mfc="none", color=st["color"], ms=6, capsize=2, label=f"$S_{st['label']}$ simulation")
+        if bad.any():
+            ax.plot(data[bad, 0], data[bad, ci], ls="none", marker="x", color=st["color"], ms=7,
+                    label=f"$S_{st['label']}$: not exponential (fit p < {REJECT_P:g})")
+
+
 def _gamma(S_p, S_m, theta):
     return np.exp((np.asarray(S_p) - np.asarray(S_m)) / theta) - 1.0
 
@@ -297,7 +322,8 @@ def fig2(result: dict, out: Path, formats=("png", "pdf")):
 # ==================================================================================== Figs. 3-4
 def _scan_rows(result, scans, x_key: str):
     """One row per group of ``scans`` with a fit: ``(x, S+/dU, err, S-/dU, err, Gamma_S^n,
-    err, Gamma_T^n, err, theta_ref)``, sorted by ``x = group[x_key]`` (ratio or 1/I)."""
+    err, Gamma_T^n, err, theta_ref, p+, p-)`` (``p``: the fits' chi-square p-values), sorted by
+    ``x = group[x_key]`` (ratio or 1/I)."""
     rows = []
     for g in _groups_of(result, scans):
         sp, ep = _fit_value(g, "plus")
@@ -307,11 +333,15 @@ def _scan_rows(result, scans, x_key: str):
         if not math.isfinite(sp) and not math.isfinite(sm):
             continue
         gm = g["gamma"]
+        pp, pm = _fit_p(g, "plus"), _fit_p(g, "minus")
+        if g["scan"] == "gauss" and not math.isfinite(pm):
+            pm = pp
         rows.append((g[x_key], sp, ep, sm, em)
                     + tuple(gm.get(k, _NAN) for k in ("gamma_S_n", "gamma_S_n_err", "gamma_T_n",
-                                                      "gamma_T_n_err", "theta_ref")))
+                                                      "gamma_T_n_err", "theta_ref"))
+                    + (pp, pm))
     rows.sort()
-    return np.array(rows, dtype=float).reshape(-1, 10)
+    return np.array(rows, dtype=float).reshape(-1, 12)
 
 
 def _ratio_data(result):
@@ -373,22 +403,8 @@ def fig3_4(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
                     label=r"$\Gamma_S^3$ (theory, third cumulant)",
                 )
         if data.size:
-            r = data[:, 0]
             if name == "fig3":
-                for s, (ci, ce) in {1: (1, 2), -1: (3, 4)}.items():
-                    st = _STYLE[s]
-                    ax.errorbar(
-                        r,
-                        data[:, ci],
-                        yerr=data[:, ce],
-                        ls="none",
-                        marker=st["marker"],
-                        mfc="none",
-                        color=st["color"],
-                        ms=6,
-                        capsize=2,
-                        label=f"$S_{st['label']}$ simulation",
-                    )
+                _S_points(ax, data)
             else:
                 _gamma_points(ax, data)
             notes[name] = f"{len(data)} group(s) of the ratio scan"
@@ -455,21 +471,7 @@ def fig5_6(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
                     label=f"$S^3_{st['label']}$ third cumulant",
                 )
         if data.size:
-            sel = data[:, 0] <= hi
-            for s, (ci, ce) in {1: (1, 2), -1: (3, 4)}.items():
-                st = _STYLE[s]
-                ax.errorbar(
-                    data[sel, 0],
-                    data[sel, ci],
-                    yerr=data[sel, ce],
-                    ls="none",
-                    marker=st["marker"],
-                    mfc="none",
-                    color=st["color"],
-                    ms=6,
-                    capsize=2,
-                    label=f"$S_{st['label']}$ simulation",
-                )
+            _S_points(ax, data, data[:, 0] <= hi)
         ax.set_xlim(lo, hi)
         ax.set_xlabel("$1/I$")
         ax.set_ylabel(r"$S_\pm/\Delta U$")

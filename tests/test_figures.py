@@ -80,13 +80,34 @@ def test_plotted_data_are_the_analysis_values(small_archive):
     res = analyze(small_archive, write=False, theory=False)
     rd, pd = _ratio_data(res), _poisson_data(res)
     g = res["groups"]["ratio-r0.300"]
-    assert rd.shape == (1, 10) and rd[0, 0] == pytest.approx(0.3)
+    assert rd.shape == (1, 12) and rd[0, 0] == pytest.approx(0.3)
     assert rd[0, 1] == g["plus"]["fit"]["S_over_dU"] and rd[0, 3] == g["minus"]["fit"]["S_over_dU"]
     assert rd[0, 7] == g["gamma"]["gamma_T_n"]
-    assert pd.shape == (1, 10) and pd[0, 0] == pytest.approx(8.0)
+    np.testing.assert_equal(rd[0, 10:], [g["plus"]["fit"]["p_value"], g["minus"]["fit"]["p_value"]])
+    assert pd.shape == (1, 12) and pd[0, 0] == pytest.approx(8.0)
     # Two-point fits at DeltaU/theta = 1 and 1.42 with ~3000 escapes each (8 particles run for
     # the transient rule): S/DeltaU within a few tenths of 1.
     assert 0.5 < rd[0, 1] < 1.5 and 0.5 < pd[0, 3] < 1.5
+
+
+def test_rejected_fits_are_drawn_as_crosses_not_as_actions():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from escape.figures import REJECT_P, _S_points
+
+    # two groups: good fits, then an s = -1 fit far from an exponential (as at 1/I = 120)
+    data = np.array([[100.0, 0.70, 0.01, 3.86, 0.01] + [np.nan] * 5 + [0.05, 0.75],
+                     [120.0, 0.66, 0.01, 6.02, 0.02] + [np.nan] * 5 + [0.45, 2e-72]])
+    fig, ax = plt.subplots()
+    _S_points(ax, data)
+    crosses = [ln for ln in ax.get_lines() if ln.get_marker() == "x"]
+    assert len(crosses) == 1
+    np.testing.assert_array_equal(crosses[0].get_xydata(), [[120.0, 6.02]])
+    assert "not exponential" in crosses[0].get_label() and f"{REJECT_P:g}" in crosses[0].get_label()
+    plt.close(fig)
 
 
 def test_theory_only_when_scans_are_absent(tmp_path):
