@@ -47,14 +47,23 @@ def load_sweep(archive_path):
     return parse_spec(text, source=f"{archive_path}:/parameters/sweep_spec")
 
 
-def wkb_actions(problem: Problem) -> dict:
+def wkb_actions(problem: Problem, chain: dict | None = None) -> dict:
     """WKB actions of ``problem`` for both cumulant modes.
+
+    ``chain`` (a dict the caller keeps along a scan of nearby problems, e.g. the Poisson scan in
+    increasing ``1/I``): where the single-point all-cumulant solve finds no connection, continue
+    the orbit of the previous problem of the chain with that sign (``escape.wkb.action_scan``);
+    a failure ends the chain for that sign. Continuation finds the ``s = -1`` connection at
+    ``1/I = 100`` (3.822) that the single-point solve misses, and none at 120. The
+    third-cumulant mode is not continued: its connection's end, 40.28, is established by
+    bisection (docs/wkb.md), and a failing continuation there costs ~130 s per problem.
 
     Returns
     -------
     dict
         ``{"all": {...}, "3": {...}}``, each with ``S``, ``S_over_dU`` (NaN without a
-        solution), ``exists`` and ``status`` (a message if the WKB module is missing or fails).
+        solution), ``exists`` and ``status`` (a message if the WKB module is missing or fails;
+        ``"continued"`` when found by continuation).
     """
     out = {}
     try:
@@ -66,9 +75,17 @@ def wkb_actions(problem: Problem) -> dict:
     for mode in ("all", "3"):
         try:
             r = wkb.action(params, cumulants=mode)
+            status = str(getattr(r, "status", ""))
+            key = (mode, problem.sign)
+            if chain is not None and mode == "all" and not r.exists and key in chain:
+                c = wkb.action_scan([chain.pop(key).params, params], cumulants=mode)[-1]
+                if c.exists:
+                    r, status = c, "continued"
             ok = bool(r.exists)
+            if chain is not None and ok:
+                chain[key] = r
             out[mode] = {"S": float(r.S) if ok else _NAN, "S_over_dU": float(r.S_over_dU) if ok else _NAN,
-                         "exists": ok, "status": str(getattr(r, "status", ""))}
+                         "exists": ok, "status": status}
         except Exception as exc:  # noqa: BLE001 - report, don't abort the whole analysis
             out[mode] = {"S": _NAN, "S_over_dU": _NAN, "exists": False,
                          "status": f"error: {type(exc).__name__}: {exc}"}
@@ -163,7 +180,14 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
     out: dict = {"archive": source, "sweep": sweep.name, "missing": missing, "groups": {}}
     dUs = {p.problem.delta_U for p in sweep.points}
     out["delta_U"] = float(next(iter(dUs))) if len(dUs) == 1 else _NAN
-    for gid, g in sweep.groups.items():
+    chains: dict = {}  # per (scan, potential, alpha): the WKB continuation along the scan
+
+    def order(item):  # the Poisson scan in increasing 1/I, so that continuation follows it
+        gid, g = item
+        ref = next((p.problem for p in sweep.points if p.group == gid), None)
+        return (g.scan != "poisson", 1.0 / ref.current if ref is not None and ref.current > 0 else 0.0)
+
+    for gid, g in sorted(sweep.groups.items(), key=order):
         gpts = [p for p in sweep.points if p.group == gid and p.id in runs]
         allpts = [p for p in sweep.points if p.group == gid]
         if not allpts:
@@ -187,12 +211,15 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
             if "_fit" in block:
                 fits[s] = block.pop("_fit")
             if theory:
-                block["theory"] = wkb_actions(sall[0].problem)
+                chain = (chains.setdefault((g.scan, repr(ref.potential), ref.alpha), {})
+                         if g.scan == "poisson" else None)
+                block["theory"] = wkb_actions(sall[0].problem, chain)
             res[key] = block
         res["gamma"] = _gammas(res, fits, g.theta_ref, ref)
         res["escapes"] = int(sum(res[k].get("escapes", 0) for k in SIGN_KEYS.values() if k in res))
         res["wall_s"] = float(sum(res[k].get("wall_s", 0.0) for k in SIGN_KEYS.values() if k in res))
         out["groups"][gid] = res
+    out["groups"] = {gid: out["groups"][gid] for gid in sweep.groups if gid in out["groups"]}
     return out
 
 

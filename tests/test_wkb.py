@@ -237,6 +237,25 @@ def test_full_S_minus_rises_with_inverse_current():
     assert np.all(np.diff(S) > 0)
 
 
+def test_analysis_theory_continues_along_the_poisson_scan_but_invents_no_connection():
+    # The analysis' chained theory (escape.analysis.wkb_actions): at 1/I = 100, s = -1, the
+    # single-point solve finds no all-cumulant connection and continuation from 1/I = 90 does
+    # (3.822, docs/wkb_table.md); at 120 continuation finds none either (none from 107.6 on).
+    from escape.analysis import wkb_actions
+
+    def prob(inv):
+        return Problem.from_groups(0.00042, 1.0, 1.0 / inv, sign=-1)
+
+    assert not wkb_actions(prob(100.0))["all"]["exists"]  # without the chain
+    chain: dict = {}
+    a90, a100, a120 = (wkb_actions(prob(v), chain) for v in (90.0, 100.0, 120.0))
+    assert a90["all"]["status"] != "continued" and a90["all"]["S_over_dU"] == pytest.approx(2.447, abs=2e-3)
+    assert a100["all"]["exists"] and a100["all"]["status"] == "continued"
+    assert a100["all"]["S_over_dU"] == pytest.approx(3.822, abs=2e-3)
+    assert not a120["all"]["exists"] and math.isnan(a120["all"]["S"])
+    assert not a100["3"]["exists"]  # the third cumulant ends at 40.28 (not continued)
+
+
 def test_action_scan_continuation_matches_cold_start():
     ps = [wkb.WKBParams.from_groups(0.00042, r, r * 0.05, sign=-1) for r in (0.2, 0.4, 0.6)]
     scan = wkb.action_scan(ps)
