@@ -1,9 +1,9 @@
-"""Rerun points of a sweep spec at another time step and compare T with a GPU run's summaries.
+"""Rerun points of a sweep spec at another time step (or scheme) and compare T with a run's summaries.
 
-    python benchmarks/dt_halving.py SPEC SUMMARIES.json ID[,ID...] [--dt 0.025] [--events 5000]
-        [--device cpu] [--out OUT.json]
+    python benchmarks/dt_halving.py SPEC SUMMARIES.json ID[,ID...] [--dt 0.025] [--scheme exact]
+        [--events 5000] [--device cpu] [--out OUT.json]
 
-Each point runs with its spec seed and ``dt`` replaced; the JSON (and the printed lines) give
+Each point runs with its spec seed and ``dt`` (and ``scheme``) replaced; the JSON (and the printed lines) give
 ``T`` and its standard error at both time steps. Used for docs/results.md item 5 (1/I = 120,
 s = -1: the steps in T(theta) do not come from the time grid).
 """
@@ -23,6 +23,7 @@ def main(argv=None) -> int:
     ap.add_argument("summaries", help="the spec's exported run summaries (analyze_summaries.py --export)")
     ap.add_argument("ids", help="comma-separated point ids")
     ap.add_argument("--dt", type=float, default=0.025)
+    ap.add_argument("--scheme", default=None, help="count or exact (default: the spec's)")
     ap.add_argument("--events", type=int, default=5000)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--out", default=None)
@@ -32,12 +33,13 @@ def main(argv=None) -> int:
 
     sweep = load_spec(a.spec)
     ref = json.load(open(a.summaries))["runs"]
-    out = {"spec": a.spec, "summaries": a.summaries, "dt": a.dt, "events": a.events, "points": {}}
+    out = {"spec": a.spec, "summaries": a.summaries, "dt": a.dt, "scheme": a.scheme, "events": a.events,
+           "points": {}}
     for pid in a.ids.split(","):
         p = sweep.point(pid)
         t0 = time.perf_counter()
-        r = simulate(replace(p.problem, dt=a.dt), events=a.events, device=a.device, seed=p.seed,
-                     progress=False)
+        prob = replace(p.problem, dt=a.dt, **({"scheme": a.scheme} if a.scheme else {}))
+        r = simulate(prob, events=a.events, device=a.device, seed=p.seed, progress=False)
         g = ref[pid]
         row = {"dU_over_theta": p.problem.delta_U / p.problem.theta, "T": r.mean_time, "T_err": r.stderr,
                "events": r.events, "T_ref": g["mean_time"], "T_ref_err": g["stderr"], "dt_ref": p.problem.dt,
