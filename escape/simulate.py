@@ -275,7 +275,8 @@ class EscapeSimulation:
     device : str
         Warp device name (``"cpu"``, ``"cuda:0"``); see ``resolve_device``.
     seed : int
-        Seed in ``[0, 2^32)`` of the Philox streams (key ``(particle, seed)``).
+        Seed in ``[0, 2^32)`` of the Philox streams (key ``(seed, 0)``, the particle id in the
+        counter).
     steps_per_launch : int
         Steps each particle advances per launch.
     chunks : int or None
@@ -457,7 +458,13 @@ def simulate(
     device : {"auto", "cpu", "cuda", "cuda:N"}
         ``"auto"``: CUDA if available, else CPU. ``"cuda"`` without a GPU: ``ValueError``.
     seed : int
-        Seed in ``[0, 2^32)``; the same seed (and particles) gives identical escape times.
+        Seed in ``[0, 2^32)``; the same seed (and particles) gives identical escape times. One
+        caveat on CUDA: when a launch overflows the event buffer (short ``T``, many escapes per
+        launch; ``info["buffer_overflows"]``), which particles wait for the next launch depends
+        on the order in which threads claim slots, so where the run stops can differ between
+        runs. Each particle's escape times are the same sequence either way (the parked ones
+        resume where they stopped), and the statistics are unaffected. On the CPU the order is
+        fixed.
     progress : bool
         Show a tqdm bar (escapes recorded of target, rate, ETA).
     steps_per_launch : int, optional

@@ -8,8 +8,10 @@ the step index and a small tag for the kind of draw into the counter (counter mo
 cuRAND's Philox does with its subsequences), so
 
 - every particle has its own stream (disjoint counters), independent of the others;
-- a run is reproducible bit for bit, whatever the launch shape, the number of steps per
-  launch or the way particles are split between launches;
+- a particle's trajectory is reproducible bit for bit, whatever the launch shape, the number
+  of steps per launch or the way particles are split between launches (a whole run too,
+  except where CUDA threads race for the last slots of a full event buffer:
+  ``escape.simulate.simulate``);
 - the period per stream is 2^128 draws (no cycle in reach of any simulation).
 
 Warp's built-in ``rand_init``/``randf`` are not used for the noise: they iterate a 32-bit
