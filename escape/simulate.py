@@ -567,6 +567,9 @@ def simulate(
         "launches": sim.launches,
         "chunks": len(sim.chunks),
         "buffer_overflows": sim.overflows,
+        # which escape kernel drew the noise: "lanes" (CPU, polynomial Box-Muller), "lanes-libm"
+        # or "scalar" (CUDA, and the CPU cases the lanes kernel does not cover)
+        "kernel": {0: "scalar", 1: "lanes", 2: "lanes-libm"}.get(sim.lanes, f"lanes-{sim.lanes}"),
         "min_time": min_time,
         "transient_time": transient_time(problem),
         "min_particle_time": float(counts_final.min() * problem.dt),

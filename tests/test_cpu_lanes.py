@@ -147,6 +147,11 @@ def test_driver_uses_lanes_exactly_where_they_apply(kw, lanes):
     prob = _problem("fig2", **kw) if "potential" not in kw else Problem.from_groups(
         0.05, 0.3, 0.015, potential=kw["potential"])
     assert EscapeSimulation(prob, particles=4, device="cpu").lanes == lanes
+    if not kw:  # the result records the kernel
+        from escape.simulate import simulate
+
+        r = simulate(prob, events=2, particles=16, device="cpu", progress=False, min_time=0)
+        assert r.info["kernel"] == "lanes"
     # a Poisson mean per step of 10 or more (rejection sampler): scalar kernel
     big = Problem.from_groups(0.0017 / 2.5, 0.3, 0.5)
     assert big.rate * big.dt >= 10
