@@ -191,6 +191,27 @@ def test_paper_specs_on_disk_match_generators_and_cost():
     assert estimate_cost(quick)["total"] < 600 * 1e7
 
 
+def test_transition_spec_on_disk_is_its_generator_and_matches_the_committed_runs():
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1]
+    mod_spec = importlib.util.spec_from_file_location("make_specs", root / "scripts" / "make_specs.py")
+    make_specs = importlib.util.module_from_spec(mod_spec)
+    mod_spec.loader.exec_module(make_specs)
+    disk = load_spec(root / "scripts" / "transition_s_minus.toml")
+    gen = spec_from_dict(make_specs.transition_spec())
+    assert [(p.id, p.problem, p.seed, p.events) for p in disk.points] == \
+        [(p.id, p.problem, p.seed, p.events) for p in gen.points]
+    # the exported runs of docs/results.md item 5 are runs of these points (problem and seed)
+    runs = json.load(open(root / "docs" / "data" / "transition_s_minus.json"))["runs"]
+    assert set(runs) == {p.id for p in disk.points}
+    for p in disk.points:
+        assert Problem.from_dict(runs[p.id]["problem"]) == p.problem and runs[p.id]["seed"] == p.seed
+        assert runs[p.id]["events"] >= p.events
+    dU_theta = sorted({round(p.problem.delta_U / p.problem.theta, 9) for p in disk.points})
+    assert dU_theta == pytest.approx([0.8, 0.9, 1.0, 1.1, 1.2, 1.3], rel=1e-6)
+
+
 def test_generators_are_deterministic():
     a = to_toml(paper_quick_spec(action=fake_action))
     b = to_toml(paper_quick_spec(action=fake_action))
