@@ -47,13 +47,13 @@ def load_sweep(archive_path):
     return parse_spec(text, source=f"{archive_path}:/parameters/sweep_spec")
 
 
-def wkb_actions(problem: Problem, chain: dict | None = None) -> dict:
+def wkb_actions(problem: Problem, chain=None) -> dict:
     """WKB actions of ``problem`` for both cumulant modes.
 
-    ``chain`` (a dict the caller keeps along a scan of nearby problems, e.g. the Poisson scan in
-    increasing ``1/I``): where the single-point all-cumulant solve finds no connection, continue
-    the orbit of the previous problem of the chain with that sign (``escape.wkb.action_scan``);
-    a failure ends the chain for that sign. Continuation finds the ``s = -1`` connection at
+    ``chain`` (an all-cumulant ``escape.wkb.ActionChain`` the caller keeps along a scan of
+    nearby problems, e.g. the Poisson scan in increasing ``1/I``): the all-cumulant action
+    comes from it, so that where the single-point solve finds no connection the last orbit of
+    the chain with that sign is continued. That finds the ``s = -1`` connection at
     ``1/I = 100`` (3.822) that the single-point solve misses, and none at 120. The
     third-cumulant mode is not continued: its connection's end, 40.28, is established by
     bisection (docs/wkb.md), and a failing continuation there costs ~130 s per problem.
@@ -74,16 +74,12 @@ def wkb_actions(problem: Problem, chain: dict | None = None) -> dict:
     params = wkb.WKBParams.from_problem(problem)
     for mode in ("all", "3"):
         try:
-            r = wkb.action(params, cumulants=mode)
-            status = str(getattr(r, "status", ""))
-            key = (mode, problem.sign)
-            if chain is not None and mode == "all" and not r.exists and key in chain:
-                c = wkb.action_scan([chain.pop(key).params, params], cumulants=mode)[-1]
-                if c.exists:
-                    r, status = c, "continued"
+            if chain is not None and mode == "all":
+                r, continued = chain.action(params)
+            else:
+                r, continued = wkb.action(params, cumulants=mode), False
+            status = "continued" if continued else str(getattr(r, "status", ""))
             ok = bool(r.exists)
-            if chain is not None and ok:
-                chain[key] = r
             out[mode] = {"S": float(r.S) if ok else _NAN, "S_over_dU": float(r.S_over_dU) if ok else _NAN,
                          "exists": ok, "status": status}
         except Exception as exc:  # noqa: BLE001 - report, don't abort the whole analysis
@@ -180,7 +176,7 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
     out: dict = {"archive": source, "sweep": sweep.name, "missing": missing, "groups": {}}
     dUs = {p.problem.delta_U for p in sweep.points}
     out["delta_U"] = float(next(iter(dUs))) if len(dUs) == 1 else _NAN
-    chains: dict = {}  # per (scan, potential, alpha): the WKB continuation along the scan
+    chains: dict = {}  # per (potential, alpha): the all-cumulant WKB chain along the Poisson scan
 
     def order(item):  # the Poisson scan in increasing 1/I, so that continuation follows it
         gid, g = item
@@ -211,8 +207,11 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
             if "_fit" in block:
                 fits[s] = block.pop("_fit")
             if theory:
-                chain = (chains.setdefault((g.scan, repr(ref.potential), ref.alpha), {})
-                         if g.scan == "poisson" else None)
+                chain = None
+                if g.scan == "poisson":
+                    from .wkb import ActionChain
+
+                    chain = chains.setdefault((repr(ref.potential), ref.alpha), ActionChain("all"))
                 block["theory"] = wkb_actions(sall[0].problem, chain)
             res[key] = block
         res["gamma"] = _gammas(res, fits, g.theta_ref, ref)

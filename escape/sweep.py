@@ -507,33 +507,24 @@ REF_EXPONENT_MAX = 12.0
 
 
 class ChainedAction:
-    """WKB action along a scan of nearby problems, continued from the last orbit found.
-
-    Called on problems in scan order (``poisson_scan``: increasing ``1/I``): the single-point
-    solve first (``escape.wkb.action``); where it finds no connection, continuation from the
-    last orbit of the same sign (``escape.wkb.action_scan``, with its step halving). At
-    ``s = -1`` the single-point solve fails from ``1/I = 100`` while continuation from
-    ``1/I = 90`` reaches ``S/dU = 3.82`` (docs/wkb_table.md). Returns None where both fail.
-    """
+    """The WKB action of problems along a scan, as ``constrained_scan``'s ``action``: an
+    ``escape.wkb.ActionChain`` (single-point solve, else continuation of the last orbit of the
+    same sign), called on problems in scan order (``poisson_scan``: increasing ``1/I``).
+    Returns None where neither finds a connection."""
 
     def __init__(self, cumulants="all"):
         self.cumulants = cumulants
-        self.last: dict = {}  # sign -> the last ActionResult that exists
+        self.chain = None
 
     def __call__(self, problem: Problem) -> float | None:
         try:
             from . import wkb
         except ImportError:
             return None
-        params = wkb.WKBParams.from_problem(problem)
-        res = wkb.action(params, cumulants=self.cumulants)
-        prev = self.last.get(problem.sign)
-        if not res.exists and prev is not None:
-            res = wkb.action_scan([prev.params, params], cumulants=self.cumulants)[-1]
-        if not res.exists:
-            return None
-        self.last[problem.sign] = res
-        return float(res.S)
+        if self.chain is None:
+            self.chain = wkb.ActionChain(self.cumulants)
+        res, _ = self.chain.action(wkb.WKBParams.from_problem(problem))
+        return float(res.S) if res.exists else None
 
 
 def estimate_T(problem: Problem, S: float | None = None) -> float:

@@ -50,6 +50,7 @@ __all__ = [
     "MESSAGES",
     "action",
     "action_scan",
+    "ActionChain",
     "gaussian_orbit",
     "perturbation_J",
 ]
@@ -850,6 +851,34 @@ def action_scan(params_list, *, cumulants="all", max_substeps: int = 4, **kwargs
         if r.exists:
             last = r
     return out
+
+
+class ActionChain:
+    """Actions along a scan of nearby parameters taken one at a time, in scan order.
+
+    Each point is solved alone first (:func:`action`); where that finds no connection, the
+    last orbit found with the same sign is continued to it (:func:`action_scan`, with its step
+    halving). At ``s = -1`` (pure Poisson) the single-point solve fails from ``1/I = 100``,
+    while continuation from ``1/I = 90`` reaches ``S/dU = 3.822`` (docs/wkb_table.md); at
+    120 both fail. Used by the sweep generator and the analysis along the Poisson scan.
+    """
+
+    def __init__(self, cumulants="all"):
+        self.cumulants = cumulants
+        self.last: dict = {}  # sign -> the last ActionResult that exists
+
+    def action(self, params: WKBParams) -> tuple[ActionResult, bool]:
+        """``(result, continued)``: the action at ``params``, and whether continuation found it."""
+        res = action(params, cumulants=self.cumulants)
+        continued = False
+        prev = self.last.get(params.sign)
+        if not res.exists and prev is not None:
+            c = action_scan([prev.params, params], cumulants=self.cumulants)[-1]
+            if c.exists:
+                res, continued = c, True
+        if res.exists:
+            self.last[params.sign] = res
+        return res, continued
 
 
 def _substeps(last: ActionResult, target: WKBParams, cumulants, depth: int, kwargs):

@@ -247,7 +247,7 @@ def test_analysis_theory_continues_along_the_poisson_scan_but_invents_no_connect
         return Problem.from_groups(0.00042, 1.0, 1.0 / inv, sign=-1)
 
     assert not wkb_actions(prob(100.0))["all"]["exists"]  # without the chain
-    chain: dict = {}
+    chain = wkb.ActionChain("all")
     a90, a100, a120 = (wkb_actions(prob(v), chain) for v in (90.0, 100.0, 120.0))
     assert a90["all"]["status"] != "continued" and a90["all"]["S_over_dU"] == pytest.approx(2.447, abs=2e-3)
     assert a100["all"]["exists"] and a100["all"]["status"] == "continued"
