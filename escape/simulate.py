@@ -13,9 +13,12 @@ Every particle (re)starts at ``(x_min, 0)``; its escape hazard settles only afte
 process with delayed-exponential intervals (mean ``mu = T``, lag ``t_lag << T``) the expected
 number of renewals in a run of length ``L`` is ``L/mu + (sigma^2 - mu^2)/(2 mu^2) ~ L/mu -
 t_lag/mu``, so ``T_hat = L / N`` is biased high by about ``t_lag / L``. The default
-``min_time`` is ``TRANSIENT_FACTOR * transient_time(problem)`` with ``TRANSIENT_FACTOR = 100``:
-a bias below ~1 %. ``transient_time`` is a deliberately generous estimate (for the paper's
-cubic it gives ~27 against the 20-25 measured; see its docstring).
+``min_time`` is ``TRANSIENT_FACTOR * transient_time(problem)`` with ``TRANSIENT_FACTOR = 1000``:
+a bias below 0.1 % (``t_lag / min_time`` with ``t_lag < transient_time``; the measured residual
+is in docs/results.md, "Systematics"). ``transient_time`` is a deliberately generous estimate
+(for the paper's cubic it gives ~27 against the 20-25 measured; see its docstring). Only points
+with few escapes per particle pay for the rule; where ``events * T / particles`` exceeds
+``min_time`` it costs nothing.
 
 CPU parallelism
 ---------------
@@ -51,10 +54,10 @@ __all__ = [
     "DEFAULT_PARTICLES",
 ]
 
-#: ``min_time = TRANSIENT_FACTOR * transient_time(problem)`` by default (bias ~ 1/FACTOR).
-TRANSIENT_FACTOR = 100.0
+#: ``min_time = TRANSIENT_FACTOR * transient_time(problem)`` by default (bias < 1/FACTOR).
+TRANSIENT_FACTOR = 1000.0
 #: Default number of particles per device type.
-DEFAULT_PARTICLES = {"cpu": 4096, "cuda": 1 << 20}
+DEFAULT_PARTICLES = {"cpu": 1024, "cuda": 1 << 20}
 #: Target particle-steps per launch (all chunks; CPU: ~0.2 s on 2 cores; CUDA: ~1 s on an
 #: H100). The default steps per launch depends only on this and the particle count, so a seed
 #: gives the same run on any machine of the same device type.
@@ -450,7 +453,7 @@ def simulate(
     events : int
         Escapes to record (>= 1).
     particles : int, optional
-        Parallel particles; default ``DEFAULT_PARTICLES`` of the device type (CPU 4096,
+        Parallel particles; default ``DEFAULT_PARTICLES`` of the device type (CPU 1024,
         CUDA 2^20).
     max_steps : int, optional
         Budget of particle-steps (all particles together); when spent first the result has
@@ -472,7 +475,7 @@ def simulate(
         particles`` on CUDA), clipped to [100, 10^5].
     min_time : float, optional
         Minimum simulated time per particle before stopping (start-up-transient rule);
-        default ``default_min_time(problem)`` (bias of ``T_hat`` below ~1 %). 0 disables it.
+        default ``default_min_time(problem)`` (bias of ``T_hat`` below 0.1 %). 0 disables it.
     chunks : int, optional
         Concurrent particle groups (CPU threads); default: available cores on CPU, 1 on CUDA.
 

@@ -540,13 +540,20 @@ def _min_time(problem: Problem) -> float:
     return default_min_time(problem)
 
 
+def _cpu_particles() -> int:
+    """The simulator's default particle count on the CPU."""
+    from .simulate import DEFAULT_PARTICLES
+
+    return DEFAULT_PARTICLES["cpu"]
+
+
 def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | None = None,
-                  default_particles: int = 4096) -> dict:
+                  default_particles: int | None = None) -> dict:
     """Estimated particle-steps per point: ``max(events * T_est, particles * min_time) / dt``.
 
     ``T_est = estimate_T(problem, S)``; ``min_time`` is the simulator's start-up-transient
     rule (every particle runs at least that long), ``particles`` the point's or
-    ``default_particles`` (the simulator's CPU default).
+    ``default_particles`` (default: the simulator's CPU default).
 
     Parameters
     ----------
@@ -571,6 +578,7 @@ def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | N
                 if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
                     cache[(gid, s)] = float(v)
     action = action or _wkb_S
+    default_particles = default_particles or _cpu_particles()
     out: dict = {"points": {}, "groups": {}, "total": 0.0}
     for p in sweep.points:
         key = (p.group, p.problem.sign) if p.group is not None else (p.id,)
@@ -869,7 +877,7 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
             d["particles"] = int(n)
         budget = max_steps
         if budget_factor is not None:
-            steps = max(events * t_est, (n or 4096) * _min_time(prob)) / prob.dt
+            steps = max(events * t_est, (n or _cpu_particles()) * _min_time(prob)) / prob.dt
             budget = int(math.ceil(budget_factor * steps))
         if budget is not None:
             d["max_steps"] = int(budget)

@@ -1,29 +1,39 @@
 #!/usr/bin/env python3
-"""Write the sweep specs: scripts/paper.toml (full), paper_quick.toml (CPU), transition_s_minus.toml.
+"""Write the sweep specs: scripts/paper.toml (full), paper_quick.toml (CPU), transition_s_minus.toml,
+precision.toml, precision_dt.toml and transition_s_minus_gpu.toml (GPU).
 
 The theta grids come from the WKB action of every group and sign (escape.wkb): the points sit
 at fixed values of the exponent S_s/theta, so log T covers the same range for every group.
 The header of each file gives the estimated cost (particle-steps, from a Kramers-like
 prefactor; see escape.sweep.estimate_cost).
 
-    python scripts/make_specs.py            # all three files
+    python scripts/make_specs.py            # all files
     python scripts/make_specs.py --quick    # only paper_quick.toml
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
+from escape.simulate import default_min_time
 from escape.sweep import (
+    LAM0,
     PAPER_DEFAULTS,
+    THETA0,
     build_spec,
     constrained_scan,
     estimate_cost,
+    estimate_T,
     paper_quick_spec,
     paper_spec,
+    poisson_scan,
+    ratio_scan,
     spec_from_dict,
     to_toml,
 )
@@ -64,23 +74,141 @@ def transition_spec() -> dict:
                                   "scaling ends")
 
 
+def _events_beyond(spec: dict, exponent_max: float, events: int) -> None:
+    """Points whose exponent ``S/theta`` (the grid's action) exceeds ``exponent_max`` get ``events``."""
+    for p in spec["points"]:
+        meta = spec["groups"][p["group"]]["meta"]
+        S = meta["S_grid_plus" if p["sign"] == "+" else "S_grid_minus"]
+        if S / p["theta"] > exponent_max + 1e-9:
+            p["events"] = events
+
+
+def precision_spec() -> dict:
+    """Issue 12, item 2: the Fig. 3 scan (``lam/theta = 20`` at ``theta_ref = 0.00042``,
+    ``I = 0.05 r``) at r = 0, 0.3, 0.6, 1 and the pure-Poisson scan at 1/I = 20, 60, both signs,
+    ``S/theta`` = 3 ... 13 (11 points), 20,000 escapes up to ``S/theta = 12`` and 5,000 beyond,
+    particles sized for a GPU, a step budget of 20 times the estimated cost per point."""
+    kw = {"particles": "gpu", "budget_factor": 20.0}
+    grid = tuple(float(e) for e in range(3, 14))
+    ratio = ratio_scan(events=20000, exponents=grid, ratios=(0.0, 0.3, 0.6, 1.0), **kw)
+    poisson = poisson_scan(events=20000, exponents=grid, inv_currents=(20.0, 60.0), **kw)
+    spec = build_spec("precision", 20261215, [ratio, poisson], defaults=PAPER_DEFAULTS,
+                      description="Extended windows S/theta = 3..13 for the finite-barrier fit (issue 12)")
+    _events_beyond(spec, 12.0, 5000)
+    return spec
+
+
+#: The time-step ladder and float64 control of issue 12, item 3: (dt, precision) per group.
+DT_LADDER = ((0.05, "float32"), (0.025, "float32"), (0.0125, "float32"), (0.05, "float64"))
+
+
+def precision_dt_spec() -> dict:
+    """Issue 12, item 3: ``T`` at ``S/theta = 4`` and 10 for r = 0 and r = 1 of the Fig. 3 scan
+    (``I = 0.05 r``, ``lam/theta = 20``), both signs, at ``dt`` = 0.05, 0.025, 0.0125 (float32)
+    and at 0.05 in float64, 50,000 escapes per point. Each (r, dt, precision) is a group of its
+    own, so every point has its own seed (point ids differ)."""
+    parts = []
+    for r in (0.0, 1.0):
+        for dt, prec in DT_LADDER:
+            gid = f"dt-r{r:.1f}-dt{dt:g}-{prec}"
+            current = r * THETA0 / LAM0
+            g, pts = constrained_scan(gid, "ratio", ratio=r, current=current if r > 0 else None,
+                                      exponents=(4.0, 10.0), events=50000, signs=(1, -1),
+                                      particles="gpu", budget_factor=20.0,
+                                      problem_kw={"dt": dt, "precision": prec},
+                                      meta={"lam_over_theta": LAM0 / THETA0, "dt": dt, "precision": prec},
+                                      description=f"r = {r:g}, dt = {dt:g}, {prec}")
+            parts.append(({gid: g}, pts))
+    return build_spec("precision_dt", 20261216, parts, defaults=PAPER_DEFAULTS,
+                      description="Time-step ladder and float32/float64 at S/theta = 4 and 10 (issue 12)")
+
+
+#: 1/I of the like-for-like s = -1 transition scan (issue 13, item 2), and rough actions S_-/dU
+#: for sizing particles only (the simulated local slopes of docs/results.md item 5).
+TRANSITION_INV = (90.0, 95.0, 100.0, 102.5, 105.0, 107.5, 110.0, 115.0, 120.0)
+_S_GUESS = ((90.0, 2.5), (100.0, 3.86), (105.0, 4.5), (110.0, 5.0), (115.0, 5.5), (120.0, 6.0))
+
+
+def _s_guess(inv: float) -> float:
+    xs, ys = zip(*_S_GUESS, strict=True)
+    return float(np.interp(inv, xs, ys))
+
+
+def transition_gpu_spec() -> dict:
+    """Issue 13, item 2: s = -1 pure Poisson at 1/I = 90 ... 120 on one common window
+    ``DeltaU/theta = 1.5, 1.625, ..., 2.25`` (7 points), 20,000 escapes per point. The grid is in
+    ``DeltaU/theta`` (the action argument is DeltaU); particles come from a rough ``T`` (the
+    action guesses above), a step budget of 30 times that estimate guards against a runaway."""
+    groups, points = {}, []
+    window = tuple(1.5 + 0.125 * k for k in range(7))
+    for inv in TRANSITION_INV:
+        gid = f"poisson-invI{inv:g}"
+        g, pts = constrained_scan(gid, "poisson", ratio=1.0, current=1.0 / inv, exponents=window,
+                                  events=20000, signs=(-1,), action=lambda p: p.delta_U,
+                                  meta={"inv_current": inv},
+                                  description=f"s = -1, 1/I = {inv:g}: T against dU/theta = 1.5..2.25")
+        spec_tmp = build_spec("tmp", 1, [({gid: g}, pts)], defaults=PAPER_DEFAULTS)
+        sweep = spec_from_dict(spec_tmp, source="generator")
+        for d, sp in zip(pts, sweep.points, strict=True):
+            prob = sp.problem
+            t_est = estimate_T(prob, _s_guess(inv) * prob.delta_U)
+            want = d["events"] * t_est / default_min_time(prob)
+            d["particles"] = int(2 ** min(20, max(16, round(math.log2(max(want, 1.0))))))
+            d["max_steps"] = int(math.ceil(30 * max(d["events"] * t_est, d["particles"]
+                                                    * default_min_time(prob)) / prob.dt))
+        groups[gid] = g
+        points += pts
+    return build_spec("transition_gpu", 20261217, [(groups, points)], defaults=PAPER_DEFAULTS,
+                      description="s = -1 pure Poisson at 1/I = 90..120 on one DeltaU/theta window")
+
+
+#: name -> (generator, header text, source named in the header)
+SPECS = {
+    "paper_quick": (paper_quick_spec,
+                    "Quick reproduction (the README's example) on a 2-core CPU.\n"
+                    "escape sweep scripts/paper_quick.toml --out quick.h5 --device cpu", None),
+    "paper": (paper_spec,
+              "Full reproduction of the paper's Figs. 2-6 (>= 20,000 escapes per point), for a GPU.\n"
+              "escape sweep scripts/paper.toml --out paper.h5 --device cuda", None),
+    "transition_s_minus": (transition_spec,
+                           "s = -1 pure-Poisson groups at 1/I = 105, 110, 115, between the paper scan's "
+                           "100 and 120\n(docs/results.md item 5; the cost estimate takes S = DeltaU, the "
+                           "true S is 5-7 DeltaU).\nescape sweep scripts/transition_s_minus.toml --out "
+                           "transition.h5 --device cpu && escape analyze transition.h5 --no-theory",
+                           "transition_spec in this script"),
+    "precision": (precision_spec,
+                  "Extended fit windows for the finite-barrier fit (issue 12, item 2), for a GPU.\n"
+                  "escape sweep scripts/precision.toml --out precision.h5 --device cuda",
+                  "precision_spec in this script"),
+    "precision_dt": (precision_dt_spec,
+                     "Time-step ladder and float32/float64 at S/theta = 4 and 10 (issue 12, item 3), for a "
+                     "GPU.\nescape sweep scripts/precision_dt.toml --out precision_dt.h5 --device cuda",
+                     "precision_dt_spec in this script"),
+    "transition_s_minus_gpu": (transition_gpu_spec,
+                               "s = -1 pure Poisson at 1/I = 90..120 on one window dU/theta = 1.5..2.25 "
+                               "(issue 13, item 2),\nfor a GPU (the cost estimate takes S = DeltaU; the "
+                               "particles come from rough actions, scripts/make_specs.py).\n"
+                               "escape sweep scripts/transition_s_minus_gpu.toml --out transition_gpu.h5 "
+                               "--device cuda", "transition_gpu_spec in this script"),
+}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="only scripts/paper_quick.toml")
+    ap.add_argument("--only", default=None,
+                    help=f"comma-separated spec names to write (default: all of {', '.join(SPECS)})")
     args = ap.parse_args(argv)
+    names = ["paper_quick"] if args.quick else (args.only.split(",") if args.only else list(SPECS))
+    unknown = [n for n in names if n not in SPECS]
+    if unknown:
+        print(f"make_specs: unknown spec name(s) {', '.join(unknown)}; known: {', '.join(SPECS)}",
+              file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
-    write("paper_quick.toml", paper_quick_spec(),
-          "Quick reproduction (the README's example): a few minutes on a 2-core CPU.\n"
-          "escape sweep scripts/paper_quick.toml --out quick.h5 --device cpu")
-    if not args.quick:
-        write("paper.toml", paper_spec(),
-              "Full reproduction of the paper's Figs. 2-6 (>= 20,000 escapes per point), for a GPU.\n"
-              "escape sweep scripts/paper.toml --out paper.h5 --device cuda")
-        write("transition_s_minus.toml", transition_spec(),
-              "s = -1 pure-Poisson groups at 1/I = 105, 110, 115, between the paper scan's 100 and 120\n"
-              "(docs/results.md item 5; the cost estimate takes S = DeltaU, the true S is 5-7 DeltaU).\n"
-              "escape sweep scripts/transition_s_minus.toml --out transition.h5 --device cpu && "
-              "escape analyze transition.h5 --no-theory", source="transition_spec in this script")
+    for name in names:
+        fn, about, source = SPECS[name]
+        write(f"{name}.toml", fn(), about, source=source)
     print(f"done in {time.perf_counter() - t0:.0f} s")
     return 0
 

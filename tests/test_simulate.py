@@ -28,6 +28,13 @@ def gaussian(barrier_kT: float, **kw) -> Problem:  # noqa: N803
     return Problem(potential=POT, alpha=0.5, D=2.0 * kT, **kw)
 
 
+def short_min_time(problem: Problem) -> float:
+    """100 lags per particle (a bias of ~0.8 %, the same for both runs of a comparison whose
+    statistical error is ~2 %): for invariance tests that compare runs, at a tenth of the cost
+    of the default rule (1000 lags)."""
+    return 100.0 * transient_time(problem)
+
+
 def agree(a, b, z=Z) -> bool:
     return abs(a.mean_time - b.mean_time) < z * math.hypot(a.stderr, b.stderr)
 
@@ -119,13 +126,13 @@ def test_kramers_rate_8kT(device):  # noqa: N802
 
 
 def test_mean_time_independent_of_particle_count(device):
-    """Same escape target with 10^2, 10^3, 10^4 particles (default min_time rule).
+    """Same escape target with 10^2, 10^2.5, 10^3 particles (default min_time rule).
 
-    dt = 0.02 (w0 dt = 0.03) halves the cost; the 10^4 run is dominated by min_time.
+    dt = 0.02 (w0 dt = 0.03) halves the cost; the 10^3 run is dominated by min_time.
     """
     p = gaussian(4.0, dt=0.02)
     runs = [simulate(p, events=2000, particles=n, device=device, seed=100 + i, progress=False)
-            for i, n in enumerate((100, 1000, 10_000))]
+            for i, n in enumerate((100, 316, 1000))]
     for r in runs:
         assert r.info["min_particle_time"] >= default_min_time(p) - p.dt
     for a in runs:
@@ -160,7 +167,8 @@ def test_mean_time_independent_of_particle_count_1e5(device):
 def test_mean_time_independent_of_x_exit(device):
     """x_exit = 2, 3 (default), 5: the run from past the barrier adds only a few time units."""
     runs = [simulate(gaussian(4.0, dt=0.01, x_exit=xe), events=2000, particles=500, device=device,
-                     seed=200 + i, progress=False) for i, xe in enumerate((2.0, 3.0, 5.0))]
+                     seed=200 + i, progress=False, min_time=short_min_time(gaussian(4.0)))
+            for i, xe in enumerate((2.0, 3.0, 5.0))]
     for a in runs:
         for b in runs:
             assert agree(a, b), [(r.problem.x_exit, r.mean_time, r.stderr) for r in runs]
@@ -170,10 +178,10 @@ def test_mean_time_independent_of_x_exit(device):
 def test_float32_agrees_with_float64(device, scheme):
     """Mixed Gaussian + shot noise, both precisions, independent seeds."""
     base = Problem.from_groups(POT.delta_U / 3.5, 0.6, 0.5, potential=POT, dt=0.01, scheme=scheme)
-    r32 = simulate(base.replace(precision="float32"), events=2000, particles=500, device=device, seed=1,
-                   progress=False)
-    r64 = simulate(base.replace(precision="float64"), events=2000, particles=500, device=device, seed=2,
-                   progress=False)
+    kw = {"events": 2000, "particles": 500, "device": device, "progress": False,
+          "min_time": short_min_time(base)}
+    r32 = simulate(base.replace(precision="float32"), seed=1, **kw)
+    r64 = simulate(base.replace(precision="float64"), seed=2, **kw)
     assert agree(r32, r64), (r32.mean_time, r32.stderr, r64.mean_time, r64.stderr)
 
 
@@ -186,7 +194,7 @@ def test_schemes_agree_and_sign_matters(device):
             p = Problem.from_groups(POT.delta_U / 3.5, 0.8, 0.4, potential=POT, dt=0.01, scheme=scheme,
                                     sign=sign)
             res[sign, scheme] = simulate(p, events=2000, particles=500, device=device, seed=300 + sign,
-                                         progress=False)
+                                         progress=False, min_time=short_min_time(p))
     for sign in (1, -1):
         assert agree(res[sign, "count"], res[sign, "exact"])
     for scheme in ("count", "exact"):
@@ -331,7 +339,8 @@ def test_bad_arguments():
 def test_transient_time_estimate():
     """Paper's cubic at alpha = 0.5: ~27 (an independent code measured 20-25)."""
     assert transient_time(Problem(D=0.001)) == pytest.approx(27.4, abs=0.5)
-    assert default_min_time(Problem(D=0.001)) == pytest.approx(100 * 27.4, rel=0.02)
+    # 1000 lags per particle: the renewal estimator's bias t_lag / min_time stays below 0.1 %
+    assert default_min_time(Problem(D=0.001)) == pytest.approx(1000 * 27.4, rel=0.02)
 
 
 def test_washboard_matches_cubic(device):

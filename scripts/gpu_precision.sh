@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# GPU runs of the precision and transition issues (12, 13): each phase writes under OUTDIR.
+#
+#   bash scripts/gpu_precision.sh OUTDIR PHASES [TIMEOUT_S]
+#
+# PHASES (comma-separated): precision (scripts/precision.toml), dt (scripts/precision_dt.toml),
+# transition (scripts/transition_s_minus_gpu.toml), transient (benchmarks/transient_bias.py),
+# tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
+# /root; rerunning resumes it) and is exported at once to OUTDIR/summaries_NAME.json.
+# Needs warp-lang importable (e.g. PYTHONPATH=/root/site from ../shared/tools/warp-wheel-parts).
+set -u
+out=${1:?usage: gpu_precision.sh OUTDIR PHASES [TIMEOUT_S]}
+phases=",${2:?usage: gpu_precision.sh OUTDIR PHASES [TIMEOUT_S]},"
+limit=${3:-420}
+adir=${ESCAPE_ARCHIVE_DIR:-/root}
+cd "$(dirname "$0")/.."
+mkdir -p "$out"
+python3 -c "import escape.kernels.rng" 2>/dev/null || ln -sfn ../kernels escape/kernels
+export PYTHONPATH="${PYTHONPATH:-}:$PWD" PYTHONUNBUFFERED=1
+has() { [[ "$phases" == *",$1,"* ]]; }
+nvidia-smi -L
+sweep() {  # NAME: scripts/NAME.toml -> $adir/NAME.h5 -> $out/summaries_NAME.json
+  local name=$1 resume=""
+  [ -f "$adir/$name.h5" ] && resume="--resume"
+  ( time timeout "$limit" python3 -c "import sys; from escape.cli import main; sys.exit(main())" \
+      sweep "scripts/$name.toml" --out "$adir/$name.h5" --device cuda --no-progress $resume ) \
+      >> "$out/sweep_$name.log" 2>&1
+  tail -4 "$out/sweep_$name.log"
+  [ -f "$adir/$name.h5" ] && python3 scripts/analyze_summaries.py --export "$adir/$name.h5" \
+      "$out/summaries_$name.json"
+}
+has precision && sweep precision
+has dt && sweep precision_dt
+has transition && sweep transition_s_minus_gpu
+if has transient; then
+  timeout "$limit" python3 benchmarks/transient_bias.py --device cuda --out "$out/transient_bias.json" \
+      > "$out/transient_bias.log" 2>&1
+  cat "$out/transient_bias.log"
+fi
+if has tests; then
+  timeout "$limit" python3 -m pytest -q -m cuda -p no:cacheprovider > "$out/cuda_tests.log" 2>&1
+  tail -3 "$out/cuda_tests.log"
+fi
