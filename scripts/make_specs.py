@@ -105,7 +105,7 @@ DT_LADDER = ((0.05, "float32"), (0.025, "float32"), (0.0125, "float32"), (0.05, 
 def precision_dt_spec() -> dict:
     """Issue 12, item 3: ``T`` at ``S/theta = 4`` and 10 for r = 0 and r = 1 of the Fig. 3 scan
     (``I = 0.05 r``, ``lam/theta = 20``), both signs, at ``dt`` = 0.05, 0.025, 0.0125 (float32)
-    and at 0.05 in float64, 50,000 escapes per point. Each (r, dt, precision) is a group of its
+    and at 0.05 in float64, 100,000 escapes per point (0.32 % each). Each (r, dt, precision) is a group of its
     own, so every point has its own seed (point ids differ)."""
     parts = []
     for r in (0.0, 1.0):
@@ -113,7 +113,7 @@ def precision_dt_spec() -> dict:
             gid = f"dt-r{r:.1f}-dt{dt:g}-{prec}"
             current = r * THETA0 / LAM0
             g, pts = constrained_scan(gid, "ratio", ratio=r, current=current if r > 0 else None,
-                                      exponents=(4.0, 10.0), events=50000, signs=(1, -1),
+                                      exponents=(4.0, 10.0), events=100000, signs=(1, -1),
                                       particles="gpu", budget_factor=20.0,
                                       problem_kw={"dt": dt, "precision": prec},
                                       meta={"lam_over_theta": LAM0 / THETA0, "dt": dt, "precision": prec},
