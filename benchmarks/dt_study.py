@@ -22,18 +22,14 @@ from __future__ import annotations
 import argparse
 import math
 import platform
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-from test_integrator import closed_forms, cumulants_with_errors  # noqa: E402
-
-from escape import Cubic, Problem  # noqa: E402
-from escape.simulate import simulate, stationary_moments  # noqa: E402
+from escape import Cubic, Problem
+from escape.campbell import closed_forms, cumulants_with_errors
+from escape.simulate import simulate, stationary_moments
 
 HEADER = """# dt study: weak error of the Heun step with shot noise
 

@@ -37,6 +37,20 @@ DEFAULT_DT = 0.05
 #: pulses per step the float32 kick sum loses the drift it must cancel.
 MAX_PULSES_PER_STEP = {"count": 1e6, "exact": 100.0}
 
+#: Largest velocity kick of one step each state precision represents safely. The kick enters the
+#: position as ``kick * dt`` and the cubic's force as ``b x^2``, so a float32 state overflows to
+#: inf, and then to NaN (``inf - inf``), once the kick nears ``sqrt(3.4e38) ~ 2e19``; a NaN
+#: particle never crosses ``x_exit`` and a run would never end. The bounds leave many orders of
+#: magnitude of margin (every accepted problem escapes within a step long before them).
+MAX_KICK = {"float32": 1e9, "float64": 1e70}
+
+
+def step_kick(alpha: float, D: float, lam: float, rate: float, dt: float) -> float:  # noqa: N803
+    """A generous bound of one step's velocity kick: 10 standard deviations of the Gaussian
+    increment, the pulses of a step up to 10 standard deviations of their count, and the drift."""
+    mu = rate * dt
+    return 10.0 * math.sqrt(alpha * D * dt) + lam * (2.0 * mu + 10.0 * math.sqrt(mu) + 1.0)
+
 
 def parse_sign(value) -> int:
     """Accept ``+1, -1, '+', '-', '+1', '-1', 'plus', 'minus'``; return +1 or -1."""
@@ -140,6 +154,13 @@ class Problem:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
+        kick = step_kick(self.alpha, self.D, self.lam, self.rate, self.dt)
+        if not kick <= MAX_KICK[self.precision]:
+            raise ValueError(f"noise too strong for a {self.precision} state: one step's kick reaches "
+                             f"~{kick:.3g} (theta = {self.theta:.3g}, dt = {self.dt:g}), beyond "
+                             f"{MAX_KICK[self.precision]:g}; the state would overflow. Such noise escapes "
+                             "within one step: use a theta of the barrier's scale"
+                             + (" (or precision float64)" if self.precision == "float32" else ""))
 
     # ----------------------------------------------------------------- constructors
     @classmethod

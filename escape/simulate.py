@@ -475,7 +475,9 @@ def simulate(
         particles`` on CUDA), clipped to [100, 10^5].
     min_time : float, optional
         Minimum simulated time per particle before stopping (start-up-transient rule);
-        default ``default_min_time(problem)`` (bias of ``T_hat`` below 0.1 %). 0 disables it.
+        default ``default_min_time(problem)`` (bias of ``T_hat`` below 0.1 %), relaxed to
+        ``TRANSIENT_FACTOR * T_hat / 2`` where ``T`` is that short (the bias is at most
+        ``T / (2 L)`` for runs of length ``L``; ``info["min_time_effective"]``). 0 disables it.
     chunks : int, optional
         Concurrent particle groups (CPU threads); default: available cores on CPU, 1 on CUDA.
 
@@ -503,6 +505,7 @@ def simulate(
     nchunks = _default_chunks(dev) if chunks is None else int(chunks)
     if steps_per_launch is None:
         steps_per_launch = _default_steps_per_launch(dev, int(particles))
+    cap_by_T = min_time is None  # the default rule may relax where T itself is short (below)
     if min_time is None:
         min_time = default_min_time(problem)
     min_time = float(min_time)
@@ -528,6 +531,14 @@ def simulate(
             counts = sim.step_counts()
             particle_steps = int(counts.sum())
             min_run = int(counts.min())
+            if cap_by_T and n_events >= events:
+                # The bias of T_hat is c / L with c = (mu^2 - sigma^2) / (2 mu) <= mu / 2 for any
+                # interval law, so where T is shorter than twice the lag, TRANSIENT_FACTOR * T/2
+                # per particle bounds it as well (and a run of tiny T does not record millions
+                # of escapes per particle to reach min_time).
+                t_hat = particle_steps * problem.dt / n_events
+                relaxed = int(math.ceil(TRANSIENT_FACTOR * 0.5 * t_hat / problem.dt))
+                min_steps_needed = min(min_steps_needed, max(relaxed, 1))
             if n_events >= events and min_run >= min_steps_needed:
                 status = "complete"
                 break
@@ -574,6 +585,7 @@ def simulate(
         # or "scalar" (CUDA, and the CPU cases the lanes kernel does not cover)
         "kernel": {0: "scalar", 1: "lanes", 2: "lanes-libm"}.get(sim.lanes, f"lanes-{sim.lanes}"),
         "min_time": min_time,
+        "min_time_effective": min_steps_needed * problem.dt,
         "transient_time": transient_time(problem),
         "min_particle_time": float(counts_final.min() * problem.dt),
         "max_particle_time": float(counts_final.max() * problem.dt),

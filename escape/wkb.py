@@ -65,6 +65,10 @@ MESSAGES = {
 }
 STATUS_OK, STATUS_NO_CONNECTION, STATUS_BVP_FAILED, STATUS_CHECKS, STATUS_SHOOT_FAILED = range(5)
 
+#: Shooting is attempted only for ``alpha >= SHOOT_MIN_DAMPING * omega_0`` (weaker damping: the
+#: orbits wind ~omega_0/alpha times and a scan costs minutes); solve_bvp is tried at any alpha.
+SHOOT_MIN_DAMPING = 0.07
+
 
 # ====================================================================== parameters
 @dataclass(frozen=True)
@@ -591,6 +595,14 @@ def _shoot(params: WKBParams, ham: Hamiltonian, *, eps: float = 1e-4, n_scan: in
         # A node at the well bottom (alpha >= 2 omega_0): the orbits of a circle of start
         # points all leave along the fast direction to double precision; use the BVP.
         info["shoot_note"] = "well bottom is a node (alpha >= 2 omega_0): shooting not applicable"
+        return False, info
+    w0 = params.potential.omega0
+    if params.alpha < SHOOT_MIN_DAMPING * w0:
+        # Weak damping: each orbit winds ~omega_0/alpha times round the well before it climbs
+        # out, and a scan of 48 such orbits at rtol 1e-8 takes minutes (alpha = 0.02: > 100 s on
+        # a 2-core CPU, memory growing with the dense output) and more below.
+        info["shoot_note"] = (f"weak damping alpha/omega_0 = {params.alpha / w0:.3g} < {SHOOT_MIN_DAMPING:g}: "
+                              "shooting not attempted (each orbit winds ~omega_0/alpha times)")
         return False, info
     rate = min(abs(smin.lam[2].real), abs(smax.lam[1].real))
     t_max = 60.0 / rate + 4.0 * math.log(1.0 / eps) / rate

@@ -3,7 +3,8 @@
 #
 #   bash scripts/gpu_precision.sh OUTDIR PHASES [TIMEOUT_S]
 #
-# PHASES (comma-separated): precision (scripts/precision.toml), dt (scripts/precision_dt.toml),
+# PHASES (comma-separated): precision (scripts/precision.toml; or its parts precision-ratio and
+# precision-poisson, each into its own archive), dt (scripts/precision_dt.toml),
 # transition (scripts/transition_s_minus_gpu.toml), transient (benchmarks/transient_bias.py),
 # tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
 # /root; rerunning resumes it) and is exported at once to OUTDIR/summaries_NAME.json.
@@ -19,17 +20,20 @@ python3 -c "import escape.kernels.rng" 2>/dev/null || ln -sfn ../kernels escape/
 export PYTHONPATH="${PYTHONPATH:-}:$PWD" PYTHONUNBUFFERED=1
 has() { [[ "$phases" == *",$1,"* ]]; }
 nvidia-smi -L
-sweep() {  # NAME: scripts/NAME.toml -> $adir/NAME.h5 -> $out/summaries_NAME.json
-  local name=$1 resume=""
-  [ -f "$adir/$name.h5" ] && resume="--resume"
+sweep() {  # NAME [TAG ONLY]: scripts/NAME.toml -> $adir/TAG.h5 -> $out/summaries_TAG.json
+  local name=$1 tag=${2:-$1} only="" resume=""
+  [ -n "${3:-}" ] && only="--only $3"
+  [ -f "$adir/$tag.h5" ] && resume="--resume"
   ( time timeout "$limit" python3 -c "import sys; from escape.cli import main; sys.exit(main())" \
-      sweep "scripts/$name.toml" --out "$adir/$name.h5" --device cuda --no-progress $resume ) \
-      >> "$out/sweep_$name.log" 2>&1
-  tail -4 "$out/sweep_$name.log"
-  [ -f "$adir/$name.h5" ] && python3 scripts/analyze_summaries.py --export "$adir/$name.h5" \
-      "$out/summaries_$name.json"
+      sweep "scripts/$name.toml" --out "$adir/$tag.h5" --device cuda --no-progress $only $resume ) \
+      >> "$out/sweep_$tag.log" 2>&1
+  tail -4 "$out/sweep_$tag.log"
+  [ -f "$adir/$tag.h5" ] && python3 scripts/analyze_summaries.py --export "$adir/$tag.h5" \
+      "$out/summaries_$tag.json"
 }
 has precision && sweep precision
+has precision-ratio && sweep precision precision_ratio 'ratio-*'
+has precision-poisson && sweep precision precision_poisson 'poisson-*'
 has dt && sweep precision_dt
 has transition && sweep transition_s_minus_gpu
 if has transient; then

@@ -86,15 +86,16 @@ def _events_beyond(spec: dict, exponent_max: float, events: int) -> None:
 def precision_spec() -> dict:
     """Issue 12, item 2: the Fig. 3 scan (``lam/theta = 20`` at ``theta_ref = 0.00042``,
     ``I = 0.05 r``) at r = 0, 0.3, 0.6, 1 and the pure-Poisson scan at 1/I = 20, 60, both signs,
-    ``S/theta`` = 3 ... 13 (11 points), 20,000 escapes up to ``S/theta = 12`` and 5,000 beyond,
-    particles sized for a GPU, a step budget of 20 times the estimated cost per point."""
+    ``S/theta`` = 3 ... 13 (11 points), 50,000 escapes up to ``S/theta = 12`` and 10,000 beyond
+    (the finite-barrier fit's error on exact synthetic data of this window: ~0.15 %), particles
+    sized for a GPU, a step budget of 20 times the estimated cost per point."""
     kw = {"particles": "gpu", "budget_factor": 20.0}
     grid = tuple(float(e) for e in range(3, 14))
-    ratio = ratio_scan(events=20000, exponents=grid, ratios=(0.0, 0.3, 0.6, 1.0), **kw)
-    poisson = poisson_scan(events=20000, exponents=grid, inv_currents=(20.0, 60.0), **kw)
+    ratio = ratio_scan(events=50000, exponents=grid, ratios=(0.0, 0.3, 0.6, 1.0), **kw)
+    poisson = poisson_scan(events=50000, exponents=grid, inv_currents=(20.0, 60.0), **kw)
     spec = build_spec("precision", 20261215, [ratio, poisson], defaults=PAPER_DEFAULTS,
                       description="Extended windows S/theta = 3..13 for the finite-barrier fit (issue 12)")
-    _events_beyond(spec, 12.0, 5000)
+    _events_beyond(spec, 12.0, 10000)
     return spec
 
 

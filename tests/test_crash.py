@@ -81,10 +81,9 @@ def sweep_cmd(spec, out, *extra):
 
 
 def _children(pid: int) -> list[int]:
-    try:
-        import psutil
-    except ImportError:
-        return []
+    # psutil is in the test extra: without it the orphan-worker check would pass vacuously
+    import psutil
+
     try:
         return [c.pid for c in psutil.Process(pid).children(recursive=True)]
     except psutil.NoSuchProcess:

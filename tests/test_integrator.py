@@ -31,59 +31,10 @@ import warp as wp
 from escape.kernels import escape_kernel as ek
 
 from escape import Cubic, Washboard
+from escape.campbell import closed_forms, cumulants_with_errors
 from escape.simulate import stationary_moments
 
 Z = 4.5
-
-
-# ----------------------------------------------------------------------------- helpers
-
-
-def closed_forms(w2: float, alpha: float, D: float, lam: float, rate: float, sign: int) -> dict:
-    """Exact stationary cumulants of the linear oscillator (see the module docstring)."""
-    a = alpha
-    theta = a * D + lam**2 * rate
-    return {
-        "mean_x": 0.0,
-        "var_x": theta / (2 * a * w2),
-        "k3_x": sign * lam**3 * rate * 2 / (3 * w2 * (w2 + 2 * a * a)),
-        "k4_x": 3 * lam**4 * rate / (4 * a * w2 * (3 * a * a + 4 * w2)),
-        "var_y": theta / (2 * a),
-        "k3_y": sign * lam**3 * rate * 2 * a / (3 * (w2 + 2 * a * a)),
-        "k4_y": 3 * lam**4 * rate * (a * a + w2) / (4 * a * (3 * a * a + 4 * w2)),
-        "cov_xy": 0.0,
-    }
-
-
-def _cumulants(m: np.ndarray) -> dict:
-    """Pooled cumulants from per-particle averages of power sums (columns as stationary_moments)."""
-    mx = m[:, 0:4].mean(axis=0)
-    my = m[:, 4:8].mean(axis=0)
-    mxy = m[:, 8].mean()
-
-    def k(mo):
-        m1, m2, m3, m4 = mo
-        k2 = m2 - m1**2
-        k3 = m3 - 3 * m1 * m2 + 2 * m1**3
-        k4 = m4 - 4 * m3 * m1 - 3 * m2**2 + 12 * m2 * m1**2 - 6 * m1**4
-        return m1, k2, k3, k4
-
-    x1, x2, x3, x4 = k(mx)
-    y1, y2, y3, y4 = k(my)
-    return {"mean_x": x1, "var_x": x2, "k3_x": x3, "k4_x": x4, "mean_y": y1, "var_y": y2,
-            "k3_y": y3, "k4_y": y4, "cov_xy": mxy - x1 * y1}
-
-
-def cumulants_with_errors(m: np.ndarray, groups: int = 64) -> tuple[dict, dict]:
-    """Cumulants and their jackknife standard errors over ``groups`` groups of particles."""
-    full = _cumulants(m)
-    g = np.arange(len(m)) % groups
-    loo = [_cumulants(m[g != i]) for i in range(groups)]
-    se = {}
-    for key in full:
-        v = np.array([d[key] for d in loo])
-        se[key] = math.sqrt((groups - 1) / groups * ((v - v.mean()) ** 2).sum())
-    return full, se
 
 
 # ----------------------------------------------------------------------------- closed forms
