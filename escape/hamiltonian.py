@@ -157,6 +157,88 @@ class NoiseTerm:
             return self._poly(p, 2)
         return self.g + self.current * self.ell * np.exp(-self.sign * self.ell * p)
 
+    def dK_range(self) -> tuple[float, float]:  # noqa: N802
+        """Open interval of values of ``K'`` on the convex branch of ``K`` through ``p = 0``.
+
+        All cumulants: ``K'' > 0`` everywhere; with ``g = 0`` the shot noise bounds ``K'`` on
+        one side (``s = -1``: ``K' > -I``; ``s = +1``: ``K' < I``), the bound of the noise
+        force ``-K'`` (``I`` towards the barrier at ``s = -1``: no pulses). Truncation after
+        ``p^N``: ``K''`` first vanishes at ``p*`` and the branch ends at ``K'(p*)`` (found
+        numerically for ``N > 3``).
+        """
+        s, cur, ell = self.sign, self.current, self.ell
+        if self.order is None:
+            if self.g > 0.0 or cur * ell == 0.0:
+                return (-math.inf, math.inf)
+            return (-cur, math.inf) if s < 0 else (-math.inf, cur)
+        if cur * ell == 0.0:
+            return (-math.inf, math.inf)
+        # K''(p) = q - s I l^2 p + O(p^2): scan outwards from 0 for the first zero of K''.
+        lo, hi = -math.inf, math.inf
+        for direction in (-1.0, 1.0):
+            ps = direction * np.geomspace(1e-6, 1e6, 2001) / ell
+            k2 = self.d2K(ps)
+            bad = np.nonzero(k2 <= 0.0)[0]
+            if bad.size:
+                from scipy.optimize import brentq
+
+                j = int(bad[0])
+                a = ps[j - 1] if j > 0 else 0.0
+                pstar = brentq(lambda p: float(self.d2K(np.array(p))), a, ps[j], xtol=1e-14 / ell)
+                v = float(self.dK(np.array(pstar)))
+                if direction < 0:
+                    lo = v
+                else:
+                    hi = v
+        return (lo, hi)
+
+    def dK_inverse(self, target, *, max_iter: int = 100):
+        """The momentum ``p`` on the convex branch through 0 with ``K'(p) = target``.
+
+        The inner Legendre problem of the geometric action: a noise force ``f`` needs
+        ``p_y = (K')^(-1)(-f)``, and ``L(f) = -p f - K(p)`` is its cost per unit time.
+
+        Parameters
+        ----------
+        target : array_like
+            Values of ``K'``, any shape.
+        max_iter : int
+            Newton iterations (all cumulants with ``g > 0``, truncations).
+
+        Returns
+        -------
+        ndarray, same shape as ``target``
+            ``p``; ``nan`` where ``target`` lies outside :meth:`dK_range` (no such force).
+
+        Notes
+        -----
+        Pure shot noise (``g = 0``, all cumulants): closed form
+        ``p = -(s/l) log(1 - s target/I)``. Otherwise Newton from ``p0 = target/q``: ``K'`` is
+        convex (``s = -1``) or concave (``s = +1``) on the branch and ``K'(p) >= q p``
+        (resp. ``<=``), so ``p0`` lies on the side from which Newton converges monotonically.
+        """
+        t = np.asarray(target, dtype=float)
+        lo, hi = self.dK_range()
+        ok = (t > lo) & (t < hi)
+        s, cur, ell = self.sign, self.current, self.ell
+        out = np.full(t.shape, np.nan)
+        if cur * ell == 0.0:
+            out[ok] = t[ok] / self.g
+            return out
+        if self.order is None and self.g == 0.0:
+            out[ok] = -(s / ell) * np.log1p(-s * t[ok] / cur)
+            return out
+        tt = t[ok]
+        p = tt / self.q
+        floor = 1e-14 / max(ell, 1.0)
+        for _ in range(max_iter):
+            step = (self.dK(p) - tt) / self.d2K(p)
+            p = p - step
+            if np.all(np.abs(step) <= 1e-13 * np.abs(p) + floor):
+                break
+        out[ok] = p
+        return out
+
 
 @dataclass(frozen=True)
 class Hamiltonian:
