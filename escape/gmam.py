@@ -222,9 +222,10 @@ def _start_on_circle(X, Y, x0: float, ys: float, r: float):
     """Cut the initial path where it leaves the circle of radius ``r`` (scaled metric) about
     ``(x0, 0)`` for the last time: the loops inside are replaced by the quadratic cap."""
     d = np.hypot(X - x0, Y / ys)
+    if d[0] >= r:  # a path that starts on a larger circle: join it to the well bottom
+        X, Y, d = (np.concatenate([[x0], X]), np.concatenate([[0.0], Y]),
+                   np.concatenate([[0.0], d]))
     inside = np.nonzero(d < r)[0]
-    if inside.size == 0:
-        raise ValueError("the initial path does not start at the well bottom")
     k = int(inside[-1])
     if k + 1 >= X.size:
         raise ValueError("the initial path does not leave the well bottom")
@@ -287,6 +288,7 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
     """
     pot = ham.potential
     ys = _metric_scale(ham)
+    start = (np.asarray(path0[0], dtype=float), np.asarray(path0[1], dtype=float))
     X0 = np.asarray(path0[0], dtype=float).copy()
     Y0 = np.asarray(path0[1], dtype=float).copy()
     X0[-1], Y0[-1] = pot.x_max, 0.0
@@ -319,10 +321,10 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
             Xc, Yc = X.copy(), Y.copy()
             Xc[:-1] += c * nrm[0]
             Yc[:-1] += c * ys * nrm[1]
-            if True:  # node 0 stays on its circle (the tangent step moves it off by O(c^2))
-                rx, ry = Xc[0] - pot.x_min, Yc[0] / ys
-                k = r0 / math.hypot(rx, ry)
-                Xc[0], Yc[0] = pot.x_min + k * rx, k * ry * ys
+            # Node 0 stays on its circle (the tangent step moves it off by O(c^2)).
+            rx, ry = Xc[0] - pot.x_min, Yc[0] / ys
+            k = r0 / math.hypot(rx, ry)
+            Xc[0], Yc[0] = pot.x_min + k * rx, k * ry * ys
             return Xc, Yc
 
         def fun(u, nrm=nrm, h=h, displaced=displaced):
@@ -350,9 +352,10 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
         shift = float(np.max(np.abs(res.x)))
         if abs(S_old - S) <= tol * S and shift <= math.sqrt(tol):
             return {"ok": True, "S": S, "X": X, "Y": Y, "path": GMAMPath(ham, X, Y, cap),
-                    "outer": outer, "why": "", "shift": shift, "reparam_skipped": n_kept, "r0": r0}
+                    "outer": outer, "why": "", "shift": shift, "reparam_skipped": n_kept, "r0": r0,
+                    "start": start}
         S_old = S
     else:
         why = f"not converged after {max_outer} reparametrisations (last change {abs(S_old - S):.1e})"
     return {"ok": False, "S": S, "X": X, "Y": Y, "path": GMAMPath(ham, X, Y, cap), "outer": outer,
-            "why": why, "r0": r0}
+            "why": why, "r0": r0, "start": start}

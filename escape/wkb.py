@@ -23,7 +23,11 @@ Two independent methods:
     at closest approach by ``a_fu |a_ss|^(lambda_fu/|lambda_ss|)``, an invariant of the
     linearised flow there (``a_ss``, ``a_fu``: slow-stable and fast-unstable coordinates).
 
-Both add the quadratic tails ``+-(1/2) p . (q - q_fixed)`` beyond their end points, so the
+A third, ``"gmam"`` (:mod:`escape.gmam`), minimises the geometric action over paths in the
+``(x, y)`` plane (no shooting, no BVP, no continuation); its discretisation error is second
+order in the number of nodes and is Richardson-extrapolated.
+
+The first two add the quadratic tails ``+-(1/2) p . (q - q_fixed)`` beyond their end points, so the
 error of ``S`` is third order in the end distances.
 
 Sign conventions and the paper's misprints are listed in :mod:`escape.hamiltonian` and
@@ -40,6 +44,7 @@ import numpy as np
 from scipy.integrate import solve_bvp, solve_ivp
 from scipy.optimize import brentq
 
+from . import gmam as _gmam
 from .hamiltonian import Hamiltonian, NoiseTerm, parse_cumulants
 from .potential import Cubic, Potential
 from .problem import parse_sign
@@ -52,6 +57,7 @@ __all__ = [
     "action_scan",
     "ActionChain",
     "gaussian_orbit",
+    "gmam_action",
     "perturbation_J",
 ]
 
@@ -62,8 +68,10 @@ MESSAGES = {
     2: "solver failed: solve_bvp did not converge and shooting did not confirm a connection",
     3: "solver failed: the orbit found does not pass the checks (H, end points)",
     4: "solver failed: shooting bracketed a connection but could not refine it",
+    5: "solver failed: the geometric minimum action method did not converge to a feasible path",
 }
-STATUS_OK, STATUS_NO_CONNECTION, STATUS_BVP_FAILED, STATUS_CHECKS, STATUS_SHOOT_FAILED = range(5)
+(STATUS_OK, STATUS_NO_CONNECTION, STATUS_BVP_FAILED, STATUS_CHECKS, STATUS_SHOOT_FAILED,
+ STATUS_GMAM_FAILED) = range(6)
 
 
 # ====================================================================== parameters
@@ -197,7 +205,7 @@ class ActionResult:
     t, x, y, px, py : ndarray, shape (m,)
         The orbit (empty if none); ``t`` in the model's time units.
     method : str
-        ``"bvp"`` or ``"shoot"``.
+        ``"bvp"``, ``"shoot"`` or ``"gmam"``.
     cumulants : str
         ``"all"`` or the truncation order.
     params : WKBParams
@@ -699,7 +707,8 @@ def _homotopy_params(params: WKBParams, t: float) -> WKBParams:
 
 
 def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "auto",
-           delta: float = 1e-4, tol: float = 1e-8, max_nodes: int = 20000) -> ActionResult:
+           delta: float = 1e-4, tol: float = 1e-8, max_nodes: int = 20000,
+           gmam_nodes: int = 200) -> ActionResult:
     """WKB action of the escape for the given groups.
 
     Parameters
@@ -710,8 +719,8 @@ def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "aut
     guess : ActionResult or (t, z) or None
         A nearby orbit (continuation): ``t`` shape (m,), ``z`` shape (4, m). Default: the
         Gaussian escape path.
-    method : {"auto", "bvp", "shoot"}
-        ``"bvp"``: solve_bvp, with continuation from the Gaussian limit if the first attempt
+    method : {"auto", "bvp", "shoot", "gmam"}
+        ``"gmam"``: geometric minimum action method (:func:`gmam_action`). ``"bvp"``: solve_bvp, with continuation from the Gaussian limit if the first attempt
         fails. ``"shoot"``: shooting only (needs a focus at the well bottom,
         ``alpha < 2 omega_0``). ``"auto"``: solve_bvp from the guess; if that fails, shooting
         decides whether a connection exists (and its orbit seeds a final solve_bvp); if
@@ -722,17 +731,21 @@ def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "aut
     tol : float
         ``solve_bvp`` tolerance (relative residual of the collocation).
     max_nodes : int
+    gmam_nodes : int
+        ``"gmam"`` only: number of path segments ``N`` (even, >= 20).
 
     Returns
     -------
     ActionResult
         Never raises for a missing connection: ``exists=False``, ``S = nan`` and ``status``.
     """
+    if method == "gmam":
+        return gmam_action(params, cumulants=cumulants, guess=guess, n_nodes=gmam_nodes)
     ham = params.hamiltonian(cumulants)
     n = parse_cumulants(cumulants)
     label = "all" if n is None else str(n)
     if method not in ("auto", "bvp", "shoot"):
-        raise ValueError(f"method must be 'auto', 'bvp' or 'shoot', got {method!r}")
+        raise ValueError(f"method must be 'auto', 'bvp', 'shoot' or 'gmam', got {method!r}")
     kw = {"delta": delta, "tol": tol, "max_nodes": max_nodes}
 
     def bvp_from(orbit):
@@ -770,6 +783,96 @@ def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "aut
         return _failure(params, label, STATUS_BVP_FAILED, "bvp", info)
     return _failure(params, label, STATUS_SHOOT_FAILED, "shoot", info,
                     info.get("shoot_note", ""))
+
+
+#: ``max |H| / Hamiltonian.scale()`` allowed on a GMAM path (its ``H`` is a discretisation
+#: residual, O(1/N^2): measured 2e-5 at N = 200 at the Fig. 2 point).
+GMAM_H_TOL = 1e-2
+
+
+def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int = 200,
+                tol: float = 1e-11) -> ActionResult:
+    """The action by the geometric minimum action method (:mod:`escape.gmam`).
+
+    Minimises the discretised geometric action with ``N/2`` and then ``N`` segments (the
+    coarse path seeds the fine one) and Richardson-extrapolates the second-order error:
+    ``S = S_N + (S_N - S_{N/2})/3``.
+
+    Parameters
+    ----------
+    params : WKBParams
+    cumulants : {"all", "3"} or int
+    guess : ActionResult or (t, z) or (X, Y) or None
+        Initial path: an orbit (``z`` shape (4, m), its ``x, y`` rows are used), a path ``(X,
+        Y)`` of shape (m,) each, or ``None``: the Gaussian escape path, or where that is
+        infeasible (pure shot noise, ``s = -1``: force ``2 alpha y > I``) the slow arc
+        :func:`escape.gmam.initial_arc` (feasible while ``I > max U'``).
+    n_nodes : int
+        ``N`` (even, >= 20).
+    tol : float
+        Relative change of ``S`` at which the minimisation stops.
+
+    Returns
+    -------
+    ActionResult
+        ``method="gmam"``; ``t, x, y, px, py`` at the interior nodes of the ``N`` path
+        (``p_y`` from the inner Legendre problem, ``p_x`` from Hamilton's ``p_y'`` equation),
+        ``H_max`` on them; ``info``: ``S_N``, ``S_N2`` (un-extrapolated), ``err_N`` (the
+        estimated error of ``S_N``, ``|S_N - S_{N/2}|/3``), ``T`` (duration of the path),
+        ``dt_max_interior`` (longest segment time away from the ends: a path that lingers at
+        another fixed point is a chain of connections), ``outer``.
+    """
+    n = parse_cumulants(cumulants)
+    label = "all" if n is None else str(n)
+    if isinstance(n_nodes, bool) or int(n_nodes) != n_nodes or n_nodes < 20 or n_nodes % 2:
+        raise ValueError(f"gmam_nodes must be an even integer >= 20, got {n_nodes!r}")
+    ham = params.hamiltonian(cumulants)
+    if guess is None:
+        path = gaussian_orbit(params.potential, params.alpha, q=params.q)[1][:2]
+    elif isinstance(guess, ActionResult):
+        if not guess.exists:
+            return _failure(params, label, STATUS_GMAM_FAILED, "gmam", detail="guess has no orbit")
+        path = (guess.x, guess.y)
+    else:
+        a, b = (np.asarray(v, float) for v in guess)
+        path = (b[0], b[1]) if b.ndim == 2 else (a, b)
+    coarse = _gmam.gmam_path(ham, path, n_nodes=n_nodes // 2, tol=tol)
+    info = {"n_nodes": int(n_nodes), "outer_coarse": coarse["outer"], "start": "guess"}
+    if guess is None:
+        info["start"] = "gaussian"
+        # The Gaussian path needs the noise force 2 alpha y, beyond the bound of pure shot
+        # noise (s = -1: f < I) at strong asymmetry: then start from slow arcs (f ~ U'(x)).
+        for height in (0.05, 0.01):
+            if coarse["ok"]:
+                break
+            coarse = _gmam.gmam_path(ham, _gmam.initial_arc(ham, height=height),
+                                     n_nodes=n_nodes // 2, tol=tol)
+            info["start"] = f"arc {height}"
+    if not coarse["ok"]:
+        return _failure(params, label, STATUS_GMAM_FAILED, "gmam", info, f"N = {n_nodes // 2}: {coarse['why']}")
+    fine = _gmam.gmam_path(ham, (coarse["X"], coarse["Y"]), n_nodes=n_nodes, tol=tol)
+    if not fine["ok"] and "infeasible" in fine["why"]:
+        # Interpolating a path that runs along the force bound (no pulses) can cross it.
+        fine = _gmam.gmam_path(ham, coarse["start"], n_nodes=n_nodes, tol=tol)
+        info["fine_from_start"] = True
+    info["outer"] = fine["outer"]
+    if not fine["ok"]:
+        return _failure(params, label, STATUS_GMAM_FAILED, "gmam", info, f"N = {n_nodes}: {fine['why']}")
+    S_N, S_N2 = float(fine["S"]), float(coarse["S"])
+    S = S_N + (S_N - S_N2) / (2**_gmam.ORDER - 1)
+    t, z = fine["path"].orbit()
+    dt = fine["path"].segments()[0]
+    k = max(2, n_nodes // 10)
+    info.update(S_N=S_N, S_N2=S_N2, err_N=abs(S_N - S_N2) / (2**_gmam.ORDER - 1), T=float(np.sum(dt)),
+                dt_max_interior=float(np.max(dt[k:-k])), r0=fine["r0"])
+    Hmax = float(np.max(np.abs(ham.H(z))))
+    if not (S > 0 and math.isfinite(S)):
+        return _failure(params, label, STATUS_CHECKS, "gmam", info, f"S = {S!r} is not a positive barrier")
+    if Hmax > GMAM_H_TOL * ham.scale():
+        return _failure(params, label, STATUS_CHECKS, "gmam", info,
+                        f"max|H| = {Hmax:.2e} on the path, more than {GMAM_H_TOL} of the scale")
+    return ActionResult(S, S / params.delta_U, True, STATUS_OK, MESSAGES[STATUS_OK], Hmax, t, z[0],
+                        z[1], z[2], z[3], "gmam", label, params, info)
 
 
 def _as_orbit(guess):

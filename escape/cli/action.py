@@ -12,6 +12,11 @@ def register(sub) -> None:
     add_problem_args(a, integrator=False)
     a.add_argument("--cumulants", choices=("all", "3"), default="all",
                    help="all cumulants of the shot noise, or the third-cumulant truncation")
+    a.add_argument("--method", choices=("auto", "bvp", "shoot", "gmam"), default="auto",
+                   help="solver: auto (solve_bvp, shooting decides if it fails), bvp, shoot, or "
+                        "gmam (geometric minimum action method)")
+    a.add_argument("--nodes", type=int, default=200,
+                   help="gmam: path segments N, even >= 20 (default %(default)s)")
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=run)
 
@@ -20,7 +25,10 @@ def run(args: argparse.Namespace) -> int:
     problem = problem_from_args(args, integrator=False)
     from .. import wkb
 
-    res = wkb.action(wkb.WKBParams.from_problem(problem), cumulants=args.cumulants)
+    if args.nodes < 20 or args.nodes % 2:
+        raise ValueError(f"--nodes must be an even integer >= 20, got {args.nodes}")
+    res = wkb.action(wkb.WKBParams.from_problem(problem), cumulants=args.cumulants,
+                     method=args.method, gmam_nodes=args.nodes)
     if args.json:
         print_json(res.to_dict())
     elif res.exists:
