@@ -1,0 +1,125 @@
+"""GMAM (geometric minimum action method): an action independent of shooting and solve_bvp.
+
+Tolerances: with N = 200 segments the Richardson-extrapolated action is within 2e-7 of
+S = 2 alpha DeltaU (Gaussian) and within 1e-6 of solve_bvp at the Fig. 2/3 point (measured
+1.6e-7 and 2e-8 .. 1e-7); the un-extrapolated S_N has a relative error ~2e-5 (order 2 in
+1/N). The tests ask for 2e-6 (Gaussian), 1e-5 (agreement with solve_bvp and the table), a
+margin of ~10 over the measured error and 10x tighter than the issue's 1e-4.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from escape import gmam, wkb
+from escape.cli import main
+from escape.hamiltonian import NoiseTerm
+
+FIG3 = {"theta": 0.00042, "ratio": 0.3, "current": 0.015}  # Fig. 3 at r = 0.3 (lam/theta = 20)
+TABLE = {1: 0.970951, -1: 1.028234}  # docs/wkb_table.md (a), r = 0.30, all cumulants
+
+
+def fig3(sign):
+    return wkb.WKBParams.from_groups(FIG3["theta"], FIG3["ratio"], FIG3["current"], sign=sign)
+
+
+@pytest.mark.parametrize("noise", [NoiseTerm(0.0, 50.0, 0.02, -1), NoiseTerm(0.0, 50.0, 0.02, 1),
+                                   NoiseTerm(0.3, 20.0, 0.035, -1), NoiseTerm(0.3, 20.0, 0.035, 1, 3),
+                                   NoiseTerm(0.3, 20.0, 0.035, -1, 3)])
+def test_dK_inverse_solves_the_inner_problem(noise):  # noqa: N802
+    lo, hi = noise.dK_range()
+    t = np.linspace(max(lo, -0.5) * 0.999, min(hi, 0.5) * 0.999, 41)
+    p = noise.dK_inverse(t)
+    # Newton / closed form to rounding: |K'(p) - t| ~ 1e-16 against |t| ~ 1e-2.
+    np.testing.assert_allclose(noise.dK(p), t, rtol=1e-10, atol=1e-15)
+    assert np.all(noise.d2K(p) > 0)  # on the convex branch through p = 0
+    if np.isfinite(lo):
+        assert np.isnan(noise.dK_inverse(np.array([lo - 1e-3]))).all()  # no such force
+    if np.isfinite(hi):
+        assert np.isnan(noise.dK_inverse(np.array([hi + 1e-3]))).all()
+
+
+def test_gaussian_exact_and_second_order():
+    p = wkb.WKBParams()
+    ham = p.hamiltonian()
+    path = wkb.gaussian_orbit(p.potential, p.alpha)[1][:2]
+    S = [gmam.gmam_path(ham, path, n_nodes=n)["S"] / p.delta_U for n in (50, 100, 200)]
+    # Second order: S_N - S_2N shrinks by 4 (measured 3.74, 3.96).
+    ratio = (S[0] - S[1]) / (S[1] - S[2])
+    assert 3.5 < ratio < 4.5
+    assert S[2] - 1.0 == pytest.approx(1.38e-5, rel=0.1)  # the error of S_200 itself
+    r = wkb.action(p, method="gmam")
+    assert r.exists and r.method == "gmam" and r.status == 0
+    assert r.S == pytest.approx(2 * p.alpha * p.delta_U, rel=2e-6)
+
+
+@pytest.mark.parametrize("sign", [1, -1])
+def test_fig3_point_matches_bvp_and_table(sign):
+    p = fig3(sign)
+    g = wkb.action(p, method="gmam")
+    b = wkb.action(p, method="bvp")
+    assert g.exists and b.exists
+    assert g.S == pytest.approx(b.S, rel=1e-5)
+    assert g.S_over_dU == pytest.approx(TABLE[sign], abs=1e-5)  # table rounded to 5e-7
+    # H = 0 along the GMAM path's (q, p): p_y from the inner problem, p_x from Hamilton's
+    # p_y' equation, so H is a discretisation residual (measured 2.3e-5 of the scale at N=200).
+    ham = p.hamiltonian()
+    assert g.H_max < 1e-4 * ham.scale()
+    # ... and the GMAM path is the BVP orbit: compare p_y at the same (x, y) points (nearest
+    # orbit point); the momenta agree to the path's O(1/N^2) error.
+    zb = b.z
+    d = np.hypot(zb[0][:, None] - g.x[None, :], (zb[1][:, None] - g.y[None, :]) / 0.37)
+    k = np.argmin(d, axis=0)
+    far = np.hypot(g.x - p.potential.x_min, g.y / 0.37) > 0.05 * (p.potential.x_max - p.potential.x_min)
+    assert np.max(d[k, np.arange(g.x.size)][far]) < 2e-3 * (p.potential.x_max - p.potential.x_min)
+    assert np.max(np.abs(zb[3][k] - g.py)[far]) < 0.02 * np.max(np.abs(zb[3]))
+
+
+def test_third_cumulant_truncation():
+    p = fig3(-1)
+    g = wkb.action(p, method="gmam", cumulants="3")
+    b = wkb.action(p, method="bvp", cumulants="3")
+    assert g.cumulants == "3" and b.exists
+    assert g.S == pytest.approx(b.S, rel=1e-5)
+    assert g.S_over_dU == pytest.approx(1.030664, abs=1e-5)  # docs/wkb_table.md (a), r = 0.3
+
+
+def test_gmam_start_from_a_given_path_and_bad_nodes():
+    p = fig3(1)
+    b = wkb.action(p, method="bvp")
+    g = wkb.action(p, method="gmam", guess=b)
+    assert g.info["start"] == "guess"
+    assert g.S == pytest.approx(b.S, rel=1e-5)
+    with pytest.raises(ValueError):
+        wkb.action(p, method="gmam", gmam_nodes=31)
+
+
+def test_cli_action_gmam_json(capsys):
+    args = ["action", "--theta", "0.00042", "--ratio", "0.3", "--current", "0.015", "--sign", "+"]
+    assert main(args + ["--json"]) == 0
+    ref = json.loads(capsys.readouterr().out)
+    assert main(args + ["--json", "--method", "gmam"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == set(ref) and out["method"] == "gmam"
+    assert out["S_over_dU"] == pytest.approx(ref["S_over_dU"], rel=1e-5)
+    assert main(args + ["--method", "gmam", "--nodes", "7"]) == 2
+    assert "nodes" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("row", [
+    ("fig3", 0.6, 1, 0.945305), ("fig3", 0.6, -1, 1.060180), ("fig3", 1.0, 1, 0.915219),
+    ("fig3", 1.0, -1, 1.110501), ("fig5", 10, 1, 0.955063), ("fig5", 10, -1, 1.051250),
+    ("fig5", 50, 1, 0.818158), ("fig5", 50, -1, 1.367409), ("fig5", 85, -1, 2.158291),
+])
+def test_table_points(row):
+    """More rows of docs/wkb_table.md (6 decimals) to 1e-5 absolute in S/DeltaU."""
+    scan, v, sign, ref = row
+    if scan == "fig3":
+        p = wkb.WKBParams.from_groups(0.00042, v, v * 0.00042 / 0.0084, sign=sign)
+    else:
+        p = wkb.WKBParams.pure_poisson(1.0 / v, sign=sign)
+    g = wkb.action(p, method="gmam")
+    assert g.exists, g.message
+    assert g.S_over_dU == pytest.approx(ref, abs=1e-5 * max(1.0, ref))
