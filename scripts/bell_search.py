@@ -1,0 +1,62 @@
+"""Does S_-(1/I) have a maximum (the paper's bell shape) for other parameters? A coarse search.
+
+    python scripts/bell_search.py [--out docs/data/bell_search.json]
+
+S_- (all cumulants, s = -1) along 1/I on a coarse grid by continuation (wkb.ActionChain:
+single-point solve, else continuation from the last orbit found), for pure Poisson noise at
+alpha = 0.1, 0.2, 1.0, the washboard potential at alpha = 0.5, and a Gaussian share
+(shot share r = 0.5, 0.8 at lam/theta = r/I: the Fig. 5 scan with D > 0). Reports for each set
+the values, whether the sequence has an interior maximum, and where the chain ends.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from escape import wkb
+from escape.potential import Washboard
+
+GRID = [1, 5, 10, 20, 30, 40, 50, 60, 70, 80, 85, 90, 95, 100, 105, 110, 115, 120, 130, 140, 150]
+
+
+def sets():
+    yield "poisson alpha=0.1", lambda inv: wkb.WKBParams.pure_poisson(1 / inv, sign=-1, alpha=0.1)
+    yield "poisson alpha=0.2", lambda inv: wkb.WKBParams.pure_poisson(1 / inv, sign=-1, alpha=0.2)
+    yield "poisson alpha=1.0", lambda inv: wkb.WKBParams.pure_poisson(1 / inv, sign=-1, alpha=1.0)
+    yield "poisson washboard alpha=0.5", lambda inv: wkb.WKBParams.pure_poisson(
+        1 / inv, sign=-1, potential=Washboard())
+    for r in (0.5, 0.8):
+        yield f"ratio={r} alpha=0.5", lambda inv, r=r: wkb.WKBParams.from_groups(
+            1.0, r, r / inv, sign=-1)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="docs/data/bell_search.json")
+    args = ap.parse_args(argv)
+    out = {"command": "python scripts/bell_search.py", "grid_inv_I": GRID, "sets": {}}
+    t0 = time.time()
+    for name, make in sets():
+        chain = wkb.ActionChain("all")
+        vals = []
+        for inv in GRID:
+            res, cont = chain.action(make(inv))
+            vals.append(res.S_over_dU if res.exists else None)
+        found = [(g, v) for g, v in zip(GRID, vals, strict=True) if v is not None]
+        peak = max(found, key=lambda gv: gv[1]) if found else None
+        interior = bool(peak and peak[0] != found[-1][0])
+        out["sets"][name] = {"S_minus_over_dU": vals, "max": peak, "interior_maximum": interior,
+                             "last_found": found[-1][0] if found else None}
+        print(name, "interior max" if interior else "monotone", peak, "last", found[-1][0] if found else None,
+              [None if v is None else round(v, 4) for v in vals], file=sys.stderr, flush=True)
+    out["wall_s"] = time.time() - t0
+    with open(args.out, "w") as fh:
+        json.dump(out, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
