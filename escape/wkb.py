@@ -720,7 +720,8 @@ def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "aut
         A nearby orbit (continuation): ``t`` shape (m,), ``z`` shape (4, m). Default: the
         Gaussian escape path.
     method : {"auto", "bvp", "shoot", "gmam"}
-        ``"gmam"``: geometric minimum action method (:func:`gmam_action`). ``"bvp"``: solve_bvp, with continuation from the Gaussian limit if the first attempt
+        ``"gmam"``: geometric minimum action method (:func:`gmam_action`).
+        ``"bvp"``: solve_bvp, with continuation from the Gaussian limit if the first attempt
         fails. ``"shoot"``: shooting only (needs a focus at the well bottom,
         ``alpha < 2 omega_0``). ``"auto"``: solve_bvp from the guess; if that fails, shooting
         decides whether a connection exists (and its orbit seeds a final solve_bvp); if
@@ -849,7 +850,8 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
                                      n_nodes=n_nodes // 2, tol=tol)
             info["start"] = f"arc {height}"
     if not coarse["ok"]:
-        return _failure(params, label, STATUS_GMAM_FAILED, "gmam", info, f"N = {n_nodes // 2}: {coarse['why']}")
+        return _failure(params, label, STATUS_GMAM_FAILED, "gmam", info,
+                        f"N = {n_nodes // 2}: {coarse['why']}")
     fine = _gmam.gmam_path(ham, (coarse["X"], coarse["Y"]), n_nodes=n_nodes, tol=tol)
     if not fine["ok"] and "infeasible" in fine["why"]:
         # Interpolating a path that runs along the force bound (no pulses) can cross it.

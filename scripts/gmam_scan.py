@@ -5,7 +5,8 @@
 For each 1/I: ``gmam`` from the Gaussian escape path (no continuation), ``gmam`` from the
 continued orbit where there is one, the single-point solve (``method="auto"``: solve_bvp, then
 shooting), shooting alone, and the continuation chain (``wkb.ActionChain``, points in scan
-order, grid step 0.5 from 1/I = 80). Writes one JSON object (all actions in units of DeltaU; ``null`` = none) and prints a
+order, grid step 0.5 from 1/I = 80). Writes one JSON object (all actions in units of DeltaU;
+``null`` = none) and prints a
 Markdown table.
 """
 
