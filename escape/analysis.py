@@ -20,16 +20,27 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .fit import fit_scaling, gamma_S, gamma_T, gamma_T_from_fits
+from .fit import (
+    P_ACCEPT,
+    fit_finite_barrier,
+    fit_scaling,
+    gamma_S,
+    gamma_T,
+    gamma_T_from_fits,
+    pooled_model_weights,
+)
 from .problem import Problem
 
-__all__ = ["analyze", "load_sweep", "wkb_actions", "format_table", "ANALYSIS_NAME", "SIGN_KEYS"]
+__all__ = ["analyze", "load_sweep", "wkb_actions", "format_table", "precision_rows", "write_precision_json",
+           "ANALYSIS_NAME", "SIGN_KEYS", "FB_S_MIN"]
 
 #: Name of the analysis group under ``/analysis``.
 ANALYSIS_NAME = "sweep"
 #: Keys of the two signs in the results.
 SIGN_KEYS = {1: "plus", -1: "minus"}
 _NAN = float("nan")
+#: Smallest ``S/theta`` of the finite-barrier fit (``escape.fit.fit_finite_barrier``).
+FB_S_MIN = 3.0
 
 
 def load_sweep(archive_path):
@@ -126,7 +137,42 @@ def _sign_block(pts, runs, dU):
         block["points"]["residual"] = (np.log(T) - f.log_T(theta)) / (err / T)
         block["fit"] = fd
         block["_fit"] = f
+        try:
+            # Every point with a time (not only the spec's fit points): the window is S/theta >= FB_S_MIN.
+            usable = np.isfinite(T) & (err > 0)
+            block["_fb"] = fit_finite_barrier(theta[usable], T[usable], err[usable], s_min=FB_S_MIN,
+                                              S_ref=f.S, theta_unit=dU)
+        except ValueError as exc:  # too few points in the window: the straight line only
+            block["fit_corrected"] = {"model": "none", "status": str(exc)}
     return block
+
+
+def _corrected_dict(fb, block, dU) -> dict:
+    """``FiniteBarrierFit.to_dict`` with ``S/DeltaU`` and the window's barrier and escape counts."""
+    d = fb.to_dict()
+    d["S_over_dU"], d["S_over_dU_err"] = fb.S / dU, fb.S_err / dU
+    d["S_over_dU_err_stat"], d["S_over_dU_err_sys"] = fb.S_err_stat / dU, fb.S_err_sys / dU
+    d["S_over_theta_max"] = fb.S / d["theta_min"]
+    p = block["points"]
+    inw = (np.asarray(p["theta"]) >= d["theta_min"]) & (np.asarray(p["theta"]) <= d["theta_max"])
+    d["escapes_min"] = int(np.min(np.asarray(p["events"])[inw]))
+    d["status"] = "ok" if fb.acceptable else f"no model with p >= {P_ACCEPT:g}"
+    return d
+
+
+def _pool_corrected(blocks: list, dU_of: list) -> None:  # noqa: N803
+    """Reweigh every scan's finite-barrier fit by the AICc pooled over all scans of the sweep."""
+    fbs = [b["_fb"] for b in blocks]
+    try:
+        w = pooled_model_weights(fbs)
+        sel = f"AICc pooled over {sum(f.acceptable for f in fbs)} scans"
+    except ValueError:
+        w, sel = None, None
+    for b, dU in zip(blocks, dU_of, strict=True):
+        fb = b.pop("_fb")
+        if w is not None:
+            fb = fb.reweighted(w, sel)
+        b["fit_corrected"] = _corrected_dict(fb, b, dU)
 
 
 def analyze(archive_path, *, write: bool = True, theory: bool = True) -> dict:
@@ -149,7 +195,12 @@ def analyze(archive_path, *, write: bool = True, theory: bool = True) -> dict:
         holds ``scan``, ``theta_ref``, the WKB groups (``ratio``, ``current``,
         ``lam_over_theta``, ``gauss_share``, ``alpha``), per sign (``"plus"``, ``"minus"``) the
         points (``theta``, ``T``, ``T_err``, ...), the fit (``S``, ``S_err``, ``logZ``,
-        ``S_over_dU``, ``chi2``, ``dof``, ``p_value``, ...) and the theory, and ``gamma``
+        ``S_over_dU``, ``chi2``, ``dof``, ``p_value``, ...: the straight line on the spec's fit
+        points), ``fit_corrected`` (the finite-barrier fit on ``S/theta >= FB_S_MIN``,
+        ``escape.fit.fit_finite_barrier``, its models weighed by the AICc pooled over every scan
+        of the sweep: ``model``, ``S``, ``S_err`` = statistical and model spread combined,
+        ``S_err_stat``, ``S_err_sys``, ``S_over_dU`` and errors, ``chi2``, ``dof``,
+        ``weights``, ``models``, ``S_over_theta_max``, ``escapes_min``) and the theory, and ``gamma``
         (``gamma_T_n``, ``gamma_T_fit``, ``gamma_S_n`` with ``_err``, ``gamma_S_all``,
         ``gamma_S_3``).
     """
@@ -177,6 +228,7 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
     dUs = {p.problem.delta_U for p in sweep.points}
     out["delta_U"] = float(next(iter(dUs))) if len(dUs) == 1 else _NAN
     chains: dict = {}  # per (potential, alpha): the all-cumulant WKB chain along the Poisson scan
+    fb_blocks, fb_dU = [], []  # the finite-barrier fits, reweighed together at the end
 
     def order(item):  # the Poisson scan in increasing 1/I, so that continuation follows it
         gid, g = item
@@ -206,6 +258,9 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
             block = _sign_block(spts, runs, dU) if spts else {"escapes": 0, "wall_s": 0.0}
             if "_fit" in block:
                 fits[s] = block.pop("_fit")
+            if "_fb" in block:
+                fb_blocks.append(block)
+                fb_dU.append(dU)
             if theory:
                 chain = None
                 if g.scan == "poisson":
@@ -218,6 +273,7 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
         res["escapes"] = int(sum(res[k].get("escapes", 0) for k in SIGN_KEYS.values() if k in res))
         res["wall_s"] = float(sum(res[k].get("wall_s", 0.0) for k in SIGN_KEYS.values() if k in res))
         out["groups"][gid] = res
+    _pool_corrected(fb_blocks, fb_dU)
     out["groups"] = {gid: out["groups"][gid] for gid in sweep.groups if gid in out["groups"]}
     return out
 
@@ -272,6 +328,61 @@ def _storable(o):
     return o
 
 
+# ==================================================================================== precision rows
+def precision_rows(result: Mapping) -> list[dict]:
+    """One row per group and sign: the corrected and the straight-line action, for machines.
+
+    Returns
+    -------
+    list of dict
+        ``group``, ``sign`` (``"+"`` or ``"-"``), ``ratio``, ``current``, ``S_over_dU``
+        (finite-barrier fit), ``S_over_dU_err`` (its statistical and model errors combined),
+        ``S_over_dU_err_stat``, ``S_over_dU_err_sys``, ``S_over_dU_line`` and
+        ``S_over_dU_line_err`` (the straight line on the spec's fit points, ``S/theta`` 4..8 in
+        the paper's spec), ``S_over_dU_all`` and ``S_over_dU_3`` (WKB; NaN without a
+        connection), ``S_over_theta_max``, ``model``, ``chi2``, ``dof``, ``p_value``,
+        ``escapes_min`` (of the corrected fit's window) and ``status``.
+    """
+    rows = []
+    for gid, g in result["groups"].items():
+        for key, sign in (("plus", "+"), ("minus", "-")):
+            b = g.get(key)
+            if b is None or "fit" not in b:
+                continue
+            c = b.get("fit_corrected", {})
+            th = b.get("theory", {})
+            rows.append({
+                "group": gid, "sign": sign, "ratio": g["ratio"], "current": g["current"],
+                "S_over_dU": c.get("S_over_dU", _NAN), "S_over_dU_err": c.get("S_over_dU_err", _NAN),
+                "S_over_dU_err_stat": c.get("S_over_dU_err_stat", _NAN),
+                "S_over_dU_err_sys": c.get("S_over_dU_err_sys", _NAN),
+                "S_over_dU_line": b["fit"]["S_over_dU"], "S_over_dU_line_err": b["fit"]["S_over_dU_err"],
+                "S_over_dU_all": th.get("all", {}).get("S_over_dU", _NAN),
+                "S_over_dU_3": th.get("3", {}).get("S_over_dU", _NAN),
+                "S_over_theta_max": c.get("S_over_theta_max", _NAN), "model": c.get("model", "none"),
+                "chi2": c.get("chi2", _NAN), "dof": c.get("dof", 0), "p_value": c.get("p_value", _NAN),
+                "escapes_min": c.get("escapes_min", 0), "status": c.get("status", "no fit"),
+            })
+    return rows
+
+
+def write_precision_json(result: Mapping, path) -> list[dict]:
+    """Write ``{"source", "s_min", "groups": precision_rows(result)}`` to ``path`` (NaN as null)."""
+    import json
+
+    rows = precision_rows(result)
+
+    def clean(v):
+        return None if isinstance(v, float) and not math.isfinite(v) else v
+
+    doc = {"source": result.get("archive", ""), "sweep": result.get("sweep", ""), "s_min": FB_S_MIN,
+           "groups": [{k: clean(v) for k, v in r.items()} for r in rows]}
+    with open(path, "w") as f:
+        json.dump(doc, f, indent=1, default=lambda o: o.item() if hasattr(o, "item") else str(o))
+        f.write("\n")
+    return rows
+
+
 # ==================================================================================== printing
 def _fmt(v, err=None, digits=4) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
@@ -281,14 +392,39 @@ def _fmt(v, err=None, digits=4) -> str:
     return f"{v:.{digits}g}+-{err:.2g}"
 
 
+def _fix(v, err=None, decimals=4) -> str:
+    """``v`` (and ``+-err``) with a fixed number of decimals; ``-`` when missing."""
+    if v is None or not math.isfinite(float(v)):
+        return "-"
+    if err is None or not math.isfinite(float(err)):
+        return f"{v:.{decimals}f}"
+    return f"{v:.{decimals}f}+-{err:.{decimals}f}"
+
+
+def _fix_gamma(v, err=None) -> str:
+    """A ``Gamma`` as ``_fix``; within 0.01 of -1 as ``-1+d`` (``d`` in 3 significant digits)."""
+    if v is None or not math.isfinite(float(v)) or 1.0 + v >= 0.01:
+        return _fix(v, err)
+    e = "" if err is None or not math.isfinite(float(err)) else f"+-{err:.2e}"
+    return f"-1+{1.0 + v:.2e}{e}"
+
+
+LEGEND = ("S/dU line: straight line log T = log Z + S/theta on the spec's fit points (paper spec: "
+          "S/theta 4..8); S/dU corr: finite-barrier fit on S/theta >= {s_min:g} (escape.fit."
+          "fit_finite_barrier), its error statistical and model spread combined, 'model' the model of "
+          "log Z chosen; theory: all = all cumulants, 3rd = third-cumulant truncation; '-' = none "
+          "(no fit, or no WKB connection)")
+
+
 def format_table(result: Mapping) -> str:
     """The analysis as a plain-text table (what ``escape analyze`` prints)."""
     lines = [f"archive {result['archive']}  sweep {result['sweep']}  DeltaU = {_fmt(result['delta_U'])}"]
     if result.get("missing"):
         lines.append(f"missing points ({len(result['missing'])}): {', '.join(result['missing'][:8])}"
                      + (" ..." if len(result["missing"]) > 8 else ""))
-    hdr = (f"{'group':<20} {'sign':<5} {'r':>5} {'1/I':>7} {'pts':>4} {'escapes':>9} "
-           f"{'S/dU (fit)':>18} {'S/dU all':>9} {'S/dU 3rd':>9} {'chi2/dof':>10} {'p':>6}")
+    hdr = (f"{'group':<18} {'sign':<4} {'r':>5} {'1/I':>6} {'pts':>4} {'escapes':>9} "
+           f"{'S/dU line':>16} {'chi2/dof':>9} {'p':>6} {'S/dU corr':>16} {'model':>6} {'chi2/dof':>9} "
+           f"{'S/dU all':>8} {'S/dU 3rd':>8}")
     lines += ["", hdr, "-" * len(hdr)]
     for gid, g in result["groups"].items():
         for key in ("plus", "minus"):
@@ -296,25 +432,37 @@ def format_table(result: Mapping) -> str:
             if b is None:
                 continue
             f = b.get("fit", {})
+            c = b.get("fit_corrected", {})
             th = b.get("theory", {})
             npts = len(b["points"]["theta"]) if "points" in b else 0
             chi = f"{f['chi2']:.2f}/{f['dof']}" if f else "-"
+            chic = f"{c['chi2']:.2f}/{c['dof']}" if "chi2" in c else "-"
             sign = "+" if key == "plus" else "-"
             lines.append(
-                f"{gid:<20} {sign:<5} {g['ratio']:>5.2f} {_fmt(g['inv_current']):>7} "
+                f"{gid:<18} {sign:<4} {g['ratio']:>5.2f} {_fix(g['inv_current'], decimals=1):>6} "
                 f"{npts:>4} {b.get('escapes', 0):>9} "
-                f"{_fmt(f.get('S_over_dU'), f.get('S_over_dU_err')):>18} "
-                f"{_fmt(th.get('all', {}).get('S_over_dU')):>9} {_fmt(th.get('3', {}).get('S_over_dU')):>9} "
-                f"{chi:>10} {_fmt(f.get('p_value'), digits=2):>6}")
-    hdr = (f"{'group':<20} {'theta_ref':>10} {'Gamma_T^n':>18} {'Gamma_S^n':>18} "
+                f"{_fix(f.get('S_over_dU'), f.get('S_over_dU_err')):>16} {chi:>9} "
+                f"{_fix(f.get('p_value'), decimals=3):>6} "
+                f"{_fix(c.get('S_over_dU'), c.get('S_over_dU_err')):>16} {c.get('model', '-'):>6} {chic:>9} "
+                f"{_fix(th.get('all', {}).get('S_over_dU')):>8} {_fix(th.get('3', {}).get('S_over_dU')):>8}")
+    lines.append(LEGEND.format(s_min=FB_S_MIN))
+    sels = {b.get("fit_corrected", {}).get("selection") for g in result["groups"].values()
+            for b in (g.get("plus"), g.get("minus")) if b}
+    sels.discard(None)
+    if sels:
+        lines.append("model weights: " + "; ".join(sorted(sels)))
+    hdr = (f"{'group':<18} {'theta_ref':>9} {'Gamma_T^n':>20} {'Gamma_S^n':>20} "
            f"{'Gamma_S all':>12} {'Gamma_S 3rd':>12}")
     lines += ["", hdr, "-" * len(hdr)]
     for gid, g in result["groups"].items():
         gm = g["gamma"]
         if not math.isfinite(gm.get("theta_ref", _NAN)) or "plus" not in g or "minus" not in g:
             continue
-        lines.append(f"{gid:<20} {_fmt(gm['theta_ref']):>10} "
-                     f"{_fmt(gm['gamma_T_n'], gm['gamma_T_n_err']):>18} "
-                     f"{_fmt(gm['gamma_S_n'], gm['gamma_S_n_err']):>18} "
-                     f"{_fmt(gm['gamma_S_all']):>12} {_fmt(gm['gamma_S_3']):>12}")
+        lines.append(f"{gid:<18} {gm['theta_ref']:>9.3e} "
+                     f"{_fix_gamma(gm['gamma_T_n'], gm['gamma_T_n_err']):>20} "
+                     f"{_fix_gamma(gm['gamma_S_n'], gm['gamma_S_n_err']):>20} "
+                     f"{_fix_gamma(gm['gamma_S_all']):>12} {_fix_gamma(gm['gamma_S_3']):>12}")
+    lines.append("Gamma_T^n = T+/T- - 1 (simulated T at theta_ref), Gamma_S^n = exp((S+ - S-)/theta_ref) - 1 "
+                 "(straight-line actions); Gamma_S all / 3rd: from the WKB actions (all cumulants / "
+                 "third-cumulant truncation); -1+d: Gamma within 0.01 of -1")
     return "\n".join(lines)
