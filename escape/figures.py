@@ -13,7 +13,11 @@ computes the WKB theory curves (cached in ``out_dir/.theory-cache.json``) and dr
 - ``fig4``: ``Gamma_S`` (theory line), ``Gamma_S^n`` (+) and ``Gamma_T^n`` (x) against ``r``;
 - ``fig5``: ``S_pm/DeltaU`` against ``1/I`` (pure Poisson), two panels for two ranges; dashed
   all-cumulant and solid third-cumulant lines (the paper's choice for this figure);
-- ``fig6``: the ``Gamma`` factors against ``1/I``.
+- ``fig6``: the ``Gamma`` factors against ``1/I``;
+- ``slopes_fig2``, ``slopes_ratio``, ``slopes_poisson`` (``fig_slopes``): per group of the scan,
+  the local slopes ``d log T / d(1/theta)`` against ``theta``, both in units of the
+  all-cumulant action, with the finite-barrier fit's slope curve and its extrapolation to
+  ``theta -> 0``.
 
 Simulation is drawn as markers with error bars (``+``: circles, ``-``: squares), theory as
 lines. A figure whose scan is absent from the archive is drawn from theory only (Figs. 3-6) or
@@ -32,7 +36,7 @@ import numpy as np
 from .analysis import SIGN_KEYS, analyze
 from .potential import Cubic, Washboard
 
-__all__ = ["draw_all", "theory_curves", "fig1b", "fig1c"]
+__all__ = ["draw_all", "theory_curves", "fig1b", "fig1c", "fig_slopes"]
 
 _STYLE = {1: dict(color="tab:blue", marker="o", label="+"), -1: dict(color="tab:red", marker="s", label="-")}
 _NAN = float("nan")
@@ -518,6 +522,102 @@ def _gamma_points(ax, data) -> None:
                     color=color, capsize=2, label=label)
 
 
+# ==================================================================================== local slopes
+#: Neighbours closer than this in ``DeltaU/theta`` are not differenced (the reference point at
+#: 4.05 next to 4.00 would give a slope with a 17x larger error); the later one is dropped.
+SLOPE_MIN_STEP = 0.25
+
+
+def _slope_panel(ax, g: dict) -> bool:
+    """One group: local slopes of both signs over ``S_all``, the fit's slope curve, theory = 1."""
+    from .fit import MODELS, fit_model, local_slopes
+
+    dU = g["delta_U"]
+    drawn = False
+    for s, key in SIGN_KEYS.items():
+        b = g.get(key, {})
+        p, c = b.get("points"), b.get("fit_corrected", {})
+        if p is None or "S" not in c:
+            continue
+        st = _STYLE[s]
+        th_all = b.get("theory", {}).get("all", {})
+        norm = th_all["S"] if th_all.get("exists") else c["S"]  # no theory: the corrected action
+        th, T, e = (np.asarray(p[k], float) for k in ("theta", "T", "T_err"))  # noqa: N806
+        ok = np.isfinite(T) & (e > 0)
+        th, T, e = th[ok], T[ok], e[ok]  # noqa: N806
+        order = np.argsort(1.0 / th)
+        keep, last = [], -np.inf
+        for i in order:
+            if dU / th[i] - last >= SLOPE_MIN_STEP:
+                keep.append(i)
+                last = dU / th[i]
+        keep = np.array(keep)
+        if keep.size < 2:
+            continue
+        ls = local_slopes(th[keep], T[keep], e[keep])
+        inw = ls.theta_a <= c["theta_max"] * (1 + 1e-9)  # both ends in the window (theta_b < theta_a)
+        for sel, alpha in ((inw, 1.0), (~inw, 0.35)):
+            ax.errorbar(ls.theta_eff[sel] / norm, ls.slope[sel] / norm, yerr=ls.slope_err[sel] / norm,
+                        ls="none", marker=st["marker"], mfc="none", color=st["color"], ms=4, capsize=2,
+                        alpha=alpha)
+        win = (th >= c["theta_min"] * (1 - 1e-9)) & (th <= c["theta_max"] * (1 + 1e-9))
+        model = c["model"]
+        if model in MODELS and win.sum() > 2 + len(MODELS[model]):
+            m = fit_model(th[win], T[win], e[win], model, theta_unit=c.get("theta_unit", dU))
+            xx = np.linspace(0.0, float(c["theta_max"]), 60)[1:]  # the window only
+            ax.plot(np.r_[0.0, xx] / norm, np.r_[m.S, m.slope(xx)] / norm, "-", color=st["color"], lw=1)
+        ax.errorbar([0.0], [c["S"] / norm], yerr=[c["S_err"] / norm], marker="D", color=st["color"], ms=5,
+                    capsize=3, ls="none")
+        if th_all.get("exists"):
+            th3 = b.get("theory", {}).get("3", {})
+            if th3.get("exists"):
+                ax.axhline(th3["S"] / norm, color=st["color"], ls=":", lw=0.8)
+        drawn = True
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_title(g["id"], fontsize=8)
+    ax.tick_params(labelsize=7)
+    return drawn
+
+
+def fig_slopes(result: dict, out: Path, scan: str, formats=("png", "pdf")):
+    """Local slopes of every group of ``scan`` (``"fig2"``, ``"ratio"`` or ``"poisson"``).
+
+    Each panel: ``d log T/d(1/theta)`` between neighbouring points (markers: circles ``+``,
+    squares ``-``; faint: outside the finite-barrier window) against ``theta_eff =
+    sqrt(theta_a theta_b)``, both divided by the all-cumulant action ``S_all`` of the sign (by
+    the corrected action where there is no connection), so that the theory is the line at 1
+    (third-cumulant truncation: dotted). Lines: the slope of the chosen finite-barrier model,
+    extrapolated to ``theta = 0``, where the diamond is the corrected action with its error.
+
+    Returns
+    -------
+    (list of str or None, str)
+        The files written (None when the scan has no fitted group) and a note.
+    """
+    gs = [dict(g, id=gid) for gid, g in result["groups"].items()
+          if (gid == "fig2" if scan == "fig2" else (g["scan"] == scan and gid != "fig2"))]
+    gs = [g for g in gs if any("fit_corrected" in g.get(k, {}) for k in SIGN_KEYS.values())]
+    if not gs:
+        return None, f"skipped: no finite-barrier fit in scan {scan!r}"
+    plt = _plt()
+    ncol = min(len(gs), 4)
+    nrow = -(-len(gs) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.5 * nrow), squeeze=False)
+    for ax, g in zip(axes.flat, gs, strict=False):
+        _slope_panel(ax, g)
+    for ax in axes.flat[len(gs):]:
+        ax.set_visible(False)
+    for ax in axes[-1, :]:
+        ax.set_xlabel(r"$\theta/S_{\rm all}$", fontsize=8)
+    for ax in axes[:, 0]:
+        ax.set_ylabel(r"$(d\log T/d\theta^{-1})/S_{\rm all}$", fontsize=8)
+    fig.suptitle("local slopes (o: +, s: -), finite-barrier fit and its extrapolation (diamond: corrected S);"
+                 " theory all cumulants = 1, dotted: 3rd cumulant", fontsize=9)
+    fig.tight_layout()
+    name = f"slopes_{scan}"
+    return _save(fig, out, name, formats), f"{len(gs)} groups"
+
+
 # ==================================================================================== driver
 def _theta_ref(result: dict, scans, default: float = 0.00042) -> float:
     for g in _groups_of(result, scans):
@@ -588,4 +688,7 @@ def draw_result(result: dict, out_dir, *, theory: bool = True, formats=("png", "
         curves_p = theory_curves("poisson", xs, theta=th_p, alpha=alpha, cache=cache)
     for name, v in fig5_6(result, out, curves_p, th_p, formats).items():
         report[name] = v if isinstance(v, str) else f"{v[1]} ({', '.join(v[0])})"
+    for scan in ("fig2", "ratio", "poisson"):
+        files, note = fig_slopes(result, out, scan, formats)
+        report[f"slopes_{scan}"] = note if files is None else f"{note} ({', '.join(files)})"
     return report

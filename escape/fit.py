@@ -263,8 +263,7 @@ class ModelFit:
         th = np.asarray(theta, dtype=float)
         c = self.coef
         if self.model == "t0":
-            e = np.exp(c[0] + c[1] / th)
-            return c[1] * e / (c[2] + e)
+            return c[1] / (1.0 + c[2] * np.exp(-(c[0] + c[1] / th)))  # S E/(t0 + E), E = exp(c0 + S/theta)
         t = th / self.theta_unit
         return c[1] + self.theta_unit * sum(ck * _TERMS[term][1](t)
                                             for ck, term in zip(c[2:], MODELS[self.model], strict=True))

@@ -7,7 +7,8 @@ Those hold everything the fits and figures use (T, its standard error, counts), 
 runs the same analysis as ``escape analyze`` / ``escape figures`` on them:
 
     python scripts/analyze_summaries.py scripts/paper.toml docs/data/paper_summaries.json \
-        --figures docs/figures/paper --json docs/data/paper_analysis.json
+        --figures docs/figures/paper --json docs/data/paper_analysis.json \
+        --precision-json docs/data/paper_corrected_analysis.json
 
 It checks that every summary belongs to the spec (same problem and seed as the spec's point).
 On the machine that holds the archive, write the summaries with
@@ -22,7 +23,7 @@ import json
 import sys
 from types import SimpleNamespace
 
-from escape.analysis import _storable, analyze_runs, format_table
+from escape.analysis import _storable, analyze_runs, format_table, write_precision_json
 from escape.problem import Problem
 from escape.sweep import load_spec
 
@@ -69,8 +70,18 @@ def main(argv=None) -> int:
     ap.add_argument("summaries", nargs="+", help="one or more exports (e.g. of sweeps run with --only)")
     ap.add_argument("--figures", default=None, help="draw the figures into this folder")
     ap.add_argument("--json", default=None, help="write the analysis here")
+    ap.add_argument("--precision-json", default=None,
+                    help="write one row per group and sign here (corrected and straight-line actions)")
     ap.add_argument("--no-theory", action="store_true")
     a = ap.parse_args(argv)
+    try:
+        return _run(a)
+    except (ValueError, OSError, KeyError) as exc:  # bad input: one line, exit 2
+        print(f"analyze_summaries.py: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(a) -> int:
     sweep = load_spec(a.spec)
     runs = {}
     for path in a.summaries:
@@ -84,6 +95,8 @@ def main(argv=None) -> int:
     if a.json:
         with open(a.json, "w") as f:
             json.dump(_storable(result), f, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+    if a.precision_json:
+        write_precision_json(result, a.precision_json)
     if a.figures:
         from escape.figures import draw_result
 

@@ -14,6 +14,8 @@ def register(sub) -> None:
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.add_argument("--no-theory", action="store_true", help="skip the WKB actions")
     a.add_argument("--no-write", action="store_true", help="do not store /analysis in the archive")
+    a.add_argument("--precision-json", default=None, metavar="PATH",
+                   help="also write one row per group and sign (corrected and straight-line actions) here")
     a.set_defaults(func=run)
 
 
@@ -24,7 +26,13 @@ def run(args: argparse.Namespace) -> int:
 
     if not Path(args.archive).is_file():
         raise ValueError(f"archive {args.archive} does not exist")
+    if args.precision_json is not None and not Path(args.precision_json).resolve().parent.is_dir():
+        raise ValueError(f"--precision-json: folder of {args.precision_json} does not exist")
     result = analyze(args.archive, write=not args.no_write, theory=not args.no_theory)
+    if args.precision_json is not None:
+        from ..analysis import write_precision_json
+
+        write_precision_json(result, args.precision_json)
     if args.json:
         print_json(result)
     else:
