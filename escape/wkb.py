@@ -609,8 +609,9 @@ def _shoot(params: WKBParams, ham: Hamiltonian, *, eps: float = 1e-4, n_scan: in
         # Weak damping: each orbit winds ~omega_0/alpha times round the well before it climbs
         # out, and a scan of 48 such orbits at rtol 1e-8 takes minutes (alpha = 0.02: > 100 s on
         # a 2-core CPU, memory growing with the dense output) and more below.
-        info["shoot_note"] = (f"weak damping alpha/omega_0 = {params.alpha / w0:.3g} < {SHOOT_MIN_DAMPING:g}: "
-                              "shooting not attempted (each orbit winds ~omega_0/alpha times)")
+        info["shoot_note"] = (f"weak damping alpha/omega_0 = {params.alpha / w0:.3g} < "
+                              f"{SHOOT_MIN_DAMPING:g}: shooting not attempted (each orbit winds "
+                              "~omega_0/alpha times)")
         return False, info
     rate = min(abs(smin.lam[2].real), abs(smax.lam[1].real))
     t_max = 60.0 / rate + 4.0 * math.log(1.0 / eps) / rate

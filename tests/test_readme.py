@@ -19,7 +19,8 @@ def test_readme_has_install_and_test_commands():
     installs = [c for c in cmds if "pip install" in c]
     tests = [c for c in cmds if c.startswith("python3 -m pytest")]
     assert len(installs) == 1 and len(tests) == 1, cmds
-    assert "escape sweep" in installs[0] and "escape analyze" in installs[0] and "escape figures" in installs[0]
+    for step in ("escape sweep", "escape analyze", "escape figures"):
+        assert step in installs[0], (step, installs[0])
 
 
 def test_ci_runs_the_readme_commands_in_a_fresh_venv():
@@ -41,9 +42,10 @@ def test_test_extra_declares_what_the_tests_import():
     import tomllib
 
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())
-    extra = {re.split(r"[\[<>=!~; ]", r, maxsplit=1)[0].lower() for r in cfg["project"]["optional-dependencies"]["test"]}
+    reqs = cfg["project"]["optional-dependencies"]["test"]
+    extra = {re.split(r"[\[<>=!~; ]", r, maxsplit=1)[0].lower() for r in reqs}
     imported = set()
     for f in (ROOT / "tests").glob("*.py"):
-        imported |= set(re.findall(r"^\s*(?:import|from) (sympy|psutil|hypothesis|dask|pytest)\b", f.read_text(),
-                                   flags=re.M))
+        pattern = r"^\s*(?:import|from) (sympy|psutil|hypothesis|dask|pytest)\b"
+        imported |= set(re.findall(pattern, f.read_text(), flags=re.M))
     assert imported <= extra, imported - extra
