@@ -76,6 +76,10 @@ MESSAGES = {
 #: Shooting is attempted only for ``alpha >= SHOOT_MIN_DAMPING * omega_0`` (weaker damping: the
 #: orbits wind ~omega_0/alpha times and a scan costs minutes); solve_bvp is tried at any alpha.
 SHOOT_MIN_DAMPING = 0.07
+#: The WKB problem is accepted for ``alpha >= WKB_MIN_DAMPING * omega_0``: below, the escape
+#: path winds more than ~100 times round the well (the energy-diffusion regime), the Gaussian
+#: start path alone takes minutes to integrate and memory grows without bound (alpha = 1e-8).
+WKB_MIN_DAMPING = 0.01
 
 
 # ====================================================================== parameters
@@ -125,6 +129,11 @@ class WKBParams:
             raise ValueError(f"potential must be a Potential, got {self.potential!r}")
         if self.q <= 0.0:
             raise ValueError("gauss_share + current * lam_over_theta must be > 0 (no noise)")
+        w0 = self.potential.omega0
+        if self.alpha < WKB_MIN_DAMPING * w0:
+            raise ValueError(f"alpha = {self.alpha:g} is below {WKB_MIN_DAMPING:g} omega_0 = "
+                             f"{WKB_MIN_DAMPING * w0:.3g}: the WKB solvers do not cover such weak damping "
+                             "(the escape path winds ~omega_0/alpha times round the well)")
 
     @property
     def ratio(self) -> float:
