@@ -349,6 +349,29 @@ def check_writable(path) -> None:
         raise ValueError(f"cannot write archive {p}: {_one_line(exc)}") from None
 
 
+def check_readable(path) -> None:
+    """Raise ``ValueError`` (one line naming ``path``) unless ``path`` is a readable escape archive.
+
+    Checks that it exists, is a file (not a directory), is readable, is HDF5 that opens (a
+    truncated file does not) and carries this ``FORMAT_VERSION``.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"cannot read archive {p}: it is a directory, not an archive file")
+    if not p.exists():
+        raise ValueError(f"cannot read archive {p}: no such file")
+    if not os.access(p, os.R_OK):
+        raise ValueError(f"cannot read archive {p}: permission denied")
+    if p.stat().st_size == 0 or not h5py.is_hdf5(p):
+        raise ValueError(f"cannot read archive {p}: not an HDF5 file (an escape archive is written by "
+                         "'escape sweep' or 'escape simulate --out')")
+    try:
+        with _open(p, "r") as f:
+            _check_format(f, p)
+    except OSError as exc:
+        raise ValueError(f"cannot read archive {p}: {_one_line(exc)} (truncated or damaged?)") from None
+
+
 # ------------------------------------------------------------------------------------ runs
 def _result_payload(result: SimulationResult, extra_attrs: Mapping | None):
     """(run attrs, summary attrs, times) of a result, before the write-status attributes."""

@@ -49,6 +49,9 @@ __all__ = [
     "resolve_device",
     "transient_time",
     "default_min_time",
+    "check_run_size",
+    "MAX_PARTICLES",
+    "MAX_EVENTS",
     "stationary_moments",
     "TRANSIENT_FACTOR",
     "DEFAULT_PARTICLES",
@@ -110,6 +113,46 @@ def resolve_device(device: str = "auto") -> str:
             raise ValueError(f"device {device!r} is not available: {exc}") from None
         return name
     raise ValueError(f"device must be 'auto', 'cpu', 'cuda' or 'cuda:N', got {device!r}")
+
+
+#: Largest particle count and escape target: Warp indexes arrays with 32-bit integers.
+MAX_PARTICLES = 2**31 - 1
+MAX_EVENTS = 2**31 - 1
+#: Bytes per particle (state, counters, event buffers on the device and the host) and per
+#: recorded escape (particle id, step count and time on the host): for the memory check.
+_BYTES_PER_PARTICLE = 96
+_BYTES_PER_EVENT = 24
+
+
+def _device_memory(device: str) -> float:
+    """Memory of a Warp device in bytes (CPU: the host's physical memory)."""
+    import warp as wp
+
+    if device == "cpu":
+        try:
+            return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+        except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
+            return math.inf
+    return float(wp.get_device(device).total_memory)
+
+
+def check_run_size(particles: int, events: int, device: str) -> None:
+    """``ValueError`` (one line) unless ``particles`` and ``events`` fit the code and the memory
+    of ``device`` (a name from ``resolve_device``)."""
+    if not (isinstance(particles, (int, np.integer)) and 1 <= particles <= MAX_PARTICLES):
+        raise ValueError(f"particles must be an integer in [1, {MAX_PARTICLES}] (Warp arrays use 32-bit "
+                         f"indices), got {particles!r}")
+    if not (isinstance(events, (int, np.integer)) and 1 <= events <= MAX_EVENTS):
+        raise ValueError(f"events must be an integer in [1, {MAX_EVENTS}], got {events!r}")
+    need = particles * _BYTES_PER_PARTICLE
+    have = _device_memory(device)
+    if need > 0.8 * have:
+        raise ValueError(f"{particles} particles need ~{need / 2**30:.3g} GiB on {device}, which has "
+                         f"{have / 2**30:.3g} GiB: use fewer particles")
+    host = _device_memory("cpu")
+    if events * _BYTES_PER_EVENT > 0.5 * host:
+        raise ValueError(f"{events} escapes need ~{events * _BYTES_PER_EVENT / 2**30:.3g} GiB of host memory "
+                         f"(this host has {host / 2**30:.3g} GiB): ask for fewer")
 
 
 def transient_time(problem: Problem) -> float:
@@ -492,16 +535,15 @@ def simulate(
 
     if not isinstance(problem, Problem):
         raise ValueError(f"problem must be a Problem, got {type(problem).__name__}")
-    if not (isinstance(events, (int, np.integer)) and events >= 1):
-        raise ValueError(f"events must be an integer >= 1, got {events!r}")
+    if not (isinstance(events, (int, np.integer)) and 1 <= events <= MAX_EVENTS):
+        raise ValueError(f"events must be an integer in [1, {MAX_EVENTS}], got {events!r}")
     if max_steps is not None and not (isinstance(max_steps, (int, np.integer)) and max_steps >= 1):
         raise ValueError(f"max_steps must be an integer >= 1 or None, got {max_steps!r}")
     dev = resolve_device(device)
     kind = "cpu" if dev == "cpu" else "cuda"
     if particles is None:
         particles = DEFAULT_PARTICLES[kind]
-    if not (isinstance(particles, (int, np.integer)) and particles >= 1):
-        raise ValueError(f"particles must be an integer >= 1, got {particles!r}")
+    check_run_size(particles, events, dev)
     nchunks = _default_chunks(dev) if chunks is None else int(chunks)
     if steps_per_launch is None:
         steps_per_launch = _default_steps_per_launch(dev, int(particles))

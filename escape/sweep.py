@@ -531,7 +531,10 @@ def estimate_T(problem: Problem, S: float | None = None) -> float:
     """Rough mean escape time ``Z_Kramers exp(S/theta) + T_LAG`` (``S`` default ``2 alpha dU``)."""
     if S is None:
         S = 2 * problem.alpha * problem.delta_U
-    return kramers_prefactor(problem.potential, problem.alpha) * math.exp(S / problem.theta) + T_LAG
+    x = S / problem.theta
+    if x > 700.0:  # exp overflows: far beyond any feasible run
+        return math.inf
+    return kramers_prefactor(problem.potential, problem.alpha) * math.exp(x) + T_LAG
 
 
 def _min_time(problem: Problem) -> float:
@@ -584,12 +587,43 @@ def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | N
         key = (p.group, p.problem.sign) if p.group is not None else (p.id,)
         if key not in cache:
             cache[key] = action(p.problem)
-        n = p.particles or default_particles
-        steps = max(p.events * estimate_T(p.problem, cache[key]), n * _min_time(p.problem)) / p.problem.dt
+        steps = run_cost(p.problem, p.events, p.particles or default_particles, cache[key])
         out["points"][p.id] = steps
         out["groups"][p.group] = out["groups"].get(p.group, 0.0) + steps
         out["total"] += steps
     return out
+
+
+#: Particle-steps per second assumed by ``check_feasible`` (docs/performance.md: the lanes
+#: kernel on a 2-core CPU ~4.5e8, one H100 or H200 ~3e11): optimistic, so that only runs that
+#: cannot finish are refused.
+THROUGHPUT = {"cpu": 4.5e8, "cuda": 3e11}
+#: A run (a point, or a whole sweep) estimated to take longer than this is refused unless forced.
+MAX_RUN_SECONDS = 86400.0
+
+
+def _duration(seconds: float) -> str:
+    for unit, size in (("years", 3.15e7), ("days", 86400.0), ("hours", 3600.0), ("minutes", 60.0)):
+        if seconds >= size:
+            return f"{seconds / size:.3g} {unit}"
+    return f"{seconds:.3g} s"
+
+
+def check_feasible(steps: float, device_kind: str, what: str, *, force: bool = False) -> float:
+    """Estimated seconds of a run of ``steps`` particle-steps on ``device_kind`` ("cpu" or
+    "cuda"); ``ValueError`` naming ``what`` and the estimate when that exceeds
+    ``MAX_RUN_SECONDS`` (one day) unless ``force``."""
+    secs = float(steps) / THROUGHPUT[device_kind]
+    if not force and not secs <= MAX_RUN_SECONDS:
+        raise ValueError(f"{what}: estimated {steps:.3g} particle-steps, ~{_duration(secs)} on {device_kind} "
+                         f"at {THROUGHPUT[device_kind]:.2g} particle-steps/s, more than a day: not started "
+                         "(check theta and the escape count; --force runs it anyway)")
+    return secs
+
+
+def run_cost(problem: Problem, events: int, particles: int, S: float | None = None) -> float:
+    """Estimated particle-steps of one run: ``max(events T_est, particles min_time) / dt``."""
+    return max(events * estimate_T(problem, S), particles * _min_time(problem)) / problem.dt
 
 
 # ==================================================================================== running
@@ -877,7 +911,7 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
             d["particles"] = int(n)
         budget = max_steps
         if budget_factor is not None:
-            steps = max(events * t_est, (n or _cpu_particles()) * _min_time(prob)) / prob.dt
+            steps = run_cost(prob, events, n or _cpu_particles(), S)
             budget = int(math.ceil(budget_factor * steps))
         if budget is not None:
             d["max_steps"] = int(budget)

@@ -1,7 +1,8 @@
 """Command line entry point ``escape``: one module per subcommand in this package.
 
 Every input is validated (into a ``Problem`` or a sweep spec) before anything runs or is
-written; a bad value prints one line ``escape: error: ...`` and exits with status 2.
+written; a bad value prints one line ``escape: error: ...`` and exits with status 2. A
+failure of the file system that no check could foresee prints one line and exits with 1.
 Each subcommand module provides ``register(subparsers)`` that adds its parser and sets
 ``func`` to a handler ``(args) -> int``.
 """
@@ -29,15 +30,30 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import contextlib
+
+    from .common import results_to
+
     args = build_parser().parse_args(argv)
+    # stdout carries results only: Warp's banner and module-load lines go to stderr.
+    results_to(sys.stdout)
     try:
-        return args.func(args)
+        with contextlib.redirect_stdout(sys.stderr):
+            return args.func(args)
     except ValueError as exc:
         print(f"escape: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("escape: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # a file-system failure the checks could not foresee (disk full, ...)
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        name = getattr(exc, "filename", None)
+        where = f"{name}: " if name and str(name) not in text else ""
+        print(f"escape: error: {where}{text}", file=sys.stderr)
+        return 1
+    finally:
+        results_to(None)
 
 
 if __name__ == "__main__":  # pragma: no cover

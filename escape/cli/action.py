@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_problem_args, print_json, problem_from_args
+from .common import add_problem_args, print_json, problem_from_args, say
 
 
 def register(sub) -> None:
@@ -47,10 +47,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(res.to_dict())
     elif res.exists:
-        print(f"S = {res.S:.8g}  S/dU = {res.S_over_dU:.8g}  max|H| = {res.H_max:.2e}  "
+        say(f"S = {res.S:.8g}  S/dU = {res.S_over_dU:.8g}  max|H| = {res.H_max:.2e}  "
               f"({res.message})")
     elif not failed:
-        print(f"{res.message} (status {res.status})")
+        say(f"{res.message} (status {res.status})")
     if failed:
         print(f"escape: {res.message} (status {res.status})", file=sys.stderr)
         return 1

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import print_json
+from .common import print_json, say
 
 
 def register(sub) -> None:
@@ -23,9 +23,9 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ..analysis import analyze, format_table
+    from ..archive import check_readable
 
-    if not Path(args.archive).is_file():
-        raise ValueError(f"archive {args.archive} does not exist")
+    check_readable(args.archive)
     if args.precision_json is not None and not Path(args.precision_json).resolve().parent.is_dir():
         raise ValueError(f"--precision-json: folder of {args.precision_json} does not exist")
     result = analyze(args.archive, write=not args.no_write, theory=not args.no_theory)
@@ -36,5 +36,5 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(result)
     else:
-        print(format_table(result))
+        say(format_table(result))
     return 0

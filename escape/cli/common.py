@@ -9,7 +9,24 @@ import math
 from ..potential import Cubic, Washboard
 from ..problem import DEFAULT_DT, Problem, parse_sign
 
-__all__ = ["add_problem_args", "problem_from_args", "positive_int", "print_json"]
+__all__ = ["add_problem_args", "problem_from_args", "positive_int", "print_json", "say", "results_to"]
+
+#: Where results go: the process's stdout while ``escape.cli.main`` sends everything else
+#: (Warp's banner and module-load lines, library prints) to stderr.
+_RESULTS = None
+
+
+def results_to(stream) -> None:
+    """Send results (``say``, ``print_json``) to ``stream``; ``None``: the current stdout."""
+    global _RESULTS
+    _RESULTS = stream
+
+
+def say(*parts) -> None:
+    """Print a result line on the results stream (stdout of the command)."""
+    import sys
+
+    print(*parts, file=_RESULTS or sys.stdout, flush=True)
 
 
 def add_problem_args(p: argparse.ArgumentParser, *, integrator: bool) -> None:
@@ -74,7 +91,7 @@ def positive_int(name: str, value) -> int:
 
 def print_json(obj) -> None:
     """Print one JSON object (NumPy scalars as numbers, non-finite floats as null)."""
-    print(json.dumps(_clean(obj)))
+    say(json.dumps(_clean(obj)))
 
 
 def _clean(o):

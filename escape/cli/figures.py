@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from .common import say
+
 
 def register(sub) -> None:
     f = sub.add_parser("figures", help="draw Figs. 1b, 1c, 2-6 (PNG and PDF) from a sweep archive")
@@ -16,11 +18,27 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from ..archive import check_readable
     from ..figures import draw_all
 
-    if not Path(args.archive).is_file():
-        raise ValueError(f"archive {args.archive} does not exist")
+    check_readable(args.archive)
+    _check_out_dir(Path(args.out))
     report = draw_all(args.archive, args.out, theory=not args.no_theory)
     for name, note in report.items():
-        print(f"{name}: {note}")
+        say(f"{name}: {note}")
     return 0
+
+
+def _check_out_dir(out) -> None:
+    """``ValueError`` (one line) unless figures can be written into the folder ``out``."""
+    import os
+
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: exists and is not a directory")
+    parent = out
+    while not parent.exists():  # the nearest existing ancestor must let us create the rest
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"--out {out}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {out}: {parent} is not writable")

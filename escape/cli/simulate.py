@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 
-from .common import add_problem_args, positive_int, print_json, problem_from_args
+from .common import add_problem_args, positive_int, print_json, problem_from_args, say
 
 
 def register(sub) -> None:
@@ -23,6 +22,8 @@ def register(sub) -> None:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--out", default=None, help="HDF5 archive to append the run to")
     r.add_argument("--json", action="store_true", help="print one JSON object")
+    r.add_argument("--force", action="store_true",
+                   help="run even when the estimated cost exceeds a day on the device")
     s.set_defaults(func=run)
 
 
@@ -43,16 +44,20 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")
     from .. import archive
-    from ..simulate import simulate
+    from ..simulate import DEFAULT_PARTICLES, check_run_size, resolve_device, simulate
+    from ..sweep import check_feasible, run_cost
 
+    dev = resolve_device(args.device)
+    kind = "cpu" if dev == "cpu" else "cuda"
+    n = particles or DEFAULT_PARTICLES[kind]
+    check_run_size(n, events, dev)
+    if max_steps is None:  # a budget bounds the run anyway
+        check_feasible(run_cost(problem, events, n), kind, "this run", force=args.force)
     if args.out is not None:
         archive.check_writable(args.out)
-    # With --json, stdout carries exactly one JSON object: Warp's start-up and module-load
-    # messages go to stderr instead.
-    quiet = contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext()
-    with quiet:
-        result = simulate(problem, events=events, particles=particles, max_steps=max_steps,
-                          device=args.device, seed=args.seed, progress=not args.json)
+    # (escape.cli.main sends Warp's start-up and module-load messages to stderr)
+    result = simulate(problem, events=events, particles=particles, max_steps=max_steps,
+                      device=args.device, seed=args.seed, progress=not args.json)
     run_id = None
     if args.out is not None:
         try:
@@ -66,10 +71,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(summary)
     else:
-        print(f"T = {result.mean_time:.6g} +/- {result.stderr:.3g}  "
+        say(f"T = {result.mean_time:.6g} +/- {result.stderr:.3g}  "
               f"({result.events} escapes, {result.censored} censored, naive mean "
               f"{result.naive_mean:.6g}, {result.particle_steps:.3e} particle-steps in "
               f"{result.wall_s:.2f} s on {result.device})")
         if run_id is not None:
-            print(f"written to {args.out} as {run_id}")
+            say(f"written to {args.out} as {run_id}")
     return 0

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .common import say
+
 
 def register(sub) -> None:
     s = sub.add_parser("sweep", help="run a TOML sweep spec (many points) into one HDF5 archive")
@@ -29,6 +31,8 @@ def register(sub) -> None:
                         "its points (write them to an archive of their own)")
     s.add_argument("--cost", action="store_true",
                    help="only validate the spec and print its estimated cost (particle-steps)")
+    s.add_argument("--force", action="store_true",
+                   help="run even points (or a sweep) estimated to take more than a day")
     s.set_defaults(func=run)
 
 
@@ -41,12 +45,13 @@ def run(args: argparse.Namespace) -> int:
     if args.cost:
         c = estimate_cost(sweep)
         for gid, steps in c["groups"].items():
-            print(f"{gid or '(no group)':<24} {steps:.3e} particle-steps")
-        print(f"{'total':<24} {c['total']:.3e} particle-steps ({len(sweep)} points)")
+            say(f"{gid or '(no group)':<24} {steps:.3e} particle-steps")
+        say(f"{'total':<24} {c['total']:.3e} particle-steps ({len(sweep)} points)")
         return 0
     from ..archive import check_writable
     from ..executors import make_executor
 
+    _check_runnable(sweep, args)  # device, sizes and cost: before the archive exists
     check_writable(args.out)  # before any worker starts
     executor = make_executor(args.executor, scheduler=args.scheduler, workers=args.workers,
                              device=args.device)
@@ -67,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if executor is not None:
             executor.shutdown(wait=False, cancel_futures=True)
-    print(f"sweep {sweep.name}: {len(report.ran)} point(s) run, {len(report.skipped)} already complete, "
+    say(f"sweep {sweep.name}: {len(report.ran)} point(s) run, {len(report.skipped)} already complete, "
           f"{report.wall_s:.1f} s -> {args.out}")
     return 0
 
@@ -84,3 +89,32 @@ def _only(sweep, patterns: str):
         raise ValueError(f"--only {patterns!r}: no group of {sweep.source} matches "
                          f"(groups: {', '.join(sorted(sweep.groups)) or 'none'})")
     return sweep.subset(ids)
+
+
+def _check_runnable(sweep, args) -> None:
+    """``ValueError`` unless every point fits the device and the sweep can finish (or --force).
+
+    Where the points run on this host (inline, processes, gpus), the device is resolved here
+    (``--device cuda`` without a GPU fails now, not in a worker) and every point's particle
+    count and escape target are checked against its memory. The cost check assumes the
+    throughput of the device kind the points run on (CUDA when a scheduler is given and
+    ``--device`` is not cpu).
+    """
+    from ..simulate import DEFAULT_PARTICLES, check_run_size, resolve_device
+    from ..sweep import check_feasible, estimate_cost
+
+    remote = args.scheduler is not None or args.executor == "dask"
+    if remote:
+        kind = "cpu" if args.device == "cpu" else "cuda"
+    else:
+        dev = resolve_device("cuda" if args.executor == "gpus" and args.device == "auto" else args.device)
+        kind = "cpu" if dev == "cpu" else "cuda"
+        for p in sweep.points:
+            try:
+                check_run_size(p.particles or DEFAULT_PARTICLES[kind], p.events, dev)
+            except ValueError as exc:
+                raise ValueError(f"point {p.id}: {exc}") from None
+    cost = estimate_cost(sweep, default_particles=DEFAULT_PARTICLES[kind])
+    for pid, steps in cost["points"].items():
+        check_feasible(steps, kind, f"point {pid}", force=args.force)
+    check_feasible(cost["total"], kind, f"sweep {sweep.name} ({len(sweep)} points)", force=args.force)
