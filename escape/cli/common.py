@@ -9,7 +9,8 @@ import math
 from ..potential import Cubic, Washboard
 from ..problem import DEFAULT_DT, Problem, parse_sign
 
-__all__ = ["add_problem_args", "problem_from_args", "positive_int", "print_json", "say", "results_to"]
+__all__ = ["add_problem_args", "problem_from_args", "positive_int", "print_json", "say", "results_to",
+           "quiet_warp"]
 
 #: Where results go: the process's stdout while ``escape.cli.main`` sends everything else
 #: (Warp's banner and module-load lines, library prints) to stderr.
@@ -20,6 +21,20 @@ def results_to(stream) -> None:
     """Send results (``say``, ``print_json``) to ``stream``; ``None``: the current stdout."""
     global _RESULTS
     _RESULTS = stream
+
+
+def quiet_warp() -> None:
+    """Warp without its start-up banner and module-load lines (a command's stderr then holds
+    only its own messages: progress, and one line on failure). ``ESCAPE_WARP_VERBOSE=1`` keeps
+    them."""
+    import os
+
+    import warp as wp
+
+    if os.environ.get("ESCAPE_WARP_VERBOSE", "") in ("", "0"):
+        if hasattr(wp, "LOG_ERROR") and hasattr(wp.config, "log_level"):  # Warp >= 1.10
+            wp.config.log_level = wp.LOG_ERROR
+        wp.config.quiet = True  # older Warp
 
 
 def say(*parts) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_problem_args, positive_int, print_json, problem_from_args, say
+from .common import add_problem_args, positive_int, print_json, problem_from_args, quiet_warp, say
 
 
 def register(sub) -> None:
@@ -44,6 +44,10 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")
     from .. import archive
+
+    if args.out is not None:
+        archive.check_writable(args.out)
+    quiet_warp()
     from ..simulate import DEFAULT_PARTICLES, check_run_size, resolve_device, simulate
     from ..sweep import check_feasible, run_cost
 
@@ -53,8 +57,6 @@ def run(args: argparse.Namespace) -> int:
     check_run_size(n, events, dev)
     if max_steps is None:  # a budget bounds the run anyway
         check_feasible(run_cost(problem, events, n), kind, "this run", force=args.force)
-    if args.out is not None:
-        archive.check_writable(args.out)
     # (escape.cli.main sends Warp's start-up and module-load messages to stderr)
     result = simulate(problem, events=events, particles=particles, max_steps=max_steps,
                       device=args.device, seed=args.seed, progress=not args.json)

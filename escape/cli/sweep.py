@@ -51,8 +51,8 @@ def run(args: argparse.Namespace) -> int:
     from ..archive import check_writable
     from ..executors import make_executor
 
-    _check_runnable(sweep, args)  # device, sizes and cost: before the archive exists
     check_writable(args.out)  # before any worker starts
+    _check_runnable(sweep, args)  # device, sizes and cost: before the archive exists
     executor = make_executor(args.executor, scheduler=args.scheduler, workers=args.workers,
                              device=args.device)
     try:
@@ -100,6 +100,9 @@ def _check_runnable(sweep, args) -> None:
     throughput of the device kind the points run on (CUDA when a scheduler is given and
     ``--device`` is not cpu).
     """
+    from .common import quiet_warp
+
+    quiet_warp()
     from ..simulate import DEFAULT_PARTICLES, check_run_size, resolve_device
     from ..sweep import check_feasible, estimate_cost
 
