@@ -157,7 +157,9 @@ class Problem:
         kick = step_kick(self.alpha, self.D, self.lam, self.rate, self.dt)
         if not kick <= MAX_KICK[self.precision]:
             raise ValueError(f"noise too strong for a {self.precision} state: one step's kick reaches "
-                             f"~{kick:.3g} (theta = {self.theta:.3g}, dt = {self.dt:g}), beyond "
+                             f"~{kick:.3g} (alpha = {self.alpha:.3g}, D = {self.D:.3g}, "
+                             f"lam = {self.lam:.3g}, rate = {self.rate:.3g}, dt = {self.dt:g}: "
+                             f"theta = {self.theta:.3g}), beyond "
                              f"{MAX_KICK[self.precision]:g}; the state would overflow. Such noise escapes "
                              "within one step: use a theta of the barrier's scale"
                              + (" (or precision float64)" if self.precision == "float32" else ""))

@@ -118,10 +118,9 @@ def resolve_device(device: str = "auto") -> str:
 #: Largest particle count and escape target: Warp indexes arrays with 32-bit integers.
 MAX_PARTICLES = 2**31 - 1
 MAX_EVENTS = 2**31 - 1
-#: Bytes per particle (state, counters, event buffers on the device and the host) and per
-#: recorded escape (particle id, step count and time on the host): for the memory check.
+#: Bytes per particle (state, counters, event buffers on the device and the host): for the
+#: memory check.
 _BYTES_PER_PARTICLE = 96
-_BYTES_PER_EVENT = 24
 
 
 def _device_memory(device: str) -> float:
@@ -149,10 +148,6 @@ def check_run_size(particles: int, events: int, device: str) -> None:
     if need > 0.8 * have:
         raise ValueError(f"{particles} particles need ~{need / 2**30:.3g} GiB on {device}, which has "
                          f"{have / 2**30:.3g} GiB: use fewer particles")
-    host = _device_memory("cpu")
-    if events * _BYTES_PER_EVENT > 0.5 * host:
-        raise ValueError(f"{events} escapes need ~{events * _BYTES_PER_EVENT / 2**30:.3g} GiB of host memory "
-                         f"(this host has {host / 2**30:.3g} GiB): ask for fewer")
 
 
 def transient_time(problem: Problem) -> float:

@@ -461,6 +461,9 @@ def load_spec(path) -> Sweep:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise ValueError(f"cannot read sweep spec {p}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"sweep spec {p} is not UTF-8 text (byte {exc.start}): a TOML spec is expected "
+                         "(docs/sweeps.md)") from None
     return parse_spec(text, source=str(p))
 
 

@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from escape.potential import Cubic, Washboard
-from escape.problem import Problem
+from escape.problem import MAX_KICK, Problem, step_kick
 from escape.sweep import parse_spec, spec_from_dict
 
 CLI = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())"]
@@ -329,11 +329,16 @@ def test_known_defect_extreme_noise_values(field, value):
     try:
         if field in ("theta", "current"):
             kw = {"theta": 0.002, "ratio": 0.5, "current": 0.015, field: value}
-            Problem.from_groups(kw["theta"], kw["ratio"], kw["current"])
+            p = Problem.from_groups(kw["theta"], kw["ratio"], kw["current"])
         else:
-            Problem(**dict(VALID, **{field: value}))
+            p = Problem(**dict(VALID, **{field: value}))
     except ValueError as exc:
         assert names(field, str(exc)), str(exc)  # from_groups names lam for an overflowed theta
+        return
+    # accepted: every derived quantity finite, and one step's kick within the state's range
+    for q in (p.theta, p.ratio, p.current, p.lam, p.rate, p.D):
+        assert math.isfinite(q), (field, value, p)
+    assert step_kick(p.alpha, p.D, p.lam, p.rate, p.dt) <= MAX_KICK[p.precision], (field, value, p)
 
 
 @settings(max_examples=30, deadline=None, database=None, report_multiple_bugs=False)

@@ -8,8 +8,14 @@ from .common import print_json, say
 
 
 def register(sub) -> None:
-    a = sub.add_parser("analyze", help="fit S and log Z per scan, Gamma factors, WKB theory; "
-                                       "stores /analysis in the archive")
+    a = sub.add_parser(
+        "analyze",
+        help="fit S and log Z per scan, Gamma factors, WKB theory; stores /analysis in the archive",
+        description="For each constrained scan of a sweep archive, fit log T = log Z + S/theta (the "
+                    "straight line on the spec's fit window, and the finite-barrier fit that models "
+                    "log Z(theta)), compute the asymmetry factors Gamma_T and Gamma_S at theta_ref, and "
+                    "the WKB actions (all cumulants and third-cumulant truncation) for comparison. "
+                    "Actions are printed as S/DeltaU; T in model time units.")
     a.add_argument("archive", help="archive written by 'escape sweep'")
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.add_argument("--no-theory", action="store_true", help="skip the WKB actions")

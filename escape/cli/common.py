@@ -56,20 +56,24 @@ def add_problem_args(p: argparse.ArgumentParser, *, integrator: bool) -> None:
     n = p.add_argument_group(
         "noise: either (--D, --lam, --rate) or (--theta, --ratio, --current)")
     n.add_argument("--D", type=float, help="Gaussian intensity D (force sqrt(alpha D) xi)")
-    n.add_argument("--lam", type=float, help="pulse amplitude lambda")
-    n.add_argument("--rate", type=float, help="pulse rate Lambda")
+    n.add_argument("--lam", type=float, help="pulse amplitude lambda (a velocity kick)")
+    n.add_argument("--rate", type=float, help="pulse rate Lambda (pulses per unit model time)")
     n.add_argument("--theta", type=float, help="effective intensity alpha D + lambda^2 Lambda")
     n.add_argument("--ratio", type=float, help="shot-noise share lambda^2 Lambda / theta in [0,1]")
     n.add_argument("--current", type=float, help="bias I = lambda Lambda")
     n.add_argument("--sign", required=True, help="+ (pulses towards the barrier) or -")
     if integrator:
         i = p.add_argument_group("integrator")
-        i.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step (default %(default)s)")
+        i.add_argument("--dt", type=float, default=DEFAULT_DT,
+                       help="time step in model time units (default %(default)s)")
         i.add_argument("--x-exit", type=float, default=None,
                        help="exit point past the barrier (default x_max + (x_max - x_min))")
         i.add_argument("--scheme", choices=("count", "exact"), default="count",
-                       help="shot noise: Poisson count per step (paper) or exact pulse times")
-        i.add_argument("--precision", choices=("float32", "float64"), default="float32")
+                       help="shot noise: Poisson count per step (the paper's) or exact pulse times "
+                            "(default %(default)s)")
+        i.add_argument("--precision", choices=("float32", "float64"), default="float32",
+                       help="floating-point type of the particle state; time is an integer step "
+                            "count either way (default %(default)s)")
 
 
 def problem_from_args(args: argparse.Namespace, *, integrator: bool = True) -> Problem:

@@ -9,17 +9,31 @@ from .common import add_problem_args, positive_int, print_json, problem_from_arg
 
 
 def register(sub) -> None:
-    s = sub.add_parser("simulate", help="simulate escapes; print T and optionally archive them")
+    s = sub.add_parser(
+        "simulate", help="simulate escapes; print T and optionally archive them",
+        description="Simulate independent particles of x'' + alpha x' + U'(x) = sqrt(alpha D) xi + "
+                    "s (zeta - I) from the well bottom until each has crossed x_exit, restart them "
+                    "there, and stop once the escape target is met and every particle has run past "
+                    "the start-up transient. Prints the mean escape time T (model time units; the "
+                    "censoring-aware estimate: total simulated time / escapes) with its standard "
+                    "error; --out appends the run, with every escape time, to an HDF5 archive.")
     s.error = _one_line_error(s)
     add_problem_args(s, integrator=True)
     r = s.add_argument_group("run")
-    r.add_argument("--events", type=int, required=True, help="escapes to record")
+    r.add_argument("--events", type=int, required=True,
+                   help="escapes to record at least (more are recorded while every particle runs "
+                        "past the start-up transient)")
     r.add_argument("--particles", type=int, default=None,
-                   help="parallel particles (default: chosen for the device)")
+                   help="parallel particles (default: 1024 on the CPU, 2^20 on CUDA)")
     r.add_argument("--max-steps", type=int, default=None,
-                   help="budget of particle-steps (default: unlimited)")
-    r.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
-    r.add_argument("--seed", type=int, default=0)
+                   help="budget of particle-steps, all particles together (default: unlimited)")
+    r.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto",
+                   help="where the particles run: auto (CUDA if a GPU is present, else the CPU), cpu "
+                        "or cuda (default %(default)s)")
+    r.add_argument("--seed", type=int, default=0,
+                   help="seed in [0, 2^32) of the counter-based random streams; a seed and particle "
+                        "count give the same escape times on any machine of the device type "
+                        "(default %(default)s)")
     r.add_argument("--out", default=None, help="HDF5 archive to append the run to")
     r.add_argument("--json", action="store_true", help="print one JSON object")
     r.add_argument("--force", action="store_true",

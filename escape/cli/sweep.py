@@ -9,10 +9,19 @@ from .common import say
 
 
 def register(sub) -> None:
-    s = sub.add_parser("sweep", help="run a TOML sweep spec (many points) into one HDF5 archive")
+    s = sub.add_parser(
+        "sweep", help="run a TOML sweep spec (many points) into one HDF5 archive",
+        description="Validate a sweep spec (every point, before anything runs), then simulate each "
+                    "point into one HDF5 archive (a group per point, each with its own seed derived "
+                    "from the sweep's). The spec is stored in the archive, so 'escape analyze' and "
+                    "'escape figures' need nothing else. Interrupted sweeps keep their finished "
+                    "points (--resume completes them). Runs estimated at more than a day on the "
+                    "device are refused unless --force.")
     s.add_argument("spec", help="sweep spec (TOML; format in docs/sweeps.md)")
     s.add_argument("--out", required=True, help="HDF5 archive to write (one group per point)")
-    s.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    s.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto",
+                   help="where the points run: auto (CUDA if a GPU is present, else the CPU), cpu or "
+                        "cuda (default %(default)s)")
     s.add_argument("--resume", action="store_true",
                    help="complete an interrupted sweep: skip points already complete in --out")
     s.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -22,7 +31,8 @@ def register(sub) -> None:
                         "--workers spawned CPU processes; gpus: one process per visible GPU; "
                         "dask: a dask.distributed cluster (--scheduler, else a local one)")
     x.add_argument("--workers", type=int, default=None,
-                   help="worker processes of the processes executor or of a local dask cluster")
+                   help="worker processes of the processes executor or of a local dask cluster "
+                        "(default: the available cores)")
     x.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="dask scheduler address, e.g. tcp://host:8786 (implies --executor dask)")
     s.add_argument("--only", metavar="GROUPS", default=None,
