@@ -465,8 +465,23 @@ def test_cost_estimate_model():
 
     z = kramers_prefactor(p.potential, p.alpha)
     assert z == pytest.approx(32.1, rel=0.01)
-    assert c["points"]["a"] >= 100 * (z * math.exp(DU / 0.0017) + 25.0) / 0.01 * (1 - 1e-12)
     json.dumps(c)
+
+
+def test_cost_estimate_matches_a_measured_run():
+    """The cost model against reality: a Gaussian point of the paper's cubic at DeltaU/theta = 3
+    (T ~ 700, measured), with few particles so that the escape target, not the start-up rule,
+    sets the work. The estimate (Kramers prefactor + 25 time units) must be within 30 % of the
+    particle-steps the run took (the statistical spread of 2000 escapes is 2 %; Kramers'
+    asymptotic prefactor is ~5 % off at so low a barrier)."""
+    from escape.simulate import simulate
+    from escape.sweep import run_cost
+
+    p = Problem.from_groups(DU / 3.0, 0.0)
+    r = simulate(p, events=2000, particles=16, device="cpu", seed=3, progress=False)
+    assert r.particle_steps > 1.5 * 16 * r.info["min_time"] / p.dt  # the escape target set the work
+    est = run_cost(p, 2000, 16)
+    assert 0.7 < est / r.particle_steps < 1.3, (est, r.particle_steps, r.mean_time)
 
 
 @pytest.mark.slow
