@@ -316,8 +316,8 @@ def test_budget_status(device):
 def test_progress_bar_runs(device, capsys):
     simulate(gaussian(3.0, dt=0.02), events=50, particles=32, device=device, progress=True, min_time=10.0)
     err = capsys.readouterr().err
-    # tqdm on stderr: the bar's label, the escape target and the running estimate of T
-    assert "escapes" in err and "/50" in err and "T~" in err, err[-500:]
+    # tqdm on stderr: the bar's label, its unit and the escape target
+    assert "escapes:" in err and "/50" in err and "esc/s" in err, err[-500:]
 
 
 def test_device_errors():
