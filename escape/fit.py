@@ -443,7 +443,9 @@ class FiniteBarrierFit:
 
 def _aicc_weights(aicc: dict) -> dict:
     """``exp(-(AICc - min)/2)`` normalised; models with infinite AICc get 0."""
-    best = min(aicc.values())
+    best = min(aicc.values(), default=math.inf)
+    if not math.isfinite(best):
+        raise ValueError(f"no model has a finite AICc (too few points for every model): {sorted(aicc)}")
     w = {k: (math.exp(-(a - best) / 2.0) if math.isfinite(a) else 0.0) for k, a in aicc.items()}
     tot = sum(w.values())
     return {k: v / tot for k, v in w.items()}
@@ -500,7 +502,7 @@ def fit_finite_barrier(theta, T, T_err, *, s_min: float = 3.0, S_ref: float | No
     Raises
     ------
     ValueError
-        Fewer than 3 points in the window, or the checks of ``fit_model``.
+        Fewer than 4 points in the window, or the checks of ``fit_model``.
     """
     th, t, e = _check_series(theta, T, T_err)
     if not (s_min >= 0 and math.isfinite(s_min)):
@@ -508,8 +510,8 @@ def fit_finite_barrier(theta, T, T_err, *, s_min: float = 3.0, S_ref: float | No
     if S_ref is None:
         S_ref = fit_scaling(th, t, e).S  # noqa: N806
     sel = S_ref / th >= s_min * (1.0 - WINDOW_TOL)
-    if sel.sum() < 3:
-        raise ValueError(f"{int(sel.sum())} points with S/theta >= {s_min:g}: a finite-barrier fit needs 3")
+    if sel.sum() < 4:  # with 3, AICc (n - k - 1 = 0 for the line) ranks no model
+        raise ValueError(f"{int(sel.sum())} points with S/theta >= {s_min:g}: a finite-barrier fit needs 4")
     unit = float(theta_unit) if theta_unit is not None else float(1.0 / np.mean(1.0 / th[sel]))
     fits = {m: fit_model(th[sel], t[sel], e[sel], m, theta_unit=unit) for m in models
             if sel.sum() > 2 + len(MODELS[m])}

@@ -186,8 +186,12 @@ def test_window_and_bad_input():
     # s_min = 5 keeps S/theta = 5, 6, 7, 8 (S_ref given exactly); theta2 (4 parameters) is skipped.
     fb = fit_finite_barrier(THETA, T, REL * T, s_min=5.0, S_ref=S_TRUE, theta_unit=DU)
     assert fb.n_window == 4 and "theta2" not in fb.fits
-    with pytest.raises(ValueError, match="needs 3"):
+    with pytest.raises(ValueError, match="needs 4"):
         fit_finite_barrier(THETA, T, REL * T, s_min=7.5, S_ref=S_TRUE)
+    # 3 points (S/theta = 6, 7, 8): AICc ranks no model (n - k - 1 = 0), so no corrected fit
+    # (this crashed 'escape analyze' on the quick sweep: every weight was 0)
+    with pytest.raises(ValueError, match="needs 4"):
+        fit_finite_barrier(THETA, T, REL * T, s_min=6.0, S_ref=S_TRUE)
     with pytest.raises(ValueError, match="unknown model"):
         fit_model(THETA, T, REL * T, "cubic")
     with pytest.raises(ValueError, match="at least 4"):
