@@ -212,6 +212,35 @@ def test_transition_spec_on_disk_is_its_generator_and_matches_the_committed_runs
     assert dU_theta == pytest.approx([0.8, 0.9, 1.0, 1.1, 1.2, 1.3], rel=1e-6)
 
 
+@pytest.mark.parametrize("name", ["precision", "precision_dt", "transition_s_minus_gpu"])
+def test_gpu_specs_on_disk_are_their_generators(name):
+    """The GPU specs of the precision and transition issues are what scripts/make_specs.py writes
+    (ids, problems, seeds, escape targets, particles, budgets), and their windows are as stated."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1]
+    mod_spec = importlib.util.spec_from_file_location("make_specs", root / "scripts" / "make_specs.py")
+    make_specs = importlib.util.module_from_spec(mod_spec)
+    mod_spec.loader.exec_module(make_specs)
+    disk = load_spec(root / "scripts" / f"{name}.toml")
+    gen = spec_from_dict(make_specs.SPECS[name][0]())
+    key = [(p.id, p.problem, p.seed, p.events, p.particles, p.max_steps) for p in disk.points]
+    assert key == [(p.id, p.problem, p.seed, p.events, p.particles, p.max_steps) for p in gen.points]
+    if name == "precision":
+        for gid, g in disk.groups.items():
+            for sign, tag in ((1, "plus"), (-1, "minus")):
+                pts = [p for p in disk.points if p.group == gid and p.problem.sign == sign
+                       and not p.id.endswith("ref")]
+                expo = sorted(g.meta[f"S_grid_{tag}"] / p.problem.theta for p in pts)
+                assert expo == pytest.approx(list(range(3, 14)), rel=1e-9), (gid, sign)
+                assert all(p.events >= (50000 if p.problem.theta * 12.000001 >= g.meta[f"S_grid_{tag}"]
+                                        else 10000) for p in pts)
+    if name == "transition_s_minus_gpu":
+        window = sorted({round(p.problem.delta_U / p.problem.theta, 9) for p in disk.points})
+        assert window == pytest.approx([1.5 + 0.125 * k for k in range(7)], rel=1e-6)
+        assert {p.problem.sign for p in disk.points} == {-1} and min(p.events for p in disk.points) >= 20000
+
+
 def test_generators_are_deterministic():
     a = to_toml(paper_quick_spec(action=fake_action))
     b = to_toml(paper_quick_spec(action=fake_action))
