@@ -23,8 +23,13 @@ the integrand is ``-<p, phi'> = (dt/ds) L(f)`` with ``L(f) = -p_y f - K(p_y)``, 
 the action of the path's unique time parametrisation. ``lambda -> 0`` at both ends (fixed
 points, infinite time) causes no difficulty in this form: ``dt/ds`` grows like ``1/|phi - phi_fix|``
 while ``L`` vanishes like ``|phi - phi_fix|^2``. A path with ``X' Y < 0`` somewhere is infeasible
-(it would run backwards in time); so is a force outside the range of ``-K'`` (pure shot noise:
-``f < I`` at ``s = -1``, no pulses).
+(it would run backwards in time). A force outside the range of ``-K'`` (pure shot noise:
+``f < I`` at ``s = -1``, no pulses) is not available either; there ``L`` stays finite up to the
+bound (``L -> I/l``, the cost of no pulse) with ``dL/df -> inf``. Within a relative
+``BOUND_EPS`` of the bound and beyond it, ``L`` is continued by its quadratic Taylor polynomial
+(a lower bound of the true ``L``, see :meth:`GMAMPath.segments`), so interpolated paths that
+graze the bound stay admissible; a minimiser that ends inside the cut is a minimiser of the
+true action, one that does not is reported (``GMAMPath.bound_segments``).
 
 Discretisation: ``N`` segments between ``N + 1`` nodes equidistributed in arc length (in the
 metric ``(x, y / omega_0)``), midpoint rule per segment (``dt_j = dX_j / Ybar_j``,
@@ -47,12 +52,15 @@ from scipy.optimize import minimize
 
 from .hamiltonian import Hamiltonian
 
-__all__ = ["GMAMPath", "gmam_path", "initial_arc", "quadratic_cap", "ORDER"]
+__all__ = ["GMAMPath", "gmam_path", "initial_arc", "quadratic_cap", "ORDER", "BOUND_EPS",
+           "continued_lagrangian"]
 
 #: Order of the discretisation error of ``S`` in ``1/N`` (midpoint rule; measured, docs/wkb.md).
 ORDER = 2
 _DEBUG = False
 _WALL = 1e6  # objective (in units of DeltaU) returned for an infeasible path
+#: Relative distance to an end of the range of ``K'`` at which ``L`` is continued quadratically.
+BOUND_EPS = 1e-9
 
 
 class GMAMPath:
@@ -79,22 +87,61 @@ class GMAMPath:
     def _dq0(self):
         return np.array([self.X[0] - self.ham.potential.x_min, self.Y[0]])
 
+    def _bounds(self):
+        """``(t_lo, t_hi)``: the range of ``t = -f = K'(p)`` in which ``L`` is evaluated exactly;
+        outside it (within ``BOUND_EPS`` of an end of ``NoiseTerm.dK_range``, or beyond) ``L`` is
+        continued by its second-order Taylor polynomial at the cut (see :meth:`segments`)."""
+        lo, hi = self.ham.noise.dK_range()
+        t_lo = lo + BOUND_EPS * abs(lo) if math.isfinite(lo) else -math.inf
+        t_hi = hi - BOUND_EPS * abs(hi) if math.isfinite(hi) else math.inf
+        return t_lo, t_hi
+
     def segments(self):
         """Per-segment quantities ``dt, f, p_y, L, dX, dY, Xbar, Ybar`` (shape (N,) each);
-        ``nan`` where a segment is infeasible (``dX Ybar <= 0`` or ``-f`` outside the range
-        of ``K'``)."""
+        ``nan`` where a segment runs backwards in time (``dX Ybar <= 0``).
+
+        Force bound: where ``-f`` lies beyond ``t_lo``/``t_hi`` (:meth:`_bounds`: within a
+        relative ``BOUND_EPS`` of the end of the range of ``K'``, e.g. ``f`` near ``I`` for pure
+        shot noise at ``s = -1``, or past it), ``L`` is replaced by its quadratic Taylor
+        polynomial at the cut and ``p_y = -dL/df`` by its derivative. ``L`` is convex with
+        ``L'' = 1/K''`` growing towards the end, so this continuation lies below ``L`` (which is
+        infinite past the end): the continued action is a lower bound of the true one, equal to
+        it on paths that stay inside the cut. A minimiser that stays inside is therefore a local
+        minimiser of the true action; :meth:`bound_segments` counts the segments that do not.
+        """
         ham = self.ham
         X, Y = self.X, self.Y
         dX, dY = np.diff(X), np.diff(Y)
         Yb, Xb = 0.5 * (Y[1:] + Y[:-1]), 0.5 * (X[1:] + X[:-1])
+        t_lo, t_hi = self._bounds()
         with np.errstate(divide="ignore", invalid="ignore"):
             dt = dX / Yb
             bad = ~(dt > 0.0) | ~np.isfinite(dt)
             dt = np.where(bad, np.nan, dt)
             f = dY / dt + ham.alpha * Yb + ham.potential.dU(Xb)
-            p = ham.noise.dK_inverse(-f)
-            L = -p * f - ham.noise.K(p)
+            p, L = continued_lagrangian(ham.noise, -f, t_lo, t_hi)
         return dt, f, p, L, dX, dY, Xb, Yb
+
+    def bound_segments(self) -> int:
+        """Number of segments whose noise force lies beyond the cut of :meth:`_bounds` (0: the
+        discrete action is the true one)."""
+        t_lo, t_hi = self._bounds()
+        f = self.segments()[1]
+        t = -f
+        return int(np.sum((t < t_lo) | (t > t_hi)))
+
+    def force_margin(self) -> float:
+        """Smallest relative distance ``(t - lo)/|lo|`` or ``(hi - t)/|hi|`` of ``t = -f`` to a
+        finite end of the range of ``K'`` over the segments (``inf`` if the range is unbounded);
+        negative past the end."""
+        lo, hi = self.ham.noise.dK_range()
+        t = -self.segments()[1]
+        m = math.inf
+        if math.isfinite(lo):
+            m = min(m, float(np.min((t - lo) / abs(lo))))
+        if math.isfinite(hi):
+            m = min(m, float(np.min((hi - t) / abs(hi))))
+        return m
 
     def cap_action(self) -> float:
         """Action from the well bottom to node 0 (0 without a cap)."""
@@ -143,6 +190,24 @@ class GMAMPath:
         px = self.ham.alpha * py - np.diff(p) / np.diff(tmid)
         z = np.array([self.X[1:-1], self.Y[1:-1], px, py])
         return tm[1:-1], z
+
+
+def continued_lagrangian(noise, t, t_lo: float, t_hi: float):
+    """``(p, L)`` for ``K'(p) = t`` (``t = -f``, any shape): ``L = p t - K(p)`` (the Legendre
+    transform of ``K``) for ``t`` in ``[t_lo, t_hi]``; outside, its quadratic Taylor polynomial
+    at the nearer cut, ``L_c + p_c d + d^2 / (2 K''(p_c))`` with ``d = t - t_c``, and
+    ``p = dL/dt = p_c + d / K''(p_c)``. ``nan`` in, ``nan`` out."""
+    t = np.asarray(t, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tc = np.clip(t, t_lo, t_hi)
+        pc = noise.dK_inverse(tc)
+        Lc = pc * tc - noise.K(pc)
+        out = (t < t_lo) | (t > t_hi)
+        if not np.any(out):
+            return pc, Lc
+        k2 = noise.d2K(pc)
+        d = np.where(out, t - tc, 0.0)
+        return np.where(out, pc + d / k2, pc), np.where(out, Lc + pc * d + 0.5 * d * d / k2, Lc)
 
 
 def _metric_scale(ham: Hamiltonian) -> float:
@@ -310,8 +375,7 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
             else:  # keep the nodes (normal moves are small): the next step may fix it
                 n_kept += 1
         if not math.isfinite(GMAMPath(ham, X, Y, cap).action_and_grad()[0]):
-            why = ("the path is infeasible (runs backwards in time or needs a noise force outside "
-                   "the range of the shot noise)")
+            why = "the path is infeasible (runs backwards in time)"
             break
         nrm = _normals(X, Y, pot.x_min, ys)
         h = float(np.mean(np.hypot(np.diff(X), np.diff(Y) / ys)))

@@ -827,9 +827,10 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
     cumulants : {"all", "3"} or int
     guess : ActionResult or (t, z) or (X, Y) or None
         Initial path: an orbit (``z`` shape (4, m), its ``x, y`` rows are used), a path ``(X,
-        Y)`` of shape (m,) each, or ``None``: the Gaussian escape path, or where that is
-        infeasible (pure shot noise, ``s = -1``: force ``2 alpha y > I``) the slow arc
-        :func:`escape.gmam.initial_arc` (feasible while ``I > max U'``).
+        Y)`` of shape (m,) each, or ``None``: the Gaussian escape path (its force ``2 alpha y``
+        may exceed the bound ``I`` of pure shot noise at ``s = -1``: the continued action of
+        :meth:`escape.gmam.GMAMPath.segments` applies there), or where that fails the slow
+        arc :func:`escape.gmam.initial_arc`.
     n_nodes : int
         ``N`` (even, >= 20).
     tol : float
@@ -863,8 +864,8 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
     info = {"n_nodes": int(n_nodes), "outer_coarse": coarse["outer"], "start": "guess"}
     if guess is None:
         info["start"] = "gaussian"
-        # The Gaussian path needs the noise force 2 alpha y, beyond the bound of pure shot
-        # noise (s = -1: f < I) at strong asymmetry: then start from slow arcs (f ~ U'(x)).
+        # Should the Gaussian start fail (a path that runs backwards in time after the
+        # minimisation), try slow arcs (f ~ U'(x)).
         for height in (0.05, 0.01):
             if coarse["ok"]:
                 break
@@ -876,7 +877,7 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
                         f"N = {n_nodes // 2}: {coarse['why']}")
     fine = _gmam.gmam_path(ham, (coarse["X"], coarse["Y"]), n_nodes=n_nodes, tol=tol)
     if not fine["ok"] and "infeasible" in fine["why"]:
-        # Interpolating a path that runs along the force bound (no pulses) can cross it.
+        # Interpolating the coarse path at turning points can make a segment run backwards.
         fine = _gmam.gmam_path(ham, coarse["start"], n_nodes=n_nodes, tol=tol)
         info["fine_from_start"] = True
     info["outer"] = fine["outer"]
@@ -888,8 +889,16 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
     dt = fine["path"].segments()[0]
     k = max(2, n_nodes // 10)
     info.update(S_N=S_N, S_N2=S_N2, err_N=abs(S_N - S_N2) / (2**_gmam.ORDER - 1), T=float(np.sum(dt)),
-                dt_max_interior=float(np.max(dt[k:-k])), r0=fine["r0"])
+                dt_max_interior=float(np.max(dt[k:-k])), r0=fine["r0"],
+                bound_segments=fine["path"].bound_segments() + coarse["path"].bound_segments(),
+                force_margin=fine["path"].force_margin())
     Hmax = float(np.max(np.abs(ham.H(z))))
+    if info["bound_segments"]:
+        # The minimiser of the continued action presses on the force bound (no pulses): it is
+        # not a minimiser of the true action (see escape.gmam.GMAMPath.segments).
+        return _failure(params, label, STATUS_GMAM_FAILED, "gmam", info,
+                        f"{info['bound_segments']} segments at the noise-force bound "
+                        f"(within {_gmam.BOUND_EPS:g} of the end of the range of K')")
     if not (S > 0 and math.isfinite(S)):
         return _failure(params, label, STATUS_CHECKS, "gmam", info, f"S = {S!r} is not a positive barrier")
     if Hmax > GMAM_H_TOL * ham.scale():

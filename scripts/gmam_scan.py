@@ -1,12 +1,15 @@
 """s = -1, pure Poisson noise, 1/I = 85..110: the three action methods side by side.
 
-    python scripts/gmam_scan.py [--nodes 200] [--out docs/data/gmam_scan_s_minus.json]
+    python scripts/gmam_scan.py [--nodes 200] [--inv-I 95 100 ...] [--shoot]
+                                [--out docs/data/gmam_scan_s_minus.json]
 
-For each 1/I: ``gmam`` from the Gaussian escape path (no continuation), ``gmam`` from the
-continued orbit where there is one, the single-point solve (``method="auto"``: solve_bvp, then
-shooting), shooting alone, and the continuation chain (``wkb.ActionChain``, points in scan
-order, grid step 0.5 from 1/I = 80). Writes one JSON object (all actions in units of DeltaU;
-``null`` = none) and prints a
+Continuation chain: solve_bvp from the Gaussian path at 1/I = 90 (where the single-point solve
+finds the connection), then each point of the grid of step 0.5 from the previous orbit (with
+:func:`escape.wkb._substeps` step halving), as ``wkb.ActionChain``/``action_scan`` do, until it
+fails. For each scan point: the single-point solve_bvp (``method="bvp"``, Gaussian start),
+shooting alone (only with ``--shoot``: minutes per point), GMAM started on the chain's orbit
+(beyond the chain's end: on its last orbit), and GMAM from its own start (Gaussian path, then
+slow arcs). Writes one JSON object (actions in units of DeltaU; ``null`` = none) and prints a
 Markdown table.
 """
 
@@ -14,17 +17,27 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 
 from escape import wkb
 
-INV_I = (85, 88, 90, 92, 95, 98, 100, 102.5, 105, 107.5, 110)
+INV_I = (85, 90, 95, 100, 105, 107, 107.5, 110)
 
 
 def _s(res):
-    return res.S_over_dU if res.exists else None
+    return res.S_over_dU if res is not None and res.exists else None
+
+
+def _gmam_row(prefix, g, row, t0):
+    row[prefix] = _s(g)
+    row[prefix + "_status"] = g.status
+    row[prefix + "_message"] = g.message
+    for k in ("err_N", "bound_segments", "force_margin", "T", "start"):
+        if k in g.info:
+            v = g.info[k]
+            row[f"{prefix}_{k}"] = v / g.params.delta_U if k == "err_N" else v
+    row[f"t_{prefix}_s"] = round(time.time() - t0, 2)
 
 
 def main(argv=None) -> int:
@@ -32,49 +45,55 @@ def main(argv=None) -> int:
     ap.add_argument("--nodes", type=int, default=200, help="gmam path segments N (even)")
     ap.add_argument("--out", default="docs/data/gmam_scan_s_minus.json")
     ap.add_argument("--inv-I", type=float, nargs="*", default=INV_I)
+    ap.add_argument("--shoot", action="store_true", help="also shooting alone (slow)")
     args = ap.parse_args(argv)
     t_all = time.time()
-    # The continuation chain on a grid of step 0.5 in 1/I from 80 (as docs/wkb_table.md),
-    # read off at the scan points.
-    chain = wkb.ActionChain("all")
+    P = lambda inv: wkb.WKBParams.pure_poisson(1.0 / inv, sign=-1)  # noqa: E731
     chained = {}
-    grid = [80 + 0.5 * k for k in range(int(2 * (max(args.inv_I) - 80)) + 1)]
-    for inv in sorted(set(grid) | set(args.inv_I)):
-        chained[inv] = chain.action(wkb.WKBParams.pure_poisson(1.0 / inv, sign=-1))
+    last = wkb.action(P(90.0), method="bvp")
+    chained[90.0] = last
+    inv = 90.0
+    chain_end = None
+    while inv < max(args.inv_I):
+        inv += 0.5
+        r = wkb.action(P(inv), method="bvp", guess=last)
+        if not r.exists:
+            r = wkb._substeps(last, P(inv), "all", 4, {})
+        if r is None or not r.exists:
+            chain_end = inv
+            break
+        chained[inv] = last = r
+        print(f"chain {inv:g} {r.S_over_dU:.6f} T={r.t[-1] - r.t[0]:.1f}", file=sys.stderr, flush=True)
+    t_chain = time.time() - t_all
     rows = []
     for inv in args.inv_I:
-        p = wkb.WKBParams.pure_poisson(1.0 / inv, sign=-1)
+        p = P(inv)
         row = {"inv_I": inv}
         t0 = time.time()
-        g = wkb.action(p, method="gmam", gmam_nodes=args.nodes)
-        row["gmam"] = _s(g)
-        row["gmam_status"] = g.status
-        row["gmam_err_N"] = g.info.get("err_N", math.nan) / p.delta_U
-        row["gmam_H_rel"] = g.H_max / p.hamiltonian().scale() if g.exists else None
-        row["gmam_T"] = g.info.get("T")
-        row["gmam_dt_max_interior"] = g.info.get("dt_max_interior")
-        row["t_gmam_s"] = time.time() - t0
-        single = wkb.action(p)
-        row["single"] = _s(single)
-        row["single_method"] = single.method
-        row["single_status"] = single.status
-        t0 = time.time()
-        sh = wkb.action(p, method="shoot")
-        row["shoot"] = _s(sh)
-        row["shoot_status"] = sh.status
-        row["t_shoot_s"] = time.time() - t0
-        c, continued = chained[inv]
+        b = wkb.action(p, method="bvp")
+        row["bvp"], row["bvp_status"], row["t_bvp_s"] = _s(b), b.status, round(time.time() - t0, 2)
+        if args.shoot:
+            t0 = time.time()
+            sh = wkb.action(p, method="shoot")
+            row["shoot"], row["shoot_status"] = _s(sh), sh.status
+            row["t_shoot_s"] = round(time.time() - t0, 2)
+        c = chained.get(inv)
         row["chain"] = _s(c)
-        row["chain_continued"] = bool(continued)
-        if c.exists:
-            gc = wkb.action(p, method="gmam", gmam_nodes=args.nodes, guess=c)
-            row["gmam_from_chain"] = _s(gc)
-        else:
-            row["gmam_from_chain"] = None
+        if c is not None:
+            row["chain_T"] = float(c.t[-1] - c.t[0])
+        # GMAM on the chain's orbit, or beyond its end on its last orbit.
+        base = c if c is not None else max((v for k, v in chained.items() if k < inv),
+                                           key=lambda r: r.params.lam_over_theta)
+        row["gmam_chain_start_inv_I"] = 1.0 / base.params.current
+        t0 = time.time()
+        _gmam_row("gmam_chain", wkb.action(p, method="gmam", gmam_nodes=args.nodes, guess=base), row, t0)
+        t0 = time.time()
+        _gmam_row("gmam_own", wkb.action(p, method="gmam", gmam_nodes=args.nodes), row, t0)
         rows.append(row)
         print(json.dumps(row), file=sys.stderr, flush=True)
-    out = {"command": "python scripts/gmam_scan.py " + " ".join(argv or sys.argv[1:]),
-           "nodes": args.nodes, "sign": -1, "noise": "pure Poisson (ratio 1)",
+    out = {"command": "python scripts/gmam_scan.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+           "nodes": args.nodes, "sign": -1, "noise": "pure Poisson (ratio 1)", "chain_end": chain_end,
+           "chain": {f"{k:g}": _s(v) for k, v in chained.items()}, "t_chain_s": t_chain,
            "wall_s": time.time() - t_all, "rows": rows}
     with open(args.out, "w") as fh:
         json.dump(out, fh, indent=1)
@@ -82,12 +101,13 @@ def main(argv=None) -> int:
     def f(v, d=6):
         return "—" if v is None else f"{v:.{d}f}"
 
-    print("| 1/I | gmam (Gaussian start) | gmam (from chain) | single-point (method) | shoot | chain |")
+    print(f"chain (step 0.5 from 90) fails first at 1/I = {chain_end}")
+    print("| 1/I | bvp alone | shoot alone | chain | gmam from chain orbit | gmam own start |")
     print("|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['inv_I']:g} | {f(r['gmam'])} | {f(r['gmam_from_chain'])} | {f(r['single'])} "
-              f"({r['single_method']}, {r['single_status']}) | {f(r['shoot'])} | {f(r['chain'])}"
-              f"{' (cont.)' if r['chain_continued'] else ''} |")
+        sh = f(r["shoot"]) if "shoot" in r else "not run"
+        print(f"| {r['inv_I']:g} | {f(r['bvp'])} | {sh} | {f(r['chain'])} | {f(r['gmam_chain'])} "
+              f"(from {r['gmam_chain_start_inv_I']:g}) | {f(r['gmam_own'])} |")
     return 0
 
 
