@@ -123,3 +123,41 @@ def test_table_points(row):
     g = wkb.action(p, method="gmam")
     assert g.exists, g.message
     assert g.S_over_dU == pytest.approx(ref, abs=1e-5 * max(1.0, ref))
+
+
+def test_continued_lagrangian_below_the_true_one_at_the_force_bound():
+    # Pure shot noise, s = -1: K' > -I (force f < I, no pulses); L -> I/l at the bound.
+    noise = NoiseTerm(0.0, 95.0, 1.0 / 95.0, -1)
+    lo, hi = noise.dK_range()
+    assert lo == pytest.approx(-1.0 / 95.0) and hi == np.inf
+    t_lo = lo + 1e-3 * abs(lo)  # a wide cut, so that the true L is available past it
+    t = lo + abs(lo) * np.array([2e-3, 1.5e-3, 1e-3, 9e-4, 5e-4, 1e-4, 1e-6])
+    p_true = noise.dK_inverse(t)
+    L_true = p_true * t - noise.K(p_true)
+    p, L = gmam.continued_lagrangian(noise, t, t_lo, np.inf)
+    np.testing.assert_allclose(L[:3], L_true[:3], rtol=1e-12)  # exact inside the cut
+    assert np.all(L[3:] < L_true[3:])  # a lower bound past it (L'' = 1/K'' grows)
+    assert np.all(np.diff(p) > 0)  # p = dL/dt stays increasing: L convex
+    # Finite past the bound itself (t < lo), where the true L is infinite.
+    pb, Lb = gmam.continued_lagrangian(noise, np.array([lo - 1e-4]), t_lo, np.inf)
+    assert np.isfinite(Lb).all() and np.isnan(noise.dK_inverse(np.array([lo - 1e-4]))).all()
+    # C1 at the cut: the one-sided derivative of the continuation is p there.
+    e = 1e-12
+    _, Lm = gmam.continued_lagrangian(noise, np.array([t_lo - e]), t_lo, np.inf)
+    _, Lp = gmam.continued_lagrangian(noise, np.array([t_lo + e]), t_lo, np.inf)
+    pc = noise.dK_inverse(np.array([t_lo]))
+    assert (Lp - Lm) / (2 * e) == pytest.approx(pc, rel=1e-3)
+
+
+def test_s_minus_pure_poisson_near_the_force_bound():
+    """1/I = 95, s = -1: the orbit runs within 2e-4 of the force bound f = I for a long time
+    (no pulses); GMAM started on the solve_bvp orbit stays inside the cut and agrees with it
+    (measured 2.909815 at N = 100 vs 2.909819)."""
+    p = wkb.WKBParams.pure_poisson(1.0 / 95.0, sign=-1)
+    b = wkb.action(p, method="bvp")
+    assert b.exists and b.S_over_dU == pytest.approx(2.909819, abs=2e-6)
+    g = wkb.action(p, method="gmam", guess=b, gmam_nodes=100)
+    assert g.exists, g.message
+    assert g.info["bound_segments"] == 0
+    assert 1e-4 < g.info["force_margin"] < 3e-4  # the path does graze the bound
+    assert g.S_over_dU == pytest.approx(b.S_over_dU, abs=1e-5)
