@@ -137,7 +137,7 @@ def test_continued_lagrangian_below_the_true_one_at_the_force_bound():
     p, L = gmam.continued_lagrangian(noise, t, t_lo, np.inf)
     np.testing.assert_allclose(L[:3], L_true[:3], rtol=1e-12)  # exact inside the cut
     assert np.all(L[3:] < L_true[3:])  # a lower bound past it (L'' = 1/K'' grows)
-    assert np.all(np.diff(p) > 0)  # p = dL/dt stays increasing: L convex
+    assert np.all(np.diff(p) < 0)  # t decreases, p = dL/dt = dL/dt with it: L stays convex
     # Finite past the bound itself (t < lo), where the true L is infinite.
     pb, Lb = gmam.continued_lagrangian(noise, np.array([lo - 1e-4]), t_lo, np.inf)
     assert np.isfinite(Lb).all() and np.isnan(noise.dK_inverse(np.array([lo - 1e-4]))).all()
