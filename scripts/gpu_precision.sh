@@ -4,7 +4,8 @@
 #   bash scripts/gpu_precision.sh OUTDIR PHASES [TIMEOUT_S]
 #
 # PHASES (comma-separated): precision (scripts/precision.toml; or its parts precision-ratio and
-# precision-poisson, each into its own archive), dt (scripts/precision_dt.toml),
+# precision-poisson, or precision-only with $PRECISION_ONLY and $PRECISION_TAG, each into its own
+# archive), dt (scripts/precision_dt.toml),
 # transition (scripts/transition_s_minus_gpu.toml), transient (benchmarks/transient_bias.py),
 # tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
 # /root; rerunning resumes it) and is exported at once to OUTDIR/summaries_NAME.json.
@@ -34,6 +35,8 @@ sweep() {  # NAME [TAG ONLY]: scripts/NAME.toml -> $adir/TAG.h5 -> $out/summarie
 has precision && sweep precision
 has precision-ratio && sweep precision precision_ratio 'ratio-*'
 has precision-poisson && sweep precision precision_poisson 'poisson-*'
+# any groups: PRECISION_ONLY='ratio-r0.000,ratio-r1.000' PRECISION_TAG=r0_r1 ... precision-only
+has precision-only && sweep precision "precision_${PRECISION_TAG:?}" "${PRECISION_ONLY:?}"
 has dt && sweep precision_dt
 has transition && sweep transition_s_minus_gpu
 if has transient; then
