@@ -1,0 +1,232 @@
+"""Issue 11's rough edges, as a new user met them: every command ends quickly with a result or
+one line on stderr and the right exit status, and nothing is written by a command that fails.
+
+Statuses: 2 for bad input (argparse's and ours), 1 for a solver or file-system failure.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+
+import pytest
+
+from escape.cli import main
+
+QUICK = ["--theta", "0.0006", "--ratio", "0.3", "--current", "0.015", "--sign", "+"]
+
+
+def run_cli(argv: list[str]) -> int:
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code)
+
+
+def one_error_line(err: str) -> str:
+    lines = [ln for ln in err.strip().splitlines() if not ln.startswith("Warp CUDA warning")]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("escape") and "error" in lines[0], err
+    return lines[0]
+
+
+# ------------------------------------------------------------------------- hangs, bogus results
+@pytest.mark.parametrize("theta, ratio, precision", [("1e80", "0", "float32"), ("1e300", "0", "float64"),
+                                                     ("1e15", "0.5", "float32")])
+def test_noise_the_state_cannot_hold_is_refused(tmp_path, capsys, theta, ratio, precision):
+    """theta = 1e80 in float32 used to hang (the kick overflowed to inf, the state to NaN, and a
+    NaN particle never crosses x_exit); with --max-steps it returned T = 2941 from 17 events."""
+    t0 = time.perf_counter()
+    status = run_cli(["simulate", "--theta", theta, "--ratio", ratio, "--current", "1", "--sign", "+",
+                      "--events", "50", "--particles", "16", "--device", "cpu", "--precision", precision,
+                      "--out", str(tmp_path / "o.h5")])
+    line = one_error_line(capsys.readouterr().err)
+    assert status == 2 and "noise too strong" in line and precision in line
+    assert time.perf_counter() - t0 < 10 and not (tmp_path / "o.h5").exists()
+
+
+def test_strong_noise_that_fits_the_state_escapes_within_a_step(capsys):
+    """theta = 1e15, Gaussian, float32: kick ~1e7, representable: every particle escapes in about
+    a step and a half (T = 0.076 time units), and the run ends at once instead of recording
+    millions of escapes per particle to satisfy the start-up rule (min_time relaxes to 1000 T/2)."""
+    status = run_cli(["simulate", "--theta", "1e15", "--ratio", "0", "--sign", "+", "--events", "50",
+                      "--particles", "16", "--device", "cpu", "--json"])
+    import json
+
+    out = json.loads(capsys.readouterr().out)
+    assert status == 0
+    assert 0.05 < out["mean_time"] < 0.1  # 1 to 2 steps of dt = 0.05
+    assert out["events"] < 100_000
+
+
+@pytest.mark.parametrize("alpha", ["1e-8", "0.001"])
+def test_action_at_too_weak_damping_is_refused_at_once(capsys, alpha):
+    """alpha = 1e-8 ran for minutes with memory past 2 GB (the Gaussian start path winds
+    ~omega_0/alpha times round the well)."""
+    t0 = time.perf_counter()
+    status = run_cli(["action", "--ratio", "0.3", "--current", "0.015", "--sign", "+", "--theta",
+                      "0.000425", "--alpha", alpha])
+    line = one_error_line(capsys.readouterr().err)
+    assert status == 2 and "alpha" in line and time.perf_counter() - t0 < 5
+
+
+def test_action_solver_failure_exits_1_and_no_connection_exits_0(capsys):
+    """A solver failure (alpha = 5: a node at the well bottom, solve_bvp does not converge) is not
+    a physical 'no connection' and must be told apart by the exit status."""
+    status = run_cli(["action", "--ratio", "0.3", "--current", "0.015", "--sign", "-", "--theta",
+                      "0.000425", "--alpha", "5"])
+    cap = capsys.readouterr()
+    assert status == 1 and cap.out == ""
+    assert "solver failed" in cap.err and len(cap.err.strip().splitlines()) == 1
+    # pure Poisson, s = -1, I = 0.005 (1/I = 200, beyond 1/a = 107): no connection, a result
+    status = run_cli(["action", "--ratio", "1", "--current", "0.005", "--sign", "-",
+                      "--theta", "0.000425"])
+    cap = capsys.readouterr()
+    assert status == 0 and cap.out.startswith("no connection")
+    assert "no connection: no connection" not in cap.out
+
+
+# ------------------------------------------------------------------------- bad archives, --out
+def _bad_archives(tmp_path):
+    text = tmp_path / "notes.txt"
+    text.write_text("not an archive\n")
+    spec = tmp_path / "spec.toml"
+    spec.write_text('format = 1\n[sweep]\nname = "x"\nseed = 1\n')
+    import h5py
+
+    good = tmp_path / "good.h5"
+    with h5py.File(good, "w") as f:
+        f.create_dataset("x", data=list(range(10000)))
+    trunc = tmp_path / "trunc.h5"
+    trunc.write_bytes(good.read_bytes()[:3000])
+    return {"text": text, "toml": spec, "truncated": trunc, "directory": tmp_path,
+            "missing": tmp_path / "nothere.h5"}
+
+
+@pytest.mark.parametrize("command", ["analyze", "figures"])
+@pytest.mark.parametrize("kind", ["text", "toml", "truncated", "directory", "missing"])
+def test_analyze_and_figures_refuse_bad_archives_in_one_line(tmp_path, capsys, command, kind):
+    path = _bad_archives(tmp_path)[kind]
+    extra = ["--out", str(tmp_path / "figs")] if command == "figures" else []
+    status = run_cli([command, str(path), *extra])
+    line = one_error_line(capsys.readouterr().err)
+    assert status == 2 and str(path) in line
+    assert not (tmp_path / "figs").exists()
+
+
+def test_figures_out_onto_a_file_is_refused(tmp_path, capsys):
+    import h5py
+
+    from escape import archive
+
+    a = tmp_path / "a.h5"
+    with h5py.File(a, "w") as f:
+        f.attrs["format_version"] = archive.FORMAT_VERSION
+    target = tmp_path / "file"
+    target.write_text("x")
+    status = run_cli(["figures", str(a), "--out", str(target)])
+    line = one_error_line(capsys.readouterr().err)
+    assert status == 2 and "not a directory" in line and target.read_text() == "x"
+
+
+# ------------------------------------------------------------------------- nothing written on failure
+SPEC = """format = 1
+[sweep]
+name = "t"
+seed = 3
+[defaults]
+events = 100
+ratio = 0.3
+current = 0.015
+[[points]]
+id = "a"
+sign = "+"
+theta = {theta}
+{extra}
+"""
+
+
+@pytest.mark.parametrize("case", ["cuda", "particles", "cost"])
+def test_sweep_that_cannot_run_writes_no_archive(tmp_path, capsys, case):
+    from conftest import cuda_available
+
+    if case == "cuda" and cuda_available():
+        pytest.skip("needs a machine without CUDA")
+    theta, extra, device = "0.0006", "", "cpu"
+    if case == "cuda":
+        device = "cuda"
+    elif case == "particles":
+        extra = "particles = 100000000000000"
+    else:  # theta = 1e-5: DeltaU/theta = 170, an estimated 1e78 particle-steps
+        theta = "1e-5"
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC.format(theta=theta, extra=extra))
+    out = tmp_path / "o.h5"
+    t0 = time.perf_counter()
+    status = run_cli(["sweep", str(spec), "--out", str(out), "--device", device, "--no-progress"])
+    line = one_error_line(capsys.readouterr().err)
+    assert status == 2 and not out.exists() and time.perf_counter() - t0 < 20
+    if case == "cost":
+        assert "point a" in line and "--force" in line
+    if case == "particles":
+        assert "particles" in line
+
+
+def test_simulate_refuses_what_cannot_finish(capsys):
+    status = run_cli(["simulate", "--theta", "1e-5", "--ratio", "0", "--sign", "+", "--events", "100",
+                      "--device", "cpu"])
+    line = one_error_line(capsys.readouterr().err)
+    assert status == 2 and "--force" in line and "particle-steps" in line
+    status = run_cli(["simulate", *QUICK, "--events", "9" * 23, "--device", "cpu"])
+    assert status == 2 and "events" in one_error_line(capsys.readouterr().err)
+    status = run_cli(["simulate", *QUICK, "--events", "10", "--particles", str(10**12), "--device", "cpu"])
+    line = one_error_line(capsys.readouterr().err)
+    assert status == 2 and "2147483647" in line  # the bound, not Warp's internal text
+
+
+def test_check_feasible_force_and_the_day_bound():
+    from escape.sweep import MAX_RUN_SECONDS, THROUGHPUT, check_feasible
+
+    day = MAX_RUN_SECONDS * THROUGHPUT["cpu"]
+    assert check_feasible(0.5 * day, "cpu", "x") == pytest.approx(0.5 * MAX_RUN_SECONDS)
+    with pytest.raises(ValueError, match="more than a day"):
+        check_feasible(2.0 * day, "cpu", "x")
+    assert check_feasible(2.0 * day, "cpu", "x", force=True) == pytest.approx(2 * MAX_RUN_SECONDS)
+    assert check_feasible(2.0 * day, "cuda", "x") < MAX_RUN_SECONDS  # a GPU runs it in minutes
+
+
+def test_binary_spec_is_named(tmp_path, capsys):
+    spec = tmp_path / "bin.toml"
+    spec.write_bytes(b"\x89HDF\r\n\x1a\n\xff\xfe")
+    status = run_cli(["sweep", str(spec), "--out", str(tmp_path / "o.h5")])
+    line = one_error_line(capsys.readouterr().err)
+    assert status == 2 and str(spec) in line and "UTF-8" in line
+
+
+# ------------------------------------------------------------------------- stdout, help
+def test_stdout_holds_only_the_result(capsys):
+    status = run_cli(["simulate", *QUICK, "--events", "50", "--particles", "16", "--device", "cpu"])
+    out = capsys.readouterr().out
+    assert status == 0
+    assert out.startswith("T = ") and len(out.strip().splitlines()) == 1, out
+
+
+@pytest.mark.parametrize("command, options", [
+    ("simulate", ["--device", "--scheme", "--precision", "--seed", "--dt", "--alpha", "--particles"]),
+    ("sweep", ["--device", "--executor", "--workers"]),
+    ("action", ["--cumulants", "--method", "--alpha"]),
+])
+def test_help_states_defaults_and_has_a_description(capsys, command, options):
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    head, body = text.split("options:", 1)
+    for opt in options:  # the option's own entry: its name followed by its metavar or choices
+        m = re.search(rf"{re.escape(opt)} (?:[A-Z][A-Z_]*|\{{[^}}]*\}})", body)
+        chunk = body[m.end():].split(" --", 1)[0]
+        assert "default" in chunk, (opt, chunk)
+    # a description paragraph, not only the usage line
+    assert len(head.split("]")[-1]) > 200, head
+    if command == "simulate":
+        assert "at least" in text  # --events is a minimum
+        assert "model time" in text  # units of T and dt
