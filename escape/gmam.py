@@ -53,7 +53,7 @@ from scipy.optimize import minimize
 from .hamiltonian import Hamiltonian
 
 __all__ = ["GMAMPath", "gmam_path", "initial_arc", "quadratic_cap", "ORDER", "BOUND_EPS",
-           "continued_lagrangian"]
+           "continued_lagrangian", "S_TOL", "S_ROUNDS"]
 
 #: Order of the discretisation error of ``S`` in ``1/N`` (midpoint rule; measured, docs/wkb.md).
 ORDER = 2
@@ -61,6 +61,10 @@ _DEBUG = False
 _WALL = 1e6  # objective (in units of DeltaU) returned for an infeasible path
 #: Relative distance to an end of the range of ``K'`` at which ``L`` is continued quadratically.
 BOUND_EPS = 1e-9
+#: Action stopping rule of :func:`gmam_path`: the last ``S_ROUNDS`` rounds' actions agree to
+#: ``S_TOL`` relative (the alternative to the node-move rule, for paths grazing the force bound).
+S_TOL = 1e-7
+S_ROUNDS = 3
 
 
 class GMAMPath:
@@ -325,7 +329,8 @@ def initial_arc(ham: Hamiltonian, n: int = 2001, height: float = 0.5):
 
 
 def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11,
-              max_outer: int = 80, max_inner: int = 500) -> dict:
+              s_tol: float = S_TOL, s_rounds: int = S_ROUNDS, max_outer: int = 80,
+              max_inner: int = 500) -> dict:
     """Minimise the discretised geometric action from an initial path.
 
     Parameters
@@ -340,8 +345,17 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
         action inside it is the quadratic cap (error ``O(r0^3)``, below the ``O(1/N^2)`` of
         the segments).
     tol : float
-        Stop when an outer iteration changes ``S`` by less than ``tol * S`` and the largest
-        node displacement is below ``sqrt(tol)`` of the node spacing.
+        Node rule (``stop="nodes"``): stop when an outer iteration changes ``S`` by less than
+        ``tol * S`` and the largest node displacement is below ``sqrt(tol)`` of the node spacing.
+    s_tol, s_rounds : float, int
+        Action rule (``stop="action"``), the alternative: stop when the last ``s_rounds``
+        rounds' actions lie within ``s_tol * S`` of each other (``max - min``) while the path
+        is feasible (forward in time, finite action) and inside the force cut
+        (:meth:`GMAMPath.bound_segments` ``== 0``, so ``S`` is the true discrete action).
+        Needed for paths that graze the force bound (pure shot noise, ``s = -1``, ``1/I >=
+        100``): there ``L''`` is large, each round's L-BFGS-B runs into ``max_inner`` and the
+        reparametrisation moves nodes by more than ``sqrt(tol)`` of the spacing, while ``S``
+        only fluctuates at ~1e-8 relative (measured at N = 50, 1/I = 100).
     max_outer, max_inner : int
         Reparametrisations, and L-BFGS-B iterations between two of them.
 
@@ -349,7 +363,9 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
     -------
     dict
         ``ok`` (bool), ``S``, ``X``, ``Y`` (shape (N + 1,)), ``path`` (:class:`GMAMPath`),
-        ``outer`` (iterations), ``why`` (reason when not ok), ``r0``.
+        ``outer`` (iterations), ``why`` (reason when not ok), ``r0``, ``stop`` (``"nodes"``,
+        ``"action"`` or ``""``), ``history`` (``S`` after each round), ``spread`` (relative
+        ``max - min`` of the last ``s_rounds`` actions).
     """
     pot = ham.potential
     ys = _metric_scale(ham)
@@ -367,6 +383,8 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
     why = ""
     n_kept = 0
     outer = 0
+    history: list[float] = []
+    dS = spread = math.inf
     for outer in range(1, max_outer + 1):
         if outer > 1:
             Xr, Yr = _repair(*_reparametrise(X, Y, ys, n_nodes))
@@ -414,12 +432,23 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
             break
         X, Y = displaced(res.x)
         shift = float(np.max(np.abs(res.x)))
+        history.append(S)
+        last = history[-s_rounds:]
+        spread = (max(last) - min(last)) / S if len(last) == s_rounds else math.inf
+        stop = ""
         if abs(S_old - S) <= tol * S and shift <= math.sqrt(tol):
+            stop = "nodes"
+        elif spread <= s_tol and GMAMPath(ham, X, Y, cap).bound_segments() == 0:
+            stop = "action"
+        if stop:
             return {"ok": True, "S": S, "X": X, "Y": Y, "path": GMAMPath(ham, X, Y, cap),
                     "outer": outer, "why": "", "shift": shift, "reparam_skipped": n_kept, "r0": r0,
-                    "start": start}
+                    "start": start, "stop": stop, "history": history, "spread": spread}
+        dS = abs(S_old - S)
         S_old = S
     else:
-        why = f"not converged after {max_outer} reparametrisations (last change {abs(S_old - S):.1e})"
+        why = (f"not converged after {max_outer} reparametrisations (last change {dS:.1e}, "
+               f"spread of the last {s_rounds} {spread:.1e} relative)")
     return {"ok": False, "S": S, "X": X, "Y": Y, "path": GMAMPath(ham, X, Y, cap), "outer": outer,
-            "why": why, "r0": r0, "start": start}
+            "why": why, "r0": r0, "start": start, "stop": "", "history": history,
+            "spread": spread if history else math.inf}

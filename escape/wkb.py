@@ -844,7 +844,12 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
         ``H_max`` on them; ``info``: ``S_N``, ``S_N2`` (un-extrapolated), ``err_N`` (the
         estimated error of ``S_N``, ``|S_N - S_{N/2}|/3``), ``T`` (duration of the path),
         ``dt_max_interior`` (longest segment time away from the ends: a path that lingers at
-        another fixed point is a chain of connections), ``outer``.
+        another fixed point is a chain of connections), ``outer``, ``stop``/``stop_coarse``
+        (which stopping rule of :func:`escape.gmam.gmam_path` ended the ``N``/``N/2`` stage:
+        ``"nodes"`` or ``"action"``), ``spread``/``spread_coarse`` (relative spread of ``S``
+        over the last rounds), ``bound_segments`` (segments beyond the force cut, both stages;
+        non-zero is a failure) and ``force_margin`` (smallest relative distance of the ``N``
+        path's noise force to the bound).
     """
     n = parse_cumulants(cumulants)
     label = "all" if n is None else str(n)
@@ -881,6 +886,8 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
         fine = _gmam.gmam_path(ham, coarse["start"], n_nodes=n_nodes, tol=tol)
         info["fine_from_start"] = True
     info["outer"] = fine["outer"]
+    info.update(stop_coarse=coarse["stop"], stop=fine["stop"], spread_coarse=coarse["spread"],
+                spread=fine["spread"])
     if not fine["ok"]:
         return _failure(params, label, STATUS_GMAM_FAILED, "gmam", info, f"N = {n_nodes}: {fine['why']}")
     S_N, S_N2 = float(fine["S"]), float(coarse["S"])
