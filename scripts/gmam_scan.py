@@ -33,7 +33,8 @@ def _gmam_row(prefix, g, row, t0):
     row[prefix] = _s(g)
     row[prefix + "_status"] = g.status
     row[prefix + "_message"] = g.message
-    for k in ("err_N", "bound_segments", "force_margin", "T", "start"):
+    for k in ("err_N", "bound_segments", "force_margin", "T", "start", "stop", "stop_coarse", "spread",
+              "spread_coarse", "outer", "outer_coarse"):
         if k in g.info:
             v = g.info[k]
             row[f"{prefix}_{k}"] = v / g.params.delta_U if k == "err_N" else v
