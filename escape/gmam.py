@@ -349,13 +349,15 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
         ``tol * S`` and the largest node displacement is below ``sqrt(tol)`` of the node spacing.
     s_tol, s_rounds : float, int
         Action rule (``stop="action"``), the alternative: stop when the last ``s_rounds``
-        rounds' actions lie within ``s_tol * S`` of each other (``max - min``) while the path
-        is feasible (forward in time, finite action) and inside the force cut
-        (:meth:`GMAMPath.bound_segments` ``== 0``, so ``S`` is the true discrete action).
-        Needed for paths that graze the force bound (pure shot noise, ``s = -1``, ``1/I >=
-        100``): there ``L''`` is large, each round's L-BFGS-B runs into ``max_inner`` and the
-        reparametrisation moves nodes by more than ``sqrt(tol)`` of the spacing, while ``S``
-        only fluctuates at ~1e-8 relative (measured at N = 50, 1/I = 100).
+        rounds' actions lie within ``s_tol * S`` of each other (``max - min``) on a feasible
+        path (every segment forward in time, finite action; a path that is not is never
+        returned). Needed for paths that graze the force bound (pure shot noise, ``s = -1``,
+        ``1/I >= 100``): there ``L''`` is large, each round's L-BFGS-B runs into ``max_inner``
+        and the reparametrisation moves nodes by more than ``sqrt(tol)`` of the spacing, while
+        ``S`` only fluctuates at ~1e-8 relative (measured at N = 50, 1/I = 100). Either rule
+        applies to the continued action: whether the path stays inside the force cut (then
+        ``S`` is the true discrete action) is the caller's check
+        (:meth:`GMAMPath.bound_segments`).
     max_outer, max_inner : int
         Reparametrisations, and L-BFGS-B iterations between two of them.
 
@@ -438,7 +440,7 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
         stop = ""
         if abs(S_old - S) <= tol * S and shift <= math.sqrt(tol):
             stop = "nodes"
-        elif spread <= s_tol and GMAMPath(ham, X, Y, cap).bound_segments() == 0:
+        elif spread <= s_tol:
             stop = "action"
         if stop:
             return {"ok": True, "S": S, "X": X, "Y": Y, "path": GMAMPath(ham, X, Y, cap),

@@ -849,7 +849,9 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
         ``"nodes"`` or ``"action"``), ``spread``/``spread_coarse`` (relative spread of ``S``
         over the last rounds), ``bound_segments`` (segments beyond the force cut, both stages;
         non-zero is a failure) and ``force_margin`` (smallest relative distance of the ``N``
-        path's noise force to the bound).
+        path's noise force to the bound), ``S_lower`` (only where ``bound_segments > 0``, with
+        ``exists = False``: the extrapolated continued action, a lower bound of the local minimum
+        of the true action near the path).
     """
     n = parse_cumulants(cumulants)
     label = "all" if n is None else str(n)
@@ -902,10 +904,14 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
     Hmax = float(np.max(np.abs(ham.H(z))))
     if info["bound_segments"]:
         # The minimiser of the continued action presses on the force bound (no pulses): it is
-        # not a minimiser of the true action (see escape.gmam.GMAMPath.segments).
+        # not a minimiser of the true action (see escape.gmam.GMAMPath.segments). Its action
+        # is a lower bound: the continued L lies below the true one (infinite past the bound),
+        # so no path near it has a smaller true action (up to the discretisation error).
+        info["S_lower"] = S
         return _failure(params, label, STATUS_GMAM_FAILED, "gmam", info,
                         f"{info['bound_segments']} segments at the noise-force bound "
-                        f"(within {_gmam.BOUND_EPS:g} of the end of the range of K')")
+                        f"(within {_gmam.BOUND_EPS:g} of the end of the range of K'); the continued "
+                        f"action, a lower bound, is S/DeltaU = {S / params.delta_U:.6f}")
     if not (S > 0 and math.isfinite(S)):
         return _failure(params, label, STATUS_CHECKS, "gmam", info, f"S = {S!r} is not a positive barrier")
     if Hmax > GMAM_H_TOL * ham.scale():

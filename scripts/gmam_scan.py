@@ -34,10 +34,10 @@ def _gmam_row(prefix, g, row, t0):
     row[prefix + "_status"] = g.status
     row[prefix + "_message"] = g.message
     for k in ("err_N", "bound_segments", "force_margin", "T", "start", "stop", "stop_coarse", "spread",
-              "spread_coarse", "outer", "outer_coarse"):
+              "spread_coarse", "outer", "outer_coarse", "S_lower"):
         if k in g.info:
             v = g.info[k]
-            row[f"{prefix}_{k}"] = v / g.params.delta_U if k == "err_N" else v
+            row[f"{prefix}_{k}"] = v / g.params.delta_U if k in ("err_N", "S_lower") else v
     row[f"t_{prefix}_s"] = round(time.time() - t0, 2)
 
 
