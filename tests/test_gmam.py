@@ -5,6 +5,10 @@ S = 2 alpha DeltaU (Gaussian) and within 1e-6 of solve_bvp at the Fig. 2/3 point
 1.6e-7 and 2e-8 .. 1e-7); the un-extrapolated S_N has a relative error ~2e-5 (order 2 in
 1/N). The tests ask for 2e-6 (Gaussian), 1e-5 (agreement with solve_bvp and the table), a
 margin of ~10 over the measured error and 10x tighter than the issue's 1e-4.
+
+Default suite (under a minute on the shared 2-core CPU, measured in docs/wkb.md): the inner
+problem and the continued Lagrangian (no minimisation), Gaussian exact, the Fig. 3 r = 0.3 point
+(both signs), the stopping rules, the command line. Everything else is ``-m slow``.
 """
 
 import json
@@ -76,6 +80,7 @@ def test_fig3_point_matches_bvp_and_table(sign):
     assert np.max(np.abs(zb[3][k] - g.py)[far]) < 0.02 * np.max(np.abs(zb[3]))
 
 
+@pytest.mark.slow
 def test_third_cumulant_truncation():
     p = fig3(-1)
     g = wkb.action(p, method="gmam", cumulants="3")
@@ -85,14 +90,32 @@ def test_third_cumulant_truncation():
     assert g.S_over_dU == pytest.approx(1.030664, abs=1e-5)  # docs/wkb_table.md (a), r = 0.3
 
 
-def test_gmam_start_from_a_given_path_and_bad_nodes():
+def test_bad_nodes():
+    with pytest.raises(ValueError):
+        wkb.action(fig3(1), method="gmam", gmam_nodes=31)
+
+
+@pytest.mark.slow
+def test_gmam_start_from_a_given_path():
     p = fig3(1)
     b = wkb.action(p, method="bvp")
     g = wkb.action(p, method="gmam", guess=b)
     assert g.info["start"] == "guess"
     assert g.S == pytest.approx(b.S, rel=1e-5)
-    with pytest.raises(ValueError):
-        wkb.action(p, method="gmam", gmam_nodes=31)
+
+
+def test_action_stopping_rule():
+    # A loose action rule ends the minimisation after exactly s_rounds rounds (the node rule,
+    # tol = 0, never can); the default rule leaves S within its discretisation error.
+    p = wkb.WKBParams()
+    ham = p.hamiltonian()
+    path = wkb.gaussian_orbit(p.potential, p.alpha)[1][:2]
+    r = gmam.gmam_path(ham, path, n_nodes=50, tol=0.0, s_tol=1e-3, s_rounds=3)
+    assert r["ok"] and r["stop"] == "action" and r["outer"] == 3 and len(r["history"]) == 3
+    assert r["spread"] <= 1e-3
+    assert r["S"] / p.delta_U - 1.0 == pytest.approx(2.2e-4, rel=0.2)  # S_50 error: 4 x S_100's
+    r = gmam.gmam_path(ham, path, n_nodes=50, tol=0.0, s_tol=0.0, max_outer=4)
+    assert not r["ok"] and "not converged after 4" in r["why"] and "last change 0.0e" not in r["why"]
 
 
 def test_cli_action_gmam_json(capsys):
@@ -149,6 +172,7 @@ def test_continued_lagrangian_below_the_true_one_at_the_force_bound():
     assert (Lp - Lm) / (2 * e) == pytest.approx(pc, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_s_minus_pure_poisson_near_the_force_bound():
     """1/I = 95, s = -1: the orbit runs within 2e-4 of the force bound f = I for a long time
     (no pulses); GMAM started on the solve_bvp orbit stays inside the cut and agrees with it
@@ -160,4 +184,18 @@ def test_s_minus_pure_poisson_near_the_force_bound():
     assert g.exists, g.message
     assert g.info["bound_segments"] == 0
     assert 1e-4 < g.info["force_margin"] < 3e-4  # the path does graze the bound
+    assert g.S_over_dU == pytest.approx(b.S_over_dU, abs=1e-5)
+
+
+@pytest.mark.slow
+def test_s_minus_at_1_over_I_100_action_rule():
+    """1/I = 100, s = -1: the path grazes the bound (margin ~5e-7) and only the action rule
+    stops; GMAM from the solve_bvp orbit (N = 100) confirms it (measured 3.821997 vs 3.822000)."""
+    p = wkb.WKBParams.pure_poisson(1.0 / 100.0, sign=-1)
+    b = wkb.action(p, method="bvp")
+    assert b.exists and b.S_over_dU == pytest.approx(3.822000, abs=2e-6)
+    g = wkb.action(p, method="gmam", guess=b, gmam_nodes=100)
+    assert g.exists, g.message
+    assert g.info["stop"] == "action" and g.info["bound_segments"] == 0
+    assert 0 < g.info["force_margin"] < 1e-5
     assert g.S_over_dU == pytest.approx(b.S_over_dU, abs=1e-5)
