@@ -74,9 +74,9 @@ def main(argv=None) -> int:
                              "wall_s": time.time() - t1}
         print(name, "interior max" if interior else "monotone", peak, "last", found[-1][0] if found else None,
               [None if v is None else round(v, 4) for v in vals], file=sys.stderr, flush=True)
-    out["wall_s"] = time.time() - t0
-    with open(args.out, "w") as fh:
-        json.dump(out, fh, indent=1)
+        out["wall_s"] = time.time() - t0
+        with open(args.out, "w") as fh:  # after every set
+            json.dump(out, fh, indent=1)
     return 0
 
 
