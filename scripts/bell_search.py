@@ -48,6 +48,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs/data/bell_search.json")
     ap.add_argument("--sets", nargs="*", help="names (substrings) of the parameter sets to run")
+    ap.add_argument("--poisson-max", type=float, default=None,
+                    help="last 1/I for the pure Poisson sets (beyond 1/a = 107.4 the s = -1 chain "
+                         "diverges and each failing point costs minutes of step halving)")
     args = ap.parse_args(argv)
     out = {"command": "python scripts/bell_search.py " + " ".join(argv if argv is not None else sys.argv[1:]),
            "grid_inv_I": GRID, "method": "solve_bvp continued from the previous orbit (step halving), "
@@ -59,17 +62,18 @@ def main(argv=None) -> int:
         t1 = time.time()
         last = None
         vals, cont = [], []
-        for inv in GRID:
+        grid = [g for g in GRID if args.poisson_max is None or "poisson" not in name or g <= args.poisson_max]
+        for inv in grid:
             res, c = _continue(last, make(inv))
             vals.append(res.S_over_dU if res.exists else None)
             cont.append(c)
             if res.exists:
                 last = res
             print(name, inv, vals[-1], c, file=sys.stderr, flush=True)
-        found = [(g, v) for g, v in zip(GRID, vals, strict=True) if v is not None]
+        found = [(g, v) for g, v in zip(grid, vals, strict=True) if v is not None]
         peak = max(found, key=lambda gv: gv[1]) if found else None
         interior = bool(peak and peak[0] != found[-1][0])
-        out["sets"][name] = {"S_minus_over_dU": vals, "continued": cont, "max": peak,
+        out["sets"][name] = {"grid_inv_I": grid, "S_minus_over_dU": vals, "continued": cont, "max": peak,
                              "interior_maximum": interior, "last_found": found[-1][0] if found else None,
                              "wall_s": time.time() - t1}
         print(name, "interior max" if interior else "monotone", peak, "last", found[-1][0] if found else None,
