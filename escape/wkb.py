@@ -844,7 +844,14 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
         ``H_max`` on them; ``info``: ``S_N``, ``S_N2`` (un-extrapolated), ``err_N`` (the
         estimated error of ``S_N``, ``|S_N - S_{N/2}|/3``), ``T`` (duration of the path),
         ``dt_max_interior`` (longest segment time away from the ends: a path that lingers at
-        another fixed point is a chain of connections), ``outer``.
+        another fixed point is a chain of connections), ``outer``, ``stop``/``stop_coarse``
+        (which stopping rule of :func:`escape.gmam.gmam_path` ended the ``N``/``N/2`` stage:
+        ``"nodes"`` or ``"action"``), ``spread``/``spread_coarse`` (relative spread of ``S``
+        over the last rounds), ``bound_segments`` (segments beyond the force cut, both stages;
+        non-zero is a failure) and ``force_margin`` (smallest relative distance of the ``N``
+        path's noise force to the bound), ``S_lower`` (only where ``bound_segments > 0``, with
+        ``exists = False``: the extrapolated continued action, a lower bound of the local minimum
+        of the true action near the path).
     """
     n = parse_cumulants(cumulants)
     label = "all" if n is None else str(n)
@@ -881,6 +888,8 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
         fine = _gmam.gmam_path(ham, coarse["start"], n_nodes=n_nodes, tol=tol)
         info["fine_from_start"] = True
     info["outer"] = fine["outer"]
+    info.update(stop_coarse=coarse["stop"], stop=fine["stop"], spread_coarse=coarse["spread"],
+                spread=fine["spread"])
     if not fine["ok"]:
         return _failure(params, label, STATUS_GMAM_FAILED, "gmam", info, f"N = {n_nodes}: {fine['why']}")
     S_N, S_N2 = float(fine["S"]), float(coarse["S"])
@@ -895,10 +904,14 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
     Hmax = float(np.max(np.abs(ham.H(z))))
     if info["bound_segments"]:
         # The minimiser of the continued action presses on the force bound (no pulses): it is
-        # not a minimiser of the true action (see escape.gmam.GMAMPath.segments).
+        # not a minimiser of the true action (see escape.gmam.GMAMPath.segments). Its action
+        # is a lower bound: the continued L lies below the true one (infinite past the bound),
+        # so no path near it has a smaller true action (up to the discretisation error).
+        info["S_lower"] = S
         return _failure(params, label, STATUS_GMAM_FAILED, "gmam", info,
                         f"{info['bound_segments']} segments at the noise-force bound "
-                        f"(within {_gmam.BOUND_EPS:g} of the end of the range of K')")
+                        f"(within {_gmam.BOUND_EPS:g} of the end of the range of K'); the continued "
+                        f"action, a lower bound, is S/DeltaU = {S / params.delta_U:.6f}")
     if not (S > 0 and math.isfinite(S)):
         return _failure(params, label, STATUS_CHECKS, "gmam", info, f"S = {S!r} is not a positive barrier")
     if Hmax > GMAM_H_TOL * ham.scale():
