@@ -62,6 +62,100 @@ def _save(fig, out: Path, name: str, formats) -> list[str]:
 
 
 # ==================================================================================== theory curves
+#: Adaptive theory grids: a midpoint is added where ``S/DeltaU`` departs from the chord of its
+#: interval by more than ``CURVE_TOL`` (about a tenth of a line width on the figures); the end
+#: of a connection is located by bisection to ``END_TOL`` in the scan variable.
+CURVE_TOL = 2e-3
+END_TOL = 0.01
+#: The theory cache shipped with the repository (``scripts/theory_curves.py`` writes it); used
+#: when its key matches, so that the figures need no WKB solve.
+THEORY_FILE = Path(__file__).resolve().parents[1] / "docs" / "data" / "theory_curves.json"
+
+
+def _params_of(kind, theta, alpha, potential, lam_over_theta):
+    from . import wkb
+
+    def make(x, s):
+        if kind == "ratio":
+            return wkb.WKBParams.from_groups(theta, x, x / lam_over_theta if x > 0 else None, sign=s,
+                                             alpha=alpha, potential=potential)
+        return wkb.WKBParams.from_groups(theta, 1.0, 1.0 / x, sign=s, alpha=alpha, potential=potential)
+
+    return make
+
+
+def theory_branch(make, xs, sign: int, mode: str, *, tol: float = CURVE_TOL, end_tol: float = END_TOL,
+                  max_points: int = 400) -> dict:
+    """One theory curve ``S/DeltaU(x)`` of one sign and cumulant mode, by ``wkb.ActionChain``.
+
+    The base grid ``xs`` is taken in increasing order with one chain (each point solved alone,
+    and where that finds no connection the last orbit is continued to it: the rule of the
+    analysis and of ``scripts/wkb_table.py``). Then, with the same rule seeded by the left
+    neighbour's orbit (the nearest orbit below in the scan), (i) an interval between two
+    solved points is halved while the
+    midpoint's ``S/DeltaU`` is more than ``tol`` off the chord, and (ii) the interval between
+    the last solved point and the first unsolved one is marched through in steps of
+    ``10 end_tol``, then ``end_tol`` (a failing continuation costs minutes, a solved point a
+    fraction of a second, so two failures instead of a bisection's five): the end of the
+    connection, to ``end_tol``. Points of the base grid past a located end are not solved (each failing
+    continuation costs about two minutes); they are NaN.
+
+    Returns
+    -------
+    dict
+        ``{"x": [...], "S": [...]}`` (``S/DeltaU``, NaN where no connection; sorted by ``x``),
+        ``"end"``: ``[last x solved, first x unsolved]`` or None when the branch has no end.
+    """
+    from . import wkb
+
+    xs = sorted(float(x) for x in xs)
+    pts: dict = {}  # x -> ActionResult (exists) or None (no connection)
+
+    def seeded(x, prev):
+        ch = wkb.ActionChain(mode)
+        if prev is not None:
+            ch.last[sign] = prev
+        r, _ = ch.action(make(x, sign))
+        return r if r.exists else None
+
+    chain = wkb.ActionChain(mode)
+    end = None
+    for i, x in enumerate(xs):
+        r, _ = chain.action(make(x, sign))
+        pts[x] = r if r.exists else None
+        if pts[x] is None and i > 0 and pts[xs[i - 1]] is not None:
+            lo, hi = xs[i - 1], x
+            for step in (10 * end_tol, end_tol):  # march: a failure costs ~1e3 successes
+                k, prev = 1, pts[lo]
+                while lo + k * step < hi - 1e-9 * step:
+                    xk = round(lo + k * step, 10)
+                    pts[xk] = prev = seeded(xk, prev)
+                    if prev is None:
+                        hi = xk
+                        break
+                    k += 1
+                lo = max(p for p in pts if p < hi and pts[p] is not None)
+            end = [lo, hi]
+            break
+    # refinement where the curve bends
+    stack = [(a, b) for a, b in zip(sorted(pts)[:-1], sorted(pts)[1:], strict=True)]
+    while stack and len(pts) < max_points:
+        a, b = stack.pop()
+        if pts[a] is None or pts[b] is None or b - a <= end_tol:
+            continue
+        mid = 0.5 * (a + b)
+        r = seeded(mid, pts[a])
+        pts[mid] = r
+        if r is None:
+            continue
+        chord = 0.5 * (pts[a].S_over_dU + pts[b].S_over_dU)
+        if abs(r.S_over_dU - chord) > tol:
+            stack += [(a, mid), (mid, b)]
+    grid = sorted(set(pts) | set(xs))
+    S = [float(pts[x].S_over_dU) if pts.get(x) is not None else _NAN for x in grid]  # noqa: N806
+    return {"x": grid, "S": S, "end": end}
+
+
 def theory_curves(
     kind: str,
     xs,
@@ -71,77 +165,100 @@ def theory_curves(
     potential=None,
     lam_over_theta: float = 20.0,
     cache: Path | None = None,
+    tol: float = CURVE_TOL,
+    end_tol: float = END_TOL,
+    stats: dict | None = None,
+    workers: int = 1,
 ) -> dict:
     """WKB actions along the ratio scan (``kind="ratio"``, ``xs`` = r) or the pure-Poisson scan
-    (``kind="poisson"``, ``xs`` = 1/I), both signs, all cumulants and third cumulant.
+    (``kind="poisson"``, ``xs`` = 1/I), both signs, all cumulants and third cumulant, each on
+    its own adaptive grid (``theory_branch``: ``wkb.ActionChain``, refinement where ``S``
+    bends, the end of a connection bisected to ``end_tol``).
 
-    Ratio scan: ``I = r / lam_over_theta`` (so ``lam/theta`` fixed). Solved along ``xs`` with
-    continuation (``wkb.action_scan``, ``solve_bvp`` only: a point without a converged orbit
-    is NaN; a failure ends a branch for the larger ``xs`` of the Poisson scan, where the
-    third-cumulant orbit of ``s = -1`` ceases to exist).
+    Ratio scan: ``I = r / lam_over_theta`` (so ``lam/theta`` fixed). ``cache``: a JSON file of
+    earlier results keyed by every argument (read, then written with this one added); the
+    repository's ``THEORY_FILE`` is read too. ``stats``: if given, ``stats["solved"]`` counts
+    the curves computed here (0 when every curve came from a cache). ``workers``: processes
+    for the four curves.
 
     Returns
     -------
     dict
-        ``{"x": xs, "plus_all": S/dU, "plus_3": ..., "minus_all": ..., "minus_3": ...}``.
+        ``{"plus_all": {"x", "S", "end"}, "plus_3": ..., "minus_all": ..., "minus_3": ...,
+        "key": digest}``.
     """
-    from . import wkb
-
     potential = potential or Cubic()
     xs = [float(x) for x in xs]
-    key = json.dumps([kind, xs, theta, alpha, potential.to_dict(), lam_over_theta], sort_keys=True)
+    key = json.dumps([kind, xs, theta, alpha, potential.to_dict(), lam_over_theta, tol, end_tol],
+                     sort_keys=True)
     digest = hashlib.sha256(key.encode()).hexdigest()[:16]
+    if stats is not None:
+        stats.setdefault("solved", 0)
     store = {}
-    if cache is not None and cache.is_file():
+    for path in (THEORY_FILE, cache):
+        if path is None or not Path(path).is_file():
+            continue
         try:
-            store = json.loads(cache.read_text())
+            got = json.loads(Path(path).read_text())
         except (OSError, ValueError):
-            store = {}
-        if digest in store:
-            return {k: np.asarray(v, dtype=float) for k, v in store[digest].items()}
-    out = {"x": np.asarray(xs)}
-    for s, skey in SIGN_KEYS.items():
-        params = []
-        for x in xs:
-            if kind == "ratio":
-                params.append(
-                    wkb.WKBParams.from_groups(
-                        theta,
-                        x,
-                        x / lam_over_theta if x > 0 else None,
-                        sign=s,
-                        alpha=alpha,
-                        potential=potential,
-                    )
-                )
-            else:
-                params.append(
-                    wkb.WKBParams.from_groups(theta, 1.0, 1.0 / x, sign=s, alpha=alpha, potential=potential)
-                )
-        for mode in ("all", "3"):
-            vals = []
-            last = None
-            failed = 0
-            for p in params:
-                if kind == "poisson" and failed >= 1:
-                    vals.append(_NAN)
-                    continue
-                r = wkb.action(p, cumulants=mode, guess=last, method="bvp")
-                if r.exists:
-                    vals.append(float(r.S_over_dU))
-                    last = r
-                    failed = 0
-                else:
-                    vals.append(_NAN)
-                    failed += 1
-            out[f"{skey}_{mode}"] = np.asarray(vals)
+            continue
+        if path == cache:
+            store = got
+        if digest in got:
+            return _curves_from_json(got[digest], digest)
+    jobs = [(kind, theta, alpha, potential.to_dict(), lam_over_theta, xs, s, mode, tol, end_tol)
+            for s in SIGN_KEYS for mode in ("all", "3")]
+    if workers > 1:
+        import multiprocessing
+
+        with multiprocessing.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
+            branches = pool.map(_branch_job, jobs)
+    else:
+        branches = [_branch_job(j) for j in jobs]
+    out: dict = {f"{SIGN_KEYS[j[6]]}_{j[7]}": b for j, b in zip(jobs, branches, strict=True)}
+    if stats is not None:
+        stats["solved"] += len(jobs)
     if cache is not None:
-        store[digest] = {k: np.asarray(v).tolist() for k, v in out.items()}
+        store[digest] = dict(out, args=json.loads(key))
         try:
-            cache.write_text(json.dumps(store, allow_nan=True))
+            Path(cache).write_text(json.dumps(store, allow_nan=True))
         except OSError:
             pass
+    return _curves_from_json(out, digest)
+
+
+def _branch_job(job) -> dict:
+    from .potential import potential_from_dict
+
+    kind, theta, alpha, pot, lot, xs, s, mode, tol, end_tol = job
+    make = _params_of(kind, theta, alpha, potential_from_dict(pot), lot)
+    return theory_branch(make, xs, s, mode, tol=tol, end_tol=end_tol)
+
+
+def _curves_from_json(d: dict, digest: str) -> dict:
+    out = {"key": digest}
+    for k, v in d.items():
+        if k == "args":
+            continue
+        out[k] = {"x": np.asarray(v["x"], float), "S": np.asarray(v["S"], float), "end": v.get("end")}
     return out
+
+
+def _on_common_grid(curves: dict, a: str, b: str):
+    """``x, S_a, S_b`` on the union of the two curves' grids (linear interpolation inside each
+    curve's solved range, NaN outside)."""
+    x = np.union1d(curves[a]["x"], curves[b]["x"])
+
+    def interp(k):
+        xx, ss = curves[k]["x"], curves[k]["S"]
+        ok = np.isfinite(ss)
+        if ok.sum() < 2:
+            return np.full_like(x, _NAN)
+        y = np.interp(x, xx[ok], ss[ok])
+        y[(x < xx[ok].min()) | (x > xx[ok].max())] = _NAN
+        return y
+
+    return x, interp(a), interp(b)
 
 
 # ==================================================================================== helpers
@@ -168,21 +285,6 @@ def _fit_p(g: dict, skey: str) -> float:
     return float(f.get("p_value", _NAN)) if f else _NAN
 
 
-def _S_points(ax, data, sel=None):  # noqa: N802
-    """The simulated ``S_pm/DeltaU`` of ``_scan_rows`` (columns 1-4), fits with p >= REJECT_P as
-    open markers with error bars, rejected ones (columns 10-11) as crosses."""
-    sel = np.ones(len(data), bool) if sel is None else sel
-    for s, (ci, ce, cp) in {1: (1, 2, 10), -1: (3, 4, 11)}.items():
-        st = _STYLE[s]
-        bad = sel & (data[:, cp] < REJECT_P)
-        good = sel & ~bad
-        ax.errorbar(data[good, 0], data[good, ci], yerr=data[good, ce], ls="none", marker=st["marker"],
-                    mfc="none", color=st["color"], ms=6, capsize=2, label=f"$S_{st['label']}$ simulation")
-        if bad.any():
-            ax.plot(data[bad, 0], data[bad, ci], ls="none", marker="x", color=st["color"], ms=7,
-                    label=f"$S_{st['label']}$: not exponential (fit p < {REJECT_P:g})")
-
-
 def _gamma(S_p, S_m, theta):
     return np.exp((np.asarray(S_p) - np.asarray(S_m)) / theta) - 1.0
 
@@ -191,6 +293,81 @@ def _top_axis(ax, fwd, inv, label):
     sec = ax.secondary_xaxis("top", functions=(fwd, inv))
     sec.set_xlabel(label)
     return sec
+
+
+def _S_points(ax, data, sel=None):  # noqa: N802
+    """The simulated ``S_pm/DeltaU`` of ``_scan_rows``: the finite-barrier (corrected) action
+    (columns 12-15, p-values 16-17) as open markers with error bars where the analysis has one,
+    else the straight-line action (columns 1-4, p-values 10-11); the straight-line actions
+    faintly next to the corrected ones; a fit with p < REJECT_P as a cross."""
+    sel = np.ones(len(data), bool) if sel is None else sel
+    for s, (ci, ce, cp, cc, cce, ccp) in {1: (1, 2, 10, 12, 13, 16), -1: (3, 4, 11, 14, 15, 17)}.items():
+        st = _STYLE[s]
+        corr = np.isfinite(data[:, cc])
+        val = np.where(corr, data[:, cc], data[:, ci])
+        err = np.where(corr, data[:, cce], data[:, ce])
+        p = np.where(corr, data[:, ccp], data[:, cp])
+        bad = sel & (p < REJECT_P)
+        good = sel & ~bad & np.isfinite(val)
+        what = "finite-barrier fit" if corr[sel].any() else "straight-line fit"
+        ax.errorbar(data[good, 0], val[good], yerr=err[good], ls="none", marker=st["marker"],
+                    mfc="none", color=st["color"], ms=6, capsize=2,
+                    label=f"$S_{st['label']}$ simulation ({what})")
+        if bad.any():
+            ax.plot(data[bad, 0], val[bad], ls="none", marker="x", color=st["color"], ms=8, mew=1.5,
+                    label=f"$S_{st['label']}$: fit rejected, not exponential (p < {REJECT_P:g})")
+        faint = sel & corr & np.isfinite(data[:, ci])
+        if faint.any():
+            lbad = faint & (data[:, cp] < REJECT_P)
+            fl = faint & ~lbad
+            ax.errorbar(data[fl, 0], data[fl, ci], yerr=data[fl, ce], ls="none",
+                        marker=st["marker"], ms=3.5, color=st["color"], alpha=0.35, capsize=0,
+                        label=f"$S_{st['label']}$ straight-line fit (faint)")
+            if lbad.any():
+                ax.plot(data[lbad, 0], data[lbad, ci], ls="none", marker="x", color=st["color"], ms=5,
+                        alpha=0.35)
+
+
+def _theory_lines(ax, curves, xmax=np.inf):
+    """``S_pm/DeltaU`` theory: all cumulants solid, third-cumulant truncation dashed (every figure)."""
+    for s, key in SIGN_KEYS.items():
+        st = _STYLE[s]
+        for mode, ls, lw, lab in (("all", "-", 1.2, "all cumulants"), ("3", "--", 1.0, "third cumulant")):
+            c = curves[f"{key}_{mode}"]
+            sel = c["x"] <= xmax
+            sup = "" if mode == "all" else "^3"
+            ax.plot(c["x"][sel], c["S"][sel], ls, color=st["color"], lw=lw,
+                    label=f"$S{sup}_{st['label']}$ theory, {lab} ({'solid' if ls == '-' else 'dashed'})")
+
+
+def _gamma_theory(curves, mode, dU, theta_ref):
+    x, sp, sm = _on_common_grid(curves, f"plus_{mode}", f"minus_{mode}")
+    return x, (sp - sm) * dU / theta_ref  # log(1 + Gamma_S)
+
+
+GAMMA_T_LABEL = r"$\Gamma_T^n = T_+/T_- - 1$ at $\theta_{\rm ref}$ (simulated)"
+GAMMA_S_LABEL = r"$\Gamma_S^n = e^{(S_+ - S_-)/\theta_{\rm ref}} - 1$ (fitted straight-line $S_\pm$)"
+
+
+def _gamma_rejected(data):
+    return (data[:, 10] < REJECT_P) | (data[:, 11] < REJECT_P)
+
+
+def _gamma_points(ax, data, log: bool = False) -> None:
+    """The measured ``Gamma_S^n`` (columns 5, 6) and ``Gamma_T^n`` (7, 8) of a scan's rows
+    (column 0: the scan variable), where finite (Figs. 4 and 6); ``log``: ``1 + Gamma``.
+    ``Gamma_S^n`` from a rejected fit (either sign, p < REJECT_P) is a cross."""
+    off = 1.0 if log else 0.0
+    bad = _gamma_rejected(data)
+    for col, marker, ms, color, label in ((5, "+", 9, "tab:purple", GAMMA_S_LABEL),
+                                          (7, "x", 7, "tab:orange", GAMMA_T_LABEL)):
+        ok = np.isfinite(data[:, col]) & (~bad if col == 5 else True)
+        ax.errorbar(data[ok, 0], data[ok, col] + off, yerr=data[ok, col + 1], ls="none", marker=marker, ms=ms,
+                    color=color, capsize=2, label=label)
+    rb = bad & np.isfinite(data[:, 5])
+    if rb.any():
+        ax.plot(data[rb, 0], data[rb, 5] + off, ls="none", marker="x", ms=11, mew=2, color="tab:purple",
+                label=rf"$\Gamma_S^n$ from a rejected fit (p < {REJECT_P:g})")
 
 
 # ==================================================================================== Fig. 1
@@ -219,7 +396,8 @@ def fig1b(out: Path, formats=("png", "pdf"), rate: float = 4.5, dt: float = 1.0)
 
 
 def fig1c(out: Path, formats=("png", "pdf")) -> list[str]:
-    """The tilted washboard ``sin x - s x`` and the cubic ``a x - b x^3/3``, with an inset."""
+    """The tilted washboard ``sin x - s x`` and the cubic ``a x - b x^3/3``, with an inset
+    around the well (lower left, where neither curve runs)."""
     plt = _plt()
     w, c = Washboard(), Cubic()
     fig, ax = plt.subplots(figsize=(5, 3.6))
@@ -232,12 +410,15 @@ def fig1c(out: Path, formats=("png", "pdf")) -> list[str]:
     ax.set_ylabel("$U(x)$")
     ax.set_title("(c)")
     ax.legend(frameon=False, fontsize=8, loc="upper right")
-    ins = ax.inset_axes([0.1, 0.55, 0.35, 0.35])
+    ins = ax.inset_axes([0.2, 0.1, 0.3, 0.32])
     xi = np.linspace(-0.3, 0.35, 300)
     ins.plot(xi, w.U(xi), "-", color="tab:blue")
     ins.plot(xi, c.U(xi), "--", color="tab:green")
     for xx in (c.x_min, c.x_max):
         ins.axvline(xx, color="0.7", lw=0.5)
+    ins.set_xlabel("$x$", fontsize=7, labelpad=1)
+    ins.set_ylabel("$U(x)$", fontsize=7, labelpad=1)
+    ins.set_title(r"well: $x_{\min}$, $x_{\max}$ (grey)", fontsize=6, pad=2)
     ins.tick_params(labelsize=6)
     return _save(fig, out, "fig1c", formats)
 
@@ -255,17 +436,36 @@ def _fig2_group(result: dict):
     return None
 
 
+def _fig2_zoom(g: dict) -> float:
+    """Upper end (in ``1/theta``) of Fig. 2(b): the large-``theta`` end, every unfitted point and
+    the first half of the fitted ones (at least four per sign where there are)."""
+    xs, fx = [], []
+    for k in SIGN_KEYS.values():
+        pt = g.get(k, {}).get("points")
+        if pt is None:
+            continue
+        x = np.asarray(pt["inv_theta"], float)
+        xs.append(x)
+        fx.append(np.sort(x[np.asarray(pt["fit"], bool)]))
+    allx = np.concatenate(xs)
+    fitted = [f for f in fx if f.size]
+    if not fitted:
+        return float(allx.min() + 0.5 * np.ptp(allx))
+    return float(max(f[min(len(f) - 1, max(3, (len(f) - 1) // 2))] for f in fitted))
+
+
 def fig2(result: dict, out: Path, formats=("png", "pdf")):
     g = _fig2_group(result)
     if g is None:
         return None, "skipped: no Fig. 2 scan (r = 0.3, I = 0.015) in the archive"
     plt = _plt()
     dU = g["delta_U"]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(10.5, 4))
+    fig.subplots_adjust(wspace=0.32)
     allx = np.concatenate(
         [np.asarray(g[k]["points"]["inv_theta"]) for k in SIGN_KEYS.values() if "points" in g.get(k, {})]
     )
-    zoom_hi = allx.min() + 0.5 * np.ptp(allx) if allx.size > 1 else allx.max()
+    zoom_hi = _fig2_zoom(g)
     for ax, zoom in zip(axes, (False, True), strict=True):
         for s, key in SIGN_KEYS.items():
             b = g.get(key, {})
@@ -274,78 +474,79 @@ def fig2(result: dict, out: Path, formats=("png", "pdf")):
             pt = b["points"]
             x = np.asarray(pt["inv_theta"])
             T, e = np.asarray(pt["T"]), np.asarray(pt["T_err"])  # noqa: N806
-            sel = x <= zoom_hi * (1 + 1e-12) if zoom else np.ones_like(x, dtype=bool)
+            sel = x <= zoom_hi * (1 + 1e-9) if zoom else np.ones_like(x, dtype=bool)
             fitted = np.asarray(pt["fit"], dtype=bool)
             st = _STYLE[s]
-            ax.errorbar(
-                x[sel & fitted],
-                T[sel & fitted],
-                yerr=e[sel & fitted],
-                ls="none",
-                marker=st["marker"],
-                mfc="none",
-                color=st["color"],
-                ms=5,
-                label=f"$T_{st['label']}$",
-            )
-            if np.any(sel & ~fitted):
-                ax.errorbar(
-                    x[sel & ~fitted],
-                    T[sel & ~fitted],
-                    yerr=e[sel & ~fitted],
-                    ls="none",
-                    marker=st["marker"],
-                    mfc="none",
-                    color=st["color"],
-                    ms=5,
-                    alpha=0.4,
-                )
             f = b.get("fit")
+            rejected = bool(f) and float(f.get("p_value", 1.0)) < REJECT_P
+            m = sel & fitted
+            if rejected:
+                ax.plot(x[m], T[m], ls="none", marker="x", color=st["color"], ms=7,
+                        label=f"$T_{st['label']}$ fitted, fit rejected (p < {REJECT_P:g})")
+            else:
+                ax.errorbar(x[m], T[m], yerr=e[m], ls="none", marker=st["marker"], mfc="none",
+                            color=st["color"], ms=5, label=f"$T_{st['label']}$ (fitted)")
+            if np.any(sel & ~fitted):
+                m = sel & ~fitted
+                ax.errorbar(x[m], T[m], yerr=e[m], ls="none", marker=st["marker"], mfc="none",
+                            color=st["color"], ms=5, alpha=0.4, label=f"$T_{st['label']}$ not fitted (faded)")
             if f:
                 xx = np.linspace(allx.min(), zoom_hi if zoom else allx.max(), 50)
-                ax.plot(
-                    xx,
-                    np.exp(f["S"] * xx + f["logZ"]),
-                    "-",
-                    color=st["color"],
-                    lw=1,
-                    label=rf"fit: $S_{st['label']}/\Delta U = "
-                    rf"{f['S_over_dU']:.3f}\pm{f['S_over_dU_err']:.3f}$",
-                )
+                ax.plot(xx, np.exp(f["S"] * xx + f["logZ"]), "--" if rejected else "-", color=st["color"],
+                        lw=1,
+                        label=rf"fit: $S_{st['label']}/\Delta U = "
+                        rf"{f['S_over_dU']:.3f}\pm{f['S_over_dU_err']:.3f}$, "
+                        f"p = {f.get('p_value', _NAN):.2g}")
         ax.set_yscale("log")
         ax.set_xlabel(r"$1/\theta$")
-        ax.set_ylabel(r"$T_\pm$")
+        ax.set_ylabel(r"$T_\pm$", labelpad=8)
+        if zoom:
+            ax.set_xlim(allx.min() - 0.04 * (zoom_hi - allx.min()), zoom_hi + 0.04 * (zoom_hi - allx.min()))
         _top_axis(ax, lambda v, dU=dU: v * dU, lambda v, dU=dU: v / dU, r"$\Delta U/\theta$")
-        ax.set_title("(b) zoom" if zoom else "(a)", loc="left")
+        ax.set_title("(b) zoom on the large-$\\theta$ end" if zoom else "(a)", loc="left")
         ax.text(0.98, 0.03, rf"$\lambda^2\Lambda/\theta = {g['ratio']:g}$, $I = {g['current']:g}$",
                 transform=ax.transAxes, ha="right", va="bottom", fontsize=8)
-        ax.legend(frameon=False, fontsize=7)
+        ax.legend(frameon=False, fontsize=7, loc="upper left")
     return _save(fig, out, "fig2", formats), f"group {g['id']}"
 
 
 # ==================================================================================== Figs. 3-4
+#: Columns of ``_scan_rows``.
+ROW_COLUMNS = ("x", "S_plus", "S_plus_err", "S_minus", "S_minus_err", "gamma_S_n", "gamma_S_n_err",
+               "gamma_T_n", "gamma_T_n_err", "theta_ref", "p_plus", "p_minus", "Sc_plus", "Sc_plus_err",
+               "Sc_minus", "Sc_minus_err", "pc_plus", "pc_minus")
+
+
+def _corr_value(g: dict, skey: str):
+    c = g.get(skey, {}).get("fit_corrected") or {}
+    if "S_over_dU" not in c:
+        return _NAN, _NAN, _NAN
+    return float(c["S_over_dU"]), float(c["S_over_dU_err"]), float(c.get("p_value", _NAN))
+
+
 def _scan_rows(result, scans, x_key: str):
-    """One row per group of ``scans`` with a fit: ``(x, S+/dU, err, S-/dU, err, Gamma_S^n,
-    err, Gamma_T^n, err, theta_ref, p+, p-)`` (``p``: the fits' chi-square p-values), sorted by
+    """One row per group of ``scans`` with a fit, columns ``ROW_COLUMNS``: ``x``, the
+    straight-line ``S+/dU, err, S-/dU, err``, ``Gamma_S^n, err, Gamma_T^n, err, theta_ref``,
+    the straight-line fits' chi-square p-values, then the finite-barrier (corrected)
+    ``S+/dU, err, S-/dU, err`` and their p-values (NaN without a corrected fit); sorted by
     ``x = group[x_key]`` (ratio or 1/I)."""
     rows = []
     for g in _groups_of(result, scans):
         sp, ep = _fit_value(g, "plus")
         sm, em = _fit_value(g, "minus")
+        cp, cm = _corr_value(g, "plus"), _corr_value(g, "minus")
+        pp, pm = _fit_p(g, "plus"), _fit_p(g, "minus")
         if g["scan"] == "gauss" and not math.isfinite(sm):
-            sm, em = sp, ep  # the Gaussian limit is sign-blind
+            sm, em, pm, cm = sp, ep, pp, cp  # the Gaussian limit is sign-blind
         if not math.isfinite(sp) and not math.isfinite(sm):
             continue
         gm = g["gamma"]
-        pp, pm = _fit_p(g, "plus"), _fit_p(g, "minus")
-        if g["scan"] == "gauss" and not math.isfinite(pm):
-            pm = pp
         rows.append((g[x_key], sp, ep, sm, em)
                     + tuple(gm.get(k, _NAN) for k in ("gamma_S_n", "gamma_S_n_err", "gamma_T_n",
                                                       "gamma_T_n_err", "theta_ref"))
-                    + (pp, pm))
+                    + (pp, pm, cp[0], cp[1], cm[0], cm[1], cp[2], cm[2]))
     rows.sort()
-    return np.array(rows, dtype=float).reshape(-1, 12)
+    return np.array(rows, dtype=float).reshape(-1, len(ROW_COLUMNS))
 
 
 def _ratio_data(result):
@@ -359,53 +560,31 @@ def _lam_over_theta(result, default=20.0):
     return default
 
 
+def _dU(result) -> float:  # noqa: N802
+    dU = result.get("delta_U") or Cubic().delta_U
+    return dU if math.isfinite(dU) else Cubic().delta_U
+
+
 def fig3_4(result: dict, out: Path, curves: dict | None, theta_ref: float, formats=("png", "pdf")):
     plt = _plt()
     data = _ratio_data(result)
     lot = _lam_over_theta(result)
+    dU = _dU(result)
     notes = {}
     for name in ("fig3", "fig4"):
-        fig, ax = plt.subplots(figsize=(5.5, 4))
+        if curves is None and not data.size:
+            notes[name] = "skipped: no ratio scan in the archive and no theory"
+            continue
+        fig, ax = plt.subplots(figsize=(5.5, 4.4))
         if curves is not None:
-            x = curves["x"]
             if name == "fig3":
-                for s, key in SIGN_KEYS.items():
-                    st = _STYLE[s]
-                    ax.plot(
-                        x,
-                        curves[f"{key}_all"],
-                        "-",
-                        color=st["color"],
-                        lw=1.2,
-                        label=f"$S_{st['label']}$ all cumulants",
-                    )
-                    ax.plot(
-                        x,
-                        curves[f"{key}_3"],
-                        "--",
-                        color=st["color"],
-                        lw=1,
-                        label=f"$S^3_{st['label']}$ third cumulant",
-                    )
+                _theory_lines(ax, curves)
             else:
-                dS = curves["plus_all"] - curves["minus_all"]
-                ax.plot(
-                    x,
-                    np.expm1(dS * (result.get("delta_U") or Cubic().delta_U) / theta_ref),
-                    "-",
-                    color="k",
-                    lw=1.2,
-                    label=r"$\Gamma_S$ (theory, all cumulants)",
-                )
-                dS3 = curves["plus_3"] - curves["minus_3"]
-                ax.plot(
-                    x,
-                    np.expm1(dS3 * (result.get("delta_U") or Cubic().delta_U) / theta_ref),
-                    "--",
-                    color="0.5",
-                    lw=1,
-                    label=r"$\Gamma_S^3$ (theory, third cumulant)",
-                )
+                for mode, ls, color, lab in (("all", "-", "k", r"$\Gamma_S$ theory, all cumulants (solid)"),
+                                             ("3", "--", "0.45",
+                                              r"$\Gamma_S^3$ theory, third cumulant (dashed)")):
+                    x, lg = _gamma_theory(curves, mode, dU, theta_ref)
+                    ax.plot(x, np.expm1(lg), ls, color=color, lw=1.2 if mode == "all" else 1.0, label=lab)
         if data.size:
             if name == "fig3":
                 _S_points(ax, data)
@@ -414,16 +593,13 @@ def fig3_4(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
             notes[name] = f"{len(data)} group(s) of the ratio scan"
         else:
             notes[name] = "theory only: no ratio scan in the archive"
-        if curves is None and not data.size:
-            _plt().close(fig)
-            notes[name] = "skipped: no ratio scan in the archive and no theory"
-            continue
         ax.set_xlabel(r"$\lambda^2\Lambda/\theta$")
         ax.set_ylabel(r"$S_\pm/\Delta U$" if name == "fig3" else r"$\Gamma$")
         _top_axis(ax, lambda v, c=lot: v / c, lambda v, c=lot: v * c, "$I$")
         if name == "fig4":
-            ax.set_title(rf"$\theta = {theta_ref:g}$", fontsize=9)
-        ax.legend(frameon=False, fontsize=7)
+            ax.text(0.03, 0.03, rf"$\theta = \theta_{{\rm ref}} = {theta_ref:g}$", transform=ax.transAxes,
+                    fontsize=8, ha="left", va="bottom")
+        ax.legend(frameon=False, fontsize=6.5, loc="best")
         notes[name] = (_save(fig, out, name, formats), notes[name])
     return notes
 
@@ -436,9 +612,7 @@ def _poisson_data(result):
 def fig5_6(result: dict, out: Path, curves: dict | None, theta_ref: float, formats=("png", "pdf")):
     plt = _plt()
     data = _poisson_data(result)
-    dU = result.get("delta_U") or Cubic().delta_U
-    if not math.isfinite(dU):
-        dU = Cubic().delta_U
+    dU = _dU(result)
     notes = {}
     if curves is None and not data.size:
         return {n: "skipped: no pure-Poisson scan in the archive and no theory" for n in ("fig5", "fig6")}
@@ -448,78 +622,57 @@ def fig5_6(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
         else "theory only: no pure-Poisson scan in the archive"
     )
     # Fig. 5: two panels, the full range and 1/I <= 10.
-    xmax = max([*(curves["x"] if curves is not None else []), *(data[:, 0] if data.size else [])])
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    cx = [v for k, c in (curves or {}).items() if k != "key" for v in c["x"]]
+    xmax = max([*cx, *(data[:, 0] if data.size else [])])
+    fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.4))
     for ax, (lo, hi), tag in zip(
         axes, ((0.0, xmax * 1.02), (0.0, min(10.0, xmax * 1.02))), ("(a)", "(b)"), strict=True
     ):
         if curves is not None:
-            x = curves["x"]
-            sel = x <= hi
-            for s, key in SIGN_KEYS.items():
-                st = _STYLE[s]
-                ax.plot(
-                    x[sel],
-                    curves[f"{key}_all"][sel],
-                    "--",
-                    color=st["color"],
-                    lw=1.2,
-                    label=f"$S_{st['label']}$ all cumulants",
-                )
-                ax.plot(
-                    x[sel],
-                    curves[f"{key}_3"][sel],
-                    "-",
-                    color=st["color"],
-                    lw=1,
-                    label=f"$S^3_{st['label']}$ third cumulant",
-                )
+            _theory_lines(ax, curves, hi)
         if data.size:
             _S_points(ax, data, data[:, 0] <= hi)
         ax.set_xlim(lo, hi)
         ax.set_xlabel("$1/I$")
         ax.set_ylabel(r"$S_\pm/\Delta U$")
         ax.set_title(tag, loc="left")
-        ax.legend(frameon=False, fontsize=7)
+        ax.legend(frameon=False, fontsize=6.5, loc="upper left")
     notes["fig5"] = (_save(fig, out, "fig5", formats), note)
-    # Fig. 6
-    fig, ax = plt.subplots(figsize=(5.5, 4))
+    # Fig. 6: (a) 1 + Gamma on a log axis; (b) (1 + Gamma_T^n)/(1 + Gamma_S^n) = Z_+/Z_-.
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.5, 4.4))
+    fig.subplots_adjust(wspace=0.3)
     if curves is not None:
-        x = curves["x"]
-        ax.plot(
-            x,
-            np.expm1((curves["plus_3"] - curves["minus_3"]) * dU / theta_ref),
-            "-",
-            color="k",
-            lw=1,
-            label=r"$\Gamma_S^3$ (third cumulant)",
-        )
-        ax.plot(
-            x,
-            np.expm1((curves["plus_all"] - curves["minus_all"]) * dU / theta_ref),
-            "--",
-            color="k",
-            lw=1.2,
-            label=r"$\Gamma_S$ (all cumulants)",
-        )
+        for mode, ls, lab in (("all", "-", r"$1 + \Gamma_S$ theory, all cumulants (solid)"),
+                              ("3", "--", r"$1 + \Gamma_S^3$ theory, third cumulant (dashed)")):
+            x, lg = _gamma_theory(curves, mode, dU, theta_ref)
+            ax.plot(x, np.exp(lg), ls, color="k", lw=1.2 if mode == "all" else 1.0, label=lab)
     if data.size:
-        _gamma_points(ax, data)
-    ax.set_xlabel("$1/I$")
-    ax.set_ylabel(r"$\Gamma$")
-    ax.set_title(rf"$\theta = {theta_ref:g}$", fontsize=9)
-    ax.legend(frameon=False, fontsize=7)
+        _gamma_points(ax, data, log=True)
+        bad = _gamma_rejected(data)
+        z = (1.0 + data[:, 7]) / (1.0 + data[:, 5])
+        ze = z * np.hypot(data[:, 8] / (1.0 + data[:, 7]), data[:, 6] / (1.0 + data[:, 5]))
+        ok = np.isfinite(z) & ~bad
+        bx.errorbar(data[ok, 0], z[ok], yerr=ze[ok], ls="none", marker="D", mfc="none", ms=5,
+                    color="tab:green",
+                    capsize=2, label=r"$(1 + \Gamma_T^n)/(1 + \Gamma_S^n) = Z_+/Z_-$")
+        rb = np.isfinite(z) & bad
+        if rb.any():
+            bx.plot(data[rb, 0], z[rb], ls="none", marker="x", ms=9, mew=1.5, color="tab:green",
+                    label=rf"from a rejected fit (p < {REJECT_P:g})")
+    bx.axhline(1.0, color="0.6", lw=0.8, label="$Z_+ = Z_-$")
+    ax.set_yscale("log")
+    ax.set_ylabel(r"$1 + \Gamma$")
+    bx.set_ylabel(r"$Z_+/Z_-$")
+    for a_, tag in ((ax, "(a)"), (bx, "(b)")):
+        a_.set_xlabel("$1/I$")
+        a_.set_title(tag, loc="left")
+        a_.text(0.97, 0.97 if a_ is ax else 0.03, rf"$\theta_{{\rm ref}} = {theta_ref:g}$",
+                transform=a_.transAxes,
+                fontsize=8, ha="right", va="top" if a_ is ax else "bottom")
+    ax.legend(frameon=False, fontsize=6.5, loc="lower left")
+    bx.legend(frameon=False, fontsize=7, loc="upper left")
     notes["fig6"] = (_save(fig, out, "fig6", formats), note)
     return notes
-
-
-def _gamma_points(ax, data) -> None:
-    """The measured ``Gamma_S^n`` (columns 5, 6) and ``Gamma_T^n`` (7, 8) of a scan's rows
-    (column 0: the scan variable), where finite (Figs. 4 and 6)."""
-    for col, marker, ms, color, label in ((5, "+", 9, "tab:purple", r"$\Gamma_S^n$"),
-                                          (7, "x", 7, "tab:orange", r"$\Gamma_T^n$")):
-        ok = np.isfinite(data[:, col])
-        ax.errorbar(data[ok, 0], data[ok, col], yerr=data[ok, col + 1], ls="none", marker=marker, ms=ms,
-                    color=color, capsize=2, label=label)
 
 
 # ==================================================================================== local slopes
@@ -627,6 +780,29 @@ def _theta_ref(result: dict, scans, default: float = 0.00042) -> float:
     return default
 
 
+def poisson_grid(top: float, curve_points: int = 21) -> np.ndarray:
+    """Base grid of the Poisson-scan theory: ``1/I`` = 1..10 in steps of 1, then
+    ``curve_points`` points up to ``top`` (refined by ``theory_branch``)."""
+    xs = np.concatenate([np.arange(1.0, 10.0), np.linspace(10.0, top, max(curve_points, 4))])
+    return np.unique(np.round(xs, 10))
+
+
+def result_theory(result: dict, *, curve_points: int = 21, cache=None, stats=None, workers: int = 1) -> dict:
+    """The theory curves of Figs. 3-6 for an analysis result: ``{"ratio": curves, "poisson":
+    curves, "theta_ratio", "theta_poisson"}`` (``theory_curves``; ``r`` = 0..1 in
+    ``curve_points`` steps, ``1/I`` on ``poisson_grid`` up to ``max(40, 1.1 max(1/I))``)."""
+    alpha = next((g["alpha"] for g in result["groups"].values()), 0.5)
+    th_r, th_p = _theta_ref(result, ("ratio",)), _theta_ref(result, ("poisson",))
+    rs = np.linspace(0.0, 1.0, max(curve_points, 2))
+    curves_r = theory_curves("ratio", rs, theta=th_r, alpha=alpha, lam_over_theta=_lam_over_theta(result),
+                             cache=cache, stats=stats, workers=workers)
+    data = _poisson_data(result)
+    top = max(40.0, float(data[:, 0].max()) * 1.1 if data.size else 40.0)
+    curves_p = theory_curves("poisson", poisson_grid(top, curve_points), theta=th_p, alpha=alpha, cache=cache,
+                             stats=stats, workers=workers)
+    return {"ratio": curves_r, "poisson": curves_p, "theta_ratio": th_r, "theta_poisson": th_p}
+
+
 def draw_all(
     archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf"), curve_points: int = 21
 ) -> dict:
@@ -666,27 +842,12 @@ def draw_result(result: dict, out_dir, *, theory: bool = True, formats=("png", "
     files, note = fig2(result, out, formats)
     report["fig2"] = note if files is None else f"{note} ({', '.join(files)})"
     cache = out / ".theory-cache.json"
-    alpha = next((g["alpha"] for g in result["groups"].values()), 0.5)
-    # Ratio scan theory (Figs. 3-4).
-    th_r = _theta_ref(result, ("ratio",))
-    curves_r = None
-    if theory:
-        rs = np.linspace(0.0, 1.0, max(curve_points, 2))
-        curves_r = theory_curves(
-            "ratio", rs, theta=th_r, alpha=alpha, lam_over_theta=_lam_over_theta(result), cache=cache
-        )
-    for name, v in fig3_4(result, out, curves_r, th_r, formats).items():
+    th = result_theory(result, curve_points=curve_points, cache=cache) if theory else {}
+    th_r = th.get("theta_ratio", _theta_ref(result, ("ratio",)))
+    for name, v in fig3_4(result, out, th.get("ratio"), th_r, formats).items():
         report[name] = v if isinstance(v, str) else f"{v[1]} ({', '.join(v[0])})"
-    # Poisson scan theory (Figs. 5-6).
-    th_p = _theta_ref(result, ("poisson",))
-    curves_p = None
-    if theory:
-        data = _poisson_data(result)
-        top = max(40.0, float(data[:, 0].max()) * 1.1 if data.size else 40.0)
-        n = max(curve_points, 4)
-        xs = np.unique(np.concatenate([np.linspace(1.0, 10.0, n // 2), np.linspace(10.0, top, n)]))
-        curves_p = theory_curves("poisson", xs, theta=th_p, alpha=alpha, cache=cache)
-    for name, v in fig5_6(result, out, curves_p, th_p, formats).items():
+    th_p = th.get("theta_poisson", _theta_ref(result, ("poisson",)))
+    for name, v in fig5_6(result, out, th.get("poisson"), th_p, formats).items():
         report[name] = v if isinstance(v, str) else f"{v[1]} ({', '.join(v[0])})"
     for scan in ("fig2", "ratio", "poisson"):
         files, note = fig_slopes(result, out, scan, formats)

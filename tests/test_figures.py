@@ -80,11 +80,11 @@ def test_plotted_data_are_the_analysis_values(small_archive):
     res = analyze(small_archive, write=False, theory=False)
     rd, pd = _ratio_data(res), _poisson_data(res)
     g = res["groups"]["ratio-r0.300"]
-    assert rd.shape == (1, 12) and rd[0, 0] == pytest.approx(0.3)
+    assert rd.shape == (1, 18) and rd[0, 0] == pytest.approx(0.3)
     assert rd[0, 1] == g["plus"]["fit"]["S_over_dU"] and rd[0, 3] == g["minus"]["fit"]["S_over_dU"]
     assert rd[0, 7] == g["gamma"]["gamma_T_n"]
     np.testing.assert_equal(rd[0, 10:], [g["plus"]["fit"]["p_value"], g["minus"]["fit"]["p_value"]])
-    assert pd.shape == (1, 12) and pd[0, 0] == pytest.approx(8.0)
+    assert pd.shape == (1, 18) and pd[0, 0] == pytest.approx(8.0)
     # Two-point fits at DeltaU/theta = 1 and 1.42 with ~3000 escapes each (8 particles run for
     # the transient rule): S/DeltaU within a few tenths of 1.
     assert 0.5 < rd[0, 1] < 1.5 and 0.5 < pd[0, 3] < 1.5
@@ -130,14 +130,211 @@ def test_theory_only_when_scans_are_absent(tmp_path):
     assert rep["fig3"].startswith("skipped")
 
 
-def test_theory_curves_gaussian_end_and_cache(tmp_path):
+def test_theory_curves_gaussian_end_and_cache(tmp_path, monkeypatch):
+    from escape import wkb
+
+    calls = []
+    real = wkb.ActionChain.action
+
+    def counting(self, params):
+        calls.append(params)
+        return real(self, params)
+
+    monkeypatch.setattr(wkb.ActionChain, "action", counting)
     cache = tmp_path / "c.json"
-    c = theory_curves("ratio", [0.0, 0.5], theta=0.00042, cache=cache)
+    stats = {}
+    c = theory_curves("ratio", [0.0, 0.5], theta=0.00042, cache=cache, stats=stats)
+    assert stats["solved"] == 4 and len(calls) >= 8  # 4 curves, 2 base points each (+ refinement)
     # r = 0 is the Gaussian limit S = 2 alpha DeltaU for both signs and both truncations
     # (WKB solver accuracy ~1e-6 relative).
     for k in ("plus_all", "minus_all", "plus_3", "minus_3"):
-        assert c[k][0] == pytest.approx(1.0, abs=1e-5)
+        assert c[k]["x"][0] == 0.0 and c[k]["S"][0] == pytest.approx(1.0, abs=1e-5)
+        assert c[k]["end"] is None
     # Pulses towards the barrier lower the action: S_+ < S_-.
-    assert c["plus_all"][1] < 1.0 < c["minus_all"][1]
-    again = theory_curves("ratio", [0.0, 0.5], theta=0.00042, cache=cache)
-    np.testing.assert_array_equal(again["minus_3"], c["minus_3"])
+    assert c["plus_all"]["S"][-1] < 1.0 < c["minus_all"]["S"][-1]
+    # The second call reads the cache: no WKB solve at all.
+    n = len(calls)
+    stats2 = {}
+    again = theory_curves("ratio", [0.0, 0.5], theta=0.00042, cache=cache, stats=stats2)
+    assert len(calls) == n and stats2["solved"] == 0
+    np.testing.assert_array_equal(again["minus_3"]["S"], c["minus_3"]["S"])
+    # A different argument is a different key: solved again.
+    theory_curves("ratio", [0.0, 0.5], theta=0.00042, alpha=0.4, cache=cache, stats=stats2)
+    assert stats2["solved"] == 4 and len(calls) > n
+
+
+class _FakeResult:
+    def __init__(self, x, S):  # noqa: N803
+        self.x, self.S_over_dU, self.exists = x, S, True
+
+
+def _fake_chain(monkeypatch, end, solved):
+    """wkb.ActionChain on S(x) = 1/sqrt(end - x) (steep near its end), no connection past end."""
+    from escape import wkb
+
+    class Chain:
+        def __init__(self, mode):
+            self.last = {}
+
+        def action(self, p):
+            solved.append(p)
+            if p >= end:
+                return type("R", (), {"exists": False, "S_over_dU": float("nan")})(), False
+            return _FakeResult(p, 1.0 / np.sqrt(end - p)), False
+
+    monkeypatch.setattr(wkb, "ActionChain", Chain)
+
+
+def test_theory_branch_locates_the_end_and_refines(monkeypatch):
+    from escape.figures import END_TOL, theory_branch
+
+    solved = []
+    _fake_chain(monkeypatch, 40.2813, solved)
+    b = theory_branch(lambda x, s: x, [10.0, 16.1, 22.2, 28.3, 34.4, 40.5, 46.6, 52.7], -1, "3", tol=2e-3)
+    x, S = np.asarray(b["x"]), np.asarray(b["S"])  # noqa: N806
+    last = x[np.isfinite(S)].max()
+    assert 40.2813 - END_TOL <= last < 40.2813 and b["end"][1] - b["end"][0] <= END_TOL + 1e-9
+    assert b["end"][1] >= 40.2813
+    # past the end: NaN, and the grid points beyond the first failure are not solved
+    assert np.all(np.isnan(S[x > 40.2813])) and 46.6 not in solved and 52.7 not in solved
+    # the failures are few (a failing continuation costs minutes): the base point and one per level
+    assert sum(p >= 40.2813 for p in solved) <= 3
+    # no kink: between neighbours the chord is within tol of the curve (checked at midpoints)
+    ok = np.isfinite(S)
+    xm = 0.5 * (x[ok][1:] + x[ok][:-1])
+    chord = 0.5 * (S[ok][1:] + S[ok][:-1])
+    dense = np.diff(x[ok]) > END_TOL
+    assert np.all(np.abs(1.0 / np.sqrt(40.2813 - xm[dense]) - chord[dense]) <= 2e-3 * 1.01)
+
+
+def test_committed_theory_file_reaches_the_third_cumulant_end(monkeypatch):
+    """docs/data/theory_curves.json: the s = -1 third-cumulant curve to 1/I = 40.28 (+- 0.01),
+    the all-cumulant one past 100; read without any WKB solve."""
+    import json
+
+    from escape import wkb
+    from escape.figures import THEORY_FILE
+
+    doc = json.loads(THEORY_FILE.read_text())
+    entry = next(v for v in doc.values() if v["args"][0] == "poisson")
+
+    def boom(self, params):
+        raise AssertionError("solved although the curve is in THEORY_FILE")
+
+    monkeypatch.setattr(wkb.ActionChain, "action", boom)
+    kind, xs, theta, alpha, pot, lot, tol, end_tol = entry["args"]
+    from escape.potential import potential_from_dict
+
+    c = theory_curves(kind, xs, theta=theta, alpha=alpha, potential=potential_from_dict(pot),
+                      lam_over_theta=lot, tol=tol, end_tol=end_tol)
+    m3 = c["minus_3"]
+    last = m3["x"][np.isfinite(m3["S"])].max()
+    assert last == pytest.approx(40.28, abs=0.01) and m3["end"][1] - m3["end"][0] <= 0.01 + 1e-9
+    ma = c["minus_all"]
+    assert ma["x"][np.isfinite(ma["S"])].max() > 100.0
+    # the all-cumulant S_- climbs steeply before its end: refined to steps <= 1 in 1/I there
+    ok = np.isfinite(ma["S"]) & (ma["x"] >= 90)
+    assert np.diff(ma["x"][ok]).max() <= 1.0
+    for k in ("plus_all", "plus_3"):
+        assert c[k]["end"] is None and np.isfinite(c[k]["S"]).all()
+
+
+def _group(scan, x, sp, sm, p_minus=0.5, corrected=True):
+    def block(S, p):  # noqa: N803
+        b = {"fit": {"S_over_dU": S, "S_over_dU_err": 0.01, "p_value": p}}
+        if corrected:
+            b["fit_corrected"] = {"S_over_dU": S + 0.01, "S_over_dU_err": 0.02, "p_value": p}
+        return b
+
+    g = {"scan": scan, "ratio": x if scan == "ratio" else 1.0, "inv_current": x, "current": 1 / x,
+         "lam_over_theta": 20.0, "alpha": 0.5, "theta_ref": 0.00042, "plus": block(sp, 0.5),
+         "minus": block(sm, p_minus),
+         "gamma": {"gamma_S_n": -0.5, "gamma_S_n_err": 0.01, "gamma_T_n": -0.4, "gamma_T_n_err": 0.01,
+                   "theta_ref": 0.00042}}
+    return g
+
+
+def _synthetic_curves(xs):
+    xs = np.asarray(xs, float)
+    out = {"key": "test"}
+    for k, f in (("plus_all", 1 - 0.1 * xs / xs.max()), ("plus_3", 1 - 0.09 * xs / xs.max()),
+                 ("minus_all", 1 + 0.5 * xs / xs.max()), ("minus_3", 1 + 0.4 * xs / xs.max())):
+        out[k] = {"x": xs, "S": f, "end": None}
+    return out
+
+
+@pytest.fixture
+def captured(monkeypatch):
+    import escape.figures as F  # noqa: N812
+
+    figs = {}
+
+    def save(fig, out, name, formats):
+        figs[name] = fig
+        return [name]
+
+    monkeypatch.setattr(F, "_save", save)
+    return figs
+
+
+def test_one_line_convention_log_gamma_and_rejected_crosses(captured, tmp_path):
+    """All cumulants solid and third cumulant dashed in Figs. 3-6; Fig. 6(a) on a log axis;
+    a rejected fit (p < REJECT_P) is a cross in every figure of the scans; corrected actions as
+    the markers of Figs. 3 and 5."""
+    from escape.figures import REJECT_P, fig3_4, fig5_6
+
+    res = {"delta_U": 0.0017, "groups": {
+        "r1": _group("ratio", 0.5, 0.95, 1.05), "r2": _group("ratio", 1.0, 0.9, 1.1, p_minus=1e-9),
+        "p1": _group("poisson", 50.0, 0.8, 1.4), "p2": _group("poisson", 120.0, 0.66, 6.0, p_minus=1e-72)}}
+    fig3_4(res, tmp_path, _synthetic_curves(np.linspace(0, 1, 5)), 0.00042)
+    fig5_6(res, tmp_path, _synthetic_curves(np.linspace(1, 130, 9)), 0.00042)
+    assert set(captured) == {"fig3", "fig4", "fig5", "fig6"}
+    for name, fig in captured.items():
+        theory = [ln for ax in fig.axes for ln in ax.get_lines() if "theory" in ln.get_label()]
+        assert theory, name
+        for ln in theory:
+            lab = ln.get_label()
+            if "all cumulants" in lab:
+                assert ln.get_linestyle() == "-" and "solid" in lab, (name, lab)
+            else:
+                assert "third cumulant" in lab and ln.get_linestyle() == "--" and "dashed" in lab, (name, lab)
+        crosses = [ln for ax in fig.axes for ln in ax.get_lines()
+                   if ln.get_marker() == "x" and f"{REJECT_P:g}" in ln.get_label()]
+        assert crosses, name
+    # Fig. 3: the cross sits at the corrected s = -1 action of r = 1 (1.11), the faint markers
+    # are the straight-line actions
+    f3 = captured["fig3"].axes[0]
+    cross = next(ln for ln in f3.get_lines() if ln.get_marker() == "x" and "rejected" in ln.get_label())
+    np.testing.assert_allclose(cross.get_xydata(), [[1.0, 1.11]])
+    labels = [t.get_text() for t in f3.get_legend().get_texts()]
+    assert any("finite-barrier" in t for t in labels)
+    assert any("straight-line fit (faint)" in t for t in labels)
+    # Fig. 6: (a) 1 + Gamma on a log axis, Gamma_T^n and Gamma_S^n defined in the legend;
+    # (b) Z+/Z- = (1 + Gamma_T^n)/(1 + Gamma_S^n) = 0.6/0.5
+    a, b = captured["fig6"].axes[:2]
+    assert a.get_yscale() == "log" and a.get_ylabel() == r"$1 + \Gamma$"
+    labels = " ".join(t.get_text() for t in a.get_legend().get_texts())
+    assert "T_+/T_- - 1" in labels and "(S_+ - S_-)/\\theta_{\\rm ref}" in labels
+    z = next(ln for ln in b.get_lines() if ln.get_marker() == "D")
+    np.testing.assert_allclose(z.get_xydata(), [[50.0, 1.2]])
+
+
+def test_fig2_zoom_shows_fitted_points_and_faded_legend(captured, tmp_path):
+    from escape.figures import fig2
+
+    inv = np.arange(1.0, 17.0) * 580.0
+    fitmask = np.arange(16) >= 7
+    T = np.exp(inv * 0.0017 - 2.0)  # noqa: N806
+    pts = {"inv_theta": inv, "T": T, "T_err": T * 0.01, "fit": fitmask}
+    f = {"S": 0.0017, "logZ": -2.0, "S_over_dU": 1.0, "S_over_dU_err": 0.001, "p_value": 1e-6}
+    g = {"scan": "fig2", "delta_U": 0.0017, "ratio": 0.3, "current": 0.015,
+         "plus": {"points": pts, "fit": f}, "minus": {"points": pts, "fit": dict(f, p_value=0.5)}}
+    fig2({"groups": {"fig2": g}}, tmp_path)
+    a, b = captured["fig2"].axes[:2]
+    lo, hi = b.get_xlim()
+    shown = ((inv >= lo) & (inv <= hi) & fitmask).sum()
+    assert shown >= 4  # at least half of the 9 fitted points, not 2
+    labels = [t.get_text() for t in b.get_legend().get_texts()]
+    assert any("not fitted (faded)" in t for t in labels)
+    assert any("fit rejected" in t for t in labels)  # s = +1 has p = 1e-6: crosses
+    assert any(ln.get_marker() == "x" for ln in b.get_lines())
