@@ -61,13 +61,15 @@ def load_sweep(archive_path):
 def wkb_actions(problem: Problem, chain=None) -> dict:
     """WKB actions of ``problem`` for both cumulant modes.
 
-    ``chain`` (an all-cumulant ``escape.wkb.ActionChain`` the caller keeps along a scan of
-    nearby problems, e.g. the Poisson scan in increasing ``1/I``): the all-cumulant action
-    comes from it, so that where the single-point solve finds no connection the last orbit of
-    the chain with that sign is continued. That finds the ``s = -1`` connection at
-    ``1/I = 100`` (3.822) that the single-point solve misses, and none at 120. The
-    third-cumulant mode is not continued: its connection's end, 40.28, is established by
-    bisection (docs/wkb.md), and a failing continuation there costs ~130 s per problem.
+    ``chain``: the ``escape.wkb.ActionChain`` (all cumulants) the caller keeps along a scan of
+    nearby problems, or a mapping ``{"all": chain, "3": chain}`` (what ``analyze_runs`` keeps
+    along the Poisson scan in increasing ``1/I``, with ``end_at_failure``: the one continuation
+    rule of the analysis, the figures' theory curves and ``scripts/wkb_table.py``). A mode with
+    a chain takes its action from it, so that where the single-point solve finds no connection
+    the last orbit of the chain with that sign is continued. That finds the ``s = -1``
+    connection at ``1/I = 100`` (3.822) that the single-point solve misses, and none at 120.
+    The third-cumulant ``s = -1`` branch ends at 40.28 (docs/wkb.md): its chain fails once
+    (at the first group past it, a failing continuation of ~2 min) and solves nothing after.
 
     Returns
     -------
@@ -83,10 +85,11 @@ def wkb_actions(problem: Problem, chain=None) -> dict:
         return {m: {"S": _NAN, "S_over_dU": _NAN, "exists": False, "status": f"no wkb module: {exc}"}
                 for m in ("all", "3")}
     params = wkb.WKBParams.from_problem(problem)
+    chains = chain if isinstance(chain, Mapping) else ({} if chain is None else {"all": chain})
     for mode in ("all", "3"):
         try:
-            if chain is not None and mode == "all":
-                r, continued = chain.action(params)
+            if mode in chains:
+                r, continued = chains[mode].action(params)
             else:
                 r, continued = wkb.action(params, cumulants=mode), False
             status = "continued" if continued else str(getattr(r, "status", ""))
@@ -227,7 +230,7 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
     out: dict = {"archive": source, "sweep": sweep.name, "missing": missing, "groups": {}}
     dUs = {p.problem.delta_U for p in sweep.points}
     out["delta_U"] = float(next(iter(dUs))) if len(dUs) == 1 else _NAN
-    chains: dict = {}  # per (potential, alpha): the all-cumulant WKB chain along the Poisson scan
+    chains: dict = {}  # per (potential, alpha): the WKB chains (both modes) along the Poisson scan
     fb_blocks, fb_dU = [], []  # the finite-barrier fits, reweighed together at the end
 
     def order(item):  # the Poisson scan in increasing 1/I, so that continuation follows it
@@ -266,7 +269,8 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
                 if g.scan == "poisson":
                     from .wkb import ActionChain
 
-                    chain = chains.setdefault((repr(ref.potential), ref.alpha), ActionChain("all"))
+                    chain = chains.setdefault((repr(ref.potential), ref.alpha),
+                                              {m: ActionChain(m, end_at_failure=True) for m in ("all", "3")})
                 block["theory"] = wkb_actions(sall[0].problem, chain)
             res[key] = block
         res["gamma"] = _gammas(res, fits, g.theta_ref, ref)

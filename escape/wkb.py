@@ -988,14 +988,26 @@ class ActionChain:
     halving). At ``s = -1`` (pure Poisson) the single-point solve fails from ``1/I = 100``,
     while continuation from ``1/I = 90`` reaches ``S/dU = 3.822`` (docs/wkb_table.md); at
     120 both fail. Used by the sweep generator and the analysis along the Poisson scan.
+
+    With ``end_at_failure``, a sign's branch ends at its first point without a connection
+    (after the solve and the continuation both failed): later points of that sign are not
+    solved (a failing continuation costs minutes) and come back without a connection, method
+    ``"skipped"``. The analysis and the figures' theory curves use this, so that they end the
+    third-cumulant ``s = -1`` branch (at ``1/I = 40.28``) the same way.
     """
 
-    def __init__(self, cumulants="all"):
+    def __init__(self, cumulants="all", *, end_at_failure: bool = False):
         self.cumulants = cumulants
+        self.end_at_failure = end_at_failure
         self.last: dict = {}  # sign -> the last ActionResult that exists
+        self.ended: dict = {}  # sign -> the params of the first point without a connection
 
     def action(self, params: WKBParams) -> tuple[ActionResult, bool]:
         """``(result, continued)``: the action at ``params``, and whether continuation found it."""
+        if self.end_at_failure and params.sign in self.ended:
+            n = parse_cumulants(self.cumulants)
+            return _failure(params, "all" if n is None else str(n), STATUS_NO_CONNECTION, "skipped",
+                            detail="past the end of the branch"), False
         res = action(params, cumulants=self.cumulants)
         continued = False
         prev = self.last.get(params.sign)
@@ -1005,6 +1017,8 @@ class ActionChain:
                 res, continued = c, True
         if res.exists:
             self.last[params.sign] = res
+        elif prev is not None:
+            self.ended.setdefault(params.sign, params)
         return res, continued
 
 

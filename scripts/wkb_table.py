@@ -7,8 +7,12 @@ third-cumulant truncation) and Gamma_S along the paper's Fig. 3 and Fig. 5 scans
     I = r theta/lambda, Gaussian share 1 - r. Gamma_S = exp((S_+ - S_-)/theta) - 1 at that theta.
 (b) Fig. 5: pure Poisson noise (D = 0), 1/I = 1..100 (lambda/theta = 1/I, so theta drops out of
     S); Gamma_S at DeltaU/theta = 4 (theta = DeltaU/4), stated in the table.
-Each curve is computed by continuation (escape.wkb.action_scan) on a fine grid; where the
-third-cumulant s = -1 connection ends, the end is located by bisection in 1/I.
+Each curve is computed with the one continuation rule of the analysis and the figures,
+escape.wkb.ActionChain (each point solved alone, and where that finds no connection the last
+orbit of the curve continued to it), on a fine grid; where the third-cumulant s = -1
+connection ends, the end is located as the figures locate it (escape.figures.theory_branch:
+marched in steps of 0.1, then 0.01 in 1/I) and the grid points past it are not solved (each
+failing continuation costs minutes).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import time
 import numpy as np
 
 from escape import wkb
+from escape.figures import theory_branch
 from escape.potential import Cubic
 
 THETA3 = 0.00042
@@ -35,7 +40,7 @@ def fig3_rows():
         for s in (1, -1):
             ps = [wkb.WKBParams.from_groups(THETA3, r, r * THETA3 / LAM3 if r > 0 else None, sign=s)
                   for r in rs]
-            curves[(cum, s)] = wkb.action_scan(ps, cumulants=cum)
+            curves[(cum, s)] = _chain(ps, cum)
     rows = []
     for i, r in enumerate(rs):
         row = {"r": float(r), "I": float(r * THETA3 / LAM3)}
@@ -48,14 +53,15 @@ def fig3_rows():
     return rows
 
 
+def _chain(ps, cum):
+    """Actions along ``ps`` in order by the one continuation rule (``wkb.ActionChain``)."""
+    ch = wkb.ActionChain(cum)
+    return [ch.action(p)[0] for p in ps]
+
+
 def _missing(p):
     """Placeholder past the end of a connection (not recomputed): reported as none."""
     return wkb._failure(p, "3", wkb.STATUS_NO_CONNECTION, "skipped")
-
-
-def _exists_at(inv, guess):
-    p = wkb.WKBParams.pure_poisson(1.0 / inv, sign=-1)
-    return wkb.action(p, cumulants="3", guess=guess, method="bvp")
 
 
 def fig5_rows():
@@ -63,42 +69,28 @@ def fig5_rows():
     theta5 = dU / 4.0
     grid = np.arange(1.0, 100.0 + 1e-9, 0.5)
     curves = {}
+    end = None
     for cum in ("all", "3"):
         for s in (1, -1):
             ps = [wkb.WKBParams.pure_poisson(1.0 / v, sign=s) for v in grid]
             if (cum, s) != ("3", -1):
-                curves[(cum, s)] = wkb.action_scan(ps, cumulants=cum)
+                curves[(cum, s)] = _chain(ps, cum)
                 continue
-            # Continue until the connection ends; past it, check only the shown rows with a
-            # full (cold) action call each -- a missing connection costs seconds per point.
-            res, last = [], None
-            for v, p in zip(grid, ps, strict=True):
-                if last is False:
-                    res.append(wkb.action(p, cumulants=cum) if v % 5 == 0 else None)
-                    continue
-                r = wkb.action(p, cumulants=cum, guess=last, method="bvp" if last else "auto")
-                if last is not None and not r.exists:
-                    r = wkb._substeps(last, p, cum, 4, {}) or wkb.action(p, cumulants=cum, guess=last)
-                res.append(r)
-                last = r if r.exists else False
-            curves[(cum, s)] = [r if r is not None else _missing(p) for r, p in zip(res, ps, strict=True)]
-    # End of the third-cumulant s = -1 connection: bisection between the last good point
-    # (continuation from its orbit) and the first failed one.
-    c3m = curves[("3", -1)]
-    ok = [r.exists for r in c3m]
-    end = None
-    if not all(ok):
-        k = ok.index(False)
-        lo, hi, g = grid[k - 1], grid[k], c3m[k - 1]
-        for _ in range(14):
-            mid = 0.5 * (lo + hi)
-            r = _exists_at(mid, g)
-            if r.exists:
-                lo, g = mid, r
-            else:
-                hi = mid
-        end = {"inv_I_last": float(lo), "inv_I_first_missing": float(hi),
-               "S_over_dU_last": g.S_over_dU, "T_last": g.info.get("T")}
+            # The rule of the figures: the chain up to the first point without a connection,
+            # the end marched to 0.01 in 1/I, nothing solved past it.
+            br = theory_branch(lambda v, sg: wkb.WKBParams.pure_poisson(1.0 / v, sign=sg), grid, -1, "3",
+                               tol=math.inf)
+            solved = dict(zip(br["x"], br["S"], strict=True))
+            lim = br["end"][0] if br["end"] else math.inf
+            ch = wkb.ActionChain(cum)
+            res = []
+            for v, p in zip(grid, ps, strict=True):  # re-solved (cheap where it exists): status, T
+                res.append(ch.action(p)[0] if v <= lim else _missing(p))
+            curves[(cum, s)] = res
+            if br["end"]:
+                g = ch.action(wkb.WKBParams.pure_poisson(1.0 / lim, sign=-1))[0]
+                end = {"inv_I_last": float(lim), "inv_I_first_missing": float(br["end"][1]),
+                       "S_over_dU_last": solved[lim], "T_last": g.info.get("T") if g.exists else None}
     rows = []
     for i, v in enumerate(grid):
         row = {"inv_I": float(v)}
@@ -119,7 +111,7 @@ def _f(v, fmt="{:.6f}"):
 def render(rows3, rows5, end, theta5, elapsed) -> str:
     dU = Cubic().delta_U
     out = ["# WKB actions along the paper's scans", "",
-           "Produced by `python scripts/wkb_table.py` (escape.wkb, solve_bvp with continuation; "
+           "Produced by `python scripts/wkb_table.py` (escape.wkb, wkb.ActionChain along each scan; "
            f"{elapsed:.0f} s). Cubic potential a = 0.0093101, b = 0.4965 "
            f"(DeltaU = {dU:.7f}), alpha = 0.5. `S+`, `S-`: pulses towards / away from the barrier; "
            "`all`: all cumulants; `3`: third-cumulant truncation; `—`: no connection "
@@ -139,8 +131,9 @@ def render(rows3, rows5, end, theta5, elapsed) -> str:
             "third-cumulant S- connection).", ""]
     if end:
         out += [f"Third-cumulant s = -1 connection: exists up to 1/I = {end['inv_I_last']:.4f}, "
-                f"not at 1/I = {end['inv_I_first_missing']:.4f} (bisection); at the last point "
-                f"S-/dU = {end['S_over_dU_last']:.5f}, orbit duration T = {end['T_last']:.1f} "
+                f"not at 1/I = {end['inv_I_first_missing']:.4f} (marched in steps of 0.01); "
+                "at the last point "
+                f"S-/dU = {end['S_over_dU_last']:.5f}, orbit duration T = {end['T_last'] or math.nan:.1f} "
                 "(T grows without bound towards the end: the orbit is caught by another "
                 "fixed point of the Hamiltonian flow).", ""]
     sm = np.array([r["Sm_all"] for r in rows5])

@@ -338,3 +338,31 @@ def test_fig2_zoom_shows_fitted_points_and_faded_legend(captured, tmp_path):
     assert any("not fitted (faded)" in t for t in labels)
     assert any("fit rejected" in t for t in labels)  # s = +1 has p = 1e-6: crosses
     assert any(ln.get_marker() == "x" for ln in b.get_lines())
+
+
+def test_action_chain_ends_a_branch_at_its_first_failure(monkeypatch):
+    """wkb.ActionChain(end_at_failure=True), the rule of the analysis and the theory curves:
+    after a point where the solve and the continuation both fail, that sign solves nothing."""
+    from types import SimpleNamespace
+
+    from escape import wkb
+
+    solved = []
+
+    def fake_action(p, cumulants="all", **kw):
+        solved.append((p.sign, round(1 / p.current)))
+        return SimpleNamespace(exists=1 / p.current < 45 or p.sign > 0, params=p, S_over_dU=1.0)
+
+    monkeypatch.setattr(wkb, "action", fake_action)
+    monkeypatch.setattr(wkb, "action_scan", lambda ps, cumulants="all": [SimpleNamespace(exists=False)])
+    for end in (True, False):
+        solved.clear()
+        ch = wkb.ActionChain("3", end_at_failure=end)
+        got = {}
+        for inv in (10, 40, 50, 65, 80):
+            for s in (1, -1):
+                got[(s, inv)] = ch.action(wkb.WKBParams.pure_poisson(1 / inv, sign=s))[0]
+        assert got[(1, 80)].exists and not got[(-1, 50)].exists and not got[(-1, 80)].exists
+        assert ((-1, 65) in solved) is not end and ((-1, 50) in solved)
+        if end:
+            assert got[(-1, 65)].method == "skipped" and "past the end" in got[(-1, 65)].message
