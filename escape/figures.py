@@ -1,27 +1,35 @@
 """The paper's figures from a sweep archive: Fig. 1(b, c) and Figs. 2-6, as PNG and PDF.
 
 ``draw_all(archive, out_dir)`` analyses the archive (``escape.analysis.analyze``, in memory),
-computes the WKB theory curves (cached in ``out_dir/.theory-cache.json``) and draws
+computes the WKB theory curves (``theory_curves``: read from ``docs/data/theory_curves.json``
+when its key matches, which ``scripts/theory_curves.py`` writes, else solved and cached in
+``out_dir/.theory-cache.json``) and draws
 
 - ``fig1b``: Poisson distributions (``Lambda = 4.5``, ``dt = 1``) of the centred count, initial
   and flipped, and a Gaussian of the same variance (no data needed);
-- ``fig1c``: the washboard and cubic potentials with an inset around the well (no data);
+- ``fig1c``: the washboard and cubic potentials with a labelled inset around the well (no data);
 - ``fig2``: ``T_pm`` against ``1/theta`` (log scale) with the fitted lines, upper axis
-  ``DeltaU/theta``; (b) zooms on the large-``theta`` end;
-- ``fig3``: ``S_pm/DeltaU`` against the ratio ``r``, theory lines (all cumulants solid, third
-  cumulant dashed), upper axis ``I``;
-- ``fig4``: ``Gamma_S`` (theory line), ``Gamma_S^n`` (+) and ``Gamma_T^n`` (x) against ``r``;
-- ``fig5``: ``S_pm/DeltaU`` against ``1/I`` (pure Poisson), two panels for two ranges; dashed
-  all-cumulant and solid third-cumulant lines (the paper's choice for this figure);
-- ``fig6``: the ``Gamma`` factors against ``1/I``;
+  ``DeltaU/theta``, unfitted points faded; (b) zooms on the large-``theta`` end (every
+  unfitted point and the first half of the fitted ones);
+- ``fig3``: ``S_pm/DeltaU`` against the ratio ``r``, upper axis ``I``;
+- ``fig4``: ``Gamma_S`` (theory), ``Gamma_S^n`` (+) and ``Gamma_T^n`` (x) against ``r``;
+- ``fig5``: ``S_pm/DeltaU`` against ``1/I`` (pure Poisson), two panels for two ranges;
+- ``fig6``: (a) ``1 + Gamma`` against ``1/I`` on a log axis (``Gamma`` reaches ``-1 + 1e-9``),
+  (b) ``(1 + Gamma_T^n)/(1 + Gamma_S^n) = Z_+/Z_-``;
 - ``slopes_fig2``, ``slopes_ratio``, ``slopes_poisson`` (``fig_slopes``): per group of the scan,
   the local slopes ``d log T / d(1/theta)`` against ``theta``, both in units of the
   all-cumulant action, with the finite-barrier fit's slope curve and its extrapolation to
   ``theta -> 0``.
 
-Simulation is drawn as markers with error bars (``+``: circles, ``-``: squares), theory as
-lines. A figure whose scan is absent from the archive is drawn from theory only (Figs. 3-6) or
-skipped (Fig. 2); ``draw_all`` says which.
+One convention everywhere: theory lines are solid for all cumulants and dashed for the
+third-cumulant truncation (also for Fig. 5, where the paper has the reverse), and the legend
+says so. Simulation is drawn as markers with error bars (``+``: circles, ``-``: squares); in
+Figs. 3 and 5 these are the finite-barrier (corrected) actions ``fit_corrected`` where the
+analysis has them, with the straight-line actions faint. A fit with a chi-square p-value
+below ``REJECT_P`` is a cross in Figs. 2-6. ``Gamma_T^n = T_+/T_- - 1`` (simulated times at
+``theta_ref``) and ``Gamma_S^n = exp((S_+ - S_-)/theta_ref) - 1`` (straight-line actions) are
+defined in the legends. A figure whose scan is absent from the archive is drawn from theory
+only (Figs. 3-6) or skipped (Fig. 2); ``draw_all`` says which.
 """
 
 from __future__ import annotations
@@ -719,8 +727,9 @@ def _slope_panel(ax, g: dict) -> bool:
             m = fit_model(th[win], T[win], e[win], model, theta_unit=c.get("theta_unit", dU))
             xx = np.linspace(0.0, float(c["theta_max"]), 60)[1:]  # the window only
             ax.plot(np.r_[0.0, xx] / norm, np.r_[m.S, m.slope(xx)] / norm, "-", color=st["color"], lw=1)
-        ax.errorbar([0.0], [c["S"] / norm], yerr=[c["S_err"] / norm], marker="D", color=st["color"], ms=5,
-                    capsize=3, ls="none")
+        rejected = float(c.get("p_value", 1.0)) < REJECT_P  # not exponential: a cross, as in Figs. 2-6
+        ax.errorbar([0.0], [c["S"] / norm], yerr=[c["S_err"] / norm], marker="x" if rejected else "D",
+                    color=st["color"], ms=7 if rejected else 5, capsize=3, ls="none")
         if th_all.get("exists"):
             th3 = b.get("theory", {}).get("3", {})
             if th3.get("exists"):
@@ -764,8 +773,9 @@ def fig_slopes(result: dict, out: Path, scan: str, formats=("png", "pdf")):
         ax.set_xlabel(r"$\theta/S_{\rm all}$", fontsize=8)
     for ax in axes[:, 0]:
         ax.set_ylabel(r"$(d\log T/d\theta^{-1})/S_{\rm all}$", fontsize=8)
-    fig.suptitle("local slopes (o: +, s: -), finite-barrier fit and its extrapolation (diamond: corrected S);"
-                 " theory all cumulants = 1, dotted: 3rd cumulant", fontsize=9)
+    fig.suptitle("local slopes (o: +, s: -), finite-barrier fit and its extrapolation (diamond: corrected S; "
+                 f"x: fit rejected, p < {REJECT_P:g}); theory all cumulants = 1, dotted: 3rd cumulant",
+                 fontsize=9)
     fig.tight_layout()
     name = f"slopes_{scan}"
     return _save(fig, out, name, formats), f"{len(gs)} groups"
@@ -780,6 +790,10 @@ def _theta_ref(result: dict, scans, default: float = 0.00042) -> float:
     return default
 
 
+#: The Poisson-scan theory runs to at least this ``1/I`` (1.1 times the paper's largest, 120).
+POISSON_TOP = 132.0
+
+
 def poisson_grid(top: float, curve_points: int = 21) -> np.ndarray:
     """Base grid of the Poisson-scan theory: ``1/I`` = 1..10 in steps of 1, then
     ``curve_points`` points up to ``top`` (refined by ``theory_branch``)."""
@@ -790,14 +804,16 @@ def poisson_grid(top: float, curve_points: int = 21) -> np.ndarray:
 def result_theory(result: dict, *, curve_points: int = 21, cache=None, stats=None, workers: int = 1) -> dict:
     """The theory curves of Figs. 3-6 for an analysis result: ``{"ratio": curves, "poisson":
     curves, "theta_ratio", "theta_poisson"}`` (``theory_curves``; ``r`` = 0..1 in
-    ``curve_points`` steps, ``1/I`` on ``poisson_grid`` up to ``max(40, 1.1 max(1/I))``)."""
+    ``curve_points`` steps, ``1/I`` on ``poisson_grid`` up to ``max(POISSON_TOP, 1.1 max(1/I))``,
+    so that every sweep with the paper's ``theta_ref`` and ``alpha`` reads the same cached
+    curves)."""
     alpha = next((g["alpha"] for g in result["groups"].values()), 0.5)
     th_r, th_p = _theta_ref(result, ("ratio",)), _theta_ref(result, ("poisson",))
     rs = np.linspace(0.0, 1.0, max(curve_points, 2))
     curves_r = theory_curves("ratio", rs, theta=th_r, alpha=alpha, lam_over_theta=_lam_over_theta(result),
                              cache=cache, stats=stats, workers=workers)
     data = _poisson_data(result)
-    top = max(40.0, float(data[:, 0].max()) * 1.1 if data.size else 40.0)
+    top = max(POISSON_TOP, float(data[:, 0].max()) * 1.1 if data.size else POISSON_TOP)
     curves_p = theory_curves("poisson", poisson_grid(top, curve_points), theta=th_p, alpha=alpha, cache=cache,
                              stats=stats, workers=workers)
     return {"ratio": curves_r, "poisson": curves_p, "theta_ratio": th_r, "theta_poisson": th_p}
