@@ -183,9 +183,10 @@ def theory_curves(
     its own adaptive grid (``theory_branch``: ``wkb.ActionChain``, refinement where ``S``
     bends, the end of a connection bisected to ``end_tol``).
 
-    Ratio scan: ``I = r / lam_over_theta`` (so ``lam/theta`` fixed). ``cache``: a JSON file of
-    earlier results keyed by every argument (read, then written with this one added); the
-    repository's ``THEORY_FILE`` is read too. ``stats``: if given, ``stats["solved"]`` counts
+    Ratio scan: ``I = r / lam_over_theta`` (so ``lam/theta`` fixed). ``theta`` drops out of
+    ``S`` (it only has to be valid). ``cache``: a JSON file of earlier results keyed by
+    ``theory_key`` (read, then written with this one added); the repository's ``THEORY_FILE``
+    is read too. ``stats``: if given, ``stats["solved"]`` counts
     the curves computed here (0 when every curve came from a cache). ``workers``: processes
     for the four curves.
 
@@ -197,8 +198,8 @@ def theory_curves(
     """
     potential = potential or Cubic()
     xs = [float(x) for x in xs]
-    key = json.dumps([kind, xs, theta, alpha, potential.to_dict(), lam_over_theta, tol, end_tol],
-                     sort_keys=True)
+    key = theory_key(kind, xs, alpha=alpha, potential=potential, lam_over_theta=lam_over_theta, tol=tol,
+                     end_tol=end_tol)
     digest = hashlib.sha256(key.encode()).hexdigest()[:16]
     if stats is not None:
         stats.setdefault("solved", 0)
@@ -233,6 +234,14 @@ def theory_curves(
         except OSError:
             pass
     return _curves_from_json(out, digest)
+
+
+def theory_key(kind, xs, *, alpha, potential, lam_over_theta, tol, end_tol) -> str:
+    """The cache key of ``theory_curves``: every argument that ``S/DeltaU`` depends on.
+    ``theta`` drops out of ``S`` (``wkb.WKBParams.from_groups``) and ``lam_over_theta`` of the
+    Poisson scan's, so neither is in the key of a scan that does not use it."""
+    return json.dumps([kind, [float(x) for x in xs], alpha, potential.to_dict(),
+                       lam_over_theta if kind == "ratio" else None, tol, end_tol], sort_keys=True)
 
 
 def _branch_job(job) -> dict:

@@ -984,9 +984,10 @@ class ActionChain:
     """Actions along a scan of nearby parameters taken one at a time, in scan order.
 
     Each point is solved alone first (:func:`action`); where that finds no connection, the
-    last orbit found with the same sign is continued to it (:func:`action_scan`, with its step
-    halving). At ``s = -1`` (pure Poisson) the single-point solve fails from ``1/I = 100``,
-    while continuation from ``1/I = 90`` reaches ``S/dU = 3.822`` (docs/wkb_table.md); at
+    last orbit found with the same sign is continued to it (solve_bvp from that orbit, then
+    :func:`action_scan`'s step halving). At ``s = -1`` (pure Poisson) the single-point solve
+    fails from ``1/I = 100``, while continuation from ``1/I = 90`` reaches ``S/dU = 3.822``
+    (docs/wkb_table.md); at
     120 both fail. Used by the sweep generator and the analysis along the Poisson scan.
 
     With ``end_at_failure``, a sign's branch ends at its first point without a connection
@@ -1012,7 +1013,12 @@ class ActionChain:
         continued = False
         prev = self.last.get(params.sign)
         if not res.exists and prev is not None:
-            c = action_scan([prev.params, params], cumulants=self.cumulants)[-1]
+            # from the last orbit itself (not a fresh solve of its parameters, which fails where
+            # that orbit was itself found by continuation, e.g. s = -1 past 1/I = 95), with
+            # action_scan's step halving
+            c = action(params, cumulants=self.cumulants, guess=prev, method="bvp")
+            if not c.exists:
+                c = _substeps(prev, params, self.cumulants, 4, {}) or c
             if c.exists:
                 res, continued = c, True
         if res.exists:

@@ -110,7 +110,7 @@ def test_rejected_fits_are_drawn_as_crosses_not_as_actions():
     plt.close(fig)
 
 
-def test_theory_only_when_scans_are_absent(tmp_path):
+def test_theory_only_when_scans_are_absent(tmp_path, monkeypatch):
     """An archive with only a Fig. 2 group: Figs. 3-6 are theory only, and say so."""
     from escape.figures import draw_all
 
@@ -121,7 +121,13 @@ def test_theory_only_when_scans_are_absent(tmp_path):
            f'[groups.fig2]\nscan = "fig2"\n{pts}'
     path = tmp_path / "f.h5"
     run_sweep(parse_spec(spec), path, device="cpu", progress=False)
-    rep = draw_all(path, tmp_path / "o", curve_points=5)
+    from escape import wkb
+
+    def boom(self, params):
+        raise AssertionError("solved although the curves are in docs/data/theory_curves.json")
+
+    monkeypatch.setattr(wkb.ActionChain, "action", boom)  # the default grids are the committed ones
+    rep = draw_all(path, tmp_path / "o")
     assert rep["fig2"].startswith("group fig2")
     for name in ("fig3", "fig4", "fig5", "fig6"):
         assert rep[name].startswith("theory only"), rep[name]
@@ -158,7 +164,9 @@ def test_theory_curves_gaussian_end_and_cache(tmp_path, monkeypatch):
     again = theory_curves("ratio", [0.0, 0.5], theta=0.00042, cache=cache, stats=stats2)
     assert len(calls) == n and stats2["solved"] == 0
     np.testing.assert_array_equal(again["minus_3"]["S"], c["minus_3"]["S"])
-    # A different argument is a different key: solved again.
+    # theta drops out of S: another theta reads the same entry; another alpha is solved again.
+    theory_curves("ratio", [0.0, 0.5], theta=0.0012, cache=cache, stats=stats2)
+    assert stats2["solved"] == 0 and len(calls) == n
     theory_curves("ratio", [0.0, 0.5], theta=0.00042, alpha=0.4, cache=cache, stats=stats2)
     assert stats2["solved"] == 4 and len(calls) > n
 
@@ -222,11 +230,11 @@ def test_committed_theory_file_reaches_the_third_cumulant_end(monkeypatch):
         raise AssertionError("solved although the curve is in THEORY_FILE")
 
     monkeypatch.setattr(wkb.ActionChain, "action", boom)
-    kind, xs, theta, alpha, pot, lot, tol, end_tol = entry["args"]
+    kind, xs, alpha, pot, lot, tol, end_tol = entry["args"]
     from escape.potential import potential_from_dict
 
-    c = theory_curves(kind, xs, theta=theta, alpha=alpha, potential=potential_from_dict(pot),
-                      lam_over_theta=lot, tol=tol, end_tol=end_tol)
+    c = theory_curves(kind, xs, theta=0.00042, alpha=alpha, potential=potential_from_dict(pot),
+                      lam_over_theta=lot or 20.0, tol=tol, end_tol=end_tol)
     m3 = c["minus_3"]
     last = m3["x"][np.isfinite(m3["S"])].max()
     assert last == pytest.approx(40.28, abs=0.01) and m3["end"][1] - m3["end"][0] <= 0.01 + 1e-9
