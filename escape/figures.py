@@ -427,7 +427,7 @@ def fig1c(out: Path, formats=("png", "pdf")) -> list[str]:
     ax.set_ylabel("$U(x)$")
     ax.set_title("(c)")
     ax.legend(frameon=False, fontsize=8, loc="upper right")
-    ins = ax.inset_axes([0.2, 0.1, 0.3, 0.32])
+    ins = ax.inset_axes([0.2, 0.15, 0.3, 0.28])
     xi = np.linspace(-0.3, 0.35, 300)
     ins.plot(xi, w.U(xi), "-", color="tab:blue")
     ins.plot(xi, c.U(xi), "--", color="tab:green")
