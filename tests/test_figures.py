@@ -99,8 +99,9 @@ def test_rejected_fits_are_drawn_as_crosses_not_as_actions():
     from escape.figures import REJECT_P, _S_points
 
     # two groups: good fits, then an s = -1 fit far from an exponential (as at 1/I = 120)
-    data = np.array([[100.0, 0.70, 0.01, 3.86, 0.01] + [np.nan] * 5 + [0.05, 0.75],
-                     [120.0, 0.66, 0.01, 6.02, 0.02] + [np.nan] * 5 + [0.45, 2e-72]])
+    # (no corrected fit: columns 12-17 NaN, so the straight-line actions are the markers)
+    data = np.array([[100.0, 0.70, 0.01, 3.86, 0.01] + [np.nan] * 5 + [0.05, 0.75] + [np.nan] * 6,
+                     [120.0, 0.66, 0.01, 6.02, 0.02] + [np.nan] * 5 + [0.45, 2e-72] + [np.nan] * 6])
     fig, ax = plt.subplots()
     _S_points(ax, data)
     crosses = [ln for ln in ax.get_lines() if ln.get_marker() == "x"]
