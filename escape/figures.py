@@ -650,6 +650,9 @@ def fig5_6(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
         if data.size:
             _S_points(ax, data, data[:, 0] <= hi)
         ax.set_xlim(lo, hi)
+        if data.size and tag == "(a)":  # S_- diverges at the end of its connection (1/I = 107.4): clip
+            vals = data[:, [1, 3, 12, 14]]
+            ax.set_ylim(0.9 * np.nanmin(vals), 1.15 * np.nanmax(vals))
         ax.set_xlabel("$1/I$")
         ax.set_ylabel(r"$S_\pm/\Delta U$")
         ax.set_title(tag, loc="left")
@@ -678,6 +681,9 @@ def fig5_6(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
                     label=rf"from a rejected fit (p < {REJECT_P:g})")
     bx.axhline(1.0, color="0.6", lw=0.8, label="$Z_+ = Z_-$")
     ax.set_yscale("log")
+    if data.size:  # 1 + Gamma_S falls to 1e-200 at the end of the S_- connection: clip below the data
+        v = 1.0 + data[:, [5, 7]]
+        ax.set_ylim(bottom=0.05 * np.nanmin(np.where(v > 0, v, np.nan)), top=3.0)
     ax.set_ylabel(r"$1 + \Gamma$")
     bx.set_ylabel(r"$Z_+/Z_-$")
     for a_, tag in ((ax, "(a)"), (bx, "(b)")):

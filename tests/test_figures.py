@@ -83,7 +83,14 @@ def test_plotted_data_are_the_analysis_values(small_archive):
     assert rd.shape == (1, 18) and rd[0, 0] == pytest.approx(0.3)
     assert rd[0, 1] == g["plus"]["fit"]["S_over_dU"] and rd[0, 3] == g["minus"]["fit"]["S_over_dU"]
     assert rd[0, 7] == g["gamma"]["gamma_T_n"]
-    np.testing.assert_equal(rd[0, 10:], [g["plus"]["fit"]["p_value"], g["minus"]["fit"]["p_value"]])
+    np.testing.assert_equal(rd[0, 10:12], [g["plus"]["fit"]["p_value"], g["minus"]["fit"]["p_value"]])
+    # columns 12-17: the corrected (finite-barrier) fits, NaN where the analysis has none
+    for col, key in ((12, "plus"), (14, "minus")):
+        c = g[key].get("fit_corrected", {})
+        if "S_over_dU" in c:
+            assert rd[0, col] == c["S_over_dU"] and rd[0, col + 1] == c["S_over_dU_err"]
+        else:
+            assert np.isnan(rd[0, col]) and np.isnan(rd[0, col + 4 - (col - 12) // 2])
     assert pd.shape == (1, 18) and pd[0, 0] == pytest.approx(8.0)
     # Two-point fits at DeltaU/theta = 1 and 1.42 with ~3000 escapes each (8 particles run for
     # the transient rule): S/DeltaU within a few tenths of 1.
