@@ -1096,7 +1096,8 @@ def _mark_fit_window(spec: dict, group: str, e_min: float) -> None:
 
 
 def paper_quick_spec(*, seed: int = 20120417, action=None) -> dict:
-    """The quick reproduction (a few minutes on a 2-core CPU): small barriers, few escapes.
+    """The quick reproduction (the README's example, a ~30 s sweep on a 2-core CPU): small
+    barriers, few escapes.
 
     - a Gaussian scan (``r = 0``, one sign: they are equivalent) at ``S/theta`` = 5 ... 7 with
       1500 escapes per point: its ``S`` must equal ``2 alpha dU``. Lower barriers bias the
