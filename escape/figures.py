@@ -326,7 +326,9 @@ def _S_points(ax, data, sel=None):  # noqa: N802
         p = np.where(corr, data[:, ccp], data[:, cp])
         bad = sel & (p < REJECT_P)
         good = sel & ~bad & np.isfinite(val)
-        what = "finite-barrier fit" if corr[sel].any() else "straight-line fit"
+        have = corr[good]
+        what = ("finite-barrier fit" if have.all() else "straight-line fit" if not have.any()
+                else "finite-barrier fit, else straight line")
         ax.errorbar(data[good, 0], val[good], yerr=err[good], ls="none", marker=st["marker"],
                     mfc="none", color=st["color"], ms=6, capsize=2,
                     label=f"$S_{st['label']}$ simulation ({what})")
