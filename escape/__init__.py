@@ -15,7 +15,7 @@ from .potential import Cubic, Washboard
 from .problem import Problem
 from .result import SimulationResult
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
 
 __all__ = ["Cubic", "Problem", "SimulationResult", "Washboard", "simulate", "__version__"]
 
