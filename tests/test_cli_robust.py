@@ -195,6 +195,15 @@ def test_check_feasible_force_and_the_day_bound():
     assert check_feasible(2.0 * day, "cuda", "x") < MAX_RUN_SECONDS  # a GPU runs it in minutes
 
 
+def test_sweep_cost_needs_no_archive_and_a_run_needs_one(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC.format(theta="0.0006", extra=""))
+    assert run_cli(["sweep", str(spec), "--cost"]) == 0
+    assert "particle-steps (1 points)" in capsys.readouterr().out
+    assert run_cli(["sweep", str(spec)]) == 2
+    assert "--out" in one_error_line(capsys.readouterr().err)
+
+
 def test_binary_spec_is_named(tmp_path, capsys):
     spec = tmp_path / "bin.toml"
     spec.write_bytes(b"\x89HDF\r\n\x1a\n\xff\xfe")

@@ -18,7 +18,8 @@ def register(sub) -> None:
                     "points (--resume completes them). Runs estimated at more than a day on the "
                     "device are refused unless --force.")
     s.add_argument("spec", help="sweep spec (TOML; format in docs/sweeps.md)")
-    s.add_argument("--out", required=True, help="HDF5 archive to write (one group per point)")
+    s.add_argument("--out", default=None,
+                   help="HDF5 archive to write (one group per point); needed unless --cost")
     s.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto",
                    help="where the points run: auto (CUDA if a GPU is present, else the CPU), cpu or "
                         "cuda (default %(default)s)")
@@ -58,6 +59,8 @@ def run(args: argparse.Namespace) -> int:
             say(f"{gid or '(no group)':<24} {steps:.3e} particle-steps")
         say(f"{'total':<24} {c['total']:.3e} particle-steps ({len(sweep)} points)")
         return 0
+    if args.out is None:
+        raise ValueError("--out ARCHIVE.h5 is needed to run a sweep (only --cost runs without one)")
     from ..archive import check_writable
     from ..executors import make_executor
 
