@@ -159,7 +159,10 @@ def test_transient_bias_without_min_time(device):
 @pytest.mark.slow
 def test_mean_time_independent_of_particle_count_1e5(device):
     p = gaussian(4.0, dt=0.02)
-    big = simulate(p, events=2000, particles=100_000, device=device, seed=7, progress=False)
+    # 100 lags per particle (the old default): the default 1000 would take 8 minutes on 2 cores;
+    # the 0.8 % bias it leaves is far inside the 2.2 % statistical error compared
+    big = simulate(p, events=2000, particles=100_000, device=device, seed=7, progress=False,
+                   min_time=short_min_time(p))
     small = simulate(p, events=4000, particles=200, device=device, seed=8, progress=False)
     assert agree(big, small)
 
