@@ -198,3 +198,46 @@ def test_window_and_bad_input():
         fit_model(THETA[:3], T[:3], REL * T[:3], "theta2")
     with pytest.raises(ValueError, match="share a theta"):
         local_slopes([DU, DU, DU / 2], [1.0, 2.0, 3.0], [0.1, 0.1, 0.1])
+
+
+def test_precision_json_from_a_sweep_with_known_curvature(tmp_path):
+    """The pipeline of issue 12, item 5, end to end without a GPU: a Gaussian scan at
+    S/theta = 3 ... 12 with times that carry a known finite-barrier curvature
+    (T = Z exp(S/theta) (1 + c1 theta/dU), c1 = 0.3, exactly S = dU) and 0.3 % errors goes through
+    ``analyze_runs`` and ``write_precision_json``. The corrected action must recover S = dU within
+    its error; the straight line on the spec's fit window (S/theta 4..8, as the paper spec marks
+    it) must be biased low by the curvature (the -0.9 % of the full run), by more than its error."""
+    import json
+    from types import SimpleNamespace
+
+    from escape.analysis import analyze_runs, write_precision_json
+    from escape.sweep import build_spec, gauss_scan, spec_from_dict
+
+    g, pts = gauss_scan(events=100000, exponents=tuple(float(e) for e in range(3, 13)), theta_ref=None,
+                        action=lambda p: p.delta_U, signs=(1, -1))
+    for p in pts:  # the paper spec's fit window: S/theta 4..8
+        e = g["gauss"]["meta"]["S_grid_plus"] / p["theta"]
+        if not 4 - 1e-9 <= e <= 8 + 1e-9:
+            p["fit"] = False
+    sweep = spec_from_dict(build_spec("t", 1, [(g, pts)]))
+    runs = {}
+    for p in sweep.points:
+        th, du = p.problem.theta, p.problem.delta_U
+        T = 32.0 * math.exp(du / th) * (1.0 + 0.3 * th / du)  # noqa: N806
+        runs[p.id] = SimpleNamespace(mean_time=T, stderr=0.003 * T, naive_mean=T, events=100000, censored=0,
+                                     particle_steps=1, wall_s=0.0)
+    result = analyze_runs(sweep, runs, theory=False)
+    path = tmp_path / "precision_analysis.json"
+    write_precision_json(result, path)
+    doc = json.loads(path.read_text())
+    rows = {r["sign"]: r for r in doc["groups"]}
+    assert set(rows) == {"+", "-"}
+    for r in rows.values():
+        for key in ("group", "sign", "ratio", "current", "S_over_dU", "S_over_dU_err", "S_over_dU_line",
+                    "S_over_theta_max", "model", "chi2", "dof", "escapes_min"):
+            assert key in r, key
+        assert abs(r["S_over_dU"] - 1.0) < 2.0 * r["S_over_dU_err"] + 1e-9, r
+        assert r["S_over_dU_err"] < 0.01  # 10 points of 0.3 %: a fit that resolves 1 %
+        assert 1.0 - r["S_over_dU_line"] > 3.0 * r["S_over_dU_line_err"], r  # the line is biased low
+        assert r["S_over_theta_max"] == pytest.approx(12.0, rel=1e-3) and r["escapes_min"] == 100000
+        assert r["model"] != "line"
