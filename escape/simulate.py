@@ -42,6 +42,7 @@ from .fit import censored_exponential_mle
 from .kernels.cpu_lanes import LANES
 from .problem import Problem
 from .result import SimulationResult
+from .timescales import DEFAULT_PARTICLES, TRANSIENT_FACTOR, default_min_time, transient_time
 
 __all__ = [
     "simulate",
@@ -57,10 +58,6 @@ __all__ = [
     "DEFAULT_PARTICLES",
 ]
 
-#: ``min_time = TRANSIENT_FACTOR * transient_time(problem)`` by default (bias < 1/FACTOR).
-TRANSIENT_FACTOR = 1000.0
-#: Default number of particles per device type.
-DEFAULT_PARTICLES = {"cpu": 1024, "cuda": 1 << 20}
 #: Target particle-steps per launch (all chunks; CPU: ~0.2 s on 2 cores; CUDA: ~1 s on an
 #: H100). The default steps per launch depends only on this and the particle count, so a seed
 #: gives the same run on any machine of the same device type.
@@ -148,29 +145,6 @@ def check_run_size(particles: int, events: int, device: str) -> None:
     if need > 0.8 * have:
         raise ValueError(f"{particles} particles need ~{need / 2**30:.3g} GiB on {device}, which has "
                          f"{have / 2**30:.3g} GiB: use fewer particles")
-
-
-def transient_time(problem: Problem) -> float:
-    """Generous estimate of the start-up lag ``t_lag`` of the escape hazard (time units).
-
-    ``3 / gamma_slow + 3 / lambda_plus``: three e-foldings of the slowest linear relaxation
-    in the well (``gamma_slow = alpha/2 - Re sqrt(alpha^2/4 - w0^2)``, amplitude decay rate)
-    plus three e-foldings of the unstable growth at the barrier (``lambda_plus =
-    sqrt(alpha^2/4 + wb^2) - alpha/2``) for the run from the barrier to ``x_exit``. Paper's
-    cubic, ``alpha = 0.5``: 12 + 15.4 = 27 (an independent code measured 20-25).
-    """
-    a = problem.alpha
-    w0 = problem.potential.omega0
-    wb = problem.potential.omega_b
-    disc = a * a / 4.0 - w0 * w0
-    gamma_slow = a / 2.0 - (math.sqrt(disc) if disc > 0.0 else 0.0)
-    lam_plus = math.sqrt(a * a / 4.0 + wb * wb) - a / 2.0
-    return 3.0 / gamma_slow + 3.0 / lam_plus
-
-
-def default_min_time(problem: Problem) -> float:
-    """Default minimum run time per particle: ``TRANSIENT_FACTOR * transient_time(problem)``."""
-    return TRANSIENT_FACTOR * transient_time(problem)
 
 
 def _float_type(precision: str):

@@ -37,6 +37,7 @@ import numpy as np
 
 from .potential import Cubic, Potential, potential_from_dict
 from .problem import DEFAULT_DT, Problem, parse_sign
+from .timescales import DEFAULT_PARTICLES, default_min_time, kramers_prefactor
 
 __all__ = [
     "SPEC_FORMAT",
@@ -473,16 +474,6 @@ def load_spec(path) -> Sweep:
 T_LAG = 25.0
 
 
-def kramers_prefactor(potential: Potential, alpha: float) -> float:
-    """``Z`` of Kramers' moderate-damping rate: ``T = (2 pi / w0) (w_b / lambda_+) exp(dU/kT)``.
-
-    Used only to estimate costs (about 32 for the paper's cubic at ``alpha = 0.5``).
-    """
-    w0, wb = potential.omega0, potential.omega_b
-    lam_plus = math.sqrt(alpha**2 / 4 + wb**2) - alpha / 2
-    return 2 * math.pi / w0 * wb / lam_plus
-
-
 def _wkb_S(problem: Problem) -> float | None:
     """All-cumulant WKB action of a problem, or None (no solution or no WKB module)."""
     try:
@@ -541,15 +532,11 @@ def estimate_T(problem: Problem, S: float | None = None) -> float:
 
 
 def _min_time(problem: Problem) -> float:
-    from .simulate import default_min_time
-
     return default_min_time(problem)
 
 
 def _cpu_particles() -> int:
     """The simulator's default particle count on the CPU."""
-    from .simulate import DEFAULT_PARTICLES
-
     return DEFAULT_PARTICLES["cpu"]
 
 

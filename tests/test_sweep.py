@@ -564,3 +564,19 @@ def test_cli_sweep_only_runs_the_chosen_groups_with_the_full_sweeps_seeds(tmp_pa
                        text=True, timeout=60)
     assert r.returncode == 2 and "no group" in r.stderr and "g, h" in r.stderr
     assert not (tmp_path / "none.h5").exists()
+
+
+def test_writing_and_costing_a_spec_loads_no_warp():
+    """Spec work (parse, generate, cost) goes through escape.timescales, not the simulator: it must
+    not import Warp (it used to, through sweep._min_time -> simulate -> kernels.cpu_lanes)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from escape.sweep import load_spec, estimate_cost, paper_quick_spec, to_toml; "
+            "estimate_cost(load_spec('scripts/precision.toml')); "
+            "to_toml(paper_quick_spec(action=lambda p: p.delta_U)); "
+            "print('warp' in sys.modules)")
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"
