@@ -504,15 +504,13 @@ def simulate(
 
     if not isinstance(problem, Problem):
         raise ValueError(f"problem must be a Problem, got {type(problem).__name__}")
-    if not (isinstance(events, (int, np.integer)) and 1 <= events <= MAX_EVENTS):
-        raise ValueError(f"events must be an integer in [1, {MAX_EVENTS}], got {events!r}")
     if max_steps is not None and not (isinstance(max_steps, (int, np.integer)) and max_steps >= 1):
         raise ValueError(f"max_steps must be an integer >= 1 or None, got {max_steps!r}")
     dev = resolve_device(device)
     kind = "cpu" if dev == "cpu" else "cuda"
     if particles is None:
         particles = DEFAULT_PARTICLES[kind]
-    check_run_size(particles, events, dev)
+    check_run_size(particles, events, dev)  # both counts' bounds, and the device's memory
     nchunks = _default_chunks(dev) if chunks is None else int(chunks)
     if steps_per_launch is None:
         steps_per_launch = _default_steps_per_launch(dev, int(particles))

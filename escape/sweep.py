@@ -531,13 +531,6 @@ def estimate_T(problem: Problem, S: float | None = None) -> float:
     return kramers_prefactor(problem.potential, problem.alpha) * math.exp(x) + T_LAG
 
 
-def _min_time(problem: Problem) -> float:
-    return default_min_time(problem)
-
-
-def _cpu_particles() -> int:
-    """The simulator's default particle count on the CPU."""
-    return DEFAULT_PARTICLES["cpu"]
 
 
 def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | None = None,
@@ -571,7 +564,7 @@ def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | N
                 if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
                     cache[(gid, s)] = float(v)
     action = action or _wkb_S
-    default_particles = default_particles or _cpu_particles()
+    default_particles = default_particles or DEFAULT_PARTICLES["cpu"]
     out: dict = {"points": {}, "groups": {}, "total": 0.0}
     for p in sweep.points:
         key = (p.group, p.problem.sign) if p.group is not None else (p.id,)
@@ -613,7 +606,7 @@ def check_feasible(steps: float, device_kind: str, what: str, *, force: bool = F
 
 def run_cost(problem: Problem, events: int, particles: int, S: float | None = None) -> float:
     """Estimated particle-steps of one run: ``max(events T_est, particles min_time) / dt``."""
-    return max(events * estimate_T(problem, S), particles * _min_time(problem)) / problem.dt
+    return max(events * estimate_T(problem, S), particles * default_min_time(problem)) / problem.dt
 
 
 # ==================================================================================== running
@@ -895,13 +888,13 @@ def constrained_scan(group: str, scan: str, *, ratio: float, current: float | No
         t_est = estimate_T(prob, S)
         n = particles
         if particles == "gpu":
-            want = events * t_est / _min_time(prob)
+            want = events * t_est / default_min_time(prob)
             n = int(2 ** min(20, max(14, round(math.log2(max(want, 1.0))))))
         if n is not None:
             d["particles"] = int(n)
         budget = max_steps
         if budget_factor is not None:
-            steps = run_cost(prob, events, n or _cpu_particles(), S)
+            steps = run_cost(prob, events, n or DEFAULT_PARTICLES["cpu"], S)
             budget = int(math.ceil(budget_factor * steps))
         if budget is not None:
             d["max_steps"] = int(budget)

@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-from escape.simulate import default_min_time
 from escape.sweep import (
     LAM0,
     PAPER_DEFAULTS,
@@ -34,9 +33,11 @@ from escape.sweep import (
     paper_spec,
     poisson_scan,
     ratio_scan,
+    run_cost,
     spec_from_dict,
     to_toml,
 )
+from escape.timescales import default_min_time
 
 HERE = Path(__file__).resolve().parent
 
@@ -152,11 +153,10 @@ def transition_gpu_spec() -> dict:
         sweep = spec_from_dict(spec_tmp, source="generator")
         for d, sp in zip(pts, sweep.points, strict=True):
             prob = sp.problem
-            t_est = estimate_T(prob, _s_guess(inv) * prob.delta_U)
-            want = d["events"] * t_est / default_min_time(prob)
+            S = _s_guess(inv) * prob.delta_U  # noqa: N806
+            want = d["events"] * estimate_T(prob, S) / default_min_time(prob)
             d["particles"] = int(2 ** min(20, max(16, round(math.log2(max(want, 1.0))))))
-            d["max_steps"] = int(math.ceil(30 * max(d["events"] * t_est, d["particles"]
-                                                    * default_min_time(prob)) / prob.dt))
+            d["max_steps"] = int(math.ceil(30 * run_cost(prob, d["events"], d["particles"], S)))
         groups[gid] = g
         points += pts
     return build_spec("transition_gpu", 20261217, [(groups, points)], defaults=PAPER_DEFAULTS,
