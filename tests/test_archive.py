@@ -237,7 +237,7 @@ def test_no_space_is_refused_before_writing(tmp_path, monkeypatch):
         asked.append(length)
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(archive.os, "posix_fallocate", no_space)
+    monkeypatch.setattr(os, "posix_fallocate", no_space)
     n = 3 * archive.CHUNK
     for call in (lambda: archive.append_run(path, make_result(1, n=n)),
                  lambda: archive.write_analysis(path, "x", {"a": np.zeros(10)}),
@@ -256,7 +256,8 @@ _FSIZE_CHILD = textwrap.dedent("""
     from test_archive import make_result
     from escape import archive
     if {bypass!r}:
-        archive._run_bytes = lambda n: 0  # defeat the reservation: the write itself fails
+        from escape.archive import _ops
+        _ops._run_bytes = lambda n: 0  # defeat the reservation: the write itself fails
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG from write(2) instead of a signal
     size = os.path.getsize({path!r})
     resource.setrlimit(resource.RLIMIT_FSIZE, (size + 200_000, resource.RLIM_INFINITY))
@@ -424,7 +425,7 @@ def _deny_write(monkeypatch, target):
             return False
         return real(p, mode, *a, **k)
 
-    monkeypatch.setattr(archive.os, "access", access)
+    monkeypatch.setattr(os, "access", access)
 
 
 def test_read_only_directory_and_file(tmp_path, monkeypatch):
