@@ -1,6 +1,7 @@
 """The paper's figures from a sweep archive: Fig. 1(b, c) and Figs. 2-6, as PNG and PDF.
 
-``draw_all(archive, out_dir)`` analyses the archive (``escape.analysis.analyze``, in memory),
+``draw_all(archive, out_dir)`` reads the analysis stored in the archive when it is current
+(``escape.analysis.stored_analysis``), else analyses it in memory (``escape.analysis.analyze``),
 computes the WKB theory curves (``theory_curves``: read from ``docs/data/theory_curves.json``
 when its key matches, which ``scripts/theory_curves.py`` writes, else solved and cached in
 ``out_dir/.theory-cache.json``) and draws
@@ -37,14 +38,17 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .analysis import SIGN_KEYS, analyze
+from .analysis import SIGN_KEYS, GroupAnalysis, SweepAnalysis, analyze, stored_analysis
+from .fit import log1p_gamma_S
 from .potential import Cubic, Washboard
 
-__all__ = ["draw_all", "theory_curves", "fig1b", "fig1c", "fig_slopes"]
+__all__ = ["draw_all", "draw_result", "theory_curves", "theory_branch", "result_theory", "fig1b", "fig1c",
+           "fig_slopes", "ScanData"]
 
 _STYLE = {1: dict(color="tab:blue", marker="o", label="+"), -1: dict(color="tab:red", marker="s", label="-")}
 _NAN = float("nan")
@@ -126,7 +130,7 @@ def theory_branch(make, xs, sign: int, mode: str, *, tol: float = CURVE_TOL, end
         r, _ = ch.action(make(x, sign))
         return r if r.exists else None
 
-    chain = wkb.ActionChain(mode)
+    chain = wkb.ActionChain(mode, end_at_failure=True)
     end = None
     for i, x in enumerate(xs):
         r, _ = chain.action(make(x, sign))
@@ -279,17 +283,13 @@ def _on_common_grid(curves: dict, a: str, b: str):
 
 
 # ==================================================================================== helpers
-def _groups_of(result: dict, scans) -> list[dict]:
-    gs = [dict(g, id=gid) for gid, g in result["groups"].items() if g["scan"] in scans]
-    return gs
 
 
-def _fit_value(g: dict, skey: str, name: str = "S_over_dU"):
-    b = g.get(skey, {})
-    f = b.get("fit")
-    if not f:
-        return _NAN, _NAN
-    return f[name], f[name + "_err"]
+def _fit_p(b) -> float:
+    """The straight line's chi-square p-value of a ``SignAnalysis`` (NaN without a line)."""
+    return _NAN if b is None or b.line is None else float(b.line.p_value)
+
+
 
 
 #: A fit whose chi-square p-value is below this is not an exponential (e.g. ``s = -1`` at
@@ -297,13 +297,8 @@ def _fit_value(g: dict, skey: str, name: str = "S_over_dU"):
 REJECT_P = 1e-4
 
 
-def _fit_p(g: dict, skey: str) -> float:
-    f = g.get(skey, {}).get("fit")
-    return float(f.get("p_value", _NAN)) if f else _NAN
 
 
-def _gamma(S_p, S_m, theta):
-    return np.exp((np.asarray(S_p) - np.asarray(S_m)) / theta) - 1.0
 
 
 def _top_axis(ax, fwd, inv, label):
@@ -312,39 +307,43 @@ def _top_axis(ax, fwd, inv, label):
     return sec
 
 
-def _S_points(ax, data, sel=None):  # noqa: N802
-    """The simulated ``S_pm/DeltaU`` of ``_scan_rows``: the finite-barrier (corrected) action
-    (columns 12-15, p-values 16-17) as open markers with error bars where the analysis has one,
-    else the straight-line action (columns 1-4, p-values 10-11); the straight-line actions
-    faintly next to the corrected ones; a fit with p < REJECT_P as a cross."""
+def _S_points(ax, data: ScanData, sel=None):  # noqa: N802
+    """The simulated ``S_pm/DeltaU`` of a scan (``ScanData``): the finite-barrier (corrected)
+    action as open markers with error bars where the analysis has one, else the straight-line
+    action; the straight-line actions faintly next to the corrected ones; a fit with
+    p < REJECT_P as a cross."""
+    x = data.x
     sel = np.ones(len(data), bool) if sel is None else sel
-    for s, (ci, ce, cp, cc, cce, ccp) in {1: (1, 2, 10, 12, 13, 16), -1: (3, 4, 11, 14, 15, 17)}.items():
+    for s in SIGN_KEYS:
+        S, S_err, p_line, Sc, Sc_err, p_corr = data.actions(s)  # noqa: N806
         st = _STYLE[s]
-        corr = np.isfinite(data[:, cc])
-        val = np.where(corr, data[:, cc], data[:, ci])
-        err = np.where(corr, data[:, cce], data[:, ce])
-        p = np.where(corr, data[:, ccp], data[:, cp])
+        corr = np.isfinite(Sc)
+        val = np.where(corr, Sc, S)
+        err = np.where(corr, Sc_err, S_err)
+        p = np.where(corr, p_corr, p_line)
         bad = sel & (p < REJECT_P)
         good = sel & ~bad & np.isfinite(val)
         have = corr[good]
         what = ("finite-barrier fit" if have.all() else "straight-line fit" if not have.any()
                 else "finite-barrier fit, else straight line")
-        ax.errorbar(data[good, 0], val[good], yerr=err[good], ls="none", marker=st["marker"],
+        ax.errorbar(x[good], val[good], yerr=err[good], ls="none", marker=st["marker"],
                     mfc="none", color=st["color"], ms=6, capsize=2,
                     label=f"$S_{st['label']}$ simulation ({what})")
         if bad.any():
-            ax.plot(data[bad, 0], val[bad], ls="none", marker="x", color=st["color"], ms=8, mew=1.5,
+            ax.plot(x[bad], val[bad], ls="none", marker="x", color=st["color"], ms=8, mew=1.5,
                     label=f"$S_{st['label']}$: fit rejected, not exponential (p < {REJECT_P:g})")
-        faint = sel & corr & np.isfinite(data[:, ci])
+        faint = sel & corr & np.isfinite(S)
         if faint.any():
-            lbad = faint & (data[:, cp] < REJECT_P)
+            lbad = faint & (p_line < REJECT_P)
             fl = faint & ~lbad
-            ax.errorbar(data[fl, 0], data[fl, ci], yerr=data[fl, ce], ls="none",
+            ax.errorbar(x[fl], S[fl], yerr=S_err[fl], ls="none",
                         marker=st["marker"], ms=3.5, color=st["color"], alpha=0.35, capsize=0,
                         label=f"$S_{st['label']}$ straight-line fit (faint)")
             if lbad.any():
-                ax.plot(data[lbad, 0], data[lbad, ci], ls="none", marker="x", color=st["color"], ms=5,
+                ax.plot(x[lbad], S[lbad], ls="none", marker="x", color=st["color"], ms=5,
                         alpha=0.35)
+
+
 
 
 def _theory_lines(ax, curves, xmax=np.inf):
@@ -359,34 +358,42 @@ def _theory_lines(ax, curves, xmax=np.inf):
                     label=f"$S{sup}_{st['label']}$ theory, {lab} ({'solid' if ls == '-' else 'dashed'})")
 
 
-def _gamma_theory(curves, mode, dU, theta_ref):
+def _gamma_theory(curves, mode, dU, theta_ref):  # noqa: N803
     x, sp, sm = _on_common_grid(curves, f"plus_{mode}", f"minus_{mode}")
-    return x, (sp - sm) * dU / theta_ref  # log(1 + Gamma_S)
+    return x, log1p_gamma_S(sp, sm, theta_ref, unit=dU)  # log(1 + Gamma_S)
+
+
 
 
 GAMMA_T_LABEL = r"$\Gamma_T^n = T_+/T_- - 1$ at $\theta_{\rm ref}$ (simulated)"
 GAMMA_S_LABEL = r"$\Gamma_S^n = e^{(S_+ - S_-)/\theta_{\rm ref}} - 1$ (fitted straight-line $S_\pm$)"
 
 
-def _gamma_rejected(data):
-    return (data[:, 10] < REJECT_P) | (data[:, 11] < REJECT_P)
+def _gamma_rejected(data: ScanData):
+    return (data.p_plus < REJECT_P) | (data.p_minus < REJECT_P)
 
 
-def _gamma_points(ax, data, log: bool = False) -> None:
-    """The measured ``Gamma_S^n`` (columns 5, 6) and ``Gamma_T^n`` (7, 8) of a scan's rows
-    (column 0: the scan variable), where finite (Figs. 4 and 6); ``log``: ``1 + Gamma``.
-    ``Gamma_S^n`` from a rejected fit (either sign, p < REJECT_P) is a cross."""
+
+
+def _gamma_points(ax, data: ScanData, log: bool = False) -> None:
+    """The measured ``Gamma_S^n`` and ``Gamma_T^n`` of a scan against its variable ``x``,
+    where finite (Figs. 4 and 6); ``log``: ``1 + Gamma``. ``Gamma_S^n`` from a rejected fit
+    (either sign, p < REJECT_P) is a cross."""
     off = 1.0 if log else 0.0
     bad = _gamma_rejected(data)
-    for col, marker, ms, color, label in ((5, "+", 9, "tab:purple", GAMMA_S_LABEL),
-                                          (7, "x", 7, "tab:orange", GAMMA_T_LABEL)):
-        ok = np.isfinite(data[:, col]) & (~bad if col == 5 else True)
-        ax.errorbar(data[ok, 0], data[ok, col] + off, yerr=data[ok, col + 1], ls="none", marker=marker, ms=ms,
+    x = data.x
+    for val, err, marker, ms, color, label in (
+            (data.gamma_S_n, data.gamma_S_n_err, "+", 9, "tab:purple", GAMMA_S_LABEL),
+            (data.gamma_T_n, data.gamma_T_n_err, "x", 7, "tab:orange", GAMMA_T_LABEL)):
+        ok = np.isfinite(val) & (~bad if val is data.gamma_S_n else True)
+        ax.errorbar(x[ok], val[ok] + off, yerr=err[ok], ls="none", marker=marker, ms=ms,
                     color=color, capsize=2, label=label)
-    rb = bad & np.isfinite(data[:, 5])
+    rb = bad & np.isfinite(data.gamma_S_n)
     if rb.any():
-        ax.plot(data[rb, 0], data[rb, 5] + off, ls="none", marker="x", ms=11, mew=2, color="tab:purple",
+        ax.plot(x[rb], data.gamma_S_n[rb] + off, ls="none", marker="x", ms=11, mew=2, color="tab:purple",
                 label=rf"$\Gamma_S^n$ from a rejected fit (p < {REJECT_P:g})")
+
+
 
 
 # ==================================================================================== Fig. 1
@@ -443,29 +450,29 @@ def fig1c(out: Path, formats=("png", "pdf")) -> list[str]:
 
 
 # ==================================================================================== Fig. 2
-def _fig2_group(result: dict):
-    gs = _groups_of(result, ("fig2",))
-    gs = [g for g in gs if any("points" in g.get(k, {}) for k in SIGN_KEYS.values())]
+def _fig2_group(result: SweepAnalysis) -> GroupAnalysis | None:
+    gs = [g for g in result.of_scans(("fig2",)) if any(b.points is not None for _, b in g.signs())]
     if gs:
         return gs[0]
-    for g in _groups_of(result, ("ratio",)):
-        if math.isclose(g["ratio"], 0.3, rel_tol=1e-9) and math.isclose(g["current"], 0.015, rel_tol=1e-9):
-            if any("points" in g.get(k, {}) for k in SIGN_KEYS.values()):
+    for g in result.of_scans(("ratio",)):
+        if math.isclose(g.ratio, 0.3, rel_tol=1e-9) and math.isclose(g.current, 0.015, rel_tol=1e-9):
+            if any(b.points is not None for _, b in g.signs()):
                 return g
     return None
 
 
-def _fig2_zoom(g: dict) -> float:
+
+
+def _fig2_zoom(g: GroupAnalysis) -> float:
     """Upper end (in ``1/theta``) of Fig. 2(b): the large-``theta`` end, every unfitted point and
     the first half of the fitted ones (at least four per sign where there are)."""
     xs, fx = [], []
-    for k in SIGN_KEYS.values():
-        pt = g.get(k, {}).get("points")
-        if pt is None:
+    for _, b in g.signs():
+        if b.points is None:
             continue
-        x = np.asarray(pt["inv_theta"], float)
+        x = b.points.inv_theta
         xs.append(x)
-        fx.append(np.sort(x[np.asarray(pt["fit"], bool)]))
+        fx.append(np.sort(x[b.points.fit]))
     allx = np.concatenate(xs)
     fitted = [f for f in fx if f.size]
     if not fitted:
@@ -473,31 +480,29 @@ def _fig2_zoom(g: dict) -> float:
     return float(max(f[min(len(f) - 1, max(3, (len(f) - 1) // 2))] for f in fitted))
 
 
-def fig2(result: dict, out: Path, formats=("png", "pdf")):
+
+
+def fig2(result: SweepAnalysis, out: Path, formats=("png", "pdf")):
     g = _fig2_group(result)
     if g is None:
         return None, "skipped: no Fig. 2 scan (r = 0.3, I = 0.015) in the archive"
     plt = _plt()
-    dU = g["delta_U"]
+    dU = g.delta_U
     fig, axes = plt.subplots(1, 2, figsize=(10.5, 4))
     fig.subplots_adjust(wspace=0.32)
-    allx = np.concatenate(
-        [np.asarray(g[k]["points"]["inv_theta"]) for k in SIGN_KEYS.values() if "points" in g.get(k, {})]
-    )
+    allx = np.concatenate([b.points.inv_theta for _, b in g.signs() if b.points is not None])
     zoom_hi = _fig2_zoom(g)
     for ax, zoom in zip(axes, (False, True), strict=True):
-        for s, key in SIGN_KEYS.items():
-            b = g.get(key, {})
-            if "points" not in b:
+        for s, b in g.signs():
+            if b.points is None:
                 continue
-            pt = b["points"]
-            x = np.asarray(pt["inv_theta"])
-            T, e = np.asarray(pt["T"]), np.asarray(pt["T_err"])  # noqa: N806
+            pt = b.points
+            x, T, e = pt.inv_theta, pt.T, pt.T_err  # noqa: N806
             sel = x <= zoom_hi * (1 + 1e-9) if zoom else np.ones_like(x, dtype=bool)
-            fitted = np.asarray(pt["fit"], dtype=bool)
+            fitted = pt.fit
             st = _STYLE[s]
-            f = b.get("fit")
-            rejected = bool(f) and float(f.get("p_value", 1.0)) < REJECT_P
+            f = b.line
+            rejected = f is not None and float(f.p_value) < REJECT_P
             m = sel & fitted
             if rejected:
                 ax.plot(x[m], T[m], ls="none", marker="x", color=st["color"], ms=7,
@@ -509,13 +514,12 @@ def fig2(result: dict, out: Path, formats=("png", "pdf")):
                 m = sel & ~fitted
                 ax.errorbar(x[m], T[m], yerr=e[m], ls="none", marker=st["marker"], mfc="none",
                             color=st["color"], ms=5, alpha=0.4, label=f"$T_{st['label']}$ not fitted (faded)")
-            if f:
+            if f is not None:
                 xx = np.linspace(allx.min(), zoom_hi if zoom else allx.max(), 50)
-                ax.plot(xx, np.exp(f["S"] * xx + f["logZ"]), "--" if rejected else "-", color=st["color"],
-                        lw=1,
-                        label=rf"fit: $S_{st['label']}/\Delta U = "
-                        rf"{f['S_over_dU']:.3f}\pm{f['S_over_dU_err']:.3f}$, "
-                        f"p = {f.get('p_value', _NAN):.2g}")
+                S, S_err = b.line_S_over_dU()  # noqa: N806
+                ax.plot(xx, f.T(1.0 / xx), "--" if rejected else "-", color=st["color"], lw=1,
+                        label=rf"fit: $S_{st['label']}/\Delta U = {S:.3f}\pm{S_err:.3f}$, "
+                        f"p = {f.p_value:.2g}")
         ax.set_yscale("log")
         ax.set_xlabel(r"$1/\theta$")
         ax.set_ylabel(r"$T_\pm$", labelpad=8)
@@ -523,75 +527,134 @@ def fig2(result: dict, out: Path, formats=("png", "pdf")):
             ax.set_xlim(allx.min() - 0.04 * (zoom_hi - allx.min()), zoom_hi + 0.04 * (zoom_hi - allx.min()))
         _top_axis(ax, lambda v, dU=dU: v * dU, lambda v, dU=dU: v / dU, r"$\Delta U/\theta$")
         ax.set_title("(b) zoom on the large-$\\theta$ end" if zoom else "(a)", loc="left")
-        ax.text(0.98, 0.03, rf"$\lambda^2\Lambda/\theta = {g['ratio']:g}$, $I = {g['current']:g}$",
+        ax.text(0.98, 0.03, rf"$\lambda^2\Lambda/\theta = {g.ratio:g}$, $I = {g.current:g}$",
                 transform=ax.transAxes, ha="right", va="bottom", fontsize=8)
         ax.legend(frameon=False, fontsize=7, loc="upper left")
-    return _save(fig, out, "fig2", formats), f"group {g['id']}"
+    return _save(fig, out, "fig2", formats), f"group {g.id}"
+
+
 
 
 # ==================================================================================== Figs. 3-4
-#: Columns of ``_scan_rows``.
+#: Fields of ``ScanData``.
 ROW_COLUMNS = ("x", "S_plus", "S_plus_err", "S_minus", "S_minus_err", "gamma_S_n", "gamma_S_n_err",
                "gamma_T_n", "gamma_T_n_err", "theta_ref", "p_plus", "p_minus", "Sc_plus", "Sc_plus_err",
                "Sc_minus", "Sc_minus_err", "pc_plus", "pc_minus")
 
 
-def _corr_value(g: dict, skey: str):
-    c = g.get(skey, {}).get("fit_corrected") or {}
-    if "S_over_dU" not in c:
+@dataclass(frozen=True, eq=False)
+class ScanData:
+    """One entry per group of a scan with a straight line, sorted by the scan variable ``x``
+    (ratio or ``1/I``); every field an array of shape ``(n,)``, NaN where missing.
+
+    ``S_plus, S_plus_err, S_minus, S_minus_err``: the straight-line ``S_pm/DeltaU``;
+    ``gamma_S_n, gamma_S_n_err, gamma_T_n, gamma_T_n_err, theta_ref``: the group's
+    ``Asymmetry``; ``p_plus, p_minus``: the lines' chi-square p-values; ``Sc_plus, Sc_plus_err,
+    Sc_minus, Sc_minus_err, pc_plus, pc_minus``: the same of the finite-barrier (corrected) fits.
+    """
+
+    x: np.ndarray
+    S_plus: np.ndarray  # noqa: N815
+    S_plus_err: np.ndarray  # noqa: N815
+    S_minus: np.ndarray  # noqa: N815
+    S_minus_err: np.ndarray  # noqa: N815
+    gamma_S_n: np.ndarray  # noqa: N815
+    gamma_S_n_err: np.ndarray  # noqa: N815
+    gamma_T_n: np.ndarray  # noqa: N815
+    gamma_T_n_err: np.ndarray  # noqa: N815
+    theta_ref: np.ndarray
+    p_plus: np.ndarray
+    p_minus: np.ndarray
+    Sc_plus: np.ndarray  # noqa: N815
+    Sc_plus_err: np.ndarray  # noqa: N815
+    Sc_minus: np.ndarray  # noqa: N815
+    Sc_minus_err: np.ndarray  # noqa: N815
+    pc_plus: np.ndarray
+    pc_minus: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.x.size)
+
+    @classmethod
+    def from_rows(cls, rows) -> ScanData:
+        """From tuples in the order of ``ROW_COLUMNS``."""
+        a = np.array(rows, dtype=float).reshape(-1, len(ROW_COLUMNS))
+        return cls(**{k: a[:, i] for i, k in enumerate(ROW_COLUMNS)})
+
+    def actions(self, s: int) -> tuple:
+        """``(S, S_err, p, Sc, Sc_err, pc)`` of sign ``s``: straight line, then corrected fit."""
+        k = SIGN_KEYS[s]
+        return tuple(getattr(self, f) for f in (f"S_{k}", f"S_{k}_err", f"p_{k}", f"Sc_{k}", f"Sc_{k}_err",
+                                                  f"pc_{k}"))
+
+
+def _corr_value(b) -> tuple[float, float, float]:
+    """``(S/DeltaU, error, p-value)`` of a ``SignAnalysis``'s corrected fit; NaN without one."""
+    c = None if b is None else b.corrected
+    if c is None:
         return _NAN, _NAN, _NAN
-    return float(c["S_over_dU"]), float(c["S_over_dU_err"]), float(c.get("p_value", _NAN))
+    return float(c.S_over_dU), float(c.S_over_dU_err), float(c.p_value)
 
 
-def _scan_rows(result, scans, x_key: str):
-    """One row per group of ``scans`` with a fit, columns ``ROW_COLUMNS``: ``x``, the
-    straight-line ``S+/dU, err, S-/dU, err``, ``Gamma_S^n, err, Gamma_T^n, err, theta_ref``,
-    the straight-line fits' chi-square p-values, then the finite-barrier (corrected)
-    ``S+/dU, err, S-/dU, err`` and their p-values (NaN without a corrected fit); sorted by
-    ``x = group[x_key]`` (ratio or 1/I)."""
+def _scan_rows(result: SweepAnalysis, scans, x_key: str) -> ScanData:
+    """The ``ScanData`` of the groups of ``scans`` with a straight line; ``x = group.<x_key>``
+    (``ratio`` or ``inv_current``)."""
     rows = []
-    for g in _groups_of(result, scans):
-        sp, ep = _fit_value(g, "plus")
-        sm, em = _fit_value(g, "minus")
-        cp, cm = _corr_value(g, "plus"), _corr_value(g, "minus")
-        pp, pm = _fit_p(g, "plus"), _fit_p(g, "minus")
-        if g["scan"] == "gauss" and not math.isfinite(sm):
+    for g in result.of_scans(scans):
+        (sp, ep), (sm, em) = (_NAN, _NAN), (_NAN, _NAN)
+        if g.plus is not None:
+            sp, ep = g.plus.line_S_over_dU()
+        if g.minus is not None:
+            sm, em = g.minus.line_S_over_dU()
+        cp, cm = _corr_value(g.plus), _corr_value(g.minus)
+        pp, pm = _fit_p(g.plus), _fit_p(g.minus)
+        if g.scan == "gauss" and not math.isfinite(sm):
             sm, em, pm, cm = sp, ep, pp, cp  # the Gaussian limit is sign-blind
         if not math.isfinite(sp) and not math.isfinite(sm):
             continue
-        gm = g["gamma"]
-        rows.append((g[x_key], sp, ep, sm, em)
-                    + tuple(gm.get(k, _NAN) for k in ("gamma_S_n", "gamma_S_n_err", "gamma_T_n",
-                                                      "gamma_T_n_err", "theta_ref"))
-                    + (pp, pm, cp[0], cp[1], cm[0], cm[1], cp[2], cm[2]))
+        gm = g.gamma
+        rows.append((getattr(g, x_key), sp, ep, sm, em, gm.gamma_S_n, gm.gamma_S_n_err, gm.gamma_T_n,
+                     gm.gamma_T_n_err, gm.theta_ref, pp, pm, cp[0], cp[1], cm[0], cm[1], cp[2], cm[2]))
     rows.sort()
-    return np.array(rows, dtype=float).reshape(-1, len(ROW_COLUMNS))
+    return ScanData.from_rows(rows)
 
 
-def _ratio_data(result):
+
+
+
+
+
+
+def _ratio_data(result: SweepAnalysis) -> ScanData:
     return _scan_rows(result, ("ratio", "gauss"), "ratio")
 
 
-def _lam_over_theta(result, default=20.0):
-    for g in _groups_of(result, ("ratio",)):
-        if g["ratio"] > 0:
-            return float(g["lam_over_theta"])
+
+
+def _lam_over_theta(result: SweepAnalysis, default=20.0):
+    for g in result.of_scans(("ratio",)):
+        if g.ratio > 0:
+            return float(g.lam_over_theta)
     return default
 
 
-def _dU(result) -> float:  # noqa: N802
-    dU = result.get("delta_U") or Cubic().delta_U
+
+
+def _dU(result: SweepAnalysis) -> float:  # noqa: N802
+    dU = result.delta_U or Cubic().delta_U
     return dU if math.isfinite(dU) else Cubic().delta_U
 
 
-def fig3_4(result: dict, out: Path, curves: dict | None, theta_ref: float, formats=("png", "pdf")):
+
+
+def fig3_4(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: float, formats=("png", "pdf")):
     plt = _plt()
     data = _ratio_data(result)
     lot = _lam_over_theta(result)
     dU = _dU(result)
     notes = {}
     for name in ("fig3", "fig4"):
-        if curves is None and not data.size:
+        if curves is None and not len(data):
             notes[name] = "skipped: no ratio scan in the archive and no theory"
             continue
         fig, ax = plt.subplots(figsize=(5.5, 4.4))
@@ -604,7 +667,7 @@ def fig3_4(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
                                               r"$\Gamma_S^3$ theory, third cumulant (dashed)")):
                     x, lg = _gamma_theory(curves, mode, dU, theta_ref)
                     ax.plot(x, np.expm1(lg), ls, color=color, lw=1.2 if mode == "all" else 1.0, label=lab)
-        if data.size:
+        if len(data):
             if name == "fig3":
                 _S_points(ax, data)
             else:
@@ -624,36 +687,38 @@ def fig3_4(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
 
 
 # ==================================================================================== Figs. 5-6
-def _poisson_data(result):
+def _poisson_data(result: SweepAnalysis) -> ScanData:
     return _scan_rows(result, ("poisson",), "inv_current")
 
 
-def fig5_6(result: dict, out: Path, curves: dict | None, theta_ref: float, formats=("png", "pdf")):
+
+
+def fig5_6(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: float, formats=("png", "pdf")):
     plt = _plt()
     data = _poisson_data(result)
     dU = _dU(result)
     notes = {}
-    if curves is None and not data.size:
+    if curves is None and not len(data):
         return {n: "skipped: no pure-Poisson scan in the archive and no theory" for n in ("fig5", "fig6")}
     note = (
         f"{len(data)} group(s) of the Poisson scan"
-        if data.size
+        if len(data)
         else "theory only: no pure-Poisson scan in the archive"
     )
     # Fig. 5: two panels, the full range and 1/I <= 10.
     cx = [v for k, c in (curves or {}).items() if k != "key" for v in c["x"]]
-    xmax = max([*cx, *(data[:, 0] if data.size else [])])
+    xmax = max([*cx, *data.x])
     fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.4))
     for ax, (lo, hi), tag in zip(
         axes, ((0.0, xmax * 1.02), (0.0, min(10.0, xmax * 1.02))), ("(a)", "(b)"), strict=True
     ):
         if curves is not None:
             _theory_lines(ax, curves, hi)
-        if data.size:
-            _S_points(ax, data, data[:, 0] <= hi)
+        if len(data):
+            _S_points(ax, data, data.x <= hi)
         ax.set_xlim(lo, hi)
-        if data.size and tag == "(a)":  # S_- diverges at the end of its connection (1/I = 107.4): clip
-            vals = data[:, [1, 3, 12, 14]]
+        if len(data) and tag == "(a)":  # S_- diverges at the end of its connection (1/I = 107.4): clip
+            vals = np.column_stack([data.S_plus, data.S_minus, data.Sc_plus, data.Sc_minus])
             ax.set_ylim(0.9 * np.nanmin(vals), 1.15 * np.nanmax(vals))
         ax.set_xlabel("$1/I$")
         ax.set_ylabel(r"$S_\pm/\Delta U$")
@@ -668,23 +733,24 @@ def fig5_6(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
                               ("3", "--", r"$1 + \Gamma_S^3$ theory, third cumulant (dashed)")):
             x, lg = _gamma_theory(curves, mode, dU, theta_ref)
             ax.plot(x, np.exp(lg), ls, color="k", lw=1.2 if mode == "all" else 1.0, label=lab)
-    if data.size:
+    if len(data):
         _gamma_points(ax, data, log=True)
         bad = _gamma_rejected(data)
-        z = (1.0 + data[:, 7]) / (1.0 + data[:, 5])
-        ze = z * np.hypot(data[:, 8] / (1.0 + data[:, 7]), data[:, 6] / (1.0 + data[:, 5]))
+        z = (1.0 + data.gamma_T_n) / (1.0 + data.gamma_S_n)
+        ze = z * np.hypot(data.gamma_T_n_err / (1.0 + data.gamma_T_n),
+                          data.gamma_S_n_err / (1.0 + data.gamma_S_n))
         ok = np.isfinite(z) & ~bad
-        bx.errorbar(data[ok, 0], z[ok], yerr=ze[ok], ls="none", marker="D", mfc="none", ms=5,
+        bx.errorbar(data.x[ok], z[ok], yerr=ze[ok], ls="none", marker="D", mfc="none", ms=5,
                     color="tab:green",
                     capsize=2, label=r"$(1 + \Gamma_T^n)/(1 + \Gamma_S^n) = Z_+/Z_-$")
         rb = np.isfinite(z) & bad
         if rb.any():
-            bx.plot(data[rb, 0], z[rb], ls="none", marker="x", ms=9, mew=1.5, color="tab:green",
+            bx.plot(data.x[rb], z[rb], ls="none", marker="x", ms=9, mew=1.5, color="tab:green",
                     label=rf"from a rejected fit (p < {REJECT_P:g})")
     bx.axhline(1.0, color="0.6", lw=0.8, label="$Z_+ = Z_-$")
     ax.set_yscale("log")
-    if data.size:  # 1 + Gamma_S falls to 1e-200 at the end of the S_- connection: clip below the data
-        v = 1.0 + data[:, [5, 7]]
+    if len(data):  # 1 + Gamma_S falls to 1e-200 at the end of the S_- connection: clip below the data
+        v = 1.0 + np.column_stack([data.gamma_S_n, data.gamma_T_n])
         ax.set_ylim(bottom=0.05 * np.nanmin(np.where(v > 0, v, np.nan)), top=3.0)
     ax.set_ylabel(r"$1 + \Gamma$")
     bx.set_ylabel(r"$Z_+/Z_-$")
@@ -706,21 +772,21 @@ def fig5_6(result: dict, out: Path, curves: dict | None, theta_ref: float, forma
 SLOPE_MIN_STEP = 0.25
 
 
-def _slope_panel(ax, g: dict) -> bool:
+def _slope_panel(ax, g: GroupAnalysis) -> bool:
     """One group: local slopes of both signs over ``S_all``, the fit's slope curve, theory = 1."""
     from .fit import MODELS, fit_model, local_slopes
 
-    dU = g["delta_U"]
+    dU = g.delta_U
     drawn = False
-    for s, key in SIGN_KEYS.items():
-        b = g.get(key, {})
-        p, c = b.get("points"), b.get("fit_corrected", {})
-        if p is None or "S" not in c:
+    for s, b in g.signs():
+        p, c = b.points, b.corrected
+        if p is None or c is None:
             continue
         st = _STYLE[s]
-        th_all = b.get("theory", {}).get("all", {})
-        norm = th_all["S"] if th_all.get("exists") else c["S"]  # no theory: the corrected action
-        th, T, e = (np.asarray(p[k], float) for k in ("theta", "T", "T_err"))  # noqa: N806
+        th_all = b.theory.get("all")
+        has_all = th_all is not None and th_all.exists
+        norm = th_all.S if has_all else c.S  # no theory: the corrected action
+        th, T, e = p.theta, p.T, p.T_err  # noqa: N806
         ok = np.isfinite(T) & (e > 0)
         th, T, e = th[ok], T[ok], e[ok]  # noqa: N806
         order = np.argsort(1.0 / th)
@@ -733,32 +799,32 @@ def _slope_panel(ax, g: dict) -> bool:
         if keep.size < 2:
             continue
         ls = local_slopes(th[keep], T[keep], e[keep])
-        inw = ls.theta_a <= c["theta_max"] * (1 + 1e-9)  # both ends in the window (theta_b < theta_a)
+        inw = ls.theta_a <= c.theta_max * (1 + 1e-9)  # both ends in the window (theta_b < theta_a)
         for sel, alpha in ((inw, 1.0), (~inw, 0.35)):
             ax.errorbar(ls.theta_eff[sel] / norm, ls.slope[sel] / norm, yerr=ls.slope_err[sel] / norm,
                         ls="none", marker=st["marker"], mfc="none", color=st["color"], ms=4, capsize=2,
                         alpha=alpha)
-        win = (th >= c["theta_min"] * (1 - 1e-9)) & (th <= c["theta_max"] * (1 + 1e-9))
-        model = c["model"]
+        win = (th >= c.theta_min * (1 - 1e-9)) & (th <= c.theta_max * (1 + 1e-9))
+        model = c.model
         if model in MODELS and win.sum() > 2 + len(MODELS[model]):
-            m = fit_model(th[win], T[win], e[win], model, theta_unit=c.get("theta_unit", dU))
-            xx = np.linspace(0.0, float(c["theta_max"]), 60)[1:]  # the window only
+            m = fit_model(th[win], T[win], e[win], model, theta_unit=dU)
+            xx = np.linspace(0.0, float(c.theta_max), 60)[1:]  # the window only
             ax.plot(np.r_[0.0, xx] / norm, np.r_[m.S, m.slope(xx)] / norm, "-", color=st["color"], lw=1)
-        rejected = float(c.get("p_value", 1.0)) < REJECT_P  # not exponential: a cross, as in Figs. 2-6
-        ax.errorbar([0.0], [c["S"] / norm], yerr=[c["S_err"] / norm], marker="x" if rejected else "D",
+        rejected = float(c.p_value) < REJECT_P  # not exponential: a cross, as in Figs. 2-6
+        ax.errorbar([0.0], [c.S / norm], yerr=[c.S_err / norm], marker="x" if rejected else "D",
                     color=st["color"], ms=7 if rejected else 5, capsize=3, ls="none")
-        if th_all.get("exists"):
-            th3 = b.get("theory", {}).get("3", {})
-            if th3.get("exists"):
-                ax.axhline(th3["S"] / norm, color=st["color"], ls=":", lw=0.8)
+        if has_all:
+            th3 = b.theory.get("3")
+            if th3 is not None and th3.exists:
+                ax.axhline(th3.S / norm, color=st["color"], ls=":", lw=0.8)
         drawn = True
     ax.axhline(1.0, color="k", lw=0.8)
-    ax.set_title(g["id"], fontsize=8)
+    ax.set_title(g.id, fontsize=8)
     ax.tick_params(labelsize=7)
     return drawn
 
 
-def fig_slopes(result: dict, out: Path, scan: str, formats=("png", "pdf")):
+def fig_slopes(result: SweepAnalysis, out: Path, scan: str, formats=("png", "pdf")):
     """Local slopes of every group of ``scan`` (``"fig2"``, ``"ratio"`` or ``"poisson"``).
 
     Each panel: ``d log T/d(1/theta)`` between neighbouring points (markers: circles ``+``,
@@ -773,9 +839,9 @@ def fig_slopes(result: dict, out: Path, scan: str, formats=("png", "pdf")):
     (list of str or None, str)
         The files written (None when the scan has no fitted group) and a note.
     """
-    gs = [dict(g, id=gid) for gid, g in result["groups"].items()
-          if (gid == "fig2" if scan == "fig2" else (g["scan"] == scan and gid != "fig2"))]
-    gs = [g for g in gs if any("fit_corrected" in g.get(k, {}) for k in SIGN_KEYS.values())]
+    gs = [g for gid, g in result.groups.items()
+          if (gid == "fig2" if scan == "fig2" else (g.scan == scan and gid != "fig2"))]
+    gs = [g for g in gs if any(b.corrected is not None or b.corrected_status for _, b in g.signs())]
     if not gs:
         return None, f"skipped: no finite-barrier fit in scan {scan!r}"
     plt = _plt()
@@ -799,12 +865,14 @@ def fig_slopes(result: dict, out: Path, scan: str, formats=("png", "pdf")):
 
 
 # ==================================================================================== driver
-def _theta_ref(result: dict, scans, default: float = 0.00042) -> float:
-    for g in _groups_of(result, scans):
-        t = g.get("theta_ref", _NAN)
+def _theta_ref(result: SweepAnalysis, scans, default: float = 0.00042) -> float:
+    for g in result.of_scans(scans):
+        t = g.theta_ref
         if t is not None and math.isfinite(t):
             return float(t)
     return default
+
+
 
 
 #: The Poisson-scan theory runs to at least this ``1/I`` (1.1 times the paper's largest, 120).
@@ -818,19 +886,20 @@ def poisson_grid(top: float, curve_points: int = 21) -> np.ndarray:
     return np.unique(np.round(xs, 10))
 
 
-def result_theory(result: dict, *, curve_points: int = 21, cache=None, stats=None, workers: int = 1) -> dict:
+def result_theory(result: SweepAnalysis, *, curve_points: int = 21, cache=None, stats=None,
+                  workers: int = 1) -> dict:
     """The theory curves of Figs. 3-6 for an analysis result: ``{"ratio": curves, "poisson":
     curves, "theta_ratio", "theta_poisson"}`` (``theory_curves``; ``r`` = 0..1 in
     ``curve_points`` steps, ``1/I`` on ``poisson_grid`` up to ``max(POISSON_TOP, 1.1 max(1/I))``,
     so that every sweep with the paper's ``theta_ref`` and ``alpha`` reads the same cached
     curves)."""
-    alpha = next((g["alpha"] for g in result["groups"].values()), 0.5)
+    alpha = next((g.alpha for g in result.groups.values()), 0.5)
     th_r, th_p = _theta_ref(result, ("ratio",)), _theta_ref(result, ("poisson",))
     rs = np.linspace(0.0, 1.0, max(curve_points, 2))
     curves_r = theory_curves("ratio", rs, theta=th_r, alpha=alpha, lam_over_theta=_lam_over_theta(result),
                              cache=cache, stats=stats, workers=workers)
     data = _poisson_data(result)
-    top = max(POISSON_TOP, float(data[:, 0].max()) * 1.1 if data.size else POISSON_TOP)
+    top = max(POISSON_TOP, float(data.x.max()) * 1.1 if len(data) else POISSON_TOP)
     curves_p = theory_curves("poisson", poisson_grid(top, curve_points), theta=th_p, alpha=alpha, cache=cache,
                              stats=stats, workers=workers)
     return {"ratio": curves_r, "poisson": curves_p, "theta_ratio": th_r, "theta_poisson": th_p}
@@ -844,7 +913,8 @@ def draw_all(
     Parameters
     ----------
     archive_path : str or os.PathLike
-        Archive written by ``escape sweep`` (analysed here, nothing is written to it).
+        Archive written by ``escape sweep``: its stored analysis (``escape analyze``) when that
+        is current, else analysed here (nothing is written to it).
     out_dir : str or os.PathLike
         Created if missing; receives ``fig1b.png``, ``fig1c.png``, ``fig2.png`` ... ``fig6.png``
         and the same as PDF.
@@ -860,11 +930,11 @@ def draw_all(
     dict
         Figure name -> what was drawn (the data used, "theory only: ...", or "skipped: ...").
     """
-    result = analyze(archive_path, write=False, theory=theory)
+    result = stored_analysis(archive_path, theory=theory) or analyze(archive_path, write=False, theory=theory)
     return draw_result(result, out_dir, theory=theory, formats=formats, curve_points=curve_points)
 
 
-def draw_result(result: dict, out_dir, *, theory: bool = True, formats=("png", "pdf"),
+def draw_result(result: SweepAnalysis, out_dir, *, theory: bool = True, formats=("png", "pdf"),
                 curve_points: int = 21) -> dict:
     """``draw_all`` from an analysis result (``escape.analysis.analyze`` or ``analyze_runs``)."""
     out = Path(out_dir)

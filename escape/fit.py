@@ -20,9 +20,24 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-__all__ = ["censored_exponential_mle", "ScalingFit", "fit_scaling", "gamma_T", "gamma_S",
-           "gamma_T_from_fits", "MODELS", "DEFAULT_MODELS", "ModelFit", "fit_model", "FiniteBarrierFit",
-           "fit_finite_barrier", "pooled_model_weights", "LocalSlopes", "local_slopes"]
+__all__ = [
+    "censored_exponential_mle",
+    "ScalingFit",
+    "fit_scaling",
+    "gamma_T",
+    "gamma_S",
+    "gamma_T_from_fits",
+    "log1p_gamma_S",
+    "MODELS",
+    "DEFAULT_MODELS",
+    "ModelFit",
+    "fit_model",
+    "FiniteBarrierFit",
+    "fit_finite_barrier",
+    "pooled_model_weights",
+    "LocalSlopes",
+    "local_slopes",
+]
 
 
 def censored_exponential_mle(total_time: float, events: int) -> tuple[float, float]:
@@ -47,8 +62,8 @@ def censored_exponential_mle(total_time: float, events: int) -> tuple[float, flo
 
 
 # ============================================================================ scaling fits
-# Appended for the sweep/analysis layer: the exponential scaling T = Z exp(S/theta) along a
-# constrained scan, and the asymmetry factors Gamma_T and Gamma_S with propagated errors.
+# The exponential scaling T = Z exp(S/theta) along a constrained scan, and the asymmetry
+# factors Gamma_T and Gamma_S with propagated errors.
 
 
 @dataclass(frozen=True)
@@ -649,9 +664,18 @@ def gamma_S(S_plus: float, err_plus: float, S_minus: float, err_minus: float,  #
     order); ``cov_pm`` is the covariance of ``S_+`` and ``S_-`` (0 for independent fits).
     Theoretical actions (no error) give ``err_+ = err_- = 0``.
     """
-    g = math.exp((S_plus - S_minus) / theta)
+    g = math.exp(float(log1p_gamma_S(S_plus, S_minus, theta)))
     var = err_plus**2 + err_minus**2 - 2.0 * cov_pm
     return g - 1.0, g * math.sqrt(max(var, 0.0)) / theta
+
+
+def log1p_gamma_S(S_plus, S_minus, theta, *, unit: float = 1.0):  # noqa: N802, N803
+    """``log(1 + Gamma_S) = (S_+ - S_-) unit / theta`` (array-like; the one formula of ``Gamma_S``).
+
+    ``unit``: the unit of the actions (e.g. ``DeltaU`` for actions given as ``S/DeltaU``), in
+    which ``theta`` is not.
+    """
+    return (np.asarray(S_plus, dtype=float) - np.asarray(S_minus, dtype=float)) * unit / theta
 
 
 def gamma_T_from_fits(fit_plus: ScalingFit, fit_minus: ScalingFit, theta: float) -> tuple[float, float]:  # noqa: N802

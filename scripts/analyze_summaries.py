@@ -23,7 +23,7 @@ import json
 import sys
 from types import SimpleNamespace
 
-from escape.analysis import _storable, analyze_runs, format_table, write_precision_json
+from escape.analysis import analyze_runs, format_table, write_precision_json
 from escape.problem import Problem
 from escape.sweep import load_spec
 
@@ -94,7 +94,7 @@ def _run(a) -> int:
     print(format_table(result))
     if a.json:
         with open(a.json, "w") as f:
-            json.dump(_storable(result), f, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+            json.dump(result.to_dict(), f, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
     if a.precision_json:
         write_precision_json(result, a.precision_json)
     if a.figures:

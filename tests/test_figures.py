@@ -79,22 +79,22 @@ def test_figures_command_writes_every_file(small_archive, tmp_path):
 def test_plotted_data_are_the_analysis_values(small_archive):
     res = analyze(small_archive, write=False, theory=False)
     rd, pd = _ratio_data(res), _poisson_data(res)
-    g = res["groups"]["ratio-r0.300"]
-    assert rd.shape == (1, 18) and rd[0, 0] == pytest.approx(0.3)
-    assert rd[0, 1] == g["plus"]["fit"]["S_over_dU"] and rd[0, 3] == g["minus"]["fit"]["S_over_dU"]
-    assert rd[0, 7] == g["gamma"]["gamma_T_n"]
-    np.testing.assert_equal(rd[0, 10:12], [g["plus"]["fit"]["p_value"], g["minus"]["fit"]["p_value"]])
-    # columns 12-17: the corrected (finite-barrier) fits, NaN where the analysis has none
-    for col, key in ((12, "plus"), (14, "minus")):
-        c = g[key].get("fit_corrected", {})
-        if "S_over_dU" in c:
-            assert rd[0, col] == c["S_over_dU"] and rd[0, col + 1] == c["S_over_dU_err"]
+    g = res.groups["ratio-r0.300"]
+    assert len(rd) == 1 and rd.x[0] == pytest.approx(0.3)
+    assert rd.S_plus[0] == g.plus.line.S / g.delta_U and rd.S_minus[0] == g.minus.line.S / g.delta_U
+    assert rd.gamma_T_n[0] == g.gamma.gamma_T_n
+    np.testing.assert_equal([rd.p_plus[0], rd.p_minus[0]], [g.plus.line.p_value, g.minus.line.p_value])
+    # the corrected (finite-barrier) fits, NaN where the analysis has none
+    for s, b in g.signs():
+        Sc, Sc_err, pc = rd.actions(s)[3:]  # noqa: N806
+        if b.corrected is not None:
+            assert Sc[0] == b.corrected.S_over_dU and Sc_err[0] == b.corrected.S_over_dU_err
         else:
-            assert np.isnan(rd[0, col]) and np.isnan(rd[0, col + 4 - (col - 12) // 2])
-    assert pd.shape == (1, 18) and pd[0, 0] == pytest.approx(8.0)
+            assert np.isnan(Sc[0]) and np.isnan(pc[0])
+    assert len(pd) == 1 and pd.x[0] == pytest.approx(8.0)
     # Two-point fits at DeltaU/theta = 1 and 1.42 with ~3000 escapes each (8 particles run for
     # the transient rule): S/DeltaU within a few tenths of 1.
-    assert 0.5 < rd[0, 1] < 1.5 and 0.5 < pd[0, 3] < 1.5
+    assert 0.5 < rd.S_plus[0] < 1.5 and 0.5 < pd.S_minus[0] < 1.5
 
 
 def test_rejected_fits_are_drawn_as_crosses_not_as_actions():
@@ -103,12 +103,12 @@ def test_rejected_fits_are_drawn_as_crosses_not_as_actions():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from escape.figures import REJECT_P, _S_points
+    from escape.figures import REJECT_P, ScanData, _S_points
 
     # two groups: good fits, then an s = -1 fit far from an exponential (as at 1/I = 120)
-    # (no corrected fit: columns 12-17 NaN, so the straight-line actions are the markers)
-    data = np.array([[100.0, 0.70, 0.01, 3.86, 0.01] + [np.nan] * 5 + [0.05, 0.75] + [np.nan] * 6,
-                     [120.0, 0.66, 0.01, 6.02, 0.02] + [np.nan] * 5 + [0.45, 2e-72] + [np.nan] * 6])
+    # (no corrected fit: Sc_* NaN, so the straight-line actions are the markers)
+    data = ScanData.from_rows([[100.0, 0.70, 0.01, 3.86, 0.01] + [np.nan] * 5 + [0.05, 0.75] + [np.nan] * 6,
+                               [120.0, 0.66, 0.01, 6.02, 0.02] + [np.nan] * 5 + [0.45, 2e-72] + [np.nan] * 6])
     fig, ax = plt.subplots()
     _S_points(ax, data)
     crosses = [ln for ln in ax.get_lines() if ln.get_marker() == "x"]
@@ -189,7 +189,7 @@ def _fake_chain(monkeypatch, end, solved):
     from escape import wkb
 
     class Chain:
-        def __init__(self, mode):
+        def __init__(self, mode, **kw):
             self.last = {}
 
         def action(self, p):
@@ -255,19 +255,38 @@ def test_committed_theory_file_reaches_the_third_cumulant_end(monkeypatch):
         assert c[k]["end"] is None and np.isfinite(c[k]["S"]).all()
 
 
-def _group(scan, x, sp, sm, p_minus=0.5, corrected=True):
-    def block(S, p):  # noqa: N803
-        b = {"fit": {"S_over_dU": S, "S_over_dU_err": 0.01, "p_value": p}}
-        if corrected:
-            b["fit_corrected"] = {"S_over_dU": S + 0.01, "S_over_dU_err": 0.02, "p_value": p}
-        return b
+def _line(S, S_err, p, logZ=0.0):  # noqa: N803
+    from escape.fit import ScalingFit
 
-    g = {"scan": scan, "ratio": x if scan == "ratio" else 1.0, "inv_current": x, "current": 1 / x,
-         "lam_over_theta": 20.0, "alpha": 0.5, "theta_ref": 0.00042, "plus": block(sp, 0.5),
-         "minus": block(sm, p_minus),
-         "gamma": {"gamma_S_n": -0.5, "gamma_S_n_err": 0.01, "gamma_T_n": -0.4, "gamma_T_n_err": 0.01,
-                   "theta_ref": 0.00042}}
-    return g
+    return ScalingFit(S=S, S_err=S_err, logZ=logZ, logZ_err=0.0, cov=np.diag([S_err**2, 0.0]), chi2=1.0,
+                      dof=1, p_value=p, n=3, theta_min=1e-4, theta_max=1e-3)
+
+
+def _group(scan, x, sp, sm, p_minus=0.5, corrected=True):
+    """A synthetic ``GroupAnalysis`` with ``DeltaU = 1`` (so that ``S/DeltaU = S``)."""
+    from escape.analysis import Asymmetry, CorrectedFit, GroupAnalysis, SignAnalysis
+
+    def block(s, S, p):  # noqa: N803
+        c = None
+        if corrected:
+            c = CorrectedFit(model="theta", S=S + 0.01, S_err=0.02, S_err_stat=0.02, S_err_sys=0.0, chi2=1.0,
+                             dof=1, p_value=p, selection="test", acceptable=True, s_min=3.0, S_ref=S, n=4,
+                             theta_min=1e-4, theta_max=1e-3, weights={"theta": 1.0}, models={},
+                             escapes_min=100, status="ok", delta_U=1.0)
+        return SignAnalysis(sign=s, delta_U=1.0, line=_line(S, 0.01, p), corrected=c)
+
+    return GroupAnalysis(
+        id=f"{scan}-{x}", scan=scan, theta_ref=0.00042, description="", ratio=x if scan == "ratio" else 1.0,
+        current=1 / x, lam_over_theta=20.0, gauss_share=0.0, alpha=0.5, delta_U=1.0, points_total=4,
+        points_done=4, plus=block(1, sp, 0.5), minus=block(-1, sm, p_minus),
+        gamma=Asymmetry(gamma_S_n=-0.5, gamma_S_n_err=0.01, gamma_T_n=-0.4, gamma_T_n_err=0.01,
+                        theta_ref=0.00042))
+
+
+def _result(groups: dict):
+    from escape.analysis import SweepAnalysis
+
+    return SweepAnalysis(archive="", sweep="test", delta_U=0.0017, missing=(), groups=groups)
 
 
 def _synthetic_curves(xs):
@@ -299,9 +318,9 @@ def test_one_line_convention_log_gamma_and_rejected_crosses(captured, tmp_path):
     the markers of Figs. 3 and 5."""
     from escape.figures import REJECT_P, fig3_4, fig5_6
 
-    res = {"delta_U": 0.0017, "groups": {
+    res = _result({
         "r1": _group("ratio", 0.5, 0.95, 1.05), "r2": _group("ratio", 1.0, 0.9, 1.1, p_minus=1e-9),
-        "p1": _group("poisson", 50.0, 0.8, 1.4), "p2": _group("poisson", 120.0, 0.66, 6.0, p_minus=1e-72)}}
+        "p1": _group("poisson", 50.0, 0.8, 1.4), "p2": _group("poisson", 120.0, 0.66, 6.0, p_minus=1e-72)})
     fig3_4(res, tmp_path, _synthetic_curves(np.linspace(0, 1, 5)), 0.00042)
     fig5_6(res, tmp_path, _synthetic_curves(np.linspace(1, 130, 9)), 0.00042)
     assert set(captured) == {"fig3", "fig4", "fig5", "fig6"}
@@ -336,16 +355,24 @@ def test_one_line_convention_log_gamma_and_rejected_crosses(captured, tmp_path):
 
 
 def test_fig2_zoom_shows_fitted_points_and_faded_legend(captured, tmp_path):
+    import dataclasses
+
+    from escape.analysis import Points, SignAnalysis
     from escape.figures import fig2
 
     inv = np.arange(1.0, 17.0) * 580.0
     fitmask = np.arange(16) >= 7
     T = np.exp(inv * 0.0017 - 2.0)  # noqa: N806
-    pts = {"inv_theta": inv, "T": T, "T_err": T * 0.01, "fit": fitmask}
-    f = {"S": 0.0017, "logZ": -2.0, "S_over_dU": 1.0, "S_over_dU_err": 0.001, "p_value": 1e-6}
-    g = {"scan": "fig2", "delta_U": 0.0017, "ratio": 0.3, "current": 0.015,
-         "plus": {"points": pts, "fit": f}, "minus": {"points": pts, "fit": dict(f, p_value=0.5)}}
-    fig2({"groups": {"fig2": g}}, tmp_path)
+    n = np.ones(16, np.int64)
+    pts = Points(id=tuple(f"p{i}" for i in range(16)), theta=1.0 / inv, T=T, T_err=T * 0.01, naive_mean=T,
+                 events=n, censored=0 * n, particle_steps=n, wall_s=0.0 * T, fit=fitmask, residual=None,
+                 delta_U=0.0017)
+    f = _line(0.0017, 0.0017e-3, 1e-6, logZ=-2.0)
+    g = dataclasses.replace(_group("fig2", 1.0, 1.0, 1.0), delta_U=0.0017, ratio=0.3, current=0.015,
+                            plus=SignAnalysis(sign=1, delta_U=0.0017, points=pts, line=f),
+                            minus=SignAnalysis(sign=-1, delta_U=0.0017, points=pts,
+                                               line=dataclasses.replace(f, p_value=0.5)))
+    fig2(_result({"fig2": g}), tmp_path)
     a, b = captured["fig2"].axes[:2]
     lo, hi = b.get_xlim()
     shown = ((inv >= lo) & (inv <= hi) & fitmask).sum()

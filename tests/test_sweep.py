@@ -402,7 +402,7 @@ def test_tiny_sweep_into_archive(tmp_path):
     run_sweep(sw.subset(["pt2"]), alone, device="cpu", progress=False)
     np.testing.assert_array_equal(_times(alone, "pt2")[0], _times(out, "pt2")[0])
 
-    res = analyze(out, theory=False)
+    res = analyze(out, theory=False).to_dict()
     g = res["groups"]["g"]
     r0 = archive.read_run(out, "pt0")
     assert g["plus"]["points"]["T"][0] == r0.mean_time  # sorted by 1/theta: pt0 first
@@ -535,7 +535,7 @@ def test_quick_reproduction_gaussian_action_equals_2_alpha_dU():
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "g.h5"
         run_sweep(gauss, out, device="cpu", progress=False)
-        f = analyze(out, write=False, theory=False)["groups"]["gauss"]["plus"]["fit"]
+        f = analyze(out, write=False, theory=False).to_dict()["groups"]["gauss"]["plus"]["fit"]
     p0 = gauss.points[0].problem
     target = 2 * p0.alpha * p0.delta_U
     assert f["S_err"] < 0.02 * target

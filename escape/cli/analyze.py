@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
 
         write_precision_json(result, args.precision_json)
     if args.json:
-        print_json(result)
+        print_json(result.to_dict())
     else:
         say(format_table(result))
     return 0

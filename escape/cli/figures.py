@@ -10,9 +10,10 @@ from .common import say
 def register(sub) -> None:
     f = sub.add_parser(
         "figures", help="draw Figs. 1b, 1c, 2-6 (PNG and PDF) from a sweep archive",
-        description="Draw the paper's Figs. 1(b, c) and 2-6 from a sweep archive (the analysis is "
-                    "computed on the fly) into a folder, as PNG and PDF.")
-    f.add_argument("archive", help="archive written by 'escape sweep' (analysed on the fly)")
+        description="Draw the paper's Figs. 1(b, c) and 2-6 from a sweep archive into a folder, as PNG "
+                    "and PDF: from the analysis 'escape analyze' stored in it when that is current, "
+                    "else analysed on the fly.")
+    f.add_argument("archive", help="archive written by 'escape sweep' (and 'escape analyze')")
     f.add_argument("--out", required=True, help="output directory (created if missing)")
     f.add_argument("--no-theory", action="store_true", help="draw no WKB lines (faster)")
     f.set_defaults(func=run)
