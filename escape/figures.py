@@ -15,7 +15,7 @@ when its key matches, which ``scripts/theory_curves.py`` writes, else solved and
 - ``fig3``: ``S_pm/DeltaU`` against the ratio ``r``, upper axis ``I``;
 - ``fig4``: ``Gamma_S`` (theory), ``Gamma_S^n`` (+) and ``Gamma_T^n`` (x) against ``r``;
 - ``fig5``: ``S_pm/DeltaU`` against ``1/I`` (pure Poisson), two panels for two ranges;
-- ``fig6``: (a) ``1 + Gamma`` against ``1/I`` on a log axis (``Gamma`` reaches ``-1 + 1e-9``),
+- ``fig6``: (a) ``1 + Gamma`` against ``1/I`` on a log axis (``Gamma`` comes close to ``-1``),
   (b) ``(1 + Gamma_T^n)/(1 + Gamma_S^n) = Z_+/Z_-``;
 - ``slopes_fig2``, ``slopes_ratio``, ``slopes_poisson`` (``fig_slopes``): per group of the scan,
   the local slopes ``d log T / d(1/theta)`` against ``theta``, both in units of the
@@ -107,10 +107,10 @@ def theory_branch(make, xs, sign: int, mode: str, *, tol: float = CURVE_TOL, end
     solved points is halved while the
     midpoint's ``S/DeltaU`` is more than ``tol`` off the chord, and (ii) the interval between
     the last solved point and the first unsolved one is marched through in steps of
-    ``10 end_tol``, then ``end_tol`` (a failing continuation costs minutes, a solved point a
-    fraction of a second, so two failures instead of a bisection's five): the end of the
-    connection, to ``end_tol``. Points of the base grid past a located end are not solved (each failing
-    continuation costs about two minutes); they are NaN.
+    ``10 end_tol``, then ``end_tol`` (a failing continuation costs far more than a solved
+    point, so two failures instead of a bisection's five): the end of the connection, to
+    ``end_tol``. Points of the base grid past a located end are not solved (the chain ends the
+    branch at its first failure, ``end_at_failure``); they are NaN.
 
     Returns
     -------
@@ -137,7 +137,7 @@ def theory_branch(make, xs, sign: int, mode: str, *, tol: float = CURVE_TOL, end
         pts[x] = r if r.exists else None
         if pts[x] is None and i > 0 and pts[xs[i - 1]] is not None:
             lo, hi = xs[i - 1], x
-            for step in (10 * end_tol, end_tol):  # march: a failure costs ~1e3 successes
+            for step in (10 * end_tol, end_tol):  # march: a failure costs far more than a success
                 k, prev = 1, pts[lo]
                 while lo + k * step < hi - 1e-9 * step:
                     xk = round(lo + k * step, 10)
@@ -292,8 +292,8 @@ def _fit_p(b) -> float:
 
 
 
-#: A fit whose chi-square p-value is below this is not an exponential (e.g. ``s = -1`` at
-#: ``1/I = 120``: p = 2e-72); its slope is drawn with a cross, not as a measured action.
+#: A fit whose chi-square p-value is below this is not an exponential (docs/results.md: the
+#: ``s = -1`` end of the Poisson scan); its slope is drawn with a cross, not as a measured action.
 REJECT_P = 1e-4
 
 
@@ -717,7 +717,7 @@ def fig5_6(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: flo
         if len(data):
             _S_points(ax, data, data.x <= hi)
         ax.set_xlim(lo, hi)
-        if len(data) and tag == "(a)":  # S_- diverges at the end of its connection (1/I = 107.4): clip
+        if len(data) and tag == "(a)":  # S_- diverges at the end of its connection: clip
             vals = np.column_stack([data.S_plus, data.S_minus, data.Sc_plus, data.Sc_minus])
             ax.set_ylim(0.9 * np.nanmin(vals), 1.15 * np.nanmax(vals))
         ax.set_xlabel("$1/I$")
@@ -749,7 +749,7 @@ def fig5_6(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: flo
                     label=rf"from a rejected fit (p < {REJECT_P:g})")
     bx.axhline(1.0, color="0.6", lw=0.8, label="$Z_+ = Z_-$")
     ax.set_yscale("log")
-    if len(data):  # 1 + Gamma_S falls to 1e-200 at the end of the S_- connection: clip below the data
+    if len(data):  # 1 + Gamma_S falls by many decades at the end of the S_- connection: clip below the data
         v = 1.0 + np.column_stack([data.gamma_S_n, data.gamma_T_n])
         ax.set_ylim(bottom=0.05 * np.nanmin(np.where(v > 0, v, np.nan)), top=3.0)
     ax.set_ylabel(r"$1 + \Gamma$")
@@ -768,7 +768,8 @@ def fig5_6(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: flo
 
 # ==================================================================================== local slopes
 #: Neighbours closer than this in ``DeltaU/theta`` are not differenced (the reference point at
-#: 4.05 next to 4.00 would give a slope with a 17x larger error); the later one is dropped.
+#: a reference point next to a grid point would give a slope with a much larger error); the
+#: later one is dropped.
 SLOPE_MIN_STEP = 0.25
 
 

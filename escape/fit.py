@@ -544,7 +544,7 @@ def pooled_model_weights(fbfits) -> dict:
     Parameters
     ----------
     fbfits : iterable of FiniteBarrierFit
-        Scans that no model describes (``acceptable`` false, e.g. ``s = -1`` at ``1/I = 120``,
+        Scans that no model describes (``acceptable`` false, e.g. the end of the ``s = -1`` branch,
         which is not an exponential) are left out: they would vote with chi-squares of hundreds.
 
     Returns

@@ -4,10 +4,11 @@ from the stored analysis equal to those of a fresh one (the plotted data, not th
 import dataclasses
 import math
 import os
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from test_figures import SPEC, _points  # two groups, both signs, two points each
+from test_fit_model import curved_gauss_scan
 
 from escape import archive
 from escape.analysis import (
@@ -22,40 +23,13 @@ from escape.analysis import (
 )
 from escape.sweep import parse_spec, run_sweep
 
-# Two groups, both signs, two points each at DeltaU/theta ~ 1-1.4 (as tests/test_figures.py).
-SPEC = """format = 1
-[sweep]
-name = "ana"
-seed = 11
-[defaults]
-particles = 8
-events = 60
-[groups."ratio-r0.300"]
-scan = "ratio"
-theta_ref = 0.0012
-meta = {lam_over_theta = 20.0}
-[groups."poisson-invI8"]
-scan = "poisson"
-theta_ref = 0.0012
-"""
-
-
-def _spec():
-    pts = []
-    for gid, ratio, current in (("ratio-r0.300", 0.3, 0.015), ("poisson-invI8", 1.0, 0.125)):
-        for sign in "+-":
-            for k, th in enumerate((0.0017, 0.0012)):
-                pts.append(f'[[points]]\nid = "{gid}-{"p" if sign == "+" else "m"}{k}"\ngroup = "{gid}"\n'
-                           f'sign = "{sign}"\ntheta = {th}\nratio = {ratio}\ncurrent = {current}\n')
-    return SPEC + "\n".join(pts)
-
 
 @pytest.fixture(scope="module")
 def analysed(tmp_path_factory):
     """A small archive, analysed with theory and stored: ``(path, SweepAnalysis)``."""
     os.environ.setdefault("WARP_CACHE_PATH", "/tmp/warpcache-sweep")
     path = tmp_path_factory.mktemp("ana") / "a.h5"
-    run_sweep(parse_spec(_spec()), path, device="cpu", progress=False)
+    run_sweep(parse_spec(SPEC.format(points=_points())), path, device="cpu", progress=False)
     return path, analyze(path, theory=True)
 
 
@@ -100,17 +74,7 @@ def test_a_stale_or_other_stored_analysis_is_not_used(analysed, tmp_path):
 def test_corrected_fit_round_trip(tmp_path):
     """A Gaussian scan with finite-barrier curvature (as tests/test_fit_model.py): the corrected
     fits, their models and weights read back equal."""
-    from escape.sweep import build_spec, gauss_scan, spec_from_dict
-
-    g, pts = gauss_scan(events=100000, exponents=tuple(float(e) for e in range(3, 13)), theta_ref=None,
-                        action=lambda p: p.delta_U, signs=(1, -1))
-    sweep = spec_from_dict(build_spec("t", 1, [(g, pts)]))
-    runs = {}
-    for p in sweep.points:
-        th, du = p.problem.theta, p.problem.delta_U
-        T = 32.0 * math.exp(du / th) * (1.0 + 0.3 * th / du)  # noqa: N806
-        runs[p.id] = SimpleNamespace(mean_time=T, stderr=0.003 * T, naive_mean=T, events=100000, censored=0,
-                                     particle_steps=1, wall_s=0.5)
+    sweep, runs = curved_gauss_scan(wall_s=0.5)
     res = analyze_runs(sweep, runs, theory=False)
     c = res.groups["gauss"].plus.corrected
     assert isinstance(c, CorrectedFit) and c.model != "line" and c.S_over_dU == pytest.approx(1.0, abs=0.01)

@@ -633,3 +633,15 @@ def test_append_waits_for_a_lock_held_by_another_process(tmp_path):
     holder.wait(timeout=30)
     assert waited > 0.5, waited
     assert archive.list_runs(path) == ["run-0000", rid]
+
+
+def test_one_json_codec():
+    """``archive.jsonable``: NumPy values as plain JSON, non-finite floats kept or as null, unknown
+    objects as their repr (what the run ``info`` and the precision JSON go through)."""
+    import json
+
+    v = {"a": np.arange(3), 1: (np.float64(0.5), np.bool_(True)), "n": float("nan"), "o": object}
+    assert json.dumps(archive.jsonable(v)) == ('{"a": [0, 1, 2], "1": [0.5, true], "n": NaN, '
+                                               '"o": "<class \'object\'>"}')
+    assert archive.jsonable([np.inf, np.int64(2**62)], nonfinite_as_null=True) == [None, 2**62]
+    assert type(archive.jsonable(np.int64(3))) is int

@@ -200,17 +200,12 @@ def test_window_and_bad_input():
         local_slopes([DU, DU, DU / 2], [1.0, 2.0, 3.0], [0.1, 0.1, 0.1])
 
 
-def test_precision_json_from_a_sweep_with_known_curvature(tmp_path):
-    """The pipeline of issue 12, item 5, end to end without a GPU: a Gaussian scan at
-    S/theta = 3 ... 12 with times that carry a known finite-barrier curvature
-    (T = Z exp(S/theta) (1 + c1 theta/dU), c1 = 0.3, exactly S = dU) and 0.3 % errors goes through
-    ``analyze_runs`` and ``write_precision_json``. The corrected action must recover S = dU within
-    its error; the straight line on the spec's fit window (S/theta 4..8, as the paper spec marks
-    it) must be biased low by the curvature (the -0.9 % of the full run), by more than its error."""
-    import json
+def curved_gauss_scan(wall_s: float = 0.0):
+    """A Gaussian scan at S/theta = 3 ... 12, both signs, the paper spec's fit window S/theta
+    4..8, and run summaries ``T = Z exp(S/theta) (1 + c1 theta/dU)`` (``c1 = 0.3``, exactly
+    ``S = dU``) with 0.3 % errors: ``(sweep, runs)`` for ``analyze_runs``."""
     from types import SimpleNamespace
 
-    from escape.analysis import analyze_runs, write_precision_json
     from escape.sweep import build_spec, gauss_scan, spec_from_dict
 
     g, pts = gauss_scan(events=100000, exponents=tuple(float(e) for e in range(3, 13)), theta_ref=None,
@@ -225,7 +220,22 @@ def test_precision_json_from_a_sweep_with_known_curvature(tmp_path):
         th, du = p.problem.theta, p.problem.delta_U
         T = 32.0 * math.exp(du / th) * (1.0 + 0.3 * th / du)  # noqa: N806
         runs[p.id] = SimpleNamespace(mean_time=T, stderr=0.003 * T, naive_mean=T, events=100000, censored=0,
-                                     particle_steps=1, wall_s=0.0)
+                                     particle_steps=1, wall_s=wall_s)
+    return sweep, runs
+
+
+def test_precision_json_from_a_sweep_with_known_curvature(tmp_path):
+    """The pipeline of issue 12, item 5, end to end without a GPU: a Gaussian scan at
+    S/theta = 3 ... 12 with times that carry a known finite-barrier curvature
+    (T = Z exp(S/theta) (1 + c1 theta/dU), c1 = 0.3, exactly S = dU) and 0.3 % errors goes through
+    ``analyze_runs`` and ``write_precision_json``. The corrected action must recover S = dU within
+    its error; the straight line on the spec's fit window (S/theta 4..8, as the paper spec marks
+    it) must be biased low by the curvature (the -0.9 % of the full run), by more than its error."""
+    import json
+
+    from escape.analysis import analyze_runs, write_precision_json
+
+    sweep, runs = curved_gauss_scan()
     result = analyze_runs(sweep, runs, theory=False)
     path = tmp_path / "precision_analysis.json"
     write_precision_json(result, path)

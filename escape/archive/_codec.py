@@ -1,9 +1,8 @@
 """Values in and out of the archive: one JSON codec, and HDF5 attribute values.
 
-``jsonable`` turns NumPy scalars and arrays, tuples and mappings into plain JSON values (the one
-cleaner of the package: run ``info``, mappings stored as attribute text, ``escape analyze
---json`` and the precision JSON); ``_attr_value`` and ``_py`` convert values to and from what
-h5py stores as attributes.
+``jsonable`` turns NumPy scalars and arrays, tuples and mappings into plain JSON values (run
+``info``, mappings stored as attribute text, the precision JSON of ``escape.analysis``);
+``_attr_value`` and ``_py`` convert values to and from what h5py stores as attributes.
 """
 
 from __future__ import annotations
