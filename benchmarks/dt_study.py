@@ -29,7 +29,8 @@ import numpy as np
 
 from escape import Cubic, Problem
 from escape.campbell import closed_forms, cumulants_with_errors
-from escape.simulate import simulate, stationary_moments
+from escape.moments import stationary_moments
+from escape.simulate import simulate
 
 HEADER = """# dt study: weak error of the Heun step with shot noise
 

@@ -70,12 +70,13 @@ def main(argv=None) -> int:
 
     wp.config.quiet = True
     from escape.kernels import escape_kernel as ek
+    from escape.kernels.params import SCHEMES
 
     cases = a.case or ["count,float32,0,0", "count,float64,0,0"]
     for case in cases:
         scheme, prec, kind, ptrs = case.split(",")
         T = {"float32": wp.float32, "float64": wp.float64}[prec]
-        kern = ek.escape_kernel(T, 0 if scheme == "count" else 1, int(kind), int(ptrs))
+        kern = ek.escape_kernel(T, SCHEMES[scheme], int(kind), int(ptrs))
         with tempfile.TemporaryDirectory() as d:
             wp.compile_aot_module(kern.module, arch=a.arch, module_dir=d, use_ptx=False)
             cubin = next(os.path.join(d, f) for f in os.listdir(d) if f.endswith(".cubin"))

@@ -5,7 +5,7 @@
 ``y = x'``; the Gaussian part adds ``alpha D int h^2`` to ``n = 2``). ``closed_forms`` gives
 them in closed form (derived with sympy in ``tests/test_integrator.py``); ``pooled_cumulants``
 and ``cumulants_with_errors`` estimate them from per-particle averages of power sums (the
-columns of ``escape.simulate.stationary_moments``), with jackknife errors over groups of
+columns of ``escape.moments.stationary_moments``), with jackknife errors over groups of
 particles. Used by the integrator tests and ``benchmarks/dt_study.py``.
 """
 

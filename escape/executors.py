@@ -89,18 +89,21 @@ def warm_kernel_cache(device: str = "cpu") -> str:
     import warp as wp
 
     from .kernels import escape_kernel as ek
+    from .kernels.params import SCHEME_COUNT, SCHEME_EXACT
+    from .kernels.potentials import KIND_CUBIC, KIND_WASHBOARD
     from .simulate import resolve_device
 
     dev = resolve_device(device)
     wp.load_module(ek, device=dev)
-    for scheme in (0, 1):
-        for kind in (0, 1):
+    for scheme in (SCHEME_COUNT, SCHEME_EXACT):
+        for kind in (KIND_CUBIC, KIND_WASHBOARD):
             wp.load_module(ek.escape_kernel(wp.float32, scheme, kind, 0).module, device=dev)
     if dev == "cpu":
         from .simulate import CPU_LANES
 
         if CPU_LANES:
-            wp.load_module(ek.escape_kernel(wp.float32, 0, 0, 0, CPU_LANES).module, device=dev)
+            wp.load_module(ek.escape_kernel(wp.float32, SCHEME_COUNT, KIND_CUBIC, 0, CPU_LANES).module,
+                           device=dev)
     return dev
 
 

@@ -4,7 +4,14 @@ The driver follows Warp's examples: ``EscapeSimulation`` allocates everything in
 (per-particle state, event buffers) and advances all particles by one launch in ``step()``;
 the device comes from ``wp.ScopedDevice``. ``simulate`` runs launches until the escape target
 is met and every particle has run at least ``min_time`` (start-up transient, below), or the
-particle-step budget is spent, and returns a ``SimulationResult``.
+particle-step budget is spent (``_run_to_target``), and returns a ``SimulationResult``
+(``_result``).
+
+Kernel parameters
+-----------------
+The kernels take the state arrays, the step parameters (a ``kernels.params.STEP_PARAMS[T]``
+struct, filled by ``step_params`` from the ``Problem``, the one place where the host computes
+them) and the event buffer (``kernels.params.EventBuffer``, from ``event_buffer``).
 
 Start-up transient
 ------------------
@@ -16,17 +23,17 @@ t_lag/mu``, so ``T_hat = L / N`` is biased high by about ``t_lag / L``. The defa
 ``min_time`` is ``TRANSIENT_FACTOR * transient_time(problem)`` with ``TRANSIENT_FACTOR = 1000``:
 a bias below 0.1 % (``t_lag / min_time`` with ``t_lag < transient_time``; the measured residual
 is in docs/results.md, "Systematics"). ``transient_time`` is a deliberately generous estimate
-(for the paper's cubic it gives ~27 against the 20-25 measured; see its docstring). Only points
+(see its docstring). Only points
 with few escapes per particle pay for the rule; where ``events * T / particles`` exceeds
 ``min_time`` it costs nothing.
 
 CPU parallelism
 ---------------
 Warp's CPU device runs one launch on one thread. Warp releases the GIL during a CPU launch
-(measured: two 0.3 s launches from two Python threads take 0.32 s), so on CPU the particles
-are split into ``chunks`` (default: the number of available cores) launched from a thread
-pool. A particle's random numbers depend only on ``(seed, particle id, step)``, so the
-results do not depend on the chunking, the launch shape or ``steps_per_launch``.
+(docs/performance.md), so on CPU the particles are split into ``chunks`` (default: the number
+of available cores) launched from a thread pool. A particle's random numbers depend only on
+``(seed, particle id, step)``, so the results do not depend on the chunking, the launch shape
+or ``steps_per_launch``.
 """
 
 from __future__ import annotations
@@ -35,11 +42,15 @@ import math
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
 
 from .fit import censored_exponential_mle
-from .kernels.cpu_lanes import LANES
+from .kernels.cpu_lanes import LANES, LANES_LIBM, LANES_OFF, LANES_POLY
+from .kernels.params import SCHEMES, STEP_PARAMS, EventBuffer
+from .kernels.potentials import KIND_CUBIC, KIND_HARMONIC
+from .kernels.rng import POISSON_PTRS_MIN
 from .problem import Problem
 from .result import SimulationResult
 from .timescales import DEFAULT_PARTICLES, TRANSIENT_FACTOR, default_min_time, transient_time
@@ -53,13 +64,16 @@ __all__ = [
     "check_run_size",
     "MAX_PARTICLES",
     "MAX_EVENTS",
-    "stationary_moments",
+    "step_params",
+    "make_step_params",
+    "event_buffer",
+    "poisson_thresholds",
     "TRANSIENT_FACTOR",
     "DEFAULT_PARTICLES",
 ]
 
-#: Target particle-steps per launch (all chunks; CPU: ~0.2 s on 2 cores; CUDA: ~1 s on an
-#: H100). The default steps per launch depends only on this and the particle count, so a seed
+#: Target particle-steps per launch (all chunks; well under a second per launch on the CPU and
+#: on one GPU). The default steps per launch depends only on this and the particle count, so a seed
 #: gives the same run on any machine of the same device type.
 _STEPS_PER_LAUNCH_TARGET = {"cpu": 1 << 24, "cuda": 1 << 34}
 
@@ -70,12 +84,15 @@ _STEPS_PER_LAUNCH_TARGET = {"cpu": 1 << 24, "cuda": 1 << 34}
 CPU_LANES = int(os.environ.get("ESCAPE_CPU_LANES", "1"))
 
 
-def cpu_lanes_mode(problem: Problem, device: str, mu: float, mode: int | None = None) -> int:
-    """The lanes mode (0: scalar kernel) the simulator uses for ``problem`` on ``device``."""
+def cpu_lanes_mode(problem: Problem, device: str, mode: int | None = None) -> int:
+    """The lanes mode (``cpu_lanes.LANES_*``; ``LANES_OFF``: the scalar kernel) the simulator
+    uses for ``problem`` on ``device``."""
     mode = CPU_LANES if mode is None else int(mode)
     ok = (device == "cpu" and problem.scheme == "count" and problem.precision == "float32"
-          and problem.potential.kind in (0, 2) and not uses_ptrs(mu))
-    return mode if ok else 0
+          and problem.potential.kind in (KIND_CUBIC, KIND_HARMONIC)
+          and not uses_ptrs(problem.rate * problem.dt))
+    return mode if ok else LANES_OFF
+
 
 _MAX_STEPS_PER_LAUNCH = 100_000
 
@@ -153,23 +170,60 @@ def _float_type(precision: str):
     return {"float32": wp.float32, "float64": wp.float64}[precision]
 
 
-def _noise_params(alpha, D, lam, rate, sign, dt) -> dict:
-    """Host-side constants of the step (float64 Python numbers)."""
+def make_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: float, alpha: float,
+                     D: float, lam: float, rate: float, sign: int, dt: float, x_exit: float,  # noqa: N803
+                     x_min: float):
+    """The kernels' step parameters (a ``kernels.params.STEP_PARAMS[T]`` struct, ``T`` the
+    float type of ``precision``) from the model's numbers.
+
+    Every derived constant is computed here once, in float64, and rounded once to the field's
+    type (the fields: ``kernels.params.step_params_fields``). ``kind`` and ``(p0, p1)``: the
+    potential (``Potential.kind``, ``Potential.params``; ``KIND_HARMONIC`` for the test
+    oscillator); ``D``, ``lam``, ``rate``, ``sign``: the noise as in ``Problem``. Use
+    ``step_params`` for a ``Problem``.
+    """
     current = lam * rate
     mu = rate * dt
-    return {
-        "g": math.sqrt(alpha * D * dt),  # Gaussian increment scale sqrt(alpha D dt)
-        "kick": sign * lam,  # velocity jump of one pulse
-        "drift": sign * current * dt,  # bias removed per step
-        # shot-noise velocity increment of a step with j = 1, 2, 3 pulses (count scheme)
-        "jumps": tuple(sign * (lam * j - current * dt) for j in (1, 2, 3)),
-        "mu": mu,  # pulses per step (Poisson mean)
-        "emu": math.exp(-mu),
-        "thr": poisson_thresholds(mu),
-        "gsq": alpha * D,
-        "sdrift": sign * current,
-        "rate": rate,
-    }
+    prm = STEP_PARAMS[_float_type(precision)]()
+    prm.scheme = SCHEMES[scheme]
+    prm.kind = int(kind)
+    prm.ptrs = uses_ptrs(mu)
+    prm.p0, prm.p1, prm.alpha, prm.dt = p0, p1, alpha, dt
+    prm.g = math.sqrt(alpha * D * dt)  # Gaussian increment scale of a step
+    prm.kick = sign * lam  # velocity jump of one pulse
+    prm.drift = sign * current * dt  # bias removed per step
+    # shot-noise velocity increment of a count step with j = 1, 2, 3 pulses
+    prm.jump1, prm.jump2, prm.jump3 = (sign * (lam * j - current * dt) for j in (1, 2, 3))
+    prm.x_exit, prm.x_min = x_exit, x_min
+    prm.mu = mu  # pulses per step (Poisson mean)
+    prm.emu = math.exp(-mu)
+    prm.thr0, prm.thr1, prm.thr2, prm.thr3 = poisson_thresholds(mu)
+    prm.alpha_D = alpha * D
+    prm.sdrift = sign * current
+    prm.rate = rate
+    return prm
+
+
+def step_params(problem: Problem):
+    """The kernels' step parameters for ``problem`` (``make_step_params``)."""
+    pot = problem.potential
+    p0, p1 = pot.params
+    return make_step_params(problem.precision, scheme=problem.scheme, kind=pot.kind, p0=p0, p1=p1,
+                            alpha=problem.alpha, D=problem.D, lam=problem.lam, rate=problem.rate,
+                            sign=problem.sign, dt=problem.dt, x_exit=problem.x_exit, x_min=pot.x_min)
+
+
+def event_buffer(capacity: int, device: str, count=None) -> EventBuffer:
+    """An event buffer (``kernels.params.EventBuffer``) of ``capacity`` slots on ``device``, with
+    the counter ``count`` (a 1-element int32 array; default a new zeroed one)."""
+    import warp as wp
+
+    ev = EventBuffer()
+    ev.count = wp.zeros(1, dtype=wp.int32, device=device) if count is None else count
+    ev.pid = wp.empty(int(capacity), dtype=wp.int32, device=device)
+    ev.steps = wp.empty(int(capacity), dtype=wp.int64, device=device)
+    ev.capacity = int(capacity)
+    return ev
 
 
 def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
@@ -197,8 +251,6 @@ def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
 
 def uses_ptrs(mu: float) -> int:
     """1 when the count scheme's Poisson mean per step needs the rejection sampler, else 0."""
-    from .kernels.rng import POISSON_PTRS_MIN
-
     return int(mu >= float(POISSON_PTRS_MIN))
 
 
@@ -221,39 +273,39 @@ class _Chunk:
     def __init__(self, wp, T, n: int, pid0: int, device: str, capacity: int):
         self.n = n
         self.pid0 = pid0
+        self.device = device
         self.x = wp.empty(n, dtype=T, device=device)
         self.y = wp.empty(n, dtype=T, device=device)
         self.step = wp.zeros(n, dtype=wp.int64, device=device)
         self.start = wp.zeros(n, dtype=wp.int64, device=device)  # step of the last (re)start
         self.tau = wp.empty(n, dtype=wp.float64, device=device)
-        self.count = wp.zeros(1, dtype=wp.int32, device=device)
-        self._alloc_events(wp, capacity, device)
+        self.ev = event_buffer(capacity, device)
         # Events accumulate on the host until drained, in buffers reused between launches and
         # grown by doubling; on CUDA they are page-locked and filled by DMA straight from the
-        # device buffer. (Fresh arrays per launch cost ~7 ms of host time per launch at 5e5
-        # escapes, 12 % of a 56 ms launch on an H200, mostly page faults: docs/performance.md.)
+        # device buffer (fresh host arrays per launch cost mostly page faults:
+        # docs/performance.md, "host path").
         self.cuda = device != "cpu"
         self.h_count = wp.zeros(1, dtype=wp.int32, device="cpu", pinned=self.cuda)
         self.acc_n = 0
         self.acc_pid = wp.empty(4096, dtype=wp.int32, device="cpu", pinned=self.cuda)
         self.acc_steps = wp.empty(4096, dtype=wp.int64, device="cpu", pinned=self.cuda)
 
-    def _alloc_events(self, wp, capacity: int, device: str) -> None:
-        self.capacity = int(capacity)
-        self.ev_pid = wp.empty(self.capacity, dtype=wp.int32, device=device)
-        self.ev_steps = wp.empty(self.capacity, dtype=wp.int64, device=device)
+    def grow_events(self, capacity: int) -> None:
+        """A larger event buffer (same counter), for the next launch."""
+        self.ev = event_buffer(capacity, self.device, count=self.ev.count)
 
     def read_events(self, wp) -> int:
         """Append the last launch's events (the first ``min(recorded, capacity)``) to the host
         buffers; returns ``recorded`` (more than ``capacity``: some particles are parked).
         Waits for the launch to finish."""
+        ev = self.ev
         if self.cuda:
-            wp.copy(self.h_count, self.count)
-            wp.synchronize_stream(self.count.device.stream)
+            wp.copy(self.h_count, ev.count)
+            wp.synchronize_stream(ev.count.device.stream)
             recorded = int(self.h_count.numpy()[0])
         else:
-            recorded = int(self.count.numpy()[0])
-        m = min(recorded, self.capacity)
+            recorded = int(ev.count.numpy()[0])
+        m = min(recorded, ev.capacity)
         if m == 0:
             return recorded
         need = self.acc_n + m
@@ -264,12 +316,12 @@ class _Chunk:
                 new.numpy()[: self.acc_n] = getattr(self, name).numpy()[: self.acc_n]
                 setattr(self, name, new)
         if self.cuda:
-            wp.copy(self.acc_pid, self.ev_pid, dest_offset=self.acc_n, count=m)
-            wp.copy(self.acc_steps, self.ev_steps, dest_offset=self.acc_n, count=m)
-            wp.synchronize_stream(self.count.device.stream)
+            wp.copy(self.acc_pid, ev.pid, dest_offset=self.acc_n, count=m)
+            wp.copy(self.acc_steps, ev.steps, dest_offset=self.acc_n, count=m)
+            wp.synchronize_stream(ev.count.device.stream)
         else:
-            self.acc_pid.numpy()[self.acc_n:need] = self.ev_pid.numpy()[:m]
-            self.acc_steps.numpy()[self.acc_n:need] = self.ev_steps.numpy()[:m]
+            self.acc_pid.numpy()[self.acc_n:need] = ev.pid.numpy()[:m]
+            self.acc_steps.numpy()[self.acc_n:need] = ev.steps.numpy()[:m]
         self.acc_n = need
         return recorded
 
@@ -300,9 +352,11 @@ class EscapeSimulation:
         Initial event-buffer slots per chunk (default ``max(1024, 2 n)``); a full buffer parks
         the particles that escape until the next launch and the buffer is doubled.
     lanes : int or None
-        CPU lanes kernel mode (``CPU_LANES``, default 1 where it applies; 0: scalar kernel).
+        CPU lanes kernel mode (``kernels.cpu_lanes.LANES_*``; default ``CPU_LANES``) where the
+        lanes kernel applies (``cpu_lanes_mode``); ``LANES_OFF``: the scalar kernel.
 
-    After ``step()``, ``drain()`` returns the escapes recorded since the last drain as
+    The step parameters of the kernels are in ``params`` (``step_params(problem)``). After
+    ``step()``, ``drain()`` returns the escapes recorded since the last drain as
     ``(particle ids int32, steps since restart int64)``.
     """
 
@@ -325,21 +379,15 @@ class EscapeSimulation:
         self.device = device
         self.seed = int(seed)
         self.steps_per_launch = int(steps_per_launch)
-        self.T = _float_type(problem.precision)
-        self._kernels = ek.OVERLOADS[self.T]
+        self.T = T = _float_type(problem.precision)
+        self.params = prm = step_params(problem)
         nchunks = _default_chunks(device) if chunks is None else int(chunks)
         nchunks = max(1, min(nchunks, self.particles))
         bounds = np.linspace(0, self.particles, nchunks + 1).astype(np.int64)
         self.launches = 0
         self.overflows = 0
-        T = self.T
-        pot = problem.potential
-        self._np = _noise_params(problem.alpha, problem.D, problem.lam, problem.rate, problem.sign,
-                                 problem.dt)
-        self._scheme = 0 if problem.scheme == "count" else 1
-        self.lanes = cpu_lanes_mode(problem, device, self._np["mu"], lanes)
-        self._escape_kernel = ek.escape_kernel(T, self._scheme, pot.kind, uses_ptrs(self._np["mu"]),
-                                               self.lanes)
+        self.lanes = cpu_lanes_mode(problem, device, lanes)
+        self._escape_kernel = ek.escape_kernel(T, prm.scheme, prm.kind, prm.ptrs, self.lanes)
         # load (compile) it here, not concurrently from the launch threads
         wp.load_module(self._escape_kernel.module, device=device)
         with wp.ScopedDevice(device):
@@ -348,9 +396,8 @@ class EscapeSimulation:
                 n = int(bounds[c + 1] - bounds[c])
                 cap = max(1024, 2 * n) if capacity is None else max(1, int(capacity))
                 ch = _Chunk(wp, T, n, int(bounds[c]), device, cap)
-                wp.launch(self._kernels["init"], dim=n,
-                          inputs=[ch.x, ch.y, ch.step, ch.tau, T(pot.x_min),
-                                  float(problem.rate), ch.pid0, wp.uint32(self.seed)])
+                wp.launch(ek.OVERLOADS[T]["init"], dim=n,
+                          inputs=[ch.x, ch.y, ch.step, ch.tau, prm, ch.pid0, wp.uint32(self.seed)])
                 self.chunks.append(ch)
             wp.synchronize_device(device)
         self._pool = ThreadPoolExecutor(max_workers=nchunks) if (nchunks > 1 and device == "cpu") else None
@@ -358,27 +405,18 @@ class EscapeSimulation:
     # -- launching ----------------------------------------------------------------------
     def _launch(self, ch: _Chunk, n_steps: int) -> int:
         wp = self.wp
-        p = self.problem
-        T = self.T
-        q = self._np
-        pot = p.potential
-        p0, p1 = pot.params
         with wp.ScopedDevice(self.device):
             dim = -(-ch.n // LANES) if self.lanes else ch.n
             wp.launch(self._escape_kernel, dim=dim, inputs=[
-                ch.x, ch.y, ch.step, ch.start, ch.tau, wp.int64(n_steps), ch.pid0,
-                wp.uint32(self.seed), self._scheme, pot.kind, T(p0), T(p1), T(p.alpha), T(p.dt),
-                T(q["g"]), T(q["kick"]), T(q["drift"]), *[T(c) for c in q["jumps"]], T(p.x_exit),
-                T(pot.x_min), q["mu"], q["emu"], *[wp.uint32(t) for t in q["thr"]], q["gsq"], q["sdrift"],
-                q["rate"],
-                ch.count, ch.ev_pid, ch.ev_steps, ch.capacity])
+                ch.x, ch.y, ch.step, ch.start, ch.tau, wp.int64(n_steps), ch.pid0, wp.uint32(self.seed),
+                self.params, ch.ev])
             recorded = ch.read_events(wp)
-            ch.count.zero_()
-            kept = min(recorded, ch.capacity)
-            if recorded > ch.capacity:
+            ch.ev.count.zero_()
+            kept = min(recorded, ch.ev.capacity)
+            if recorded > ch.ev.capacity:
                 # some particles are parked past x_exit; they record at the next launch
                 self.overflows += 1
-                ch._alloc_events(wp, 2 * max(ch.capacity, recorded), self.device)
+                ch.grow_events(2 * max(ch.ev.capacity, recorded))
         return kept
 
     def step(self, n_steps: int | None = None) -> int:
@@ -500,8 +538,6 @@ def simulate(
         error, the plain mean of completed times, escape times (float64, sorted by particle,
         then chronologically), counts, wall time, device and ``info`` (launch facts).
     """
-    import warp as wp
-
     if not isinstance(problem, Problem):
         raise ValueError(f"problem must be a Problem, got {type(problem).__name__}")
     if max_steps is not None and not (isinstance(max_steps, (int, np.integer)) and max_steps >= 1):
@@ -514,13 +550,13 @@ def simulate(
     nchunks = _default_chunks(dev) if chunks is None else int(chunks)
     if steps_per_launch is None:
         steps_per_launch = _default_steps_per_launch(dev, int(particles))
-    cap_by_T = min_time is None  # the default rule may relax where T itself is short (below)
+    relax = min_time is None  # the default rule may relax where T itself is short (_run_to_target)
     if min_time is None:
         min_time = default_min_time(problem)
     min_time = float(min_time)
     if not (math.isfinite(min_time) and min_time >= 0.0):
         raise ValueError(f"min_time must be finite and >= 0, got {min_time!r}")
-    min_steps_needed = int(math.ceil(min_time / problem.dt - 1e-9)) if min_time > 0 else 0
+    min_steps = int(math.ceil(min_time / problem.dt - 1e-9)) if min_time > 0 else 0
 
     t0 = time.perf_counter()
     sim = EscapeSimulation(problem, particles=int(particles), device=dev, seed=int(seed),
@@ -530,77 +566,112 @@ def simulate(
         from tqdm.auto import tqdm
 
         bar = tqdm(total=int(events), desc="escapes", unit="esc", dynamic_ncols=True, leave=False)
-    all_pids: list[np.ndarray] = []
-    all_steps: list[np.ndarray] = []
-    n_events = 0
-    particle_steps = 0
-    status = "complete"
     try:
-        while True:
-            counts = sim.step_counts()
-            particle_steps = int(counts.sum())
-            min_run = int(counts.min())
-            if cap_by_T and n_events >= events:
-                # The bias of T_hat is c / L with c = (mu^2 - sigma^2) / (2 mu) <= mu / 2 for any
-                # interval law, so where T is shorter than twice the lag, TRANSIENT_FACTOR * T/2
-                # per particle bounds it as well (and a run of tiny T does not record millions
-                # of escapes per particle to reach min_time).
-                t_hat = particle_steps * problem.dt / n_events
-                relaxed = int(math.ceil(TRANSIENT_FACTOR * 0.5 * t_hat / problem.dt))
-                min_steps_needed = min(min_steps_needed, max(relaxed, 1))
-            if n_events >= events and min_run >= min_steps_needed:
-                status = "complete"
-                break
-            if max_steps is not None and particle_steps >= max_steps:
-                status = "budget"
-                break
-            n = sim.steps_per_launch
-            if n_events >= events:
-                n = min(n, min_steps_needed - min_run)
-            if max_steps is not None:
-                n = min(n, -(-(max_steps - particle_steps) // sim.particles))
-            got = sim.step(max(int(n), 1))
-            pids, steps = sim.drain()
-            all_pids.append(pids)
-            all_steps.append(steps)
-            n_events += got
-            if bar is not None:
-                bar.update(min(got, max(0, events - bar.n)))
-                t_est = (particle_steps + sim.particles * n) * problem.dt / max(n_events, 1)
-                bar.set_postfix_str(f"T~{t_est:.4g}" + ("" if n_events < events else " (min_time)"),
-                                    refresh=False)
-        censored = sim.in_flight()
-        counts_final = sim.step_counts()
+        run = _run_to_target(sim, events=int(events), max_steps=max_steps, min_steps=min_steps, relax=relax,
+                             bar=bar)
     finally:
         if bar is not None:
             bar.close()
         sim.close()
-    wall = time.perf_counter() - t0
+    return _result(sim, run, min_time=min_time, wall=time.perf_counter() - t0)
 
-    pids = np.concatenate(all_pids) if all_pids else np.zeros(0, np.int32)
-    steps = np.concatenate(all_steps) if all_steps else np.zeros(0, np.int64)
-    order = np.argsort(pids, kind="stable")  # per particle, chronological (buffer order)
-    escape_steps = steps[order]
-    escape_times = escape_steps.astype(np.float64) * problem.dt
-    total_time = particle_steps * problem.dt
-    mean_time, stderr = censored_exponential_mle(total_time, n_events)
-    naive = float(escape_times.mean()) if n_events else math.inf
+
+@dataclass
+class _Run:
+    """What the stopping-rule loop leaves for the result builder."""
+
+    pids: np.ndarray  # int32 (escapes,): the particle of each escape, in drain order
+    steps: np.ndarray  # int64 (escapes,): steps from its restart to its crossing
+    events: int
+    particle_steps: int  # total over all particles
+    status: str  # "complete" or "budget"
+    min_steps: int  # the start-up-transient rule's steps per particle, as finally applied
+    censored: int  # particles in flight at the end
+    step_counts: np.ndarray  # int64 (particles,): steps each particle ran
+
+
+def _run_to_target(sim: EscapeSimulation, *, events: int, max_steps: int | None, min_steps: int, relax: bool,
+                   bar=None) -> _Run:
+    """Launch until ``events`` escapes are recorded and every particle has run ``min_steps``
+    steps (status ``"complete"``), or until ``max_steps`` particle-steps are spent
+    (``"budget"``). ``relax``: ``min_steps`` is the default rule, which may relax where ``T``
+    is short (below). ``bar``: a tqdm bar to update, or None."""
+    dt = sim.problem.dt
+    all_pids: list[np.ndarray] = []
+    all_steps: list[np.ndarray] = []
+    n_events = 0
+    while True:
+        counts = sim.step_counts()
+        particle_steps = int(counts.sum())
+        min_run = int(counts.min())
+        if relax and n_events >= events:
+            # The bias of T_hat is c / L with c = (mu^2 - sigma^2) / (2 mu) <= mu / 2 for any
+            # interval law, so where T is shorter than twice the lag, TRANSIENT_FACTOR * T/2
+            # per particle bounds it as well (and a run of tiny T does not record millions
+            # of escapes per particle to reach min_time).
+            t_hat = particle_steps * dt / n_events
+            relaxed = int(math.ceil(TRANSIENT_FACTOR * 0.5 * t_hat / dt))
+            min_steps = min(min_steps, max(relaxed, 1))
+        if n_events >= events and min_run >= min_steps:
+            status = "complete"
+            break
+        if max_steps is not None and particle_steps >= max_steps:
+            status = "budget"
+            break
+        n = sim.steps_per_launch
+        if n_events >= events:
+            n = min(n, min_steps - min_run)
+        if max_steps is not None:
+            n = min(n, -(-(max_steps - particle_steps) // sim.particles))
+        got = sim.step(max(int(n), 1))
+        pids, steps = sim.drain()
+        all_pids.append(pids)
+        all_steps.append(steps)
+        n_events += got
+        if bar is not None:
+            bar.update(min(got, max(0, events - bar.n)))
+            t_est = (particle_steps + sim.particles * n) * dt / max(n_events, 1)
+            bar.set_postfix_str(f"T~{t_est:.4g}" + ("" if n_events < events else " (min_time)"),
+                                refresh=False)
+    return _Run(
+        pids=np.concatenate(all_pids) if all_pids else np.zeros(0, np.int32),
+        steps=np.concatenate(all_steps) if all_steps else np.zeros(0, np.int64),
+        events=n_events, particle_steps=particle_steps, status=status, min_steps=min_steps,
+        censored=sim.in_flight(), step_counts=sim.step_counts(),
+    )
+
+
+#: ``info["kernel"]``: which escape kernel drew the noise.
+_KERNEL_NAMES = {LANES_OFF: "scalar", LANES_POLY: "lanes", LANES_LIBM: "lanes-libm"}
+
+
+def _result(sim: EscapeSimulation, run: _Run, *, min_time: float, wall: float) -> SimulationResult:
+    """The ``SimulationResult`` of a finished run: escape times per particle, the censoring-aware
+    estimate of ``T`` and the launch facts."""
+    import warp as wp
+
+    problem = sim.problem
+    order = np.argsort(run.pids, kind="stable")  # per particle, chronological (buffer order)
+    escape_times = run.steps[order].astype(np.float64) * problem.dt
+    total_time = run.particle_steps * problem.dt
+    mean_time, stderr = censored_exponential_mle(total_time, run.events)
+    naive = float(escape_times.mean()) if run.events else math.inf
     info = {
         "steps_per_launch": sim.steps_per_launch,
         "launches": sim.launches,
         "chunks": len(sim.chunks),
         "buffer_overflows": sim.overflows,
-        # which escape kernel drew the noise: "lanes" (CPU, polynomial Box-Muller), "lanes-libm"
-        # or "scalar" (CUDA, and the CPU cases the lanes kernel does not cover)
-        "kernel": {0: "scalar", 1: "lanes", 2: "lanes-libm"}.get(sim.lanes, f"lanes-{sim.lanes}"),
+        # "lanes" (CPU, polynomial Box-Muller), "lanes-libm" or "scalar" (CUDA, and the CPU
+        # cases the lanes kernel does not cover)
+        "kernel": _KERNEL_NAMES.get(sim.lanes, f"lanes-{sim.lanes}"),
         "min_time": min_time,
-        "min_time_effective": min_steps_needed * problem.dt,
+        "min_time_effective": run.min_steps * problem.dt,
         "transient_time": transient_time(problem),
-        "min_particle_time": float(counts_final.min() * problem.dt),
-        "max_particle_time": float(counts_final.max() * problem.dt),
+        "min_particle_time": float(run.step_counts.min() * problem.dt),
+        "max_particle_time": float(run.step_counts.max() * problem.dt),
         "warp_version": wp.config.version,
         "numpy_version": np.__version__,
-        "particle_steps_per_s": particle_steps / wall if wall > 0 else math.nan,
+        "particle_steps_per_s": run.particle_steps / wall if wall > 0 else math.nan,
     }
     return SimulationResult(
         problem=problem,
@@ -608,82 +679,13 @@ def simulate(
         mean_time=float(mean_time),
         stderr=float(stderr),
         naive_mean=naive,
-        events=int(n_events),
-        censored=int(censored),
-        particle_steps=int(particle_steps),
+        events=int(run.events),
+        censored=int(run.censored),
+        particle_steps=int(run.particle_steps),
         wall_s=float(wall),
-        device=dev,
-        seed=int(seed),
-        particles=int(particles),
-        status=status,
+        device=sim.device,
+        seed=int(sim.seed),
+        particles=int(sim.particles),
+        status=run.status,
         info=info,
     )
-
-
-# ----------------------------------------------------------------------------- moments
-
-
-def stationary_moments(*, omega2: float, alpha: float, D: float, lam: float, rate: float,  # noqa: N803
-                       sign: int = 1, dt: float, scheme: str = "count", precision: str = "float64",
-                       particles: int, t_burn: float, t_sample: float, stride: int = 10,
-                       seed: int = 0, device: str = "cpu", chunks: int | None = None) -> np.ndarray:
-    """Linear oscillator ``x'' + alpha x' + omega2 x = sqrt(alpha D) xi + s(zeta - I)``.
-
-    Every particle starts at ``(0, 0)``, runs ``t_burn`` (discarded), then ``t_sample``,
-    adding ``x, x^2, x^3, x^4, y, y^2, y^3, y^4, x y`` every ``stride`` steps. Uses the same
-    step functions as the escape kernel (harmonic test potential, kind 2).
-
-    Returns
-    -------
-    ndarray, shape (particles, 10)
-        Per-particle time averages of the nine power sums (columns 0-8) and, in column 9,
-        the number of samples per particle. Particles are independent, so the spread of the
-        rows gives honest error bars.
-    """
-    import warp as wp
-
-    from .kernels import escape_kernel as ek
-
-    dev = resolve_device(device)
-    T = _float_type(precision)
-    kern = ek.OVERLOADS[T]
-    q = _noise_params(alpha, D, lam, rate, sign, dt)
-    n_burn = int(round(t_burn / dt))
-    n_sample = int(round(t_sample / dt)) // stride * stride
-    nchunks = (_default_chunks(dev) if chunks is None else int(chunks)) if dev == "cpu" else 1
-    nchunks = max(1, min(nchunks, particles))
-    bounds = np.linspace(0, particles, nchunks + 1).astype(np.int64)
-    sch = 0 if scheme == "count" else 1
-
-    def run(c: int) -> np.ndarray:
-        n = int(bounds[c + 1] - bounds[c])
-        pid0 = int(bounds[c])
-        with wp.ScopedDevice(dev):
-            x = wp.empty(n, dtype=T)
-            y = wp.empty(n, dtype=T)
-            st = wp.zeros(n, dtype=wp.int64)
-            tau = wp.empty(n, dtype=wp.float64)
-            sums = wp.zeros((n, ek.N_SUMS), dtype=wp.float64)
-            wp.launch(kern["init"], dim=n, inputs=[x, y, st, tau, T(0.0), float(rate), pid0,
-                                                   wp.uint32(seed)])
-            wp.launch(kern["moments"], dim=n, inputs=[
-                x, y, st, tau, wp.int64(n_burn), wp.int64(n_sample), wp.int64(stride), pid0,
-                wp.uint32(seed), sch, 2, uses_ptrs(q["mu"]), T(omega2), T(0.0), T(alpha), T(dt), T(q["g"]),
-                T(q["kick"]), T(q["drift"]), *[T(c) for c in q["jumps"]], q["mu"], q["emu"],
-                *[wp.uint32(t) for t in q["thr"]], q["gsq"], q["sdrift"], q["rate"], sums])
-            return sums.numpy().copy()
-
-    with wp.ScopedDevice(dev):
-        # load the module once before threads use it
-        wp.load_module(ek, device=dev)
-    if nchunks > 1:
-        with ThreadPoolExecutor(max_workers=nchunks) as pool:
-            parts = list(pool.map(run, range(nchunks)))
-    else:
-        parts = [run(0)]
-    sums = np.concatenate(parts)
-    ns = n_sample // stride
-    out = np.empty((particles, ek.N_SUMS + 1))
-    out[:, : ek.N_SUMS] = sums / ns
-    out[:, ek.N_SUMS] = ns
-    return out

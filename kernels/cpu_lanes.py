@@ -9,27 +9,46 @@ integer thresholds.
 
 It computes what ``escape_kernel`` computes, with one difference: the logarithm, sine and
 cosine of the Box-Muller transform are polynomials instead of libm calls: the normals are
-within 2.5 float32 ulps of the exact transform of the same random words (libm's path: 6.3;
-tests/test_cpu_lanes.py). Everything else is the same arithmetic in the same order, with floating-point
-contraction off (no FMA), so it matches the scalar kernel bit for bit when given the same
-normals: the random words, uniforms, pulse counts and jumps, the Heun step, the exit test
-(one branch per pair, the pair's second step redone from the restart when the first exited),
-escape recording and parking on a full buffer.
+within 3 float32 ulps of the exact transform of the same random words, closer than libm's
+path (tests/test_cpu_lanes.py; the measured errors: docs/performance.md). Everything else is
+the same arithmetic in the same order, with floating-point contraction off (no FMA), so it
+matches the scalar kernel bit for bit when given the same normals: the random words,
+uniforms, pulse counts and jumps, the Heun step, the exit test (one branch per pair, the
+pair's second step redone from the restart when the first exited), escape recording and
+parking on a full buffer.
 
-Scope: the 'count' scheme, float32, the cubic (kind 0) and harmonic (kind 2) potentials and
-means per step below ``POISSON_PTRS_MIN``; the lanes kernel (``escape_kernel.make_escape_kernel``
-with ``LANES``) hands every other case, and the irregular particles (parked on a full buffer,
-odd step index, odd last step), to the scalar code of ``run_particle``.
+Scope: the 'count' scheme, float32, the cubic and harmonic potentials and means per step
+below ``POISSON_PTRS_MIN``; the lanes kernel (``escape_kernel.make_escape_kernel`` with
+``LANES``) hands every other case, and the irregular particles (parked on a full buffer, odd
+step index, odd last step), to the scalar code of ``run_particle``.
 """
 
 import warp as wp
 
+from .params import STEP_PARAMS, EventBuffer
+from .potentials import KIND_CUBIC
+
 #: Particles per thread of the lanes kernel (one AVX-512 register of float32).
 LANES = 16
 
-_SNIPPET = r"""
+#: Lanes-kernel modes (``escape_kernel.make_escape_kernel``'s ``LANES``): off (the scalar
+#: kernel), polynomial Box-Muller, libm's Box-Muller (bit for bit the scalar kernel), probe
+#: (tests: store the first pair's normals instead of advancing).
+LANES_OFF, LANES_POLY, LANES_LIBM, LANES_PROBE = 0, 1, 2, 3
+
+_SNIPPET = f"""
 #pragma clang fp contract(off)
-constexpr int L = 16;
+constexpr int L = {LANES};
+constexpr int kind_cubic = {int(KIND_CUBIC)};
+const int libm = mode == {LANES_LIBM}, probe = mode == {LANES_PROBE};
+""" + r"""
+// the step parameters as local constants (no aliasing with the arrays written below)
+const float p0 = prm.p0, p1 = prm.p1, alpha = prm.alpha, dt = prm.dt, g = prm.g, kick = prm.kick;
+const float drift = prm.drift, jump1 = prm.jump1, jump2 = prm.jump2, jump3 = prm.jump3;
+const float x_exit = prm.x_exit, x_min = prm.x_min;
+const double mu = prm.mu, emu = prm.emu;
+const uint32_t thr0 = prm.thr0, thr1 = prm.thr1, thr2 = prm.thr2, thr3 = prm.thr3;
+const int capacity = ev.capacity;
 const uint32_t M0 = 0xD2511F53u, M1 = 0xCD9E8D57u, W0 = 0x9E3779B9u, W1 = 0xBB67AE85u;
 float X[L], Y[L];
 int64_t K[L];
@@ -54,10 +73,10 @@ auto big_jump = [&](uint32_t uw) -> float {
 // escape at step k of lane l: record and restart (returns 0), or park on a full buffer (1)
 auto exited = [&](int l, float& xv, float& yv, int64_t k) -> int {
     const int i = base + l;
-    const int slot = __atomic_fetch_add(&ev_count[0], 1, __ATOMIC_RELAXED);
+    const int slot = __atomic_fetch_add(&ev.count[0], 1, __ATOMIC_RELAXED);
     if (slot < capacity) {
-        ev_pid[slot] = int32_t(pid0 + i);
-        ev_steps[slot] = k - start[i];
+        ev.pid[slot] = int32_t(pid0 + i);
+        ev.steps[slot] = k - start[i];
         start[i] = k;
         xv = x_min;
         yv = 0.0f;
@@ -66,7 +85,7 @@ auto exited = [&](int l, float& xv, float& yv, int64_t k) -> int {
     return 1;
 };
 // the Heun step (kernels/integrator.heun, same operations in the same order)
-#define ESCAPE_DU(xv) (kind == 0 ? p0 - p1 * (xv) * (xv) : p0 * (xv))
+#define ESCAPE_DU(xv) (kind == kind_cubic ? p0 - p1 * (xv) * (xv) : p0 * (xv))
 #define ESCAPE_HEUN(xv, yv, dn) do { \
     const float f0_ = -alpha * (yv) - ESCAPE_DU(xv); \
     const float xp_ = (xv) + (yv) * dt; \
@@ -199,16 +218,12 @@ return blocked;
 @wp.func_native(_SNIPPET)
 def advance_lanes(x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
                   step: wp.array(dtype=wp.int64), start: wp.array(dtype=wp.int64), base: int, mask: int,
-                  n_pairs: int, pid0: int,
-                  seed: wp.uint32, kind: int, p0: wp.float32, p1: wp.float32, alpha: wp.float32,
-                  dt: wp.float32, g: wp.float32, kick: wp.float32, drift: wp.float32, jump1: wp.float32,
-                  jump2: wp.float32, jump3: wp.float32, x_exit: wp.float32, x_min: wp.float32,
-                  mu: wp.float64, emu: wp.float64, thr0: wp.uint32, thr1: wp.uint32, thr2: wp.uint32,
-                  thr3: wp.uint32, ev_count: wp.array(dtype=wp.int32), ev_pid: wp.array(dtype=wp.int32),
-                  ev_steps: wp.array(dtype=wp.int64), capacity: int, libm: int, probe: int) -> int:
+                  n_pairs: int, pid0: int, seed: wp.uint32, kind: int, mode: int,
+                  prm: STEP_PARAMS[wp.float32], ev: EventBuffer) -> int:
     """Advance the particles ``base + l`` (lanes ``l`` set in ``mask``; even step index, not
     parked) by ``n_pairs`` pairs of steps; returns the mask of lanes parked on a full buffer.
-    ``libm = 1``: Box-Muller through Warp's ``log2``, ``cos``, ``sin`` (``rng.normal_pair``'s
-    values, for the bit-for-bit tests) instead of the polynomials. ``probe = 1`` (tests): store
-    the first pair's normals ``(z_2m, z_2m+1)`` in ``x, y`` instead of advancing."""
+    ``kind``: the potential (cubic or harmonic). ``mode``: ``LANES_POLY``, Box-Muller through
+    polynomials; ``LANES_LIBM``, through Warp's ``log2``, ``cos``, ``sin`` (``rng.normal_pair``'s
+    values, for the bit-for-bit tests); ``LANES_PROBE`` (tests), store the first pair's normals
+    ``(z_2m, z_2m+1)`` in ``x, y`` instead of advancing."""
     ...

@@ -14,16 +14,21 @@ index frozen) and records the escape at the start of the next launch, after the 
 drained the buffer: nothing is lost and no time is counted twice. Time is an integer step
 count throughout; the host multiplies by ``dt`` in float64.
 
+Besides the state arrays, every kernel takes the step parameters ``prm`` (a
+``params.STEP_PARAMS[T]`` struct) and, where it records escapes, the event buffer ``ev``
+(``params.EventBuffer``); both are built on the host by ``escape.simulate``.
+
 Kernels:
 
-- ``init_kernel``: particles at ``(x0, 0)``, step 0, first waiting time drawn.
+- ``init_kernel``: particles at ``(x_min, 0)``, step 0, first waiting time drawn.
 - ``escape_kernel(T, scheme, kind, ptrs)``: advance every particle by ``n_steps`` steps
   (fewer if blocked); built per (scheme, potential, Poisson regime) so that each variant
   compiles only its own code (``make_escape_kernel``).
 - ``moments_kernel``: run without exit (e.g. the harmonic test potential) and accumulate
   per-particle power sums of ``x`` and ``y`` every ``stride`` steps (stationary moments).
 
-Scalars are passed flat and typed (Warp generics: ``Any`` resolved by ``OVERLOADS``).
+Generic arguments (``Any``: the state arrays and ``prm``) are resolved per float type by the
+overloads in ``OVERLOADS`` and ``escape_kernel``.
 """
 
 import os
@@ -32,8 +37,10 @@ from typing import Any
 import warp as wp
 
 from . import cpu_lanes
+from .cpu_lanes import LANES_OFF
 from .integrator import exact_step, heun
-from .potentials import potential_dU
+from .params import SCHEME_COUNT, SCHEME_EXACT, STEP_PARAMS, EventBuffer
+from .potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD, potential_dU
 from .rng import (
     TAG_INIT,
     TAG_STEP,
@@ -46,20 +53,17 @@ from .rng import (
 )
 
 #: CUDA builds of this module use fast math (``__logf``, ``__sinf``, ``__cosf``, approximate
-#: ``sqrt`` and division): the Box-Muller transform is the costliest part of a step after the
-#: generator itself. The physics tests pass with it on the GPU; ``ESCAPE_FAST_MATH=0`` turns
-#: it off (for A/B benchmarks). Warp's CPU builds ignore the option.
+#: ``sqrt`` and division), which makes the Box-Muller transform cheap (docs/performance.md).
+#: The physics tests pass with it on the GPU; ``ESCAPE_FAST_MATH=0`` turns it off (for A/B
+#: benchmarks). Warp's CPU builds ignore the option.
 FAST_MATH = os.environ.get("ESCAPE_FAST_MATH", "1") != "0"
 wp.set_module_options({"fast_math": FAST_MATH})
 
-#: Register cap of the CUDA escape kernels (``__maxnreg__``; 0: the compiler's choice, 76-80
-#: for the float32 count kernel). Occupancy steps at 80 (3 blocks of 256 threads per SM), 64
-#: (4) and 40 (6) registers; 64 spills nothing in the step loop and measured fastest on an
-#: H100 (docs/performance.md). ``ESCAPE_MAX_REGISTERS`` overrides it (for A/B benchmarks).
+#: Register cap of the CUDA escape kernels (``__maxnreg__``; 0: the compiler's choice).
+#: Occupancy steps at 80 (3 blocks of 256 threads per SM), 64 (4) and 40 (6) registers; the
+#: default 64 spills nothing in the step loop (the register scan: docs/performance.md).
+#: ``ESCAPE_MAX_REGISTERS`` overrides it (for A/B benchmarks).
 MAX_REGISTERS = int(os.environ.get("ESCAPE_MAX_REGISTERS", "64"))
-
-SCHEME_COUNT = wp.constant(0)
-SCHEME_EXACT = wp.constant(1)
 
 #: Number of power sums accumulated by ``moments_kernel``:
 #: x, x^2, x^3, x^4, y, y^2, y^3, y^4, x*y.
@@ -75,8 +79,7 @@ def draw_pair(key: wp.vec3ui, m: wp.int64, like: Any):
 
 
 @wp.func
-def pulse_count(uw: wp.uint32, thr0: wp.uint32, thr1: wp.uint32, thr2: wp.uint32, thr3: wp.uint32,
-                mu: wp.float64, emu: wp.float64) -> wp.int32:
+def pulse_count(uw: wp.uint32, prm: Any) -> wp.int32:
     """Pulses in one step of the 'count' scheme, ``n ~ Poisson(mu)`` with ``mu < POISSON_PTRS_MIN``.
 
     Inversion of the uniform word ``uw`` with integer thresholds: ``thr_j = floor(F(j) 2^32 -
@@ -87,90 +90,92 @@ def pulse_count(uw: wp.uint32, thr0: wp.uint32, thr1: wp.uint32, thr2: wp.uint32
     inversion loop. No shot noise: all thresholds ``2^32 - 1`` (never exceeded).
     """
     n = wp.int32(0)
-    if uw > thr0:
+    if uw > prm.thr0:
         n = n + 1
-    if uw > thr1:
+    if uw > prm.thr1:
         n = n + 1
-    if uw > thr2:
+    if uw > prm.thr2:
         n = n + 1
-    if uw > thr3:
+    if uw > prm.thr3:
         u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
-        n = poisson_inversion(u, mu, emu)
+        n = poisson_inversion(u, prm.mu, prm.emu)
     return n
 
 
 @wp.func
-def pulse_jump(uw: wp.uint32, thr0: wp.uint32, thr1: wp.uint32, thr2: wp.uint32, thr3: wp.uint32,
-               mu: wp.float64, emu: wp.float64, kick: Any, drift: Any, jump1: Any, jump2: Any, jump3: Any):
+def pulse_jump(uw: wp.uint32, prm: Any):
     """Shot-noise part of a 'count' step's velocity increment, ``kick n - drift``, for the count
-    ``n = pulse_count(uw, ...)``.
+    ``n = pulse_count(uw, prm)``.
 
     ``jump_j = s lam j - s I dt`` (``j = 1, 2, 3``, rounded once from float64 on the host) are
     selected by the same threshold comparisons as ``pulse_count`` (three selects, no
     conversion or multiply); ``n >= 4`` computes ``kick n - drift``.
     """
-    c = -drift
-    if uw > thr0:
-        c = jump1
-    if uw > thr1:
-        c = jump2
-    if uw > thr2:
-        c = jump3
-    if uw > thr3:
+    kick = prm.kick
+    c = -prm.drift
+    if uw > prm.thr0:
+        c = prm.jump1
+    if uw > prm.thr1:
+        c = prm.jump2
+    if uw > prm.thr2:
+        c = prm.jump3
+    if uw > prm.thr3:
         u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
-        c = kick * type(kick)(poisson_inversion(u, mu, emu)) - drift
+        c = kick * type(kick)(poisson_inversion(u, prm.mu, prm.emu)) - prm.drift
     return c
 
 
 @wp.func
-def advance(scheme: int, kind: int, ptrs: int, p0: Any, p1: Any, alpha: Any, dt: Any, g: Any, kick: Any,
-            drift: Any, jump1: Any, jump2: Any, jump3: Any, mu: wp.float64, emu: wp.float64,
-            thr0: wp.uint32, thr1: wp.uint32, thr2: wp.uint32, thr3: wp.uint32, gsq: wp.float64,
-            sdrift: wp.float64, rate: wp.float64, x: Any, y: Any, tau: wp.float64, z: Any, uw: wp.uint32,
-            key: wp.vec3ui, k: wp.int64):
+def advance(scheme: int, kind: int, ptrs: int, prm: Any, x: Any, y: Any, tau: wp.float64, z: Any,
+            uw: wp.uint32, key: wp.vec3ui, k: wp.int64):
     """Step ``k`` of either scheme from ``(x, y, tau)``; returns the new ``(x, y, tau)``.
 
     The one definition of a step, for every kernel: the escape kernels pass ``scheme``,
     ``kind`` and ``ptrs`` as compile-time constants (the compiler drops the other branches),
-    the moments kernel as runtime values. ``ptrs = 1``: the count scheme's Poisson mean per
+    the moments kernel the run-time copies in ``prm``. ``z``: the step's standard normal,
+    ``uw``: its uniform word (count scheme). ``ptrs = 1``: the count scheme's Poisson mean per
     step is ``>= POISSON_PTRS_MIN`` and counts come from the rejection sampler.
     """
-    if scheme == 0:
-        c = -drift
+    if scheme == SCHEME_COUNT:
+        kick = prm.kick
+        c = -prm.drift
         if ptrs == 1:
-            c = kick * type(kick)(poisson_ptrs(mu, key, k)) - drift
+            c = kick * type(kick)(poisson_ptrs(prm.mu, key, k)) - prm.drift
         else:
-            c = pulse_jump(uw, thr0, thr1, thr2, thr3, mu, emu, kick, drift, jump1, jump2, jump3)
-        xn, yn = heun(kind, p0, p1, alpha, x, y, dt, g * z + c)
+            c = pulse_jump(uw, prm)
+        xn, yn = heun(kind, prm.p0, prm.p1, prm.alpha, x, y, prm.dt, prm.g * z + c)
         return xn, yn, tau
-    xe, ye, te = exact_step(kind, p0, p1, alpha, x, y, dt, z, g, gsq, kick, sdrift, tau, rate, key, k)
+    xe, ye, te = exact_step(kind, prm, x, y, z, tau, key, k)
     return xe, ye, te
 
 
 @wp.kernel(enable_backward=False)
 def init_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.array(dtype=wp.int64),
-                tau: wp.array(dtype=wp.float64), x0: Any, rate: wp.float64, pid0: int, seed: wp.uint32):
+                tau: wp.array(dtype=wp.float64), prm: Any, pid0: int, seed: wp.uint32):
+    """Particles ``pid0 + tid`` at ``(prm.x_min, 0)``, step 0, first waiting time to a pulse drawn
+    (``1e300``: no shot noise)."""
     tid = wp.tid()
     key = stream_key(pid0 + tid, seed)
+    x0 = prm.x_min
     x[tid] = x0
     y[tid] = type(x0)(0.0)
     step[tid] = wp.int64(0)
     t = wp.float64(1.0e300)
-    if rate > wp.float64(0.0):
+    if prm.rate > wp.float64(0.0):
         r = random_bits(key, wp.int64(0), TAG_INIT, wp.uint32(0))
-        t = exponential(r[0], rate)
+        t = exponential(r[0], prm.rate)
     tau[tid] = t
 
 
-def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES: int = 0):  # noqa: N803
+def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES: int = LANES_OFF):  # noqa: N803
     """The escape kernel specialised for one scheme, one potential and one Poisson regime.
 
-    ``SCHEME`` (0: count, 1: exact), ``KIND`` (the potential, ``potentials.potential_dU``) and
-    ``PTRS`` (1: the count scheme's mean per step is ``>= POISSON_PTRS_MIN``, every count
-    comes from the rejection sampler; 0: integer inversion thresholds) are fixed when the
-    kernel is built, so only the code of that case is compiled in: fewer instructions per
-    step and fewer registers per thread (higher occupancy). The ``scheme`` and ``kind``
-    arguments are kept for a uniform launch signature and must equal ``SCHEME`` and ``KIND``.
+    ``SCHEME`` (``SCHEME_*``), ``KIND`` (the potential, ``potentials.KIND_*``) and ``PTRS`` (1:
+    the count scheme's mean per step is ``>= POISSON_PTRS_MIN``, every count comes from the
+    rejection sampler; 0: integer inversion thresholds) are fixed when the kernel is built, so
+    only the code of that case is compiled in: fewer instructions per step and fewer registers
+    per thread (higher occupancy). The kernel ignores ``prm.scheme``, ``prm.kind`` and
+    ``prm.ptrs``; the host picks the kernel from them (``escape_kernel``).
 
     The step loop is unrolled by two: one Philox call gives the normals and uniform words of
     the pair of steps ``(2m, 2m + 1)``. A launch that starts at an odd step (a particle that
@@ -181,39 +186,41 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
     finish the launch (docs/performance.md, version 4). ``MAXREG`` caps the registers of the
     CUDA build (0: no cap).
 
-    ``LANES`` (CPU only; 'count', float32, cubic or harmonic, ``PTRS = 0``): 1 builds the lanes
-    kernel instead, one thread per ``cpu_lanes.LANES`` particles, whose regular particles go
-    through the vectorised ``cpu_lanes.advance_lanes`` and the others (parked, odd step
-    index, the odd last step) through the scalar ``run_particle``; 2 the same with libm's
-    Box-Muller (bit-for-bit equal to the scalar kernel, for the tests); 3 (tests) stores the
-    normals of each particle's next pair in ``x, y`` instead of advancing. Launch it with
-    ``dim = ceil(n / cpu_lanes.LANES)``.
+    ``LANES`` (CPU only; 'count', float32, cubic or harmonic, ``PTRS = 0``; the modes
+    ``cpu_lanes.LANES_*``): ``LANES_POLY``
+    builds the lanes kernel instead, one thread per ``cpu_lanes.LANES`` particles, whose
+    regular particles go through the vectorised ``cpu_lanes.advance_lanes`` and the others
+    (parked, odd step index, the odd last step) through the scalar ``run_particle``;
+    ``LANES_LIBM`` the same with libm's Box-Muller (bit-for-bit equal to the scalar kernel, for
+    the tests); ``LANES_PROBE`` (tests) stores the normals of each particle's next pair in
+    ``x, y`` instead of advancing. Launch it with ``dim = ceil(n / cpu_lanes.LANES)``.
     """
     SC, KD, PT = SCHEME, KIND, PTRS  # noqa: N806 - short names for wp.static below
 
     @wp.func
-    def exited(xi: Any, yi: Any, k: wp.int64, x_exit: Any, x_min: Any, pid: int,
-               start: wp.array(dtype=wp.int64), tid: int, ev_count: wp.array(dtype=wp.int32),
-               ev_pid: wp.array(dtype=wp.int32), ev_steps: wp.array(dtype=wp.int64), capacity: int):
+    def exited(xi: Any, yi: Any, k: wp.int64, prm: Any, pid: int, start: wp.array(dtype=wp.int64), tid: int,
+               ev: EventBuffer):
         """Record an escape at step ``k`` if ``xi >= x_exit`` and restart the particle; returns
         ``(x, y, blocked)``, ``blocked = 1`` (state kept) when the buffer is full."""
-        if xi >= x_exit:
-            slot = wp.atomic_add(ev_count, 0, 1)
-            if slot < capacity:
-                ev_pid[slot] = pid
-                ev_steps[slot] = k - start[tid]
+        if xi >= prm.x_exit:
+            slot = wp.atomic_add(ev.count, 0, 1)
+            if slot < ev.capacity:
+                ev.pid[slot] = pid
+                ev.steps[slot] = k - start[tid]
                 start[tid] = k
-                return x_min, type(xi)(0.0), wp.int32(0)
+                return prm.x_min, type(xi)(0.0), wp.int32(0)
             return xi, yi, wp.int32(1)
         return xi, yi, wp.int32(0)
 
     @wp.func
-    def single(xi: Any, yi: Any, tc: wp.float64, k: wp.int64, key: wp.vec3ui, p0: Any, p1: Any, alpha: Any,
-               dt: Any, g: Any, kick: Any, drift: Any, jump1: Any, jump2: Any, jump3: Any, mu: wp.float64,
-               emu: wp.float64, thr0: wp.uint32, thr1: wp.uint32, thr2: wp.uint32, thr3: wp.uint32,
-               gsq: wp.float64, sdrift: wp.float64, rate: wp.float64, x_exit: Any, x_min: Any, pid: int,
-               start: wp.array(dtype=wp.int64), tid: int, ev_count: wp.array(dtype=wp.int32),
-               ev_pid: wp.array(dtype=wp.int32), ev_steps: wp.array(dtype=wp.int64), capacity: int):
+    def advance_case(xi: Any, yi: Any, tc: wp.float64, z: Any, uw: wp.uint32, key: wp.vec3ui, k: wp.int64,
+                     prm: Any):
+        """``advance`` of this kernel's case (scheme, potential and Poisson regime fixed)."""
+        return advance(wp.static(SC), wp.static(KD), wp.static(PT), prm, xi, yi, tc, z, uw, key, k)
+
+    @wp.func
+    def single(xi: Any, yi: Any, tc: wp.float64, k: wp.int64, key: wp.vec3ui, prm: Any, pid: int,
+               start: wp.array(dtype=wp.int64), tid: int, ev: EventBuffer):
         """Step ``k`` alone (a launch's odd first or last step), with the random numbers of its
         lane of the pair ``k >> 1``; returns ``(x, y, tau, k + 1, blocked)``."""
         za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
@@ -222,50 +229,14 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
         if (k & wp.int64(1)) == wp.int64(1):
             z = zb
             uw = ub
-        xn, yn, tn = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g, kick, drift,
-                             jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift, rate, xi, yi,
-                             tc, z, uw, key, k)
-        xn, yn, blocked = exited(xn, yn, k + wp.int64(1), x_exit, x_min, pid, start, tid, ev_count, ev_pid,
-                                 ev_steps, capacity)
+        xn, yn, tn = advance_case(xi, yi, tc, z, uw, key, k, prm)
+        xn, yn, blocked = exited(xn, yn, k + wp.int64(1), prm, pid, start, tid, ev)
         return xn, yn, tn, k + wp.int64(1), blocked
 
     @wp.func
-    def run_particle(
-        tid: int,
-        x: wp.array(dtype=Any),
-        y: wp.array(dtype=Any),
-        step: wp.array(dtype=wp.int64),
-        start: wp.array(dtype=wp.int64),
-        tau: wp.array(dtype=wp.float64),
-        n_steps: wp.int64,
-        pid0: int,
-        seed: wp.uint32,
-        p0: Any,
-        p1: Any,
-        alpha: Any,
-        dt: Any,
-        g: Any,
-        kick: Any,
-        drift: Any,
-        jump1: Any,
-        jump2: Any,
-        jump3: Any,
-        x_exit: Any,
-        x_min: Any,
-        mu: wp.float64,
-        emu: wp.float64,
-        thr0: wp.uint32,
-        thr1: wp.uint32,
-        thr2: wp.uint32,
-        thr3: wp.uint32,
-        gsq: wp.float64,
-        sdrift: wp.float64,
-        rate: wp.float64,
-        ev_count: wp.array(dtype=wp.int32),
-        ev_pid: wp.array(dtype=wp.int32),
-        ev_steps: wp.array(dtype=wp.int64),
-        capacity: int,
-    ):
+    def run_particle(tid: int, x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.array(dtype=wp.int64),
+                     start: wp.array(dtype=wp.int64), tau: wp.array(dtype=wp.float64), n_steps: wp.int64,
+                     pid0: int, seed: wp.uint32, prm: Any, ev: EventBuffer):
         """Advance particle ``tid`` of the arrays by ``n_steps`` steps, recording its escapes (the
         body of ``escape_kernel``; ``lanes_kernel`` runs it for the particles it does not
         vectorise)."""
@@ -277,14 +248,10 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
         tc = tau[tid]
         k_end = k + n_steps
         # an escape that found the buffer full in the previous launch is recorded first
-        xi, yi, blocked = exited(xi, yi, k, x_exit, x_min, pid, start, tid, ev_count, ev_pid, ev_steps,
-                                 capacity)
+        xi, yi, blocked = exited(xi, yi, k, prm, pid, start, tid, ev)
         if blocked == 0 and (k & wp.int64(1)) == wp.int64(1) and k < k_end:
             # odd start (a particle parked at an odd step): the second step of its pair alone
-            xi, yi, tc, k, blocked = single(xi, yi, tc, k, key, p0, p1, alpha, dt, g, kick, drift, jump1,
-                                            jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift,
-                                            rate, x_exit, x_min, pid, start, tid, ev_count, ev_pid,
-                                            ev_steps, capacity)
+            xi, yi, tc, k, blocked = single(xi, yi, tc, k, key, prm, pid, start, tid, ev)
         if blocked == 0 and (k & wp.int64(1)) == wp.int64(0):
             # the hot loop: pairs of steps (2m, 2m + 1) on one Philox call and one exit branch
             # per pair; i counts the steps taken (int32: a launch has fewer than 2^31 steps)
@@ -294,20 +261,15 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
             while i < n_loop:
                 k0 = (m + wp.int64(i >> 1)) * wp.int64(2)
                 za, zb, ua, ub = draw_pair(key, k0 >> wp.int64(1), xi)
-                xa, ya, ta = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
-                                     kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3,
-                                     gsq, sdrift, rate, xi, yi, tc, za, ua, key, k0)
-                xb, yb, tb = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt, g,
-                                     kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2, thr3,
-                                     gsq, sdrift, rate, xa, ya, ta, zb, ub, key, k0 + wp.int64(1))
-                if xa >= x_exit or xb >= x_exit:
+                xa, ya, ta = advance_case(xi, yi, tc, za, ua, key, k0, prm)
+                xb, yb, tb = advance_case(xa, ya, ta, zb, ub, key, k0 + wp.int64(1), prm)
+                if xa >= prm.x_exit or xb >= prm.x_exit:
                     # rare: replay the pair's exit tests in order; when the first step exited,
                     # the second is redone from the restart (same random numbers, so the result
                     # is the one of testing after every step). The branch ends in continue or
                     # break, so the hot path below needs no merge of its values.
-                    first = xa >= x_exit
-                    xr, yr, blocked = exited(xa, ya, k0 + wp.int64(1), x_exit, x_min, pid, start, tid,
-                                             ev_count, ev_pid, ev_steps, capacity)
+                    first = xa >= prm.x_exit
+                    xr, yr, blocked = exited(xa, ya, k0 + wp.int64(1), prm, pid, start, tid, ev)
                     if blocked == 1:
                         xi = xr
                         yi = yr
@@ -318,12 +280,8 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
                     ys = yb
                     ts = tb
                     if first:
-                        xs, ys, ts = advance(wp.static(SC), wp.static(KD), wp.static(PT), p0, p1, alpha, dt,
-                                             g, kick, drift, jump1, jump2, jump3, mu, emu, thr0, thr1, thr2,
-                                             thr3, gsq, sdrift, rate, xr, yr, ta, zb, ub, key,
-                                             k0 + wp.int64(1))
-                    xs, ys, blocked = exited(xs, ys, k0 + wp.int64(2), x_exit, x_min, pid, start, tid,
-                                             ev_count, ev_pid, ev_steps, capacity)
+                        xs, ys, ts = advance_case(xr, yr, ta, zb, ub, key, k0 + wp.int64(1), prm)
+                    xs, ys, blocked = exited(xs, ys, k0 + wp.int64(2), prm, pid, start, tid, ev)
                     xi = xs
                     yi = ys
                     tc = ts
@@ -338,10 +296,7 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
             k = m + m + wp.int64(i)
         if blocked == 0 and k < k_end:
             # odd n_steps: the last step alone (k even: the first of its pair)
-            xi, yi, tc, k, blocked = single(xi, yi, tc, k, key, p0, p1, alpha, dt, g, kick, drift, jump1,
-                                            jump2, jump3, mu, emu, thr0, thr1, thr2, thr3, gsq, sdrift,
-                                            rate, x_exit, x_min, pid, start, tid, ev_count, ev_pid,
-                                            ev_steps, capacity)
+            xi, yi, tc, k, blocked = single(xi, yi, tc, k, key, prm, pid, start, tid, ev)
         x[tid] = xi
         y[tid] = yi
         step[tid] = k
@@ -349,97 +304,24 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
 
     @wp.kernel(enable_backward=False, module="unique", module_options={"fast_math": FAST_MATH},
                cuda_max_registers=MAXREG or None)
-    def escape_kernel(
-        x: wp.array(dtype=Any),
-        y: wp.array(dtype=Any),
-        step: wp.array(dtype=wp.int64),
-        start: wp.array(dtype=wp.int64),
-        tau: wp.array(dtype=wp.float64),
-        n_steps: wp.int64,
-        pid0: int,
-        seed: wp.uint32,
-        scheme: int,
-        kind: int,
-        p0: Any,
-        p1: Any,
-        alpha: Any,
-        dt: Any,
-        g: Any,
-        kick: Any,
-        drift: Any,
-        jump1: Any,
-        jump2: Any,
-        jump3: Any,
-        x_exit: Any,
-        x_min: Any,
-        mu: wp.float64,
-        emu: wp.float64,
-        thr0: wp.uint32,
-        thr1: wp.uint32,
-        thr2: wp.uint32,
-        thr3: wp.uint32,
-        gsq: wp.float64,
-        sdrift: wp.float64,
-        rate: wp.float64,
-        ev_count: wp.array(dtype=wp.int32),
-        ev_pid: wp.array(dtype=wp.int32),
-        ev_steps: wp.array(dtype=wp.int64),
-        capacity: int,
-    ):
-        """Advance each particle ``n_steps`` steps, recording escapes and restarting escaped ones.
-
-        Events: ``ev_pid[i]`` (global particle id ``pid0 + tid``) and ``ev_steps[i]`` (steps from
-        the restart to the crossing) for ``i < min(ev_count[0], capacity)``.
-        """
-        tid = wp.tid()
-        run_particle(tid, x, y, step, start, tau, n_steps, pid0, seed, p0, p1, alpha, dt, g, kick,
-                     drift, jump1, jump2, jump3, x_exit, x_min, mu, emu, thr0, thr1, thr2, thr3,
-                     gsq, sdrift, rate, ev_count, ev_pid, ev_steps, capacity)
+    def escape_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.array(dtype=wp.int64),
+                      start: wp.array(dtype=wp.int64), tau: wp.array(dtype=wp.float64), n_steps: wp.int64,
+                      pid0: int, seed: wp.uint32, prm: Any, ev: EventBuffer):
+        """Advance each particle ``n_steps`` steps, recording escapes in ``ev`` (global particle
+        id ``pid0 + tid``) and restarting escaped particles."""
+        run_particle(wp.tid(), x, y, step, start, tau, n_steps, pid0, seed, prm, ev)
 
     if not LANES:
         return escape_kernel
-    if SC != 0 or PT != 0 or KD not in (0, 2):
+    if SC != SCHEME_COUNT or PT != 0 or KD not in (KIND_CUBIC, KIND_HARMONIC):
         raise ValueError("the lanes kernel covers the count scheme, cubic or harmonic, PTRS = 0")
-    NL, LIBM, PROBE = cpu_lanes.LANES, int(LANES == 2), int(LANES == 3)  # noqa: N806
+    NL = cpu_lanes.LANES  # noqa: N806
 
     @wp.kernel(enable_backward=False, module="unique")
-    def lanes_kernel(
-        x: wp.array(dtype=wp.float32),
-        y: wp.array(dtype=wp.float32),
-        step: wp.array(dtype=wp.int64),
-        start: wp.array(dtype=wp.int64),
-        tau: wp.array(dtype=wp.float64),
-        n_steps: wp.int64,
-        pid0: int,
-        seed: wp.uint32,
-        scheme: int,
-        kind: int,
-        p0: wp.float32,
-        p1: wp.float32,
-        alpha: wp.float32,
-        dt: wp.float32,
-        g: wp.float32,
-        kick: wp.float32,
-        drift: wp.float32,
-        jump1: wp.float32,
-        jump2: wp.float32,
-        jump3: wp.float32,
-        x_exit: wp.float32,
-        x_min: wp.float32,
-        mu: wp.float64,
-        emu: wp.float64,
-        thr0: wp.uint32,
-        thr1: wp.uint32,
-        thr2: wp.uint32,
-        thr3: wp.uint32,
-        gsq: wp.float64,
-        sdrift: wp.float64,
-        rate: wp.float64,
-        ev_count: wp.array(dtype=wp.int32),
-        ev_pid: wp.array(dtype=wp.int32),
-        ev_steps: wp.array(dtype=wp.int64),
-        capacity: int,
-    ):
+    def lanes_kernel(x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
+                     step: wp.array(dtype=wp.int64), start: wp.array(dtype=wp.int64),
+                     tau: wp.array(dtype=wp.float64), n_steps: wp.int64, pid0: int, seed: wp.uint32,
+                     prm: STEP_PARAMS[wp.float32], ev: EventBuffer):
         """``escape_kernel`` for the particles ``NL tid .. NL tid + NL - 1`` (CPU)."""
         base = wp.tid() * wp.static(NL)
         n = x.shape[0]
@@ -447,69 +329,32 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
         for lane in range(wp.static(NL)):
             i = base + lane
             if i < n:
-                if n_steps >= wp.int64(2) and (step[i] & wp.int64(1)) == wp.int64(0) and x[i] < x_exit:
+                if n_steps >= wp.int64(2) and (step[i] & wp.int64(1)) == wp.int64(0) and x[i] < prm.x_exit:
                     mask = mask | (1 << lane)
                 else:
-                    run_particle(i, x, y, step, start, tau, n_steps, pid0, seed, p0, p1, alpha, dt, g, kick,
-                                 drift, jump1, jump2, jump3, x_exit, x_min, mu, emu, thr0, thr1, thr2, thr3,
-                                 gsq, sdrift, rate, ev_count, ev_pid, ev_steps, capacity)
+                    run_particle(i, x, y, step, start, tau, n_steps, pid0, seed, prm, ev)
         if mask != 0:
             parked = cpu_lanes.advance_lanes(x, y, step, start, base, mask, int(n_steps >> wp.int64(1)), pid0,
-                                             seed, wp.static(KD), p0, p1, alpha, dt, g, kick, drift, jump1,
-                                             jump2, jump3, x_exit, x_min, mu, emu, thr0, thr1, thr2, thr3,
-                                             ev_count, ev_pid, ev_steps, capacity, wp.static(LIBM),
-                                             wp.static(PROBE))
+                                             seed, wp.static(KD), wp.static(LANES), prm, ev)
             if (n_steps & wp.int64(1)) == wp.int64(1):
                 # the odd last step of the vectorised particles, one by one
                 for lane in range(wp.static(NL)):
                     if ((mask >> lane) & 1) == 1 and ((parked >> lane) & 1) == 0:
-                        run_particle(base + lane, x, y, step, start, tau, wp.int64(1), pid0, seed, p0, p1,
-                                     alpha, dt, g, kick, drift, jump1, jump2, jump3, x_exit, x_min, mu, emu,
-                                     thr0, thr1, thr2, thr3, gsq, sdrift, rate, ev_count, ev_pid, ev_steps,
-                                     capacity)
+                        run_particle(base + lane, x, y, step, start, tau, wp.int64(1), pid0, seed, prm, ev)
 
     return lanes_kernel
 
 
 @wp.kernel(enable_backward=False)
-def moments_kernel(
-    x: wp.array(dtype=Any),
-    y: wp.array(dtype=Any),
-    step: wp.array(dtype=wp.int64),
-    tau: wp.array(dtype=wp.float64),
-    n_burn: wp.int64,
-    n_sample: wp.int64,
-    stride: wp.int64,
-    pid0: int,
-    seed: wp.uint32,
-    scheme: int,
-    kind: int,
-    ptrs: int,
-    p0: Any,
-    p1: Any,
-    alpha: Any,
-    dt: Any,
-    g: Any,
-    kick: Any,
-    drift: Any,
-    jump1: Any,
-    jump2: Any,
-    jump3: Any,
-    mu: wp.float64,
-    emu: wp.float64,
-    thr0: wp.uint32,
-    thr1: wp.uint32,
-    thr2: wp.uint32,
-    thr3: wp.uint32,
-    gsq: wp.float64,
-    sdrift: wp.float64,
-    rate: wp.float64,
-    sums: wp.array2d(dtype=wp.float64),
-):
+def moments_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.array(dtype=wp.int64),
+                   tau: wp.array(dtype=wp.float64), n_burn: wp.int64, n_sample: wp.int64, stride: wp.int64,
+                   pid0: int, seed: wp.uint32, prm: Any, sums: wp.array2d(dtype=wp.float64)):
     """Run ``n_burn`` steps, then ``n_sample`` more, adding power sums every ``stride`` steps.
 
     ``sums[tid, :]`` gets ``x, x^2, x^3, x^4, y, y^2, y^3, y^4, x y`` (float64) at the grid
-    times ``n_burn + stride, n_burn + 2 stride, ...`` (no exit, no renewal).
+    times ``n_burn + stride, n_burn + 2 stride, ...`` (no exit, no renewal). The scheme,
+    potential and Poisson regime are the run-time values ``prm.scheme``, ``prm.kind``,
+    ``prm.ptrs``.
     """
     tid = wp.tid()
     key = stream_key(pid0 + tid, seed)
@@ -544,8 +389,7 @@ def moments_kernel(
         if odd:
             z = zb
             uw = ub
-        xi, yi, tc = advance(scheme, kind, ptrs, p0, p1, alpha, dt, g, kick, drift, jump1, jump2, jump3, mu,
-                             emu, thr0, thr1, thr2, thr3, gsq, sdrift, rate, xi, yi, tc, z, uw, key, k)
+        xi, yi, tc = advance(prm.scheme, prm.kind, prm.ptrs, prm, xi, yi, tc, z, uw, key, k)
         k = k + wp.int64(1)
         if k > k_begin and (k - k_begin) % stride == wp.int64(0):
             xd = wp.float64(xi)
@@ -585,11 +429,10 @@ def _overloads():
     table = {}
     for T in (wp.float32, wp.float64):
         arr = wp.array(dtype=T)
+        prm = STEP_PARAMS[T]
         table[T] = {
-            "init": wp.overload(init_kernel, {"x": arr, "y": arr, "x0": T}),
-            "moments": wp.overload(moments_kernel, {
-                "x": arr, "y": arr, "p0": T, "p1": T, "alpha": T, "dt": T, "g": T, "kick": T,
-                "drift": T, "jump1": T, "jump2": T, "jump3": T}),
+            "init": wp.overload(init_kernel, {"x": arr, "y": arr, "prm": prm}),
+            "moments": wp.overload(moments_kernel, {"x": arr, "y": arr, "prm": prm}),
             "dU": wp.overload(dU_kernel, {"p0": T, "p1": T, "xs": arr, "out": arr}),
         }
     return table
@@ -598,15 +441,17 @@ def _overloads():
 _ESCAPE_KERNELS: dict = {}
 
 
-def escape_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = 0):
-    """The escape kernel overload for float type ``T``, ``scheme`` (0 count, 1 exact), potential
-    ``kind`` and Poisson regime ``ptrs`` (1 when the count scheme's mean per step is at least
-    ``POISSON_PTRS_MIN``; ignored for 'exact'), built on first use with the register cap
-    ``MAX_REGISTERS``, then cached."""
-    ptrs = int(ptrs) if scheme == 0 else 0
+def escape_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = LANES_OFF):
+    """The escape kernel overload for float type ``T``, ``scheme`` (``SCHEME_*``), potential
+    ``kind`` (``KIND_*``) and Poisson regime ``ptrs`` (1 when the count scheme's mean per step is
+    at least ``POISSON_PTRS_MIN``; ignored for 'exact'), built on first use with the register cap
+    ``MAX_REGISTERS``, then cached. ``lanes`` (a ``cpu_lanes.LANES_*`` mode other than ``LANES_OFF``): the
+    CPU lanes kernel, float32 only."""
+    ptrs = int(ptrs) if scheme == SCHEME_COUNT else 0
     key = (int(scheme), int(kind), ptrs, MAX_REGISTERS, int(lanes))
     if key not in _ESCAPE_KERNELS:
-        if key[0] not in (0, 1) or key[1] not in (0, 1, 2):
+        if key[0] not in (SCHEME_COUNT, SCHEME_EXACT) or key[1] not in (KIND_CUBIC, KIND_WASHBOARD,
+                                                                          KIND_HARMONIC):
             raise ValueError(f"no escape kernel for scheme {scheme!r}, potential kind {kind!r}")
         kern = make_escape_kernel(*key)
         if lanes:
@@ -614,13 +459,10 @@ def escape_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = 0):
             return kern
         # both float types at once: the module's hash (its kernel-cache entry) depends on the
         # overloads registered when it is loaded, so it must not depend on the order of use
-        by_type = {}
-        for F in (wp.float32, wp.float64):  # noqa: N806
-            arr = wp.array(dtype=F)
-            by_type[F] = wp.overload(kern, {"x": arr, "y": arr, "p0": F, "p1": F, "alpha": F, "dt": F, "g": F,
-                                            "kick": F, "drift": F, "jump1": F, "jump2": F, "jump3": F,
-                                            "x_exit": F, "x_min": F})
-        _ESCAPE_KERNELS[key] = by_type
+        _ESCAPE_KERNELS[key] = {
+            F: wp.overload(kern, {"x": wp.array(dtype=F), "y": wp.array(dtype=F), "prm": STEP_PARAMS[F]})
+            for F in (wp.float32, wp.float64)
+        }
     return _ESCAPE_KERNELS[key][T]
 
 

@@ -48,20 +48,24 @@ def heun(kind: int, p0: Any, p1: Any, alpha: Any, x: Any, y: Any, h: Any, dn: An
 
 
 @wp.func
-def exact_step(kind: int, p0: Any, p1: Any, alpha: Any, x: Any, y: Any, dt: Any,
-               z: Any, g: Any, gsq: wp.float64, kick: Any, sdrift: wp.float64,
-               tau: wp.float64, rate: wp.float64, key: wp.vec3ui, k: wp.int64):
+def exact_step(kind: int, prm: Any, x: Any, y: Any, z: Any, tau: wp.float64, key: wp.vec3ui, k: wp.int64):
     """One step ``dt`` of the 'exact' scheme; returns ``(x, y, tau)``.
 
-    ``z``: the step's standard normal; ``g = sqrt(alpha D dt)``; ``gsq = alpha D``;
-    ``kick = s lam``; ``sdrift = s I`` (float64); ``tau``: time to the next pulse;
-    ``rate = Lambda``. The j-th pulse inside step ``k`` draws its new waiting time and the
-    normal of the following sub-step from counter ``(k, TAG_PULSE, j)``.
+    ``prm``: the step parameters (``params.STEP_PARAMS``): ``p0, p1, alpha, dt``, ``g = sqrt(alpha
+    D dt)``, ``alpha_D = alpha D``, ``kick = s lam``, ``sdrift = s I`` (float64) and ``rate =
+    Lambda``. ``z``: the step's standard normal; ``tau``: time to the next pulse. The j-th pulse
+    inside step ``k`` draws its new waiting time and the normal of the following sub-step from
+    counter ``(k, TAG_PULSE, j)``.
     """
+    p0 = prm.p0
+    p1 = prm.p1
+    alpha = prm.alpha
+    dt = prm.dt
+    sdrift = prm.sdrift
     dt64 = wp.float64(dt)
     if tau >= dt64:
         # no pulse in this step (the common case): one plain Heun step
-        xn, yn = heun(kind, p0, p1, alpha, x, y, dt, g * z - type(x)(sdrift * dt64))
+        xn, yn = heun(kind, p0, p1, alpha, x, y, dt, prm.g * z - type(x)(sdrift * dt64))
         return xn, yn, tau - dt64
     rem = dt64
     zc = z
@@ -71,16 +75,16 @@ def exact_step(kind: int, p0: Any, p1: Any, alpha: Any, x: Any, y: Any, dt: Any,
     j = wp.uint32(0)
     while tc < rem:
         h = type(x)(tc)
-        dn = type(x)(wp.sqrt(gsq * tc)) * zc - type(x)(sdrift * tc)
+        dn = type(x)(wp.sqrt(prm.alpha_D * tc)) * zc - type(x)(sdrift * tc)
         xc, yc = heun(kind, p0, p1, alpha, xc, yc, h, dn)
-        yc = yc + kick
+        yc = yc + prm.kick
         rem = rem - tc
         r = random_bits(key, k, TAG_PULSE, j)
-        tc = exponential(r[0], rate)
+        tc = exponential(r[0], prm.rate)
         z1, z2 = normal_pair(r[1], r[2], x)
         zc = z1
         j = j + wp.uint32(1)
     h = type(x)(rem)
-    dn = type(x)(wp.sqrt(gsq * rem)) * zc - type(x)(sdrift * rem)
+    dn = type(x)(wp.sqrt(prm.alpha_D * rem)) * zc - type(x)(sdrift * rem)
     xc, yc = heun(kind, p0, p1, alpha, xc, yc, h, dn)
     return xc, yc, tc - rem

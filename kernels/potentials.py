@@ -2,9 +2,9 @@
 
 ``kind`` and ``(p0, p1)`` come from ``Potential.kind`` and ``Potential.params``:
 
-- kind 0, cubic      ``U = p0 x - p1 x^3/3``      ``U' = p0 - p1 x^2``
-- kind 1, washboard  ``U = sin x - p0 x``         ``U' = cos x - p0``
-- kind 2, harmonic   ``U = p0 x^2 / 2``           ``U' = p0 x``  (test-only: linear oscillator,
+- ``KIND_CUBIC`` (0)      ``U = p0 x - p1 x^3/3``      ``U' = p0 - p1 x^2``
+- ``KIND_WASHBOARD`` (1)  ``U = sin x - p0 x``         ``U' = cos x - p0``
+- ``KIND_HARMONIC`` (2)   ``U = p0 x^2 / 2``           ``U' = p0 x``  (test-only: linear oscillator,
   no barrier; used by the Campbell-theorem tests of the integrator)
 
 The functions are generic in the scalar type (float32 or float64).
@@ -22,8 +22,8 @@ KIND_HARMONIC = wp.constant(2)
 @wp.func
 def potential_dU(kind: int, p0: Any, p1: Any, x: Any):
     """U'(x) for potential ``kind`` with parameters ``(p0, p1)``."""
-    if kind == 0:
+    if kind == KIND_CUBIC:
         return p0 - p1 * x * x
-    if kind == 1:
+    if kind == KIND_WASHBOARD:
         return wp.cos(x) - p0
     return p0 * x

@@ -14,8 +14,10 @@ cuRAND's Philox does with its subsequences), so
   ``escape.simulate.simulate``);
 - the period per stream is 2^128 draws (no cycle in reach of any simulation).
 
-Warp's built-in ``rand_init``/``randf`` are not used for the noise: they iterate a 32-bit
-hash, and with ~10^6 particles the streams fall on shared cycles (DESIGN section 2).
+Warp's built-in ``rand_init``/``randf`` are not used for the noise: they iterate a hash of a
+32-bit state, so all streams together visit at most 2^32 states, while ~10^6 particles
+drawing ~10^9 numbers each (a sweep) need ~10^15: the streams must fall on shared cycles,
+one particle replaying another's noise.
 
 Key ``(seed, 0)``; counter ``(c0, c1, p, tag << 24 | j)`` with ``c0, c1`` the low/high 32
 bits of an int64 index ``k`` and ``p`` the particle id::

@@ -32,7 +32,7 @@ from escape.kernels import escape_kernel as ek
 
 from escape import Cubic, Washboard
 from escape.campbell import closed_forms, cumulants_with_errors
-from escape.simulate import stationary_moments
+from escape.moments import stationary_moments
 
 Z = 4.5
 
@@ -188,41 +188,36 @@ def test_escape_kernel_steps_like_moments_kernel(device, scheme, precision):
     no exit in reach (harmonic potential), 1001 + 999 + 1 escape-kernel steps end bit for bit
     where 2001 moments-kernel steps do. The Campbell tests above check the moments kernel's
     statistics, so this carries them over to the kernel the simulations use."""
-    from escape.simulate import _noise_params, uses_ptrs
+    from escape.kernels.potentials import KIND_HARMONIC
+
+    from escape.simulate import event_buffer, make_step_params
 
     T = {"float32": wp.float32, "float64": wp.float64}[precision]
-    sch = 0 if scheme == "count" else 1
     n, seed, dt = 512, 77, 0.05
-    q = _noise_params(OSC["alpha"], OSC["D"], OSC["lam"], OSC["rate"], -1, dt)
-    assert uses_ptrs(q["mu"]) == 0 and q["mu"] > 0.1  # pulses in most pairs of steps
-    thr = [wp.uint32(t) for t in q["thr"]]
-    jumps = [T(c) for c in q["jumps"]]
+    # start at x = 0.3 (the restart point x_min); x_exit out of reach
+    prm = make_step_params(precision, scheme=scheme, kind=KIND_HARMONIC, p0=OSC["w2"], p1=0.0,
+                           alpha=OSC["alpha"], D=OSC["D"], lam=OSC["lam"], rate=OSC["rate"], sign=-1, dt=dt,
+                           x_exit=1e30, x_min=0.3)
+    assert prm.ptrs == 0 and prm.mu > 0.1  # pulses in most pairs of steps
 
     def fresh():
         arrs = [wp.empty(n, dtype=T, device=device), wp.empty(n, dtype=T, device=device),
                 wp.zeros(n, dtype=wp.int64, device=device), wp.empty(n, dtype=wp.float64, device=device)]
-        wp.launch(ek.OVERLOADS[T]["init"], n, device=device,
-                  inputs=[*arrs, T(0.3), float(OSC["rate"]), 0, wp.uint32(seed)])
+        wp.launch(ek.OVERLOADS[T]["init"], n, device=device, inputs=[*arrs, prm, 0, wp.uint32(seed)])
         return arrs
 
     x, y, st, tau = fresh()
     s0 = wp.zeros(n, dtype=wp.int64, device=device)
-    count = wp.zeros(1, dtype=wp.int32, device=device)
-    ev_pid = wp.zeros(16, dtype=wp.int32, device=device)
-    ev_steps = wp.zeros(16, dtype=wp.int64, device=device)
-    kern = ek.escape_kernel(T, sch, 2, 0)
+    ev = event_buffer(16, device)
+    kern = ek.escape_kernel(T, prm.scheme, KIND_HARMONIC, 0)
     for n_steps in (1001, 999, 1):
-        wp.launch(kern, n, device=device, inputs=[
-            x, y, st, s0, tau, wp.int64(n_steps), 0, wp.uint32(seed), sch, 2, T(OSC["w2"]), T(0.0),
-            T(OSC["alpha"]), T(dt), T(q["g"]), T(q["kick"]), T(q["drift"]), *jumps, T(1e30), T(0.0),
-            q["mu"], q["emu"], *thr, q["gsq"], q["sdrift"], q["rate"], count, ev_pid, ev_steps, 16])
+        wp.launch(kern, n, device=device,
+                  inputs=[x, y, st, s0, tau, wp.int64(n_steps), 0, wp.uint32(seed), prm, ev])
     mx, my, mst, mtau = fresh()
     sums = wp.zeros((n, ek.N_SUMS), dtype=wp.float64, device=device)
     wp.launch(ek.OVERLOADS[T]["moments"], n, device=device, inputs=[
-        mx, my, mst, mtau, wp.int64(2001), wp.int64(0), wp.int64(1), 0, wp.uint32(seed), sch, 2, 0,
-        T(OSC["w2"]), T(0.0), T(OSC["alpha"]), T(dt), T(q["g"]), T(q["kick"]), T(q["drift"]), *jumps,
-        q["mu"], q["emu"], *thr, q["gsq"], q["sdrift"], q["rate"], sums])
-    assert int(count.numpy()[0]) == 0
+        mx, my, mst, mtau, wp.int64(2001), wp.int64(0), wp.int64(1), 0, wp.uint32(seed), prm, sums])
+    assert int(ev.count.numpy()[0]) == 0
     np.testing.assert_array_equal(st.numpy(), np.full(n, 2001))
     np.testing.assert_array_equal(mst.numpy(), np.full(n, 2001))
     np.testing.assert_array_equal(x.numpy(), mx.numpy())

@@ -97,6 +97,8 @@ def run_case(case) -> tuple[int, int, str]:
             h.update(steps.astype(np.int64).tobytes())
             n += len(steps)
             total += int(steps.sum())
+        if capacity is not None:
+            assert sim.overflows >= 1  # the full-buffer path (parking) ran
         st = sim.state()
         for key in ("x", "y", "step", "start", "tau"):
             h.update(np.ascontiguousarray(st[key]).tobytes())

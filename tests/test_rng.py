@@ -17,9 +17,11 @@ import pytest
 import warp as wp
 from escape.kernels import escape_kernel as ek
 from escape.kernels import rng
+from escape.kernels.params import STEP_PARAMS
+from escape.kernels.potentials import KIND_CUBIC
 from scipy import stats
 
-from escape.simulate import poisson_thresholds
+from escape.simulate import make_step_params, poisson_thresholds
 
 wp.config.quiet = True
 Z = 5.0
@@ -306,18 +308,16 @@ def test_seeds_give_different_streams(device):
 
 
 @wp.kernel(enable_backward=False)
-def _pulse_count_kernel(words: wp.array(dtype=wp.uint32), thr0: wp.uint32, thr1: wp.uint32, thr2: wp.uint32,
-                        thr3: wp.uint32, mu: wp.float64, emu: wp.float64, kick: wp.float64,
-                        drift: wp.float64, j1: wp.float64, j2: wp.float64, j3: wp.float64,
+def _pulse_count_kernel(words: wp.array(dtype=wp.uint32), prm: STEP_PARAMS[wp.float64],
                         fast: wp.array(dtype=wp.int32), ref: wp.array(dtype=wp.int32),
                         jump: wp.array(dtype=wp.float64)):
     i = wp.tid()
     uw = words[i]
     key = rng.stream_key(1, wp.uint32(2))
-    fast[i] = ek.pulse_count(uw, thr0, thr1, thr2, thr3, mu, emu)
-    jump[i] = ek.pulse_jump(uw, thr0, thr1, thr2, thr3, mu, emu, kick, drift, j1, j2, j3)
+    fast[i] = ek.pulse_count(uw, prm)
+    jump[i] = ek.pulse_jump(uw, prm)
     u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
-    ref[i] = rng.poisson(u, mu, emu, key, wp.int64(i))
+    ref[i] = rng.poisson(u, prm.mu, prm.emu, key, wp.int64(i))
 
 
 @pytest.mark.parametrize("mu", [1e-6, 0.0883, 0.5, 3.0, 9.5, 9.999])
@@ -326,7 +326,11 @@ def test_integer_pulse_count_equals_float64_inversion(device, mu):
     float64 inversion of the same word, at the boundary words of every threshold and on random
     words: the fast path is an exact rewrite, not an approximation. (At means of
     ``POISSON_PTRS_MIN`` and above the kernels call the rejection sampler directly.)"""
+    # the step parameters of a pure shot-noise step with this mean: s = -1, lam = 0.37, dt = 1
+    prm = make_step_params("float64", scheme="count", kind=KIND_CUBIC, p0=0.0, p1=0.0, alpha=1.0, D=0.0,
+                           lam=0.37, rate=mu, sign=-1, dt=1.0, x_exit=1.0, x_min=0.0)
     thr = poisson_thresholds(mu)
+    assert (prm.thr0, prm.thr1, prm.thr2, prm.thr3) == thr and prm.emu == math.exp(-mu)
     edges = [t + d for t in thr for d in (-1, 0, 1) if 0 <= t + d < 2**32]
     words = np.concatenate([np.array(edges, dtype=np.uint32),
                             np.random.default_rng(5).integers(0, 2**32, 200_000, dtype=np.uint32)])
@@ -336,9 +340,8 @@ def test_integer_pulse_count_equals_float64_inversion(device, mu):
     jump = wp.zeros(len(words), dtype=wp.float64, device=device)
     kick, drift = -0.37, -0.37 * mu  # s = -1, lam = 0.37, I dt = lam mu
     jumps = [kick * j - drift for j in (1, 2, 3)]
-    wp.launch(_pulse_count_kernel, len(words), device=device,
-              inputs=[w, *[wp.uint32(t) for t in thr], mu, math.exp(-mu), kick, drift, *jumps, fast, ref,
-                      jump])
+    assert (prm.kick, prm.drift, prm.jump1, prm.jump2, prm.jump3) == (kick, drift, *jumps)
+    wp.launch(_pulse_count_kernel, len(words), device=device, inputs=[w, prm, fast, ref, jump])
     np.testing.assert_array_equal(fast.numpy(), ref.numpy())
     # pulse_jump selects kick n - drift for the same n (the table for n <= 3, computed above)
     n = fast.numpy()

@@ -1,0 +1,76 @@
+"""What the kernels take besides the per-particle state: the step parameters and the event buffer.
+
+Both are Warp structs (``@wp.struct``), passed by value to the kernels and on to the
+``@wp.func`` helpers (on CUDA they live in the kernel's parameter space, as flat scalar
+arguments do). They are filled on the host by one function, ``escape.simulate.step_params``
+(from a ``Problem``), and ``escape.simulate.event_buffer``.
+
+Warp structs are not generic, and the potential, time-step and exit fields have the float type
+of the state: ``STEP_PARAMS[wp.float32]`` and ``STEP_PARAMS[wp.float64]`` are two structs built
+from one field list (``step_params_fields``). Kernels take them as ``Any`` and are overloaded
+per float type.
+"""
+
+import warp as wp
+
+#: Shot-noise schemes (``Problem.scheme``): pulse counts per step, or exact pulse times.
+SCHEME_COUNT = wp.constant(0)
+SCHEME_EXACT = wp.constant(1)
+SCHEMES = {"count": SCHEME_COUNT, "exact": SCHEME_EXACT}
+
+
+def step_params_fields(T) -> dict:
+    """Field name -> Warp type of the step parameters for state float type ``T``.
+
+    ``scheme`` (``SCHEME_*``), ``kind`` (``potentials.KIND_*``), ``ptrs`` (1: the count
+    scheme's Poisson mean per step is ``>= rng.POISSON_PTRS_MIN`` and every count comes from
+    the rejection sampler; 0: from the integer thresholds): the escape kernels are built for
+    one value of each (compile-time constants) and ignore these copies; the moments kernel
+    branches on them at run time.
+
+    In the state type ``T``: ``p0, p1`` (``Potential.params``), ``alpha``, ``dt``, ``g =
+    sqrt(alpha D dt)`` (scale of the Gaussian velocity increment of a step), ``kick = s lam``
+    (one pulse), ``drift = s I dt`` (bias removed per step), ``jump1..jump3 = s (lam j - I
+    dt)`` (the shot-noise increment of a count step with ``j`` pulses), ``x_exit`` and
+    ``x_min`` (exit point and restart point).
+
+    In float64: ``mu = Lambda dt`` (Poisson mean per step) and ``emu = exp(-mu)``,
+    ``alpha_D = alpha D`` (Gaussian intensity; the exact scheme's sub-steps scale it by their
+    length), ``sdrift = s I`` and ``rate = Lambda``. ``thr0..thr3`` (uint32): the count
+    scheme's integer inversion thresholds (``escape.simulate.poisson_thresholds``).
+    """
+    f64, u32 = wp.float64, wp.uint32
+    return {
+        "scheme": int, "kind": int, "ptrs": int,
+        "p0": T, "p1": T, "alpha": T, "dt": T, "g": T, "kick": T, "drift": T,
+        "jump1": T, "jump2": T, "jump3": T, "x_exit": T, "x_min": T,
+        "mu": f64, "emu": f64, "thr0": u32, "thr1": u32, "thr2": u32, "thr3": u32,
+        "alpha_D": f64, "sdrift": f64, "rate": f64,
+    }
+
+
+def _struct(name: str, fields: dict, doc: str):
+    cls = type(name, (), {"__annotations__": fields, "__module__": __name__, "__qualname__": name,
+                          "__doc__": doc})
+    return wp.struct(cls)
+
+
+#: ``STEP_PARAMS[T]``: the step-parameter struct for state float type ``T``.
+STEP_PARAMS = {
+    T: _struct(f"StepParams{bits}", step_params_fields(T),
+               f"Step parameters of a float{bits} state (fields: ``step_params_fields``).")
+    for T, bits in ((wp.float32, 32), (wp.float64, 64))
+}
+
+
+@wp.struct
+class EventBuffer:
+    """Escapes recorded by a launch: slot ``i < min(count[0], capacity)`` holds particle ``pid[i]``
+    (global id) and ``steps[i]``, the steps from its last restart to the crossing. ``count[0]``
+    is claimed with ``wp.atomic_add`` and may exceed ``capacity`` (the particles that found the
+    buffer full are parked and record at the next launch)."""
+
+    count: wp.array(dtype=wp.int32)
+    pid: wp.array(dtype=wp.int32)
+    steps: wp.array(dtype=wp.int64)
+    capacity: int
