@@ -11,6 +11,8 @@ from one field list (``step_params_fields``). Kernels take them as ``Any`` and a
 per float type.
 """
 
+from typing import Any
+
 import warp as wp
 
 #: Shot-noise schemes (``Problem.scheme``): pulse counts per step, or exact pulse times.
@@ -41,11 +43,11 @@ def step_params_fields(T) -> dict:
     """
     f64, u32 = wp.float64, wp.uint32
     return {
-        "scheme": int, "kind": int, "ptrs": int,
         "p0": T, "p1": T, "alpha": T, "dt": T, "g": T, "kick": T, "drift": T,
         "jump1": T, "jump2": T, "jump3": T, "x_exit": T, "x_min": T,
         "mu": f64, "emu": f64, "thr0": u32, "thr1": u32, "thr2": u32, "thr3": u32,
         "alpha_D": f64, "sdrift": f64, "rate": f64,
+        "scheme": int, "kind": int, "ptrs": int,
     }
 
 
@@ -63,6 +65,22 @@ STEP_PARAMS = {
 }
 
 
+@wp.func
+def in_registers(prm: Any):
+    """A field-wise copy of the step parameters ``prm`` (every field read once, here), for the
+    kernels to call once at their start.
+
+    A struct passed on by value stays, for the CUDA compiler, a reference to the kernel's
+    parameter memory: it reads each field where it is used, and loop-invariant values computed
+    from the fields (the Heun step's ``dt/2`` and ``-alpha``) are recomputed in every step. The
+    copy holds values, as flat scalar arguments are, so those are computed once. The fields in
+    the order of ``step_params_fields`` (tests/test_kernel_params.py checks every one).
+    """
+    return type(prm)(prm.p0, prm.p1, prm.alpha, prm.dt, prm.g, prm.kick,
+                     prm.drift, prm.jump1, prm.jump2, prm.jump3, prm.x_exit, prm.x_min, prm.mu, prm.emu,
+                     prm.thr0, prm.thr1, prm.thr2, prm.thr3, prm.alpha_D, prm.sdrift, prm.rate, prm.scheme, prm.kind, prm.ptrs)
+
+
 @wp.struct
 class EventBuffer:
     """Escapes recorded by a launch: slot ``i < min(count[0], capacity)`` holds particle ``pid[i]``
@@ -74,3 +92,11 @@ class EventBuffer:
     pid: wp.array(dtype=wp.int32)
     steps: wp.array(dtype=wp.int64)
     capacity: int
+
+
+@wp.func
+def events_in_registers(ev: EventBuffer):
+    """A field-wise copy of the event buffer ``ev``, for the kernels to call once at their start
+    (as ``in_registers``: otherwise the CUDA build keeps a pointer to the kernel parameter
+    alive through the step loop, two registers, for the rare escape branch)."""
+    return EventBuffer(ev.count, ev.pid, ev.steps, ev.capacity)
