@@ -72,9 +72,9 @@ __all__ = [
     "DEFAULT_PARTICLES",
 ]
 
-#: Target particle-steps per launch (all chunks; well under a second per launch on the CPU and
-#: on one GPU). The default steps per launch depends only on this and the particle count, so a seed
-#: gives the same run on any machine of the same device type.
+#: Target particle-steps per launch (all chunks; about a second or less per launch on the CPU
+#: and on one GPU). The default steps per launch depends only on this and the particle count,
+#: so a seed gives the same run on any machine of the same device type.
 _STEPS_PER_LAUNCH_TARGET = {"cpu": 1 << 24, "cuda": 1 << 34}
 
 #: CPU lanes kernel (``kernels/cpu_lanes.py``: 16 particles per thread, vectorised) for the
@@ -283,7 +283,7 @@ class _Chunk:
         # Events accumulate on the host until drained, in buffers reused between launches and
         # grown by doubling; on CUDA they are page-locked and filled by DMA straight from the
         # device buffer (fresh host arrays per launch cost mostly page faults:
-        # docs/performance.md, "host path").
+        # docs/performance.md, version 6).
         self.cuda = device != "cpu"
         self.h_count = wp.zeros(1, dtype=wp.int32, device="cpu", pinned=self.cuda)
         self.acc_n = 0

@@ -39,7 +39,7 @@ import warp as wp
 from . import cpu_lanes
 from .cpu_lanes import LANES_OFF
 from .integrator import exact_step, heun
-from .params import SCHEME_COUNT, SCHEME_EXACT, STEP_PARAMS, EventBuffer, events_in_registers, in_registers
+from .params import SCHEME_COUNT, SCHEME_EXACT, STEP_PARAMS, EventBuffer
 from .potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD, potential_dU
 from .rng import (
     TAG_INIT,
@@ -309,8 +309,7 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
                       pid0: int, seed: wp.uint32, prm: Any, ev: EventBuffer):
         """Advance each particle ``n_steps`` steps, recording escapes in ``ev`` (global particle
         id ``pid0 + tid``) and restarting escaped particles."""
-        run_particle(wp.tid(), x, y, step, start, tau, n_steps, pid0, seed, in_registers(prm),
-                     events_in_registers(ev))
+        run_particle(wp.tid(), x, y, step, start, tau, n_steps, pid0, seed, prm, ev)
 
     if not LANES:
         return escape_kernel

@@ -11,8 +11,6 @@ from one field list (``step_params_fields``). Kernels take them as ``Any`` and a
 per float type.
 """
 
-from typing import Any
-
 import warp as wp
 
 #: Shot-noise schemes (``Problem.scheme``): pulse counts per step, or exact pulse times.
@@ -22,13 +20,7 @@ SCHEMES = {"count": SCHEME_COUNT, "exact": SCHEME_EXACT}
 
 
 def step_params_fields(T) -> dict:
-    """Field name -> Warp type of the step parameters for state float type ``T``.
-
-    ``scheme`` (``SCHEME_*``), ``kind`` (``potentials.KIND_*``), ``ptrs`` (1: the count
-    scheme's Poisson mean per step is ``>= rng.POISSON_PTRS_MIN`` and every count comes from
-    the rejection sampler; 0: from the integer thresholds): the escape kernels are built for
-    one value of each (compile-time constants) and ignore these copies; the moments kernel
-    branches on them at run time.
+    """Field name -> Warp type of the step parameters for state float type ``T``, in layout order.
 
     In the state type ``T``: ``p0, p1`` (``Potential.params``), ``alpha``, ``dt``, ``g =
     sqrt(alpha D dt)`` (scale of the Gaussian velocity increment of a step), ``kick = s lam``
@@ -40,15 +32,22 @@ def step_params_fields(T) -> dict:
     ``alpha_D = alpha D`` (Gaussian intensity; the exact scheme's sub-steps scale it by their
     length), ``sdrift = s I`` and ``rate = Lambda``. ``thr0..thr3`` (uint32): the count
     scheme's integer inversion thresholds (``escape.simulate.poisson_thresholds``).
+
+    Last, ``scheme`` (``SCHEME_*``), ``kind`` (``potentials.KIND_*``) and ``ptrs`` (1: the
+    count scheme's Poisson mean per step is ``>= rng.POISSON_PTRS_MIN`` and every count comes
+    from the rejection sampler; 0: from the integer thresholds): the escape kernels are built
+    for one value of each (compile-time constants) and ignore these copies; the moments
+    kernel branches on them at run time. The layout is not arbitrary: the CUDA compiler's
+    register allocation under the register cap depends on it, and this order gives the float32
+    step loop the instructions of flat scalar arguments (``benchmarks/sass_report.py``;
+    docs/performance.md).
     """
     f64, u32 = wp.float64, wp.uint32
-    return {
-        "p0": T, "p1": T, "alpha": T, "dt": T, "g": T, "kick": T, "drift": T,
-        "jump1": T, "jump2": T, "jump3": T, "x_exit": T, "x_min": T,
-        "mu": f64, "emu": f64, "thr0": u32, "thr1": u32, "thr2": u32, "thr3": u32,
-        "alpha_D": f64, "sdrift": f64, "rate": f64,
-        "scheme": int, "kind": int, "ptrs": int,
-    }
+    fields = dict.fromkeys(("p0", "p1", "alpha", "dt", "g", "kick", "drift", "jump1", "jump2", "jump3",
+                            "x_exit", "x_min"), T)
+    fields.update(mu=f64, emu=f64, thr0=u32, thr1=u32, thr2=u32, thr3=u32, alpha_D=f64, sdrift=f64, rate=f64,
+                  scheme=int, kind=int, ptrs=int)
+    return fields
 
 
 def _struct(name: str, fields: dict, doc: str):
@@ -65,22 +64,6 @@ STEP_PARAMS = {
 }
 
 
-@wp.func
-def in_registers(prm: Any):
-    """A field-wise copy of the step parameters ``prm`` (every field read once, here), for the
-    kernels to call once at their start.
-
-    A struct passed on by value stays, for the CUDA compiler, a reference to the kernel's
-    parameter memory: it reads each field where it is used, and loop-invariant values computed
-    from the fields (the Heun step's ``dt/2`` and ``-alpha``) are recomputed in every step. The
-    copy holds values, as flat scalar arguments are, so those are computed once. The fields in
-    the order of ``step_params_fields`` (tests/test_kernel_params.py checks every one).
-    """
-    return type(prm)(prm.p0, prm.p1, prm.alpha, prm.dt, prm.g, prm.kick,
-                     prm.drift, prm.jump1, prm.jump2, prm.jump3, prm.x_exit, prm.x_min, prm.mu, prm.emu,
-                     prm.thr0, prm.thr1, prm.thr2, prm.thr3, prm.alpha_D, prm.sdrift, prm.rate, prm.scheme, prm.kind, prm.ptrs)
-
-
 @wp.struct
 class EventBuffer:
     """Escapes recorded by a launch: slot ``i < min(count[0], capacity)`` holds particle ``pid[i]``
@@ -93,10 +76,3 @@ class EventBuffer:
     steps: wp.array(dtype=wp.int64)
     capacity: int
 
-
-@wp.func
-def events_in_registers(ev: EventBuffer):
-    """A field-wise copy of the event buffer ``ev``, for the kernels to call once at their start
-    (as ``in_registers``: otherwise the CUDA build keeps a pointer to the kernel parameter
-    alive through the step loop, two registers, for the rare escape branch)."""
-    return EventBuffer(ev.count, ev.pid, ev.steps, ev.capacity)

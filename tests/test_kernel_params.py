@@ -1,0 +1,91 @@
+"""The kernels' struct parameters (kernels/params.py) and their one host builder (``step_params``).
+
+The fields must hold the model's constants computed once in float64 and rounded once to the
+field's type; the two structs (float32, float64 state) must have the same fields; the escape
+kernel of a case must be one module with both float types registered (its kernel-cache entry
+must not depend on which type was asked for first). Exact comparisons throughout: the builder
+does no arithmetic beyond the formulas written here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+from escape.kernels import escape_kernel as ek
+from escape.kernels.cpu_lanes import LANES_POLY
+from escape.kernels.params import SCHEME_COUNT, SCHEME_EXACT, STEP_PARAMS, step_params_fields
+from escape.kernels.potentials import KIND_CUBIC, KIND_WASHBOARD
+
+from escape.potential import Washboard
+from escape.problem import Problem
+from escape.simulate import event_buffer, poisson_thresholds, step_params
+
+wp.config.quiet = True
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+@pytest.mark.parametrize("scheme", ["count", "exact"])
+def test_step_params_hold_the_formulas(precision, scheme):
+    p = Problem.from_groups(0.0017 / 4, 0.3, 0.015, sign=-1, scheme=scheme, precision=precision)
+    prm = step_params(p)
+    r = (lambda v: float(np.float32(v))) if precision == "float32" else float  # one rounding
+    c = p.lam * p.rate
+    assert (prm.scheme, prm.kind, prm.ptrs) == ({"count": SCHEME_COUNT, "exact": SCHEME_EXACT}[scheme],
+                                                KIND_CUBIC, 0)
+    ctype = prm._ctype  # what the kernel receives
+    want = {
+        "p0": p.potential.params[0], "p1": p.potential.params[1], "alpha": p.alpha, "dt": p.dt,
+        "g": math.sqrt(p.alpha * p.D * p.dt), "kick": -p.lam, "drift": -c * p.dt,
+        "jump1": -(p.lam - c * p.dt), "jump2": -(2 * p.lam - c * p.dt), "jump3": -(3 * p.lam - c * p.dt),
+        "x_exit": p.x_exit, "x_min": p.potential.x_min,
+    }
+    for name, v in want.items():
+        assert getattr(ctype, name) == r(v), name
+    mu = p.rate * p.dt
+    assert (ctype.mu, ctype.emu, ctype.rate) == (mu, math.exp(-mu), p.rate)
+    assert ctype.alpha_D == p.alpha * p.D  # Gaussian intensity (was misnamed gsq)
+    assert ctype.sdrift == -c
+    assert (ctype.thr0, ctype.thr1, ctype.thr2, ctype.thr3) == poisson_thresholds(mu)
+
+
+def test_both_structs_have_the_same_fields_and_the_state_type_where_it_belongs():
+    f32, f64 = (step_params_fields(T) for T in (wp.float32, wp.float64))
+    assert list(f32) == list(f64)
+    state_typed = [k for k in f32 if f32[k] is wp.float32]
+    assert state_typed == [k for k in f64 if f64[k] is wp.float64 and f32[k] is not wp.float64]
+    assert set(state_typed) == {"p0", "p1", "alpha", "dt", "g", "kick", "drift", "jump1", "jump2", "jump3",
+                                "x_exit", "x_min"}
+    assert STEP_PARAMS[wp.float32].native_name != STEP_PARAMS[wp.float64].native_name
+
+
+def test_washboard_and_a_large_mean_select_their_kernel_case():
+    p = Problem.from_groups(0.0017 / 2.5, 0.3, 0.5, potential=Washboard())
+    prm = step_params(p)
+    assert prm.kind == KIND_WASHBOARD and prm.ptrs == 1  # mean per step >= 10: rejection sampler
+    assert (prm.thr0, prm.thr1, prm.thr2, prm.thr3) == (2**32 - 1,) * 4  # unused there: never exceeded
+
+
+def test_event_buffer_shares_its_counter_when_grown():
+    ev = event_buffer(8, "cpu")
+    assert ev.capacity == 8 and ev.pid.shape == (8,) and ev.steps.shape == (8,)
+    assert int(ev.count.numpy()[0]) == 0
+    grown = event_buffer(32, "cpu", count=ev.count)
+    assert grown.count is ev.count and grown.capacity == 32
+
+
+def test_escape_kernel_module_holds_both_float_types_whichever_is_asked_first():
+    k64 = ek.escape_kernel(wp.float64, SCHEME_EXACT, KIND_WASHBOARD, 0)
+    k32 = ek.escape_kernel(wp.float32, SCHEME_EXACT, KIND_WASHBOARD, 0)
+    assert k32.module is k64.module and k32 is not k64
+    assert len(k32.module.kernels) == 1
+    (kern,) = k32.module.kernels.values()
+    assert len(kern.overloads) == 2  # registered together, before the module is hashed or loaded
+    # the 'exact' scheme ignores ptrs: one kernel
+    assert ek.escape_kernel(wp.float32, SCHEME_EXACT, KIND_WASHBOARD, 1) is k32
+    with pytest.raises(ValueError, match="no escape kernel"):
+        ek.escape_kernel(wp.float32, 2, KIND_CUBIC)
+    with pytest.raises(ValueError, match="lanes kernel covers"):
+        ek.escape_kernel(wp.float32, SCHEME_COUNT, KIND_WASHBOARD, 0, LANES_POLY)
