@@ -32,11 +32,12 @@ def main(argv=None) -> int:
     ap.add_argument("--escapes", type=float, default=4e6, help="escapes wanted per run (default 4e6)")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
+    from escape.potential import potential_from_dict
     from escape.problem import Problem
     from escape.simulate import TRANSIENT_FACTOR, simulate, transient_time
-    from escape.sweep import PAPER_DEFAULTS, _potential, estimate_T
+    from escape.sweep import PAPER_DEFAULTS, estimate_T
 
-    pot = _potential("benchmark", "transient", PAPER_DEFAULTS["potential"])
+    pot = potential_from_dict(dict(PAPER_DEFAULTS["potential"]))
     prob = Problem.from_groups(pot.delta_U / a.exponent, 0.0, None, potential=pot, alpha=0.5)
     t_est = estimate_T(prob)
     tt = transient_time(prob)

@@ -46,7 +46,7 @@ FB_S_MIN = 3.0
 def load_sweep(archive_path):
     """The ``Sweep`` whose spec ``run_sweep`` stored in ``/parameters`` of the archive."""
     from . import archive
-    from .sweep import parse_spec
+    from .sweep._spec import parse_spec
 
     try:
         params = archive.get_parameters(archive_path)

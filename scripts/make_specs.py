@@ -9,6 +9,7 @@ prefactor; see escape.sweep.estimate_cost).
 
     python scripts/make_specs.py            # all files
     python scripts/make_specs.py --quick    # only paper_quick.toml
+    python scripts/make_specs.py --out-dir /tmp/specs   # elsewhere (to compare with scripts/)
 """
 
 from __future__ import annotations
@@ -25,10 +26,10 @@ from escape.sweep import (
     LAM0,
     PAPER_DEFAULTS,
     THETA0,
+    ScanPlan,
     build_spec,
-    constrained_scan,
     estimate_cost,
-    estimate_T,
+    gpu_particles,
     paper_quick_spec,
     paper_spec,
     poisson_scan,
@@ -37,12 +38,11 @@ from escape.sweep import (
     spec_from_dict,
     to_toml,
 )
-from escape.timescales import default_min_time
 
 HERE = Path(__file__).resolve().parent
 
 
-def write(name: str, spec: dict, about: str, source: str | None = None) -> None:
+def write(name: str, spec: dict, about: str, source: str | None = None, out_dir: Path = HERE) -> None:
     sweep = spec_from_dict(spec, source=name)
     cost = estimate_cost(sweep)  # from the actions the grids were built with (meta.S_grid_*)
     per_point = {pid: f"estimated {steps:.2e} particle-steps" for pid, steps in cost["points"].items()}
@@ -53,8 +53,13 @@ def write(name: str, spec: dict, about: str, source: str | None = None) -> None:
               f"{escapes} escapes wanted, estimated {cost['total']:.2e} particle-steps in all\n"
               f"(2-core CPU ~1e8-4.5e8 particle-steps/s, an H100 or H200 ~3e11: docs/performance.md).")
     text = to_toml(spec, header=header, comments=per_point)
-    (HERE / name).write_text(text)
-    print(f"wrote {HERE / name}: {len(sweep)} points, {cost['total']:.3e} particle-steps", flush=True)
+    (out_dir / name).write_text(text)
+    print(f"wrote {out_dir / name}: {len(sweep)} points, {cost['total']:.3e} particle-steps", flush=True)
+
+
+def _barrier(problem) -> float:
+    """``DeltaU`` as the grid's action: a scan's exponents are then ``DeltaU/theta``."""
+    return problem.delta_U
 
 
 def transition_spec() -> dict:
@@ -64,10 +69,10 @@ def transition_spec() -> dict:
     groups, points = {}, []
     for inv in (105.0, 110.0, 115.0):
         gid = f"poisson-invI{inv:g}"
-        g, pts = constrained_scan(gid, "poisson", ratio=1.0, current=1.0 / inv,
-                                  exponents=(0.8, 0.9, 1.0, 1.1, 1.2, 1.3), events=4000, signs=(-1,),
-                                  action=lambda p: p.delta_U, particles=64, meta={"inv_current": inv},
-                                  description=f"s = -1, 1/I = {inv:g}: T against dU/theta = 0.8..1.3")
+        plan = ScanPlan(gid, "poisson", 1.0, 1.0 / inv, (0.8, 0.9, 1.0, 1.1, 1.2, 1.3), 4000, signs=(-1,),
+                        particles=64, meta={"inv_current": inv},
+                        description=f"s = -1, 1/I = {inv:g}: T against dU/theta = 0.8..1.3")
+        g, pts = plan.generate(action=_barrier)
         groups[gid] = g
         points += pts
     return build_spec("transition", 20261213, [(groups, points)], defaults=PAPER_DEFAULTS,
@@ -114,12 +119,11 @@ def precision_dt_spec() -> dict:
         for dt, prec in DT_LADDER:
             gid = f"dt-r{r:.1f}-dt{dt:g}-{prec}"
             current = r * THETA0 / LAM0
-            g, pts = constrained_scan(gid, "ratio", ratio=r, current=current if r > 0 else None,
-                                      exponents=(4.0, 10.0), events=100000, signs=(1, -1),
-                                      particles="gpu", budget_factor=20.0,
-                                      problem_kw={"dt": dt, "precision": prec},
-                                      meta={"lam_over_theta": LAM0 / THETA0, "dt": dt, "precision": prec},
-                                      description=f"r = {r:g}, dt = {dt:g}, {prec}")
+            plan = ScanPlan(gid, "ratio", r, current, (4.0, 10.0), 100000, particles="gpu",
+                            budget_factor=20.0, problem_fields={"dt": dt, "precision": prec},
+                            meta={"lam_over_theta": LAM0 / THETA0, "dt": dt, "precision": prec},
+                            description=f"r = {r:g}, dt = {dt:g}, {prec}")
+            g, pts = plan.generate()
             parts.append(({gid: g}, pts))
     return build_spec("precision_dt", 20261216, parts, defaults=PAPER_DEFAULTS,
                       description="Time-step ladder and float32/float64 at S/theta = 4 and 10 (issue 12)")
@@ -145,17 +149,15 @@ def transition_gpu_spec() -> dict:
     window = tuple(1.5 + 0.125 * k for k in range(7))
     for inv in TRANSITION_INV:
         gid = f"poisson-invI{inv:g}"
-        g, pts = constrained_scan(gid, "poisson", ratio=1.0, current=1.0 / inv, exponents=window,
-                                  events=20000, signs=(-1,), action=lambda p: p.delta_U,
-                                  meta={"inv_current": inv},
-                                  description=f"s = -1, 1/I = {inv:g}: T against dU/theta = 1.5..2.25")
+        plan = ScanPlan(gid, "poisson", 1.0, 1.0 / inv, window, 20000, signs=(-1,), meta={"inv_current": inv},
+                        description=f"s = -1, 1/I = {inv:g}: T against dU/theta = 1.5..2.25")
+        g, pts = plan.generate(action=_barrier)
         spec_tmp = build_spec("tmp", 1, [({gid: g}, pts)], defaults=PAPER_DEFAULTS)
         sweep = spec_from_dict(spec_tmp, source="generator")
         for d, sp in zip(pts, sweep.points, strict=True):
             prob = sp.problem
             S = _s_guess(inv) * prob.delta_U  # noqa: N806
-            want = d["events"] * estimate_T(prob, S) / default_min_time(prob)
-            d["particles"] = int(2 ** min(20, max(16, round(math.log2(max(want, 1.0))))))
+            d["particles"] = gpu_particles(prob, d["events"], S, min_log2=16)
             d["max_steps"] = int(math.ceil(30 * run_cost(prob, d["events"], d["particles"], S)))
         groups[gid] = g
         points += pts
@@ -199,6 +201,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="only scripts/paper_quick.toml")
     ap.add_argument("--only", default=None,
                     help=f"comma-separated spec names to write (default: all of {', '.join(SPECS)})")
+    ap.add_argument("--out-dir", type=Path, default=HERE,
+                    help="directory to write the specs into (default: scripts/, beside this script)")
     args = ap.parse_args(argv)
     names = ["paper_quick"] if args.quick else (args.only.split(",") if args.only else list(SPECS))
     unknown = [n for n in names if n not in SPECS]
@@ -209,7 +213,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     for name in names:
         fn, about, source = SPECS[name]
-        write(f"{name}.toml", fn(), about, source=source)
+        write(f"{name}.toml", fn(), about, source=source, out_dir=args.out_dir)
     print(f"done in {time.perf_counter() - t0:.0f} s")
     return 0
 

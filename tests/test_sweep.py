@@ -19,11 +19,15 @@ from escape.problem import Problem
 from escape.sweep import (
     FALLBACK_FACTOR,
     REF_EXPONENT_MAX,
+    THETA0,
     ChainedAction,
+    ScanPlan,
     build_spec,
     estimate_cost,
+    estimate_T,
     fig2_scan,
     gauss_scan,
+    gpu_particles,
     load_spec,
     paper_quick_spec,
     paper_spec,
@@ -35,6 +39,7 @@ from escape.sweep import (
     spec_from_dict,
     to_toml,
 )
+from escape.timescales import default_min_time
 
 DU = 0.0017
 
@@ -137,7 +142,7 @@ def test_large_action_grid_moves_to_keep_the_fit_window_below_theta_dU():
     # S-/dU = 4 > fit_from / min_dU_over_theta = 8/3: the s = -1 grid moves up by
     # 1.5 * 4 - 4 = 2 in S/theta, so its first fitted point sits at dU/theta = 1.5; the s = +1
     # grid (S+/dU = 0.9) is unchanged.
-    from escape.sweep import _mark_fit_window
+    from escape.sweep._plans import _mark_fit_window
 
     def action(p):
         return (4.0 if p.sign < 0 else 0.9) * p.delta_U
@@ -239,6 +244,45 @@ def test_gpu_specs_on_disk_are_their_generators(name):
         window = sorted({round(p.problem.delta_U / p.problem.theta, 9) for p in disk.points})
         assert window == pytest.approx([1.5 + 0.125 * k for k in range(7)], rel=1e-6)
         assert {p.problem.sign for p in disk.points} == {-1} and min(p.events for p in disk.points) >= 20000
+
+
+def test_scan_plan_normalises_its_fields_and_refuses_conflicts():
+    p = ScanPlan("g", "gauss", 0.0, 0.5, np.array([2, 3]), 10)
+    assert p.current is None and p.exponents == (2.0, 3.0) and p.signs == (1, -1)
+    assert all(type(e) is float for e in p.exponents)
+    with pytest.raises(ValueError, match="not both"):
+        ScanPlan("g", "gauss", 0.0, None, (2.0,), 10, max_steps=100, budget_factor=2.0)
+    with pytest.raises(ValueError, match="particles"):
+        ScanPlan("g", "gauss", 0.0, None, (2.0,), 10, particles="cpu")
+    with pytest.raises(ValueError, match="no exponents"):
+        ScanPlan("g", "gauss", 0.0, None, (), 10)
+
+
+def test_scan_plan_places_its_grid_at_the_exponents_of_each_sign():
+    # Action DeltaU: the grid is in DeltaU/theta; the reference point at theta_ref = 0.00042
+    # (DeltaU/theta_ref = 4.05, outside [2, 3]) is shown, not fitted.
+    plan = ScanPlan("g", "ratio", 0.3, 0.015, (2.0, 3.0), 10, theta_ref=THETA0, particles=8, max_steps=999,
+                    problem_fields={"dt": 0.025}, meta={"note": "x"})
+    g, pts = plan.generate(action=lambda q: q.delta_U)
+    du = Problem.from_groups(THETA0, 0.3, 0.015).delta_U
+    assert [p["id"] for p in pts] == ["g-p00", "g-p01", "g-pref", "g-m00", "g-m01", "g-mref"]
+    assert [p["theta"] for p in pts] == [du / 2.0, du / 3.0, THETA0] * 2
+    assert [p.get("fit", True) for p in pts] == [True, True, False] * 2
+    assert all(p["particles"] == 8 and p["max_steps"] == 999 and p["dt"] == 0.025 and p["current"] == 0.015
+               for p in pts)
+    assert g["meta"] == {"ratio": 0.3, "current": 0.015, "note": "x", "S_grid_plus": du,
+                         "S_grid_plus_source": "action", "S_grid_minus": du, "S_grid_minus_source": "action"}
+    # The same plan twice gives the same tables (a plan is a value; generate keeps no state).
+    assert plan.generate(action=lambda q: q.delta_U) == (g, pts)
+
+
+def test_gpu_particles_is_the_nearest_power_of_two_within_bounds():
+    p = Problem.from_groups(DU / 3.0, 0.0)  # the paper's cubic, Gaussian, DeltaU/theta = 3
+    want = 2000 * estimate_T(p) / default_min_time(p)
+    assert 32 < want < 64 and math.log2(want) > 5.5  # nearest power of two: 64
+    assert gpu_particles(p, 2000, min_log2=0) == 64
+    assert gpu_particles(p, 2000) == 2**14  # the lower bound
+    assert gpu_particles(p, 2000 * 2**20) == 2**20  # the upper bound
 
 
 def test_generators_are_deterministic():
@@ -489,8 +533,8 @@ def test_cost_estimate_model():
     sw = parse_spec(GOOD)
     c = estimate_cost(sw, action=lambda p: DU)
     p = sw.point("a").problem
-    # Kramers prefactor of the paper's cubic at alpha = 0.5 is about 32 (DESIGN.md numbers).
-    from escape.sweep import kramers_prefactor
+    # Kramers prefactor of the paper's cubic at alpha = 0.5: (2 pi / w0)(w_b / lambda_+) = 32.1.
+    from escape.timescales import kramers_prefactor
 
     z = kramers_prefactor(p.potential, p.alpha)
     assert z == pytest.approx(32.1, rel=0.01)
@@ -568,15 +612,25 @@ def test_cli_sweep_only_runs_the_chosen_groups_with_the_full_sweeps_seeds(tmp_pa
 
 def test_writing_and_costing_a_spec_loads_no_warp():
     """Spec work (parse, generate, cost) goes through escape.timescales, not the simulator: it must
-    not import Warp (it used to, through sweep._min_time -> simulate -> kernels.cpu_lanes)."""
+    not import Warp (it used to, through sweep._min_time -> simulate -> kernels.cpu_lanes). Every
+    module of the package is loaded (the runner too: it imports the simulator only to run), and
+    so is the analysis' spec loader."""
     import subprocess
     import sys
 
     code = ("import sys; from escape.sweep import load_spec, estimate_cost, paper_quick_spec, to_toml; "
-            "estimate_cost(load_spec('scripts/precision.toml')); "
-            "to_toml(paper_quick_spec(action=lambda p: p.delta_U)); "
-            "print('warp' in sys.modules)")
+            "import escape.sweep._spec, escape.sweep._plans, escape.sweep._cost, escape.sweep._runner; "
+            "import escape.analysis; "
+            "from escape.sweep import ScanPlan, parse_spec, check_feasible, run_cost; "
+            "c = estimate_cost(load_spec('scripts/precision.toml')); "
+            "text = to_toml(paper_quick_spec(action=lambda p: p.delta_U)); "
+            "g, pts = ScanPlan('g', 'ratio', 0.3, 0.015, (2.0, 3.0), 10, particles='gpu', budget_factor=2.0)"
+            ".generate(action=lambda p: p.delta_U); "
+            "sw = parse_spec(text); check_feasible(c['total'], 'cuda', 'x', force=True); "
+            "print(len(sw), len(pts), 'warp' in sys.modules, "
+            "sorted(m for m in sys.modules if m.startswith(('escape.simulate', 'escape.kernels', "
+            "'escape.archive', 'h5py'))))")
     root = Path(__file__).resolve().parents[1]
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "False"
+    assert out.stdout.strip() == "53 4 False []"

@@ -1,0 +1,192 @@
+"""The sweep runner: every point of a spec into one HDF5 archive, in this process or through an
+executor (one shard file per point, merged by this process alone), with resume.
+
+The archive and the simulator (hence Warp) are imported only when a sweep runs.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ._spec import SPEC_FORMAT, Sweep, SweepPoint, load_spec, to_toml
+
+
+def _archive():
+    from .. import archive
+
+    return archive
+
+
+def _simulate(point: SweepPoint, device: str, progress: bool):
+    from ..simulate import simulate
+
+    return simulate(point.problem, events=point.events, particles=point.particles,
+                    max_steps=point.max_steps, device=device, seed=point.seed, progress=progress)
+
+
+def _run_point_shard(point: SweepPoint, attrs: dict, shard_path: str, device: str) -> str:
+    """Worker side of an executor: simulate one point and write it to a shard file.
+
+    A worker pinned to a device (the ``gpus`` executor of ``escape.executors``) runs the point
+    there, whatever ``device`` says.
+    """
+    from ..executors import worker_device
+
+    result = _simulate(point, worker_device(device), False)
+    _archive().write_shard(shard_path, result, point.id, extra_attrs=attrs)
+    return shard_path
+
+
+@dataclass
+class SweepReport:
+    """What ``run_sweep`` did.
+
+    Attributes
+    ----------
+    archive : str
+    ran, skipped : list of str
+        Point ids simulated now, and those found complete (``resume``) and left alone.
+    wall_s : float
+    """
+
+    archive: str
+    ran: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+def _prepare_archive(sweep: Sweep, archive_path, resume: bool) -> tuple[set, set]:
+    """Check the archive and return (complete ids, present-but-incomplete ids)."""
+    ar = _archive()
+    ar.check_writable(archive_path)
+    p = Path(archive_path)
+    if not p.exists() or p.stat().st_size == 0:
+        return set(), set()
+    complete = set(ar.list_runs(p))
+    present = {n for n in ar.list_runs(p, complete_only=False) if not n.startswith(".")}
+    if not resume:
+        if present:
+            raise ValueError(f"archive {p} already holds {len(present)} run(s); pass --resume "
+                             f"(resume=True) to complete the sweep it holds, or choose a new file")
+        return set(), set()
+    try:
+        params = ar.get_parameters(p)
+    except (KeyError, ValueError):
+        params = {}
+    old = params.get("sweep_digest")
+    if present and old is None:
+        raise ValueError(f"archive {p} holds runs but no sweep spec: it was not written by "
+                         f"'escape sweep' and cannot be resumed")
+    if old is not None and old != sweep.digest():
+        raise ValueError(f"archive {p} was written by another sweep spec "
+                         f"({params.get('sweep_name', '?')!r}, digest {old[:12]}...): cannot resume "
+                         f"it with {sweep.source} (digest {sweep.digest()[:12]}...)")
+    ids = set(sweep.ids())
+    foreign = present - ids
+    if foreign:
+        raise ValueError(f"archive {p} holds run(s) that are not points of the spec: {sorted(foreign)[:5]}")
+    return complete & ids, (present - complete) & ids
+
+
+def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
+              progress: bool = True, executor=None) -> SweepReport:
+    """Run every point of a sweep into one archive, a group ``/runs/<point id>`` each.
+
+    Parameters
+    ----------
+    spec : Sweep or str or os.PathLike
+        A validated ``Sweep`` or the path of a TOML spec (validated entirely before anything
+        runs or is written).
+    archive_path : str or os.PathLike
+        HDF5 archive (created if missing). ``/parameters`` receives the spec verbatim
+        (``sweep_spec``), its digest, name and seed.
+    device : {"auto", "cpu", "cuda"}
+        Passed to ``escape.simulate.simulate``.
+    resume : bool
+        Complete the sweep an existing archive holds: skip points already complete, run the
+        rest (a point interrupted mid-way has no complete run and is run again). Without it an
+        archive that already holds runs is refused (``ValueError``), never overwritten.
+    progress : bool
+        A tqdm bar over points (and the simulator's bar over escapes).
+    executor : concurrent.futures.Executor, optional
+        Run points through ``executor.submit`` (e.g. a ``ProcessPoolExecutor``): each worker
+        writes a shard file ``<archive>.shards/<id>.h5``, this process alone merges them into
+        the archive. Default: in this process, one point after the other.
+
+    Returns
+    -------
+    SweepReport
+
+    Raises
+    ------
+    ValueError
+        Invalid spec, archive not writable, archive holds runs and ``resume`` is false, or the
+        archive was written by a different spec.
+    """
+    t0 = time.perf_counter()
+    sweep = spec if isinstance(spec, Sweep) else load_spec(spec)
+    if device not in ("auto", "cpu", "cuda") and not str(device).startswith("cuda:"):
+        raise ValueError(f"device must be auto, cpu or cuda, got {device!r}")
+    ar = _archive()
+    archive_path = os.fspath(archive_path)
+    done, stale = _prepare_archive(sweep, archive_path, resume)
+    text = sweep.text if sweep.text is not None else to_toml(sweep)
+    ar.set_parameters(archive_path, {"sweep_spec": text, "sweep_spec_format": SPEC_FORMAT,
+                                     "sweep_name": sweep.name, "sweep_seed": sweep.seed,
+                                     "sweep_digest": sweep.digest(), "sweep_source": str(sweep.source)})
+    report = SweepReport(archive=archive_path)
+    todo = [p for p in sweep.points if p.id not in done]
+    report.skipped = [p.id for p in sweep.points if p.id in done]
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(sweep.points), initial=len(done), desc=f"sweep {sweep.name}",
+                   unit="point", position=0)
+    try:
+        if executor is None:
+            for p in todo:
+                if bar is not None:
+                    bar.set_postfix_str(p.id)
+                result = _simulate(p, device, progress)
+                ar.append_run(archive_path, result, run_id=p.id, extra_attrs=p.archive_attrs(sweep),
+                              replace=p.id in stale)
+                report.ran.append(p.id)
+                if bar is not None:
+                    bar.update(1)
+        else:
+            from concurrent.futures import as_completed
+
+            from ..executors import recover_shards
+
+            shard_dir = Path(archive_path + ".shards")
+            shard_dir.mkdir(exist_ok=True)
+            # Shards finished before a crash of the driver are merged, not run again.
+            recovered = recover_shards(archive_path, shard_dir, [p.id for p in todo], done=done,
+                                       stale=stale)
+            report.ran += recovered
+            if bar is not None:
+                bar.update(len(recovered))
+            todo = [p for p in todo if p.id not in recovered]
+            futures = {executor.submit(_run_point_shard, p, p.archive_attrs(sweep),
+                                       str(shard_dir / f"{p.id}.h5"), device): p for p in todo}
+            for fut in as_completed(futures):
+                p = futures[fut]
+                shard = fut.result()
+                ar.merge_shard(archive_path, shard, replace=p.id in stale)
+                report.ran.append(p.id)
+                if bar is not None:
+                    bar.set_postfix_str(p.id)
+                    bar.update(1)
+            try:
+                shard_dir.rmdir()
+            except OSError:
+                pass
+    finally:
+        if bar is not None:
+            bar.close()
+    report.wall_s = time.perf_counter() - t0
+    return report
