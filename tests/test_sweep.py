@@ -229,8 +229,14 @@ def test_gpu_specs_on_disk_are_their_generators(name):
     mod_spec.loader.exec_module(make_specs)
     disk = load_spec(root / "scripts" / f"{name}.toml")
     gen = spec_from_dict(make_specs.SPECS[name][0]())
-    key = [(p.id, p.problem, p.seed, p.events, p.particles, p.max_steps) for p in disk.points]
-    assert key == [(p.id, p.problem, p.seed, p.events, p.particles, p.max_steps) for p in gen.points]
+    key = [(p.id, p.problem, p.seed, p.events, p.particles) for p in disk.points]
+    assert key == [(p.id, p.problem, p.seed, p.events, p.particles) for p in gen.points]
+    # The step budgets (20-30 times the estimated cost, guards against runaway points) were
+    # written with the cost model's former start-up lag of 25 time units; the model now takes
+    # escape.timescales.transient_time (27.4 for the paper's cubic), which raises them by at
+    # most 2.5e-5 (relative). The committed files are kept (their digests name their archives).
+    assert [p.max_steps for p in disk.points] == pytest.approx([p.max_steps for p in gen.points], rel=1e-4)
+    assert all(d.max_steps <= g.max_steps for d, g in zip(disk.points, gen.points, strict=True))
     if name == "precision":
         for gid, g in disk.groups.items():
             for sign, tag in ((1, "plus"), (-1, "minus")):
@@ -530,21 +536,33 @@ def test_cli_sweep_errors_are_one_line(tmp_path):
 
 
 def test_cost_estimate_model():
+    """T_est = Z_Kramers exp(S/theta) + t_lag, with the lag of escape.timescales (the one the
+    simulator's start-up rule uses), and particle-steps max(events T_est, particles min_time)/dt."""
+    from escape.timescales import DEFAULT_PARTICLES, kramers_prefactor, transient_time
+
     sw = parse_spec(GOOD)
     c = estimate_cost(sw, action=lambda p: DU)
     p = sw.point("a").problem
-    # Kramers prefactor of the paper's cubic at alpha = 0.5: (2 pi / w0)(w_b / lambda_+) = 32.1.
-    from escape.timescales import kramers_prefactor
-
+    # Kramers prefactor of the paper's cubic at alpha = 0.5: (2 pi / w0)(w_b / lambda_+) = 32.1;
+    # the lag 3/gamma_slow + 3/lambda_+ = 12 + 15.4.
     z = kramers_prefactor(p.potential, p.alpha)
     assert z == pytest.approx(32.1, rel=0.01)
-    json.dumps(c)
+    lag = transient_time(p)
+    assert lag == pytest.approx(27.4, rel=0.01)
+    t_a = z * math.exp(DU / 0.0017) + lag
+    assert estimate_T(p, DU) == pytest.approx(t_a, rel=1e-12)
+    steps = {pt.id: max(100 * estimate_T(pt.problem, DU),
+                        DEFAULT_PARTICLES["cpu"] * 1000.0 * transient_time(pt.problem)) / pt.problem.dt
+             for pt in sw.points}
+    assert c["points"] == pytest.approx(steps, rel=1e-12)
+    assert c["groups"]["g"] == c["total"] == pytest.approx(sum(steps.values()), rel=1e-12)
+    assert json.loads(json.dumps(c)) == c
 
 
 def test_cost_estimate_matches_a_measured_run():
     """The cost model against reality: a Gaussian point of the paper's cubic at DeltaU/theta = 3
     (T ~ 700, measured), with few particles so that the escape target, not the start-up rule,
-    sets the work. The estimate (Kramers prefactor + 25 time units) must be within 30 % of the
+    sets the work. The estimate (Kramers prefactor + the start-up lag) must be within 30 % of the
     particle-steps the run took (the statistical spread of 2000 escapes is 2 %; Kramers'
     asymptotic prefactor is ~5 % off at so low a barrier)."""
     from escape.simulate import simulate

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 from ._cost import (
     MAX_RUN_SECONDS,
-    T_LAG,
     THROUGHPUT,
     check_feasible,
     estimate_cost,
@@ -69,7 +68,7 @@ __all__ = [
     "PAPER_DEFAULTS", "PAPER_INV_CURRENTS", "fig2_scan", "ratio_scan", "poisson_scan", "gauss_scan",
     "paper_spec", "paper_quick_spec",
     # the cost model
-    "T_LAG", "THROUGHPUT", "MAX_RUN_SECONDS", "wkb_action", "estimate_T", "run_cost", "gpu_particles",
+    "THROUGHPUT", "MAX_RUN_SECONDS", "wkb_action", "estimate_T", "run_cost", "gpu_particles",
     "estimate_cost", "check_feasible",
     # the runner
     "SweepReport", "run_sweep",

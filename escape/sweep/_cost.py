@@ -2,8 +2,10 @@
 
 Costs are estimates (for step budgets, GPU particle counts, ``escape sweep --cost`` and the
 refusal of runs that cannot finish), not physics: the mean escape time is taken as Kramers'
-prefactor times ``exp(S/theta)`` plus a start-up lag, and every particle runs at least the
-simulator's minimum time (``escape.timescales.default_min_time``).
+prefactor times ``exp(S/theta)`` plus the start-up lag ``escape.timescales.transient_time``
+(the relaxation in the well and the run from the barrier to ``x_exit``, which do not grow as
+``exp(S/theta)``), and every particle runs at least the simulator's minimum time
+(``escape.timescales.default_min_time``, a multiple of the same lag).
 
 This module imports neither the simulator nor Warp (the WKB solver only where no action is
 given).
@@ -15,13 +17,8 @@ import math
 from collections.abc import Callable
 
 from ..problem import Problem
-from ..timescales import DEFAULT_PARTICLES, default_min_time, kramers_prefactor
+from ..timescales import DEFAULT_PARTICLES, default_min_time, kramers_prefactor, transient_time
 from ._spec import Sweep
-
-#: Rough time (time units) from a (re)start at the well bottom to the exit beyond the barrier
-#: that the exponential part does not include: the relaxation in the well plus the run from
-#: the barrier to ``x_exit``.
-T_LAG = 25.0
 
 #: Particle-steps per second assumed by ``check_feasible`` (the lanes kernel on a 2-core CPU,
 #: one H100 or H200: docs/performance.md): optimistic, so that only runs that cannot finish
@@ -42,7 +39,10 @@ def wkb_action(problem: Problem) -> float | None:
 
 
 def estimate_T(problem: Problem, S: float | None = None) -> float:
-    """Rough mean escape time ``Z_Kramers exp(S/theta) + T_LAG`` (time units).
+    """Rough mean escape time ``Z_Kramers exp(S/theta) + t_lag`` (time units).
+
+    ``Z_Kramers`` is ``escape.timescales.kramers_prefactor``, ``t_lag`` the start-up lag
+    ``escape.timescales.transient_time``.
 
     Parameters
     ----------
@@ -60,7 +60,7 @@ def estimate_T(problem: Problem, S: float | None = None) -> float:
     x = S / problem.theta
     if x > 700.0:  # exp overflows: far beyond any feasible run
         return math.inf
-    return kramers_prefactor(problem.potential, problem.alpha) * math.exp(x) + T_LAG
+    return kramers_prefactor(problem.potential, problem.alpha) * math.exp(x) + transient_time(problem)
 
 
 def run_cost(problem: Problem, events: int, particles: int, S: float | None = None) -> float:
