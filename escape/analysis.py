@@ -560,7 +560,7 @@ class SweepAnalysis(_Record):
 def load_sweep(archive_path):
     """The ``Sweep`` whose spec ``run_sweep`` stored in ``/parameters`` of the archive."""
     from . import archive
-    from .sweep import parse_spec
+    from .sweep._spec import parse_spec
 
     try:
         params = archive.get_parameters(archive_path)
