@@ -26,7 +26,7 @@ for side in before after; do
   run "$py" benchmarks/throughput.py --device "${DEVICE:-cuda}" --reps 5 --skip-baselines \
       --out "$out/throughput_$side.json" > "$out/throughput_$side.log" 2>&1 || rc=1
   tail -5 "$out/throughput_$side.log"
-  run "$py" "$after/benchmarks/escape_digest.py" --device "${DEVICE:-cuda}" > "$out/digest_$side.txt" 2>&1 || rc=1
+  run "$py" "$after/benchmarks/escape_digest.py" --device "${DEVICE:-cuda}" > "$out/digest_$side.txt" 2> "$out/digest_$side.err" || rc=1
 done
 echo "== digests (before | after)"
 if diff "$out/digest_before.txt" "$out/digest_after.txt" > /dev/null; then

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 
+from escape.cli.common import quiet_warp
 from escape.potential import Cubic, Washboard
 from escape.problem import Problem
 from escape.simulate import simulate
@@ -25,6 +26,7 @@ def main(argv=None) -> int:
     ap.add_argument("--events", type=int, default=20000)
     ap.add_argument("--particles", type=int, default=4096)
     a = ap.parse_args(argv)
+    quiet_warp()  # stdout: the digest lines alone
     for pot in (Cubic(), Washboard()):
         for scheme in ("count", "exact"):
             for precision in ("float32", "float64"):
