@@ -82,10 +82,11 @@ THEORY_FILE = Path(__file__).resolve().parents[1] / "docs" / "data" / "theory_cu
 
 def _params_of(kind, theta, alpha, potential, lam_over_theta):
     from . import wkb
+    from .noise import Poisson
 
     def make(x, s):
         if kind == "ratio":
-            return wkb.WKBParams.from_groups(theta, x, x / lam_over_theta if x > 0 else None, sign=s,
+            return wkb.WKBParams.from_groups(theta, x, Poisson.current_from(x, lam_over_theta), sign=s,
                                              alpha=alpha, potential=potential)
         return wkb.WKBParams.from_groups(theta, 1.0, 1.0 / x, sign=s, alpha=alpha, potential=potential)
 

@@ -8,28 +8,29 @@ Model (dimensionless, as in the paper)::
 ``xi`` is unit white Gaussian noise. ``s = +1``: pulses of ``+lam`` push towards the barrier
 (at ``x_max > x_min``) against a constant drift ``-I``; ``s = -1`` is the mirror image.
 
-Derived groups (the paper's): effective intensity ``theta = alpha D + lam^2 Lambda`` (second
-cumulant of the total noise), shot-noise share ``ratio = lam^2 Lambda / theta``, bias
-``current = I = lam Lambda``. Cumulants of the shot noise: ``kappa_n = s^n Lambda lam^n``
-(n >= 2; the Gaussian part adds ``alpha D`` to n = 2).
+The noise (its raw parameters ``D, lam, rate``, the map to and from the paper's groups
+``theta, ratio, current`` and the cumulants) is described by :mod:`escape.noise`.
 """
 
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field, replace
 
+from ._checks import check_number as _check
+from .noise import Groups, Poisson
 from .potential import Cubic, Potential, potential_from_dict
 
-__all__ = ["Problem", "SCHEMES", "PRECISIONS", "parse_sign"]
+__all__ = ["Problem", "SCHEMES", "PRECISIONS", "DEFAULT_ALPHA", "DEFAULT_DT", "parse_sign"]
 
 SCHEMES = ("count", "exact")
 PRECISIONS = ("float32", "float64")
 
-#: Default time step (dimensionless time units), chosen from the dt study in docs/dt_study.md:
-#: at the paper's scales (w0 = 0.369, alpha = 0.5) the weak error of the noise variance is
-#: ~0.025 % (T biased < 0.4 % up to S/theta = 15); keep w0 * dt <~ 0.02 for faster potentials.
+#: Default damping (the paper's).
+DEFAULT_ALPHA = 0.5
+#: Default time step (dimensionless time units), chosen from the dt study in docs/dt_study.md
+#: (its weak error at the paper's scales is there); keep ``w0 * dt`` as small for faster
+#: potentials.
 DEFAULT_DT = 0.05
 
 #: Largest mean number of pulses per step ``rate * dt`` each scheme accepts. 'exact' costs one
@@ -64,27 +65,6 @@ def parse_sign(value) -> int:
     raise ValueError(f"sign must be +1 or -1 ('+' or '-'), got {value!r}")
 
 
-def _check(name: str, value, *, lo: float | None = None, lo_open: bool = False,
-           hi: float | None = None, hi_open: bool = False) -> float:
-    if isinstance(value, bool):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
-    lo_s = "-inf" if lo is None else f"{lo:g}"
-    hi_s = "inf" if hi is None else f"{hi:g}"
-    rng = f"{'(' if lo_open or lo is None else '['}{lo_s}, {hi_s}{')' if hi_open or hi is None else ']'}"
-    ok = math.isfinite(v)
-    if ok and lo is not None:
-        ok = v > lo if lo_open else v >= lo
-    if ok and hi is not None:
-        ok = v < hi if hi_open else v <= hi
-    if not ok:
-        raise ValueError(f"{name} must be finite and in {rng}, got {value!r}")
-    return v
-
-
 @dataclass(frozen=True)
 class Problem:
     """One simulation: potential, damping, noise, integrator settings.
@@ -115,7 +95,7 @@ class Problem:
     """
 
     potential: Potential = field(default_factory=Cubic)
-    alpha: float = 0.5
+    alpha: float = DEFAULT_ALPHA
     D: float = 0.0
     lam: float = 0.0
     rate: float = 0.0
@@ -130,13 +110,12 @@ class Problem:
             raise ValueError(f"potential must be Cubic or Washboard, got {self.potential!r}")
         s = object.__setattr__
         s(self, "alpha", _check("alpha", self.alpha, lo=0.0, lo_open=True))
-        s(self, "D", _check("D", self.D, lo=0.0))
-        s(self, "lam", _check("lam", self.lam, lo=0.0))
-        s(self, "rate", _check("rate", self.rate, lo=0.0))
+        noise = Poisson(self.D, self.lam, self.rate)
+        s(self, "D", noise.D)
+        s(self, "lam", noise.lam)
+        s(self, "rate", noise.rate)
         s(self, "sign", parse_sign(self.sign))
         s(self, "dt", _check("dt", self.dt, lo=0.0, lo_open=True, hi=0.5))
-        if self.rate > 0.0 and self.lam == 0.0:
-            raise ValueError("lam must be > 0 when rate > 0 (pulses without amplitude)")
         if not (math.isfinite(self.theta) and self.theta > 0.0):
             raise ValueError("theta = alpha*D + lam^2*rate must be finite and > 0: give D > 0 or "
                              f"lam, rate > 0 (got theta = {self.theta!r})")
@@ -145,13 +124,12 @@ class Problem:
         lim = MAX_PULSES_PER_STEP[self.scheme]
         if self.rate * self.dt > lim:
             raise ValueError(f"rate*dt = {self.rate * self.dt:.3g} pulses per step exceeds {lim:g} for the "
-                             f"'{self.scheme}' scheme: lower rate (or dt); such noise is Gaussian "
+                             f"'{self.scheme}' scheme (theta = {self.theta:.3g}, ratio = {self.ratio:.3g}, "
+                             f"current = {self.current:.3g}): lower rate (or dt); such noise is Gaussian "
                              "for all purposes (use D)")
         xe = self.potential.default_x_exit() if self.x_exit is None else self.x_exit
         xe = _check("x_exit", xe, lo=self.potential.x_max, lo_open=True)
         s(self, "x_exit", xe)
-        if self.scheme not in SCHEMES:
-            raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
         kick = step_kick(self.alpha, self.D, self.lam, self.rate, self.dt)
@@ -166,41 +144,22 @@ class Problem:
 
     # ----------------------------------------------------------------- constructors
     @classmethod
+    def from_noise(cls, noise: Poisson, **kwargs) -> Problem:
+        """From a noise law (:mod:`escape.noise`); other keywords go to ``Problem``."""
+        return cls(D=noise.D, lam=noise.lam, rate=noise.rate, **kwargs)
+
+    @classmethod
     def from_groups(cls, theta: float, ratio: float, current: float | None = None,
                     **kwargs) -> Problem:
-        """From the paper's groups: ``theta``, shot share ``ratio = lam^2 Lambda / theta``, ``I``.
+        """From the paper's groups: ``theta``, shot share ``ratio = lam^2 Lambda / theta``, ``I``
+        (the map is :meth:`escape.noise.Poisson.from_groups`).
 
-        ``alpha D = (1 - ratio) theta``, ``lam = ratio theta / I``, ``Lambda = I^2 / (ratio theta)``.
         ``ratio = 0`` is pure Gaussian noise (``current`` is then ignored); ``ratio = 1`` is
         pure Poisson noise. Other keywords go to ``Problem``.
         """
-        theta = _check("theta", theta, lo=0.0, lo_open=True)
-        ratio = _check("ratio", ratio, lo=0.0, hi=1.0)
-        alpha = _check("alpha", kwargs.pop("alpha", 0.5), lo=0.0, lo_open=True)
-        D = (1.0 - ratio) * theta / alpha  # noqa: N806 - the paper's symbol
-        if ratio < 1.0 and not (math.isfinite(D) and D >= sys.float_info.min):
-            # overflow, or a subnormal D that no longer carries theta to full precision
-            raise ValueError(f"alpha = {alpha!r} does not suit theta = {theta!r}: D = (1 - ratio) theta / "
-                             f"alpha = {D!r} over- or underflows; use moderate magnitudes")
-        if ratio == 0.0:
-            return cls(alpha=alpha, D=D, lam=0.0, rate=0.0, **kwargs)
-        if current is None:
-            raise ValueError("current must be given (finite, > 0) when ratio > 0")
-        current = _check("current", current, lo=0.0, lo_open=True)
-        lam = ratio * theta / current
-        shot = ratio * theta
-        rate = current * current / shot if shot > 0.0 else math.inf
-        for name, v in (("theta", lam), ("current", rate)):
-            if not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f"{name}: theta = {theta!r}, ratio = {ratio!r}, current = {current!r} give "
-                                 f"lam = {lam!r}, rate = {rate!r}; use moderate magnitudes")
-        try:
-            return cls(alpha=alpha, D=D, lam=lam, rate=rate, **kwargs)
-        except ValueError as exc:
-            if str(exc).startswith(("rate", "lam", "theta", "D ")):
-                given = f"theta, ratio, current = {theta!r}, {ratio!r}, {current!r}"
-                raise ValueError(f"{given}: {exc}") from None
-            raise
+        alpha = kwargs.pop("alpha", DEFAULT_ALPHA)
+        noise = Poisson.from_groups(Groups(theta, ratio, current), alpha=alpha)
+        return cls.from_noise(noise, alpha=alpha, **kwargs)
 
     @classmethod
     def pure_poisson(cls, theta: float, current: float, **kwargs) -> Problem:
@@ -213,19 +172,24 @@ class Problem:
 
     # ----------------------------------------------------------------- derived
     @property
+    def noise(self) -> Poisson:
+        """The noise law with this problem's ``D``, ``lam``, ``rate``."""
+        return Poisson(self.D, self.lam, self.rate)
+
+    @property
     def theta(self) -> float:
         """Effective intensity ``alpha D + lam^2 Lambda``."""
-        return self.alpha * self.D + self.lam * self.lam * self.rate
+        return self.noise.theta(self.alpha)
 
     @property
     def current(self) -> float:
         """Bias ``I = lam Lambda`` removed from the pulse train."""
-        return self.lam * self.rate
+        return self.noise.current
 
     @property
     def ratio(self) -> float:
         """Shot-noise share ``lam^2 Lambda / theta`` in [0, 1]."""
-        return self.lam * self.lam * self.rate / self.theta
+        return self.noise.ratio(self.alpha)
 
     @property
     def x_min(self) -> float:
@@ -250,18 +214,12 @@ class Problem:
             return 0.0
         if n == 2:
             return self.theta
-        return float(self.sign**n) * self.rate * self.lam**n
+        return float(self.sign**n) * self.noise.kappa(n)
 
     @property
     def wkb_groups(self) -> dict:
         """The groups the WKB action depends on: alpha, alpha D/theta, lam/theta, I, sign."""
-        return {
-            "alpha": self.alpha,
-            "gauss_share": self.alpha * self.D / self.theta,
-            "lam_over_theta": self.lam / self.theta,
-            "current": self.current,
-            "sign": self.sign,
-        }
+        return {"alpha": self.alpha, **self.noise.wkb_groups(self.alpha), "sign": self.sign}
 
     # ----------------------------------------------------------------- (de)serialise
     def to_dict(self) -> dict:

@@ -47,6 +47,7 @@ from scipy.optimize import brentq
 from . import gmam as _gmam
 from .hamiltonian import Hamiltonian, NoiseTerm, parse_cumulants
 from .potential import Cubic, Potential
+from .noise import Groups, Poisson
 from .problem import parse_sign
 
 __all__ = [
@@ -157,24 +158,14 @@ class WKBParams:
     @classmethod
     def from_groups(cls, theta: float, ratio: float, current: float | None = None, *, sign,
                     alpha: float = 0.5, potential: Potential | None = None) -> WKBParams:
-        """From ``(theta, ratio = lam^2 Lambda/theta, I)``: ``g = 1 - r``, ``l = r/I``.
+        """From ``(theta, ratio = lam^2 Lambda/theta, I)``: ``g = 1 - r``, ``l = r/I``
+        (:meth:`escape.noise.Poisson.wkb_groups_from`).
 
         ``theta`` drops out of ``S`` (it is checked only); ``ratio = 0`` is Gaussian noise and
         sets the shot parameters to zero (``current`` is then ignored).
         """
-        theta = float(theta)
-        if not math.isfinite(theta) or theta <= 0.0:
-            raise ValueError(f"theta must be finite and > 0, got {theta!r}")
-        ratio = float(ratio)
-        if not (0.0 <= ratio <= 1.0):
-            raise ValueError(f"ratio must lie in [0, 1], got {ratio!r}")
-        potential = Cubic() if potential is None else potential
-        if ratio == 0.0:
-            return cls(potential, alpha, 1.0, 0.0, 0.0, sign)
-        if current is None or not (float(current) > 0.0 and math.isfinite(float(current))):
-            raise ValueError(f"current must be finite and > 0 when ratio > 0, got {current!r}")
-        current = float(current)
-        return cls(potential, alpha, 1.0 - ratio, ratio / current, current, sign)
+        groups = Poisson.wkb_groups_from(Groups(theta, ratio, current))
+        return cls(Cubic() if potential is None else potential, alpha, sign=sign, **groups)
 
     @classmethod
     def pure_poisson(cls, current: float, *, sign, alpha: float = 0.5,

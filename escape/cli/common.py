@@ -7,7 +7,8 @@ import json
 import math
 
 from ..potential import Cubic, Washboard
-from ..problem import DEFAULT_DT, Problem, parse_sign
+from ..noise import GROUP_FIELDS, RAW_FIELDS, noise_from_options
+from ..problem import DEFAULT_ALPHA, DEFAULT_DT, Problem, parse_sign
 
 __all__ = ["add_problem_args", "problem_from_args", "positive_int", "print_json", "say", "results_to",
            "quiet_warp"]
@@ -52,7 +53,7 @@ def add_problem_args(p: argparse.ArgumentParser, *, integrator: bool) -> None:
     g.add_argument("--b", type=float, default=Cubic.b, help="cubic: b (default %(default)s)")
     g.add_argument("--tilt", type=float, default=Washboard.tilt,
                    help="washboard: tilt in (0, 1) (default %(default)s)")
-    g.add_argument("--alpha", type=float, default=0.5, help="damping (default %(default)s)")
+    g.add_argument("--alpha", type=float, default=DEFAULT_ALPHA, help="damping (default %(default)s)")
     n = p.add_argument_group(
         "noise: either (--D, --lam, --rate) or (--theta, --ratio, --current)")
     n.add_argument("--D", type=float, help="Gaussian intensity D (force sqrt(alpha D) xi)")
@@ -82,22 +83,12 @@ def problem_from_args(args: argparse.Namespace, *, integrator: bool = True) -> P
         potential = Cubic(a=args.a, b=args.b)
     else:
         potential = Washboard(tilt=args.tilt)
-    raw = {"D": args.D, "lam": args.lam, "rate": args.rate}
-    grp = {"theta": args.theta, "ratio": args.ratio, "current": args.current}
-    have_raw = any(v is not None for v in raw.values())
-    have_grp = any(v is not None for v in grp.values())
-    if have_raw and have_grp:
-        raise ValueError("give the noise either as --D/--lam/--rate or as --theta/--ratio/--current")
-    if not (have_raw or have_grp):
-        raise ValueError("no noise given: use --D/--lam/--rate or --theta/--ratio/--current")
+    options = {k: getattr(args, k) for k in RAW_FIELDS + GROUP_FIELDS}
+    noise = noise_from_options(options, alpha=args.alpha, label=lambda k: f"--{k}")
     kw = {"potential": potential, "alpha": args.alpha, "sign": parse_sign(args.sign)}
     if integrator:
         kw.update(dt=args.dt, x_exit=args.x_exit, scheme=args.scheme, precision=args.precision)
-    if have_grp:
-        if args.theta is None or args.ratio is None:
-            raise ValueError("--theta and --ratio are both needed (and --current when ratio > 0)")
-        return Problem.from_groups(args.theta, args.ratio, args.current, **kw)
-    return Problem(D=args.D or 0.0, lam=args.lam or 0.0, rate=args.rate or 0.0, **kw)
+    return Problem.from_noise(noise, **kw)
 
 
 def positive_int(name: str, value) -> int:

@@ -1,0 +1,90 @@
+"""escape.noise: the one map between raw noise, the paper's groups and the WKB groups."""
+
+import math
+
+import pytest
+
+from escape.noise import Groups, Poisson, noise_from_options
+from escape.problem import Problem
+
+
+def test_groups_round_trip():
+    # theta = alpha D + lam^2 Lambda, ratio = lam^2 Lambda / theta, I = lam Lambda: closed forms
+    n = Poisson.from_groups(Groups(0.00042, 0.3, 0.015), alpha=0.5)
+    assert n.D == pytest.approx(0.7 * 0.00042 / 0.5, rel=1e-15)
+    assert n.lam == pytest.approx(0.3 * 0.00042 / 0.015, rel=1e-15)
+    assert n.rate == pytest.approx(0.015**2 / (0.3 * 0.00042), rel=1e-15)
+    g = n.to_groups(0.5)
+    # a few roundings of a product/quotient each: 1e-15 relative
+    assert (g.theta, g.ratio, g.current) == pytest.approx((0.00042, 0.3, 0.015), rel=1e-15)
+    assert n.kappa(1) == pytest.approx(0.015, rel=1e-15) and n.kappa(3) == n.rate * n.lam**3
+
+
+def test_problem_uses_the_map_bit_for_bit():
+    p = Problem.from_groups(0.00042, 0.6, 0.03, sign=-1, alpha=0.3)
+    n = Poisson.from_groups(Groups(0.00042, 0.6, 0.03), alpha=0.3)
+    assert (p.D, p.lam, p.rate) == (n.D, n.lam, n.rate) and p.noise == n
+    assert p.wkb_groups == {"alpha": 0.3, **n.wkb_groups(0.3), "sign": -1}
+    assert Problem.from_noise(n, alpha=0.3, sign=-1) == p
+
+
+def test_wkb_groups_from_groups_and_from_raw_agree():
+    for r, cur in ((0.3, 0.015), (1.0, 1 / 32), (0.0, None)):
+        grp = Groups(0.00042, r, cur)
+        a = Poisson.wkb_groups_from(grp)
+        b = Poisson.from_groups(grp, alpha=0.5).wkb_groups(0.5)
+        for k in a:  # exact in the groups, a few roundings from the raw parameters
+            assert b[k] == pytest.approx(a[k], rel=1e-14, abs=1e-300), (r, k)
+    assert Poisson.wkb_groups_from(Groups(1.0, 0.4, 0.02)) == {
+        "gauss_share": 1.0 - 0.4, "lam_over_theta": 0.4 / 0.02, "current": 0.02}
+    assert Poisson.current_from(0.3, 20.0) == 0.3 / 20.0 and Poisson.current_from(0.0, 20.0) is None
+
+
+def test_gaussian_groups_ignore_the_current():
+    assert Groups(0.001, 0.0, 0.5).current is None
+    n = Poisson.from_groups(Groups(0.001, 0.0), alpha=0.5)
+    assert (n.lam, n.rate) == (0.0, 0.0) and n.D == pytest.approx(0.002, rel=1e-15)
+
+
+@pytest.mark.parametrize("groups, field", [
+    ((0.002, 0.5, 5e-324), "lam"),    # lam = r theta / I overflows
+    ((0.002, 0.5, 1e300), "rate"),    # rate = I^2 / (r theta) overflows
+    ((0.002, 0.5, 1e-300), "rate"),   # ... underflows
+    ((5e-324, 0.5, 0.015), "D"),      # D underflows
+])
+def test_overflow_names_the_raw_field_and_the_groups(groups, field):
+    with pytest.raises(ValueError) as exc:
+        Poisson.from_groups(Groups(*groups), alpha=0.5)
+    msg = str(exc.value)
+    assert msg.startswith(f"{field} = ") and "theta = " in msg and "ratio = " in msg, msg
+
+
+def test_raw_validation_names_the_field():
+    with pytest.raises(ValueError, match="^D must"):
+        Poisson(D=-1.0)
+    with pytest.raises(ValueError, match="^lam must be > 0 when rate > 0"):
+        Poisson(rate=2.0)
+    with pytest.raises(ValueError, match="^rate must"):
+        Poisson(lam=1.0, rate=math.inf)
+
+
+def test_options_raw_or_grouped():
+    opts = {"theta": 0.00042, "ratio": 0.3, "current": 0.015, "D": None, "unrelated": 1}
+    assert noise_from_options(opts, alpha=0.5) == Poisson.from_groups(Groups(0.00042, 0.3, 0.015), alpha=0.5)
+    assert noise_from_options({"D": 0.7, "lam": None}, alpha=0.5) == Poisson(D=0.7)
+    assert noise_from_options({"lam": 0.1, "rate": 3}, alpha=0.5) == Poisson(0.0, 0.1, 3.0)
+
+
+@pytest.mark.parametrize("opts, text", [
+    ({"D": 0.7, "theta": 0.1, "ratio": 0.5}, "give the noise either as --D/--lam/--rate or as "
+                                             "--theta/--ratio/--current, not both (got ['--D', '--ratio', '--theta'])"),
+    ({}, "no noise given: use --D/--lam/--rate or --theta/--ratio/--current"),
+    ({"theta": 0.1, "current": 0.5}, "--theta and --ratio are both needed (and --current when ratio > 0)"),
+])
+def test_options_messages_use_the_callers_spelling(opts, text):
+    with pytest.raises(ValueError) as exc:
+        noise_from_options(opts, alpha=0.5, label=lambda k: f"--{k}")
+    assert str(exc.value) == text
+    with pytest.raises(ValueError) as exc:  # a spec's fields: the bare names
+        noise_from_options(opts, alpha=0.5)
+    assert str(exc.value) == text.replace("--", "")
