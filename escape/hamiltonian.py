@@ -48,18 +48,7 @@ import numpy as np
 
 from .potential import Potential
 
-__all__ = ["NoiseTerm", "Hamiltonian", "d3U", "parse_cumulants"]
-
-
-def d3U(potential: Potential, x):  # noqa: N802 - physics notation
-    """Third derivative ``d^3U/dx^3`` of a potential (needed only for the Jacobian): the
-    potential's own ``d3U``, else a central difference of ``d2U``."""
-    x = np.asarray(x, dtype=float)
-    try:
-        return potential.d3U(x)
-    except NotImplementedError:
-        h = 1e-5 * (potential.x_max - potential.x_min)
-        return (potential.d2U(x + h) - potential.d2U(x - h)) / (2.0 * h)
+__all__ = ["NoiseTerm", "Hamiltonian", "parse_cumulants"]
 
 
 def parse_cumulants(cumulants) -> int | None:
@@ -274,7 +263,7 @@ class Hamiltonian:
         one = np.ones_like(x)
         zero = np.zeros_like(x)
         u2 = self.potential.d2U(x) * one
-        hxx = -d3U(self.potential, x) * py
+        hxx = -self.potential.d3U(x) * py
         return np.array([
             [hxx, zero, zero, -u2],
             [zero, zero, one, -self.alpha * one],
@@ -293,11 +282,20 @@ class Hamiltonian:
         h = self.hess(z)
         return np.array([h[2], h[3], -h[0], -h[1]])
 
-    def lagrangian(self, z):
-        """``p . q'`` along the flow (integrand of the paper's action; <= 0 on ``H = 0``)."""
+    def lagrangian(self, z, velocity=None):
+        """``p . q'`` (integrand of the paper's action; <= 0 along the flow on ``H = 0``).
+
+        Parameters
+        ----------
+        z : array_like, shape (4,) or (4, m)
+        velocity : array_like, shape (2 or 4,) + ``z.shape[1:]``, optional
+            ``q'`` in its first two rows (further leading axes broadcast: a Jacobian
+            ``d q'/dz`` of shape (4, 4, m) gives ``p . dq'/dz``). Default: Hamilton's
+            equations, :meth:`rhs`.
+        """
         z = np.asarray(z, dtype=float)
-        f = self.rhs(z)
-        return z[2] * f[0] + z[3] * f[1]
+        v = self.rhs(z) if velocity is None else velocity
+        return z[2] * v[0] + z[3] * v[1]
 
     # ------------------------------------------------------------------ fixed points
     def fixed_point(self, which: str) -> np.ndarray:

@@ -38,7 +38,7 @@ def _continue(last, p):
     if last is not None:
         r = wkb.action(p, method="bvp", guess=last)
         if not r.exists:
-            r = wkb._substeps(last, p, "all", 3, {})
+            r = wkb.continue_by_halving(last, p, cumulants="all", depth=3)
         if r is not None and r.exists:
             return r, True
     return wkb.action(p, method="bvp"), False

@@ -5,7 +5,7 @@
 
 Continuation chain: solve_bvp from the Gaussian path at 1/I = 90 (where the single-point solve
 finds the connection), then each point of the grid of step 0.5 from the previous orbit (with
-:func:`escape.wkb._substeps` step halving), as ``wkb.ActionChain``/``action_scan`` do, until it
+:func:`escape.wkb.continue_by_halving` step halving), as ``wkb.ActionChain``/``action_scan`` do, until it
 fails. For each scan point: the single-point solve_bvp (``method="bvp"``, Gaussian start),
 shooting alone (only with ``--shoot``: minutes per point), GMAM started on the chain's orbit
 (beyond the chain's end: on its last orbit), and GMAM from its own start (Gaussian path, then
@@ -73,7 +73,7 @@ def main(argv=None) -> int:
         inv += 0.5
         r = wkb.action(P(inv), method="bvp", guess=last)
         if not r.exists:
-            r = wkb._substeps(last, P(inv), "all", 4, {})
+            r = wkb.continue_by_halving(last, P(inv), cumulants="all")
         if r is None or not r.exists:
             chain_end = inv
             break

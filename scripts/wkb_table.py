@@ -61,7 +61,7 @@ def _chain(ps, cum):
 
 def _missing(p):
     """Placeholder past the end of a connection (not recomputed): reported as none."""
-    return wkb._failure(p, "3", wkb.STATUS_NO_CONNECTION, "skipped")
+    return wkb.ActionResult.failure(p, "3", wkb.STATUS_NO_CONNECTION, "skipped")
 
 
 def fig5_rows():

@@ -16,7 +16,7 @@ import json
 import numpy as np
 import pytest
 
-from escape import gmam, wkb
+from escape import wkb
 from escape.cli import main
 from escape.hamiltonian import NoiseTerm
 
@@ -48,7 +48,7 @@ def test_gaussian_exact_and_second_order():
     p = wkb.WKBParams()
     ham = p.hamiltonian()
     path = wkb.gaussian_orbit(p.potential, p.alpha)[1][:2]
-    S = [gmam.gmam_path(ham, path, n_nodes=n)["S"] / p.delta_U for n in (50, 100, 200)]
+    S = [wkb.gmam_path(ham, path, n_nodes=n)["S"] / p.delta_U for n in (50, 100, 200)]
     # Second order: S_N - S_2N shrinks by 4 (measured 3.74, 3.96).
     ratio = (S[0] - S[1]) / (S[1] - S[2])
     assert 3.5 < ratio < 4.5
@@ -110,11 +110,11 @@ def test_action_stopping_rule():
     p = wkb.WKBParams()
     ham = p.hamiltonian()
     path = wkb.gaussian_orbit(p.potential, p.alpha)[1][:2]
-    r = gmam.gmam_path(ham, path, n_nodes=50, tol=0.0, s_tol=1e-3, s_rounds=3)
+    r = wkb.gmam_path(ham, path, n_nodes=50, tol=0.0, s_tol=1e-3, s_rounds=3)
     assert r["ok"] and r["stop"] == "action" and r["outer"] == 3 and len(r["history"]) == 3
     assert r["spread"] <= 1e-3
     assert r["S"] / p.delta_U - 1.0 == pytest.approx(2.2e-4, rel=0.2)  # S_50 error: 4 x S_100's
-    r = gmam.gmam_path(ham, path, n_nodes=50, tol=0.0, s_tol=0.0, max_outer=4)
+    r = wkb.gmam_path(ham, path, n_nodes=50, tol=0.0, s_tol=0.0, max_outer=4)
     assert not r["ok"] and "not converged after 4" in r["why"] and "last change 0.0e" not in r["why"]
 
 
@@ -160,17 +160,17 @@ def test_continued_lagrangian_below_the_true_one_at_the_force_bound():
     t = lo + abs(lo) * np.array([2e-3, 1.5e-3, 1e-3, 9e-4, 5e-4, 1e-4, 1e-6])
     p_true = noise.dK_inverse(t)
     L_true = p_true * t - noise.K(p_true)
-    p, L = gmam.continued_lagrangian(noise, t, t_lo, np.inf)
+    p, L = wkb.continued_lagrangian(noise, t, t_lo, np.inf)
     np.testing.assert_allclose(L[:3], L_true[:3], rtol=1e-12)  # exact inside the cut
     assert np.all(L[3:] < L_true[3:])  # a lower bound past it (L'' = 1/K'' grows)
     assert np.all(np.diff(p) < 0)  # t decreases, p = dL/dt = dL/dt with it: L stays convex
     # Finite past the bound itself (t < lo), where the true L is infinite.
-    pb, Lb = gmam.continued_lagrangian(noise, np.array([lo - 1e-4]), t_lo, np.inf)
+    pb, Lb = wkb.continued_lagrangian(noise, np.array([lo - 1e-4]), t_lo, np.inf)
     assert np.isfinite(Lb).all() and np.isnan(noise.dK_inverse(np.array([lo - 1e-4]))).all()
     # C1 at the cut: the one-sided derivative of the continuation is p there.
     e = 1e-12
-    _, Lm = gmam.continued_lagrangian(noise, np.array([t_lo - e]), t_lo, np.inf)
-    _, Lp = gmam.continued_lagrangian(noise, np.array([t_lo + e]), t_lo, np.inf)
+    _, Lm = wkb.continued_lagrangian(noise, np.array([t_lo - e]), t_lo, np.inf)
+    _, Lp = wkb.continued_lagrangian(noise, np.array([t_lo + e]), t_lo, np.inf)
     pc = noise.dK_inverse(np.array([t_lo]))
     assert (Lp - Lm) / (2 * e) == pytest.approx(pc, rel=1e-3)
 

@@ -76,8 +76,9 @@ def test_options_raw_or_grouped():
 
 
 @pytest.mark.parametrize("opts, text", [
-    ({"D": 0.7, "theta": 0.1, "ratio": 0.5}, "give the noise either as --D/--lam/--rate or as "
-                                             "--theta/--ratio/--current, not both (got ['--D', '--ratio', '--theta'])"),
+    ({"D": 0.7, "theta": 0.1, "ratio": 0.5},
+     "give the noise either as --D/--lam/--rate or as --theta/--ratio/--current, not both "
+     "(got ['--D', '--ratio', '--theta'])"),
     ({}, "no noise given: use --D/--lam/--rate or --theta/--ratio/--current"),
     ({"theta": 0.1, "current": 0.5}, "--theta and --ratio are both needed (and --current when ratio > 0)"),
 ])

@@ -6,8 +6,8 @@ import argparse
 import json
 import math
 
-from ..potential import Cubic, Washboard
 from ..noise import GROUP_FIELDS, RAW_FIELDS, noise_from_options
+from ..potential import Cubic, Washboard
 from ..problem import DEFAULT_ALPHA, DEFAULT_DT, Problem, parse_sign
 
 __all__ = ["add_problem_args", "problem_from_args", "positive_int", "print_json", "say", "results_to",

@@ -1,6 +1,7 @@
 """Geometric minimum action method (GMAM) for the escape action, on paths in the (x, y) plane.
 
-A third, independent method for :func:`escape.wkb.action` (``method="gmam"``): no shooting,
+A third, independent method for :func:`escape.wkb.action` (``method="gmam"``, driven by
+:func:`escape.wkb.gmam_action`): no shooting,
 no boundary-value solve, no continuation. It minimises the geometric action (Heymann and
 Vanden-Eijnden, Comm. Pure Appl. Math. 61 (2008) 1052) over paths ``phi(s) = (X(s), Y(s))``,
 ``s in [0, 1]``, from the well bottom ``(x_min, 0)`` to the barrier top ``(x_max, 0)``,
@@ -9,7 +10,7 @@ Vanden-Eijnden, Comm. Pure Appl. Math. 61 (2008) 1052) over paths ``phi(s) = (X(
 
 with ``H`` the package's Hamiltonian (:class:`escape.hamiltonian.Hamiltonian`; ``p`` points
 down the quasi-potential, hence the minus sign and ``S > 0``, ``S = 2 alpha DeltaU / q`` in
-the Gaussian limit, as in :mod:`escape.wkb`).
+the Gaussian limit, as in the other methods).
 
 The inner (Legendre) problem is degenerate here: the noise acts on ``y`` only, so
 ``H_px = y`` and the first component of ``H_p = lambda phi'`` fixes ``lambda = Y / X'``
@@ -50,7 +51,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.optimize import minimize
 
-from .hamiltonian import Hamiltonian
+from ..hamiltonian import Hamiltonian
 
 __all__ = ["GMAMPath", "gmam_path", "initial_arc", "quadratic_cap", "ORDER", "BOUND_EPS",
            "continued_lagrangian", "S_TOL", "S_ROUNDS"]

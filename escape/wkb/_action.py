@@ -1,0 +1,234 @@
+"""The driver: :func:`action` (``"auto"``, ``"bvp"``, ``"shoot"``) and :func:`gmam_action`."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..hamiltonian import parse_cumulants
+from . import _gmam
+from ._bvp import _bvp_continuation, _solve_bvp
+from ._orbits import gaussian_orbit
+from ._params import WKBParams
+from ._result import (
+    MESSAGES,
+    STATUS_BVP_FAILED,
+    STATUS_CHECKS,
+    STATUS_GMAM_FAILED,
+    STATUS_NO_CONNECTION,
+    STATUS_OK,
+    STATUS_SHOOT_FAILED,
+    ActionResult,
+    check_orbit,
+    result_from,
+)
+from ._shoot import _shoot
+
+
+def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "auto",
+           delta: float = 1e-4, tol: float = 1e-8, max_nodes: int = 20000,
+           gmam_nodes: int = 200) -> ActionResult:
+    """WKB action of the escape for the given groups.
+
+    Parameters
+    ----------
+    params : WKBParams
+    cumulants : {"all", "3"} or int
+        All cumulants of the shot noise, or the truncation after the ``N``-th.
+    guess : ActionResult or (t, z) or None
+        A nearby orbit (continuation): ``t`` shape (m,), ``z`` shape (4, m). Default: the
+        Gaussian escape path.
+    method : {"auto", "bvp", "shoot", "gmam"}
+        ``"gmam"``: geometric minimum action method (:func:`gmam_action`).
+        ``"bvp"``: solve_bvp, with continuation from the Gaussian limit if the first attempt
+        fails. ``"shoot"``: shooting only (needs a focus at the well bottom,
+        ``alpha < 2 omega_0``). ``"auto"``: solve_bvp from the guess; if that fails, shooting
+        decides whether a connection exists (and its orbit seeds a final solve_bvp); if
+        shooting cannot decide, continuation with solve_bvp.
+    delta : float
+        End distances of the BVP orbit from the fixed points, relative to ``x_max - x_min``
+        (the tails beyond make the error ``O(delta^3)``).
+    tol : float
+        ``solve_bvp`` tolerance (relative residual of the collocation).
+    max_nodes : int
+    gmam_nodes : int
+        ``"gmam"`` only: number of path segments ``N`` (even, >= 20).
+
+    Returns
+    -------
+    ActionResult
+        Never raises for a missing connection: ``exists=False``, ``S = nan`` and ``status``.
+    """
+    if method == "gmam":
+        return gmam_action(params, cumulants=cumulants, guess=guess, n_nodes=gmam_nodes)
+    ham = params.hamiltonian(cumulants)
+    n = parse_cumulants(cumulants)
+    label = "all" if n is None else str(n)
+    if method not in ("auto", "bvp", "shoot"):
+        raise ValueError(f"method must be 'auto', 'bvp', 'shoot' or 'gmam', got {method!r}")
+    kw = {"delta": delta, "tol": tol, "max_nodes": max_nodes}
+
+    def bvp_from(orbit):
+        ok, out = _solve_bvp(params, ham, orbit, **kw)
+        if ok and not check_orbit(params, ham, out):
+            return out
+        return None
+
+    if method != "shoot":
+        g = _as_orbit(guess)
+        if g is None:
+            g = gaussian_orbit(params.potential, params.alpha, q=params.q)
+        out = bvp_from(g)
+        if out is not None:
+            return result_from(params, label, ham, out, "bvp")
+        if method == "bvp":
+            out = _bvp_continuation(params, label, **kw)
+            if out is not None:
+                return result_from(params, label, ham, out, "bvp")
+            return ActionResult.failure(params, label, STATUS_BVP_FAILED, "bvp")
+    out, info = _shoot(params, ham)
+    if isinstance(out, dict):
+        if method == "auto":
+            polished = bvp_from((out["t"], out["z"]))
+            if polished is not None:
+                polished["info"]["shoot_S"] = out["S"]
+                return result_from(params, label, ham, polished, "bvp")
+        return result_from(params, label, ham, out, "shoot")
+    if out is None:
+        return ActionResult.failure(params, label, STATUS_NO_CONNECTION, "shoot", info)
+    if method == "auto":
+        cont = _bvp_continuation(params, label, **kw)
+        if cont is not None:
+            return result_from(params, label, ham, cont, "bvp")
+        return ActionResult.failure(params, label, STATUS_BVP_FAILED, "bvp", info)
+    return ActionResult.failure(params, label, STATUS_SHOOT_FAILED, "shoot", info,
+                    info.get("shoot_note", ""))
+
+
+
+#: ``max |H| / Hamiltonian.scale()`` allowed on a GMAM path (its ``H`` is a discretisation
+#: residual, O(1/N^2): measured 2e-5 at N = 200 at the Fig. 2 point).
+GMAM_H_TOL = 1e-2
+
+
+def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int = 200,
+                tol: float = 1e-11) -> ActionResult:
+    """The action by the geometric minimum action method (the path minimisation of ``_gmam``).
+
+    Minimises the discretised geometric action with ``N/2`` and then ``N`` segments (the
+    coarse path seeds the fine one) and Richardson-extrapolates the second-order error:
+    ``S = S_N + (S_N - S_{N/2})/3``.
+
+    Parameters
+    ----------
+    params : WKBParams
+    cumulants : {"all", "3"} or int
+    guess : ActionResult or (t, z) or (X, Y) or None
+        Initial path: an orbit (``z`` shape (4, m), its ``x, y`` rows are used), a path ``(X,
+        Y)`` of shape (m,) each, or ``None``: the Gaussian escape path (its force ``2 alpha y``
+        may exceed the bound ``I`` of pure shot noise at ``s = -1``: the continued action of
+        :meth:`escape.wkb.GMAMPath.segments` applies there), or where that fails the slow
+        arc :func:`escape.wkb.initial_arc`.
+    n_nodes : int
+        ``N`` (even, >= 20).
+    tol : float
+        Relative change of ``S`` at which the minimisation stops.
+
+    Returns
+    -------
+    ActionResult
+        ``method="gmam"``; ``t, x, y, px, py`` at the interior nodes of the ``N`` path
+        (``p_y`` from the inner Legendre problem, ``p_x`` from Hamilton's ``p_y'`` equation),
+        ``H_max`` on them; ``info``: ``S_N``, ``S_N2`` (un-extrapolated), ``err_N`` (the
+        estimated error of ``S_N``, ``|S_N - S_{N/2}|/3``), ``T`` (duration of the path),
+        ``dt_max_interior`` (longest segment time away from the ends: a path that lingers at
+        another fixed point is a chain of connections), ``outer``, ``stop``/``stop_coarse``
+        (which stopping rule of :func:`escape.wkb.gmam_path` ended the ``N``/``N/2`` stage:
+        ``"nodes"`` or ``"action"``), ``spread``/``spread_coarse`` (relative spread of ``S``
+        over the last rounds), ``bound_segments`` (segments beyond the force cut, both stages;
+        non-zero is a failure) and ``force_margin`` (smallest relative distance of the ``N``
+        path's noise force to the bound), ``S_lower`` (only where ``bound_segments > 0``, with
+        ``exists = False``: the extrapolated continued action, a lower bound of the local minimum
+        of the true action near the path).
+    """
+    n = parse_cumulants(cumulants)
+    label = "all" if n is None else str(n)
+    if isinstance(n_nodes, bool) or int(n_nodes) != n_nodes or n_nodes < 20 or n_nodes % 2:
+        raise ValueError(f"gmam_nodes must be an even integer >= 20, got {n_nodes!r}")
+    ham = params.hamiltonian(cumulants)
+    if guess is None:
+        path = gaussian_orbit(params.potential, params.alpha, q=params.q)[1][:2]
+    elif isinstance(guess, ActionResult):
+        if not guess.exists:
+            return ActionResult.failure(params, label, STATUS_GMAM_FAILED, "gmam",
+                                        detail="guess has no orbit")
+        path = (guess.x, guess.y)
+    else:
+        a, b = (np.asarray(v, float) for v in guess)
+        path = (b[0], b[1]) if b.ndim == 2 else (a, b)
+    coarse = _gmam.gmam_path(ham, path, n_nodes=n_nodes // 2, tol=tol)
+    info = {"n_nodes": int(n_nodes), "outer_coarse": coarse["outer"], "start": "guess"}
+    if guess is None:
+        info["start"] = "gaussian"
+        # Should the Gaussian start fail (a path that runs backwards in time after the
+        # minimisation), try slow arcs (f ~ U'(x)).
+        for height in (0.05, 0.01):
+            if coarse["ok"]:
+                break
+            coarse = _gmam.gmam_path(ham, _gmam.initial_arc(ham, height=height),
+                                     n_nodes=n_nodes // 2, tol=tol)
+            info["start"] = f"arc {height}"
+    if not coarse["ok"]:
+        return ActionResult.failure(params, label, STATUS_GMAM_FAILED, "gmam", info,
+                        f"N = {n_nodes // 2}: {coarse['why']}")
+    fine = _gmam.gmam_path(ham, (coarse["X"], coarse["Y"]), n_nodes=n_nodes, tol=tol)
+    if not fine["ok"] and "infeasible" in fine["why"]:
+        # Interpolating the coarse path at turning points can make a segment run backwards.
+        fine = _gmam.gmam_path(ham, coarse["start"], n_nodes=n_nodes, tol=tol)
+        info["fine_from_start"] = True
+    info["outer"] = fine["outer"]
+    info.update(stop_coarse=coarse["stop"], stop=fine["stop"], spread_coarse=coarse["spread"],
+                spread=fine["spread"])
+    if not fine["ok"]:
+        return ActionResult.failure(params, label, STATUS_GMAM_FAILED, "gmam", info,
+                                    f"N = {n_nodes}: {fine['why']}")
+    S_N, S_N2 = float(fine["S"]), float(coarse["S"])
+    S = S_N + (S_N - S_N2) / (2**_gmam.ORDER - 1)
+    t, z = fine["path"].orbit()
+    dt = fine["path"].segments()[0]
+    k = max(2, n_nodes // 10)
+    info.update(S_N=S_N, S_N2=S_N2, err_N=abs(S_N - S_N2) / (2**_gmam.ORDER - 1), T=float(np.sum(dt)),
+                dt_max_interior=float(np.max(dt[k:-k])), r0=fine["r0"],
+                bound_segments=fine["path"].bound_segments() + coarse["path"].bound_segments(),
+                force_margin=fine["path"].force_margin())
+    Hmax = float(np.max(np.abs(ham.H(z))))
+    if info["bound_segments"]:
+        # The minimiser of the continued action presses on the force bound (no pulses): it is
+        # not a minimiser of the true action (see escape.wkb.GMAMPath.segments). Its action
+        # is a lower bound: the continued L lies below the true one (infinite past the bound),
+        # so no path near it has a smaller true action (up to the discretisation error).
+        info["S_lower"] = S
+        return ActionResult.failure(params, label, STATUS_GMAM_FAILED, "gmam", info,
+                        f"{info['bound_segments']} segments at the noise-force bound "
+                        f"(within {_gmam.BOUND_EPS:g} of the end of the range of K'); the continued "
+                        f"action, a lower bound, is S/DeltaU = {S / params.delta_U:.6f}")
+    if not (S > 0 and math.isfinite(S)):
+        return ActionResult.failure(params, label, STATUS_CHECKS, "gmam", info,
+                                    f"S = {S!r} is not a positive barrier")
+    if Hmax > GMAM_H_TOL * ham.scale():
+        return ActionResult.failure(params, label, STATUS_CHECKS, "gmam", info,
+                        f"max|H| = {Hmax:.2e} on the path, more than {GMAM_H_TOL} of the scale")
+    return ActionResult(S, S / params.delta_U, True, STATUS_OK, MESSAGES[STATUS_OK], Hmax, t, z[0],
+                        z[1], z[2], z[3], "gmam", label, params, info)
+
+
+
+def _as_orbit(guess):
+    if guess is None:
+        return None
+    if isinstance(guess, ActionResult):
+        return (guess.t, guess.z) if guess.exists else None
+    t, z = guess
+    return np.asarray(t, float), np.asarray(z, float)
+
