@@ -369,8 +369,7 @@ def test_action_chain_ends_a_branch_at_its_first_failure(monkeypatch):
         solved.append((p.sign, round(1 / p.current)))
         return SimpleNamespace(exists=1 / p.current < 45 or p.sign > 0, params=p, S_over_dU=1.0)
 
-    monkeypatch.setattr(wkb, "action", fake_action)
-    monkeypatch.setattr(wkb, "action_scan", lambda ps, cumulants="all": [SimpleNamespace(exists=False)])
+    monkeypatch.setattr(wkb._continuation, "action", fake_action)  # the solve ActionChain calls
     for end in (True, False):
         solved.clear()
         ch = wkb.ActionChain("3", end_at_failure=end)

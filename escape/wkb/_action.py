@@ -108,7 +108,7 @@ def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "aut
 
 
 #: ``max |H| / Hamiltonian.scale()`` allowed on a GMAM path (its ``H`` is a discretisation
-#: residual, O(1/N^2): measured 2e-5 at N = 200 at the Fig. 2 point).
+#: residual, O(1/N^2), far below this bound at the default ``N``).
 GMAM_H_TOL = 1e-2
 
 

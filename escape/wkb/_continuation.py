@@ -59,16 +59,15 @@ class ActionChain:
 
     Each point is solved alone first (:func:`action`); where that finds no connection, the
     last orbit found with the same sign is continued to it (solve_bvp from that orbit, then
-    :func:`action_scan`'s step halving). At ``s = -1`` (pure Poisson) the single-point solve
-    fails from ``1/I = 100``, while continuation from ``1/I = 90`` reaches ``S/dU = 3.822``
-    (docs/wkb_table.md); at
-    120 both fail. Used by the sweep generator and the analysis along the Poisson scan.
+    :func:`action_scan`'s step halving). Along the pure-Poisson scan at ``s = -1`` the
+    continuation reaches points where the single-point solve fails (``docs/wkb_table.md``).
+    Used by the sweep generator and the analysis along the Poisson scan.
 
     With ``end_at_failure``, a sign's branch ends at its first point without a connection
     (after the solve and the continuation both failed): later points of that sign are not
-    solved (a failing continuation costs minutes) and come back without a connection, method
+    solved (a failing continuation is slow) and come back without a connection, method
     ``"skipped"``. The analysis and the figures' theory curves use this, so that they end the
-    third-cumulant ``s = -1`` branch (at ``1/I = 40.28``) the same way.
+    third-cumulant ``s = -1`` branch (``docs/wkb.md``) the same way.
     """
 
     def __init__(self, cumulants="all", *, end_at_failure: bool = False):
@@ -88,7 +87,7 @@ class ActionChain:
         prev = self.last.get(params.sign)
         if not res.exists and prev is not None:
             # from the last orbit itself (not a fresh solve of its parameters, which fails where
-            # that orbit was itself found by continuation, e.g. s = -1 past 1/I = 95), with
+            # that orbit was itself found by continuation, as along s = -1), with
             # action_scan's step halving
             c = action(params, cumulants=self.cumulants, guess=prev, method="bvp")
             if not c.exists:

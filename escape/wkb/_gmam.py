@@ -355,7 +355,7 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
         returned). Needed for paths that graze the force bound (pure shot noise, ``s = -1``,
         ``1/I >= 100``): there ``L''`` is large, each round's L-BFGS-B runs into ``max_inner``
         and the reparametrisation moves nodes by more than ``sqrt(tol)`` of the spacing, while
-        ``S`` only fluctuates at ~1e-8 relative (measured at N = 50, 1/I = 100). Either rule
+        ``S`` only fluctuates far below ``s_tol`` (``docs/wkb.md``). Either rule
         applies to the continued action: whether the path stays inside the force cut (then
         ``S`` is the true discrete action) is the caller's check
         (:meth:`GMAMPath.bound_segments`).

@@ -11,11 +11,11 @@ from ..potential import Cubic, Potential
 from ..problem import parse_sign
 
 #: Shooting is attempted only for ``alpha >= SHOOT_MIN_DAMPING * omega_0`` (weaker damping: the
-#: orbits wind ~omega_0/alpha times and a scan costs minutes); solve_bvp is tried at any alpha.
+#: orbits wind ~omega_0/alpha times and a scan grows slow); solve_bvp is tried at any alpha.
 SHOOT_MIN_DAMPING = 0.07
 #: The WKB problem is accepted for ``alpha >= WKB_MIN_DAMPING * omega_0``: below, the escape
-#: path winds more than ~100 times round the well (the energy-diffusion regime), the Gaussian
-#: start path alone takes minutes to integrate and memory grows without bound (alpha = 1e-8).
+#: path winds more than ~100 times round the well (the energy-diffusion regime), and the cost
+#: and memory of integrating the Gaussian start path grow without bound as alpha -> 0.
 WKB_MIN_DAMPING = 0.01
 
 

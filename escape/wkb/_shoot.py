@@ -113,8 +113,7 @@ def _shoot(params: WKBParams, ham: Hamiltonian, *, eps: float = 1e-4, n_scan: in
     w0 = params.potential.omega0
     if params.alpha < SHOOT_MIN_DAMPING * w0:
         # Weak damping: each orbit winds ~omega_0/alpha times round the well before it climbs
-        # out, and a scan of 48 such orbits at rtol 1e-8 takes minutes (alpha = 0.02: > 100 s on
-        # a 2-core CPU, memory growing with the dense output) and more below.
+        # out; the cost of the scan, and the memory of its dense output, grow like 1/alpha.
         info["shoot_note"] = (f"weak damping alpha/omega_0 = {params.alpha / w0:.3g} < "
                               f"{SHOOT_MIN_DAMPING:g}: shooting not attempted (each orbit winds "
                               "~omega_0/alpha times)")
