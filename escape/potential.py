@@ -18,19 +18,13 @@ from typing import ClassVar
 
 import numpy as np
 
+from ._checks import check_number
+
 __all__ = ["Potential", "Cubic", "Washboard", "potential_from_dict"]
 
 
 def _finite_positive(name: str, value: float) -> float:
-    if isinstance(value, bool):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return v
+    return check_number(name, value, lo=0.0, lo_open=True)
 
 
 def _check_geometry(pot: Potential, names: str) -> None:

@@ -20,7 +20,8 @@ def _points(ham, m=7, seed=3):
 
 HAMS = [wkb.WKBParams.from_groups(0.00042, 0.3, 0.015, sign=-1).hamiltonian(),
         wkb.WKBParams.pure_poisson(1 / 32, sign=1).hamiltonian("3"),
-        wkb.WKBParams(potential=Washboard(), gauss_share=0.4, lam_over_theta=20.0, current=0.03).hamiltonian()]
+        wkb.WKBParams(potential=Washboard(), gauss_share=0.4, lam_over_theta=20.0,
+                      current=0.03).hamiltonian()]
 
 
 @pytest.mark.parametrize("ham", HAMS)

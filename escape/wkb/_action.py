@@ -8,21 +8,11 @@ import numpy as np
 
 from ..hamiltonian import parse_cumulants
 from . import _gmam
+from . import _result as _status
 from ._bvp import _bvp_continuation, _solve_bvp
 from ._orbits import gaussian_orbit
 from ._params import WKBParams
-from ._result import (
-    MESSAGES,
-    STATUS_BVP_FAILED,
-    STATUS_CHECKS,
-    STATUS_GMAM_FAILED,
-    STATUS_NO_CONNECTION,
-    STATUS_OK,
-    STATUS_SHOOT_FAILED,
-    ActionResult,
-    check_orbit,
-    result_from,
-)
+from ._result import MESSAGES, ActionResult, check_orbit, result_from
 from ._shoot import _shoot
 
 
@@ -86,7 +76,7 @@ def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "aut
             out = _bvp_continuation(params, label, **kw)
             if out is not None:
                 return result_from(params, label, ham, out, "bvp")
-            return ActionResult.failure(params, label, STATUS_BVP_FAILED, "bvp")
+            return ActionResult.failure(params, label, _status.STATUS_BVP_FAILED, "bvp")
     out, info = _shoot(params, ham)
     if isinstance(out, dict):
         if method == "auto":
@@ -96,13 +86,13 @@ def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "aut
                 return result_from(params, label, ham, polished, "bvp")
         return result_from(params, label, ham, out, "shoot")
     if out is None:
-        return ActionResult.failure(params, label, STATUS_NO_CONNECTION, "shoot", info)
+        return ActionResult.failure(params, label, _status.STATUS_NO_CONNECTION, "shoot", info)
     if method == "auto":
         cont = _bvp_continuation(params, label, **kw)
         if cont is not None:
             return result_from(params, label, ham, cont, "bvp")
-        return ActionResult.failure(params, label, STATUS_BVP_FAILED, "bvp", info)
-    return ActionResult.failure(params, label, STATUS_SHOOT_FAILED, "shoot", info,
+        return ActionResult.failure(params, label, _status.STATUS_BVP_FAILED, "bvp", info)
+    return ActionResult.failure(params, label, _status.STATUS_SHOOT_FAILED, "shoot", info,
                     info.get("shoot_note", ""))
 
 
@@ -161,7 +151,7 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
         path = gaussian_orbit(params.potential, params.alpha, q=params.q)[1][:2]
     elif isinstance(guess, ActionResult):
         if not guess.exists:
-            return ActionResult.failure(params, label, STATUS_GMAM_FAILED, "gmam",
+            return ActionResult.failure(params, label, _status.STATUS_GMAM_FAILED, "gmam",
                                         detail="guess has no orbit")
         path = (guess.x, guess.y)
     else:
@@ -180,7 +170,7 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
                                      n_nodes=n_nodes // 2, tol=tol)
             info["start"] = f"arc {height}"
     if not coarse["ok"]:
-        return ActionResult.failure(params, label, STATUS_GMAM_FAILED, "gmam", info,
+        return ActionResult.failure(params, label, _status.STATUS_GMAM_FAILED, "gmam", info,
                         f"N = {n_nodes // 2}: {coarse['why']}")
     fine = _gmam.gmam_path(ham, (coarse["X"], coarse["Y"]), n_nodes=n_nodes, tol=tol)
     if not fine["ok"] and "infeasible" in fine["why"]:
@@ -191,7 +181,7 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
     info.update(stop_coarse=coarse["stop"], stop=fine["stop"], spread_coarse=coarse["spread"],
                 spread=fine["spread"])
     if not fine["ok"]:
-        return ActionResult.failure(params, label, STATUS_GMAM_FAILED, "gmam", info,
+        return ActionResult.failure(params, label, _status.STATUS_GMAM_FAILED, "gmam", info,
                                     f"N = {n_nodes}: {fine['why']}")
     S_N, S_N2 = float(fine["S"]), float(coarse["S"])
     S = S_N + (S_N - S_N2) / (2**_gmam.ORDER - 1)
@@ -209,18 +199,19 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
         # is a lower bound: the continued L lies below the true one (infinite past the bound),
         # so no path near it has a smaller true action (up to the discretisation error).
         info["S_lower"] = S
-        return ActionResult.failure(params, label, STATUS_GMAM_FAILED, "gmam", info,
+        return ActionResult.failure(params, label, _status.STATUS_GMAM_FAILED, "gmam", info,
                         f"{info['bound_segments']} segments at the noise-force bound "
                         f"(within {_gmam.BOUND_EPS:g} of the end of the range of K'); the continued "
                         f"action, a lower bound, is S/DeltaU = {S / params.delta_U:.6f}")
     if not (S > 0 and math.isfinite(S)):
-        return ActionResult.failure(params, label, STATUS_CHECKS, "gmam", info,
+        return ActionResult.failure(params, label, _status.STATUS_CHECKS, "gmam", info,
                                     f"S = {S!r} is not a positive barrier")
     if Hmax > GMAM_H_TOL * ham.scale():
-        return ActionResult.failure(params, label, STATUS_CHECKS, "gmam", info,
-                        f"max|H| = {Hmax:.2e} on the path, more than {GMAM_H_TOL} of the scale")
-    return ActionResult(S, S / params.delta_U, True, STATUS_OK, MESSAGES[STATUS_OK], Hmax, t, z[0],
-                        z[1], z[2], z[3], "gmam", label, params, info)
+        return ActionResult.failure(params, label, _status.STATUS_CHECKS, "gmam", info,
+                                    f"max|H| = {Hmax:.2e} on the path, more than {GMAM_H_TOL} of the scale")
+    ok = _status.STATUS_OK
+    return ActionResult(S, S / params.delta_U, True, ok, MESSAGES[ok], Hmax, t, z[0], z[1], z[2], z[3],
+                        "gmam", label, params, info)
 
 
 
