@@ -118,15 +118,14 @@ class Problem:
         s(self, "dt", _check("dt", self.dt, lo=0.0, lo_open=True, hi=0.5))
         if not (math.isfinite(self.theta) and self.theta > 0.0):
             raise ValueError("theta = alpha*D + lam^2*rate must be finite and > 0: give D > 0 or "
-                             f"lam, rate > 0 (got theta = {self.theta!r})")
+                             f"lam, rate > 0 (got {self._noise_text()})")
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
         lim = MAX_PULSES_PER_STEP[self.scheme]
         if self.rate * self.dt > lim:
             raise ValueError(f"rate*dt = {self.rate * self.dt:.3g} pulses per step exceeds {lim:g} for the "
-                             f"'{self.scheme}' scheme (theta = {self.theta:.3g}, ratio = {self.ratio:.3g}, "
-                             f"current = {self.current:.3g}): lower rate (or dt); such noise is Gaussian "
-                             "for all purposes (use D)")
+                             f"'{self.scheme}' scheme ({self._noise_text()}): lower rate (or dt); such "
+                             "noise is Gaussian for all purposes (use D)")
         xe = self.potential.default_x_exit() if self.x_exit is None else self.x_exit
         xe = _check("x_exit", xe, lo=self.potential.x_max, lo_open=True)
         s(self, "x_exit", xe)
@@ -135,12 +134,18 @@ class Problem:
         kick = step_kick(self.alpha, self.D, self.lam, self.rate, self.dt)
         if not kick <= MAX_KICK[self.precision]:
             raise ValueError(f"noise too strong for a {self.precision} state: one step's kick reaches "
-                             f"~{kick:.3g} (alpha = {self.alpha:.3g}, D = {self.D:.3g}, "
-                             f"lam = {self.lam:.3g}, rate = {self.rate:.3g}, dt = {self.dt:g}: "
-                             f"theta = {self.theta:.3g}), beyond "
+                             f"~{kick:.3g} (alpha = {self.alpha:.3g}, dt = {self.dt:g}, "
+                             f"{self._noise_text()}), beyond "
                              f"{MAX_KICK[self.precision]:g}; the state would overflow. Such noise escapes "
                              "within one step: use a theta of the barrier's scale"
                              + (" (or precision float64)" if self.precision == "float32" else ""))
+
+    def _noise_text(self) -> str:
+        """The noise in both forms (raw and grouped), for messages."""
+        theta = self.theta
+        ratio = self.ratio if theta > 0.0 else math.nan
+        return (f"D = {self.D:.3g}, lam = {self.lam:.3g}, rate = {self.rate:.3g}: theta = {theta:.3g}, "
+                f"ratio = {ratio:.3g}, current = {self.current:.3g}")
 
     # ----------------------------------------------------------------- constructors
     @classmethod

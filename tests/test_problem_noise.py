@@ -89,3 +89,21 @@ def test_options_messages_use_the_callers_spelling(opts, text):
     with pytest.raises(ValueError) as exc:  # a spec's fields: the bare names
         noise_from_options(opts, alpha=0.5)
     assert str(exc.value) == text.replace("--", "")
+
+
+@pytest.mark.parametrize("options, check", [
+    ({"theta": 0.0012, "ratio": 0.3, "current": 1e-100}, "noise too strong"),   # kick of lam = 3.6e96
+    ({"theta": 0.001, "ratio": 1e-12, "current": 0.015}, "pulses per step"),   # rate*dt = 1e7
+    ({"theta": 0.0012, "ratio": 0.3, "current": 1e-158}, "must be finite"),    # lam^2 overflows
+])
+def test_problem_checks_name_the_groups(options, check):
+    """The Problem's own noise checks state the noise in both forms, so that a message names the
+    field a user gave, raw or grouped (through noise_from_options as through from_groups)."""
+    noise = noise_from_options(options, alpha=0.5)
+    for make in (lambda: Problem.from_noise(noise, alpha=0.5),
+                 lambda: Problem.from_groups(options["theta"], options["ratio"], options["current"])):
+        with pytest.raises(ValueError) as exc:
+            make()
+        msg = str(exc.value)
+        assert check in msg, msg
+        assert all(f"{k} = " in msg for k in ("theta", "ratio", "current", "lam", "rate")), msg
