@@ -237,7 +237,7 @@ def test_no_space_is_refused_before_writing(tmp_path, monkeypatch):
         asked.append(length)
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(archive.os, "posix_fallocate", no_space)
+    monkeypatch.setattr(os, "posix_fallocate", no_space)
     n = 3 * archive.CHUNK
     for call in (lambda: archive.append_run(path, make_result(1, n=n)),
                  lambda: archive.write_analysis(path, "x", {"a": np.zeros(10)}),
@@ -256,7 +256,8 @@ _FSIZE_CHILD = textwrap.dedent("""
     from test_archive import make_result
     from escape import archive
     if {bypass!r}:
-        archive._run_bytes = lambda n: 0  # defeat the reservation: the write itself fails
+        from escape.archive import _ops
+        _ops._run_bytes = lambda n: 0  # defeat the reservation: the write itself fails
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG from write(2) instead of a signal
     size = os.path.getsize({path!r})
     resource.setrlimit(resource.RLIMIT_FSIZE, (size + 200_000, resource.RLIM_INFINITY))
@@ -424,7 +425,7 @@ def _deny_write(monkeypatch, target):
             return False
         return real(p, mode, *a, **k)
 
-    monkeypatch.setattr(archive.os, "access", access)
+    monkeypatch.setattr(os, "access", access)
 
 
 def test_read_only_directory_and_file(tmp_path, monkeypatch):
@@ -632,3 +633,15 @@ def test_append_waits_for_a_lock_held_by_another_process(tmp_path):
     holder.wait(timeout=30)
     assert waited > 0.5, waited
     assert archive.list_runs(path) == ["run-0000", rid]
+
+
+def test_one_json_codec():
+    """``archive.jsonable``: NumPy values as plain JSON, non-finite floats kept or as null, unknown
+    objects as their repr (what the run ``info`` and the precision JSON go through)."""
+    import json
+
+    v = {"a": np.arange(3), 1: (np.float64(0.5), np.bool_(True)), "n": float("nan"), "o": object}
+    assert json.dumps(archive.jsonable(v)) == ('{"a": [0, 1, 2], "1": [0.5, true], "n": NaN, '
+                                               '"o": "<class \'object\'>"}')
+    assert archive.jsonable([np.inf, np.int64(2**62)], nonfinite_as_null=True) == [None, 2**62]
+    assert type(archive.jsonable(np.int64(3))) is int
