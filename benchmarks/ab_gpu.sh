@@ -20,7 +20,7 @@ mkdir -p "$out"
 nvidia-smi -L 2>/dev/null || echo "no nvidia-smi (DEVICE=${DEVICE:-cuda})"
 for side in before after; do
   tree=$before; [ "$side" = after ] && tree=$after
-  (cd "$tree" && { python3 -c "import escape.kernels.rng" 2>/dev/null || ln -sfn ../kernels escape/kernels; })
+  (cd "$tree" && { "$py" -c "import escape.kernels.rng" 2>/dev/null || ln -sfn ../kernels escape/kernels; })
   run() { (cd "$tree" && PYTHONPATH="${SITE:-}:$tree" WARP_CACHE_PATH="/tmp/warpcache-$side" PYTHONUNBUFFERED=1 "$@"); }
   echo "== $side: throughput"
   run "$py" benchmarks/throughput.py --device "${DEVICE:-cuda}" --reps 5 --skip-baselines \

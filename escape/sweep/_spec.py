@@ -27,18 +27,17 @@ from pathlib import Path
 
 import numpy as np
 
+from ..noise import GROUP_FIELDS, RAW_FIELDS, noise_from_options
 from ..potential import Cubic, Potential, potential_from_dict
-from ..problem import Problem, parse_sign
+from ..problem import DEFAULT_ALPHA, Problem, parse_sign
 
 #: Version of the spec layout (the top-level ``format`` key).
 SPEC_FORMAT = 1
 
 _ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+=-]*$")
 _PROBLEM_FIELDS = ("potential", "alpha", "sign", "dt", "x_exit", "scheme", "precision")
-_RAW_NOISE = ("D", "lam", "rate")
-_GROUP_NOISE = ("theta", "ratio", "current")
 _RUN_FIELDS = ("events", "particles", "max_steps")
-_POINT_FIELDS = frozenset(("id", "group", "fit") + _PROBLEM_FIELDS + _RAW_NOISE + _GROUP_NOISE
+_POINT_FIELDS = frozenset(("id", "group", "fit") + _PROBLEM_FIELDS + RAW_FIELDS + GROUP_FIELDS
                           + _RUN_FIELDS)
 _DEFAULT_FIELDS = _POINT_FIELDS - {"id"}
 _GROUP_FIELDS = frozenset(("scan", "theta_ref", "description", "meta"))
@@ -243,13 +242,6 @@ def _potential(source, where, value) -> Potential:
 
 
 def _problem(source, where, d: Mapping) -> Problem:
-    raw = {k: d[k] for k in _RAW_NOISE if k in d}
-    grp = {k: d[k] for k in _GROUP_NOISE if k in d}
-    if raw and grp:
-        raise _err(source, where, f"give the noise either as D/lam/rate or as theta/ratio/current, "
-                                  f"not both (got {sorted(raw) + sorted(grp)})")
-    if not raw and not grp:
-        raise _err(source, where, "no noise given: fields D/lam/rate or theta/ratio/current")
     kw = {"potential": _potential(source, where, d.get("potential"))}
     for k in ("alpha", "dt", "x_exit", "scheme", "precision"):
         if k in d:
@@ -257,16 +249,12 @@ def _problem(source, where, d: Mapping) -> Problem:
     if "sign" not in d:
         raise _err(source, where, "field 'sign' is missing (+ or -)")
     try:
+        for k in ("alpha", "dt", "x_exit", *RAW_FIELDS, *GROUP_FIELDS):
+            if k in d and (isinstance(d[k], bool) or not isinstance(d[k], (int, float))):
+                raise ValueError(f"{k} must be a number, got {d[k]!r}")
+        noise = noise_from_options(d, alpha=kw.get("alpha", DEFAULT_ALPHA))
         kw["sign"] = parse_sign(d["sign"])
-        for k, v in list(kw.items()) + list(raw.items()) + list(grp.items()):
-            if k in ("alpha", "dt", "x_exit", *_RAW_NOISE, *_GROUP_NOISE) and (
-                    isinstance(v, bool) or not isinstance(v, (int, float))):
-                raise ValueError(f"{k} must be a number, got {v!r}")
-        if grp:
-            if "theta" not in grp or "ratio" not in grp:
-                raise ValueError("theta and ratio are both needed (and current when ratio > 0)")
-            return Problem.from_groups(grp["theta"], grp["ratio"], grp.get("current"), **kw)
-        return Problem(D=raw.get("D", 0.0), lam=raw.get("lam", 0.0), rate=raw.get("rate", 0.0), **kw)
+        return Problem.from_noise(noise, **kw)
     except ValueError as exc:
         msg = str(exc)
         name = msg.split(" ", 1)[0].split(".", 1)[0]
@@ -372,11 +360,11 @@ def spec_from_dict(d: Mapping, *, text: str | None = None, source: str = "<strin
         merged = dict(defaults)
         # Noise written in one form (D/lam/rate or theta/ratio/current) at the point drops the
         # defaults' noise of the other form; within one form the keys merge.
-        if any(k in pd for k in _RAW_NOISE):
-            for k in _GROUP_NOISE:
+        if any(k in pd for k in RAW_FIELDS):
+            for k in GROUP_FIELDS:
                 merged.pop(k, None)
-        if any(k in pd for k in _GROUP_NOISE):
-            for k in _RAW_NOISE:
+        if any(k in pd for k in GROUP_FIELDS):
+            for k in RAW_FIELDS:
                 merged.pop(k, None)
         merged.update(pd)
         problem = _problem(source, where, merged)
