@@ -26,7 +26,7 @@ Modules: ``_layout`` (what each group holds), ``_files`` (reservation, locking, 
 repair), ``_codec`` (the JSON codec and attribute values), ``_ops`` (the operations above).
 """
 
-from ._codec import jsonable
+from .._json import jsonable
 from ._files import LOCK_TIMEOUT_S, ArchiveError, check_readable, check_writable, repair
 from ._layout import CHUNK, FORMAT_VERSION, H5MD_VERSION, METADATA_MARGIN, PARTIAL_PREFIX
 from ._ops import (

@@ -1,17 +1,16 @@
-"""Values in and out of the archive: one JSON codec, and HDF5 attribute values.
+"""Values in and out of the archive: HDF5 attribute values (and the package's one JSON codec,
+``escape._json.jsonable``, for run ``info`` and mappings stored as attribute text).
 
-``jsonable`` turns NumPy scalars and arrays, tuples and mappings into plain JSON values (run
-``info``, mappings stored as attribute text, the precision JSON of ``escape.analysis``);
 ``_attr_value`` and ``_py`` convert values to and from what h5py stores as attributes.
 """
 
 from __future__ import annotations
 
 import json
-import math
-from collections.abc import Mapping
 
 import numpy as np
+
+from .._json import jsonable
 
 
 def _attr_value(value):
@@ -50,36 +49,3 @@ def _py(value):
     if isinstance(value, np.generic):
         return value.item()
     return value
-
-
-
-def jsonable(o, *, nonfinite_as_null: bool = False):
-    """``o`` as plain JSON values: mappings (keys as ``str``), lists, str, int, float, bool, None.
-
-    Parameters
-    ----------
-    o : object
-        Mappings, lists and tuples are converted element by element, NumPy arrays through
-        ``tolist``, NumPy scalars through ``item``; anything else unknown becomes its ``repr``.
-    nonfinite_as_null : bool
-        Write NaN and infinities as None (JSON ``null``) instead of leaving them to
-        ``json.dumps`` (which writes the non-standard ``NaN``, ``Infinity``).
-
-    Returns
-    -------
-    object
-        What ``json.dumps`` writes without a ``default``.
-    """
-    if isinstance(o, Mapping):
-        return {str(k): jsonable(v, nonfinite_as_null=nonfinite_as_null) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [jsonable(v, nonfinite_as_null=nonfinite_as_null) for v in o]
-    if isinstance(o, np.ndarray):
-        return jsonable(o.tolist(), nonfinite_as_null=nonfinite_as_null)
-    if isinstance(o, np.generic):
-        o = o.item()
-    if isinstance(o, float) and nonfinite_as_null and not math.isfinite(o):
-        return None
-    if isinstance(o, (str, int, float, bool)) or o is None:
-        return o
-    return repr(o)

@@ -19,8 +19,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from .._json import jsonable
 from ..result import SimulationResult
-from ._codec import _attr_value, _py, jsonable
+from ._codec import _attr_value, _py
 
 #: Version of this layout; readers refuse other versions, writers refuse to append to them.
 FORMAT_VERSION = 1

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
 from ..noise import GROUP_FIELDS, RAW_FIELDS, noise_from_options
 from ..potential import Cubic, Washboard
@@ -101,20 +100,6 @@ def positive_int(name: str, value) -> int:
 
 def print_json(obj) -> None:
     """Print one JSON object (NumPy scalars as numbers, non-finite floats as null)."""
-    say(json.dumps(_clean(obj)))
+    from .._json import jsonable
 
-
-def _clean(o):
-    import numpy as np
-
-    if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _clean(o.tolist())
-    if isinstance(o, np.generic):
-        o = o.item()
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
+    say(json.dumps(jsonable(obj, nonfinite_as_null=True)))
