@@ -239,3 +239,17 @@ def test_help_states_defaults_and_has_a_description(capsys, command, options):
     if command == "simulate":
         assert "at least" in text  # --events is a minimum
         assert "model time" in text  # units of T and dt
+
+
+def test_print_json_uses_the_one_codec(capsys):
+    """``--json`` output: NumPy values as numbers, NaN as null (valid JSON), through escape._json."""
+    import json
+
+    import numpy as np
+
+    from escape.cli.common import print_json
+
+    print_json({"S": np.float32(1.5), "n": np.int64(3), "bad": float("nan"), "v": np.array([1.0, np.inf])})
+    out = capsys.readouterr().out
+    assert json.loads(out) == {"S": 1.5, "n": 3, "bad": None, "v": [1.0, None]}
+    assert "NaN" not in out and "Infinity" not in out
