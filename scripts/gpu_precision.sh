@@ -16,11 +16,7 @@ phases=",${2:?usage: gpu_precision.sh OUTDIR PHASES [TIMEOUT_S]},"
 limit=${3:-420}
 adir=${ESCAPE_ARCHIVE_DIR:-/root}
 cd "$(dirname "$0")/.."
-mkdir -p "$out"
-python3 -c "import escape.kernels.rng" 2>/dev/null || ln -sfn ../kernels escape/kernels
-export PYTHONPATH="${PYTHONPATH:-}:$PWD" PYTHONUNBUFFERED=1
-has() { [[ "$phases" == *",$1,"* ]]; }
-nvidia-smi -L
+source scripts/gpu_env.sh
 sweep() {  # NAME [TAG ONLY]: scripts/NAME.toml -> $adir/TAG.h5 -> $out/summaries_TAG.json
   local name=$1 tag=${2:-$1} only="" resume=""
   [ -n "${3:-}" ] && only="--only $3"

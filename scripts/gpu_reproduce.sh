@@ -22,12 +22,7 @@ limit=${2:-540}
 phases=",${3:-tests,throughput,scaling,sweep,export},"
 adir=${ESCAPE_ARCHIVE_DIR:-/root}
 cd "$(dirname "$0")/.."
-mkdir -p "$out"
-# escape.kernels is the folder kernels/ (package-dir mapping); without an install, link it.
-python3 -c "import escape.kernels.rng" 2>/dev/null || ln -sfn ../kernels escape/kernels
-export PYTHONPATH="${PYTHONPATH:-}:$PWD" PYTHONUNBUFFERED=1
-has() { [[ "$phases" == *",$1,"* ]]; }
-nvidia-smi -L
+source scripts/gpu_env.sh
 if has tests; then
   python3 -m pytest -q -m cuda -p no:cacheprovider > "$out/cuda_tests.log" 2>&1; tail -3 "$out/cuda_tests.log"
 fi
