@@ -125,10 +125,7 @@ def theory_branch(make, xs, sign: int, mode: str, *, tol: float = CURVE_TOL, end
     pts: dict = {}  # x -> ActionResult (exists) or None (no connection)
 
     def seeded(x, prev):
-        ch = wkb.ActionChain(mode)
-        if prev is not None:
-            ch.last[sign] = prev
-        r, _ = ch.action(make(x, sign))
+        r, _ = wkb.ActionChain(mode, start=prev).action(make(x, sign))
         return r if r.exists else None
 
     chain = wkb.ActionChain(mode, end_at_failure=True)

@@ -263,6 +263,29 @@ def test_action_scan_continuation_matches_cold_start():
     assert scan[-1].S == pytest.approx(cold.S, rel=1e-7)
 
 
+def test_action_chain_start_continues_from_the_given_orbit(monkeypatch):
+    """``ActionChain(start=orbit)``: where the point's own solve fails, the chain continues from
+    ``start`` (here the plain solve is made to fail) and finds the cold-start action."""
+    from escape.wkb import _continuation
+
+    p0, p1 = (wkb.WKBParams.from_groups(0.00042, r, r * 0.05, sign=-1) for r in (0.3, 0.35))
+    start, cold = wkb.action(p0), wkb.action(p1)
+    real = _continuation.action
+
+    def no_cold_start(params, **kw):
+        if kw.get("guess") is None:
+            return wkb.ActionResult.failure(params, "all", wkb.STATUS_NO_CONNECTION, "bvp")
+        return real(params, **kw)
+
+    monkeypatch.setattr(_continuation, "action", no_cold_start)
+    res, continued = wkb.ActionChain("all", start=start).action(p1)
+    assert continued and res.exists
+    assert res.S == pytest.approx(cold.S, rel=1e-7)
+    assert not wkb.ActionChain("all").action(p1)[0].exists  # without start: nothing to continue
+    with pytest.raises(ValueError, match="exists"):
+        wkb.ActionChain("all", start=wkb.ActionResult.failure(p0, "all", wkb.STATUS_NO_CONNECTION, "bvp"))
+
+
 # ---------------------------------------------------------------------------- CLI
 def test_cli_action_json(capsys):
     rc = main(["action", "--theta", "0.00042", "--ratio", "0.3", "--current", "0.015", "--sign", "-",

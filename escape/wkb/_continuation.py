@@ -68,12 +68,19 @@ class ActionChain:
     solved (a failing continuation is slow) and come back without a connection, method
     ``"skipped"``. The analysis and the figures' theory curves use this, so that they end the
     third-cumulant ``s = -1`` branch (``docs/wkb.md``) the same way.
+
+    With ``start`` (an :class:`ActionResult` that exists), the chain begins as if ``start`` were
+    the last point of its sign: a point whose solve fails is continued from that orbit.
     """
 
-    def __init__(self, cumulants="all", *, end_at_failure: bool = False):
+    def __init__(self, cumulants="all", *, end_at_failure: bool = False, start: ActionResult | None = None):
         self.cumulants = cumulants
         self.end_at_failure = end_at_failure
         self.last: dict = {}  # sign -> the last ActionResult that exists
+        if start is not None:
+            if not start.exists:
+                raise ValueError("ActionChain(start=...) needs an orbit that exists")
+            self.last[start.params.sign] = start
         self.ended: dict = {}  # sign -> the params of the first point without a connection
 
     def action(self, params: WKBParams) -> tuple[ActionResult, bool]:
