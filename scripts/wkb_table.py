@@ -27,6 +27,7 @@ import numpy as np
 
 from escape import wkb
 from escape.figures import theory_branch
+from escape.fit import log1p_gamma_S
 from escape.potential import Cubic
 
 THETA3 = 0.00042
@@ -48,7 +49,8 @@ def fig3_rows():
             sp, sm = curves[(cum, 1)][i], curves[(cum, -1)][i]
             row[f"Sp_{cum}"] = sp.S_over_dU
             row[f"Sm_{cum}"] = sm.S_over_dU
-            row[f"G_{cum}"] = math.expm1((sp.S - sm.S) / THETA3) if sp.exists and sm.exists else math.nan
+            row[f"G_{cum}"] = (math.expm1(float(log1p_gamma_S(sp.S, sm.S, THETA3)))
+                                if sp.exists and sm.exists else math.nan)
         rows.append(row)
     return rows
 
@@ -99,7 +101,8 @@ def fig5_rows():
             row[f"Sp_{cum}"] = sp.S_over_dU
             row[f"Sm_{cum}"] = sm.S_over_dU
             row[f"st_m_{cum}"] = sm.status
-            row[f"G_{cum}"] = math.expm1((sp.S - sm.S) / theta5) if sp.exists and sm.exists else math.nan
+            row[f"G_{cum}"] = (math.expm1(float(log1p_gamma_S(sp.S, sm.S, theta5)))
+                                if sp.exists and sm.exists else math.nan)
         rows.append(row)
     return rows, end, theta5
 
