@@ -8,8 +8,11 @@ Model (dimensionless, as in the paper)::
 ``xi`` is unit white Gaussian noise. ``s = +1``: pulses of ``+lam`` push towards the barrier
 (at ``x_max > x_min``) against a constant drift ``-I``; ``s = -1`` is the mirror image.
 
-The noise (its raw parameters ``D, lam, rate``, the map to and from the paper's groups
-``theta, ratio, current`` and the cumulants) is described by :mod:`escape.noise`.
+The noise (its law, raw parameters ``D, lam, rate`` and the law's ``rate_back`` or
+``transmission``, the map to and from the paper's groups ``theta, ratio, current`` and the law's
+shape, the cumulants) is described by :mod:`escape.noise`; other laws than Poisson change the
+pulses (``law``), never ``sign`` (which multiplies every amplitude) or the drift (which removes
+``kappa_1``).
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from ._checks import check_number as _check
-from .noise import Groups, Poisson
+from .noise import LAWS, Groups, law_class
 from .potential import Cubic, Potential, potential_from_dict
 
 __all__ = ["Problem", "SCHEMES", "PRECISIONS", "DEFAULT_ALPHA", "DEFAULT_DT", "parse_sign"]
@@ -48,9 +51,17 @@ MAX_KICK = {"float32": 1e9, "float64": 1e70}
 
 def step_kick(alpha: float, D: float, lam: float, rate: float, dt: float) -> float:  # noqa: N803
     """A generous bound of one step's velocity kick: 10 standard deviations of the Gaussian
-    increment, the pulses of a step up to 10 standard deviations of their count, and the drift."""
+    increment, the pulses of a step up to 10 standard deviations of their count, and the drift.
+
+    ``lam`` is the largest amplitude of a pulse (for random amplitudes a bound that holds with
+    overwhelming probability), ``rate`` the events per unit time."""
     mu = rate * dt
     return 10.0 * math.sqrt(alpha * D * dt) + lam * (2.0 * mu + 10.0 * math.sqrt(mu) + 1.0)
+
+
+#: Amplitude bound of one pulse in units of ``lam`` for :func:`step_kick` (exponential
+#: amplitudes exceed ``50 lam`` with probability ``e^-50``).
+_AMPLITUDE_BOUND = {"exponential": 50.0}
 
 
 def parse_sign(value) -> int:
@@ -92,6 +103,14 @@ class Problem:
         Shot noise as a Poisson count per step (the paper's) or as pulses at their own times.
     precision : {"float32", "float64"}
         Floating-point type of the particle state on the device.
+    law : {"poisson", "bipoisson", "exponential", "binomial"}
+        The shot-noise law (:data:`escape.noise.LAWS`): ``lam`` is the pulse amplitude (the mean
+        amplitude for ``exponential``), ``rate`` the pulse rate (the forward rate ``L_f`` for
+        ``bipoisson``, the attempt frequency ``f`` for ``binomial``).
+    rate_back : float
+        ``bipoisson`` only (else 0): the backward rate ``L_b`` of pulses ``-lam``, ``< rate``.
+    transmission : float
+        ``binomial`` only (else 0): the probability ``tau`` in ``(0, 1)`` of a pulse per attempt.
     """
 
     potential: Potential = field(default_factory=Cubic)
@@ -104,16 +123,23 @@ class Problem:
     x_exit: float | None = None
     scheme: str = "count"
     precision: str = "float32"
+    law: str = "poisson"
+    rate_back: float = 0.0
+    transmission: float = 0.0
 
     def __post_init__(self):
         if not isinstance(self.potential, Potential):
             raise ValueError(f"potential must be Cubic or Washboard, got {self.potential!r}")
         s = object.__setattr__
         s(self, "alpha", _check("alpha", self.alpha, lo=0.0, lo_open=True))
-        noise = Poisson(self.D, self.lam, self.rate)
-        s(self, "D", noise.D)
-        s(self, "lam", noise.lam)
-        s(self, "rate", noise.rate)
+        cls = law_class(self.law, label=lambda k: "law")
+        for name, owner in (("rate_back", "bipoisson"), ("transmission", "binomial")):
+            if name not in cls.extra_fields and getattr(self, name) != 0.0:
+                raise ValueError(f"{name} belongs to law {owner!r} (got law {self.law!r}, "
+                                 f"{name} = {getattr(self, name)!r}): leave it 0")
+        noise = self._make_noise(cls)
+        for name, v in noise.raw().items():
+            s(self, name, v)
         s(self, "sign", parse_sign(self.sign))
         s(self, "dt", _check("dt", self.dt, lo=0.0, lo_open=True, hi=0.5))
         if not (math.isfinite(self.theta) and self.theta > 0.0):
@@ -122,8 +148,9 @@ class Problem:
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
         lim = MAX_PULSES_PER_STEP[self.scheme]
-        if self.rate * self.dt > lim:
-            raise ValueError(f"rate*dt = {self.rate * self.dt:.3g} pulses per step exceeds {lim:g} for the "
+        if noise.pulse_rate * self.dt > lim:
+            raise ValueError(f"rate*dt = {noise.pulse_rate * self.dt:.3g} pulses per step exceeds {lim:g} "
+                             "for the "
                              f"'{self.scheme}' scheme ({self._noise_text()}): lower rate (or dt); such "
                              "noise is Gaussian for all purposes (use D)")
         xe = self.potential.default_x_exit() if self.x_exit is None else self.x_exit
@@ -131,7 +158,8 @@ class Problem:
         s(self, "x_exit", xe)
         if self.precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
-        kick = step_kick(self.alpha, self.D, self.lam, self.rate, self.dt)
+        kick = step_kick(self.alpha, self.D, self.lam * _AMPLITUDE_BOUND.get(self.law, 1.0),
+                         noise.pulse_rate, self.dt)
         if not kick <= MAX_KICK[self.precision]:
             raise ValueError(f"noise too strong for a {self.precision} state: one step's kick reaches "
                              f"~{kick:.3g} (alpha = {self.alpha:.3g}, dt = {self.dt:g}, "
@@ -144,26 +172,42 @@ class Problem:
         """The noise in both forms (raw and grouped), for messages."""
         theta = self.theta
         ratio = self.ratio if theta > 0.0 else math.nan
-        return (f"D = {self.D:.3g}, lam = {self.lam:.3g}, rate = {self.rate:.3g}: theta = {theta:.3g}, "
-                f"ratio = {ratio:.3g}, current = {self.current:.3g}")
+        law = "" if self.law == "poisson" else f"law {self.law}, "
+        extra = "".join(f", {k} = {getattr(self, k):.3g}" for k in LAWS[self.law].extra_fields)
+        return (f"{law}D = {self.D:.3g}, lam = {self.lam:.3g}, rate = {self.rate:.3g}{extra}: "
+                f"theta = {theta:.3g}, ratio = {ratio:.3g}, current = {self.current:.3g}")
+
+    def _make_noise(self, cls):
+        return cls(self.D, self.lam, self.rate, **{k: getattr(self, k) for k in cls.extra_fields})
 
     # ----------------------------------------------------------------- constructors
     @classmethod
-    def from_noise(cls, noise: Poisson, **kwargs) -> Problem:
-        """From a noise law (:mod:`escape.noise`); other keywords go to ``Problem``."""
-        return cls(D=noise.D, lam=noise.lam, rate=noise.rate, **kwargs)
+    def from_noise(cls, noise, **kwargs) -> Problem:
+        """From a noise law (:mod:`escape.noise`: ``Poisson``, ``BiPoisson``, ``Exponential``,
+        ``Binomial``); other keywords go to ``Problem``."""
+        law = {} if noise.name == "poisson" else {"law": noise.name}
+        return cls(**noise.raw(), **law, **kwargs)
 
     @classmethod
-    def from_groups(cls, theta: float, ratio: float, current: float | None = None,
-                    **kwargs) -> Problem:
-        """From the paper's groups: ``theta``, shot share ``ratio = lam^2 Lambda / theta``, ``I``
-        (the map is :meth:`escape.noise.Poisson.from_groups`).
+    def from_groups(cls, theta: float, ratio: float, current: float | None = None, *,
+                    law: str = "poisson", back_ratio: float | None = None,
+                    transmission: float | None = None, **kwargs) -> Problem:
+        """From the paper's groups: ``theta``, shot share ``ratio = kappa_2 / theta``, ``I =
+        kappa_1`` and the law's shape (the map is the law's ``from_groups`` in :mod:`escape.noise`).
 
         ``ratio = 0`` is pure Gaussian noise (``current`` is then ignored); ``ratio = 1`` is
-        pure Poisson noise. Other keywords go to ``Problem``.
+        pure shot noise. ``back_ratio`` (``q = L_b/L_f`` in ``[0, 1)``) is the shape of
+        ``law="bipoisson"``, ``transmission`` (``tau`` in ``(0, 1)``) that of ``"binomial"``.
+        Other keywords go to ``Problem``.
         """
         alpha = kwargs.pop("alpha", DEFAULT_ALPHA)
-        noise = Poisson.from_groups(Groups(theta, ratio, current), alpha=alpha)
+        lcls = law_class(law, label=lambda k: "law")
+        shapes = {"back_ratio": back_ratio, "transmission": transmission}
+        for opt, v in shapes.items():
+            if v is not None and opt != lcls.shape_option:
+                raise ValueError(f"{opt} is the shape of another law than {law!r}")
+        shape = shapes.get(lcls.shape_option) if lcls.shape_option else None
+        noise = lcls.from_groups(Groups(theta, ratio, current), alpha=alpha, shape=shape)
         return cls.from_noise(noise, alpha=alpha, **kwargs)
 
     @classmethod
@@ -177,24 +221,29 @@ class Problem:
 
     # ----------------------------------------------------------------- derived
     @property
-    def noise(self) -> Poisson:
-        """The noise law with this problem's ``D``, ``lam``, ``rate``."""
-        return Poisson(self.D, self.lam, self.rate)
+    def noise(self):
+        """The noise law (``Poisson``, ``BiPoisson``, ...) with this problem's raw fields."""
+        return self._make_noise(LAWS[self.law])
 
     @property
     def theta(self) -> float:
-        """Effective intensity ``alpha D + lam^2 Lambda``."""
+        """Effective intensity ``alpha D + kappa_2``."""
         return self.noise.theta(self.alpha)
 
     @property
     def current(self) -> float:
-        """Bias ``I = lam Lambda`` removed from the pulse train."""
+        """Bias ``I = kappa_1`` removed from the pulse train."""
         return self.noise.current
 
     @property
     def ratio(self) -> float:
-        """Shot-noise share ``lam^2 Lambda / theta`` in [0, 1]."""
+        """Shot-noise share ``kappa_2 / theta`` in [0, 1]."""
         return self.noise.ratio(self.alpha)
+
+    @property
+    def shape(self) -> float:
+        """The law's shape: ``q = rate_back/rate`` (bipoisson), ``tau`` (binomial), else 0."""
+        return self.noise.shape
 
     @property
     def x_min(self) -> float:
@@ -211,7 +260,8 @@ class Problem:
     def cumulant(self, n: int) -> float:
         """n-th cumulant rate of the total noise force ``sqrt(alpha D) xi + s eta``.
 
-        ``kappa_1 = 0``, ``kappa_2 = theta``, ``kappa_n = s^n Lambda lam^n`` for n >= 3.
+        ``kappa_1 = 0``, ``kappa_2 = theta``, ``kappa_n = s^n kappa_n(zeta)`` for n >= 3 (the law's
+        cumulants, :mod:`escape.noise`).
         """
         if n < 1 or int(n) != n:
             raise ValueError(f"n must be an integer >= 1, got {n!r}")
@@ -223,13 +273,14 @@ class Problem:
 
     @property
     def wkb_groups(self) -> dict:
-        """The groups the WKB action depends on: alpha, alpha D/theta, lam/theta, I, sign."""
+        """The groups the WKB action depends on: alpha, alpha D/theta, lam/theta, I, sign (and
+        law, shape for the laws other than Poisson)."""
         return {"alpha": self.alpha, **self.noise.wkb_groups(self.alpha), "sign": self.sign}
 
     # ----------------------------------------------------------------- (de)serialise
     def to_dict(self) -> dict:
         """Plain dict (JSON/HDF5-attribute friendly); ``Problem.from_dict`` inverts it."""
-        return {
+        d = {
             "potential": self.potential.to_dict(),
             "alpha": self.alpha,
             "D": self.D,
@@ -241,6 +292,9 @@ class Problem:
             "scheme": self.scheme,
             "precision": self.precision,
         }
+        if self.law != "poisson":  # Poisson dicts (and archives) as before the other laws
+            d.update(law=self.law, rate_back=self.rate_back, transmission=self.transmission)
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> Problem:

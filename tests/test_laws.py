@@ -1,0 +1,236 @@
+"""escape.noise's laws: cumulants, generating functions, the map from the groups, Problem's law
+fields and their archive dicts."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from escape.noise import (
+    LAWS,
+    Binomial,
+    BiPoisson,
+    Exponential,
+    Groups,
+    Poisson,
+    noise_from_options,
+)
+from escape.problem import Problem
+
+#: One law of each kind with moderate numbers (about 5 pulses per unit time).
+LAW_CASES = [Poisson(0.0, 0.7, 5.0), BiPoisson(0.0, 0.7, 5.0, 2.0), Exponential(0.0, 0.7, 5.0),
+             Binomial(0.0, 0.7, 8.0, 0.3)]
+IDS = [n.name for n in LAW_CASES]
+SHAPES = {"poisson": None, "bipoisson": 0.4, "exponential": None, "binomial": 0.3}
+
+
+@pytest.mark.parametrize("law", LAW_CASES, ids=IDS)
+def test_cumulants_are_the_derivatives_of_K(law):
+    # kappa_1, kappa_2 from K', K'' at 0 (closed forms of the law's unit function); kappa_3,
+    # kappa_4 by central differences of K'' (step h: error h^2 kappa_5/6 ~ 1e-8 relative)
+    assert law.cgf(0.0) == 0.0
+    assert law.cgf(0.0, 1) == pytest.approx(law.kappa(1), rel=1e-14)
+    assert law.cgf(0.0, 2) == pytest.approx(law.kappa(2), rel=1e-14)
+    h = 1e-4 / law.lam
+    k3 = (law.cgf(h, 2) - law.cgf(-h, 2)) / (2 * h)
+    k4 = (law.cgf(h, 2) - 2 * law.cgf(0.0, 2) + law.cgf(-h, 2)) / h**2
+    assert k3 == pytest.approx(law.kappa(3), rel=1e-7)
+    assert k4 == pytest.approx(law.kappa(4), rel=1e-5)  # second difference: rounding eps/h^2
+    # K' and K'' against differences of K at points well inside the domain (and near 0, where
+    # the unit functions switch to their series)
+    p = np.array([-1.3, -0.2, -3e-4, 2e-5, 0.37, 0.8]) / law.lam
+    e = 1e-6 / law.lam
+    np.testing.assert_allclose(law.cgf(p, 1), (law.cgf(p + e) - law.cgf(p - e)) / (2 * e), rtol=1e-7)
+    np.testing.assert_allclose(law.cgf(p, 2), (law.cgf(p + e, 1) - law.cgf(p - e, 1)) / (2 * e), rtol=1e-7)
+
+
+def test_cumulant_tables():
+    q, tau = 0.4, 0.3
+    lam, r = 0.7, 5.0
+    b = BiPoisson(0.0, lam, r, q * r)
+    x = Binomial(0.0, lam, r, tau)
+    e = Exponential(0.0, lam, r)
+    for n in range(1, 7):
+        assert b.kappa(n) == pytest.approx(lam**n * (r + (-1) ** n * q * r), rel=1e-14)
+        assert e.kappa(n) == pytest.approx(math.factorial(n) * lam**n * r, rel=1e-14)
+    c = [tau, tau * (1 - tau), tau * (1 - tau) * (1 - 2 * tau), tau * (1 - tau) * (1 - 6 * tau + 6 * tau**2)]
+    for n, cn in enumerate(c, start=1):
+        assert x.kappa(n) == pytest.approx(r * lam**n * cn, rel=1e-13)
+    assert Binomial(0.0, 1.0, 1.0, 0.5).kappa(3) == 0.0  # the sign change of kappa_3 at 1/2
+
+
+def _sample(law, n, rng):
+    """``n`` draws of ``Z_1 = integral_0^1 zeta dt`` (binomial: an integer number of attempts)."""
+    if isinstance(law, Binomial):
+        return law.lam * rng.binomial(int(round(law.rate)), law.transmission, n)
+    k = rng.poisson(law.rate, n)
+    if isinstance(law, BiPoisson):
+        return law.lam * (k - rng.poisson(law.rate_back, n))
+    if isinstance(law, Exponential):
+        out = np.zeros(n)
+        pos = k > 0
+        out[pos] = rng.gamma(k[pos], law.lam)
+        return out
+    return law.lam * k
+
+
+@pytest.mark.parametrize("law", LAW_CASES, ids=IDS)
+def test_cumulants_against_sampled_moments(law):
+    """Sample cumulants k_1..k_4 of ``Z_1`` within 5 standard errors (influence functions) of
+    ``kappa_n`` (per unit time, so ``kappa_n`` of ``Z_1``)."""
+    rng = np.random.default_rng(20240514 + len(law.name))
+    x = _sample(law, 2_000_000, rng)
+    d = x - x.mean()
+    m2, m3, m4 = (np.mean(d**k) for k in (2, 3, 4))
+    est = [x.mean(), m2, m3, m4 - 3 * m2**2]
+    infl = [d, d**2 - m2, d**3 - m3 - 3 * m2 * d, d**4 - m4 - 4 * m3 * d - 6 * m2 * (d**2 - m2)]
+    for n, (k, f) in enumerate(zip(est, infl, strict=True), start=1):
+        se = np.std(f) / math.sqrt(x.size)
+        assert abs(k - law.kappa(n)) < 5 * se, (law.name, n, k, law.kappa(n), se)
+        assert se < 0.05 * abs(law.kappa(n))  # the check has teeth
+
+
+@pytest.mark.parametrize("name", list(LAWS))
+@pytest.mark.parametrize("ratio, current", [(0.3, 0.015), (1.0, 1 / 32), (0.6, 0.12)])
+def test_groups_round_trip_every_law(name, ratio, current):
+    cls = LAWS[name]
+    grp = Groups(0.00042, ratio, current)
+    n = cls.from_groups(grp, alpha=0.5, shape=SHAPES[name])
+    g = n.to_groups(0.5)
+    assert (g.theta, g.ratio, g.current) == pytest.approx((0.00042, ratio, current), rel=1e-14)
+    if SHAPES[name] is not None:
+        assert n.shape == pytest.approx(SHAPES[name], rel=1e-14)
+    assert n.theta(0.5) == pytest.approx(0.5 * n.D + n.kappa(2), rel=1e-14)
+    a = cls.wkb_groups_from(grp, SHAPES[name])
+    b = n.wkb_groups(0.5)
+    assert a.keys() == b.keys()
+    for k in a:
+        assert b[k] == (a[k] if k == "law" else pytest.approx(a[k], rel=1e-14)), k
+    # the shot share from the WKB groups, and the current of a ratio scan at fixed lam/theta
+    assert cls.shot_share(a["lam_over_theta"], a["current"], n.shape) == pytest.approx(ratio, rel=1e-14)
+    assert cls.current_from(ratio, a["lam_over_theta"], SHAPES[name]) == pytest.approx(current, rel=1e-14)
+    # the Problem: raw fields round trip through its dict, groups and cumulants
+    p = Problem.from_groups(0.00042, ratio, current, law=name, sign=-1,
+                            **({cls.shape_option: SHAPES[name]} if cls.shape_option else {}))
+    assert Problem.from_dict(json.loads(json.dumps(p.to_dict()))) == p
+    assert p.noise == n and p.law == name
+    assert (p.theta, p.ratio, p.current) == pytest.approx((0.00042, ratio, current), rel=1e-14)
+    assert p.cumulant(3) == -n.kappa(3) and p.cumulant(4) == n.kappa(4) and p.cumulant(1) == 0.0
+    assert p.wkb_groups == {"alpha": 0.5, **b, "sign": -1}
+
+
+def test_law_map_closed_forms():
+    # DESIGN table: bipoisson lam = r theta (1-q)/((1+q) I), Lf = I/(lam (1-q)); exponential
+    # lam = r theta/(2 I); binomial lam = r theta/(I (1-tau)), f = I/(lam tau)
+    th, r, cur, q, tau = 0.002, 0.7, 0.05, 0.25, 0.35
+    b = BiPoisson.from_groups(Groups(th, r, cur), alpha=0.5, shape=q)
+    assert b.lam == pytest.approx(r * th * (1 - q) / ((1 + q) * cur), rel=1e-15)
+    assert b.rate == pytest.approx(cur / (b.lam * (1 - q)), rel=1e-15)
+    assert b.rate_back == pytest.approx(q * b.rate, rel=1e-15)
+    e = Exponential.from_groups(Groups(th, r, cur), alpha=0.5)
+    assert e.lam == pytest.approx(r * th / (2 * cur), rel=1e-15)
+    assert e.rate == pytest.approx(cur / e.lam, rel=1e-15)
+    x = Binomial.from_groups(Groups(th, r, cur), alpha=0.5, shape=tau)
+    assert x.lam == pytest.approx(r * th / (cur * (1 - tau)), rel=1e-15)
+    assert x.rate == pytest.approx(cur / (x.lam * tau), rel=1e-15)
+    for n in (b, e, x):
+        assert n.D == pytest.approx((1 - r) * th / 0.5, rel=1e-15)
+
+
+#: Poisson Problem dicts recorded on main before the laws (json.dumps of to_dict()).
+POISSON_DICTS = [
+    (((0.00042, 0.6, 0.03), {"sign": -1, "alpha": 0.3}),
+     '{"potential": {"name": "cubic", "a": 0.0093101, "b": 0.4965}, "alpha": 0.3, '
+     '"D": 0.0005600000000000001, '
+     '"lam": 0.0084, "rate": 3.571428571428571, "sign": -1, "dt": 0.05, "x_exit": 0.41080791374309933, '
+     '"scheme": "count", "precision": "float32"}'),
+    (((0.0012, 1.0, 1 / 32), {"scheme": "exact", "precision": "float64"}),
+     '{"potential": {"name": "cubic", "a": 0.0093101, "b": 0.4965}, "alpha": 0.5, "D": 0.0, "lam": 0.0384, '
+     '"rate": 0.8138020833333334, "sign": 1, "dt": 0.05, "x_exit": 0.41080791374309933, "scheme": "exact", '
+     '"precision": "float64"}'),
+    (((0.001, 0.0, None), {}),
+     '{"potential": {"name": "cubic", "a": 0.0093101, "b": 0.4965}, "alpha": 0.5, "D": 0.002, "lam": 0.0, '
+     '"rate": 0.0, "sign": 1, "dt": 0.05, "x_exit": 0.41080791374309933, "scheme": "count", '
+     '"precision": "float32"}'),
+]
+
+
+@pytest.mark.parametrize("args, text", POISSON_DICTS)
+def test_poisson_dicts_bit_identical(args, text):
+    p = Problem.from_groups(*args[0], **args[1])
+    assert json.dumps(p.to_dict()) == text
+    assert Problem.from_dict(json.loads(text)) == p and p.law == "poisson"
+    assert Problem.from_groups(*args[0], law="poisson", **args[1]) == p
+
+
+def test_law_dicts_record_the_law():
+    p = Problem.from_groups(0.00042, 0.6, 0.03, law="binomial", transmission=0.3)
+    d = p.to_dict()
+    assert (d["law"], d["rate_back"], d["transmission"]) == ("binomial", 0.0, 0.3)
+    assert list(d)[-3:] == ["law", "rate_back", "transmission"]
+    old = {k: v for k, v in d.items() if k not in ("law", "rate_back", "transmission")}
+    assert Problem.from_dict(old).law == "poisson"  # a dict without a law reads as Poisson
+
+
+@pytest.mark.parametrize("make, text", [
+    (lambda: BiPoisson(0.0, 0.1, 2.0, 2.0), "^rate_back must be < rate"),
+    (lambda: BiPoisson(0.0, 0.1, 2.0, -1.0), "^rate_back must be finite"),
+    (lambda: Binomial(0.0, 0.1, 2.0, 1.0), r"^transmission must be finite and in \(0, 1\)"),
+    (lambda: Binomial(0.0, 0.1, 2.0), "^transmission must be given"),
+    (lambda: BiPoisson.from_groups(Groups(0.1, 0.5, 0.1), alpha=0.5, shape=1.0),
+     r"^back_ratio must be finite and in \[0, 1\)"),
+    (lambda: BiPoisson.from_groups(Groups(0.1, 0.5, 0.1), alpha=0.5), "^back_ratio must be given"),
+    (lambda: Exponential.from_groups(Groups(0.1, 0.5, 0.1), alpha=0.5, shape=0.3), "has no shape"),
+    (lambda: Problem(lam=0.1, rate=1.0, rate_back=0.5), "^rate_back belongs to law 'bipoisson'"),
+    (lambda: Problem(lam=0.1, rate=1.0, transmission=0.5, law="bipoisson"),
+     "^transmission belongs to law 'binomial'"),
+    (lambda: Problem(lam=0.1, rate=1.0, law="gamma"),
+     "^law must be one of poisson, bipoisson, exponential, binomial"),
+    (lambda: Problem(lam=0.1, rate=1.0, law="binomial"), r"^transmission must be finite and in \(0, 1\)"),
+    (lambda: Problem.from_groups(0.1, 0.5, 0.1, transmission=0.3),
+     "^transmission is the shape of another law"),
+])
+def test_law_validation_names_the_field(make, text):
+    with pytest.raises(ValueError, match=text):
+        make()
+
+
+def test_options_pick_the_law():
+    grp = {"theta": 0.00042, "ratio": 0.3, "current": 0.015}
+    assert noise_from_options({**grp, "noise": "bipoisson", "back_ratio": 0.5}, alpha=0.5) == \
+        BiPoisson.from_groups(Groups(**grp), alpha=0.5, shape=0.5)
+    assert noise_from_options({**grp, "noise": "binomial", "transmission": 0.3}, alpha=0.5) == \
+        Binomial.from_groups(Groups(**grp), alpha=0.5, shape=0.3)
+    assert noise_from_options({**grp, "noise": "exponential"}, alpha=0.5) == \
+        Exponential.from_groups(Groups(**grp), alpha=0.5)
+    assert noise_from_options({"lam": 0.1, "rate": 3.0, "noise": "bipoisson", "rate_back": 1.0},
+                              alpha=0.5) == BiPoisson(0.0, 0.1, 3.0, 1.0)
+    assert noise_from_options({"lam": 0.1, "rate": 3.0, "noise": "bipoisson", "back_ratio": 0.5},
+                              alpha=0.5) == BiPoisson(0.0, 0.1, 3.0, 1.5)
+    assert noise_from_options({"lam": 0.1, "rate": 3.0, "noise": "binomial", "transmission": 0.2},
+                              alpha=0.5) == Binomial(0.0, 0.1, 3.0, 0.2)
+
+
+def _flag(k):
+    return "--" + k.replace("_", "-")
+
+
+@pytest.mark.parametrize("opts, text", [
+    ({"back_ratio": 0.5}, "--back-ratio belongs to --noise bipoisson (got --noise poisson)"),
+    ({"transmission": 0.5, "noise": "bipoisson", "back_ratio": 0.1},
+     "--transmission belongs to --noise binomial (got --noise bipoisson)"),
+    ({"rate_back": 0.5, "noise": "exponential"},
+     "--rate-back belongs to --noise bipoisson (got --noise exponential)"),
+    ({"noise": "binomial"}, "--noise binomial needs --transmission in (0, 1)"),
+    ({"noise": "bipoisson"},
+     "--noise bipoisson needs --back-ratio in [0, 1) (or --rate-back with the raw form)"),
+    ({"noise": "cauchy"}, "--noise must be one of poisson, bipoisson, exponential, binomial, got 'cauchy'"),
+    ({"noise": "binomial", "transmission": 1.0}, "transmission must be finite and in (0, 1), got 1.0"),
+    ({"noise": "bipoisson", "back_ratio": 1.0}, "back_ratio must be finite and in [0, 1), got 1.0"),
+])
+def test_options_law_messages(opts, text):
+    grp = {"theta": 0.00042, "ratio": 0.3, "current": 0.015}
+    with pytest.raises(ValueError) as exc:
+        noise_from_options({**grp, **opts}, alpha=0.5, label=_flag)
+    assert str(exc.value) == text
