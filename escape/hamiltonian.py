@@ -23,6 +23,23 @@ generating function of the noise force per unit time, in units of ``theta``:
 ``kappa_n = s^n Lambda lam^n``. Truncating the sum at ``n = N`` gives the ``N``-cumulant
 Hamiltonian (``N = 3``: the paper's Eq. Ham_sys3).
 
+Other laws (:mod:`escape.noise`). A pulse train with generating function ``K_z(v) = rate
+k(lam v)`` per unit time (``k`` the law's unit function, ``kappa_n = rate lam^n c_n``) enters
+the Fokker-Planck operator as ``K_z(-s d_y) P`` (for a jump ``s A`` of ``y``, ``P(y - s A) =
+exp(-s A d_y) P``; the binomial clock, uniform over its phase, gives the same to the order
+kept); the drift adds ``s I d_y P``. With ``P ~ exp(phi/theta)`` each ``d_y`` brings
+``p_y/theta``, and the leading order is ``H = y px - (alpha y + U') py - K(py)`` with
+
+    K(p) = (g/2) p^2 + theta [K_z(-s p/theta) - kappa_1 (-s p/theta)]
+         = (g/2) p^2 + (I l / c_1) p^2 k2(-s l p),    k2(u) = (k(u) - c_1 u) / u^2,
+
+``theta rate = I / (l c_1)`` (``theta`` drops out at fixed ``l``, ``I`` and shape). Poisson:
+``c_1 = 1``, ``k2(u) = (e^u - 1 - u)/u^2``, the line above. ``K'(p) = g p - s (I/c_1)
+(k'(u) - c_1)``, ``K''(p) = g + (I l/c_1) k''(u)`` at ``u = -s l p``; the series is
+``sum_n kappa_n (-s)^n p^n / (n! theta^(n-1))`` with ``kappa_n / theta^(n-1) = I l^(n-1)
+c_n/c_1``. The exponential law's ``k`` has a pole at ``u = 1``: ``K`` is finite for ``-s l p <
+1`` only (:meth:`NoiseTerm.p_domain`).
+
 Hamilton's equations ``q' = dH/dp``, ``p' = -dH/dq``::
 
     x'  = y
@@ -46,6 +63,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .noise import LAWS
 from .potential import Potential
 
 __all__ = ["NoiseTerm", "Hamiltonian", "parse_cumulants"]
@@ -64,20 +82,6 @@ def parse_cumulants(cumulants) -> int | None:
     return n
 
 
-def _phi2(z):
-    """``(exp(z) - 1 - z) / z^2``, accurate for all ``z`` (series near 0)."""
-    z = np.asarray(z, dtype=float)
-    out = np.empty_like(z)
-    small = np.abs(z) < 1e-2
-    zs = z[small]
-    # Taylor series to z^6: the first omitted term is z^7/9! < 3e-20 for |z| < 1e-2.
-    out[small] = 0.5 + zs * (1 / 6 + zs * (1 / 24 + zs * (1 / 120 + zs * (1 / 720 + zs * (
-        1 / 5040 + zs / 40320)))))
-    zl = z[~small]
-    out[~small] = (np.expm1(zl) - zl) / zl**2
-    return out
-
-
 @dataclass(frozen=True)
 class NoiseTerm:
     """The noise part ``K(p)`` of the Hamiltonian and its derivatives (vectorised in ``p``).
@@ -94,6 +98,10 @@ class NoiseTerm:
         ``s = +1`` (pulses towards the barrier) or ``-1``.
     order : int or None
         ``None``: all cumulants; ``N >= 2``: the series of ``K`` truncated after ``p^N``.
+    law : str
+        A name of :data:`escape.noise.LAWS` (the unit function ``k`` comes from there).
+    shape : float
+        The law's shape (bipoisson ``q``, binomial ``tau``; 0 for the others).
     """
 
     g: float
@@ -101,19 +109,41 @@ class NoiseTerm:
     current: float
     sign: int
     order: int | None = None
+    law: str = "poisson"
+    shape: float = 0.0
+
+    @property
+    def _unit(self):
+        return LAWS[self.law]
+
+    def _c(self, n: int) -> float:
+        return self._unit._c(n, self.shape)
 
     @property
     def q(self) -> float:
-        """``K''(0) = kappa_2/theta = g + I ell`` (1 when ``theta = alpha D + lam^2 Lambda``)."""
-        return self.g + self.current * self.ell
+        """``K''(0) = kappa_2/theta = g + I ell c_2/c_1`` (1 when ``theta = alpha D + kappa_2``)."""
+        return self.g + self.current * self.ell * (self._c(2) / self._c(1))
+
+    def kappa_scaled(self, n: int) -> float:
+        """``kappa_n / theta^(n-1)`` of the shot noise ``s zeta`` (n >= 2): ``s^n I l^(n-1) c_n/c_1``."""
+        return self.sign**n * self.current * self.ell ** (n - 1) * (self._c(n) / self._c(1))
+
+    def p_domain(self) -> tuple[float, float]:
+        """Open interval of ``p`` where ``K`` is finite (a pole of the law's ``k`` at ``-s l p =
+        u_pole``; the truncated series are finite everywhere)."""
+        u = self._unit._pole(self.shape)
+        if self.order is not None or not math.isfinite(u) or self.current * self.ell == 0.0:
+            return (-math.inf, math.inf)
+        return (-u / self.ell, math.inf) if self.sign > 0 else (-math.inf, u / self.ell)
 
     def _coeffs(self) -> list[float]:
         """Coefficients ``c_j`` of ``sum_j c_j p^j``, ``j = 0..order`` (truncated case)."""
         n, s, ell, cur = self.order, self.sign, self.ell, self.current
         c = [0.0] * (n + 1)
         c[2] = 0.5 * self.g
+        c1 = self._c(1)
         for j in range(2, n + 1):
-            c[j] += cur * ell ** (j - 1) * (-s) ** j / math.factorial(j)
+            c[j] += cur * ell ** (j - 1) * (self._c(j) / c1) * (-s) ** j / math.factorial(j)
         return c
 
     def _poly(self, p, deriv: int):
@@ -130,28 +160,32 @@ class NoiseTerm:
         if self.order is not None:
             return self._poly(p, 0)
         z = -self.sign * self.ell * p
-        return 0.5 * self.g * p**2 + self.current * self.ell * p**2 * _phi2(z)
+        k2 = self._unit._k2(z, self.shape)
+        return 0.5 * self.g * p**2 + self.current * self.ell / self._c(1) * p**2 * k2
 
     def dK(self, p):  # noqa: N802
         """``K'(p)``."""
         p = np.asarray(p, dtype=float)
         if self.order is not None:
             return self._poly(p, 1)
-        return self.g * p - self.sign * self.current * np.expm1(-self.sign * self.ell * p)
+        z = -self.sign * self.ell * p
+        return self.g * p - self.sign * (self.current / self._c(1)) * self._unit._dk(z, self.shape)
 
     def d2K(self, p):  # noqa: N802
         """``K''(p)``."""
         p = np.asarray(p, dtype=float)
         if self.order is not None:
             return self._poly(p, 2)
-        return self.g + self.current * self.ell * np.exp(-self.sign * self.ell * p)
+        z = -self.sign * self.ell * p
+        return self.g + self.current * self.ell / self._c(1) * self._unit._d2k(z, self.shape)
 
     def dK_range(self) -> tuple[float, float]:  # noqa: N802
         """Open interval of values of ``K'`` on the convex branch of ``K`` through ``p = 0``.
 
         All cumulants: ``K'' > 0`` everywhere; with ``g = 0`` the shot noise bounds ``K'`` on
-        one side (``s = -1``: ``K' > -I``; ``s = +1``: ``K' < I``), the bound of the noise
-        force ``-K'`` (``I`` towards the barrier at ``s = -1``: no pulses). Truncation after
+        one side (Poisson ``s = -1``: ``K' > -I``; ``s = +1``: ``K' < I``), the bound of the
+        noise force ``-K'`` (``I`` towards the barrier at ``s = -1``: no pulses), by the range of
+        the law's ``k'`` (bipoisson with ``q > 0``: none; binomial: both sides). Truncation after
         ``p^N``: ``K''`` first vanishes at ``p*`` and the branch ends at ``K'(p*)`` (found
         numerically for ``N > 3``).
         """
@@ -159,7 +193,9 @@ class NoiseTerm:
         if self.order is None:
             if self.g > 0.0 or cur * ell == 0.0:
                 return (-math.inf, math.inf)
-            return (-cur, math.inf) if s < 0 else (-math.inf, cur)
+            lo, hi = self._unit._dk_range(self.shape)
+            f = cur / self._c(1)  # K' = -s f (k' - c_1)
+            return (f * lo, f * hi) if s < 0 else (-f * hi, -f * lo)
         if cur * ell == 0.0:
             return (-math.inf, math.inf)
         # K''(p) = q - s I l^2 p + O(p^2): scan outwards from 0 for the first zero of K''.
@@ -201,10 +237,13 @@ class NoiseTerm:
 
         Notes
         -----
-        Pure shot noise (``g = 0``, all cumulants): closed form
-        ``p = -(s/l) log(1 - s target/I)``. Otherwise Newton from ``p0 = target/q``: ``K'`` is
-        convex (``s = -1``) or concave (``s = +1``) on the branch and ``K'(p) >= q p``
-        (resp. ``<=``), so ``p0`` lies on the side from which Newton converges monotonically.
+        Pure shot noise (``g = 0``, all cumulants): closed form through the inverse of the
+        law's ``k'`` (Poisson: ``p = -(s/l) log(1 - s target/I)``). Poisson and the truncations:
+        Newton from ``p0 = target/q``: ``K'`` is convex (``s = -1``) or concave (``s = +1``) on
+        the branch and ``K'(p) >= q p`` (resp. ``<=``), so ``p0`` lies on the side from which
+        Newton converges monotonically. The other laws (a third derivative of either sign, a
+        pole): Newton safeguarded by bisection in the bracket between 0 and ``target/g``
+        (``|K'(p)| >= g |p|``), cut to :meth:`p_domain`.
         """
         t = np.asarray(target, dtype=float)
         lo, hi = self.dK_range()
@@ -215,9 +254,12 @@ class NoiseTerm:
             out[ok] = t[ok] / self.g
             return out
         if self.order is None and self.g == 0.0:
-            out[ok] = -(s / ell) * np.log1p(-s * t[ok] / cur)
+            out[ok] = -(s / ell) * self._unit._dk_inverse(-s * t[ok] * self._c(1) / cur, self.shape)
             return out
         tt = t[ok]
+        if self.order is None and self.law != "poisson":
+            out[ok] = self._bracketed_newton(tt, max_iter=4 * max_iter)
+            return out
         p = tt / self.q
         floor = 1e-14 / max(ell, 1.0)
         for _ in range(max_iter):
@@ -227,6 +269,30 @@ class NoiseTerm:
                 break
         out[ok] = p
         return out
+
+    def _bracketed_newton(self, t, *, max_iter: int):
+        """``K'(p) = t`` (``g > 0``, all cumulants) by Newton steps kept inside a bisection
+        bracket."""
+        a = np.minimum(0.0, t / self.g)
+        b = np.maximum(0.0, t / self.g)
+        lo, hi = self.p_domain()
+        a, b = np.maximum(a, lo), np.minimum(b, hi)
+        p = np.clip(t / self.q, a, b)
+        p = np.where((p > lo) & (p < hi), p, 0.5 * (a + b))
+        floor = 1e-14 / max(self.ell, 1.0)
+        with np.errstate(all="ignore"):
+            for _ in range(max_iter):
+                r = self.dK(p) - t
+                a = np.where(r < 0, p, a)
+                b = np.where(r > 0, p, b)
+                pn = p - r / self.d2K(p)
+                inside = (pn > a) & (pn < b) & np.isfinite(pn)
+                pn = np.where(inside, pn, 0.5 * (a + b))
+                done = np.abs(pn - p) <= 1e-13 * np.abs(pn) + floor
+                p = pn
+                if np.all(done):
+                    break
+        return p
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ from ._gmam import (
     initial_arc,
     quadratic_cap,
 )
-from ._orbits import gaussian_orbit, perturbation_J
+from ._orbits import gaussian_orbit, perturbation_action, perturbation_J
 from ._params import SHOOT_MIN_DAMPING, WKB_MIN_DAMPING, WKBParams
 from ._result import (
     MESSAGES,
@@ -62,6 +62,7 @@ from ._result import (
     STATUS_GMAM_FAILED,
     STATUS_NO_CONNECTION,
     STATUS_OK,
+    STATUS_POLE,
     STATUS_SHOOT_FAILED,
     ActionResult,
 )
@@ -76,6 +77,7 @@ __all__ = [
     "STATUS_CHECKS",
     "STATUS_SHOOT_FAILED",
     "STATUS_GMAM_FAILED",
+    "STATUS_POLE",
     "SHOOT_MIN_DAMPING",
     "WKB_MIN_DAMPING",
     "GMAM_H_TOL",
@@ -86,6 +88,7 @@ __all__ = [
     "continue_by_halving",
     "gaussian_orbit",
     "perturbation_J",
+    "perturbation_action",
     "GMAMPath",
     "gmam_path",
     "initial_arc",

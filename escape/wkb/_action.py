@@ -12,7 +12,7 @@ from . import _result as _status
 from ._bvp import _bvp_continuation, _solve_bvp
 from ._orbits import gaussian_orbit
 from ._params import WKBParams
-from ._result import MESSAGES, ActionResult, check_orbit, result_from
+from ._result import MESSAGES, ActionResult, check_orbit, near_pole, result_from
 from ._shoot import _shoot
 
 
@@ -48,7 +48,10 @@ def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "aut
     Returns
     -------
     ActionResult
-        Never raises for a missing connection: ``exists=False``, ``S = nan`` and ``status``.
+        Never raises for a missing connection: ``exists=False``, ``S = nan`` and ``status``
+        (:data:`~escape.wkb.STATUS_POLE` where no connection was found and orbits of the
+        shooting scan ran into the pole of the exponential law's ``K``; ``"auto"`` then tries
+        the continuation from the Gaussian limit before it says so).
     """
     if method == "gmam":
         return gmam_action(params, cumulants=cumulants, guess=guess, n_nodes=gmam_nodes)
@@ -76,7 +79,11 @@ def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "aut
             out = _bvp_continuation(params, label, **kw)
             if out is not None:
                 return result_from(params, label, ham, out, "bvp")
-            return ActionResult.failure(params, label, _status.STATUS_BVP_FAILED, "bvp")
+            if all(map(math.isinf, ham.noise.p_domain())):
+                return ActionResult.failure(params, label, _status.STATUS_BVP_FAILED, "bvp")
+            # a law with a pole: shooting tells whether the orbits run into it
+            sh, info = _shoot(params, ham)
+            return _pole_failure(params, label, info if sh is None else {}, _status.STATUS_BVP_FAILED, "bvp")
     out, info = _shoot(params, ham)
     if isinstance(out, dict):
         if method == "auto":
@@ -86,7 +93,12 @@ def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "aut
                 return result_from(params, label, ham, polished, "bvp")
         return result_from(params, label, ham, out, "shoot")
     if out is None:
-        return ActionResult.failure(params, label, _status.STATUS_NO_CONNECTION, "shoot", info)
+        if info.get("pole_orbits") and method == "auto":
+            # orbits that end at the pole leave the scan's classes incomplete: continue as well
+            cont = _bvp_continuation(params, label, **kw)
+            if cont is not None:
+                return result_from(params, label, ham, cont, "bvp")
+        return _pole_failure(params, label, info, _status.STATUS_NO_CONNECTION, "shoot")
     if method == "auto":
         cont = _bvp_continuation(params, label, **kw)
         if cont is not None:
@@ -94,6 +106,16 @@ def action(params: WKBParams, *, cumulants="all", guess=None, method: str = "aut
         return ActionResult.failure(params, label, _status.STATUS_BVP_FAILED, "bvp", info)
     return ActionResult.failure(params, label, _status.STATUS_SHOOT_FAILED, "shoot", info,
                     info.get("shoot_note", ""))
+
+
+def _pole_failure(params, label, info, status, method, detail=""):
+    """No connection: the failure ``status``, or :data:`STATUS_POLE` where orbits of the shooting
+    scan (``info``) ended at the pole of ``K``."""
+    n = info.get("pole_orbits", 0)
+    if n:
+        return ActionResult.failure(params, label, _status.STATUS_POLE, method, info,
+                                    f"{n} of {info['n_scan']} orbits of the shooting scan reach it")
+    return ActionResult.failure(params, label, status, method, info, detail)
 
 
 
@@ -193,6 +215,9 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
                 bound_segments=fine["path"].bound_segments() + coarse["path"].bound_segments(),
                 force_margin=fine["path"].force_margin())
     Hmax = float(np.max(np.abs(ham.H(z))))
+    if near_pole(ham, z[3]):
+        return ActionResult.failure(params, label, _status.STATUS_POLE, "gmam", info,
+                                    "the minimising path's p_y reaches it")
     if info["bound_segments"]:
         # The minimiser of the continued action presses on the force bound (no pulses): it is
         # not a minimiser of the true action (see escape.wkb.GMAMPath.segments). Its action

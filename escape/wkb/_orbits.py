@@ -70,7 +70,7 @@ def perturbation_J(potential: Potential | None = None, alpha: float = 0.5) -> fl
 
     First-order perturbation theory in the third cumulant gives
     ``S_s = 2 alpha DeltaU - s (4 alpha^3/3) (kappa_3/theta^2) J`` with ``kappa_3 = lam^3 Lambda``
-    (``kappa_3/theta^2 = I l^2``) and ``q = 1``.
+    (``kappa_3/theta^2 = I l^2``) and ``q = 1``; every law: :func:`perturbation_action`.
     """
     potential = Cubic() if potential is None else potential
     L = potential.x_max - potential.x_min
@@ -89,3 +89,29 @@ def perturbation_J(potential: Potential | None = None, alpha: float = 0.5) -> fl
                     atol=1e-16)
     return float(sol.y[2, -1])
 
+
+
+def perturbation_action(params, J: float | None = None) -> float:
+    """First-order action in the third cumulant for any law: ``S = 2 alpha DeltaU / q - (4
+    alpha^3/3) (s^3 kappa_3/theta^2) J / q^3``.
+
+    Parameters
+    ----------
+    params : WKBParams
+        ``s^3 kappa_3 / theta^2`` is :meth:`WKBParams.kappa_scaled` ``(3)`` (Poisson ``s I l^2``,
+        binomial ``s I l^2 (1 - tau)(1 - 2 tau)``, ...), ``q`` its :attr:`~WKBParams.q`.
+    J : float, optional
+        :func:`perturbation_J` of the potential and ``alpha`` (computed if not given).
+
+    Notes
+    -----
+    Along the Gaussian path of ``K = q p^2/2`` the momenta are ``p = -(2 alpha/q)(U', y)``; the
+    cubic term ``-(k3/6) p^3`` of ``K`` (``k3 = s^3 kappa_3/theta^2``) changes ``S`` at first order
+    by ``-integral (k3/6) p_y^3 dt = (k3/6)(2 alpha/q)^3 integral y^3 dt``, with ``y`` of the
+    escape path; with ``J`` the integral over the relaxation path (``y -> -y``) this is ``-(4
+    alpha^3/3) k3 J / q^3``.
+    """
+    J = perturbation_J(params.potential, params.alpha) if J is None else J
+    q = params.q
+    return (2.0 * params.alpha * params.delta_U / q
+            - (4.0 * params.alpha**3 / 3.0) * params.kappa_scaled(3) * J / q**3)

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from ..hamiltonian import Hamiltonian, NoiseTerm, parse_cumulants
-from ..noise import Groups, Poisson
+from ..noise import LAWS, Groups, law_class
 from ..potential import Cubic, Potential
 from ..problem import parse_sign
 
@@ -37,12 +37,16 @@ class WKBParams:
         ``I = lam Lambda`` (>= 0); ``theta Lambda = I / l``, shot share ``I l``.
     sign : int
         +1: pulses towards the barrier; -1: away from it.
+    law : str
+        The shot-noise law (a name of :data:`escape.noise.LAWS`).
+    shape : float
+        The law's shape (bipoisson: back ratio ``q``; binomial: transmission ``tau``; else 0).
 
     Notes
     -----
-    With ``theta = alpha D + lam^2 Lambda`` (the package's definition) ``g + I l = 1``. Other
-    values are allowed (``theta`` is then only a scale) and give ``S = 2 alpha DeltaU/(g + I l)``
-    in the Gaussian limit.
+    With ``theta = alpha D + kappa_2`` (the package's definition) ``q = g + I l c_2/c_1 = 1``
+    (Poisson: ``g + I l``). Other values are allowed (``theta`` is then only a scale) and give
+    ``S = 2 alpha DeltaU/q`` in the Gaussian limit.
     """
 
     potential: Potential = field(default_factory=Cubic)
@@ -51,6 +55,8 @@ class WKBParams:
     lam_over_theta: float = 0.0
     current: float = 0.0
     sign: int = 1
+    law: str = "poisson"
+    shape: float = 0.0
 
     def __post_init__(self):
         s = object.__setattr__
@@ -61,10 +67,11 @@ class WKBParams:
                                  f"got {getattr(self, name)!r}")
             s(self, name, v)
         s(self, "sign", parse_sign(self.sign))
+        s(self, "shape", law_class(self.law, label=lambda k: "law").check_shape(self.shape))
         if not isinstance(self.potential, Potential):
             raise ValueError(f"potential must be a Potential, got {self.potential!r}")
         if self.q <= 0.0:
-            raise ValueError("gauss_share + current * lam_over_theta must be > 0 (no noise)")
+            raise ValueError("gauss_share + kappa_2/theta of the shot noise must be > 0 (no noise)")
         w0 = self.potential.omega0
         if self.alpha < WKB_MIN_DAMPING * w0:
             raise ValueError(f"alpha = {self.alpha:g} is below {WKB_MIN_DAMPING:g} omega_0 = "
@@ -73,13 +80,17 @@ class WKBParams:
 
     @property
     def ratio(self) -> float:
-        """Shot share ``lam^2 Lambda / theta = I l``."""
-        return self.current * self.lam_over_theta
+        """Shot share ``kappa_2 / theta = I l c_2/c_1`` (Poisson: ``I l``)."""
+        return LAWS[self.law].shot_share(self.lam_over_theta, self.current, self.shape)
 
     @property
     def q(self) -> float:
-        """Second cumulant over ``theta``: ``g + I l``."""
-        return self.gauss_share + self.current * self.lam_over_theta
+        """Second cumulant over ``theta``: ``g + I l c_2/c_1``."""
+        return self.gauss_share + self.ratio
+
+    def kappa_scaled(self, n: int) -> float:
+        """``kappa_n / theta^(n-1)`` of the shot noise ``s zeta`` (n >= 2), sign included."""
+        return self.hamiltonian().noise.kappa_scaled(n)
 
     @property
     def delta_U(self) -> float:  # noqa: N802
@@ -92,14 +103,15 @@ class WKBParams:
 
     @classmethod
     def from_groups(cls, theta: float, ratio: float, current: float | None = None, *, sign,
-                    alpha: float = 0.5, potential: Potential | None = None) -> WKBParams:
-        """From ``(theta, ratio = lam^2 Lambda/theta, I)``: ``g = 1 - r``, ``l = r/I``
-        (:meth:`escape.noise.Poisson.wkb_groups_from`).
+                    alpha: float = 0.5, potential: Potential | None = None, law: str = "poisson",
+                    shape: float | None = None) -> WKBParams:
+        """From ``(theta, ratio = kappa_2/theta, I)`` and the law's shape: ``g = 1 - r``, ``l = r
+        c_1/(I c_2)`` (the law's ``wkb_groups_from`` in :mod:`escape.noise`; Poisson ``l = r/I``).
 
         ``theta`` drops out of ``S`` (it is checked only); ``ratio = 0`` is Gaussian noise and
         sets the shot parameters to zero (``current`` is then ignored).
         """
-        groups = Poisson.wkb_groups_from(Groups(theta, ratio, current))
+        groups = law_class(law, label=lambda k: "law").wkb_groups_from(Groups(theta, ratio, current), shape)
         return cls(Cubic() if potential is None else potential, alpha, sign=sign, **groups)
 
     @classmethod
@@ -119,11 +131,14 @@ class WKBParams:
     def hamiltonian(self, cumulants="all") -> Hamiltonian:
         """The :class:`~escape.hamiltonian.Hamiltonian` for these groups."""
         noise = NoiseTerm(self.gauss_share, self.lam_over_theta, self.current, self.sign,
-                          parse_cumulants(cumulants))
+                          parse_cumulants(cumulants), self.law, self.shape)
         return Hamiltonian(self.potential, self.alpha, noise)
 
     def to_dict(self) -> dict:
-        return {"potential": self.potential.to_dict(), "alpha": self.alpha,
-                "gauss_share": self.gauss_share, "lam_over_theta": self.lam_over_theta,
-                "current": self.current, "sign": self.sign}
+        d = {"potential": self.potential.to_dict(), "alpha": self.alpha,
+             "gauss_share": self.gauss_share, "lam_over_theta": self.lam_over_theta,
+             "current": self.current, "sign": self.sign}
+        if self.law != "poisson":  # Poisson dicts (the --json output) as before the other laws
+            d.update(law=self.law, shape=self.shape)
+        return d
 

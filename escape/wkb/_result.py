@@ -18,9 +18,24 @@ MESSAGES = {
     3: "solver failed: the orbit found does not pass the checks (H, end points)",
     4: "solver failed: shooting bracketed a connection but could not refine it",
     5: "solver failed: the geometric minimum action method did not converge to a feasible path",
+    6: "no connection found: orbits of the unstable manifold run into the pole of the law's "
+       "generating function (exponential amplitudes: -s lam p_y/theta = 1), where they end",
 }
 (STATUS_OK, STATUS_NO_CONNECTION, STATUS_BVP_FAILED, STATUS_CHECKS, STATUS_SHOOT_FAILED,
- STATUS_GMAM_FAILED) = range(6)
+ STATUS_GMAM_FAILED, STATUS_POLE) = range(7)
+
+#: An orbit has reached the pole of ``K`` once ``p_y`` is within this fraction of
+#: ``NoiseTerm.p_domain``'s finite end (measured from ``p_y = 0``).
+POLE_MARGIN = 1e-3
+
+
+def near_pole(ham, py) -> bool:
+    """Whether momenta ``py`` reach the pole of the noise term (within :data:`POLE_MARGIN`)."""
+    lo, hi = ham.noise.p_domain()
+    py = np.asarray(py, dtype=float)
+    if math.isfinite(lo) and np.any(py <= lo * (1.0 - POLE_MARGIN)):
+        return True
+    return bool(math.isfinite(hi) and np.any(py >= hi * (1.0 - POLE_MARGIN)))
 
 
 @dataclass(frozen=True)
@@ -100,6 +115,8 @@ def check_orbit(params, ham, out) -> str:
     """Empty string if the orbit passes, else the reason."""
     z = out["z"]
     L = params.length
+    if near_pole(ham, z[3]):
+        return "the orbit reaches the pole of K"
     if not np.isfinite(out["S"]) or out["S"] <= 0:
         return f"S = {out['S']!r} is not a positive barrier"
     if out["H_max"] > 1e-6 * ham.scale():

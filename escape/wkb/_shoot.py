@@ -11,6 +11,7 @@ from scipy.optimize import brentq
 from ..hamiltonian import Hamiltonian
 from ._linear import _linearise, _tails
 from ._params import SHOOT_MIN_DAMPING, WKBParams
+from ._result import POLE_MARGIN
 
 
 def _shoot_setup(ham: Hamiltonian, params: WKBParams, eps: float):
@@ -49,6 +50,14 @@ def _shoot_setup(ham: Hamiltonian, params: WKBParams, eps: float):
 
     turn.direction = -1.0
 
+    p_lo, p_hi = ham.noise.p_domain()
+    p_end = p_lo if math.isfinite(p_lo) else p_hi
+
+    def pole(t, w):  # p_y at the pole of K (exponential amplitudes): the orbit cannot go on
+        return 1.0 - POLE_MARGIN - w[3] / p_end if math.isfinite(p_end) else 1.0
+
+    pole.terminal = True
+
     def start(phi):
         z = smin.z0 + eps * L * (math.cos(phi) * smin.V[:, 2] + math.sin(phi) * smin.V[:, 3])
         for _ in range(3):  # put the start on H = 0 (moves it by O(eps^2))
@@ -56,7 +65,7 @@ def _shoot_setup(ham: Hamiltonian, params: WKBParams, eps: float):
             z = z - ham.H(z) * g / float(g @ g)
         return z
 
-    return smin, smax, kappa, f, (closest, escaped, blown, turn), start
+    return smin, smax, kappa, f, (closest, escaped, blown, turn, pole), start
 
 
 def _shoot_once(phi, setup, t_max, rtol):
@@ -130,6 +139,7 @@ def _shoot(params: WKBParams, ham: Hamiltonian, *, eps: float = 1e-4, n_scan: in
         if side[k] != side[k2]:
             cands.append((min(d[k], d[k2]), k))
     info["d_scan_min"] = float(np.min(d)) / L
+    info["pole_orbits"] = int(sum(s[3].t_events[4].size > 0 for s in scan))  # ended at the pole of K
     if not cands:
         return None, info
     jumps = 0
