@@ -54,12 +54,15 @@ import numpy as np
 from ._checks import check_number
 
 __all__ = ["Groups", "Poisson", "BiPoisson", "Exponential", "Binomial", "LAWS", "LAW_NAMES",
-           "SHAPE_OPTIONS", "RAW_FIELDS", "GROUP_FIELDS", "law_class", "noise_from_options"]
+           "SHAPE_OPTIONS", "RAW_FIELDS", "GROUP_FIELDS", "LAW_FIELDS", "law_class", "noise_from_options"]
 
 #: The raw noise options common to every law: ``D``, pulse amplitude ``lam``, pulse rate.
 RAW_FIELDS = ("D", "lam", "rate")
 #: The grouped noise options (every law): ``theta``, ``ratio``, ``current``.
 GROUP_FIELDS = ("theta", "ratio", "current")
+#: The law options: its name ``noise``, the shapes ``back_ratio`` (bipoisson) and
+#: ``transmission`` (binomial), the raw backward rate ``rate_back`` (bipoisson).
+LAW_FIELDS = ("noise", "back_ratio", "transmission", "rate_back")
 
 
 @dataclass(frozen=True)
@@ -677,6 +680,11 @@ def noise_from_options(options: Mapping, *, alpha: float,
         rng = "[0, 1)" if cls is BiPoisson else "(0, 1)"
         alt = f" (or {label('rate_back')} with the raw form)" if cls is BiPoisson else ""
         raise ValueError(f"{label('noise')} {cls.name} needs {label(cls.shape_option)} in {rng}{alt}")
+    if shape is not None:
+        try:
+            shape = cls.check_shape(shape)
+        except ValueError as exc:  # the shape option in the caller's spelling
+            raise ValueError(label(cls.shape_option) + str(exc)[len(cls.shape_option):]) from None
     if grp:
         if "theta" not in grp or "ratio" not in grp:
             raise ValueError(f"{label('theta')} and {label('ratio')} are both needed (and "

@@ -226,8 +226,8 @@ def _flag(k):
     ({"noise": "bipoisson"},
      "--noise bipoisson needs --back-ratio in [0, 1) (or --rate-back with the raw form)"),
     ({"noise": "cauchy"}, "--noise must be one of poisson, bipoisson, exponential, binomial, got 'cauchy'"),
-    ({"noise": "binomial", "transmission": 1.0}, "transmission must be finite and in (0, 1), got 1.0"),
-    ({"noise": "bipoisson", "back_ratio": 1.0}, "back_ratio must be finite and in [0, 1), got 1.0"),
+    ({"noise": "binomial", "transmission": 1.0}, "--transmission must be finite and in (0, 1), got 1.0"),
+    ({"noise": "bipoisson", "back_ratio": 1.0}, "--back-ratio must be finite and in [0, 1), got 1.0"),
 ])
 def test_options_law_messages(opts, text):
     grp = {"theta": 0.00042, "ratio": 0.3, "current": 0.015}

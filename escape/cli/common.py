@@ -6,7 +6,7 @@ import argparse
 import json
 import math
 
-from ..noise import GROUP_FIELDS, RAW_FIELDS, noise_from_options
+from ..noise import GROUP_FIELDS, LAW_FIELDS, LAW_NAMES, RAW_FIELDS, noise_from_options
 from ..potential import Cubic, Washboard
 from ..problem import DEFAULT_ALPHA, DEFAULT_DT, Problem, parse_sign
 
@@ -61,7 +61,16 @@ def add_problem_args(p: argparse.ArgumentParser, *, integrator: bool) -> None:
     n.add_argument("--rate", type=float, help="pulse rate Lambda (pulses per unit model time)")
     n.add_argument("--theta", type=float, help="effective intensity alpha D + lambda^2 Lambda")
     n.add_argument("--ratio", type=float, help="shot-noise share lambda^2 Lambda / theta in [0,1]")
-    n.add_argument("--current", type=float, help="bias I = lambda Lambda")
+    n.add_argument("--current", type=float, help="bias I = kappa_1 (Poisson: lambda Lambda)")
+    n.add_argument("--noise", choices=LAW_NAMES, default=None,
+                   help="shot-noise law: poisson (default), bipoisson (pulses +lam at --rate and -lam "
+                        "at --rate-back), exponential (amplitudes Exp(mean --lam)), binomial (attempts "
+                        "at frequency --rate, each a pulse with probability --transmission)")
+    n.add_argument("--back-ratio", type=float, dest="back_ratio",
+                   help="bipoisson: back ratio q = rate_back/rate in [0, 1)")
+    n.add_argument("--transmission", type=float, help="binomial: transmission tau in (0, 1)")
+    n.add_argument("--rate-back", type=float, dest="rate_back",
+                   help="bipoisson, raw form: rate of the pulses -lam (< --rate)")
     n.add_argument("--sign", required=True, help="+ (pulses towards the barrier) or -")
     if integrator:
         i = p.add_argument_group("integrator")
@@ -83,8 +92,8 @@ def problem_from_args(args: argparse.Namespace, *, integrator: bool = True) -> P
         potential = Cubic(a=args.a, b=args.b)
     else:
         potential = Washboard(tilt=args.tilt)
-    options = {k: getattr(args, k) for k in RAW_FIELDS + GROUP_FIELDS}
-    noise = noise_from_options(options, alpha=args.alpha, label=lambda k: f"--{k}")
+    options = {k: getattr(args, k) for k in RAW_FIELDS + GROUP_FIELDS + LAW_FIELDS}
+    noise = noise_from_options(options, alpha=args.alpha, label=lambda k: "--" + k.replace("_", "-"))
     kw = {"potential": potential, "alpha": args.alpha, "sign": parse_sign(args.sign)}
     if integrator:
         kw.update(dt=args.dt, x_exit=args.x_exit, scheme=args.scheme, precision=args.precision)

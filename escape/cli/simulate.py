@@ -52,6 +52,12 @@ def _one_line_error(parser: argparse.ArgumentParser):
 
 def run(args: argparse.Namespace) -> int:
     problem = problem_from_args(args)
+    if problem.law != "poisson":
+        from ..kernels import params as kparams
+
+        if not hasattr(kparams, "LAW_BIPOISSON"):  # a build whose kernels draw Poisson pulses only
+            raise ValueError(f"--noise {problem.law}: the kernels of this build simulate the poisson "
+                             "law only")
     events = positive_int("--events", args.events)
     particles = positive_int("--particles", args.particles)
     max_steps = positive_int("--max-steps", args.max_steps)

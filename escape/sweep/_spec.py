@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..noise import GROUP_FIELDS, RAW_FIELDS, noise_from_options
+from ..noise import GROUP_FIELDS, LAW_FIELDS, LAWS, RAW_FIELDS, noise_from_options
 from ..potential import Cubic, Potential, potential_from_dict
 from ..problem import DEFAULT_ALPHA, Problem, parse_sign
 
@@ -38,7 +38,7 @@ _ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+=-]*$")
 _PROBLEM_FIELDS = ("potential", "alpha", "sign", "dt", "x_exit", "scheme", "precision")
 _RUN_FIELDS = ("events", "particles", "max_steps")
 _POINT_FIELDS = frozenset(("id", "group", "fit") + _PROBLEM_FIELDS + RAW_FIELDS + GROUP_FIELDS
-                          + _RUN_FIELDS)
+                          + LAW_FIELDS + _RUN_FIELDS)
 _DEFAULT_FIELDS = _POINT_FIELDS - {"id"}
 _GROUP_FIELDS = frozenset(("scan", "theta_ref", "description", "meta"))
 _SWEEP_FIELDS = frozenset(("name", "seed", "description"))
@@ -249,9 +249,11 @@ def _problem(source, where, d: Mapping) -> Problem:
     if "sign" not in d:
         raise _err(source, where, "field 'sign' is missing (+ or -)")
     try:
-        for k in ("alpha", "dt", "x_exit", *RAW_FIELDS, *GROUP_FIELDS):
+        for k in ("alpha", "dt", "x_exit", *RAW_FIELDS, *GROUP_FIELDS, *LAW_FIELDS[1:]):
             if k in d and (isinstance(d[k], bool) or not isinstance(d[k], (int, float))):
                 raise ValueError(f"{k} must be a number, got {d[k]!r}")
+        if "noise" in d and not isinstance(d["noise"], str):
+            raise ValueError(f"noise must be a law's name, got {d['noise']!r}")
         noise = noise_from_options(d, alpha=kw.get("alpha", DEFAULT_ALPHA))
         kw["sign"] = parse_sign(d["sign"])
         return Problem.from_noise(noise, **kw)
@@ -478,7 +480,13 @@ def to_toml(spec, *, header: str = "", comments: Mapping[str, str] | None = None
             pd = {"id": p.id}
             if p.group is not None:
                 pd["group"] = p.group
-            pd.update(p.problem.to_dict())
+            prob = p.problem.to_dict()
+            law = prob.pop("law", None)  # a Problem's law fields in the spec's spelling
+            extra = {k: prob.pop(k, 0.0) for k in ("rate_back", "transmission")}
+            pd.update(prob)
+            if law is not None:
+                pd["noise"] = law
+                pd.update({k: v for k, v in extra.items() if k in LAWS[law].extra_fields})
             pd["events"] = p.events
             for k in ("particles", "max_steps"):
                 if getattr(p, k) is not None:
