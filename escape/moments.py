@@ -22,7 +22,8 @@ __all__ = ["stationary_moments"]
 def stationary_moments(*, omega2: float, alpha: float, D: float, lam: float, rate: float,  # noqa: N803
                        sign: int = 1, dt: float, scheme: str = "count", precision: str = "float64",
                        particles: int, t_burn: float, t_sample: float, stride: int = 10,
-                       seed: int = 0, device: str = "cpu", chunks: int | None = None) -> np.ndarray:
+                       seed: int = 0, device: str = "cpu", chunks: int | None = None, law: str = "poisson",
+                       rate_back: float = 0.0, transmission: float = 0.0) -> np.ndarray:
     """Linear oscillator ``x'' + alpha x' + omega2 x = sqrt(alpha D) xi + s(zeta - I)``.
 
     Every particle starts at ``(0, 0)``, runs ``t_burn`` (discarded), then ``t_sample``,
@@ -44,6 +45,8 @@ def stationary_moments(*, omega2: float, alpha: float, D: float, lam: float, rat
         Steps between samples.
     seed, device, chunks
         As in ``simulate``.
+    law, rate_back, transmission
+        The shot-noise law and its shape parameters, as in ``make_step_params``.
 
     Returns
     -------
@@ -61,7 +64,8 @@ def stationary_moments(*, omega2: float, alpha: float, D: float, lam: float, rat
     kern = ek.OVERLOADS[T]
     # restart point 0 is where every particle starts (init_kernel); there is no exit
     prm = make_step_params(precision, scheme=scheme, kind=KIND_HARMONIC, p0=omega2, p1=0.0, alpha=alpha, D=D,
-                           lam=lam, rate=rate, sign=sign, dt=dt, x_exit=float("inf"), x_min=0.0)
+                           lam=lam, rate=rate, sign=sign, dt=dt, x_exit=float("inf"), x_min=0.0, law=law,
+                           rate_back=rate_back, transmission=transmission)
     n_burn = int(round(t_burn / dt))
     n_sample = int(round(t_sample / dt)) // stride * stride
     nchunks = (_default_chunks(dev) if chunks is None else int(chunks)) if dev == "cpu" else 1

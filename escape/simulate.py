@@ -48,7 +48,8 @@ import numpy as np
 
 from .fit import censored_exponential_mle
 from .kernels.cpu_lanes import LANES, LANES_LIBM, LANES_OFF, LANES_POLY
-from .kernels.params import SCHEMES, STEP_PARAMS, EventBuffer
+from .kernels.laws import SKELLAM_TABLE
+from .kernels.params import LAW_POISSON, LAWS, SCHEMES, STEP_PARAMS, EventBuffer
 from .kernels.potentials import KIND_CUBIC, KIND_HARMONIC
 from .kernels.rng import POISSON_PTRS_MIN
 from .problem import Problem
@@ -68,6 +69,8 @@ __all__ = [
     "make_step_params",
     "event_buffer",
     "poisson_thresholds",
+    "skellam_pmf",
+    "skellam_table",
     "TRANSIENT_FACTOR",
     "DEFAULT_PARTICLES",
 ]
@@ -89,6 +92,7 @@ def cpu_lanes_mode(problem: Problem, device: str, mode: int | None = None) -> in
     uses for ``problem`` on ``device``."""
     mode = CPU_LANES if mode is None else int(mode)
     ok = (device == "cpu" and problem.scheme == "count" and problem.precision == "float32"
+          and getattr(problem, "law", "poisson") == "poisson"
           and problem.potential.kind in (KIND_CUBIC, KIND_HARMONIC)
           and not uses_ptrs(problem.rate * problem.dt))
     return mode if ok else LANES_OFF
@@ -172,16 +176,24 @@ def _float_type(precision: str):
 
 def make_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: float, alpha: float,
                      D: float, lam: float, rate: float, sign: int, dt: float, x_exit: float,  # noqa: N803
-                     x_min: float):
+                     x_min: float, law: str = "poisson", rate_back: float = 0.0, transmission: float = 0.0):
     """The kernels' step parameters (a ``kernels.params.STEP_PARAMS[T]`` struct, ``T`` the
     float type of ``precision``) from the model's numbers.
 
     Every derived constant is computed here once, in float64, and rounded once to the field's
     type (the fields: ``kernels.params.step_params_fields``). ``kind`` and ``(p0, p1)``: the
     potential (``Potential.kind``, ``Potential.params``; ``KIND_HARMONIC`` for the test
-    oscillator); ``D``, ``lam``, ``rate``, ``sign``: the noise as in ``Problem``. Use
-    ``step_params`` for a ``Problem``.
+    oscillator); ``D``, ``lam``, ``rate``, ``sign``, ``law``, ``rate_back``, ``transmission``: the
+    noise as in ``Problem`` (``lam``: the pulse amplitude, the mean one for ``exponential``;
+    ``rate``: the pulse rate, the forward one ``Lf`` for ``bipoisson``, the attempt frequency
+    ``f`` for ``binomial``). Use ``step_params`` for a ``Problem``.
     """
+    if law not in LAWS:
+        raise ValueError(f"law must be one of {sorted(LAWS)}, got {law!r}")
+    if law != "poisson":
+        return _law_step_params(precision, scheme=scheme, kind=kind, p0=p0, p1=p1, alpha=alpha, D=D, lam=lam,
+                                rate=rate, sign=sign, dt=dt, x_exit=x_exit, x_min=x_min, law=law,
+                                rate_back=rate_back, transmission=transmission)
     current = lam * rate
     mu = rate * dt
     prm = STEP_PARAMS[_float_type(precision)]()
@@ -201,6 +213,103 @@ def make_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: f
     prm.alpha_D = alpha * D
     prm.sdrift = sign * current
     prm.rate = rate
+    prm.law = LAW_POISSON
+    return prm
+
+
+_NEVER = (1 << 32) - 1
+
+
+def _word_threshold(p: float) -> int:
+    """The largest word ``w`` with ``(w + 1/2) 2^-32 <= p`` (clipped to ``[0, 2^32 - 1]``): a word
+    ``uw <= w`` has probability ``p`` (to 2^-32)."""
+    return max(0, min(int(math.floor(p * 2.0**32 - 0.5)), _NEVER))
+
+
+def skellam_pmf(m: int, mf: float, mb: float, emt: float) -> float:
+    """``P(n_f - n_b = m)`` for Poisson counts of means ``mf, mb`` (``emt = exp(-mf) exp(-mb)``):
+    the host twin of ``kernels.laws.skellam_pmf`` (the same series, the same order)."""
+    a, b, am = (mf, mb, m) if m >= 0 else (mb, mf, -m)
+    t = emt
+    for i in range(am):
+        t = t * a / float(i + 1)
+    s = t
+    ab = a * b
+    j = 1
+    while j < 1000 and t > 1.0e-17 * s:
+        t = t * ab / (float(j) * float(j + am))
+        s = s + t
+        j += 1
+    return s
+
+
+def skellam_table(mf: float, mb: float) -> tuple[tuple[int, ...], float]:
+    """Integer thresholds of the bipoisson 'count' scheme's net count ``m = n_f - n_b`` and the
+    CDF at the table's end.
+
+    The net counts in the order 0, +1, -1, +2, -2, +3, -3 (``kernels.laws.skellam_value``): a
+    word ``uw`` gives position ``i`` when ``thr_{i-1} < uw <= thr_i`` (as ``poisson_thresholds``),
+    and the device sums the CDF on from the returned ``cdf`` past ``thr_6``.
+    """
+    emt = math.exp(-mf) * math.exp(-mb)
+    cdf = 0.0
+    thr = []
+    for i in range(SKELLAM_TABLE):
+        m = 0 if i == 0 else ((i + 1) // 2 if i % 2 else -((i + 1) // 2))
+        cdf = cdf + skellam_pmf(m, mf, mb, emt)
+        thr.append(min(int(math.floor(cdf * 2.0**32 - 0.5)), _NEVER))
+    return tuple(thr), cdf
+
+
+def _law_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: float, alpha: float, D: float,  # noqa: N803
+                     lam: float, rate: float, sign: int, dt: float, x_exit: float, x_min: float, law: str,
+                     rate_back: float, transmission: float):
+    """``make_step_params`` for the laws beyond Poisson (``kernels/laws.py`` reads the fields)."""
+    if law == "bipoisson":
+        current = lam * (rate - rate_back)
+        total = rate + rate_back
+    elif law == "binomial":
+        current = lam * rate * transmission
+        total = rate
+    else:
+        current = lam * rate
+        total = rate
+    mu = total * dt  # pulses (binomial: attempts) per step
+    prm = STEP_PARAMS[_float_type(precision)]()
+    prm.scheme = SCHEMES[scheme]
+    prm.kind = int(kind)
+    prm.law = LAWS[law]
+    prm.ptrs = uses_ptrs(mu) if law in ("bipoisson", "exponential") else 0
+    prm.p0, prm.p1, prm.alpha, prm.dt = p0, p1, alpha, dt
+    prm.g = math.sqrt(alpha * D * dt)
+    prm.kick = sign * lam
+    prm.drift = sign * current * dt
+    prm.jump1, prm.jump2, prm.jump3 = (sign * (lam * j - current * dt) for j in (1, 2, 3))
+    prm.jm1, prm.jm2, prm.jm3 = (sign * (-lam * j - current * dt) for j in (1, 2, 3))
+    prm.x_exit, prm.x_min = x_exit, x_min
+    prm.mu = mu
+    prm.emu = math.exp(-mu)
+    never = (_NEVER,) * 4
+    prm.thr0, prm.thr1, prm.thr2, prm.thr3 = poisson_thresholds(mu) if law == "exponential" else never
+    prm.lt0, prm.lt1, prm.lt2, prm.lt3, prm.lt4, prm.lt5, prm.lt6 = (_NEVER,) * SKELLAM_TABLE
+    prm.thr_mark = _NEVER
+    prm.cdf_tab = 1.0
+    prm.mf, prm.mb = rate * dt, rate_back * dt
+    prm.emf, prm.emb = math.exp(-prm.mf), math.exp(-prm.mb)
+    if law == "bipoisson":
+        if not prm.ptrs:
+            thr, prm.cdf_tab = skellam_table(rate * dt, rate_back * dt)
+            prm.lt0, prm.lt1, prm.lt2, prm.lt3, prm.lt4, prm.lt5, prm.lt6 = thr
+        # exact scheme: a pulse is backward when its mark word exceeds thr_mark
+        prm.thr_mark = _word_threshold(rate / total) if total > 0 else _NEVER
+    prm.period = 1.0 / rate if (law == "binomial" and rate > 0) else 1.0e300
+    prm.tprob = transmission
+    if law == "binomial":
+        # an attempt fires when its word exceeds thr_mark (probability tau)
+        prm.thr_mark = _word_threshold(1.0 - transmission)
+    prm.alpha_D = alpha * D
+    prm.sdrift = sign * current
+    prm.rate = total
     return prm
 
 
@@ -210,7 +319,9 @@ def step_params(problem: Problem):
     p0, p1 = pot.params
     return make_step_params(problem.precision, scheme=problem.scheme, kind=pot.kind, p0=p0, p1=p1,
                             alpha=problem.alpha, D=problem.D, lam=problem.lam, rate=problem.rate,
-                            sign=problem.sign, dt=problem.dt, x_exit=problem.x_exit, x_min=pot.x_min)
+                            sign=problem.sign, dt=problem.dt, x_exit=problem.x_exit, x_min=pot.x_min,
+                            law=getattr(problem, "law", "poisson"), rate_back=getattr(problem, "rate_back", 0.0),
+                            transmission=getattr(problem, "transmission", 0.0))
 
 
 def event_buffer(capacity: int, device: str, count=None) -> EventBuffer:
@@ -387,7 +498,7 @@ class EscapeSimulation:
         self.launches = 0
         self.overflows = 0
         self.lanes = cpu_lanes_mode(problem, device, lanes)
-        self._escape_kernel = ek.escape_kernel(T, prm.scheme, prm.kind, prm.ptrs, self.lanes)
+        self._escape_kernel = ek.escape_kernel(T, prm.scheme, prm.kind, prm.ptrs, self.lanes, prm.law)
         # load (compile) it here, not concurrently from the launch threads
         wp.load_module(self._escape_kernel.module, device=device)
         with wp.ScopedDevice(device):

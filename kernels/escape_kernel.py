@@ -39,13 +39,15 @@ import warp as wp
 from . import cpu_lanes
 from .cpu_lanes import LANES_OFF
 from .integrator import exact_step, heun
-from .params import SCHEME_COUNT, SCHEME_EXACT, STEP_PARAMS, EventBuffer
+from .laws import advance_law
+from .params import LAW_BINOMIAL, LAW_POISSON, LAWS, SCHEME_COUNT, SCHEME_EXACT, STEP_PARAMS, EventBuffer
 from .potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD, potential_dU
 from .rng import (
     TAG_INIT,
     TAG_STEP,
     exponential,
     normal_pair,
+    uniform_open,
     poisson_inversion,
     poisson_ptrs,
     random_bits,
@@ -153,7 +155,8 @@ def advance(scheme: int, kind: int, ptrs: int, prm: Any, x: Any, y: Any, tau: wp
 def init_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.array(dtype=wp.int64),
                 tau: wp.array(dtype=wp.float64), prm: Any, pid0: int, seed: wp.uint32):
     """Particles ``pid0 + tid`` at ``(prm.x_min, 0)``, step 0, first waiting time to a pulse drawn
-    (``1e300``: no shot noise)."""
+    (``1e300``: no shot noise; binomial law: the time to the clock's first attempt, uniform in
+    ``[0, period)``, the particle's phase)."""
     tid = wp.tid()
     key = stream_key(pid0 + tid, seed)
     x0 = prm.x_min
@@ -164,11 +167,15 @@ def init_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.array(d
     if prm.rate > wp.float64(0.0):
         r = random_bits(key, wp.int64(0), TAG_INIT, wp.uint32(0))
         t = exponential(r[0], prm.rate)
+        if prm.law == LAW_BINOMIAL:
+            t = uniform_open(r[0], wp.float64(0.0)) * prm.period
     tau[tid] = t
 
 
-def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES: int = LANES_OFF):  # noqa: N803
-    """The escape kernel specialised for one scheme, one potential and one Poisson regime.
+def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES: int = LANES_OFF,  # noqa: N803
+                       LAW: int = LAW_POISSON):  # noqa: N803
+    """The escape kernel specialised for one scheme, one potential, one Poisson regime and one
+    shot-noise law.
 
     ``SCHEME`` (``SCHEME_*``), ``KIND`` (the potential, ``potentials.KIND_*``) and ``PTRS`` (1:
     the count scheme's mean per step is ``>= POISSON_PTRS_MIN``, every count comes from the
@@ -194,8 +201,12 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
     ``LANES_LIBM`` the same with libm's Box-Muller (bit-for-bit equal to the scalar kernel, for
     the tests); ``LANES_PROBE`` (tests) stores the normals of each particle's next pair in
     ``x, y`` instead of advancing. Launch it with ``dim = ceil(n / cpu_lanes.LANES)``.
+
+    ``LAW`` (``params.LAW_*``): the shot-noise law. The Poisson law's step is ``advance``; the
+    others' is ``laws.advance_law`` (``PTRS = 1`` where their pulses per step need the
+    large-mean samplers); the lanes kernel covers the Poisson law only.
     """
-    SC, KD, PT = SCHEME, KIND, PTRS  # noqa: N806 - short names for wp.static below
+    SC, KD, PT, LW = SCHEME, KIND, PTRS, LAW  # noqa: N806 - short names for wp.static below
 
     @wp.func
     def exited(xi: Any, yi: Any, k: wp.int64, prm: Any, pid: int, start: wp.array(dtype=wp.int64), tid: int,
@@ -212,11 +223,22 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
             return xi, yi, wp.int32(1)
         return xi, yi, wp.int32(0)
 
-    @wp.func
-    def advance_case(xi: Any, yi: Any, tc: wp.float64, z: Any, uw: wp.uint32, key: wp.vec3ui, k: wp.int64,
-                     prm: Any):
-        """``advance`` of this kernel's case (scheme, potential and Poisson regime fixed)."""
-        return advance(wp.static(SC), wp.static(KD), wp.static(PT), prm, xi, yi, tc, z, uw, key, k)
+    if LW == LAW_POISSON:
+        @wp.func
+        def advance_case(xi: Any, yi: Any, tc: wp.float64, z: Any, uw: wp.uint32, key: wp.vec3ui, k: wp.int64,
+                         prm: Any):
+            """``advance`` of this kernel's case (scheme, potential and Poisson regime fixed)."""
+            return advance(wp.static(SC), wp.static(KD), wp.static(PT), prm, xi, yi, tc, z, uw, key, k)
+    else:
+        if LANES:
+            raise ValueError("the lanes kernel covers the Poisson law only")
+
+        @wp.func
+        def advance_case(xi: Any, yi: Any, tc: wp.float64, z: Any, uw: wp.uint32, key: wp.vec3ui, k: wp.int64,
+                         prm: Any):
+            """``laws.advance_law`` of this kernel's case (law, scheme, potential, regime fixed)."""
+            return advance_law(wp.static(LW), wp.static(SC), wp.static(KD), wp.static(PT), prm, xi, yi, tc, z, uw,
+                               key, k)
 
     @wp.func
     def single(xi: Any, yi: Any, tc: wp.float64, k: wp.int64, key: wp.vec3ui, prm: Any, pid: int,
@@ -352,9 +374,9 @@ def moments_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.arra
     """Run ``n_burn`` steps, then ``n_sample`` more, adding power sums every ``stride`` steps.
 
     ``sums[tid, :]`` gets ``x, x^2, x^3, x^4, y, y^2, y^3, y^4, x y`` (float64) at the grid
-    times ``n_burn + stride, n_burn + 2 stride, ...`` (no exit, no renewal). The scheme,
-    potential and Poisson regime are the run-time values ``prm.scheme``, ``prm.kind``,
-    ``prm.ptrs``.
+    times ``n_burn + stride, n_burn + 2 stride, ...`` (no exit, no renewal). The law, scheme,
+    potential and Poisson regime are the run-time values ``prm.law``, ``prm.scheme``,
+    ``prm.kind``, ``prm.ptrs``.
     """
     tid = wp.tid()
     key = stream_key(pid0 + tid, seed)
@@ -389,7 +411,10 @@ def moments_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.arra
         if odd:
             z = zb
             uw = ub
-        xi, yi, tc = advance(prm.scheme, prm.kind, prm.ptrs, prm, xi, yi, tc, z, uw, key, k)
+        if prm.law == LAW_POISSON:
+            xi, yi, tc = advance(prm.scheme, prm.kind, prm.ptrs, prm, xi, yi, tc, z, uw, key, k)
+        else:
+            xi, yi, tc = advance_law(prm.law, prm.scheme, prm.kind, prm.ptrs, prm, xi, yi, tc, z, uw, key, k)
         k = k + wp.int64(1)
         if k > k_begin and (k - k_begin) % stride == wp.int64(0):
             xd = wp.float64(xi)
@@ -441,18 +466,23 @@ def _overloads():
 _ESCAPE_KERNELS: dict = {}
 
 
-def escape_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = LANES_OFF):
+def escape_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = LANES_OFF, law: int = LAW_POISSON):
     """The escape kernel overload for float type ``T``, ``scheme`` (``SCHEME_*``), potential
-    ``kind`` (``KIND_*``) and Poisson regime ``ptrs`` (1 when the count scheme's mean per step is
-    at least ``POISSON_PTRS_MIN``; ignored for 'exact'), built on first use with the register cap
-    ``MAX_REGISTERS``, then cached. ``lanes`` (a ``cpu_lanes.LANES_*`` mode other than ``LANES_OFF``): the
-    CPU lanes kernel, float32 only."""
+    ``kind`` (``KIND_*``), Poisson regime ``ptrs`` (1 when the count scheme's mean per step is
+    at least ``POISSON_PTRS_MIN``; ignored for 'exact') and shot-noise ``law`` (``LAW_*``), built
+    on first use with the register cap ``MAX_REGISTERS``, then cached. ``lanes`` (a
+    ``cpu_lanes.LANES_*`` mode other than ``LANES_OFF``): the CPU lanes kernel, float32 and the
+    Poisson law only."""
     ptrs = int(ptrs) if scheme == SCHEME_COUNT else 0
     key = (int(scheme), int(kind), ptrs, MAX_REGISTERS, int(lanes))
+    if int(law) != LAW_POISSON:  # the Poisson law's key (and kernel) as before the laws
+        key = key + (int(law),)
     if key not in _ESCAPE_KERNELS:
         if key[0] not in (SCHEME_COUNT, SCHEME_EXACT) or key[1] not in (KIND_CUBIC, KIND_WASHBOARD,
                                                                           KIND_HARMONIC):
             raise ValueError(f"no escape kernel for scheme {scheme!r}, potential kind {kind!r}")
+        if int(law) not in LAWS.values():
+            raise ValueError(f"no escape kernel for shot-noise law {law!r}")
         kern = make_escape_kernel(*key)
         if lanes:
             _ESCAPE_KERNELS[key] = {wp.float32: kern}

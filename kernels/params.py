@@ -18,6 +18,15 @@ SCHEME_COUNT = wp.constant(0)
 SCHEME_EXACT = wp.constant(1)
 SCHEMES = {"count": SCHEME_COUNT, "exact": SCHEME_EXACT}
 
+#: Shot-noise laws (``Problem.law``; ``kernels/laws.py``). The escape kernels are built for one
+#: law (a compile-time constant, like the scheme); the Poisson law's kernels are today's.
+LAW_POISSON = wp.constant(0)
+LAW_BIPOISSON = wp.constant(1)
+LAW_EXPONENTIAL = wp.constant(2)
+LAW_BINOMIAL = wp.constant(3)
+LAWS = {"poisson": LAW_POISSON, "bipoisson": LAW_BIPOISSON, "exponential": LAW_EXPONENTIAL,
+        "binomial": LAW_BINOMIAL}
+
 
 def step_params_fields(T) -> dict:
     """Field name -> Warp type of the step parameters for state float type ``T``, in layout order.
@@ -41,12 +50,25 @@ def step_params_fields(T) -> dict:
     register allocation under the register cap depends on it, and this order gives the float32
     step loop the instructions of flat scalar arguments (``benchmarks/sass_report.py``;
     docs/performance.md).
+
+    After them, appended so that the Poisson law's fields keep their layout, the fields of the
+    other laws (``kernels/laws.py``; unused by the Poisson law): ``law`` (``LAW_*``; the escape
+    kernels are built per law and ignore it, the init and moments kernels branch on it),
+    ``jm1..jm3 = s (-lam j - I dt)`` (a count step's net ``-j`` pulses, bipoisson), the
+    bipoisson count table ``lt0..lt6`` (integer thresholds of the net count in the order 0, +1,
+    -1, +2, -2, +3, -3; ``escape.simulate.skellam_table``), ``thr_mark`` (uint32: a pulse's
+    mark is the second kind, a backward pulse or a binomial attempt that fires, when its word
+    exceeds it), and in float64 ``mf, mb`` (forward and backward means per step), ``emf, emb``
+    (their ``exp(-m)``), ``cdf_tab`` (the net-count CDF at the table's end), ``period = 1/f``
+    (binomial clock) and ``tprob`` (binomial transmission ``tau``).
     """
     f64, u32 = wp.float64, wp.uint32
     fields = dict.fromkeys(("p0", "p1", "alpha", "dt", "g", "kick", "drift", "jump1", "jump2", "jump3",
                             "x_exit", "x_min"), T)
     fields.update(mu=f64, emu=f64, thr0=u32, thr1=u32, thr2=u32, thr3=u32, alpha_D=f64, sdrift=f64, rate=f64,
                   scheme=int, kind=int, ptrs=int)
+    fields.update(law=int, jm1=T, jm2=T, jm3=T, lt0=u32, lt1=u32, lt2=u32, lt3=u32, lt4=u32, lt5=u32, lt6=u32,
+                  thr_mark=u32, mf=f64, mb=f64, emf=f64, emb=f64, cdf_tab=f64, period=f64, tprob=f64)
     return fields
 
 

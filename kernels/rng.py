@@ -30,7 +30,12 @@ bits of an int64 index ``k`` and ``p`` the particle id::
                                        time and the normal of the sub-step after the pulse)
     (c0, c1, p, TAG_POISSON << 24 | j) large-mean Poisson at step k (PTRS rejection),
                                        attempt pairs j
-    (0, 0, p, TAG_INIT << 24)          initial waiting time to the first pulse
+    (0, 0, p, TAG_INIT << 24)          initial waiting time to the first pulse (binomial law:
+                                       the clock's phase)
+    (c0, c1, p, TAG_LAW << 24 | j)     laws beyond Poisson, 'count' scheme: fresh words of
+                                       step k (exponential amplitudes, bipoisson large-mean
+                                       uniforms); TAG_LAW_F, TAG_LAW_B: the bipoisson law's
+                                       forward and backward large-mean (PTRS) counts
 
 The key is the same for every particle of a launch, so its ten-round schedule is uniform
 across a warp (computed once, kept in uniform registers) and only the counter varies per
@@ -52,6 +57,11 @@ TAG_STEP = wp.constant(wp.uint32(0))
 TAG_PULSE = wp.constant(wp.uint32(1))
 TAG_POISSON = wp.constant(wp.uint32(2))
 TAG_INIT = wp.constant(wp.uint32(3))
+#: Draws of the laws beyond Poisson (``kernels/laws.py``), apart from the Poisson law's tags:
+#: marks and amplitudes of a count step's pulses, and the large-mean counts of the bipoisson law.
+TAG_LAW = wp.constant(wp.uint32(4))
+TAG_LAW_F = wp.constant(wp.uint32(5))
+TAG_LAW_B = wp.constant(wp.uint32(6))
 
 #: Means below this use inversion (one uniform); at or above, PTRS rejection (Hoermann 1993).
 POISSON_PTRS_MIN = wp.constant(wp.float64(10.0))
@@ -224,6 +234,12 @@ def poisson_ptrs(mu: wp.float64, key: wp.vec3ui, k: wp.int64) -> wp.int32:
     Uniform pairs come from counters ``(k, TAG_POISSON, j)``, two attempts per Philox call;
     the acceptance rate is above 0.9, so the loop almost always ends at once.
     """
+    return poisson_ptrs_tagged(mu, key, k, TAG_POISSON)
+
+
+@wp.func
+def poisson_ptrs_tagged(mu: wp.float64, key: wp.vec3ui, k: wp.int64, tag: wp.uint32) -> wp.int32:
+    """``poisson_ptrs`` on the counters ``(k, tag, j)`` (independent counts at one step)."""
     slam = wp.sqrt(mu)
     loglam = wp.log(mu)
     b = wp.float64(0.931) + wp.float64(2.53) * slam
@@ -234,7 +250,7 @@ def poisson_ptrs(mu: wp.float64, key: wp.vec3ui, k: wp.int64) -> wp.int32:
     result = wp.int32(-1)
     j = wp.uint32(0)
     while result < 0:
-        r = random_bits(key, k, TAG_POISSON, j)
+        r = random_bits(key, k, tag, j)
         j = j + wp.uint32(1)
         for half in range(2):
             if result < 0:

@@ -1,0 +1,374 @@
+"""Device code of the shot-noise laws beyond Poisson: their 'count' and 'exact' steps.
+
+The laws (``params.LAW_*``; parameters in the step-parameter struct, filled on the host by
+``escape.simulate.make_step_params``):
+
+- ``bipoisson``: pulses ``+lam`` at rate ``Lf``, ``-lam`` at ``Lb``. Only the net count ``m =
+  n_f - n_b`` of a step moves the particle; it is Skellam distributed. 'count': ``m`` by
+  inversion of the step's uniform word, with integer thresholds for the seven likeliest values
+  (0, +1, -1, +2, -2, +3, -3) and the Skellam CDF summed on in float64 beyond them (the same
+  uniform); at ``(Lf + Lb) dt >= POISSON_PTRS_MIN`` the two counts come from their own draws
+  (inversion or PTRS). 'exact': pulse times at the total rate ``Lf + Lb``, each pulse backward
+  with probability ``Lb/(Lf + Lb)`` (its mark word).
+- ``exponential``: compound Poisson, amplitudes ``Exp(mean lam)`` at rate ``Lam``. 'count': ``N``
+  as the Poisson law's count (thresholds, then inversion or PTRS); the amplitude sum
+  ``Gamma(N, lam)``: for ``N = 1`` one exponential from the position of the uniform word inside
+  its ``N = 1`` interval (a uniform of at least 24 bits where that interval holds ``2^24``
+  words or more), otherwise the sum of ``N`` exponentials of fresh words (``N < 16``) or
+  Marsaglia-Tsang's gamma sampler (``N >= 16``). 'exact': each pulse's amplitude from its mark
+  word.
+- ``binomial``: attempts on a regular clock of period ``1/f``, each a pulse ``+lam`` with
+  probability ``tau``. The clock is the particle's: ``tau`` (the state's float64 register, as the
+  exact scheme's waiting time) holds the time to its next attempt, drawn uniform in ``[0, 1/f)``
+  at the start (the random phase) and carried across steps, launches and renewals. 'count': the
+  ``n`` attempts falling in the step, ``Binomial(n, tau)`` pulses (``n = 1``: one integer
+  comparison of the uniform word; ``n >= 2``: inversion). 'exact': the step is split at each
+  attempt that fires.
+
+Random numbers (``rng``): the step's normal and uniform word come from the pair draw as for the
+Poisson law; fresh words of a 'count' step are on ``(k, TAG_LAW, j)`` (and ``TAG_LAW_F``,
+``TAG_LAW_B`` for the bipoisson large-mean counts); the 'exact' scheme's pulse ``j`` of step ``k``
+draws ``(k, TAG_PULSE, j)`` as the Poisson law does and uses its fourth word, which the Poisson
+law leaves unused, as the mark. So the draws of step ``k`` depend on ``k`` alone, whatever the
+launch shape.
+"""
+
+from typing import Any
+
+import warp as wp
+
+from .integrator import heun
+from .params import LAW_BINOMIAL, LAW_BIPOISSON, LAW_EXPONENTIAL, SCHEME_COUNT
+from .rng import (
+    TAG_LAW,
+    TAG_LAW_B,
+    TAG_LAW_F,
+    TAG_POISSON,
+    TAG_PULSE,
+    exponential,
+    log_factorial,
+    normal_pair,
+    poisson_inversion,
+    poisson_ptrs_tagged,
+    random_bits,
+    uniform_open,
+)
+
+#: Entries of the bipoisson count table (``lt0..lt6``): net counts 0, +1, -1, +2, -2, +3, -3.
+SKELLAM_TABLE = 7
+
+
+@wp.func
+def word_uniform(uw: wp.uint32) -> wp.float64:
+    """``(uw + 1/2) 2^-32``: the uniform of a word, as the Poisson law's inversion uses it."""
+    return wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
+
+
+# ----------------------------------------------------------------------------- bipoisson
+
+
+@wp.func
+def skellam_value(i: wp.int32) -> wp.int32:
+    """The net count of position ``i`` in the order 0, +1, -1, +2, -2, ..."""
+    if i == 0:
+        return wp.int32(0)
+    h = (i + 1) // 2
+    if (i & 1) == 1:
+        return h
+    return -h
+
+
+@wp.func
+def skellam_pmf(m: wp.int32, mf: wp.float64, mb: wp.float64, emt: wp.float64) -> wp.float64:
+    """``P(n_f - n_b = m)`` for independent Poisson counts of means ``mf, mb``; ``emt = exp(-mf)
+    exp(-mb)``. The series ``sum_j e^{-mf-mb} a^{j+|m|} b^j / ((j+|m|)! j!)`` (``a, b``: the means,
+    swapped for ``m < 0``), summed until its terms fall below 1e-17 of the sum; the host's
+    ``escape.simulate.skellam_pmf`` is its twin."""
+    a = mf
+    b = mb
+    am = m
+    if m < 0:
+        a = mb
+        b = mf
+        am = -m
+    t = emt
+    for i in range(am):
+        t = t * a / wp.float64(i + 1)
+    s = t
+    ab = a * b
+    j = wp.int32(1)
+    while j < 1000 and t > wp.float64(1.0e-17) * s:
+        t = t * ab / (wp.float64(j) * wp.float64(j + am))
+        s = s + t
+        j = j + 1
+    return s
+
+
+@wp.func
+def skellam_tail(u: wp.float64, prm: Any) -> wp.int32:
+    """The net count for a uniform word past the table (``uw > lt6``): the inversion goes on
+    from the table's CDF ``cdf_tab`` through positions 7, 8, ... of the order."""
+    emt = prm.emf * prm.emb
+    cdf = prm.cdf_tab
+    i = wp.int32(SKELLAM_TABLE)
+    m = skellam_value(i)
+    while i < 2000:
+        m = skellam_value(i)
+        cdf = cdf + skellam_pmf(m, prm.mf, prm.mb, emt)
+        if u <= cdf:
+            break
+        i = i + 1
+    return m
+
+
+@wp.func
+def count_any(u: wp.float64, mu: wp.float64, emu: wp.float64, key: wp.vec3ui, k: wp.int64,
+              tag: wp.uint32) -> wp.int32:
+    """Poisson(mu): inversion of ``u`` below ``POISSON_PTRS_MIN``, PTRS on ``(k, tag, j)`` above."""
+    if mu < wp.float64(10.0):
+        return poisson_inversion(u, mu, emu)
+    return poisson_ptrs_tagged(mu, key, k, tag)
+
+
+@wp.func
+def bipoisson_jump(uw: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs: int):
+    """Shot-noise part of a bipoisson 'count' step, ``kick m - drift`` (``m``: the net count)."""
+    kick = prm.kick
+    if ptrs == 1:
+        r = random_bits(key, k, TAG_LAW, wp.uint32(0))
+        nf = count_any(uniform_open(r[0], wp.float64(0.0)), prm.mf, prm.emf, key, k, TAG_LAW_F)
+        nb = count_any(uniform_open(r[1], wp.float64(0.0)), prm.mb, prm.emb, key, k, TAG_LAW_B)
+        return kick * type(kick)(nf - nb) - prm.drift
+    c = -prm.drift
+    if uw > prm.lt0:
+        c = prm.jump1
+    if uw > prm.lt1:
+        c = prm.jm1
+    if uw > prm.lt2:
+        c = prm.jump2
+    if uw > prm.lt3:
+        c = prm.jm2
+    if uw > prm.lt4:
+        c = prm.jump3
+    if uw > prm.lt5:
+        c = prm.jm3
+    if uw > prm.lt6:
+        c = kick * type(kick)(skellam_tail(word_uniform(uw), prm)) - prm.drift
+    return c
+
+
+# ----------------------------------------------------------------------------- exponential
+
+
+@wp.func
+def gamma_int(n: wp.int32, key: wp.vec3ui, k: wp.int64) -> wp.float64:
+    """``Gamma(n, 1)`` (the sum of ``n >= 1`` unit exponentials) from the words ``(k, TAG_LAW, j)``:
+    ``n < 16`` as the sum of ``-ln u``, four per Philox call; above by Marsaglia and Tsang (2000),
+    each attempt on one call (two words a normal, one the acceptance uniform)."""
+    one = wp.float64(0.0)
+    s = wp.float64(0.0)
+    j = wp.uint32(0)
+    if n < 16:
+        i = wp.int32(0)
+        while i < n:
+            r = random_bits(key, k, TAG_LAW, j)
+            j = j + wp.uint32(1)
+            for lane in range(4):
+                if i < n:
+                    s = s - wp.log(uniform_open(r[lane], one))
+                    i = i + 1
+        return s
+    d = wp.float64(n) - wp.float64(1.0) / wp.float64(3.0)
+    c = wp.float64(1.0) / wp.sqrt(wp.float64(9.0) * d)
+    done = wp.int32(0)
+    while done == 0:
+        r = random_bits(key, k, TAG_LAW, j)
+        j = j + wp.uint32(1)
+        z, z2 = normal_pair(r[0], r[1], one)
+        v = wp.float64(1.0) + c * z
+        if v > wp.float64(0.0):
+            v = v * v * v
+            if wp.log(uniform_open(r[2], one)) < wp.float64(0.5) * z * z + d - d * v + d * wp.log(v):
+                s = d * v
+                done = 1
+    return s
+
+
+@wp.func
+def exponential_jump(uw: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs: int):
+    """Shot-noise part of an exponential-law 'count' step: ``kick Gamma(N, 1) - drift``."""
+    kick = prm.kick
+    c = -prm.drift
+    if ptrs == 1:
+        n = poisson_ptrs_tagged(prm.mu, key, k, TAG_POISSON)
+        if n > 0:
+            c = kick * type(kick)(gamma_int(n, key, k)) - prm.drift
+        return c
+    if uw > prm.thr0:
+        width = prm.thr1 - prm.thr0
+        if uw <= prm.thr1 and width >= wp.uint32(16777216):
+            # N = 1: the word's position in its interval is a uniform of >= 24 bits
+            v = (type(kick)(uw - prm.thr0 - wp.uint32(1)) + type(kick)(0.5)) / type(kick)(width)
+            c = -kick * wp.log(v) - prm.drift
+        else:
+            n = wp.int32(1)
+            if uw > prm.thr1:
+                n = poisson_inversion(word_uniform(uw), prm.mu, prm.emu)
+            c = kick * type(kick)(gamma_int(n, key, k)) - prm.drift
+    return c
+
+
+# ----------------------------------------------------------------------------- binomial
+
+
+@wp.func
+def binomial_inversion(u: wp.float64, n: wp.int32, p: wp.float64) -> wp.int32:
+    """``Binomial(n, p)`` (``n >= 1``, ``0 < p < 1``) by inversion of ``u`` in the order mode,
+    mode + 1, mode - 1, mode + 2, ... (any fixed order is an exact inversion; this one needs
+    ``O(sqrt(n p (1 - p)))`` terms and no power that could underflow)."""
+    q = wp.float64(1.0) - p
+    m0 = wp.int32(wp.floor(wp.float64(n + 1) * p))
+    if m0 > n:
+        m0 = n
+    lp = (log_factorial(n) - log_factorial(m0) - log_factorial(n - m0) + wp.float64(m0) * wp.log(p)
+          + wp.float64(n - m0) * wp.log(q))
+    p0 = wp.exp(lp)
+    cdf = p0
+    if u <= cdf:
+        return m0
+    iu = m0
+    pu = p0
+    idn = m0
+    pd = p0
+    res = m0
+    it = wp.int32(0)
+    while it < 100000:
+        it = it + 1
+        if iu < n:
+            pu = pu * wp.float64(n - iu) / wp.float64(iu + 1) * p / q
+            iu = iu + 1
+            cdf = cdf + pu
+            res = iu
+            if u <= cdf:
+                break
+        if idn > 0:
+            pd = pd * wp.float64(idn) / wp.float64(n - idn + 1) * q / p
+            idn = idn - 1
+            cdf = cdf + pd
+            res = idn
+            if u <= cdf:
+                break
+        if iu >= n and idn <= 0:
+            break
+    return res
+
+
+@wp.func
+def clock_attempts(tau: wp.float64, dt: wp.float64, period: wp.float64):
+    """Attempts of the clock in a step of length ``dt`` whose next attempt is ``tau`` after the
+    step's start: ``(n, tau')``, with ``tau'`` the time from the step's end to the next one."""
+    if tau >= dt:
+        return wp.int32(0), tau - dt
+    n = wp.int32(1) + wp.int32(wp.floor((dt - tau) / period))
+    tn = tau + wp.float64(n) * period
+    if tn < dt:  # rounding: one attempt more
+        n = n + 1
+        tn = tn + period
+    if n > 1 and tn - period >= dt:  # rounding: one attempt fewer
+        n = n - 1
+        tn = tn - period
+    return n, tn - dt
+
+
+@wp.func
+def binomial_jump(uw: wp.uint32, prm: Any, tau: wp.float64):
+    """Shot-noise part of a binomial 'count' step and the clock's new ``tau``: ``kick j -
+    drift`` for ``j ~ Binomial(n, tau)`` pulses of the step's ``n`` attempts."""
+    n, tn = clock_attempts(tau, wp.float64(prm.dt), prm.period)
+    c = -prm.drift
+    if n == 1:
+        if uw > prm.thr_mark:
+            c = prm.jump1
+    elif n > 1:
+        c = prm.kick * type(prm.kick)(binomial_inversion(word_uniform(uw), n, prm.tprob)) - prm.drift
+    return c, tn
+
+
+# ----------------------------------------------------------------------------- steps
+
+
+@wp.func
+def sub_step(kind: int, prm: Any, x: Any, y: Any, h: wp.float64, z: Any):
+    """A Heun sub-step of length ``h`` (float64) with the normal ``z`` (the exact scheme's)."""
+    dn = type(x)(wp.sqrt(prm.alpha_D * h)) * z - type(x)(prm.sdrift * h)
+    return heun(kind, prm.p0, prm.p1, prm.alpha, x, y, type(x)(h), dn)
+
+
+@wp.func
+def exact_step_law(law: int, kind: int, prm: Any, x: Any, y: Any, z: Any, tau: wp.float64, key: wp.vec3ui,
+                   k: wp.int64):
+    """One step ``dt`` of the 'exact' scheme of ``law``; returns ``(x, y, tau)``.
+
+    Bipoisson and exponential: pulse times at the total rate ``prm.rate`` as the Poisson law's
+    ``exact_step``, the j-th pulse of step ``k`` taking its kick from the fourth word of ``(k,
+    TAG_PULSE, j)`` (its sign, or its exponential amplitude), its waiting time and the next
+    sub-step's normal from the first three. Binomial: ``tau`` is the time to the clock's next
+    attempt; attempt ``j`` of step ``k`` fires when the fourth word of ``(k, TAG_PULSE, j)``
+    exceeds ``thr_mark``, and only firing attempts split the step.
+    """
+    dt64 = wp.float64(prm.dt)
+    if tau >= dt64:
+        # no pulse, no attempt in this step (the common case): one plain Heun step
+        xn, yn = heun(kind, prm.p0, prm.p1, prm.alpha, x, y, prm.dt, prm.g * z - type(x)(prm.sdrift * dt64))
+        return xn, yn, tau - dt64
+    xc = x
+    yc = y
+    zc = z
+    tc = tau
+    t0 = wp.float64(0.0)  # start of the current sub-step, from the step's start
+    j = wp.uint32(0)
+    while tc < dt64:
+        r = random_bits(key, k, TAG_PULSE, j)
+        j = j + wp.uint32(1)
+        fire = wp.int32(1)
+        kk = prm.kick
+        if law == LAW_BINOMIAL:
+            if r[3] <= prm.thr_mark:
+                fire = 0
+        elif law == LAW_BIPOISSON:
+            if r[3] > prm.thr_mark:
+                kk = -prm.kick
+        elif law == LAW_EXPONENTIAL:
+            kk = prm.kick * type(x)(exponential(r[3], wp.float64(1.0)))
+        if fire == 1:
+            xc, yc = sub_step(kind, prm, xc, yc, tc - t0, zc)
+            yc = yc + kk
+            t0 = tc
+            z1, z2 = normal_pair(r[1], r[2], x)
+            zc = z1
+        if law == LAW_BINOMIAL:
+            tc = tc + prm.period
+        else:
+            tc = tc + exponential(r[0], prm.rate)
+    xc, yc = sub_step(kind, prm, xc, yc, dt64 - t0, zc)
+    return xc, yc, tc - dt64
+
+
+@wp.func
+def advance_law(law: int, scheme: int, kind: int, ptrs: int, prm: Any, x: Any, y: Any, tau: wp.float64, z: Any,
+                uw: wp.uint32, key: wp.vec3ui, k: wp.int64):
+    """Step ``k`` of ``law`` (not Poisson: ``escape_kernel.advance``) in either scheme from ``(x,
+    y, tau)``; returns the new ``(x, y, tau)``. Arguments as ``escape_kernel.advance``."""
+    if scheme == SCHEME_COUNT:
+        c = -prm.drift
+        tn = tau
+        if law == LAW_BIPOISSON:
+            c = bipoisson_jump(uw, prm, key, k, ptrs)
+        elif law == LAW_EXPONENTIAL:
+            c = exponential_jump(uw, prm, key, k, ptrs)
+        else:
+            c, tn = binomial_jump(uw, prm, tau)
+        xn, yn = heun(kind, prm.p0, prm.p1, prm.alpha, x, y, prm.dt, prm.g * z + c)
+        return xn, yn, tn
+    xe, ye, te = exact_step_law(law, kind, prm, x, y, z, tau, key, k)
+    return xe, ye, te
