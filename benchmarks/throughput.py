@@ -9,6 +9,12 @@ CPU and, where PyTorch is installed, elementwise PyTorch and ``torch.compile`` o
 
     python benchmarks/throughput.py --device cuda --out throughput.json
     python benchmarks/throughput.py --device cpu
+    python benchmarks/throughput.py --device cuda --laws poisson,bipoisson,exponential,binomial
+
+``--laws`` instead runs each shot-noise law at the same groups (``r = 0.3``, ``I = 0.015``,
+``DeltaU/theta = 4``; shapes ``--back-ratio``, ``--transmission``) side by side, for each
+scheme and precision, and prints each law's throughput relative to the Poisson law's of the
+same scheme and precision (measured in the same run).
 
 Prints a table and writes JSON (``--out``).
 """
@@ -31,9 +37,52 @@ from escape import Problem  # noqa: E402
 from escape.potential import Cubic  # noqa: E402
 
 
-def fig2_problem(scheme: str = "count", precision: str = "float32") -> Problem:
+def fig2_problem(scheme: str = "count", precision: str = "float32", law: str = "poisson",
+                 back_ratio: float = 0.5, transmission: float = 0.5) -> Problem:
     theta = Cubic().delta_U / 4.0
-    return Problem.from_groups(theta, 0.3, 0.015, sign=1, scheme=scheme, precision=precision)
+    shape = {"bipoisson": {"back_ratio": back_ratio}, "binomial": {"transmission": transmission}}.get(law, {})
+    kw = {"law": law, **shape} if law != "poisson" else {}
+    return Problem.from_groups(theta, 0.3, 0.015, sign=1, scheme=scheme, precision=precision, **kw)
+
+
+def laws(args) -> int:
+    """Each law at r = 0.3 side by side with the Poisson law, per scheme and precision."""
+    import warp as wp
+
+    from escape.simulate import resolve_device
+
+    dev = resolve_device(args.device)
+    cuda = dev != "cpu"
+    particles = args.particles or (1 << 23 if cuda else 1 << 14)
+    steps = args.steps or (2000 if cuda else 400)
+    names = args.laws.split(",")
+    if "poisson" not in names:
+        names = ["poisson"] + names
+    rows = []
+    for scheme in args.schemes.split(","):
+        for prec in args.precisions.split(","):
+            base = None
+            for law in names:
+                prob = fig2_problem(scheme, prec, law, args.back_ratio, args.transmission)
+                r = bench_warp(prob, dev, particles, steps, args.reps, args.chunks)
+                base = r["steps_per_s"] if law == "poisson" else base
+                r.update(law=law, scheme=scheme, precision=prec, relative_to_poisson=r["steps_per_s"] / base,
+                         pulses_per_step=(prob.rate + prob.rate_back) * prob.dt,
+                         problem=prob.to_dict())
+                rows.append(r)
+    print(f"device: {device_description(dev)}   warp {wp.config.version}   particles {particles}   "
+          f"steps/launch {steps}   max registers {_max_registers() or 'auto'}   "
+          f"back_ratio {args.back_ratio}   transmission {args.transmission}")
+    print(f"{'law':12s} {'scheme':6s} {'precision':9s} {'steps/s':>10s} {'min':>10s} {'max':>10s} "
+          f"{'/poisson':>9s}")
+    for r in rows:
+        print(f"{r['law']:12s} {r['scheme']:6s} {r['precision']:9s} {r['steps_per_s']:10.3e} "
+              f"{r['steps_per_s_min']:10.3e} {r['steps_per_s_max']:10.3e} {r['relative_to_poisson']:9.3f}")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"device": device_description(dev), "warp": wp.config.version,
+                       "max_registers": _max_registers(), "laws": rows}, f, indent=1)
+    return 0
 
 
 def _stats(samples: list[dict]) -> dict:
@@ -151,9 +200,15 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="write JSON here")
     ap.add_argument("--scaling", action="store_true",
                     help="instead: count/float32 throughput against particle count and steps per launch")
+    ap.add_argument("--laws", default=None,
+                    help="instead: these shot-noise laws (comma-separated) side by side with poisson")
+    ap.add_argument("--back-ratio", type=float, default=0.5, help="bipoisson shape q (with --laws)")
+    ap.add_argument("--transmission", type=float, default=0.5, help="binomial shape tau (with --laws)")
     args = ap.parse_args(argv)
     if args.scaling:
         return scaling(args)
+    if args.laws:
+        return laws(args)
 
     import numpy as np
     import warp as wp

@@ -23,7 +23,8 @@ import math
 
 import numpy as np
 
-__all__ = ["closed_forms", "closed_forms_kappa", "clock_cumulants", "pooled_cumulants", "cumulants_with_errors"]
+__all__ = ["closed_forms", "closed_forms_kappa", "clock_cumulants", "pooled_cumulants",
+           "cumulants_with_errors"]
 
 
 def closed_forms_kappa(w2: float, alpha: float, D: float, kappa: tuple[float, float, float],  # noqa: N803
@@ -96,7 +97,10 @@ def clock_cumulants(w2: float, alpha: float, D: float, lam: float, f: float, tau
     e1, e2 = np.exp(r1 * t), np.exp(r2 * t)
     hx = ((e1 - e2) / (r1 - r2)).real
     hy = ((r1 * e1 - r2 * e2) / (r1 - r2)).real
-    c = (tau, tau * (1 - tau), tau * (1 - tau) * (1 - 2 * tau), tau * (1 - tau) * (1 - 6 * tau + 6 * tau * tau))
+    from .noise import Binomial
+
+    bern = Binomial(lam=1.0, rate=1.0, transmission=tau)
+    c = tuple(bern.kappa(n) for n in (1, 2, 3, 4))  # the Bernoulli cumulants c_n(tau)
     out = {}
     for name, h, int_h, int_h2 in (("x", hx, 1.0 / w2, 1.0 / (2 * a * w2)), ("y", hy, 0.0, 1.0 / (2 * a))):
         k1 = sign * (tau * lam * h.sum(axis=1) - f * tau * lam * int_h)

@@ -92,7 +92,7 @@ def cpu_lanes_mode(problem: Problem, device: str, mode: int | None = None) -> in
     uses for ``problem`` on ``device``."""
     mode = CPU_LANES if mode is None else int(mode)
     ok = (device == "cpu" and problem.scheme == "count" and problem.precision == "float32"
-          and getattr(problem, "law", "poisson") == "poisson"
+          and problem.law == "poisson"
           and problem.potential.kind in (KIND_CUBIC, KIND_HARMONIC)
           and not uses_ptrs(problem.rate * problem.dt))
     return mode if ok else LANES_OFF
@@ -320,8 +320,7 @@ def step_params(problem: Problem):
     return make_step_params(problem.precision, scheme=problem.scheme, kind=pot.kind, p0=p0, p1=p1,
                             alpha=problem.alpha, D=problem.D, lam=problem.lam, rate=problem.rate,
                             sign=problem.sign, dt=problem.dt, x_exit=problem.x_exit, x_min=pot.x_min,
-                            law=getattr(problem, "law", "poisson"), rate_back=getattr(problem, "rate_back", 0.0),
-                            transmission=getattr(problem, "transmission", 0.0))
+                            law=problem.law, rate_back=problem.rate_back, transmission=problem.transmission)
 
 
 def event_buffer(capacity: int, device: str, count=None) -> EventBuffer:

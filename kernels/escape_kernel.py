@@ -47,11 +47,11 @@ from .rng import (
     TAG_STEP,
     exponential,
     normal_pair,
-    uniform_open,
     poisson_inversion,
     poisson_ptrs,
     random_bits,
     stream_key,
+    uniform_open,
 )
 
 #: CUDA builds of this module use fast math (``__logf``, ``__sinf``, ``__cosf``, approximate
@@ -237,8 +237,8 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
         def advance_case(xi: Any, yi: Any, tc: wp.float64, z: Any, uw: wp.uint32, key: wp.vec3ui, k: wp.int64,
                          prm: Any):
             """``laws.advance_law`` of this kernel's case (law, scheme, potential, regime fixed)."""
-            return advance_law(wp.static(LW), wp.static(SC), wp.static(KD), wp.static(PT), prm, xi, yi, tc, z, uw,
-                               key, k)
+            return advance_law(wp.static(LW), wp.static(SC), wp.static(KD), wp.static(PT), prm, xi, yi, tc, z,
+                               uw, key, k)
 
     @wp.func
     def single(xi: Any, yi: Any, tc: wp.float64, k: wp.int64, key: wp.vec3ui, prm: Any, pid: int,

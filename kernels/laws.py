@@ -355,8 +355,8 @@ def exact_step_law(law: int, kind: int, prm: Any, x: Any, y: Any, z: Any, tau: w
 
 
 @wp.func
-def advance_law(law: int, scheme: int, kind: int, ptrs: int, prm: Any, x: Any, y: Any, tau: wp.float64, z: Any,
-                uw: wp.uint32, key: wp.vec3ui, k: wp.int64):
+def advance_law(law: int, scheme: int, kind: int, ptrs: int, prm: Any, x: Any, y: Any, tau: wp.float64,
+                z: Any, uw: wp.uint32, key: wp.vec3ui, k: wp.int64):
     """Step ``k`` of ``law`` (not Poisson: ``escape_kernel.advance``) in either scheme from ``(x,
     y, tau)``; returns the new ``(x, y, tau)``. Arguments as ``escape_kernel.advance``."""
     if scheme == SCHEME_COUNT:

@@ -1,0 +1,139 @@
+"""The kernels of the shot-noise laws beyond Poisson (``kernels/laws.py``), on the CPU.
+
+Campbell's theorem on the linear oscillator ``x'' + alpha x' + w^2 x = sqrt(alpha D) xi +
+s (zeta - I)``: for a compound Poisson law (bipoisson, exponential amplitudes) the stationary
+cumulants are ``escape.campbell.closed_forms_kappa`` with the law's ``kappa_2..kappa_4``
+(``escape.noise``). The binomial law's pulses are not a Poisson process: attempts on a regular
+clock with a uniform random phase. Conditioned on the phase, the response is a sum of
+independent Bernoulli-marked terms; averaged over the phase, the clock's Riemann sums are
+exactly ``f int h^n``, so the cumulants are those of ``kappa_n = f lam^n c_n(tau)`` plus the
+spread over the phase, which here (``f = 20``, memory ``2/alpha = 2``) moves ``var y`` by 1.3 %
+and ``kappa_3(y)`` by 10 % (several standard errors), ``x`` by less than 1e-6: the tests compare
+with the exact phase mixture, ``escape.campbell.clock_cumulants``. Tolerance as in
+tests/test_integrator.py: ``|estimate - exact| < 4.5`` jackknife standard errors (64 groups of
+independent particles); the time step's weak error at ``dt = 0.02`` is below one standard
+error there (docs/dt_study.md; the same holds here, the test is that they pass).
+
+Then: every law's escape runs are reproducible per seed and independent of the launch shape,
+and its count and exact schemes agree on the mean escape time at a small barrier.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from escape import Cubic, Problem
+from escape.campbell import clock_cumulants, closed_forms_kappa, cumulants_with_errors
+from escape.moments import stationary_moments
+from escape.noise import LAWS
+from escape.simulate import EscapeSimulation, simulate
+
+Z = 4.5
+OSC = {"w2": 1.0, "alpha": 1.0, "D": 0.5, "lam": 0.5}
+#: law -> (rate, extra raw field, sign): rate the forward rate, the pulse rate or the clock's
+#: frequency; kappa_2 ~ 1 each, kappa_3 resolved (binomial tau = 0.7: kappa_3, kappa_4 < 0)
+LAW_CASES = {
+    "bipoisson": (3.0, {"rate_back": 1.5}, -1),
+    "exponential": (2.0, {}, 1),
+    "binomial": (20.0, {"transmission": 0.7}, 1),
+}
+
+
+def expected(law: str, sign: int) -> dict:
+    rate, extra, _ = LAW_CASES[law]
+    if law == "binomial":
+        return clock_cumulants(OSC["w2"], OSC["alpha"], OSC["D"], OSC["lam"], rate, extra["transmission"],
+                               sign)
+    noise = LAWS[law](D=OSC["D"], lam=OSC["lam"], rate=rate, **extra)
+    kappa = tuple(noise.kappa(n) for n in (2, 3, 4))
+    return closed_forms_kappa(OSC["w2"], OSC["alpha"], OSC["D"], kappa, sign)
+
+
+@pytest.mark.parametrize("scheme", ["count", "exact"])
+@pytest.mark.parametrize("law", sorted(LAW_CASES))
+def test_campbell_cumulants_of_every_law(law, scheme):
+    rate, extra, sign = LAW_CASES[law]
+    m = stationary_moments(omega2=OSC["w2"], alpha=OSC["alpha"], D=OSC["D"], lam=OSC["lam"], rate=rate,
+                           sign=sign, dt=0.02, scheme=scheme, precision="float64", particles=4096,
+                           t_burn=20.0, t_sample=120.0, stride=25, seed=31, device="cpu", law=law, **extra)
+    est, se = cumulants_with_errors(m)
+    exact = expected(law, sign)
+    for key, value in exact.items():
+        assert abs(est[key] - value) < Z * se[key], (key, est[key], value, se[key])
+    # the law's third cumulant is really seen, with its sign
+    assert est["k3_x"] * np.sign(exact["k3_x"]) > 5 * se["k3_x"]
+
+
+def test_binomial_clock_formula_limits():
+    """The clock's exact cumulants approach ``f lam^n c_n`` as ``f`` grows at fixed ``kappa_2``
+    (the phase's spread vanishes like ``1/f`` for ``y``), and ``x`` is already there."""
+    tau = 0.7
+    c = tuple(LAWS["binomial"](lam=1.0, rate=1.0, transmission=tau).kappa(n) for n in (2, 3, 4))
+    gaps = []
+    for f in (20.0, 80.0):
+        lam = 0.5 * math.sqrt(20.0 / f)  # kappa_2 = f lam^2 c_2 fixed
+        got = clock_cumulants(1.0, 1.0, 0.5, lam, f, tau, 1)
+        want = closed_forms_kappa(1.0, 1.0, 0.5, tuple(f * lam ** (n + 2) * c[n] for n in range(3)), 1)
+        assert abs(got["var_x"] / want["var_x"] - 1) < 1e-5
+        gaps.append(got["var_y"] / want["var_y"] - 1)
+    # the phase's sawtooth: var y grows by (tau lam)^2 / 12
+    assert gaps[0] == pytest.approx((tau * 0.5) ** 2 / 12 / 0.775, rel=0.05)
+    assert gaps[1] == pytest.approx(gaps[0] / 4, rel=0.05)
+
+
+# ----------------------------------------------------------------------------- escapes
+
+
+def law_problem(law: str, scheme: str, precision: str = "float32", theta_ratio: float = 2.0) -> Problem:
+    shape = {"bipoisson": {"back_ratio": 0.5}, "binomial": {"transmission": 0.3}}.get(law, {})
+    return Problem.from_groups(Cubic().delta_U / theta_ratio, 0.6, 0.12, sign=1, scheme=scheme,
+                               precision=precision, law=law, **shape)
+
+
+def run_launches(problem: Problem, launches, seed: int = 5):
+    sim = EscapeSimulation(problem, particles=37, device="cpu", seed=seed, steps_per_launch=1000, chunks=2)
+    try:
+        assert sim.params.law != 0 and sim.lanes == 0  # the law's own (scalar) kernel
+        pids, steps = [], []
+        for k in launches:
+            sim.step(k)
+            p, s = sim.drain()
+            pids.append(p)
+            steps.append(s)
+        st = sim.state()
+    finally:
+        sim.close()
+    pids, steps = np.concatenate(pids), np.concatenate(steps)
+    order = np.argsort(pids, kind="stable")
+    return pids[order], steps[order], st
+
+
+@pytest.mark.parametrize("scheme", ["count", "exact"])
+@pytest.mark.parametrize("law", sorted(LAW_CASES))
+def test_reproducible_and_independent_of_launch_shape(law, scheme):
+    prob = law_problem(law, scheme)
+    a = run_launches(prob, (1000, 1000, 1000))
+    b = run_launches(prob, (999, 1, 1001, 999))
+    c = run_launches(prob, (1000, 1000, 1000))
+    d = run_launches(prob, (1000, 1000, 1000), seed=6)
+    assert len(a[1]) > 5  # escapes happened
+    for other in (b, c):
+        np.testing.assert_array_equal(a[0], other[0])
+        np.testing.assert_array_equal(a[1], other[1])
+        for key in ("x", "y", "step", "start", "tau"):
+            np.testing.assert_array_equal(a[2][key], other[2][key])
+    assert not np.array_equal(a[2]["x"], d[2]["x"])  # another seed, another run
+
+
+@pytest.mark.parametrize("law", sorted(LAW_CASES))
+def test_count_and_exact_schemes_agree_on_escape_time(law):
+    t = {}
+    for scheme in ("count", "exact"):
+        r = simulate(law_problem(law, scheme, "float64"), events=3000, particles=256, device="cpu", seed=11,
+                     progress=False, min_time=300.0)
+        t[scheme] = (r.mean_time, r.stderr)
+    (tc, sc), (te, se) = t["count"], t["exact"]
+    assert abs(tc - te) < Z * math.hypot(sc, se), t
