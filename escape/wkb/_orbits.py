@@ -8,6 +8,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..potential import Cubic, Potential
+from ..timescales import barrier_rate
 
 
 def gaussian_orbit(potential: Potential | None = None, alpha: float = 0.5, *, q: float = 1.0,
@@ -37,8 +38,7 @@ def gaussian_orbit(potential: Potential | None = None, alpha: float = 0.5, *, q:
     """
     potential = Cubic() if potential is None else potential
     L = potential.x_max - potential.x_min
-    wb2 = -float(potential.d2U(potential.x_max))
-    mu_s = alpha / 2 - math.sqrt(alpha**2 / 4 + wb2)  # stable rate of the reversed flow at x_max
+    mu_s = -barrier_rate(potential, alpha)  # stable rate of the reversed flow at x_max
     e = np.array([1.0, mu_s])
     e = -e / np.linalg.norm(e)  # into the well
     start = np.array([potential.x_max, 0.0]) + delta * L * e
@@ -74,8 +74,7 @@ def perturbation_J(potential: Potential | None = None, alpha: float = 0.5) -> fl
     """
     potential = Cubic() if potential is None else potential
     L = potential.x_max - potential.x_min
-    wb2 = -float(potential.d2U(potential.x_max))
-    mu_u = -alpha / 2 + math.sqrt(alpha**2 / 4 + wb2)
+    mu_u = barrier_rate(potential, alpha)  # unstable rate of the flow at x_max (lambda_+)
     e = -np.array([1.0, mu_u]) / math.hypot(1.0, mu_u)
     start = np.array([potential.x_max, 0.0]) + 1e-8 * L * e
 
