@@ -49,7 +49,7 @@ import numpy as np
 from .fit import censored_exponential_mle
 from .kernels.cpu_lanes import LANES, LANES_LIBM, LANES_OFF, LANES_POLY
 from .kernels.laws import SKELLAM_TABLE
-from .kernels.params import LAW_POISSON, LAWS, SCHEMES, STEP_PARAMS, EventBuffer
+from .kernels.params import LAW_POISSON, LAWS, SCHEMES, STEP_PARAMS, EventBuffer, kernel_params
 from .kernels.potentials import KIND_CUBIC, KIND_HARMONIC
 from .kernels.rng import POISSON_PTRS_MIN
 from .problem import Problem
@@ -498,6 +498,7 @@ class EscapeSimulation:
         self.overflows = 0
         self.lanes = cpu_lanes_mode(problem, device, lanes)
         self._escape_kernel = ek.escape_kernel(T, prm.scheme, prm.kind, prm.ptrs, self.lanes, prm.law)
+        self._kernel_params = kernel_params(prm)  # the struct of the escape kernel's law
         # load (compile) it here, not concurrently from the launch threads
         wp.load_module(self._escape_kernel.module, device=device)
         with wp.ScopedDevice(device):
@@ -519,7 +520,7 @@ class EscapeSimulation:
             dim = -(-ch.n // LANES) if self.lanes else ch.n
             wp.launch(self._escape_kernel, dim=dim, inputs=[
                 ch.x, ch.y, ch.step, ch.start, ch.tau, wp.int64(n_steps), ch.pid0, wp.uint32(self.seed),
-                self.params, ch.ev])
+                self._kernel_params, ch.ev])
             recorded = ch.read_events(wp)
             ch.ev.count.zero_()
             kept = min(recorded, ch.ev.capacity)

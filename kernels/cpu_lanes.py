@@ -25,7 +25,7 @@ step index, odd last step), to the scalar code of ``run_particle``.
 
 import warp as wp
 
-from .params import STEP_PARAMS, EventBuffer
+from .params import POISSON_STEP_PARAMS, EventBuffer
 from .potentials import KIND_CUBIC
 
 #: Particles per thread of the lanes kernel (one AVX-512 register of float32).
@@ -219,7 +219,7 @@ return blocked;
 def advance_lanes(x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
                   step: wp.array(dtype=wp.int64), start: wp.array(dtype=wp.int64), base: int, mask: int,
                   n_pairs: int, pid0: int, seed: wp.uint32, kind: int, mode: int,
-                  prm: STEP_PARAMS[wp.float32], ev: EventBuffer) -> int:
+                  prm: POISSON_STEP_PARAMS[wp.float32], ev: EventBuffer) -> int:
     """Advance the particles ``base + l`` (lanes ``l`` set in ``mask``; even step index, not
     parked) by ``n_pairs`` pairs of steps; returns the mask of lanes parked on a full buffer.
     ``kind``: the potential (cubic or harmonic). ``mode``: ``LANES_POLY``, Box-Muller through

@@ -40,7 +40,16 @@ from . import cpu_lanes
 from .cpu_lanes import LANES_OFF
 from .integrator import exact_step, heun
 from .laws import advance_law
-from .params import LAW_BINOMIAL, LAW_POISSON, LAWS, SCHEME_COUNT, SCHEME_EXACT, STEP_PARAMS, EventBuffer
+from .params import (
+    LAW_BINOMIAL,
+    LAW_POISSON,
+    LAWS,
+    POISSON_STEP_PARAMS,
+    SCHEME_COUNT,
+    SCHEME_EXACT,
+    STEP_PARAMS,
+    EventBuffer,
+)
 from .potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD, potential_dU
 from .rng import (
     TAG_INIT,
@@ -343,7 +352,7 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
     def lanes_kernel(x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
                      step: wp.array(dtype=wp.int64), start: wp.array(dtype=wp.int64),
                      tau: wp.array(dtype=wp.float64), n_steps: wp.int64, pid0: int, seed: wp.uint32,
-                     prm: STEP_PARAMS[wp.float32], ev: EventBuffer):
+                     prm: POISSON_STEP_PARAMS[wp.float32], ev: EventBuffer):
         """``escape_kernel`` for the particles ``NL tid .. NL tid + NL - 1`` (CPU)."""
         base = wp.tid() * wp.static(NL)
         n = x.shape[0]
@@ -489,8 +498,9 @@ def escape_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = LANES_O
             return kern
         # both float types at once: the module's hash (its kernel-cache entry) depends on the
         # overloads registered when it is loaded, so it must not depend on the order of use
+        structs = POISSON_STEP_PARAMS if int(law) == LAW_POISSON else STEP_PARAMS  # params.kernel_params
         _ESCAPE_KERNELS[key] = {
-            F: wp.overload(kern, {"x": wp.array(dtype=F), "y": wp.array(dtype=F), "prm": STEP_PARAMS[F]})
+            F: wp.overload(kern, {"x": wp.array(dtype=F), "y": wp.array(dtype=F), "prm": structs[F]})
             for F in (wp.float32, wp.float64)
         }
     return _ESCAPE_KERNELS[key][T]

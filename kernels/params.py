@@ -28,7 +28,7 @@ LAWS = {"poisson": LAW_POISSON, "bipoisson": LAW_BIPOISSON, "exponential": LAW_E
         "binomial": LAW_BINOMIAL}
 
 
-def step_params_fields(T) -> dict:
+def step_params_fields(T, *, laws: bool = True) -> dict:
     """Field name -> Warp type of the step parameters for state float type ``T``, in layout order.
 
     In the state type ``T``: ``p0, p1`` (``Potential.params``), ``alpha``, ``dt``, ``g =
@@ -51,9 +51,10 @@ def step_params_fields(T) -> dict:
     step loop the instructions of flat scalar arguments (``benchmarks/sass_report.py``;
     docs/performance.md).
 
-    After them, appended so that the Poisson law's fields keep their layout, the fields of the
-    other laws (``kernels/laws.py``; unused by the Poisson law): ``law`` (``LAW_*``; the escape
-    kernels are built per law and ignore it, the init and moments kernels branch on it),
+    With ``laws`` (the default), after them, appended so that the Poisson law's fields keep
+    their layout, the fields of the other laws (``kernels/laws.py``; unused by the Poisson
+    law): ``law`` (``LAW_*``; the escape kernels are built per law and ignore it, the init and
+    moments kernels branch on it),
     ``jm1..jm3 = s (-lam j - I dt)`` (a count step's net ``-j`` pulses, bipoisson), the
     bipoisson count table ``lt0..lt6`` (integer thresholds of the net count in the order 0, +1,
     -1, +2, -2, +3, -3; ``escape.simulate.skellam_table``), ``thr_mark`` (uint32: a pulse's
@@ -67,6 +68,8 @@ def step_params_fields(T) -> dict:
                             "x_exit", "x_min"), T)
     fields.update(mu=f64, emu=f64, thr0=u32, thr1=u32, thr2=u32, thr3=u32, alpha_D=f64, sdrift=f64, rate=f64,
                   scheme=int, kind=int, ptrs=int)
+    if not laws:
+        return fields
     fields.update(law=int, jm1=T, jm2=T, jm3=T, lt0=u32, lt1=u32, lt2=u32, lt3=u32, lt4=u32, lt5=u32, lt6=u32,
                   thr_mark=u32, mf=f64, mb=f64, emf=f64, emb=f64, cdf_tab=f64, period=f64, tprob=f64)
     return fields
@@ -78,12 +81,36 @@ def _struct(name: str, fields: dict, doc: str):
     return wp.struct(cls)
 
 
-#: ``STEP_PARAMS[T]``: the step-parameter struct for state float type ``T``.
+#: ``STEP_PARAMS[T]``: the step-parameter struct for state float type ``T`` (every law's fields),
+#: taken by the init and moments kernels and the escape kernels of the laws beyond Poisson.
 STEP_PARAMS = {
     T: _struct(f"StepParams{bits}", step_params_fields(T),
                f"Step parameters of a float{bits} state (fields: ``step_params_fields``).")
     for T, bits in ((wp.float32, 32), (wp.float64, 64))
 }
+
+#: ``POISSON_STEP_PARAMS[T]``: the Poisson law's fields alone, taken by the Poisson escape
+#: kernels (CUDA, scalar CPU and lanes). Under the register cap the CUDA compiler's code for
+#: the step loop depends on the struct's size: with the other laws' fields in the struct the
+#: float32 count kernel's hot path is 6 instructions per pair of steps longer
+#: (``benchmarks/sass_report.py``, docs/performance.md).
+POISSON_STEP_PARAMS = {
+    T: _struct(f"PoissonStepParams{bits}", step_params_fields(T, laws=False),
+               f"Poisson step parameters of a float{bits} state (``step_params_fields(laws=False)``).")
+    for T, bits in ((wp.float32, 32), (wp.float64, 64))
+}
+
+
+def kernel_params(prm):
+    """The struct the escape kernel of ``prm``'s law takes: for the Poisson law a
+    ``POISSON_STEP_PARAMS`` copy of ``prm`` (a ``STEP_PARAMS`` struct), else ``prm`` itself."""
+    if prm.law != LAW_POISSON:
+        return prm
+    T = next(t for t, cls in STEP_PARAMS.items() if isinstance(prm, cls.cls))  # noqa: N806
+    out = POISSON_STEP_PARAMS[T]()
+    for name in step_params_fields(T, laws=False):
+        setattr(out, name, getattr(prm, name))
+    return out
 
 
 @wp.struct

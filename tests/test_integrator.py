@@ -188,6 +188,7 @@ def test_escape_kernel_steps_like_moments_kernel(device, scheme, precision):
     no exit in reach (harmonic potential), 1001 + 999 + 1 escape-kernel steps end bit for bit
     where 2001 moments-kernel steps do. The Campbell tests above check the moments kernel's
     statistics, so this carries them over to the kernel the simulations use."""
+    from escape.kernels.params import kernel_params
     from escape.kernels.potentials import KIND_HARMONIC
 
     from escape.simulate import event_buffer, make_step_params
@@ -212,7 +213,7 @@ def test_escape_kernel_steps_like_moments_kernel(device, scheme, precision):
     kern = ek.escape_kernel(T, prm.scheme, KIND_HARMONIC, 0)
     for n_steps in (1001, 999, 1):
         wp.launch(kern, n, device=device,
-                  inputs=[x, y, st, s0, tau, wp.int64(n_steps), 0, wp.uint32(seed), prm, ev])
+                  inputs=[x, y, st, s0, tau, wp.int64(n_steps), 0, wp.uint32(seed), kernel_params(prm), ev])
     mx, my, mst, mtau = fresh()
     sums = wp.zeros((n, ek.N_SUMS), dtype=wp.float64, device=device)
     wp.launch(ek.OVERLOADS[T]["moments"], n, device=device, inputs=[

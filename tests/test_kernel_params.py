@@ -92,3 +92,27 @@ def test_escape_kernel_module_holds_both_float_types_whichever_is_asked_first():
         ek.escape_kernel(wp.float32, 2, KIND_CUBIC)
     with pytest.raises(ValueError, match="lanes kernel covers"):
         ek.escape_kernel(wp.float32, SCHEME_COUNT, KIND_WASHBOARD, 0, LANES_POLY)
+
+
+@pytest.mark.parametrize("law", ["poisson", "bipoisson"])
+def test_poisson_kernels_take_the_short_struct(law):
+    """The Poisson escape kernels take ``POISSON_STEP_PARAMS`` (the Poisson fields alone, the
+    layout of the full struct's first fields; the CUDA code under the register cap depends on
+    the struct's size), the other laws' kernels the full struct; ``kernel_params`` copies
+    every field's value."""
+    from escape.kernels.params import LAWS, POISSON_STEP_PARAMS, kernel_params
+
+    full, short = (step_params_fields(wp.float32, laws=v) for v in (True, False))
+    assert list(full)[: len(short)] == list(short) and len(full) > len(short)
+    kw = {"back_ratio": 0.5} if law == "bipoisson" else {}
+    prm = step_params(Problem.from_groups(0.0005, 0.6, 0.1, sign=1, law=law, **kw))
+    kp = kernel_params(prm)
+    if law == "poisson":
+        assert isinstance(kp, POISSON_STEP_PARAMS[wp.float32].cls)
+        assert all(getattr(kp, f) == getattr(prm, f) for f in short)
+    else:
+        assert kp is prm
+    kern = ek.escape_kernel(wp.float32, prm.scheme, prm.kind, prm.ptrs, law=LAWS[law])
+    structs = POISSON_STEP_PARAMS if law == "poisson" else STEP_PARAMS
+    (arg,) = [a for a in kern.adj.args if a.label == "prm"]
+    assert arg.type is structs[wp.float32]
