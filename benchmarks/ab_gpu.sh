@@ -8,7 +8,8 @@
 # both schemes and precisions, no baselines) and this tree's benchmarks/escape_digest.py
 # (fixed-seed escape-time digests: equal lines = the same arithmetic). Writes OUTDIR/
 # throughput_{before,after}.json/.log, digest_{before,after}.txt and prints the tables and the
-# digest diff. Needs warp-lang importable through $SITE (e.g. $HOME/site). DEVICE=cpu (and PY=
+# digest diff. THROUGHPUT_ARGS (default "--reps 5") replaces the repetition options, e.g.
+# "--reps 3 --schemes count" for a short A/B. Needs warp-lang importable through $SITE (e.g. $HOME/site). DEVICE=cpu (and PY=
 # a venv's python): a smoke run without a GPU.
 set -u
 before=$(cd "${1:?usage: ab_gpu.sh BEFORE_TREE OUTDIR}" && pwd)
@@ -23,7 +24,8 @@ for side in before after; do
   (cd "$tree" && { "$py" -c "import escape.kernels.rng" 2>/dev/null || ln -sfn ../kernels escape/kernels; })
   run() { (cd "$tree" && PYTHONPATH="${SITE:-}:$tree" WARP_CACHE_PATH="/tmp/warpcache-$side" PYTHONUNBUFFERED=1 "$@"); }
   echo "== $side: throughput"
-  run "$py" benchmarks/throughput.py --device "${DEVICE:-cuda}" --reps 5 --skip-baselines \
+  # shellcheck disable=SC2086
+  run "$py" benchmarks/throughput.py --device "${DEVICE:-cuda}" ${THROUGHPUT_ARGS:---reps 5} --skip-baselines \
       --out "$out/throughput_$side.json" > "$out/throughput_$side.log" 2>&1 || rc=1
   tail -5 "$out/throughput_$side.log"
   run "$py" "$after/benchmarks/escape_digest.py" --device "${DEVICE:-cuda}" > "$out/digest_$side.txt" 2> "$out/digest_$side.err" || rc=1
