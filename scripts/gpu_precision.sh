@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# GPU runs of the precision and transition issues (12, 13): each phase writes under OUTDIR.
+# GPU runs of the precision, transition and laws issues (12, 13, 14): each phase writes under OUTDIR.
 #
 #   bash scripts/gpu_precision.sh OUTDIR PHASES [TIMEOUT_S]
 #
 # PHASES (comma-separated): precision (scripts/precision.toml; or its parts precision-ratio and
 # precision-poisson, or precision-only with $PRECISION_ONLY and $PRECISION_TAG, each into its own
 # archive), dt (scripts/precision_dt.toml),
-# transition (scripts/transition_s_minus_gpu.toml), transient (benchmarks/transient_bias.py),
+# transition (scripts/transition_s_minus_gpu.toml), laws (scripts/laws_gpu.toml; its groups
+# $LAWS_ONLY only, e.g. 'laws-*-r0.6', into laws_gpu_$LAWS_TAG.h5 when $LAWS_TAG is set),
+# transient (benchmarks/transient_bias.py),
 # tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
 # /root; rerunning resumes it) and is exported at once to OUTDIR/summaries_NAME.json.
 # Needs warp-lang importable (e.g. PYTHONPATH=/root/site from ../shared/tools/warp-wheel-parts).
@@ -35,6 +37,7 @@ has precision-poisson && sweep precision precision_poisson 'poisson-*'
 has precision-only && sweep precision "precision_${PRECISION_TAG:?}" "${PRECISION_ONLY:?}"
 has dt && sweep precision_dt
 has transition && sweep transition_s_minus_gpu
+has laws && sweep laws_gpu "laws_gpu${LAWS_TAG:+_$LAWS_TAG}" "${LAWS_ONLY:-}"
 if has transient; then
   timeout "$limit" python3 benchmarks/transient_bias.py --device cuda --out "$out/transient_bias.json" \
       > "$out/transient_bias.log" 2>&1

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Write the sweep specs: scripts/paper.toml (full), paper_quick.toml (CPU), transition_s_minus.toml,
-precision.toml, precision_dt.toml and transition_s_minus_gpu.toml (GPU).
+precision.toml, precision_dt.toml, transition_s_minus_gpu.toml and laws_gpu.toml (GPU).
 
 The theta grids come from the WKB action of every group and sign (escape.wkb): the points sit
 at fixed values of the exponent S_s/theta, so log T covers the same range for every group.
@@ -165,6 +165,37 @@ def transition_gpu_spec() -> dict:
                       description="s = -1 pure Poisson at 1/I = 90..120 on one DeltaU/theta window")
 
 
+#: The laws of the GPU law scan (issue 14, item 6): (group tag, law, shape fields of ScanPlan).
+LAWS_GPU = (("poisson", "poisson", {}), ("bipoisson-q0.5", "bipoisson", {"back_ratio": 0.5}),
+            ("exponential", "exponential", {}), ("binomial-tau0.3", "binomial", {"transmission": 0.3}),
+            ("binomial-tau0.7", "binomial", {"transmission": 0.7}))
+#: Its groups (ratio, I): those of the Fig. 3 scan at r = 0.6 and 1 (I = 0.05 r).
+LAWS_GPU_GROUPS = ((0.6, 0.03), (1.0, 0.05))
+
+
+def laws_gpu_spec() -> dict:
+    """Issue 14, item 6: each law of ``LAWS_GPU`` at ``(r, I) = (0.6, 0.03)`` and ``(1, 0.05)``,
+    both signs, in the windows of ``precision_spec`` (``S/theta`` = 3 ... 13 from the law's own
+    all-cumulant WKB action, a point at ``theta_ref = 0.00042``, 50,000 escapes up to
+    ``S/theta = 12`` and 10,000 beyond), particles sized for a GPU, a step budget of 20 times
+    the estimated cost per point (docs/laws.md)."""
+    kw = {"particles": "gpu", "budget_factor": 20.0}
+    grid = tuple(float(e) for e in range(3, 14))
+    parts = []
+    for tag, law, shape in LAWS_GPU:
+        for r, current in LAWS_GPU_GROUPS:
+            gid = f"laws-{tag}-r{r:.1f}"
+            plan = ScanPlan(gid, "laws", r, current, grid, 50000, theta_ref=THETA0, law=law, **shape, **kw,
+                            description=f"{law} {', '.join(f'{k} = {v:g}' for k, v in shape.items())}"
+                                        .rstrip() + f" at r = {r:g}, I = {current:g}")
+            g, pts = plan.generate()
+            parts.append(({gid: g}, pts))
+    spec = build_spec("laws_gpu", 20261218, parts, defaults=PAPER_DEFAULTS,
+                      description="The shot-noise laws at r = 0.6 and 1, S/theta = 3..13 (issue 14)")
+    _events_beyond(spec, 12.0, 10000)
+    return spec
+
+
 #: name -> (generator, header text, source named in the header)
 SPECS = {
     "paper_quick": (paper_quick_spec,
@@ -193,6 +224,10 @@ SPECS = {
                                "particles come from rough actions, scripts/make_specs.py).\n"
                                "escape sweep scripts/transition_s_minus_gpu.toml --out transition_gpu.h5 "
                                "--device cuda", "transition_gpu_spec in this script"),
+    "laws_gpu": (laws_gpu_spec,
+                 "The shot-noise laws against their theory at r = 0.6 and 1 (issue 14, item 6), for a GPU.\n"
+                 "escape sweep scripts/laws_gpu.toml --out laws_gpu.h5 --device cuda (docs/laws.md)",
+                 "laws_gpu_spec in this script"),
 }
 
 

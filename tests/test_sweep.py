@@ -217,7 +217,7 @@ def test_transition_spec_on_disk_is_its_generator_and_matches_the_committed_runs
     assert dU_theta == pytest.approx([0.8, 0.9, 1.0, 1.1, 1.2, 1.3], rel=1e-6)
 
 
-@pytest.mark.parametrize("name", ["precision", "precision_dt", "transition_s_minus_gpu"])
+@pytest.mark.parametrize("name", ["precision", "precision_dt", "transition_s_minus_gpu", "laws_gpu"])
 def test_gpu_specs_on_disk_are_their_generators(name):
     """The GPU specs of the precision and transition issues are what scripts/make_specs.py writes
     (ids, problems, seeds, escape targets, particles, budgets), and their windows are as stated."""
@@ -250,6 +250,29 @@ def test_gpu_specs_on_disk_are_their_generators(name):
         window = sorted({round(p.problem.delta_U / p.problem.theta, 9) for p in disk.points})
         assert window == pytest.approx([1.5 + 0.125 * k for k in range(7)], rel=1e-6)
         assert {p.problem.sign for p in disk.points} == {-1} and min(p.events for p in disk.points) >= 20000
+    if name == "laws_gpu":
+        # Each law of LAWS_GPU at (r, I) = (0.6, 0.03) and (1, 0.05), both signs, S/theta = 3..13
+        # of the law's own all-cumulant action, the law and shape in every point and group meta.
+        from escape import wkb
+
+        assert len(disk.groups) == 10 and len(disk) == 240
+        seen = set()
+        for gid, g in disk.groups.items():
+            law, shape = g.meta.get("law", "poisson"), g.meta.get("back_ratio", g.meta.get("transmission", 0.0))
+            seen.add((law, shape, g.meta["ratio"], g.meta["current"]))
+            for sign, tag in ((1, "plus"), (-1, "minus")):
+                pts = [p for p in disk.points if p.group == gid and p.problem.sign == sign]
+                assert {(p.problem.law, p.problem.noise.shape) for p in pts} == {(law, shape)}
+                prob = next(p.problem for p in pts if p.id.endswith("ref"))
+                assert prob.theta == pytest.approx(THETA0, rel=1e-12)
+                S = wkb.action(wkb.WKBParams.from_problem(prob), cumulants="all").S
+                assert g.meta[f"S_grid_{tag}"] == pytest.approx(S, rel=1e-6)
+                expo = sorted(S / p.problem.theta for p in pts if not p.id.endswith("ref"))
+                assert expo == pytest.approx(list(range(3, 14)), rel=1e-6), (gid, sign)
+        assert seen == {(law, shape, r, i) for law, shape in (("poisson", 0.0), ("bipoisson", 0.5),
+                                                               ("exponential", 0.0), ("binomial", 0.3),
+                                                               ("binomial", 0.7))
+                        for r, i in ((0.6, 0.03), (1.0, 0.05))}
 
 
 def test_scan_plan_normalises_its_fields_and_refuses_conflicts():
@@ -262,6 +285,90 @@ def test_scan_plan_normalises_its_fields_and_refuses_conflicts():
         ScanPlan("g", "gauss", 0.0, None, (2.0,), 10, particles="cpu")
     with pytest.raises(ValueError, match="no exponents"):
         ScanPlan("g", "gauss", 0.0, None, (), 10)
+
+
+@pytest.mark.parametrize("law, shape, raw", [
+    ("bipoisson", {"back_ratio": 0.5}, {"rate_back"}),
+    ("exponential", {}, set()),
+    ("binomial", {"transmission": 0.3}, {"transmission"}),
+])
+def test_scan_plan_with_a_law_round_trips_through_the_spec(law, shape, raw):
+    plan = ScanPlan("g", "laws", 0.6, 0.03, (3.0, 4.0), 10, theta_ref=THETA0, law=law, **shape)
+    g, pts = plan.generate(action=lambda q: q.delta_U)
+    assert g["meta"]["law"] == law and all(g["meta"][k] == v for k, v in shape.items())
+    assert all(p["noise"] == law and all(p[k] == v for k, v in shape.items()) for p in pts)
+    text = to_toml(build_spec("x", 7, [({"g": g}, pts)]))
+    assert f'noise = "{law}"' in text
+    for k, v in shape.items():
+        assert f"{k} = {v!r}" in text
+    sweep = parse_spec(text)
+    assert [p.id for p in sweep.points] == ["g-p00", "g-p01", "g-pref", "g-m00", "g-m01", "g-mref"]
+    for sp, d in zip(sweep.points, pts, strict=True):
+        prob = sp.problem
+        assert prob == Problem.from_groups(d["theta"], 0.6, 0.03, sign=prob.sign, law=law, **shape)
+        assert prob.law == law and prob.theta == pytest.approx(d["theta"], rel=1e-12)
+        assert prob.ratio == pytest.approx(0.6, rel=1e-12) and prob.current == pytest.approx(0.03, rel=1e-12)
+        assert prob.rate_back == (0.5 * prob.rate if "rate_back" in raw else 0.0)
+        assert prob.transmission == (0.3 if "transmission" in raw else 0.0)
+    # The law's shape is in the WKB groups, so the grid's action is the law's: the point at
+    # theta_ref has the law's (and not Poisson's) all-cumulant action.
+    ref = sweep.point("g-pref").problem
+    assert ref.wkb_groups["law"] == law
+    assert ref.replace(law="poisson", rate_back=0.0, transmission=0.0).wkb_groups.get("law", "poisson") == "poisson"
+
+
+def test_scan_plan_poisson_writes_no_law():
+    """``law="poisson"`` given or not: the same tables as before the laws (no noise, no shape)."""
+    a = ScanPlan("g", "ratio", 0.3, 0.015, (2.0, 3.0), 10, theta_ref=THETA0)
+    b = ScanPlan("g", "ratio", 0.3, 0.015, (2.0, 3.0), 10, theta_ref=THETA0, law="poisson")
+    ga, pa = a.generate(action=lambda q: q.delta_U)
+    assert (ga, pa) == b.generate(action=lambda q: q.delta_U)
+    assert "law" not in ga["meta"] and not any({"noise", "back_ratio", "transmission"} & set(p) for p in pa)
+
+
+@pytest.mark.parametrize("kw, msg", [
+    ({"law": "gamma"}, r"^scan 'g': law must be one of poisson, bipoisson, exponential, binomial, got 'gamma'$"),
+    ({"law": "binomial"}, r"^scan 'g': law 'binomial': transmission must be given for the binomial law"),
+    ({"law": "binomial", "transmission": 1.0}, r"^scan 'g': law 'binomial': transmission must be"),
+    ({"law": "binomial", "transmission": 0.0}, r"^scan 'g': law 'binomial': transmission must be"),
+    ({"law": "bipoisson"}, r"^scan 'g': law 'bipoisson': back_ratio must be given"),
+    ({"law": "bipoisson", "back_ratio": 1.0}, r"^scan 'g': law 'bipoisson': back_ratio must be"),
+    ({"law": "bipoisson", "back_ratio": -0.1}, r"^scan 'g': law 'bipoisson': back_ratio must be"),
+    ({"transmission": 0.3}, r"^scan 'g': transmission is the shape of law 'binomial', not of law 'poisson'$"),
+    ({"law": "bipoisson", "back_ratio": 0.5, "transmission": 0.3},
+     r"^scan 'g': transmission is the shape of law 'binomial', not of law 'bipoisson'$"),
+    ({"law": "exponential", "back_ratio": 0.5}, r"^scan 'g': back_ratio is the shape of law 'bipoisson'"),
+    ({"problem_fields": {"noise": "binomial", "transmission": 0.3}},
+     r"^scan 'g': problem_fields \['noise', 'transmission'\] set the noise"),
+    ({"problem_fields": {"law": "binomial"}}, r"^scan 'g': problem_fields \['law'\] set the noise"),
+])
+def test_scan_plan_refuses_bad_laws_and_shapes(kw, msg):
+    with pytest.raises(ValueError, match=msg) as exc:
+        ScanPlan("g", "laws", 0.6, 0.03, (3.0,), 10, **kw)
+    assert "\n" not in str(exc.value)
+
+
+def test_cost_model_takes_the_law_action():
+    """``wkb_action`` and ``estimate_cost`` (a spec without ``meta.S_grid_*``) use the law's
+    all-cumulant action, not Poisson's."""
+    from escape import wkb
+    from escape.sweep import wkb_action
+
+    plan = ScanPlan("g", "laws", 1.0, 0.05, (6.0,), 1000, signs=(1,), particles=64, law="binomial",
+                    transmission=0.7)
+    g, pts = plan.generate()
+    S = wkb.action(wkb.WKBParams.from_groups(THETA0, 1.0, 0.05, sign=1, law="binomial", shape=0.7),
+                   cumulants="all").S
+    S_poisson = wkb.action(wkb.WKBParams.from_groups(THETA0, 1.0, 0.05, sign=1), cumulants="all").S
+    assert g["meta"]["S_grid_plus"] == pytest.approx(S, rel=1e-9) and abs(S / S_poisson - 1) > 0.1
+    sweep = spec_from_dict(build_spec("x", 1, [({"g": g}, pts)]))
+    assert wkb_action(sweep.points[0].problem) == pytest.approx(S, rel=1e-9)
+    del g["meta"]["S_grid_plus"]  # the cost model must then solve the law's action itself
+    bare = spec_from_dict(build_spec("x", 1, [({"g": g}, pts)]))
+    with_meta = estimate_cost(sweep)["total"]
+    assert estimate_cost(bare)["total"] == pytest.approx(with_meta, rel=1e-9)
+    prob = sweep.points[0].problem
+    assert with_meta == pytest.approx(1000 * estimate_T(prob, S) / prob.dt, rel=1e-9)
 
 
 def test_scan_plan_places_its_grid_at_the_exponents_of_each_sign():

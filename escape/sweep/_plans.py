@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..noise import GROUP_FIELDS, LAW_FIELDS, RAW_FIELDS, SHAPE_OPTIONS, law_class
 from ..problem import DEFAULT_DT, Problem
 from ..timescales import DEFAULT_PARTICLES
 from ._cost import gpu_particles, run_cost, wkb_action
@@ -92,18 +93,22 @@ def _tag(sign: int) -> str:
 
 @dataclass(frozen=True)
 class ScanPlan:
-    """One constrained ``theta`` scan at fixed ``(ratio, I)`` (so fixed ``lam/theta = ratio/I``).
+    """One constrained ``theta`` scan at fixed ``(ratio, I)`` and shot-noise law (so fixed
+    ``lam/theta``).
 
-    Along it ``alpha D = (1 - r) theta``, ``lam = (r/I) theta``, ``Lambda = I^2 / (r theta)``:
-    the paper's constants ``alpha D/theta``, ``lam Lambda``, ``lam/theta``, ``theta Lambda``
-    stay fixed (its Eqs. 21-22) and only ``theta`` varies. ``generate`` writes the group.
+    Poisson: along it ``alpha D = (1 - r) theta``, ``lam = (r/I) theta``, ``Lambda = I^2 / (r
+    theta)``: the paper's constants ``alpha D/theta``, ``lam Lambda``, ``lam/theta``, ``theta
+    Lambda`` stay fixed (its Eqs. 21-22) and only ``theta`` varies. Another law maps the same
+    groups through its own cumulants (``escape.noise``: ``lam/theta = r c_1 / (I c_2)``).
+    ``generate`` writes the group.
 
     Attributes
     ----------
     group, scan : str
         Group id and scan name.
     ratio : float
-        ``r = lam^2 Lambda / theta`` (0: Gaussian, 1: pure Poisson).
+        ``r = kappa_2 / theta`` (Poisson ``lam^2 Lambda / theta``; 0: Gaussian, 1: pure shot
+        noise).
     current : float or None
         ``I``; ignored (stored as None) when ``ratio = 0``.
     exponents : tuple of float
@@ -136,10 +141,20 @@ class ScanPlan:
         window would test the exponential scaling outside its regime.
     problem_fields : mapping, optional
         Other ``Problem`` fields (potential as a dict, alpha, dt, scheme, precision, x_exit),
-        written into every point.
+        written into every point (not the noise: its groups are the plan's, its law ``law``).
     meta : mapping, optional
         Stored in the group's ``meta`` table.
     description : str
+    law : str, optional
+        The shot-noise law, a name of ``escape.noise.LAWS`` (default ``"poisson"``). Another
+        law is written into every point table as ``noise`` with its shape, and into the
+        group's ``meta`` (``law`` and the shape); a Poisson plan writes neither.
+    back_ratio : float, optional
+        Shape of ``law="bipoisson"`` (``q = L_b/L_f`` in ``[0, 1)``), required by it and
+        refused for the other laws.
+    transmission : float, optional
+        Shape of ``law="binomial"`` (``tau`` in ``(0, 1)``), required by it and refused for the
+        other laws.
     """
 
     group: str
@@ -158,6 +173,9 @@ class ScanPlan:
     problem_fields: Mapping = field(default_factory=dict)
     meta: Mapping = field(default_factory=dict)
     description: str = ""
+    law: str = "poisson"
+    back_ratio: float | None = None
+    transmission: float | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -176,13 +194,44 @@ class ScanPlan:
                              f"got {self.particles!r}")
         if self.max_steps is not None and self.budget_factor is not None:
             raise ValueError(f"scan {self.group!r}: give max_steps or budget_factor, not both")
+        noise = sorted(set(self.problem_fields) & {*RAW_FIELDS, *GROUP_FIELDS, *LAW_FIELDS, "law"})
+        if noise:
+            raise ValueError(f"scan {self.group!r}: problem_fields {noise} set the noise: give its groups "
+                             "as ratio and current, its law as law=, back_ratio=, transmission=")
+        try:
+            cls = law_class(self.law, label=lambda k: "law")
+        except ValueError as exc:
+            raise ValueError(f"scan {self.group!r}: {exc}") from None
+        for opt, owner in SHAPE_OPTIONS.items():
+            v = getattr(self, opt)
+            if v is not None and owner != cls.name:
+                raise ValueError(f"scan {self.group!r}: {opt} is the shape of law {owner!r}, "
+                                 f"not of law {cls.name!r}")
+        if cls.shape_option is not None:
+            try:
+                set_(self, cls.shape_option, cls.check_shape(getattr(self, cls.shape_option)))
+            except ValueError as exc:
+                raise ValueError(f"scan {self.group!r}: law {cls.name!r}: {exc}") from None
+
+    @property
+    def shape_fields(self) -> dict:
+        """The law's shape as the spec spells it (``{"transmission": 0.3}``; ``{}``: no shape)."""
+        opt = law_class(self.law).shape_option
+        return {} if opt is None else {opt: getattr(self, opt)}
+
+    @property
+    def noise_fields(self) -> dict:
+        """What a point table and the group's meta add for the law: ``noise`` and the shape
+        (``{}`` for Poisson, so that Poisson specs are as before the laws)."""
+        return {} if self.law == "poisson" else {"noise": self.law, **self.shape_fields}
 
     def _problem(self, theta: float, sign: int, *, exit_run: bool = True) -> Problem:
         kw = dict(self.problem_fields)
         kw["potential"] = _potential("generator", self.group, kw.get("potential"))
         if not exit_run:
             kw.pop("x_exit", None)
-        return Problem.from_groups(theta, self.ratio, self.current, sign=sign, **kw)
+        return Problem.from_groups(theta, self.ratio, self.current, sign=sign, law=self.law,
+                                   **self.shape_fields, **kw)
 
     def _point(self, pid: str, theta: float, sign: int, fit: bool, S: float) -> dict:
         """The point table of one ``theta`` and sign (``S``: the grid's action, for its cost)."""
@@ -190,6 +239,7 @@ class ScanPlan:
              "ratio": float(self.ratio)}
         if self.current is not None:
             d["current"] = float(self.current)
+        d.update(self.noise_fields)
         d["events"] = int(self.events)
         prob = self._problem(theta, sign)
         n = gpu_particles(prob, self.events, S) if self.particles == "gpu" else self.particles
@@ -235,6 +285,7 @@ class ScanPlan:
             g["description"] = self.description
         meta = g["meta"] = {"ratio": float(self.ratio),
                             **({"current": float(self.current)} if self.current is not None else {}),
+                            **({"law": self.law, **self.shape_fields} if self.law != "poisson" else {}),
                             **self.meta}
         points: list[dict] = []
         for s in self.signs:
