@@ -258,7 +258,8 @@ def test_gpu_specs_on_disk_are_their_generators(name):
         assert len(disk.groups) == 10 and len(disk) == 240
         seen = set()
         for gid, g in disk.groups.items():
-            law, shape = g.meta.get("law", "poisson"), g.meta.get("back_ratio", g.meta.get("transmission", 0.0))
+            law = g.meta.get("law", "poisson")
+            shape = g.meta.get("back_ratio", g.meta.get("transmission", 0.0))
             seen.add((law, shape, g.meta["ratio"], g.meta["current"]))
             for sign, tag in ((1, "plus"), (-1, "minus")):
                 pts = [p for p in disk.points if p.group == gid and p.problem.sign == sign]
@@ -293,6 +294,8 @@ def test_scan_plan_normalises_its_fields_and_refuses_conflicts():
     ("binomial", {"transmission": 0.3}, {"transmission"}),
 ])
 def test_scan_plan_with_a_law_round_trips_through_the_spec(law, shape, raw):
+    from escape.noise import LAWS
+
     plan = ScanPlan("g", "laws", 0.6, 0.03, (3.0, 4.0), 10, theta_ref=THETA0, law=law, **shape)
     g, pts = plan.generate(action=lambda q: q.delta_U)
     assert g["meta"]["law"] == law and all(g["meta"][k] == v for k, v in shape.items())
@@ -310,11 +313,9 @@ def test_scan_plan_with_a_law_round_trips_through_the_spec(law, shape, raw):
         assert prob.ratio == pytest.approx(0.6, rel=1e-12) and prob.current == pytest.approx(0.03, rel=1e-12)
         assert prob.rate_back == (0.5 * prob.rate if "rate_back" in raw else 0.0)
         assert prob.transmission == (0.3 if "transmission" in raw else 0.0)
-    # The law's shape is in the WKB groups, so the grid's action is the law's: the point at
-    # theta_ref has the law's (and not Poisson's) all-cumulant action.
+    # The law and its shape are in the WKB groups (so the cost model's action is the law's).
     ref = sweep.point("g-pref").problem
-    assert ref.wkb_groups["law"] == law
-    assert ref.replace(law="poisson", rate_back=0.0, transmission=0.0).wkb_groups.get("law", "poisson") == "poisson"
+    assert ref.wkb_groups["law"] == law and ref.wkb_groups["shape"] == shape.get(LAWS[law].shape_option, 0.0)
 
 
 def test_scan_plan_poisson_writes_no_law():
@@ -327,7 +328,8 @@ def test_scan_plan_poisson_writes_no_law():
 
 
 @pytest.mark.parametrize("kw, msg", [
-    ({"law": "gamma"}, r"^scan 'g': law must be one of poisson, bipoisson, exponential, binomial, got 'gamma'$"),
+    ({"law": "gamma"},
+     r"^scan 'g': law must be one of poisson, bipoisson, exponential, binomial, got 'gamma'$"),
     ({"law": "binomial"}, r"^scan 'g': law 'binomial': transmission must be given for the binomial law"),
     ({"law": "binomial", "transmission": 1.0}, r"^scan 'g': law 'binomial': transmission must be"),
     ({"law": "binomial", "transmission": 0.0}, r"^scan 'g': law 'binomial': transmission must be"),
