@@ -221,7 +221,7 @@ class ScanPlan:
 
     @property
     def noise_fields(self) -> dict:
-        """What a point table and the group's meta add for the law: ``noise`` and the shape
+        """What a point table adds for the law: ``noise`` and the shape
         (``{}`` for Poisson, so that Poisson specs are as before the laws)."""
         return {} if self.law == "poisson" else {"noise": self.law, **self.shape_fields}
 
