@@ -455,6 +455,8 @@ def test_good_spec_parses():
     ('group = "g"\nsign = "-"', 'group = "h"\nsign = "-"', r"point 'b' \(#2\): field 'group': 'h'"),
     ('theta = 0.0012', 'theta = 0.0012\ncurrent = 0.02', r"group 'g'.*not a constrained theta scan: "
                                                         r"lam_over_theta"),
+    ('theta = 0.0012', 'theta = 0.0012\nnoise = "bipoisson"\nback_ratio = 0.5',
+     r"group 'g'.*not a constrained theta scan"),  # one law per group
     ('theta = 0.0012', 'theta = 0.0012\nD = 1.0', r"point 'b' \(#2\): give the noise either"),
     ('theta = 0.0012', 'theta = 0.0012\npotential = {name = "quartic"}', r"field 'potential'"),
     ('theta = 0.0012', 'theta = 0.0012\npotential = {name = "cubic", c = 1}', r"field 'potential'"),

@@ -276,12 +276,12 @@ def _check_groups_constrained(source, points: Sequence[SweepPoint]) -> None:
         g0 = first.problem.wkb_groups
         for p in pts[1:]:
             g = p.problem.wkb_groups
-            for k in ("alpha", "gauss_share", "lam_over_theta", "current"):
-                a, b = g0[k], g[k]
+            for k in ("alpha", "gauss_share", "lam_over_theta", "current", "shape"):
+                a, b = g0.get(k, 0.0), g.get(k, 0.0)  # shape: the law's (none for Poisson)
                 if not math.isclose(a, b, rel_tol=_CONSTRAINT_RTOL, abs_tol=1e-300):
                     raise _err(source, f"group {gid!r}", f"not a constrained theta scan: {k} = {a!r} "
                                f"at point {first.id!r} but {b!r} at point {p.id!r}")
-            for k in ("potential", "dt", "scheme", "precision", "x_exit"):
+            for k in ("law", "potential", "dt", "scheme", "precision", "x_exit"):
                 if getattr(p.problem, k) != getattr(first.problem, k):
                     raise _err(source, f"group {gid!r}", f"{k} differs between points {first.id!r} "
                                f"and {p.id!r}")
