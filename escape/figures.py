@@ -38,7 +38,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -535,11 +535,6 @@ def fig2(result: SweepAnalysis, out: Path, formats=("png", "pdf")):
 
 # ==================================================================================== Figs. 3-4
 #: Fields of ``ScanData``.
-ROW_COLUMNS = ("x", "S_plus", "S_plus_err", "S_minus", "S_minus_err", "gamma_S_n", "gamma_S_n_err",
-               "gamma_T_n", "gamma_T_n_err", "theta_ref", "p_plus", "p_minus", "Sc_plus", "Sc_plus_err",
-               "Sc_minus", "Sc_minus_err", "pc_plus", "pc_minus")
-
-
 @dataclass(frozen=True, eq=False)
 class ScanData:
     """One entry per group of a scan with a straight line, sorted by the scan variable ``x``
@@ -575,9 +570,10 @@ class ScanData:
 
     @classmethod
     def from_rows(cls, rows) -> ScanData:
-        """From tuples in the order of ``ROW_COLUMNS``."""
-        a = np.array(rows, dtype=float).reshape(-1, len(ROW_COLUMNS))
-        return cls(**{k: a[:, i] for i, k in enumerate(ROW_COLUMNS)})
+        """From tuples in the order of the fields."""
+        names = [f.name for f in fields(cls)]
+        a = np.array(rows, dtype=float).reshape(-1, len(names))
+        return cls(**{k: a[:, i] for i, k in enumerate(names)})
 
     def actions(self, s: int) -> tuple:
         """``(S, S_err, p, Sc, Sc_err, pc)`` of sign ``s``: straight line, then corrected fit."""
