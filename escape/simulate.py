@@ -49,9 +49,10 @@ import numpy as np
 from .fit import censored_exponential_mle
 from .kernels.cpu_lanes import LANES, LANES_LIBM, LANES_OFF, LANES_POLY
 from .kernels.laws import SKELLAM_TABLE
-from .kernels.params import LAW_POISSON, LAWS, SCHEMES, STEP_PARAMS, EventBuffer, kernel_params
+from .kernels.params import LAWS, SCHEMES, STEP_PARAMS, EventBuffer, kernel_params
 from .kernels.potentials import KIND_CUBIC, KIND_HARMONIC
 from .kernels.rng import POISSON_PTRS_MIN
+from .noise import LAWS as NOISE_LAWS
 from .problem import Problem
 from .result import SimulationResult
 from .timescales import DEFAULT_PARTICLES, TRANSIENT_FACTOR, default_min_time, transient_time
@@ -190,16 +191,17 @@ def make_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: f
     """
     if law not in LAWS:
         raise ValueError(f"law must be one of {sorted(LAWS)}, got {law!r}")
-    if law != "poisson":
-        return _law_step_params(precision, scheme=scheme, kind=kind, p0=p0, p1=p1, alpha=alpha, D=D, lam=lam,
-                                rate=rate, sign=sign, dt=dt, x_exit=x_exit, x_min=x_min, law=law,
-                                rate_back=rate_back, transmission=transmission)
-    current = lam * rate
-    mu = rate * dt
+    # the law's mean current kappa_1 (the drift removes it) and the events a step draws
+    # (pulses; binomial: clock attempts), from the one description of the law
+    extra = {"bipoisson": {"rate_back": rate_back}, "binomial": {"transmission": transmission}}.get(law, {})
+    noise = NOISE_LAWS[law](D=D, lam=lam, rate=rate, **extra)
+    current, total = noise.current, noise.pulse_rate
+    mu = total * dt  # events per step (Poisson mean of the count scheme)
     prm = STEP_PARAMS[_float_type(precision)]()
     prm.scheme = SCHEMES[scheme]
     prm.kind = int(kind)
-    prm.ptrs = uses_ptrs(mu)
+    prm.law = LAWS[law]
+    prm.ptrs = uses_ptrs(mu) if law != "binomial" else 0
     prm.p0, prm.p1, prm.alpha, prm.dt = p0, p1, alpha, dt
     prm.g = math.sqrt(alpha * D * dt)  # Gaussian increment scale of a step
     prm.kick = sign * lam  # velocity jump of one pulse
@@ -207,13 +209,17 @@ def make_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: f
     # shot-noise velocity increment of a count step with j = 1, 2, 3 pulses
     prm.jump1, prm.jump2, prm.jump3 = (sign * (lam * j - current * dt) for j in (1, 2, 3))
     prm.x_exit, prm.x_min = x_exit, x_min
-    prm.mu = mu  # pulses per step (Poisson mean)
+    prm.mu = mu
     prm.emu = math.exp(-mu)
-    prm.thr0, prm.thr1, prm.thr2, prm.thr3 = poisson_thresholds(mu)
+    # integer inversion thresholds of a Poisson count (never exceeded where the law has none)
+    thr = poisson_thresholds(mu) if law in ("poisson", "exponential") else (_NEVER,) * 4
+    prm.thr0, prm.thr1, prm.thr2, prm.thr3 = thr
     prm.alpha_D = alpha * D
     prm.sdrift = sign * current
-    prm.rate = rate
-    prm.law = LAW_POISSON
+    prm.rate = total
+    if law != "poisson":
+        _set_law_fields(prm, law=law, lam=lam, rate=rate, rate_back=rate_back, transmission=transmission,
+                        sign=sign, dt=dt, current=current, total=total)
     return prm
 
 
@@ -261,36 +267,10 @@ def skellam_table(mf: float, mb: float) -> tuple[tuple[int, ...], float]:
     return tuple(thr), cdf
 
 
-def _law_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: float, alpha: float, D: float,  # noqa: N803
-                     lam: float, rate: float, sign: int, dt: float, x_exit: float, x_min: float, law: str,
-                     rate_back: float, transmission: float):
-    """``make_step_params`` for the laws beyond Poisson (``kernels/laws.py`` reads the fields)."""
-    if law == "bipoisson":
-        current = lam * (rate - rate_back)
-        total = rate + rate_back
-    elif law == "binomial":
-        current = lam * rate * transmission
-        total = rate
-    else:
-        current = lam * rate
-        total = rate
-    mu = total * dt  # pulses (binomial: attempts) per step
-    prm = STEP_PARAMS[_float_type(precision)]()
-    prm.scheme = SCHEMES[scheme]
-    prm.kind = int(kind)
-    prm.law = LAWS[law]
-    prm.ptrs = uses_ptrs(mu) if law in ("bipoisson", "exponential") else 0
-    prm.p0, prm.p1, prm.alpha, prm.dt = p0, p1, alpha, dt
-    prm.g = math.sqrt(alpha * D * dt)
-    prm.kick = sign * lam
-    prm.drift = sign * current * dt
-    prm.jump1, prm.jump2, prm.jump3 = (sign * (lam * j - current * dt) for j in (1, 2, 3))
+def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float, transmission: float,
+                    sign: int, dt: float, current: float, total: float) -> None:
+    """The fields of the laws beyond Poisson (``kernels/laws.py`` reads them) on ``prm``."""
     prm.jm1, prm.jm2, prm.jm3 = (sign * (-lam * j - current * dt) for j in (1, 2, 3))
-    prm.x_exit, prm.x_min = x_exit, x_min
-    prm.mu = mu
-    prm.emu = math.exp(-mu)
-    never = (_NEVER,) * 4
-    prm.thr0, prm.thr1, prm.thr2, prm.thr3 = poisson_thresholds(mu) if law == "exponential" else never
     prm.lt0, prm.lt1, prm.lt2, prm.lt3, prm.lt4, prm.lt5, prm.lt6 = (_NEVER,) * SKELLAM_TABLE
     prm.thr_mark = _NEVER
     prm.cdf_tab = 1.0
@@ -307,10 +287,6 @@ def _law_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: f
     if law == "binomial":
         # an attempt fires when its word exceeds thr_mark (probability tau)
         prm.thr_mark = _word_threshold(1.0 - transmission)
-    prm.alpha_D = alpha * D
-    prm.sdrift = sign * current
-    prm.rate = total
-    return prm
 
 
 def step_params(problem: Problem):
