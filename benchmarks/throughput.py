@@ -67,7 +67,7 @@ def laws(args) -> int:
                 r = bench_warp(prob, dev, particles, steps, args.reps, args.chunks)
                 base = r["steps_per_s"] if law == "poisson" else base
                 r.update(law=law, scheme=scheme, precision=prec, relative_to_poisson=r["steps_per_s"] / base,
-                         pulses_per_step=(prob.rate + prob.rate_back) * prob.dt,
+                         pulses_per_step=prob.noise.pulse_rate * prob.dt,
                          problem=prob.to_dict())
                 rows.append(r)
     print(f"device: {device_description(dev)}   warp {wp.config.version}   particles {particles}   "
