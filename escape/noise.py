@@ -695,7 +695,7 @@ def noise_from_options(options: Mapping, *, alpha: float,
         if options.get("rate_back") is not None and shape is not None:
             raise ValueError(f"give {label('rate_back')} or {label('back_ratio')}, not both")
         if shape is not None:
-            raw["rate_back"] = cls.check_shape(shape) * float(raw.get("rate", 0.0))
+            raw["rate_back"] = shape * float(raw.get("rate", 0.0))  # shape checked above
         else:
             raw["rate_back"] = options["rate_back"]
     elif cls is Binomial:
