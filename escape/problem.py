@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from ._checks import check_number as _check
-from .noise import LAWS, Groups, law_class
+from .noise import LAWS, law_class, noise_from_options
 from .potential import Cubic, Potential, potential_from_dict
 
 __all__ = ["Problem", "SCHEMES", "PRECISIONS", "DEFAULT_ALPHA", "DEFAULT_DT", "parse_sign"]
@@ -201,13 +201,9 @@ class Problem:
         Other keywords go to ``Problem``.
         """
         alpha = kwargs.pop("alpha", DEFAULT_ALPHA)
-        lcls = law_class(law, label=lambda k: "law")
-        shapes = {"back_ratio": back_ratio, "transmission": transmission}
-        for opt, v in shapes.items():
-            if v is not None and opt != lcls.shape_option:
-                raise ValueError(f"{opt} is the shape of another law than {law!r}")
-        shape = shapes.get(lcls.shape_option) if lcls.shape_option else None
-        noise = lcls.from_groups(Groups(theta, ratio, current), alpha=alpha, shape=shape)
+        options = {"noise": law, "theta": theta, "ratio": ratio, "current": current,
+                   "back_ratio": back_ratio, "transmission": transmission}
+        noise = noise_from_options(options, alpha=alpha, label=lambda k: "law" if k == "noise" else k)
         return cls.from_noise(noise, alpha=alpha, **kwargs)
 
     @classmethod

@@ -189,7 +189,7 @@ def test_law_dicts_record_the_law():
      "^law must be one of poisson, bipoisson, exponential, binomial"),
     (lambda: Problem(lam=0.1, rate=1.0, law="binomial"), r"^transmission must be finite and in \(0, 1\)"),
     (lambda: Problem.from_groups(0.1, 0.5, 0.1, transmission=0.3),
-     "^transmission is the shape of another law"),
+     r"^transmission belongs to law binomial \(got law poisson\)"),
 ])
 def test_law_validation_names_the_field(make, text):
     with pytest.raises(ValueError, match=text):
