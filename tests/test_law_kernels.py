@@ -1,4 +1,4 @@
-"""The kernels of the shot-noise laws beyond Poisson (``kernels/laws.py``), on the CPU.
+"""The kernels of the shot-noise laws beyond Poisson (``kernels/laws.py``), on the CPU and CUDA.
 
 Campbell's theorem on the linear oscillator ``x'' + alpha x' + w^2 x = sqrt(alpha D) xi +
 s (zeta - I)``: for a compound Poisson law (bipoisson, exponential amplitudes) the stationary
@@ -54,11 +54,11 @@ def expected(law: str, sign: int) -> dict:
 
 @pytest.mark.parametrize("scheme", ["count", "exact"])
 @pytest.mark.parametrize("law", sorted(LAW_CASES))
-def test_campbell_cumulants_of_every_law(law, scheme):
+def test_campbell_cumulants_of_every_law(law, scheme, device):
     rate, extra, sign = LAW_CASES[law]
     m = stationary_moments(omega2=OSC["w2"], alpha=OSC["alpha"], D=OSC["D"], lam=OSC["lam"], rate=rate,
                            sign=sign, dt=0.02, scheme=scheme, precision="float64", particles=4096,
-                           t_burn=20.0, t_sample=120.0, stride=25, seed=31, device="cpu", law=law, **extra)
+                           t_burn=20.0, t_sample=120.0, stride=25, seed=31, device=device, law=law, **extra)
     est, se = cumulants_with_errors(m)
     exact = expected(law, sign)
     for key, value in exact.items():
@@ -93,8 +93,8 @@ def law_problem(law: str, scheme: str, precision: str = "float32", theta_ratio: 
                                precision=precision, law=law, **shape)
 
 
-def run_launches(problem: Problem, launches, seed: int = 5):
-    sim = EscapeSimulation(problem, particles=37, device="cpu", seed=seed, steps_per_launch=1000, chunks=2)
+def run_launches(problem: Problem, launches, device: str, seed: int = 5):
+    sim = EscapeSimulation(problem, particles=37, device=device, seed=seed, steps_per_launch=1000, chunks=2)
     try:
         assert sim.params.law != 0 and sim.lanes == 0  # the law's own (scalar) kernel
         pids, steps = [], []
@@ -113,12 +113,12 @@ def run_launches(problem: Problem, launches, seed: int = 5):
 
 @pytest.mark.parametrize("scheme", ["count", "exact"])
 @pytest.mark.parametrize("law", sorted(LAW_CASES))
-def test_reproducible_and_independent_of_launch_shape(law, scheme):
+def test_reproducible_and_independent_of_launch_shape(law, scheme, device):
     prob = law_problem(law, scheme)
-    a = run_launches(prob, (1000, 1000, 1000))
-    b = run_launches(prob, (999, 1, 1001, 999))
-    c = run_launches(prob, (1000, 1000, 1000))
-    d = run_launches(prob, (1000, 1000, 1000), seed=6)
+    a = run_launches(prob, (1000, 1000, 1000), device)
+    b = run_launches(prob, (999, 1, 1001, 999), device)
+    c = run_launches(prob, (1000, 1000, 1000), device)
+    d = run_launches(prob, (1000, 1000, 1000), device, seed=6)
     assert len(a[1]) > 5  # escapes happened
     for other in (b, c):
         np.testing.assert_array_equal(a[0], other[0])
@@ -129,10 +129,10 @@ def test_reproducible_and_independent_of_launch_shape(law, scheme):
 
 
 @pytest.mark.parametrize("law", sorted(LAW_CASES))
-def test_count_and_exact_schemes_agree_on_escape_time(law):
+def test_count_and_exact_schemes_agree_on_escape_time(law, device):
     t = {}
     for scheme in ("count", "exact"):
-        r = simulate(law_problem(law, scheme, "float64"), events=3000, particles=256, device="cpu", seed=11,
+        r = simulate(law_problem(law, scheme, "float64"), events=3000, particles=256, device=device, seed=11,
                      progress=False, min_time=300.0)
         t[scheme] = (r.mean_time, r.stderr)
     (tc, sc), (te, se) = t["count"], t["exact"]

@@ -27,7 +27,7 @@ CASES = [
 
 
 @pytest.mark.parametrize("law, shape", CASES, ids=[f"{law}{list(kw.values())}" for law, kw in CASES])
-def test_escape_times_follow_the_wkb_ordering(law, shape):
+def test_escape_times_follow_the_wkb_ordering(law, shape, device):
     dU = Problem.from_groups(0.001, 0.5, 0.05, sign=1).delta_U  # noqa: N806 - the cubic's barrier
     theta = dU / 3.0
     S, T, err = {}, {}, {}  # noqa: N806
@@ -35,7 +35,7 @@ def test_escape_times_follow_the_wkb_ordering(law, shape):
         p = Problem.from_groups(theta, 1.0, 0.05, sign=s, law=law, **shape)
         S[s] = wkb.action(wkb.WKBParams.from_problem(p)).S
         # min_time = 0: the start-up bias (a few 0.1 %) is far below the 3-sigma resolution asked
-        r = simulate(p, events=3000, particles=512, device="cpu", seed=11, progress=False, min_time=0)
+        r = simulate(p, events=3000, particles=512, device=device, seed=11, progress=False, min_time=0)
         T[s], err[s] = r.mean_time, r.stderr / r.mean_time
     exponent = (S[1] - S[-1]) / theta
     z = (math.log(T[1]) - math.log(T[-1])) / math.hypot(err[1], err[-1])
