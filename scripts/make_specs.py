@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Write the sweep specs: scripts/paper.toml (full), paper_quick.toml (CPU), transition_s_minus.toml,
-precision.toml, precision_dt.toml, transition_s_minus_gpu.toml and laws_gpu.toml (GPU).
+precision.toml, precision_dt.toml, transition_s_minus_gpu.toml and laws_gpu.toml (GPU), laws_cpu.toml.
 
 The theta grids come from the WKB action of every group and sign (escape.wkb): the points sit
 at fixed values of the exponent S_s/theta, so log T covers the same range for every group.
@@ -196,6 +196,23 @@ def laws_gpu_spec() -> dict:
     return spec
 
 
+def laws_cpu_spec() -> dict:
+    """Issue 14, item 6 on the 2-core CPU while no GPU is lent: each law of ``LAWS_GPU`` at ``(r, I)
+    = (1, 0.05)``, both signs, ``S/theta`` = 3 ... 7 from the law's own all-cumulant action,
+    20,000 escapes per point, the CPU's default particles (docs/laws.md)."""
+    grid = tuple(float(e) for e in range(3, 8))
+    parts = []
+    for tag, law, shape in LAWS_GPU:
+        gid = f"lawscpu-{tag}-r1.0"
+        plan = ScanPlan(gid, "laws", 1.0, 0.05, grid, 20000, law=law, **shape, budget_factor=20.0,
+                        description=f"{law} {', '.join(f'{k} = {v:g}' for k, v in shape.items())}"
+                                    .rstrip() + " at r = 1, I = 0.05")
+        g, pts = plan.generate()
+        parts.append(({gid: g}, pts))
+    return build_spec("laws_cpu", 20261219, parts, defaults=PAPER_DEFAULTS,
+                      description="The shot-noise laws at r = 1, S/theta = 3..7, on a CPU (issue 14)")
+
+
 #: name -> (generator, header text, source named in the header)
 SPECS = {
     "paper_quick": (paper_quick_spec,
@@ -228,6 +245,10 @@ SPECS = {
                  "The shot-noise laws against their theory at r = 0.6 and 1 (issue 14, item 6), for a GPU.\n"
                  "escape sweep scripts/laws_gpu.toml --out laws_gpu.h5 --device cuda (docs/laws.md)",
                  "laws_gpu_spec in this script"),
+    "laws_cpu": (laws_cpu_spec,
+                 "The shot-noise laws against their theory at r = 1 (issue 14, item 6), on a 2-core CPU.\n"
+                 "escape sweep scripts/laws_cpu.toml --out laws_cpu.h5 --device cpu (docs/laws.md)",
+                 "laws_cpu_spec in this script"),
 }
 
 

@@ -217,7 +217,8 @@ def test_transition_spec_on_disk_is_its_generator_and_matches_the_committed_runs
     assert dU_theta == pytest.approx([0.8, 0.9, 1.0, 1.1, 1.2, 1.3], rel=1e-6)
 
 
-@pytest.mark.parametrize("name", ["precision", "precision_dt", "transition_s_minus_gpu", "laws_gpu"])
+@pytest.mark.parametrize("name", ["precision", "precision_dt", "transition_s_minus_gpu", "laws_gpu",
+                                  "laws_cpu"])
 def test_gpu_specs_on_disk_are_their_generators(name):
     """The GPU specs of the precision and transition issues are what scripts/make_specs.py writes
     (ids, problems, seeds, escape targets, particles, budgets), and their windows are as stated."""
@@ -274,6 +275,17 @@ def test_gpu_specs_on_disk_are_their_generators(name):
                                                                ("exponential", 0.0), ("binomial", 0.3),
                                                                ("binomial", 0.7))
                         for r, i in ((0.6, 0.03), (1.0, 0.05))}
+    if name == "laws_cpu":
+        # the same laws at (r, I) = (1, 0.05), both signs, S/theta = 3..7 of each law's own action
+        from escape import wkb
+
+        assert len(disk.groups) == 5 and len(disk) == 50 and min(p.events for p in disk.points) == 20000
+        for gid, g in disk.groups.items():
+            for sign, tag in ((1, "plus"), (-1, "minus")):
+                pts = [p for p in disk.points if p.group == gid and p.problem.sign == sign]
+                S = wkb.action(wkb.WKBParams.from_problem(pts[0].problem), cumulants="all").S
+                assert g.meta[f"S_grid_{tag}"] == pytest.approx(S, rel=1e-6)
+                assert sorted(S / p.problem.theta for p in pts) == pytest.approx([3, 4, 5, 6, 7], rel=1e-6)
 
 
 def test_scan_plan_normalises_its_fields_and_refuses_conflicts():
