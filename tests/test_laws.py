@@ -234,3 +234,36 @@ def test_options_law_messages(opts, text):
     with pytest.raises(ValueError) as exc:
         noise_from_options({**grp, **opts}, alpha=0.5, label=_flag)
     assert str(exc.value) == text
+
+
+def test_laws_check_script_compares_each_law_with_poisson(tmp_path):
+    """scripts/laws_check.py: rel = (S_fit/S_all) / (S_fit/S_all)_Poisson at the same ratio and sign,
+    rel_3 the value the third-cumulant truncation would give, errors in quadrature."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("laws_check", root / "scripts" / "laws_check.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+
+    def row(group, sign, fit, err, s_all, s_3):
+        return {"group": group, "sign": sign, "ratio": 1.0, "status": "ok", "model": "line", "S_over_dU": fit,
+                "S_over_dU_err": err, "S_over_dU_all": s_all, "S_over_dU_3": s_3}
+
+    rows = [row("lawscpu-poisson-r1.0", "+", 0.99 * 0.9, 0.003, 0.9, 0.909),
+            row("lawscpu-exponential-r1.0", "+", 0.99 * 1.01 * 0.8, 0.004, 0.8, 0.84),
+            row("lawscpu-binomial-tau0.7-r1.0", "-", 0.95, 0.002, 0.96, 0.94)]  # no Poisson "-": skipped
+    path = tmp_path / "a.json"
+    path.write_text(json.dumps({"groups": rows}))
+    out = {r["group"]: r for r in mod.check(root / "scripts" / "laws_cpu.toml", path)}
+    assert set(out) == {"lawscpu-poisson-r1.0", "lawscpu-exponential-r1.0"}
+    e = out["lawscpu-exponential-r1.0"]
+    assert e["law"] == "exponential" and e["dev"] == pytest.approx(0.99 * 1.01 - 1, rel=1e-12)
+    assert e["rel"] == pytest.approx(1.01, rel=1e-12)
+    assert e["rel_3"] == pytest.approx((0.84 / 0.8) / (0.909 / 0.9), rel=1e-12)
+    err = 1.01 * math.hypot(0.004 / 0.8 / (0.99 * 1.01), 0.003 / 0.9 / 0.99)
+    assert e["rel_err"] == pytest.approx(err, rel=1e-12)
+    assert e["z_all"] == pytest.approx(0.01 / err, rel=1e-12)
+    assert out["lawscpu-poisson-r1.0"]["rel"] == 1.0 and "z_all" not in out["lawscpu-poisson-r1.0"]

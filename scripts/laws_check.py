@@ -1,0 +1,97 @@
+#!/usr/bin/env python3
+"""Each shot-noise law's simulated actions against its theory, and against the Poisson law's
+(issue 14, item 6).
+
+    python scripts/laws_check.py SPEC ANALYSIS.json [--json OUT.json]
+
+ANALYSIS.json is the ``--precision-json`` of ``escape analyze`` or ``scripts/analyze_summaries.py``
+(one row per group and sign: the fitted ``S/DeltaU``, the all-cumulant and third-cumulant WKB
+values); SPEC names each group's law (``meta.law``, ``meta.back_ratio``, ``meta.transmission``).
+
+For a row of law L at shot share r and sign s, with ``f = S_fit/S_all`` (the fitted action over
+the law's all-cumulant action) and ``f_P`` the same for the Poisson group of the same r and s:
+
+- ``dev = f - 1``: the direct comparison, as good as the fit (a straight line on a window of
+  ``S/theta <= 7`` sits about 1% low: docs/results.md, "Finite-barrier fit");
+- ``rel = f / f_P``: the fit's bias cancels to the extent that it is the same for every law at
+  equal ``(r, I)`` and the same exponent window. If the all-cumulant theory is right, ``rel = 1``;
+  if the third-cumulant truncation were (for every law, Poisson included), ``rel = rel_3 =
+  (S_3/S_all) / (S_3/S_all)_P``. ``z_all``, ``z_3``: ``rel`` from each, in standard errors (the
+  two rows' errors in quadrature).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+
+def check(spec_path, analysis_path) -> list[dict]:
+    from escape.sweep import load_spec
+
+    sweep = load_spec(spec_path)
+    rows = json.load(open(analysis_path))["groups"]
+    poisson = {}
+    for r in rows:
+        meta = sweep.groups[r["group"]].meta
+        if meta.get("law", "poisson") == "poisson":
+            poisson[(round(r["ratio"], 9), r["sign"])] = r
+    out = []
+    for r in rows:
+        meta = sweep.groups[r["group"]].meta
+        ref = poisson.get((round(r["ratio"], 9), r["sign"]))
+        if r.get("status") != "ok" or ref is None or not r.get("S_over_dU_all"):
+            continue
+        f, fe = r["S_over_dU"] / r["S_over_dU_all"], r["S_over_dU_err"] / r["S_over_dU_all"]
+        fp, fpe = ref["S_over_dU"] / ref["S_over_dU_all"], ref["S_over_dU_err"] / ref["S_over_dU_all"]
+        rel = f / fp
+        rel_err = rel * math.hypot(fe / f, fpe / fp) if r is not ref else 0.0
+        rel3 = (r["S_over_dU_3"] / r["S_over_dU_all"]) / (ref["S_over_dU_3"] / ref["S_over_dU_all"])
+        row = {"group": r["group"], "law": meta.get("law", "poisson"),
+               "shape": meta.get("back_ratio", meta.get("transmission")), "ratio": r["ratio"],
+               "sign": r["sign"], "model": r["model"], "S_over_dU": r["S_over_dU"],
+               "S_over_dU_err": r["S_over_dU_err"], "S_over_dU_all": r["S_over_dU_all"],
+               "S_over_dU_3": r["S_over_dU_3"], "dev": f - 1, "dev_err": fe, "rel": rel,
+               "rel_err": rel_err, "rel_3": rel3}
+        if rel_err > 0:
+            row["z_all"] = (rel - 1) / rel_err
+            row["z_3"] = (rel - rel3) / rel_err
+        out.append(row)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("spec")
+    ap.add_argument("analysis", help="the --precision-json of escape analyze / analyze_summaries.py")
+    ap.add_argument("--json", default=None, help="write the rows here")
+    a = ap.parse_args(argv)
+    try:
+        rows = check(a.spec, a.analysis)
+    except (ValueError, OSError, KeyError) as exc:
+        print(f"laws_check.py: error: {exc}", file=sys.stderr)
+        return 2
+    if not rows:
+        print("laws_check.py: error: no row with a Poisson group of the same ratio and sign", file=sys.stderr)
+        return 2
+    print(f"{'group':30s} sign  model  S/dU fit          S/dU all  S/dU 3rd  fit/all-1        "
+          f"rel (to poisson)   rel if 3rd  z_all  z_3")
+    for r in rows:
+        z = (f"{r['z_all']:+6.1f} {r['z_3']:+6.1f}" if "z_all" in r else "     -      -")
+        fit = f"{r['S_over_dU']:.4f}+-{r['S_over_dU_err']:.4f}"
+        dev = f"{100 * r['dev']:+.2f}+-{100 * r['dev_err']:.2f}%"
+        rel = f"{r['rel']:.4f}+-{r['rel_err']:.4f}"
+        print(f"{r['group']:30s} {r['sign']:4s}  {r['model']:5s}  {fit}  {r['S_over_dU_all']:.4f}    "
+              f"{r['S_over_dU_3']:.4f}    {dev}   {rel}    {r['rel_3']:.4f}    {z}")
+    print("rel = (S_fit/S_all) / (S_fit/S_all of the Poisson group at the same ratio and sign); "
+          "rel if 3rd: its value were the third-cumulant truncation right; z: standard errors from each")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump({"spec": a.spec, "analysis": a.analysis, "rows": rows}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
