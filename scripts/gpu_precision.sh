@@ -6,12 +6,14 @@
 # PHASES (comma-separated): precision (scripts/precision.toml; or its parts precision-ratio and
 # precision-poisson, or precision-only with $PRECISION_ONLY and $PRECISION_TAG, each into its own
 # archive), dt (scripts/precision_dt.toml),
-# transition (scripts/transition_s_minus_gpu.toml), laws (scripts/laws_gpu.toml; its groups
+# transition (scripts/transition_s_minus_gpu.toml), ab (benchmarks/ab_gpu.sh against $AB_BEFORE),
+# laws-throughput (benchmarks/throughput.py --laws), laws (scripts/laws_gpu.toml; its groups
 # $LAWS_ONLY only, e.g. 'laws-*-r0.6', into laws_gpu_$LAWS_TAG.h5 when $LAWS_TAG is set),
 # transient (benchmarks/transient_bias.py),
 # tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
 # /root; rerunning resumes it) and is exported at once to OUTDIR/summaries_NAME.json.
-# Needs warp-lang importable (e.g. PYTHONPATH=/root/site from ../shared/tools/warp-wheel-parts).
+# Needs warp-lang importable (e.g. PYTHONPATH=$HOME/site from scripts/warp_wheel_xz.sh or
+# ../shared/tools/warp-wheel-parts).
 set -u
 out=${1:?usage: gpu_precision.sh OUTDIR PHASES [TIMEOUT_S]}
 phases=",${2:?usage: gpu_precision.sh OUTDIR PHASES [TIMEOUT_S]},"
@@ -42,6 +44,18 @@ if has transient; then
   timeout "$limit" python3 benchmarks/transient_bias.py --device cuda --out "$out/transient_bias.json" \
       > "$out/transient_bias.log" 2>&1
   cat "$out/transient_bias.log"
+fi
+# issue 15's kernel A/B against $AB_BEFORE (default .before: git archive 5a95eff | tar -x -C .before)
+if has ab; then
+  THROUGHPUT_ARGS="${THROUGHPUT_ARGS:---reps 3}" timeout "$limit" bash benchmarks/ab_gpu.sh "${AB_BEFORE:-.before}" \
+      "$out/ab" > "$out/ab.log" 2>&1
+  tail -30 "$out/ab.log"
+fi
+# issue 14's throughput of every law side by side with Poisson
+if has laws-throughput; then
+  timeout "$limit" python3 benchmarks/throughput.py --device cuda --laws poisson,bipoisson,exponential,binomial \
+      --skip-baselines --out "$out/laws_throughput.json" > "$out/laws_throughput.log" 2>&1
+  tail -14 "$out/laws_throughput.log"
 fi
 if has tests; then
   timeout "$limit" python3 -m pytest -q -m cuda -p no:cacheprovider > "$out/cuda_tests.log" 2>&1
