@@ -193,8 +193,9 @@ def make_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: f
         raise ValueError(f"law must be one of {sorted(LAWS)}, got {law!r}")
     # the law's mean current kappa_1 (the drift removes it) and the events a step draws
     # (pulses; binomial: clock attempts), from the one description of the law
-    extra = {"bipoisson": {"rate_back": rate_back}, "binomial": {"transmission": transmission}}.get(law, {})
-    noise = NOISE_LAWS[law](D=D, lam=lam, rate=rate, **extra)
+    cls = NOISE_LAWS[law]
+    given = {"rate_back": rate_back, "transmission": transmission}
+    noise = cls(D=D, lam=lam, rate=rate, **{k: given[k] for k in cls.extra_fields})
     current, total = noise.current, noise.pulse_rate
     mu = total * dt  # events per step (Poisson mean of the count scheme)
     prm = STEP_PARAMS[_float_type(precision)]()

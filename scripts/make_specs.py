@@ -173,23 +173,29 @@ LAWS_GPU = (("poisson", "poisson", {}), ("bipoisson-q0.5", "bipoisson", {"back_r
 LAWS_GPU_GROUPS = ((0.6, 0.03), (1.0, 0.05))
 
 
+def _laws_parts(prefix: str, groups, grid, events: int, **kw) -> list:
+    """The ``spec parts`` of a law scan: each law of ``LAWS_GPU`` at each ``(r, I)`` of ``groups``,
+    group ``<prefix>-<tag>-r<r>``; other keywords go to ``ScanPlan``."""
+    parts = []
+    for tag, law, shape in LAWS_GPU:
+        for r, current in groups:
+            gid = f"{prefix}-{tag}-r{r:.1f}"
+            plan = ScanPlan(gid, "laws", r, current, grid, events, law=law, **shape, **kw,
+                            description=f"{law} {', '.join(f'{k} = {v:g}' for k, v in shape.items())}"
+                                        .rstrip() + f" at r = {r:g}, I = {current:g}")
+            g, pts = plan.generate()
+            parts.append(({gid: g}, pts))
+    return parts
+
+
 def laws_gpu_spec() -> dict:
     """Issue 14, item 6: each law of ``LAWS_GPU`` at ``(r, I) = (0.6, 0.03)`` and ``(1, 0.05)``,
     both signs, in the windows of ``precision_spec`` (``S/theta`` = 3 ... 13 from the law's own
     all-cumulant WKB action, a point at ``theta_ref = 0.00042``, 50,000 escapes up to
     ``S/theta = 12`` and 10,000 beyond), particles sized for a GPU, a step budget of 20 times
     the estimated cost per point (docs/laws.md)."""
-    kw = {"particles": "gpu", "budget_factor": 20.0}
-    grid = tuple(float(e) for e in range(3, 14))
-    parts = []
-    for tag, law, shape in LAWS_GPU:
-        for r, current in LAWS_GPU_GROUPS:
-            gid = f"laws-{tag}-r{r:.1f}"
-            plan = ScanPlan(gid, "laws", r, current, grid, 50000, theta_ref=THETA0, law=law, **shape, **kw,
-                            description=f"{law} {', '.join(f'{k} = {v:g}' for k, v in shape.items())}"
-                                        .rstrip() + f" at r = {r:g}, I = {current:g}")
-            g, pts = plan.generate()
-            parts.append(({gid: g}, pts))
+    parts = _laws_parts("laws", LAWS_GPU_GROUPS, tuple(float(e) for e in range(3, 14)), 50000,
+                        theta_ref=THETA0, particles="gpu", budget_factor=20.0)
     spec = build_spec("laws_gpu", 20261218, parts, defaults=PAPER_DEFAULTS,
                       description="The shot-noise laws at r = 0.6 and 1, S/theta = 3..13 (issue 14)")
     _events_beyond(spec, 12.0, 10000)
@@ -200,15 +206,8 @@ def laws_cpu_spec() -> dict:
     """Issue 14, item 6 on the 2-core CPU while no GPU is lent: each law of ``LAWS_GPU`` at ``(r, I)
     = (1, 0.05)``, both signs, ``S/theta`` = 3 ... 7 from the law's own all-cumulant action,
     20,000 escapes per point, the CPU's default particles (docs/laws.md)."""
-    grid = tuple(float(e) for e in range(3, 8))
-    parts = []
-    for tag, law, shape in LAWS_GPU:
-        gid = f"lawscpu-{tag}-r1.0"
-        plan = ScanPlan(gid, "laws", 1.0, 0.05, grid, 20000, law=law, **shape, budget_factor=20.0,
-                        description=f"{law} {', '.join(f'{k} = {v:g}' for k, v in shape.items())}"
-                                    .rstrip() + " at r = 1, I = 0.05")
-        g, pts = plan.generate()
-        parts.append(({gid: g}, pts))
+    parts = _laws_parts("lawscpu", ((1.0, 0.05),), tuple(float(e) for e in range(3, 8)), 20000,
+                        budget_factor=20.0)
     return build_spec("laws_cpu", 20261219, parts, defaults=PAPER_DEFAULTS,
                       description="The shot-noise laws at r = 1, S/theta = 3..7, on a CPU (issue 14)")
 
