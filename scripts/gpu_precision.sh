@@ -47,8 +47,7 @@ if has transient; then
 fi
 # issue 15's kernel A/B against $AB_BEFORE (default .before: git archive 5a95eff | tar -x -C .before)
 if has ab; then
-  THROUGHPUT_ARGS="${THROUGHPUT_ARGS:---reps 3}" timeout "$limit" bash benchmarks/ab_gpu.sh "${AB_BEFORE:-.before}" \
-      "$out/ab" > "$out/ab.log" 2>&1
+  timeout "$limit" bash benchmarks/ab_gpu.sh "${AB_BEFORE:-.before}" "$out/ab" > "$out/ab.log" 2>&1
   tail -30 "$out/ab.log"
 fi
 # issue 14's throughput of every law side by side with Poisson

@@ -9,7 +9,7 @@ ANALYSIS.json is the ``--precision-json`` of ``escape analyze`` or ``scripts/ana
 values); SPEC names each group's law (``meta.law``, ``meta.back_ratio``, ``meta.transmission``).
 
 For a row of law L at shot share r and sign s, with ``f = S_fit/S_all`` (the fitted action over
-the law's all-cumulant action) and ``f_P`` the same for the Poisson group of the same r and s:
+the law's all-cumulant action) and ``f_P`` the same for the Poisson group of the same r, I and s:
 
 - ``dev = f - 1``: the direct comparison, as good as the fit (a straight line on a window of
   ``S/theta <= 7`` sits about 1% low: docs/results.md, "Finite-barrier fit");
@@ -28,6 +28,12 @@ import math
 import sys
 
 
+def _key(row: dict) -> tuple:
+    """Rows compared with each other: the same ratio, current and sign."""
+    current = row.get("current")
+    return round(row["ratio"], 9), None if current is None else round(current, 12), row["sign"]
+
+
 def check(spec_path, analysis_path) -> list[dict]:
     from escape.sweep import load_spec
 
@@ -37,11 +43,11 @@ def check(spec_path, analysis_path) -> list[dict]:
     for r in rows:
         meta = sweep.groups[r["group"]].meta
         if meta.get("law", "poisson") == "poisson":
-            poisson[(round(r["ratio"], 9), r["sign"])] = r
+            poisson[_key(r)] = r
     out = []
     for r in rows:
         meta = sweep.groups[r["group"]].meta
-        ref = poisson.get((round(r["ratio"], 9), r["sign"]))
+        ref = poisson.get(_key(r))
         if r.get("status") != "ok" or ref is None or not r.get("S_over_dU_all"):
             continue
         f, fe = r["S_over_dU"] / r["S_over_dU_all"], r["S_over_dU_err"] / r["S_over_dU_all"]
@@ -74,7 +80,8 @@ def main(argv=None) -> int:
         print(f"laws_check.py: error: {exc}", file=sys.stderr)
         return 2
     if not rows:
-        print("laws_check.py: error: no row with a Poisson group of the same ratio and sign", file=sys.stderr)
+        print("laws_check.py: error: no row with a Poisson group of the same ratio, current and sign",
+              file=sys.stderr)
         return 2
     print(f"{'group':30s} sign  model  S/dU fit          S/dU all  S/dU 3rd  fit/all-1        "
           f"rel (to poisson)   rel if 3rd  z_all  z_3")
@@ -85,7 +92,7 @@ def main(argv=None) -> int:
         rel = f"{r['rel']:.4f}+-{r['rel_err']:.4f}"
         print(f"{r['group']:30s} {r['sign']:4s}  {r['model']:5s}  {fit}  {r['S_over_dU_all']:.4f}    "
               f"{r['S_over_dU_3']:.4f}    {dev}   {rel}    {r['rel_3']:.4f}    {z}")
-    print("rel = (S_fit/S_all) / (S_fit/S_all of the Poisson group at the same ratio and sign); "
+    print("rel = (S_fit/S_all) / (S_fit/S_all of the Poisson group at the same ratio, current, sign); "
           "rel if 3rd: its value were the third-cumulant truncation right; z: standard errors from each")
     if a.json:
         with open(a.json, "w") as f:
