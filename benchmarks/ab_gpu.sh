@@ -21,7 +21,9 @@ mkdir -p "$out"
 nvidia-smi -L 2>/dev/null || echo "no nvidia-smi (DEVICE=${DEVICE:-cuda})"
 for side in before after; do
   tree=$before; [ "$side" = after ] && tree=$after
-  (cd "$tree" && { "$py" -c "import escape.kernels.rng" 2>/dev/null || ln -sfn ../kernels escape/kernels; })
+  # the tree's own kernels as escape.kernels (by file, not by import: an editable install of the
+  # other tree would answer the import with its kernels)
+  [ -e "$tree/escape/kernels" ] || [ "$tree" = "$after" ] || ln -sfn ../kernels "$tree/escape/kernels"
   run() { (cd "$tree" && PYTHONPATH="${SITE:-}:$tree" WARP_CACHE_PATH="/tmp/warpcache-$side" PYTHONUNBUFFERED=1 "$@"); }
   echo "== $side: throughput"
   # shellcheck disable=SC2086
