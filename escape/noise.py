@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
@@ -54,7 +54,8 @@ import numpy as np
 from ._checks import check_number
 
 __all__ = ["Groups", "Poisson", "BiPoisson", "Exponential", "Binomial", "LAWS", "LAW_NAMES",
-           "SHAPE_OPTIONS", "RAW_FIELDS", "GROUP_FIELDS", "LAW_FIELDS", "law_class", "noise_from_options"]
+           "SHAPE_OPTIONS", "LAW_OPTIONS", "RAW_FIELDS", "GROUP_FIELDS", "LAW_FIELDS", "law_class",
+           "law_field", "check_law_options", "noise_from_options"]
 
 #: The raw noise options common to every law: ``D``, pulse amplitude ``lam``, pulse rate.
 RAW_FIELDS = ("D", "lam", "rate")
@@ -622,6 +623,25 @@ LAWS: dict = {c.name: c for c in (Poisson, BiPoisson, Exponential, Binomial)}
 LAW_NAMES = tuple(LAWS)
 #: Each shape option and the law it belongs to.
 SHAPE_OPTIONS = {c.shape_option: c.name for c in LAWS.values() if c.shape_option}
+#: Every option that only one law takes (its shape; bipoisson's raw ``rate_back``) and that law.
+LAW_OPTIONS = {**SHAPE_OPTIONS, "rate_back": "bipoisson"}
+
+
+def law_field(name: str) -> str:
+    """A noise option as a field of :class:`~escape.problem.Problem` and of the scan plans, whose
+    law is ``law`` (the specs' and the CLI's ``noise``): a ``label`` for the functions here."""
+    return "law" if name == "noise" else name
+
+
+def check_law_options(law: str, given: Iterable[str], *, label: Callable[[str], str] = str) -> None:
+    """``ValueError`` if an option of ``given`` (the names the user set) belongs to a law other
+    than ``law``: "X belongs to noise L (got noise M)", the names written by ``label`` (the one
+    wording of the CLI, the specs, :class:`~escape.problem.Problem` and the scan plans)."""
+    for opt in given:
+        owner = LAW_OPTIONS.get(opt)
+        if owner is not None and owner != law:
+            raise ValueError(f"{label(opt)} belongs to {label('noise')} {owner} "
+                             f"(got {label('noise')} {law})")
 
 
 def law_class(name: str, *, label: Callable[[str], str] = str) -> type:
@@ -661,10 +681,7 @@ def noise_from_options(options: Mapping, *, alpha: float,
     """
     name = options.get("noise")
     cls = law_class("poisson" if name is None else name, label=label)
-    for opt, law in {**SHAPE_OPTIONS, "rate_back": "bipoisson"}.items():
-        if options.get(opt) is not None and cls.name != law:
-            raise ValueError(f"{label(opt)} belongs to {label('noise')} {law} (got {label('noise')} "
-                             f"{cls.name})")
+    check_law_options(cls.name, [k for k in LAW_OPTIONS if options.get(k) is not None], label=label)
     raw = {k: options[k] for k in RAW_FIELDS if options.get(k) is not None}
     grp = {k: options[k] for k in GROUP_FIELDS if options.get(k) is not None}
     shape = options.get(cls.shape_option) if cls.shape_option else None

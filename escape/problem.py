@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from ._checks import check_number as _check
-from .noise import LAWS, law_class, noise_from_options
+from .noise import LAWS, check_law_options, law_class, law_field, noise_from_options
 from .potential import Cubic, Potential, potential_from_dict
 
 __all__ = ["Problem", "SCHEMES", "PRECISIONS", "DEFAULT_ALPHA", "DEFAULT_DT", "parse_sign"]
@@ -132,11 +132,9 @@ class Problem:
             raise ValueError(f"potential must be Cubic or Washboard, got {self.potential!r}")
         s = object.__setattr__
         s(self, "alpha", _check("alpha", self.alpha, lo=0.0, lo_open=True))
-        cls = law_class(self.law, label=lambda k: "law")
-        for name, owner in (("rate_back", "bipoisson"), ("transmission", "binomial")):
-            if name not in cls.extra_fields and getattr(self, name) != 0.0:
-                raise ValueError(f"{name} belongs to law {owner!r} (got law {self.law!r}, "
-                                 f"{name} = {getattr(self, name)!r}): leave it 0")
+        cls = law_class(self.law, label=law_field)
+        check_law_options(cls.name, [k for k in ("rate_back", "transmission") if getattr(self, k) != 0.0],
+                          label=law_field)
         noise = self._make_noise(cls)
         for name, v in noise.raw().items():
             s(self, name, v)
@@ -203,7 +201,7 @@ class Problem:
         alpha = kwargs.pop("alpha", DEFAULT_ALPHA)
         options = {"noise": law, "theta": theta, "ratio": ratio, "current": current,
                    "back_ratio": back_ratio, "transmission": transmission}
-        noise = noise_from_options(options, alpha=alpha, label=lambda k: "law" if k == "noise" else k)
+        noise = noise_from_options(options, alpha=alpha, label=law_field)
         return cls.from_noise(noise, alpha=alpha, **kwargs)
 
     @classmethod

@@ -230,14 +230,24 @@ def test_gpu_specs_on_disk_are_their_generators(name):
     mod_spec.loader.exec_module(make_specs)
     disk = load_spec(root / "scripts" / f"{name}.toml")
     gen = spec_from_dict(make_specs.SPECS[name][0]())
-    key = [(p.id, p.problem, p.seed, p.events, p.particles) for p in disk.points]
-    assert key == [(p.id, p.problem, p.seed, p.events, p.particles) for p in gen.points]
+    key = [(p.id, p.seed, p.events, p.particles) for p in disk.points]
+    assert key == [(p.id, p.seed, p.events, p.particles) for p in gen.points]
+    # The problems agree to rounding: their noise comes through WKB actions (solve_bvp, LAPACK),
+    # whose last bits depend on the CPU that runs them (an AMD host regenerates some D, lam and
+    # rate 1-2 ulp apart from the committed files). Names, law and sign are exact.
+    for d, g in zip(disk.points, gen.points, strict=True):
+        dd, gd = d.problem.to_dict(), g.problem.to_dict()
+        assert {k: v for k, v in dd.items() if not isinstance(v, float)} == \
+            {k: v for k, v in gd.items() if not isinstance(v, float)}, d.id
+        assert {k: v for k, v in dd.items() if isinstance(v, float)} == \
+            pytest.approx({k: v for k, v in gd.items() if isinstance(v, float)}, rel=1e-13, abs=0.0), d.id
     # The step budgets (20-30 times the estimated cost, guards against runaway points) were
     # written with the cost model's former start-up lag of 25 time units; the model now takes
     # escape.timescales.transient_time (27.4 for the paper's cubic), which raises them by at
     # most 2.5e-5 (relative). The committed files are kept (their digests name their archives).
     assert [p.max_steps for p in disk.points] == pytest.approx([p.max_steps for p in gen.points], rel=1e-4)
-    assert all(d.max_steps <= g.max_steps for d, g in zip(disk.points, gen.points, strict=True))
+    # (never lower than the model's, to the rounding of the actions above)
+    assert all(d.max_steps <= g.max_steps * (1 + 1e-12) for d, g in zip(disk.points, gen.points, strict=True))
     if name == "precision":
         for gid, g in disk.groups.items():
             for sign, tag in ((1, "plus"), (-1, "minus")):
@@ -348,10 +358,11 @@ def test_scan_plan_poisson_writes_no_law():
     ({"law": "bipoisson"}, r"^scan 'g': law 'bipoisson': back_ratio must be given"),
     ({"law": "bipoisson", "back_ratio": 1.0}, r"^scan 'g': law 'bipoisson': back_ratio must be"),
     ({"law": "bipoisson", "back_ratio": -0.1}, r"^scan 'g': law 'bipoisson': back_ratio must be"),
-    ({"transmission": 0.3}, r"^scan 'g': transmission is the shape of law 'binomial', not of law 'poisson'$"),
+    ({"transmission": 0.3}, r"^scan 'g': transmission belongs to law binomial \(got law poisson\)$"),
     ({"law": "bipoisson", "back_ratio": 0.5, "transmission": 0.3},
-     r"^scan 'g': transmission is the shape of law 'binomial', not of law 'bipoisson'$"),
-    ({"law": "exponential", "back_ratio": 0.5}, r"^scan 'g': back_ratio is the shape of law 'bipoisson'"),
+     r"^scan 'g': transmission belongs to law binomial \(got law bipoisson\)$"),
+    ({"law": "exponential", "back_ratio": 0.5},
+     r"^scan 'g': back_ratio belongs to law bipoisson \(got law exponential\)$"),
     ({"problem_fields": {"noise": "binomial", "transmission": 0.3}},
      r"^scan 'g': problem_fields \['noise', 'transmission'\] set the noise"),
     ({"problem_fields": {"law": "binomial"}}, r"^scan 'g': problem_fields \['law'\] set the noise"),

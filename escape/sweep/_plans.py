@@ -17,7 +17,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..noise import GROUP_FIELDS, LAW_FIELDS, RAW_FIELDS, SHAPE_OPTIONS, law_class
+from ..noise import (
+    GROUP_FIELDS,
+    LAW_FIELDS,
+    RAW_FIELDS,
+    SHAPE_OPTIONS,
+    check_law_options,
+    law_class,
+    law_field,
+)
 from ..problem import DEFAULT_DT, Problem
 from ..timescales import DEFAULT_PARTICLES
 from ._cost import gpu_particles, run_cost, wkb_action
@@ -199,14 +207,11 @@ class ScanPlan:
             raise ValueError(f"scan {self.group!r}: problem_fields {noise} set the noise: give its groups "
                              "as ratio and current, its law as law=, back_ratio=, transmission=")
         try:
-            cls = law_class(self.law, label=lambda k: "law")
+            cls = law_class(self.law, label=law_field)
+            check_law_options(cls.name, [k for k in SHAPE_OPTIONS if getattr(self, k) is not None],
+                              label=law_field)
         except ValueError as exc:
             raise ValueError(f"scan {self.group!r}: {exc}") from None
-        for opt, owner in SHAPE_OPTIONS.items():
-            v = getattr(self, opt)
-            if v is not None and owner != cls.name:
-                raise ValueError(f"scan {self.group!r}: {opt} is the shape of law {owner!r}, "
-                                 f"not of law {cls.name!r}")
         if cls.shape_option is not None:
             try:
                 set_(self, cls.shape_option, cls.check_shape(getattr(self, cls.shape_option)))
