@@ -1,0 +1,250 @@
+"""The exact mean escape time of a problem, from its backward (Pontryagin) equation.
+
+A third way to the escape time, next to the simulation (which has a time step, float32 and
+sampling noise) and the WKB theory (which has only the exponent and a fitted prefactor): the
+mean first-passage time ``T(x, v)`` from ``(x, v)`` to ``x_exit`` of
+
+    x'' + alpha x' + U'(x) = sqrt(alpha D) xi(t) + s (zeta(t) - I)
+
+(pulses ``s lam`` at rate ``Lambda``, ``I = lam Lambda``) solves the backward equation
+
+    v T_x + (-alpha v - U'(x) - s I) T_v + (alpha D / 2) T_vv
+        + Lambda [T(x, v + s lam) - T(x, v)] = -1,
+
+with ``T = 0`` where the particle leaves (``x = x_exit``, ``v > 0``). It is solved here on a
+phase-space grid: second-order one-sided differences along ``v T_x`` (upwind in the direction of
+motion), central differences in ``v`` where the diffusion dominates the drift over a cell and
+second-order upwind ones where it does not (pure shot noise), the pulse term by linear
+interpolation, reflecting edges far out in the well (``U - U_min`` and ``v^2/2`` beyond
+``K`` times ``theta / (2 alpha)``, the temperature of the noise's second cumulant), one sparse
+LU solve (SciPy's SuperLU). The scheme is second order in the grid spacing: ``mfpt`` solves on
+three grids of ``n`` points per thermal width and extrapolates ``T(h) = T + c h^2`` (Richardson),
+and quotes as its error the difference between that and the extrapolation of the two coarser
+grids with the same ``c``. Renewal runs restart each particle at ``(x_min, 0)``, so the
+simulator's ``T`` is this ``T(x_min, 0)`` at ``dt -> 0`` (less the start-up bias of its finite
+runs, docs/results.md).
+
+The Poisson law only (the other laws' pulse-size distributions would enter the same pulse term).
+Cost: ``n = (24, 32, 48)`` at ``DeltaU/theta = 8`` (the paper's cubic, Gaussian) is about
+2 x 10^5 to 8 x 10^5 unknowns and 50 s on two cores.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["MFPTResult", "mfpt", "mfpt_grid", "Grid", "DEFAULT_N", "DEFAULT_K"]
+
+#: Grid points per thermal width of the three grids ``mfpt`` extrapolates from.
+DEFAULT_N = (24, 32, 48)
+#: How far out the grid reaches, in units of the temperature ``theta / (2 alpha)``.
+DEFAULT_K = 20.0
+#: How many pulses the grid reaches beyond that on the side the pulses push.
+DEFAULT_PULSES = 4.0
+#: A cell Peclet number ``|drift| h_v / (alpha D / 2)`` above which the ``v`` drift is upwinded.
+PECLET_MAX = 1.0
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The phase-space grid of one solve: ``x`` (to ``x_exit``) and ``v``, uniform."""
+
+    x: np.ndarray
+    v: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.x.size, self.v.size)
+
+
+@dataclass(frozen=True)
+class MFPTResult:
+    """``T(x_min, 0)`` of a problem, extrapolated to zero grid spacing.
+
+    Attributes
+    ----------
+    T, T_err : float
+        The extrapolated mean first-passage time and its error (the extrapolation's spread).
+    n : tuple of int
+        Points per thermal width of the grids solved.
+    T_grid : tuple of float
+        ``T`` on each grid.
+    unknowns : tuple of int
+        Grid sizes.
+    """
+
+    T: float
+    T_err: float
+    n: tuple
+    T_grid: tuple
+    unknowns: tuple
+
+    def to_dict(self) -> dict:
+        return {"T": self.T, "T_err": self.T_err, "n": list(self.n), "T_grid": list(self.T_grid),
+                "unknowns": list(self.unknowns)}
+
+
+def _check_problem(problem) -> None:
+    if problem.law != "poisson":
+        raise ValueError(f"mfpt solves the Poisson law only (got law {problem.law!r})")
+
+
+def _temperature(problem) -> float:
+    """``theta / (2 alpha)``: the well's temperature under noise of the same second cumulant."""
+    return problem.theta / (2.0 * problem.alpha)
+
+
+def make_grid(problem, n: int, K: float = DEFAULT_K, pulses: float = DEFAULT_PULSES) -> Grid:  # noqa: N803
+    """The grid of ``n`` points per thermal width (``sqrt(kT)`` in ``v``, ``sqrt(kT)/omega_0``
+    in ``x``), reaching ``U - U_min = K kT`` on the left, ``x_exit`` on the right, and in ``v``
+    ``K kT`` of kinetic energy beyond the fall from the barrier to ``x_exit``, plus ``pulses``
+    pulses on the side the pulses push."""
+    from scipy.optimize import brentq
+
+    if not (isinstance(n, (int, np.integer)) and n >= 4):
+        raise ValueError(f"n must be an integer >= 4 points per thermal width, got {n!r}")
+    if not (math.isfinite(K) and K > 0):
+        raise ValueError(f"K must be finite and > 0, got {K!r}")
+    pot = problem.potential
+    kT = _temperature(problem)
+    xm, xb, xe = problem.x_min, problem.x_max, problem.x_exit
+    w0 = pot.omega0
+    u_min = float(pot.U(xm))
+    step = math.sqrt(2.0 * K * kT) / w0
+    lo = xm - step
+    while float(pot.U(lo)) - u_min < K * kT:  # the left wall (cubic: rising; washboard: to the next top)
+        lo -= step
+        if lo < xm - 2.0 * math.pi - 10.0 * step:
+            raise ValueError("the potential does not rise K kT to the left of its minimum")
+    x_left = brentq(lambda x: float(pot.U(x)) - u_min - K * kT, lo, xm)
+    vk = math.sqrt(2.0 * K * kT)
+    fall = math.sqrt(max(0.0, 2.0 * (float(pot.U(xb)) - float(pot.U(xe)))))
+    kick = pulses * problem.lam if problem.rate > 0 else 0.0
+    v_lo = -(vk + (kick if problem.sign < 0 else 0.0))
+    v_hi = math.sqrt(fall * fall + vk * vk) + (kick if problem.sign > 0 else 0.0)
+    hv = math.sqrt(kT) / n
+    hx = hv / w0
+    nx = int(math.ceil((xe - x_left) / hx)) + 1
+    nv = int(math.ceil((v_hi - v_lo) / hv)) + 1
+    return Grid(x=np.linspace(x_left, xe, nx), v=np.linspace(v_lo, v_hi, nv))
+
+
+def backward_matrix(problem, grid: Grid):
+    """The discretized backward operator ``L`` (``L T = -1`` inside, ``T = 0`` on the exit
+    nodes ``x = x_exit, v > 0``, whose rows are the identity) and the right-hand side."""
+    import scipy.sparse as sp
+
+    x, v = grid.x, grid.v
+    nx, nv = grid.shape
+    hx, hv = x[1] - x[0], v[1] - v[0]
+    X, V = np.meshgrid(x, v, indexing="ij")  # noqa: N806
+    idx = np.arange(nx * nv).reshape(nx, nv)
+    ii = np.broadcast_to(np.arange(nx)[:, None], (nx, nv))
+    jj = np.broadcast_to(np.arange(nv)[None, :], (nx, nv))
+    rows, cols, vals = [], [], []
+
+    def add(mask, di, dj, coef):
+        i, j = np.nonzero(mask)
+        c = coef[i, j] if np.ndim(coef) else np.full(i.size, float(coef))
+        ti, tj = i + di, np.clip(j + dj, 0, nv - 1)  # v beyond the grid: its edge value
+        keep = ti < nx  # ti == nx: beyond x_exit with v > 0, where T = 0
+        rows.append(idx[i[keep], j[keep]])
+        cols.append(idx[ti[keep], tj[keep]])
+        vals.append(c[keep])
+
+    exit_ = (ii == nx - 1) & (V > 0)
+    inner = ~exit_
+    # v T_x, one-sided along the motion (second order; first order on the node next to x_exit
+    # and on the left wall, where v < 0 is reflected: T_x = 0)
+    pos, neg = inner & (V > 0), inner & (V <= 0)
+    p2, p1 = pos & (ii <= nx - 3), pos & (ii == nx - 2)
+    add(p2, 0, 0, -1.5 * V / hx), add(p2, 1, 0, 2.0 * V / hx), add(p2, 2, 0, -0.5 * V / hx)
+    add(p1, 0, 0, -V / hx), add(p1, 1, 0, V / hx)
+    n2, n1 = neg & (ii >= 2), neg & (ii == 1)
+    add(n2, 0, 0, 1.5 * V / hx), add(n2, -1, 0, -2.0 * V / hx), add(n2, -2, 0, 0.5 * V / hx)
+    add(n1, 0, 0, V / hx), add(n1, -1, 0, -V / hx)
+    # drift and diffusion in v; the v edges reflect (mirror ghost nodes)
+    s = problem.sign
+    drift = -problem.alpha * V - problem.potential.dU(X) - s * problem.current
+    dv = problem.alpha * problem.D / 2.0
+    central = inner & (np.abs(drift) * hv <= PECLET_MAX * dv)
+    up = inner & ~central & (drift > 0)
+    dn = inner & ~central & (drift <= 0)
+    add(central, 0, 1, drift / (2.0 * hv)), add(central, 0, -1, -drift / (2.0 * hv))
+    add(up, 0, 0, -1.5 * drift / hv), add(up, 0, 1, 2.0 * drift / hv), add(up, 0, 2, -0.5 * drift / hv)
+    add(dn, 0, 0, 1.5 * drift / hv), add(dn, 0, -1, -2.0 * drift / hv), add(dn, 0, -2, 0.5 * drift / hv)
+    if dv > 0:
+        add(inner, 0, 0, -2.0 * dv / hv**2)
+        lo_edge, hi_edge = jj == 0, jj == nv - 1
+        add(inner & ~lo_edge, 0, -1, dv / hv**2), add(inner & lo_edge, 0, 1, dv / hv**2)
+        add(inner & ~hi_edge, 0, 1, dv / hv**2), add(inner & hi_edge, 0, -1, dv / hv**2)
+    # pulses: Lambda [T(v + s lam) - T(v)], T between nodes linearly
+    if problem.rate > 0:
+        shift = s * problem.lam / hv
+        m = math.floor(shift)
+        f = shift - m
+        add(inner, 0, 0, -problem.rate)
+        add(inner, 0, m, problem.rate * (1.0 - f))
+        if f > 0:
+            add(inner, 0, m + 1, problem.rate * f)
+    i, j = np.nonzero(exit_)
+    rows.append(idx[i, j]), cols.append(idx[i, j]), vals.append(np.ones(i.size))
+    A = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),  # noqa: N806
+                      shape=(nx * nv, nx * nv))
+    return A, np.where(inner, -1.0, 0.0).ravel()
+
+
+def mfpt_grid(problem, n: int, K: float = DEFAULT_K) -> tuple[float, int]:  # noqa: N803
+    """``T(x_min, 0)`` on the grid of ``n`` points per thermal width, and the grid's size."""
+    import scipy.sparse.linalg as spl
+    from scipy.interpolate import RegularGridInterpolator
+
+    _check_problem(problem)
+    grid = make_grid(problem, n, K)
+    A, rhs = backward_matrix(problem, grid)  # noqa: N806
+    T = spl.spsolve(A, rhs).reshape(grid.shape)  # noqa: N806
+    if not np.all(np.isfinite(T)):
+        raise ArithmeticError("the backward equation's solve returned non-finite values")
+    value = float(RegularGridInterpolator((grid.x, grid.v), T, method="cubic")((problem.x_min, 0.0)))
+    return value, int(T.size)
+
+
+def mfpt(problem, n=DEFAULT_N, K: float = DEFAULT_K) -> MFPTResult:  # noqa: N803
+    """The mean first-passage time ``T(x_min, 0)`` of ``problem`` (``escape.problem.Problem``,
+    Poisson law), extrapolated from three grids.
+
+    Parameters
+    ----------
+    problem : Problem
+        Its potential, ``alpha``, noise, sign and ``x_exit`` (``dt``, scheme and precision are
+        the simulator's and do not enter).
+    n : three increasing ints
+        Points per thermal width of the grids.
+    K : float
+        The grid's reach, in ``theta/(2 alpha)``.
+
+    Returns
+    -------
+    MFPTResult
+
+    Raises
+    ------
+    ValueError
+        A law other than Poisson, or ``n`` not three increasing integers >= 4.
+    """
+    _check_problem(problem)
+    n = tuple(n)
+    if len(n) != 3 or not all(isinstance(k, (int, np.integer)) for k in n) or not (4 <= n[0] < n[1] < n[2]):
+        raise ValueError(f"n must be three increasing integers >= 4, got {n!r}")
+    solved = [mfpt_grid(problem, k, K) for k in n]
+    t = [s[0] for s in solved]
+    h2 = [1.0 / (k * k) for k in n]
+    c = (t[2] - t[1]) / (h2[2] - h2[1])  # T(h) = T + c h^2 from the two finer grids
+    fine = t[2] - c * h2[2]
+    c0 = (t[1] - t[0]) / (h2[1] - h2[0])  # the same from the two coarser ones
+    coarse = t[1] - c0 * h2[1]
+    return MFPTResult(T=float(fine), T_err=float(abs(fine - coarse)), n=n, T_grid=tuple(t),
+                      unknowns=tuple(s[1] for s in solved))

@@ -1,0 +1,160 @@
+#!/usr/bin/env python3
+"""The exact escape times of a spec's points (``escape.mfpt``, the backward equation) against the
+simulated ones, and the finite-barrier fit models on the exact ``T(theta)`` (issue 12).
+
+    python scripts/mfpt_check.py SPEC --groups G1,G2 [--summaries S.json ...] [--max-s 13]
+        [--n 16,24,32] [--json OUT.json]
+
+For every point of the groups (``S/theta`` of the spec's grid up to ``--max-s``, both signs) it
+solves the backward equation on three grids and extrapolates (``escape.mfpt.mfpt``); where a
+summaries file has the point's run, it adds ``T_sim/T_exact - 1`` (the simulation's systematic
+error at its ``dt`` and precision, plus its statistics). Then, per group and sign, the models of
+``escape.fit`` fitted to the exact ``T`` on the windows ``S/theta <= 8`` and ``<= max-s``, and the
+local slopes ``d log T / d(1/theta)`` of neighbouring points: with exact data the only error of
+a model is its own, so this tells which model recovers the action (``S = DeltaU`` for the
+Gaussian control, the WKB value otherwise, from ``--analysis``'s ``S_over_dU_all``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import math
+import sys
+import time
+
+MODELS = ("line", "theta", "theta2", "log", "t0")
+WINDOWS = (8.0, None)  # S/theta <= 8 (the CPU window), and all points to --max-s
+
+
+def _points(sweep, groups):
+    return [p for p in sweep.points if any(fnmatch.fnmatchcase(p.group, g) for g in groups)]
+
+
+def solve(spec, groups, summaries, n, max_s, log=print) -> list[dict]:
+    from escape.analysis import wkb_actions
+    from escape.mfpt import mfpt
+    from escape.problem import Problem
+    from escape.sweep import load_spec
+
+    sweep = load_spec(spec)
+    runs = {}
+    for path in summaries:
+        runs.update(json.load(open(path))["runs"])
+    rows, actions = [], {}
+    for p in _points(sweep, groups):
+        key = (p.group, p.problem.sign)
+        if key not in actions:  # S does not depend on theta along a constrained scan
+            th = wkb_actions(p.problem)
+            actions[key] = (th["all"]["S"], th["3"]["S"])
+        s_theta = actions[key][0] / p.problem.theta
+        if max_s is not None and s_theta > max_s * 1.02:
+            continue
+        t0 = time.time()
+        m = mfpt(p.problem, n=n)
+        row = {"id": p.id, "group": p.group, "sign": "+" if p.problem.sign > 0 else "-",
+               "theta": p.problem.theta, "delta_U": p.problem.delta_U, "S_wkb": actions[key][0],
+               "S_wkb3": actions[key][1],
+               "S_over_theta": s_theta, **{k: v for k, v in m.to_dict().items()},
+               "solve_s": time.time() - t0}
+        r = runs.get(p.id)
+        if r is not None and Problem.from_dict(r["problem"]) == p.problem:
+            row.update(T_sim=r["mean_time"], T_sim_err=r["stderr"], events=r["events"],
+                       sim_over_exact=r["mean_time"] / m.T - 1.0, sim_over_exact_err=r["stderr"] / m.T)
+        log(f"{p.id:24s} S/theta {s_theta:6.2f}  T = {m.T:.6g} +- {m.T_err:.2g}"
+            + (f"  sim/exact - 1 = {row['sim_over_exact']:+.4f} +- {row['sim_over_exact_err']:.4f}"
+               if "T_sim" in row else "") + f"  ({row['solve_s']:.0f} s)")
+        rows.append(row)
+    return rows
+
+
+def analyse(rows) -> list[dict]:
+    import numpy as np
+
+    from escape.fit import fit_model
+
+    out = []
+    for key in sorted({(r["group"], r["sign"]) for r in rows}):
+        pts = sorted((r for r in rows if (r["group"], r["sign"]) == key), key=lambda r: -r["theta"])
+        dU, S = pts[0]["delta_U"], pts[0]["S_wkb"]
+        th = np.array([r["theta"] for r in pts])
+        T = np.array([r["T"] for r in pts])  # noqa: N806
+        err = np.maximum([r["T_err"] for r in pts], 1e-6 * T)
+        entry = {"group": key[0], "sign": key[1], "S_wkb_over_dU": S / dU,
+                 "S_wkb3_over_S_wkb": pts[0]["S_wkb3"] / S, "fits": {}, "local": []}
+        for w in WINDOWS:
+            sel = th >= (S / w) / 1.02 if w is not None else np.ones(th.size, bool)
+            top = max(r["S_over_theta"] for r in pts)
+            name = f"S/theta<={w:g}" if w is not None else f"S/theta<={top:.1f}"
+            for m in MODELS:
+                try:
+                    f = fit_model(th[sel], T[sel], err[sel], m, theta_unit=dU)
+                except ValueError:
+                    continue
+                entry["fits"].setdefault(name, {})[m] = {"S_over_S_wkb": f.S / S, "chi2": f.chi2,
+                                                         "dof": f.dof}
+        x = 1.0 / th
+        for i in range(th.size - 1):
+            slope = (math.log(T[i + 1]) - math.log(T[i])) / (x[i + 1] - x[i])
+            entry["local"].append({"S_over_theta_mid": S * 0.5 * (x[i] + x[i + 1]),
+                                   "slope_over_S_wkb": slope / S})
+        sims = [r for r in pts if "T_sim" in r]
+        if sims:
+            w = np.array([1.0 / r["sim_over_exact_err"] ** 2 for r in sims])
+            d = np.array([r["sim_over_exact"] for r in sims])
+            entry["sim_over_exact_mean"] = float((w * d).sum() / w.sum())
+            entry["sim_over_exact_mean_err"] = float(1.0 / math.sqrt(w.sum()))
+            entry["sim_chi2"] = float((w * (d - entry["sim_over_exact_mean"]) ** 2).sum())
+            entry["sim_points"] = len(sims)
+        out.append(entry)
+    return out
+
+
+def _print(summary):
+    for e in summary:
+        print(f"\n{e['group']} {e['sign']}: S_wkb/DeltaU = {e['S_wkb_over_dU']:.5f}, "
+              f"third-cumulant S_3/S_wkb = {e['S_wkb3_over_S_wkb']:.5f}")
+        for w, fits in e["fits"].items():
+            print(f"  {w:16s} " + "  ".join(f"{m} {f['S_over_S_wkb']:.5f}" for m, f in fits.items()))
+        print("  local slopes/S_wkb: " + "  ".join(f"{q['S_over_theta_mid']:.1f}:{q['slope_over_S_wkb']:.5f}"
+                                                   for q in e["local"]))
+        if "sim_over_exact_mean" in e:
+            print(f"  T_sim/T_exact - 1 = {e['sim_over_exact_mean']:+.4f} "
+                  f"+- {e['sim_over_exact_mean_err']:.4f}"
+                  f" (chi2 {e['sim_chi2']:.1f}/{e['sim_points'] - 1})")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("spec")
+    ap.add_argument("--groups", required=True, help="comma-separated group names or patterns")
+    ap.add_argument("--summaries", nargs="*", default=[])
+    ap.add_argument("--n", default="16,24,32", help="points per thermal width of the three grids")
+    ap.add_argument("--max-s", type=float, default=13.0, help="largest S/theta solved")
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--rows", default=None, help="read the solved points from this JSON instead of solving")
+    a = ap.parse_args(argv)
+    try:
+        n = tuple(int(k) for k in a.n.split(","))
+        if a.rows:
+            rows = json.load(open(a.rows))["points"]
+        else:
+            rows = solve(a.spec, a.groups.split(","), a.summaries, n, a.max_s)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"mfpt_check: {exc}", file=sys.stderr)
+        return 1
+    if not rows:
+        print("mfpt_check: no points in the groups given", file=sys.stderr)
+        return 1
+    summary = analyse(rows)
+    _print(summary)
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump({"spec": a.spec, "groups": a.groups, "n": list(n), "points": rows, "summary": summary},
+                      fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

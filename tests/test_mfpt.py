@@ -1,0 +1,143 @@
+"""The backward-equation escape time (escape.mfpt): its discretization against a manufactured
+solution, its Gaussian limit against Kramers' rate, and the simulator against it."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from escape.mfpt import backward_matrix, make_grid, mfpt, mfpt_grid
+from escape.problem import Problem
+from escape.timescales import kramers_prefactor
+
+DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
+
+
+def _gauss(dU_over_theta: float, **kw) -> Problem:  # noqa: N803
+    p = Problem(D=1.0)
+    theta = p.delta_U / dU_over_theta
+    return Problem(D=theta / p.alpha, **kw)
+
+
+def _manufactured_error(problem, n):
+    """Max error of the discrete solution of L T = L T_e for a smooth T_e with the boundary
+    conditions of the problem (T_e = 0 at x_exit, T_x = 0 at the left wall, T_v = 0 at the v
+    edges, flat near them so that pulses beyond the edges see its value)."""
+    import scipy.sparse.linalg as spl
+
+    g = make_grid(problem, n)
+    x0, x1, v0, v1 = g.x[0], g.x[-1], g.v[0], g.v[-1]
+    k = math.pi / (2.0 * (x1 - x0))
+    vc, w = 0.5 * (v0 + v1), (v1 - v0) / 8.0
+
+    def c(x):
+        return np.cos(k * (x - x0))
+
+    def dc(x):
+        return -k * np.sin(k * (x - x0))
+
+    def gv(v):
+        return 1.0 + np.exp(-((v - vc) / w) ** 2)
+
+    def dg(v):
+        return -2.0 * (v - vc) / w**2 * np.exp(-((v - vc) / w) ** 2)
+
+    def d2g(v):
+        u = (v - vc) / w
+        return (4.0 * u * u - 2.0) / w**2 * np.exp(-u * u)
+
+    X, V = np.meshgrid(g.x, g.v, indexing="ij")  # noqa: N806
+    s = problem.sign
+    drift = -problem.alpha * V - problem.potential.dU(X) - s * problem.current
+    L = (V * dc(X) * gv(V) + drift * c(X) * dg(V) + problem.alpha * problem.D / 2.0 * c(X) * d2g(V)  # noqa: N806
+         + problem.rate * c(X) * (gv(V + s * problem.lam) - gv(V)))
+    A, rhs = backward_matrix(problem, g)  # noqa: N806
+    b = np.where(rhs != 0.0, L.ravel(), 0.0)
+    T = spl.spsolve(A, b).reshape(g.shape)  # noqa: N806
+    Te = c(X) * gv(V)  # noqa: N806
+    return float(np.max(np.abs(T - Te)))
+
+
+@pytest.mark.parametrize("problem", [
+    _gauss(3.0),
+    Problem.from_groups(Problem(D=1.0).delta_U / 3.0, 0.5, 0.025, sign=-1),  # shot noise and diffusion
+    Problem.from_groups(Problem(D=1.0).delta_U / 3.0, 1.0, 0.05, sign=1),  # pure shot noise (upwinded v)
+], ids=["gauss", "r0.5-minus", "r1-plus"])
+def test_discretization_is_second_order_on_a_manufactured_solution(problem):
+    e1, e2 = _manufactured_error(problem, 12), _manufactured_error(problem, 24)
+    assert 3.0 < e1 / e2 < 4.7  # 4 for second order (a first-order term would give 2)
+
+
+def test_gaussian_point_matches_the_committed_simulation():
+    """The 2-core CPU runs of docs/results.md at DeltaU/theta = 3 (precision.toml, dt = 0.05,
+    float32, about 640,000 escapes each) and 4 (the dt ladder's four runs, 240,000 escapes
+    each): the simulated T agrees with the exact one within 3 standard errors; and no single
+    run is more than 0.7% off (the dt = 0.05 bias bound of docs/results.md)."""
+    runs = {**json.load(open(DATA / "precision_cpu_summaries.json"))["runs"],
+            **json.load(open(DATA / "precision_dt_cpu_summaries.json"))["runs"]}
+    exact = {}
+    checked = 0
+    for r in runs.values():
+        p = Problem.from_dict(r["problem"])
+        if p.rate != 0 or abs(r["delta_U_over_theta"] - round(r["delta_U_over_theta"])) > 1e-6 \
+                or round(r["delta_U_over_theta"]) not in (3, 4):
+            continue
+        key = round(r["delta_U_over_theta"])
+        if key not in exact:
+            exact[key] = mfpt(p, n=(16, 24, 32))
+        m = exact[key]
+        assert m.T_err < 2e-4 * m.T
+        dev = r["mean_time"] / m.T - 1.0
+        assert abs(dev) < 3.0 * r["stderr"] / m.T + 2e-4, (r["problem"], dev)
+        assert abs(dev) < 7e-3
+        checked += 1
+    assert checked >= 6
+
+
+def test_reach_and_validation():
+    p = _gauss(3.0)
+    default, _ = mfpt_grid(p, 8)
+    far, _ = mfpt_grid(p, 8, K=30.0)
+    assert far == pytest.approx(default, rel=3e-5)  # the grid reaches far enough
+    with pytest.raises(ValueError, match="Poisson law only"):
+        mfpt(Problem.from_groups(p.theta, 0.5, 0.025, law="binomial", transmission=0.3))
+    with pytest.raises(ValueError, match="three increasing integers"):
+        mfpt(p, n=(8, 8, 16))
+    with pytest.raises(ValueError, match="n must be an integer >= 4"):
+        make_grid(p, 2)
+
+
+@pytest.mark.slow
+def test_gaussian_limit_is_kramers():
+    """Kramers' moderate-damping rate is exact as theta -> 0: T_exact / T_Kramers - 1 is
+    O(theta/DeltaU) (finite-barrier corrections), so it shrinks in proportion to theta and
+    extrapolates to 0."""
+    p0 = _gauss(1.0)
+    z = kramers_prefactor(p0.potential, p0.alpha)
+    s_list = (8.0, 12.0, 16.0)
+    dev = []
+    for s in s_list:
+        p = _gauss(s)
+        m = mfpt(p, n=(16, 24, 32))
+        kT = p.theta / (2.0 * p.alpha)  # noqa: N806
+        dev.append(m.T / (z * math.exp(p.delta_U / kT)) - 1.0)
+    inv = [1.0 / s for s in s_list]
+    slope, icpt = np.polyfit(inv, dev, 1)
+    assert abs(icpt) < 5e-3
+    assert abs(dev[-1]) < abs(dev[0])
+
+
+@pytest.mark.slow
+def test_pure_poisson_point_matches_the_committed_simulation():
+    """Pure shot noise (r = 1, no diffusion: the pulse term and the upwinded v drift): the CPU
+    runs of precision.toml's ratio-r1.000 group at S/theta ~ 3, both signs."""
+    runs = json.load(open(DATA / "precision_cpu_summaries.json"))["runs"]
+    for rid in ("ratio-r1.000-p00", "ratio-r1.000-m00"):
+        r = runs[rid]
+        m = mfpt(Problem.from_dict(r["problem"]), n=(12, 16, 24))
+        dev = r["mean_time"] / m.T - 1.0
+        assert abs(dev) < 3.0 * math.hypot(r["stderr"], m.T_err) / m.T + 5e-4, (rid, dev)
