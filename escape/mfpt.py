@@ -20,7 +20,9 @@ interpolation, reflecting edges far out in the well (``U - U_min`` and ``v^2/2``
 LU solve (SciPy's SuperLU). The scheme is second order in the grid spacing: ``mfpt`` solves on
 three grids of ``n`` points per thermal width and extrapolates ``T(h) = T + c h^2`` (Richardson),
 and quotes as its error the difference between that and the extrapolation of the two coarser
-grids with the same ``c``. Renewal runs restart each particle at ``(x_min, 0)``, so the
+grids with the same ``c``, widened where the three grids do not show second order (pure shot
+noise pushing towards the barrier, ``D = 0`` and ``s = +1``, converges more slowly: its
+``T_err`` says so). Renewal runs restart each particle at ``(x_min, 0)``, so the
 simulator's ``T`` is this ``T(x_min, 0)`` at ``dt -> 0`` (less the start-up bias of its finite
 runs, docs/results.md).
 
@@ -74,6 +76,9 @@ class MFPTResult:
         ``T`` on each grid.
     unknowns : tuple of int
         Grid sizes.
+    order : float
+        The convergence order the three grids show (2 where the scheme's order holds; outside
+        1.5-3 the error is widened to the difference from extrapolating with this order).
     """
 
     T: float
@@ -81,10 +86,11 @@ class MFPTResult:
     n: tuple
     T_grid: tuple
     unknowns: tuple
+    order: float = math.nan
 
     def to_dict(self) -> dict:
         return {"T": self.T, "T_err": self.T_err, "n": list(self.n), "T_grid": list(self.T_grid),
-                "unknowns": list(self.unknowns)}
+                "unknowns": list(self.unknowns), "order": self.order}
 
 
 def _check_problem(problem) -> None:
@@ -241,10 +247,37 @@ def mfpt(problem, n=DEFAULT_N, K: float = DEFAULT_K) -> MFPTResult:  # noqa: N80
         raise ValueError(f"n must be three increasing integers >= 4, got {n!r}")
     solved = [mfpt_grid(problem, k, K) for k in n]
     t = [s[0] for s in solved]
-    h2 = [1.0 / (k * k) for k in n]
-    c = (t[2] - t[1]) / (h2[2] - h2[1])  # T(h) = T + c h^2 from the two finer grids
-    fine = t[2] - c * h2[2]
-    c0 = (t[1] - t[0]) / (h2[1] - h2[0])  # the same from the two coarser ones
-    coarse = t[1] - c0 * h2[1]
-    return MFPTResult(T=float(fine), T_err=float(abs(fine - coarse)), n=n, T_grid=tuple(t),
-                      unknowns=tuple(s[1] for s in solved))
+    fine, coarse = _richardson(n, t, 2.0), _richardson(n[:2], t[:2], 2.0)
+    order = observed_order(n, t)
+    err = abs(fine - coarse)
+    if not (math.isfinite(order) and 1.5 <= order <= 3.0):  # not in the h^2 regime: widen
+        other = _richardson(n, t, order) if math.isfinite(order) and order > 0.5 else t[2]
+        err = max(err, abs(other - fine))
+    return MFPTResult(T=float(fine), T_err=float(err), n=n, T_grid=tuple(t),
+                      unknowns=tuple(s[1] for s in solved), order=float(order))
+
+
+def _richardson(n, t, p):
+    """``T`` of ``T(h) = T + c h^p`` through the last two of the grids ``n`` (``h = 1/n``)."""
+    hp = [1.0 / k**p for k in n[-2:]]
+    c = (t[-1] - t[-2]) / (hp[1] - hp[0])
+    return t[-1] - c * hp[1]
+
+
+def observed_order(n, t) -> float:
+    """The order ``p`` of ``T(h) = T + c h^p`` through three grids (``h = 1/n``), or NaN where
+    the differences change sign or ``p`` is outside ``(0.25, 8)``."""
+    from scipy.optimize import brentq
+
+    d1, d2 = t[1] - t[0], t[2] - t[1]
+    if d1 == 0.0 or d2 == 0.0 or (d1 > 0) != (d2 > 0):
+        return math.nan
+    q = d1 / d2
+
+    def f(p):
+        return (n[0] ** -p - n[1] ** -p) / (n[1] ** -p - n[2] ** -p) - q
+
+    try:
+        return float(brentq(f, 0.25, 8.0))
+    except ValueError:
+        return math.nan

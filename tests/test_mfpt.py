@@ -133,11 +133,22 @@ def test_gaussian_limit_is_kramers():
 
 @pytest.mark.slow
 def test_pure_poisson_point_matches_the_committed_simulation():
-    """Pure shot noise (r = 1, no diffusion: the pulse term and the upwinded v drift): the CPU
-    runs of precision.toml's ratio-r1.000 group at S/theta ~ 3, both signs."""
-    runs = json.load(open(DATA / "precision_cpu_summaries.json"))["runs"]
-    for rid in ("ratio-r1.000-p00", "ratio-r1.000-m00"):
-        r = runs[rid]
-        m = mfpt(Problem.from_dict(r["problem"]), n=(12, 16, 24))
-        dev = r["mean_time"] / m.T - 1.0
-        assert abs(dev) < 3.0 * math.hypot(r["stderr"], m.T_err) / m.T + 5e-4, (rid, dev)
+    """Pure shot noise (r = 1, no diffusion: the pulse term and the upwinded v drift), s = -1:
+    the CPU run of precision.toml's ratio-r1.000 group at S/theta = 2.7 (650,000 escapes)."""
+    r = json.load(open(DATA / "precision_cpu_summaries.json"))["runs"]["ratio-r1.000-m00"]
+    m = mfpt(Problem.from_dict(r["problem"]), n=(16, 24, 32))
+    assert m.T_err < 1e-3 * m.T
+    dev = r["mean_time"] / m.T - 1.0
+    assert abs(dev) < 3.0 * math.hypot(r["stderr"], m.T_err) / m.T, dev
+
+
+@pytest.mark.slow
+def test_slow_convergence_is_reported_in_the_error():
+    """Pure shot noise pushing towards the barrier (r = 1, s = +1) converges non-monotonically
+    on these grids (T = 698.6, 711.3, 721.7, 720.8 at n = 12, 16, 24, 32): the result must
+    not claim second-order precision there."""
+    r = json.load(open(DATA / "precision_cpu_summaries.json"))["runs"]["ratio-r1.000-p00"]
+    m = mfpt(Problem.from_dict(r["problem"]), n=(12, 16, 24))
+    assert not (1.5 <= m.order <= 3.0)
+    assert m.T_err > 3e-3 * m.T
+    assert abs(r["mean_time"] - m.T) < 3.0 * math.hypot(r["stderr"], m.T_err)
