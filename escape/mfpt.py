@@ -44,6 +44,9 @@ __all__ = ["MFPTResult", "mfpt", "mfpt_grid", "Grid", "DEFAULT_N", "DEFAULT_K"]
 DEFAULT_N = (24, 32, 48)
 #: How far out the grid reaches, in units of the temperature ``theta / (2 alpha)``.
 DEFAULT_K = 20.0
+#: The convergence orders taken as the scheme's second order (the paper's cubic: Gaussian 2.06,
+#: pure shot noise s = -1 2.48, s = +1 1.62 and non-monotone); outside, ``T_err`` is widened.
+ORDER_BAND = (1.8, 2.7)
 #: How many pulses the grid reaches beyond that on the side the pulses push.
 DEFAULT_PULSES = 4.0
 #: A cell Peclet number ``|drift| h_v / (alpha D / 2)`` above which the ``v`` drift is upwinded.
@@ -78,7 +81,7 @@ class MFPTResult:
         Grid sizes.
     order : float
         The convergence order the three grids show (2 where the scheme's order holds; outside
-        1.5-3 the error is widened to the difference from extrapolating with this order).
+        ``ORDER_BAND`` the error is widened to the difference from extrapolating with this order).
     """
 
     T: float
@@ -250,7 +253,7 @@ def mfpt(problem, n=DEFAULT_N, K: float = DEFAULT_K) -> MFPTResult:  # noqa: N80
     fine, coarse = _richardson(n, t, 2.0), _richardson(n[:2], t[:2], 2.0)
     order = observed_order(n, t)
     err = abs(fine - coarse)
-    if not (math.isfinite(order) and 1.5 <= order <= 3.0):  # not in the h^2 regime: widen
+    if not (math.isfinite(order) and ORDER_BAND[0] <= order <= ORDER_BAND[1]):  # not h^2: widen
         other = _richardson(n, t, order) if math.isfinite(order) and order > 0.5 else t[2]
         err = max(err, abs(other - fine))
     return MFPTResult(T=float(fine), T_err=float(err), n=n, T_grid=tuple(t),

@@ -25,7 +25,8 @@ import sys
 import time
 
 MODELS = ("line", "theta", "theta2", "log", "t0")
-WINDOWS = (8.0, None)  # S/theta <= 8 (the CPU window), and all points to --max-s
+#: The windows of S/theta (low, high) the models are fitted on, by default.
+WINDOWS = "3-8,4-8,5-8,3-13,4-12,4-13,6-13,8-13"
 
 
 def _points(sweep, groups):
@@ -69,7 +70,22 @@ def solve(spec, groups, summaries, n, max_s, log=print) -> list[dict]:
     return rows
 
 
-def analyse(rows) -> list[dict]:
+def parse_windows(text: str) -> list[tuple[float, float]]:
+    """``"3-8,4-13"`` -> ``[(3, 8), (4, 13)]``."""
+    out = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        try:
+            w = (float(lo), float(hi))
+        except ValueError:
+            raise ValueError(f"--windows: {part!r} is not LOW-HIGH") from None
+        if not (0 < w[0] < w[1]):
+            raise ValueError(f"--windows: {part!r} needs 0 < LOW < HIGH")
+        out.append(w)
+    return out
+
+
+def analyse(rows, windows=None) -> list[dict]:
     import numpy as np
 
     from escape.fit import fit_model
@@ -83,10 +99,10 @@ def analyse(rows) -> list[dict]:
         err = np.maximum([r["T_err"] for r in pts], 1e-6 * T)
         entry = {"group": key[0], "sign": key[1], "S_wkb_over_dU": S / dU,
                  "S_wkb3_over_S_wkb": pts[0]["S_wkb3"] / S, "fits": {}, "local": []}
-        for w in WINDOWS:
-            sel = th >= (S / w) / 1.02 if w is not None else np.ones(th.size, bool)
-            top = max(r["S_over_theta"] for r in pts)
-            name = f"S/theta<={w:g}" if w is not None else f"S/theta<={top:.1f}"
+        s_theta = S / th
+        for lo, hi in windows or parse_windows(WINDOWS):
+            sel = (s_theta >= lo / 1.001) & (s_theta <= hi * 1.001)
+            name = f"{lo:g}-{hi:g}"
             for m in MODELS:
                 try:
                     f = fit_model(th[sel], T[sel], err[sel], m, theta_unit=dU)
@@ -116,7 +132,7 @@ def _print(summary):
         print(f"\n{e['group']} {e['sign']}: S_wkb/DeltaU = {e['S_wkb_over_dU']:.5f}, "
               f"third-cumulant S_3/S_wkb = {e['S_wkb3_over_S_wkb']:.5f}")
         for w, fits in e["fits"].items():
-            print(f"  {w:16s} " + "  ".join(f"{m} {f['S_over_S_wkb']:.5f}" for m, f in fits.items()))
+            print(f"  S/theta {w:6s} " + "  ".join(f"{m} {f['S_over_S_wkb']:.5f}" for m, f in fits.items()))
         print("  local slopes/S_wkb: " + "  ".join(f"{q['S_over_theta_mid']:.1f}:{q['slope_over_S_wkb']:.5f}"
                                                    for q in e["local"]))
         if "sim_over_exact_mean" in e:
@@ -132,11 +148,13 @@ def main(argv=None) -> int:
     ap.add_argument("--summaries", nargs="*", default=[])
     ap.add_argument("--n", default="16,24,32", help="points per thermal width of the three grids")
     ap.add_argument("--max-s", type=float, default=13.0, help="largest S/theta solved")
+    ap.add_argument("--windows", default=WINDOWS, help="S/theta windows LOW-HIGH of the model fits")
     ap.add_argument("--json", default=None)
     ap.add_argument("--rows", default=None, help="read the solved points from this JSON instead of solving")
     a = ap.parse_args(argv)
     try:
         n = tuple(int(k) for k in a.n.split(","))
+        windows = parse_windows(a.windows)
         if a.rows:
             rows = json.load(open(a.rows))["points"]
         else:
@@ -147,7 +165,7 @@ def main(argv=None) -> int:
     if not rows:
         print("mfpt_check: no points in the groups given", file=sys.stderr)
         return 1
-    summary = analyse(rows)
+    summary = analyse(rows, windows)
     _print(summary)
     if a.json:
         with open(a.json, "w") as fh:

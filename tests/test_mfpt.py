@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from escape.mfpt import backward_matrix, make_grid, mfpt, mfpt_grid
+from escape.mfpt import ORDER_BAND, backward_matrix, make_grid, mfpt, mfpt_grid
 from escape.problem import Problem
 from escape.timescales import kramers_prefactor
 
@@ -113,22 +113,22 @@ def test_reach_and_validation():
 
 @pytest.mark.slow
 def test_gaussian_limit_is_kramers():
-    """Kramers' moderate-damping rate is exact as theta -> 0: T_exact / T_Kramers - 1 is
-    O(theta/DeltaU) (finite-barrier corrections), so it shrinks in proportion to theta and
-    extrapolates to 0."""
+    """Kramers' moderate-damping rate is exact as theta -> 0: T_exact / T_Kramers - 1 is a
+    series c1 theta/DeltaU + c2 (theta/DeltaU)^2 + ... (finite-barrier corrections), whose
+    constant term, from three barriers, vanishes."""
     p0 = _gauss(1.0)
     z = kramers_prefactor(p0.potential, p0.alpha)
-    s_list = (8.0, 12.0, 16.0)
+    s_list = (6.0, 9.0, 12.0)
     dev = []
     for s in s_list:
         p = _gauss(s)
-        m = mfpt(p, n=(16, 24, 32))
+        m = mfpt(p, n=(24, 32, 48))
+        assert m.T_err < 1e-3 * m.T
         kT = p.theta / (2.0 * p.alpha)  # noqa: N806
         dev.append(m.T / (z * math.exp(p.delta_U / kT)) - 1.0)
-    inv = [1.0 / s for s in s_list]
-    slope, icpt = np.polyfit(inv, dev, 1)
-    assert abs(icpt) < 5e-3
-    assert abs(dev[-1]) < abs(dev[0])
+    c2, c1, c0 = np.polyfit([1.0 / s for s in s_list], dev, 2)
+    assert abs(c0) < 2e-3  # measured 1e-4
+    assert 0.1 < c1 < 0.3  # measured 0.175: a correction of the size of theta/DeltaU
 
 
 @pytest.mark.slow
@@ -149,6 +149,46 @@ def test_slow_convergence_is_reported_in_the_error():
     not claim second-order precision there."""
     r = json.load(open(DATA / "precision_cpu_summaries.json"))["runs"]["ratio-r1.000-p00"]
     m = mfpt(Problem.from_dict(r["problem"]), n=(12, 16, 24))
-    assert not (1.5 <= m.order <= 3.0)
+    assert not (ORDER_BAND[0] <= m.order <= ORDER_BAND[1])
     assert m.T_err > 3e-3 * m.T
     assert abs(r["mean_time"] - m.T) < 3.0 * math.hypot(r["stderr"], m.T_err)
+
+
+def _mfpt_check():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "mfpt_check.py"
+    spec = importlib.util.spec_from_file_location("mfpt_check", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_mfpt_check_models_on_exact_curves():
+    """scripts/mfpt_check.py's analysis on a known T(theta) = Z exp(S/theta + c1 theta/dU):
+    the theta model returns S exactly, the line is biased low, the local slopes rise to S, and
+    T_sim/T_exact is averaged with its weights."""
+    mod = _mfpt_check()
+    dU, S, Z, c1 = 1.7e-3, 1.7e-3 * 1.1, 30.0, 0.5  # noqa: N806
+    rows = []
+    for k, s in enumerate(range(3, 14)):
+        th = S / s
+        T = Z * math.exp(S / th + c1 * th / dU)  # noqa: N806
+        rows.append({"group": "g", "sign": "+", "theta": th, "delta_U": dU, "S_wkb": S, "S_wkb3": 1.01 * S,
+                     "S_over_theta": float(s), "T": T, "T_err": 1e-6 * T})
+        if k < 2:
+            rows[-1].update(T_sim=T * (1.0 + 0.01 * (-1) ** k), T_sim_err=0.01 * T,
+                            sim_over_exact=0.01 * (-1) ** k, sim_over_exact_err=0.01)
+    (e,) = mod.analyse(rows, mod.parse_windows("4-13,3-8"))
+    assert e["S_wkb3_over_S_wkb"] == pytest.approx(1.01)
+    theta_fit = e["fits"]["4-13"]["theta"]["S_over_S_wkb"]
+    assert theta_fit == pytest.approx(1.0, abs=1e-8)
+    assert e["fits"]["3-8"]["line"]["S_over_S_wkb"] < 0.98
+    slopes = [q["slope_over_S_wkb"] for q in e["local"]]
+    assert slopes == sorted(slopes) and 0.99 < slopes[-1] < 1.0
+    assert e["sim_over_exact_mean"] == pytest.approx(0.0, abs=1e-12)
+    assert e["sim_over_exact_mean_err"] == pytest.approx(0.01 / math.sqrt(2))
+    with pytest.raises(ValueError, match="not LOW-HIGH"):
+        mod.parse_windows("3:8")
+    with pytest.raises(ValueError, match="0 < LOW < HIGH"):
+        mod.parse_windows("8-3")
