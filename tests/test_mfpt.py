@@ -15,6 +15,7 @@ from escape.problem import Problem
 from escape.timescales import kramers_prefactor
 
 DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
+THETA3 = Problem(D=1.0).delta_U / 3.0  # DeltaU/theta = 3 for the paper's cubic
 
 
 def _gauss(dU_over_theta: float, **kw) -> Problem:  # noqa: N803
@@ -64,8 +65,9 @@ def _manufactured_error(problem, n):
 
 @pytest.mark.parametrize("problem", [
     _gauss(3.0),
-    Problem.from_groups(Problem(D=1.0).delta_U / 3.0, 0.5, 0.025, sign=-1),  # shot noise and diffusion
-    Problem.from_groups(Problem(D=1.0).delta_U / 3.0, 1.0, 0.05, sign=1),  # pure shot noise (upwinded v)
+    # shot noise and diffusion; pure shot noise (upwinded v): 20 s each, in the slow set
+    pytest.param(Problem.from_groups(THETA3, 0.5, 0.025, sign=-1), marks=pytest.mark.slow),
+    pytest.param(Problem.from_groups(THETA3, 1.0, 0.05, sign=1), marks=pytest.mark.slow),
 ], ids=["gauss", "r0.5-minus", "r1-plus"])
 def test_discretization_is_second_order_on_a_manufactured_solution(problem):
     e1, e2 = _manufactured_error(problem, 12), _manufactured_error(problem, 24)
