@@ -14,17 +14,17 @@ mean first-passage time ``T(x, v)`` from ``(x, v)`` to ``x_exit`` of
 with ``T = 0`` where the particle leaves (``x = x_exit``, ``v > 0``). It is solved here on a
 phase-space grid: second-order one-sided differences along ``v T_x`` (upwind in the direction of
 motion), central differences in ``v`` where the diffusion dominates the drift over a cell and
-second-order upwind ones where it does not (pure shot noise), the pulse term by linear
-interpolation, reflecting edges far out in the well (``U - U_min`` and ``v^2/2`` beyond
+second-order upwind ones where it does not (pure shot noise), the pulse term exactly (the
+``v`` spacing is moved so that a pulse spans a whole number of cells: with linear
+interpolation the error's coefficient jumps with the fraction of a cell, and Richardson
+extrapolation fails), reflecting edges far out in the well (``U - U_min`` and ``v^2/2`` beyond
 ``K`` times ``theta / (2 alpha)``, the temperature of the noise's second cumulant), one sparse
 LU solve (SciPy's SuperLU). The scheme is second order in the grid spacing: ``mfpt`` solves on
 three grids of ``n`` points per thermal width and extrapolates ``T(h) = T + c h^2`` (Richardson),
 and quotes as its error the difference between that and the extrapolation of the two coarser
-grids with the same ``c``, widened where the three grids do not show second order (pure shot
-noise pushing towards the barrier, ``D = 0`` and ``s = +1``, converges more slowly: its
-``T_err`` says so). Renewal runs restart each particle at ``(x_min, 0)``, so the
-simulator's ``T`` is this ``T(x_min, 0)`` at ``dt -> 0`` (less the start-up bias of its finite
-runs, docs/results.md).
+grids with the same ``c``, widened where the three grids do not show second order. Renewal
+runs restart each particle at ``(x_min, 0)``, so the simulator's ``T`` is this ``T(x_min, 0)``
+at ``dt -> 0`` (less the start-up bias of its finite runs, docs/results.md).
 
 The Poisson law only (the other laws' pulse-size distributions would enter the same pulse term).
 Cost: ``n = (24, 32, 48)`` at ``DeltaU/theta = 8`` (the paper's cubic, Gaussian) is about
@@ -44,8 +44,9 @@ __all__ = ["MFPTResult", "mfpt", "mfpt_grid", "Grid", "DEFAULT_N", "DEFAULT_K"]
 DEFAULT_N = (24, 32, 48)
 #: How far out the grid reaches, in units of the temperature ``theta / (2 alpha)``.
 DEFAULT_K = 20.0
-#: The convergence orders taken as the scheme's second order (the paper's cubic: Gaussian 2.06,
-#: pure shot noise s = -1 2.48, s = +1 1.62 and non-monotone); outside, ``T_err`` is widened.
+#: The convergence orders taken as the scheme's second order (the paper's cubic at S/theta ~ 3,
+#: n = 16, 24, 32: Gaussian 2.06, pure shot noise 1.94 (s = +1) and 2.07 (s = -1)); outside,
+#: ``T_err`` is widened.
 ORDER_BAND = (1.8, 2.7)
 #: How many pulses the grid reaches beyond that on the side the pulses push.
 DEFAULT_PULSES = 4.0
@@ -59,6 +60,8 @@ class Grid:
 
     x: np.ndarray
     v: np.ndarray
+    #: Points per thermal width in ``v`` (``n``, moved so that a pulse spans whole cells).
+    n_eff: float = math.nan
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -137,8 +140,13 @@ def make_grid(problem, n: int, K: float = DEFAULT_K, pulses: float = DEFAULT_PUL
     hv = math.sqrt(kT) / n
     hx = hv / w0
     nx = int(math.ceil((xe - x_left) / hx)) + 1
+    x = np.linspace(x_left, xe, nx)
+    if problem.rate > 0 and problem.lam > 0:  # a whole number of cells per pulse: the pulse term is exact
+        hv = problem.lam / max(1, round(problem.lam / hv))
+        nv = int(math.ceil((v_hi - v_lo) / hv)) + 1
+        return Grid(x=x, v=v_lo + hv * np.arange(nv), n_eff=math.sqrt(kT) / hv)
     nv = int(math.ceil((v_hi - v_lo) / hv)) + 1
-    return Grid(x=np.linspace(x_left, xe, nx), v=np.linspace(v_lo, v_hi, nv))
+    return Grid(x=x, v=np.linspace(v_lo, v_hi, nv), n_eff=float(n))
 
 
 def backward_matrix(problem, grid: Grid):
@@ -193,6 +201,8 @@ def backward_matrix(problem, grid: Grid):
     # pulses: Lambda [T(v + s lam) - T(v)], T between nodes linearly
     if problem.rate > 0:
         shift = s * problem.lam / hv
+        if abs(shift - round(shift)) < 1e-9:  # the grid of make_grid: whole cells
+            shift = float(round(shift))
         m = math.floor(shift)
         f = shift - m
         add(inner, 0, 0, -problem.rate)
@@ -248,8 +258,13 @@ def mfpt(problem, n=DEFAULT_N, K: float = DEFAULT_K) -> MFPTResult:  # noqa: N80
     n = tuple(n)
     if len(n) != 3 or not all(isinstance(k, (int, np.integer)) for k in n) or not (4 <= n[0] < n[1] < n[2]):
         raise ValueError(f"n must be three increasing integers >= 4, got {n!r}")
+    n_eff = tuple(make_grid(problem, k, K).n_eff for k in n)
+    if not (n_eff[0] < n_eff[1] < n_eff[2]):
+        raise ValueError(f"n = {n!r} give grids of {n_eff!r} points per thermal width once a pulse spans "
+                         "whole cells: choose n further apart")
     solved = [mfpt_grid(problem, k, K) for k in n]
     t = [s[0] for s in solved]
+    n = n_eff
     fine, coarse = _richardson(n, t, 2.0), _richardson(n[:2], t[:2], 2.0)
     order = observed_order(n, t)
     err = abs(fine - coarse)

@@ -33,7 +33,7 @@ def _points(sweep, groups):
     return [p for p in sweep.points if any(fnmatch.fnmatchcase(p.group, g) for g in groups)]
 
 
-def solve(spec, groups, summaries, n, max_s, log=print) -> list[dict]:
+def solve(spec, groups, summaries, n, max_s, log=print, *, min_s=None, sign=None) -> list[dict]:
     from escape.analysis import wkb_actions
     from escape.mfpt import mfpt
     from escape.problem import Problem
@@ -43,17 +43,23 @@ def solve(spec, groups, summaries, n, max_s, log=print) -> list[dict]:
     runs = {}
     for path in summaries:
         runs.update(json.load(open(path))["runs"])
-    rows, actions = [], {}
+    rows, actions, solved = [], {}, {}
     for p in _points(sweep, groups):
+        if sign is not None and p.problem.sign != sign:
+            continue
         key = (p.group, p.problem.sign)
         if key not in actions:  # S does not depend on theta along a constrained scan
             th = wkb_actions(p.problem)
             actions[key] = (th["all"]["S"], th["3"]["S"])
         s_theta = actions[key][0] / p.problem.theta
-        if max_s is not None and s_theta > max_s * 1.02:
+        if (max_s is not None and s_theta > max_s * 1.02) or (min_s is not None and s_theta < min_s / 1.02):
             continue
         t0 = time.time()
-        m = mfpt(p.problem, n=n)
+        # without shot noise the sign does not enter: solve each problem once
+        same = p.problem.replace(sign=1) if p.problem.rate == 0 else p.problem
+        if same not in solved:
+            solved[same] = mfpt(p.problem, n=n)
+        m = solved[same]
         row = {"id": p.id, "group": p.group, "sign": "+" if p.problem.sign > 0 else "-",
                "theta": p.problem.theta, "delta_U": p.problem.delta_U, "S_wkb": actions[key][0],
                "S_wkb3": actions[key][1],
@@ -148,6 +154,8 @@ def main(argv=None) -> int:
     ap.add_argument("--summaries", nargs="*", default=[])
     ap.add_argument("--n", default="16,24,32", help="points per thermal width of the three grids")
     ap.add_argument("--max-s", type=float, default=13.0, help="largest S/theta solved")
+    ap.add_argument("--min-s", type=float, default=None, help="smallest S/theta solved")
+    ap.add_argument("--sign", choices=["+", "-"], default=None, help="one sign only")
     ap.add_argument("--windows", default=WINDOWS, help="S/theta windows LOW-HIGH of the model fits")
     ap.add_argument("--json", default=None)
     ap.add_argument("--rows", default=None, help="read the solved points from this JSON instead of solving")
@@ -158,7 +166,8 @@ def main(argv=None) -> int:
         if a.rows:
             rows = json.load(open(a.rows))["points"]
         else:
-            rows = solve(a.spec, a.groups.split(","), a.summaries, n, a.max_s)
+            rows = solve(a.spec, a.groups.split(","), a.summaries, n, a.max_s, min_s=a.min_s,
+                         sign=None if a.sign is None else (1 if a.sign == "+" else -1))
     except (OSError, ValueError, KeyError) as exc:
         print(f"mfpt_check: {exc}", file=sys.stderr)
         return 1

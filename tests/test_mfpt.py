@@ -134,26 +134,28 @@ def test_gaussian_limit_is_kramers():
 
 
 @pytest.mark.slow
-def test_pure_poisson_point_matches_the_committed_simulation():
-    """Pure shot noise (r = 1, no diffusion: the pulse term and the upwinded v drift), s = -1:
-    the CPU run of precision.toml's ratio-r1.000 group at S/theta = 2.7 (650,000 escapes)."""
-    r = json.load(open(DATA / "precision_cpu_summaries.json"))["runs"]["ratio-r1.000-m00"]
+@pytest.mark.parametrize("rid", ["ratio-r1.000-p00", "ratio-r1.000-m00"])
+def test_pure_poisson_point_matches_the_committed_simulation(rid):
+    """Pure shot noise (r = 1, no diffusion: the pulse term and the upwinded v drift), both signs:
+    the CPU runs of precision.toml's ratio-r1.000 group at S/theta ~ 3 (650,000 escapes), and
+    second-order convergence (with the pulse interpolated between nodes instead of spanning
+    whole cells, s = +1 converged non-monotonically: 698.6, 711.3, 721.7, 720.8 at n = 12..32)."""
+    r = json.load(open(DATA / "precision_cpu_summaries.json"))["runs"][rid]
     m = mfpt(Problem.from_dict(r["problem"]), n=(16, 24, 32))
-    assert m.T_err < 1e-3 * m.T
+    assert ORDER_BAND[0] <= m.order <= ORDER_BAND[1]
+    assert m.T_err < 2e-4 * m.T
     dev = r["mean_time"] / m.T - 1.0
     assert abs(dev) < 3.0 * math.hypot(r["stderr"], m.T_err) / m.T, dev
 
 
-@pytest.mark.slow
-def test_slow_convergence_is_reported_in_the_error():
-    """Pure shot noise pushing towards the barrier (r = 1, s = +1) converges non-monotonically
-    on these grids (T = 698.6, 711.3, 721.7, 720.8 at n = 12, 16, 24, 32): the result must
-    not claim second-order precision there."""
-    r = json.load(open(DATA / "precision_cpu_summaries.json"))["runs"]["ratio-r1.000-p00"]
-    m = mfpt(Problem.from_dict(r["problem"]), n=(12, 16, 24))
-    assert not (ORDER_BAND[0] <= m.order <= ORDER_BAND[1])
-    assert m.T_err > 3e-3 * m.T
-    assert abs(r["mean_time"] - m.T) < 3.0 * math.hypot(r["stderr"], m.T_err)
+def test_pulse_spans_whole_cells():
+    p = Problem.from_groups(THETA3, 0.6, 0.03, sign=1)
+    for n in (8, 13, 24):
+        g = make_grid(p, n)
+        cells = p.lam / (g.v[1] - g.v[0])
+        assert cells == pytest.approx(round(cells), abs=1e-9) and abs(g.n_eff / n - 1) < 0.1
+    with pytest.raises(ValueError, match="choose n further apart"):
+        mfpt(p, n=(8, 9, 10))
 
 
 def _mfpt_check():
