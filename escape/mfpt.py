@@ -76,8 +76,9 @@ class MFPTResult:
     ----------
     T, T_err : float
         The extrapolated mean first-passage time and its error (the extrapolation's spread).
-    n : tuple of int
-        Points per thermal width of the grids solved.
+    n : tuple of float
+        Points per thermal width of the grids solved (``Grid.n_eff``: the ``n`` asked for, moved
+        with shot noise so that a pulse spans whole cells).
     T_grid : tuple of float
         ``T`` on each grid.
     unknowns : tuple of int
@@ -218,11 +219,15 @@ def backward_matrix(problem, grid: Grid):
 
 def mfpt_grid(problem, n: int, K: float = DEFAULT_K) -> tuple[float, int]:  # noqa: N803
     """``T(x_min, 0)`` on the grid of ``n`` points per thermal width, and the grid's size."""
+    _check_problem(problem)
+    return _solve(problem, make_grid(problem, n, K))
+
+
+def _solve(problem, grid: Grid) -> tuple[float, int]:
+    """``T(x_min, 0)`` on ``grid``, and the grid's size."""
     import scipy.sparse.linalg as spl
     from scipy.interpolate import RegularGridInterpolator
 
-    _check_problem(problem)
-    grid = make_grid(problem, n, K)
     A, rhs = backward_matrix(problem, grid)  # noqa: N806
     T = spl.spsolve(A, rhs).reshape(grid.shape)  # noqa: N806
     if not np.all(np.isfinite(T)):
@@ -258,11 +263,12 @@ def mfpt(problem, n=DEFAULT_N, K: float = DEFAULT_K) -> MFPTResult:  # noqa: N80
     n = tuple(n)
     if len(n) != 3 or not all(isinstance(k, (int, np.integer)) for k in n) or not (4 <= n[0] < n[1] < n[2]):
         raise ValueError(f"n must be three increasing integers >= 4, got {n!r}")
-    n_eff = tuple(make_grid(problem, k, K).n_eff for k in n)
+    grids = [make_grid(problem, k, K) for k in n]
+    n_eff = tuple(g.n_eff for g in grids)
     if not (n_eff[0] < n_eff[1] < n_eff[2]):
         raise ValueError(f"n = {n!r} give grids of {n_eff!r} points per thermal width once a pulse spans "
                          "whole cells: choose n further apart")
-    solved = [mfpt_grid(problem, k, K) for k in n]
+    solved = [_solve(problem, g) for g in grids]
     t = [s[0] for s in solved]
     n = n_eff
     fine, coarse = _richardson(n, t, 2.0), _richardson(n[:2], t[:2], 2.0)

@@ -63,7 +63,7 @@ def solve(spec, groups, summaries, n, max_s, log=print, *, min_s=None, sign=None
         row = {"id": p.id, "group": p.group, "sign": "+" if p.problem.sign > 0 else "-",
                "theta": p.problem.theta, "delta_U": p.problem.delta_U, "S_wkb": actions[key][0],
                "S_wkb3": actions[key][1],
-               "S_over_theta": s_theta, **{k: v for k, v in m.to_dict().items()},
+               "S_over_theta": s_theta, **m.to_dict(),
                "solve_s": time.time() - t0}
         r = runs.get(p.id)
         if r is not None and Problem.from_dict(r["problem"]) == p.problem:

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from ..hamiltonian import Hamiltonian, NoiseTerm, parse_cumulants
-from ..noise import LAWS, Groups, law_class
+from ..noise import LAWS, Groups, law_class, law_field
 from ..potential import Cubic, Potential
 from ..problem import parse_sign
 
@@ -67,7 +67,7 @@ class WKBParams:
                                  f"got {getattr(self, name)!r}")
             s(self, name, v)
         s(self, "sign", parse_sign(self.sign))
-        s(self, "shape", law_class(self.law, label=lambda k: "law").check_shape(self.shape))
+        s(self, "shape", law_class(self.law, label=law_field).check_shape(self.shape))
         if not isinstance(self.potential, Potential):
             raise ValueError(f"potential must be a Potential, got {self.potential!r}")
         if self.q <= 0.0:
@@ -111,7 +111,7 @@ class WKBParams:
         ``theta`` drops out of ``S`` (it is checked only); ``ratio = 0`` is Gaussian noise and
         sets the shot parameters to zero (``current`` is then ignored).
         """
-        groups = law_class(law, label=lambda k: "law").wkb_groups_from(Groups(theta, ratio, current), shape)
+        groups = law_class(law, label=law_field).wkb_groups_from(Groups(theta, ratio, current), shape)
         return cls(Cubic() if potential is None else potential, alpha, sign=sign, **groups)
 
     @classmethod
