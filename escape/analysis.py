@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .fit import (
+    DEFAULT_S_MIN,
     P_ACCEPT,
     ScalingFit,
     fit_finite_barrier,
@@ -59,8 +60,8 @@ SIGN_KEYS = {1: "plus", -1: "minus"}
 #: The WKB cumulant modes: all cumulants, third-cumulant truncation.
 MODES = ("all", "3")
 _NAN = float("nan")
-#: Smallest ``S/theta`` of the finite-barrier fit (``escape.fit.fit_finite_barrier``).
-FB_S_MIN = 3.0
+#: Smallest ``S/theta`` of the finite-barrier fit (``escape.fit.DEFAULT_S_MIN``).
+FB_S_MIN = DEFAULT_S_MIN
 
 
 # ==================================================================================== result types

@@ -30,6 +30,7 @@ __all__ = [
     "log1p_gamma_S",
     "MODELS",
     "DEFAULT_MODELS",
+    "DEFAULT_S_MIN",
     "ModelFit",
     "fit_model",
     "FiniteBarrierFit",
@@ -201,10 +202,15 @@ MODELS = {
     "log": ("log",),  # + b log t: a power-law prefactor T ~ theta^b exp(S/theta)
     "t0": ("t0",),  # T = t0 + exp(c0 + S/theta): relaxation and run to x_exit
 }
-#: The models ``fit_finite_barrier`` weighs by default. ``t0`` is left out: on the committed
-#: full run (docs/results.md, "Finite-barrier fit") it fits the curves as well as ``theta``
-#: but leaves the Gaussian control 0.6% low, and with ``theta`` its ``t0`` is not determined.
-DEFAULT_MODELS = ("line", "theta", "theta2", "log")
+#: The models ``fit_finite_barrier`` weighs by default, chosen on the exact escape times of the
+#: Gaussian control (``escape.mfpt``; docs/results.md, "Exact escape times of the Gaussian
+#: control"): from ``S/theta = 4`` ``theta`` recovers ``S`` to 0.05% and ``theta2`` to 0.3%,
+#: while ``line`` is the finite-barrier bias itself (-1.1% on 4..8), ``log`` is 0.3-0.9% high
+#: and ``t0`` 0.2-0.8% low on every window.
+DEFAULT_MODELS = ("theta", "theta2")
+#: Smallest ``S/theta`` of ``fit_finite_barrier`` by default: from 3 the ``theta`` model is
+#: 0.3-0.4% low on exact data (the ``theta^2`` term of the prefactor matters there).
+DEFAULT_S_MIN = 4.0
 #: A model whose chi-square p-value is below this gets no weight (it does not describe the data).
 P_ACCEPT = 0.01
 #: Relative tolerance of the window ``S_ref/theta >= s_min``: grids laid out at integer
@@ -486,7 +492,7 @@ def _combine(fits: dict, base_weights: dict, selection: str, *, s_min, S_ref, n_
                             n_window=int(n_window))
 
 
-def fit_finite_barrier(theta, T, T_err, *, s_min: float = 3.0, S_ref: float | None = None,  # noqa: N803
+def fit_finite_barrier(theta, T, T_err, *, s_min: float = DEFAULT_S_MIN, S_ref: float | None = None,  # noqa: N803
                        models=DEFAULT_MODELS, theta_unit: float | None = None) -> FiniteBarrierFit:
     """The action of a scan from the models of ``log Z(theta)`` on the window ``S/theta >= s_min``.
 
@@ -500,9 +506,7 @@ def fit_finite_barrier(theta, T, T_err, *, s_min: float = 3.0, S_ref: float | No
     theta, T, T_err : array_like, shape (n,)
         As ``fit_scaling``.
     s_min : float
-        Smallest barrier ``S/theta`` fitted. The default 3 is where the evidence of the committed
-        full run puts it (docs/results.md, "Finite-barrier fit"): from 2 on, the two-term
-        models no longer describe the curves.
+        Smallest barrier ``S/theta`` fitted (default ``DEFAULT_S_MIN``).
     S_ref : float, optional
         The action that places the window. Default: the straight line through all points.
     models : sequence of str
@@ -517,16 +521,26 @@ def fit_finite_barrier(theta, T, T_err, *, s_min: float = 3.0, S_ref: float | No
     Raises
     ------
     ValueError
-        Fewer than 4 points in the window, or the checks of ``fit_model``.
+        Fewer points in the window than the smallest model needs to be ranked (``k + 2`` for
+        ``k`` parameters: 5 for ``theta``, 4 for ``line``), an unknown model, or the checks of
+        ``fit_model``.
     """
     th, t, e = _check_series(theta, T, T_err)
     if not (s_min >= 0 and math.isfinite(s_min)):
         raise ValueError(f"s_min must be finite and >= 0, got {s_min!r}")
     if S_ref is None:
         S_ref = fit_scaling(th, t, e).S  # noqa: N806
+    unknown = [m for m in models if m not in MODELS]
+    if unknown:
+        raise ValueError(f"unknown model(s) {unknown!r} (known: {sorted(MODELS)})")
+    if not models:
+        raise ValueError("no models given")
     sel = S_ref / th >= s_min * (1.0 - WINDOW_TOL)
-    if sel.sum() < 4:  # with 3, AICc (n - k - 1 = 0 for the line) ranks no model
-        raise ValueError(f"{int(sel.sum())} points with S/theta >= {s_min:g}: a finite-barrier fit needs 4")
+    # AICc ranks a model of k parameters from k + 2 points (n - k - 1 > 0): the smallest model decides
+    need = min(4 + len(MODELS[m]) for m in models)
+    if sel.sum() < need:
+        raise ValueError(f"{int(sel.sum())} points with S/theta >= {s_min:g}: a finite-barrier fit of "
+                         f"{'/'.join(models)} needs {need}")
     unit = float(theta_unit) if theta_unit is not None else float(1.0 / np.mean(1.0 / th[sel]))
     fits = {m: fit_model(th[sel], t[sel], e[sel], m, theta_unit=unit) for m in models
             if sel.sum() > 2 + len(MODELS[m])}

@@ -11,6 +11,9 @@ values); SPEC names each group's law (``meta.law``, ``meta.back_ratio``, ``meta.
 For a row of law L at shot share r and sign s, with ``f = S_fit/S_all`` (the fitted action over
 the law's all-cumulant action) and ``f_P`` the same for the Poisson group of the same r, I and s:
 
+- ``S_fit`` is the finite-barrier fit's action where the row and its Poisson row both have one
+  (``status`` ``"ok"``), otherwise both rows' straight lines (``model`` ``"line"``): a window
+  with fewer than 5 points at ``S/theta >= 4`` has no finite-barrier fit;
 - ``dev = f - 1``: the direct comparison, as good as the fit (a straight line on a window of
   ``S/theta <= 7`` sits about 1% low: docs/results.md, "Finite-barrier fit");
 - ``rel = f / f_P``: the fit's bias cancels to the extent that it is the same for every law at
@@ -34,6 +37,10 @@ def _key(row: dict) -> tuple:
     return round(row["ratio"], 9), None if current is None else round(current, 12), row["sign"]
 
 
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
 def check(spec_path, analysis_path) -> list[dict]:
     from escape.sweep import load_spec
 
@@ -48,17 +55,22 @@ def check(spec_path, analysis_path) -> list[dict]:
     for r in rows:
         meta = sweep.groups[r["group"]].meta
         ref = poisson.get(_key(r))
-        if r.get("status") != "ok" or ref is None or not r.get("S_over_dU_all"):
+        if ref is None or not r.get("S_over_dU_all"):
             continue
-        f, fe = r["S_over_dU"] / r["S_over_dU_all"], r["S_over_dU_err"] / r["S_over_dU_all"]
-        fp, fpe = ref["S_over_dU"] / ref["S_over_dU_all"], ref["S_over_dU_err"] / ref["S_over_dU_all"]
+        # the corrected action where both rows have one, else both straight lines (like for like)
+        corrected = r.get("status") == "ok" and ref.get("status") == "ok"
+        if not corrected and not (_finite(r.get("S_over_dU_line")) and _finite(ref.get("S_over_dU_line"))):
+            continue
+        key, model = ("S_over_dU", r["model"]) if corrected else ("S_over_dU_line", "line")
+        f, fe = r[key] / r["S_over_dU_all"], r[key + "_err"] / r["S_over_dU_all"]
+        fp, fpe = ref[key] / ref["S_over_dU_all"], ref[key + "_err"] / ref["S_over_dU_all"]
         rel = f / fp
         rel_err = rel * math.hypot(fe / f, fpe / fp) if r is not ref else 0.0
         rel3 = (r["S_over_dU_3"] / r["S_over_dU_all"]) / (ref["S_over_dU_3"] / ref["S_over_dU_all"])
         row = {"group": r["group"], "law": meta.get("law", "poisson"),
                "shape": meta.get("back_ratio", meta.get("transmission")), "ratio": r["ratio"],
-               "sign": r["sign"], "model": r["model"], "S_over_dU": r["S_over_dU"],
-               "S_over_dU_err": r["S_over_dU_err"], "S_over_dU_all": r["S_over_dU_all"],
+               "sign": r["sign"], "model": model, "S_over_dU": r[key],
+               "S_over_dU_err": r[key + "_err"], "S_over_dU_all": r["S_over_dU_all"],
                "S_over_dU_3": r["S_over_dU_3"], "dev": f - 1, "dev_err": fe, "rel": rel,
                "rel_err": rel_err, "rel_3": rel3}
         if rel_err > 0:

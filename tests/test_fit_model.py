@@ -5,7 +5,9 @@ The grid is the committed full run's: ``S/theta`` = 3, 4, ..., 8 plus 4.05 (7 po
 relative errors of ``T`` of 0.5 % (about 40,000 escapes per point).
 """
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -118,6 +120,11 @@ def test_error_bars_are_calibrated(model, kw):
         assert np.mean(np.abs(p) < 3) > 0.98  # 3-sigma coverage 99.7 %: at most 2 % outside
 
 
+#: The selection tests weigh the line and log too (the default set, ``DEFAULT_MODELS``, has neither:
+#: see test_default_fit_recovers_the_exact_gaussian_action).
+SELECTION_MODELS = ("line", "theta", "theta2", "log")
+
+
 def test_selection_straight_data_chooses_the_line():
     # No curvature: AICc charges theta 7 more than the line at n = 7 (2 + 2*3*4/3 - 2*2*3/4), so the
     # line loses only when chi2 drops by > 7 (P = 0.8 % for chi2_1): over 50 seeds >= 45 choose it.
@@ -125,7 +132,7 @@ def test_selection_straight_data_chooses_the_line():
     chosen = []
     for _ in range(50):
         T = _T(THETA) * np.exp(REL * rng.standard_normal(U.size))  # noqa: N806
-        fb = fit_finite_barrier(THETA, T, REL * T, s_min=3.0, theta_unit=DU)
+        fb = fit_finite_barrier(THETA, T, REL * T, s_min=3.0, theta_unit=DU, models=SELECTION_MODELS)
         chosen.append(fb.model)
         assert fb.n_window == U.size
     assert chosen.count("line") >= 45
@@ -136,7 +143,7 @@ def test_selection_curved_data_chooses_the_curved_model():
     # weight, the line none (p < P_ACCEPT), theta2 (exact too, but AICc 14 higher at n = 7)
     # exp(-7) = 1e-3 of theta's. (log bends almost like theta over S/theta = 3-8: it keeps ~0.3.)
     T = _T(THETA, c1=0.3)  # noqa: N806
-    fb = fit_finite_barrier(THETA, T, 0.001 * T, s_min=3.0, theta_unit=DU)
+    fb = fit_finite_barrier(THETA, T, 0.001 * T, s_min=3.0, theta_unit=DU, models=SELECTION_MODELS)
     assert fb.model == "theta"
     assert fb.weights["line"] == 0.0 and fb.fits["line"].p_value < P_ACCEPT
     assert fb.S == pytest.approx(S_TRUE, rel=1e-8)
@@ -184,14 +191,22 @@ def test_systematic_is_the_weighted_model_spread():
 def test_window_and_bad_input():
     T = _T(THETA, c1=0.3)  # noqa: N806
     # s_min = 5 keeps S/theta = 5, 6, 7, 8 (S_ref given exactly); theta2 (4 parameters) is skipped.
-    fb = fit_finite_barrier(THETA, T, REL * T, s_min=5.0, S_ref=S_TRUE, theta_unit=DU)
+    fb = fit_finite_barrier(THETA, T, REL * T, s_min=5.0, S_ref=S_TRUE, theta_unit=DU,
+                            models=SELECTION_MODELS)
     assert fb.n_window == 4 and "theta2" not in fb.fits
+    # 4 points cannot rank the default models (theta: n - k - 1 = 0), 5 can (S/theta = 4..8)
+    with pytest.raises(ValueError, match="4 points with S/theta >= 5: .*theta/theta2 needs 5"):
+        fit_finite_barrier(THETA, T, REL * T, s_min=5.0, S_ref=S_TRUE, theta_unit=DU)
+    fb = fit_finite_barrier(THETA, T, REL * T, S_ref=S_TRUE, theta_unit=DU)
+    assert fb.n_window == 6 and fb.model == "theta" and fb.S == pytest.approx(S_TRUE, rel=1e-8)
     with pytest.raises(ValueError, match="needs 4"):
-        fit_finite_barrier(THETA, T, REL * T, s_min=7.5, S_ref=S_TRUE)
+        fit_finite_barrier(THETA, T, REL * T, s_min=7.5, S_ref=S_TRUE, models=SELECTION_MODELS)
     # 3 points (S/theta = 6, 7, 8): AICc ranks no model (n - k - 1 = 0), so no corrected fit
     # (this crashed 'escape analyze' on the quick sweep: every weight was 0)
     with pytest.raises(ValueError, match="needs 4"):
-        fit_finite_barrier(THETA, T, REL * T, s_min=6.0, S_ref=S_TRUE)
+        fit_finite_barrier(THETA, T, REL * T, s_min=6.0, S_ref=S_TRUE, models=SELECTION_MODELS)
+    with pytest.raises(ValueError, match="unknown model"):
+        fit_finite_barrier(THETA, T, REL * T, models=("theta", "cubic"))
     with pytest.raises(ValueError, match="unknown model"):
         fit_model(THETA, T, REL * T, "cubic")
     with pytest.raises(ValueError, match="at least 4"):
@@ -251,3 +266,30 @@ def test_precision_json_from_a_sweep_with_known_curvature(tmp_path):
         assert 1.0 - r["S_over_dU_line"] > 3.0 * r["S_over_dU_line_err"], r  # the line is biased low
         assert r["S_over_theta_max"] == pytest.approx(12.0, rel=1e-3) and r["escapes_min"] == 100000
         assert r["model"] != "line"
+
+
+def _exact_gaussian_curve():
+    """The exact ``T(theta)`` of the Gaussian control (``escape.mfpt``, docs/data/mfpt_gauss.json)."""
+    doc = json.loads((Path(__file__).resolve().parents[1] / "docs" / "data" / "mfpt_gauss.json").read_text())
+    pts = [p for p in doc["points"] if p["sign"] == "+"]
+    th = np.array([p["theta"] for p in pts])
+    return th, np.array([p["T"] for p in pts]), pts[0]["delta_U"]
+
+
+@pytest.mark.parametrize("s_max", [8.0, 13.0])
+def test_default_fit_recovers_the_exact_gaussian_action(s_max):
+    # On the exact escape times of the Gaussian control (S = DeltaU exactly) with the errors of
+    # a million escapes per point (0.1%), the default fit (theta, theta2 from S/theta = 4) is
+    # within 0.1% of DeltaU on the paper's window 4..8 and on 4..13, while the line there is
+    # 0.9-0.5% low and the former default (line, theta, theta2, log from 3) 0.6% high (it picks log).
+    th, T, dU = _exact_gaussian_curve()  # noqa: N806
+    sel = dU / th <= s_max * 1.001
+    th, T = th[sel], T[sel]  # noqa: N806
+    fb = fit_finite_barrier(th, T, 1e-3 * T, S_ref=dU, theta_unit=dU)
+    assert fb.s_min == 4.0 and set(fb.fits) == {"theta", "theta2"}
+    assert fb.S / dU == pytest.approx(1.0, abs=1e-3)
+    assert abs(fb.S / dU - 1.0) < 2 * fb.S_err / dU  # the model's own bias is within two quoted errors
+    line = fit_model(th[dU / th >= 3.99], T[dU / th >= 3.99], 1e-3 * T[dU / th >= 3.99], "line")
+    assert line.S / dU < 0.995
+    old = fit_finite_barrier(th, T, 1e-3 * T, s_min=3.0, S_ref=dU, theta_unit=dU, models=SELECTION_MODELS)
+    assert old.model == "log" and 0.004 < old.S / dU - 1.0 < 0.008

@@ -256,9 +256,22 @@ def test_laws_check_script_compares_each_law_with_poisson(tmp_path):
     rows = [row("lawscpu-poisson-r1.0", "+", 0.99 * 0.9, 0.003, 0.9, 0.909),
             row("lawscpu-exponential-r1.0", "+", 0.99 * 1.01 * 0.8, 0.004, 0.8, 0.84),
             row("lawscpu-binomial-tau0.7-r1.0", "-", 0.95, 0.002, 0.96, 0.94)]  # no Poisson "-": skipped
+    # without a corrected fit in both rows, the straight lines of both (here they differ)
+    rows += [dict(row("lawscpu-poisson-r1.0", "-", math.nan, math.nan, 1.1, 1.12), status="4 points",
+                  model="none", S_over_dU_line=0.98 * 1.1, S_over_dU_line_err=0.002),
+             dict(row("lawscpu-exponential-r1.0", "-", 1.2, 0.01, 1.17, 1.22),
+                  S_over_dU_line=0.98 * 1.17 * 1.005, S_over_dU_line_err=0.003)]
     path = tmp_path / "a.json"
     path.write_text(json.dumps({"groups": rows}))
-    out = {r["group"]: r for r in mod.check(root / "scripts" / "laws_cpu.toml", path)}
+    res = mod.check(root / "scripts" / "laws_cpu.toml", path)
+    minus = {r["group"]: r for r in res if r["sign"] == "-"}
+    assert set(minus) == {"lawscpu-poisson-r1.0", "lawscpu-exponential-r1.0"}
+    m = minus["lawscpu-exponential-r1.0"]
+    assert m["model"] == "line" and m["S_over_dU"] == pytest.approx(0.98 * 1.17 * 1.005, rel=1e-12)
+    assert m["rel"] == pytest.approx(1.005, rel=1e-12)
+    err_minus = 1.005 * math.hypot(0.003 / (0.98 * 1.17 * 1.005), 0.002 / (0.98 * 1.1))
+    assert m["rel_err"] == pytest.approx(err_minus, rel=1e-12)
+    out = {r["group"]: r for r in res if r["sign"] == "+"}
     assert set(out) == {"lawscpu-poisson-r1.0", "lawscpu-exponential-r1.0"}
     e = out["lawscpu-exponential-r1.0"]
     assert e["law"] == "exponential" and e["dev"] == pytest.approx(0.99 * 1.01 - 1, rel=1e-12)
