@@ -11,6 +11,9 @@ mean first-passage time ``T(x, v)`` from ``(x, v)`` to ``x_exit`` of
     v T_x + (-alpha v - U'(x) - s I) T_v + (alpha D / 2) T_vv
         + Lambda [T(x, v + s lam) - T(x, v)] = -1,
 
+and for the ``bipoisson`` law (pulses ``-s lam`` at ``Lambda_b`` too, ``I = lam (Lambda -
+Lambda_b)``) the same with ``+ Lambda_b [T(x, v - s lam) - T(x, v)]``,
+
 with ``T = 0`` where the particle leaves (``x = x_exit``, ``v > 0``). It is solved here on a
 phase-space grid: second-order one-sided differences along ``v T_x`` (upwind in the direction of
 motion), central differences in ``v`` where the diffusion dominates the drift over a cell and
@@ -26,7 +29,10 @@ grids with the same ``c``, widened where the three grids do not show second orde
 runs restart each particle at ``(x_min, 0)``, so the simulator's ``T`` is this ``T(x_min, 0)``
 at ``dt -> 0`` (less the start-up bias of its finite runs, docs/results.md).
 
-The Poisson law only (the other laws' pulse-size distributions would enter the same pulse term).
+The ``poisson`` and ``bipoisson`` laws (``LAWS``). Not the others: the ``exponential`` law's
+pulse term is an integral over all pulse sizes (a dense band in ``v``, tens of cells wide per
+pulse mean, which the sparse LU cannot afford), and the ``binomial`` law's attempts come on a
+clock, so its ``T`` depends on the clock's phase too (a third dimension).
 Cost: ``n = (24, 32, 48)`` at ``DeltaU/theta = 8`` (the paper's cubic, Gaussian) is about
 2 x 10^5 to 8 x 10^5 unknowns and 50 s on two cores.
 """
@@ -38,7 +44,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["MFPTResult", "mfpt", "mfpt_grid", "Grid", "DEFAULT_N", "DEFAULT_K"]
+__all__ = ["MFPTResult", "mfpt", "mfpt_grid", "Grid", "DEFAULT_N", "DEFAULT_K", "LAWS"]
+
+#: The laws whose backward equation is solved here (module docstring: why not the others).
+LAWS = ("poisson", "bipoisson")
 
 #: Grid points per thermal width of the three grids ``mfpt`` extrapolates from.
 DEFAULT_N = (24, 32, 48)
@@ -101,8 +110,22 @@ class MFPTResult:
 
 
 def _check_problem(problem) -> None:
-    if problem.law != "poisson":
-        raise ValueError(f"mfpt solves the Poisson law only (got law {problem.law!r})")
+    if problem.law not in LAWS:
+        why = {"exponential": "its pulse term integrates over every pulse size",
+               "binomial": "its escape time depends on the attempt clock's phase too"}.get(problem.law, "")
+        raise ValueError(f"mfpt solves the laws {', '.join(LAWS)} only (got law {problem.law!r}"
+                         + (f": {why})" if why else ")"))
+
+
+def _pulses(problem) -> list[tuple[float, float]]:
+    """``(rate, jump in v)`` of each pulse train: ``s lam`` at ``rate``, and for ``bipoisson``
+    ``-s lam`` at ``rate_back``."""
+    if not (problem.rate > 0 and problem.lam > 0):
+        return []
+    out = [(problem.rate, problem.sign * problem.lam)]
+    if problem.law == "bipoisson" and problem.rate_back > 0:
+        out.append((problem.rate_back, -problem.sign * problem.lam))
+    return out
 
 
 def _temperature(problem) -> float:
@@ -135,19 +158,21 @@ def make_grid(problem, n: int, K: float = DEFAULT_K, pulses: float = DEFAULT_PUL
     x_left = brentq(lambda x: float(pot.U(x)) - u_min - K * kT, lo, xm)
     vk = math.sqrt(2.0 * K * kT)
     fall = math.sqrt(max(0.0, 2.0 * (float(pot.U(xb)) - float(pot.U(xe)))))
-    kick = pulses * problem.lam if problem.rate > 0 else 0.0
-    v_lo = -(vk + (kick if problem.sign < 0 else 0.0))
-    v_hi = math.sqrt(fall * fall + vk * vk) + (kick if problem.sign > 0 else 0.0)
+    jumps = [j for _, j in _pulses(problem)]
+    v_lo = -(vk + (pulses * problem.lam if any(j < 0 for j in jumps) else 0.0))
+    v_hi = math.sqrt(fall * fall + vk * vk) + (pulses * problem.lam if any(j > 0 for j in jumps) else 0.0)
     hv = math.sqrt(kT) / n
+    if jumps:  # a whole number of cells per pulse: the pulse term is exact
+        hv = problem.lam / max(1, round(problem.lam / hv))
+    # hx = hv / omega_0 exactly (x_exit a node, the left wall moved out to a whole cell), so that
+    # the grids of one problem are one mesh scaled by h and Richardson's T + c h^2 holds. (With
+    # hx from the n asked for and hv moved to whole pulses, hx/hv changed from grid to grid, and
+    # the mixed-noise T converged irregularly: docs/results.md.)
     hx = hv / w0
     nx = int(math.ceil((xe - x_left) / hx)) + 1
-    x = np.linspace(x_left, xe, nx)
-    if problem.rate > 0 and problem.lam > 0:  # a whole number of cells per pulse: the pulse term is exact
-        hv = problem.lam / max(1, round(problem.lam / hv))
-        nv = int(math.ceil((v_hi - v_lo) / hv)) + 1
-        return Grid(x=x, v=v_lo + hv * np.arange(nv), n_eff=math.sqrt(kT) / hv)
+    x = xe - hx * np.arange(nx)[::-1]
     nv = int(math.ceil((v_hi - v_lo) / hv)) + 1
-    return Grid(x=x, v=np.linspace(v_lo, v_hi, nv), n_eff=float(n))
+    return Grid(x=x, v=v_lo + hv * np.arange(nv), n_eff=math.sqrt(kT) / hv)
 
 
 def backward_matrix(problem, grid: Grid):
@@ -199,17 +224,17 @@ def backward_matrix(problem, grid: Grid):
         lo_edge, hi_edge = jj == 0, jj == nv - 1
         add(inner & ~lo_edge, 0, -1, dv / hv**2), add(inner & lo_edge, 0, 1, dv / hv**2)
         add(inner & ~hi_edge, 0, 1, dv / hv**2), add(inner & hi_edge, 0, -1, dv / hv**2)
-    # pulses: Lambda [T(v + s lam) - T(v)], T between nodes linearly
-    if problem.rate > 0:
-        shift = s * problem.lam / hv
+    # pulses: rate [T(v + jump) - T(v)] for each train, T between nodes linearly
+    for rate, jump in _pulses(problem):
+        shift = jump / hv
         if abs(shift - round(shift)) < 1e-9:  # the grid of make_grid: whole cells
             shift = float(round(shift))
         m = math.floor(shift)
         f = shift - m
-        add(inner, 0, 0, -problem.rate)
-        add(inner, 0, m, problem.rate * (1.0 - f))
+        add(inner, 0, 0, -rate)
+        add(inner, 0, m, rate * (1.0 - f))
         if f > 0:
-            add(inner, 0, m + 1, problem.rate * f)
+            add(inner, 0, m + 1, rate * f)
     i, j = np.nonzero(exit_)
     rows.append(idx[i, j]), cols.append(idx[i, j]), vals.append(np.ones(i.size))
     A = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),  # noqa: N806
@@ -238,7 +263,7 @@ def _solve(problem, grid: Grid) -> tuple[float, int]:
 
 def mfpt(problem, n=DEFAULT_N, K: float = DEFAULT_K) -> MFPTResult:  # noqa: N803
     """The mean first-passage time ``T(x_min, 0)`` of ``problem`` (``escape.problem.Problem``,
-    Poisson law), extrapolated from three grids.
+    law ``poisson`` or ``bipoisson``), extrapolated from three grids.
 
     Parameters
     ----------
@@ -257,7 +282,7 @@ def mfpt(problem, n=DEFAULT_N, K: float = DEFAULT_K) -> MFPTResult:  # noqa: N80
     Raises
     ------
     ValueError
-        A law other than Poisson, or ``n`` not three increasing integers >= 4.
+        A law not in ``LAWS``, or ``n`` not three increasing integers >= 4.
     """
     _check_problem(problem)
     n = tuple(n)

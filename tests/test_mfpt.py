@@ -24,12 +24,10 @@ def _gauss(dU_over_theta: float, **kw) -> Problem:  # noqa: N803
     return Problem(D=theta / p.alpha, **kw)
 
 
-def _manufactured_error(problem, n):
-    """Max error of the discrete solution of L T = L T_e for a smooth T_e with the boundary
-    conditions of the problem (T_e = 0 at x_exit, T_x = 0 at the left wall, T_v = 0 at the v
-    edges, flat near them so that pulses beyond the edges see its value)."""
-    import scipy.sparse.linalg as spl
-
+def _manufactured(problem, n):
+    """``(grid, A, rhs, L T_e, T_e)`` for a smooth T_e with the boundary conditions of the problem
+    (T_e = 0 at x_exit, T_x = 0 at the left wall, T_v = 0 at the v edges, flat near them so that
+    pulses beyond the edges see its value), ``L`` the exact backward operator."""
     g = make_grid(problem, n)
     x0, x1, v0, v1 = g.x[0], g.x[-1], g.v[0], g.v[-1]
     k = math.pi / (2.0 * (x1 - x0))
@@ -55,12 +53,29 @@ def _manufactured_error(problem, n):
     s = problem.sign
     drift = -problem.alpha * V - problem.potential.dU(X) - s * problem.current
     L = (V * dc(X) * gv(V) + drift * c(X) * dg(V) + problem.alpha * problem.D / 2.0 * c(X) * d2g(V)  # noqa: N806
-         + problem.rate * c(X) * (gv(V + s * problem.lam) - gv(V)))
+         + problem.rate * c(X) * (gv(V + s * problem.lam) - gv(V))
+         + problem.rate_back * c(X) * (gv(V - s * problem.lam) - gv(V)))  # bipoisson's backward pulses
     A, rhs = backward_matrix(problem, g)  # noqa: N806
+    return g, A, rhs, L, c(X) * gv(V)
+
+
+def _manufactured_error(problem, n):
+    """Max error of the discrete solution of L T = L T_e (``_manufactured``)."""
+    import scipy.sparse.linalg as spl
+
+    g, A, rhs, L, Te = _manufactured(problem, n)  # noqa: N806
     b = np.where(rhs != 0.0, L.ravel(), 0.0)
     T = spl.spsolve(A, b).reshape(g.shape)  # noqa: N806
-    Te = c(X) * gv(V)  # noqa: N806
     return float(np.max(np.abs(T - Te)))
+
+
+def _residual(problem, n):
+    """Max |A T_e - L T_e| over the nodes 4 pulses and 4 cells away from every edge (no solve)."""
+    g, A, _, L, Te = _manufactured(problem, n)  # noqa: N806
+    r = np.abs(A @ Te.ravel() - L.ravel()).reshape(g.shape)
+    hv = g.v[1] - g.v[0]
+    pad = int(math.ceil(4 * problem.lam / hv)) + 4
+    return float(np.max(r[4:-4, pad:-pad]))
 
 
 @pytest.mark.parametrize("problem", [
@@ -68,7 +83,11 @@ def _manufactured_error(problem, n):
     # shot noise and diffusion; pure shot noise (upwinded v): 20 s each, in the slow set
     pytest.param(Problem.from_groups(THETA3, 0.5, 0.025, sign=-1), marks=pytest.mark.slow),
     pytest.param(Problem.from_groups(THETA3, 1.0, 0.05, sign=1), marks=pytest.mark.slow),
-], ids=["gauss", "r0.5-minus", "r1-plus"])
+    pytest.param(Problem.from_groups(THETA3, 0.5, 0.025, sign=-1, law="bipoisson", back_ratio=0.5),
+                 marks=pytest.mark.slow),
+    pytest.param(Problem.from_groups(THETA3, 1.0, 0.05, sign=1, law="bipoisson", back_ratio=0.3),
+                 marks=pytest.mark.slow),
+], ids=["gauss", "r0.5-minus", "r1-plus", "bipoisson-r0.5-minus", "bipoisson-r1-plus"])
 def test_discretization_is_second_order_on_a_manufactured_solution(problem):
     e1, e2 = _manufactured_error(problem, 12), _manufactured_error(problem, 24)
     assert 3.0 < e1 / e2 < 4.7  # 4 for second order (a first-order term would give 2)
@@ -105,8 +124,10 @@ def test_reach_and_validation():
     default, _ = mfpt_grid(p, 8)
     far, _ = mfpt_grid(p, 8, K=30.0)
     assert far == pytest.approx(default, rel=3e-5)  # the grid reaches far enough
-    with pytest.raises(ValueError, match="Poisson law only"):
+    with pytest.raises(ValueError, match=r"laws poisson, bipoisson only \(got law 'binomial': .*clock"):
         mfpt(Problem.from_groups(p.theta, 0.5, 0.025, law="binomial", transmission=0.3))
+    with pytest.raises(ValueError, match="got law 'exponential': its pulse term integrates"):
+        mfpt(Problem.from_groups(p.theta, 0.5, 0.025, law="exponential"))
     with pytest.raises(ValueError, match="three increasing integers"):
         mfpt(p, n=(8, 8, 16))
     with pytest.raises(ValueError, match="n must be an integer >= 4"):
@@ -196,3 +217,41 @@ def test_mfpt_check_models_on_exact_curves():
         mod.parse_windows("3:8")
     with pytest.raises(ValueError, match="0 < LOW < HIGH"):
         mod.parse_windows("8-3")
+
+
+def test_bipoisson_operator_is_consistent(monkeypatch):
+    """The discrete operator applied to the smooth T_e of the manufactured solution approaches the
+    exact L T_e (both pulse trains included) at least at second order, away from the edges
+    (measured: 11 times smaller from n = 12 to 24); without the backward train the difference
+    would not shrink (Lb |T_e(v - s lam) - T_e(v)| stays). And with Lb = 0 the bipoisson matrix
+    is the Poisson law's, bit for bit."""
+    bi = Problem.from_groups(THETA3, 0.6, 0.03, sign=1, law="bipoisson", back_ratio=0.4)
+    r1, r2 = _residual(bi, 12), _residual(bi, 24)
+    assert r1 / r2 > 3.5
+    import escape.mfpt
+
+    forward_only = escape.mfpt._pulses(bi)[:1]
+    monkeypatch.setattr(escape.mfpt, "_pulses", lambda problem: forward_only)
+    assert _residual(bi, 24) > 10.0 * r2
+    monkeypatch.undo()
+    q0 = Problem.from_groups(THETA3, 0.6, 0.03, sign=1, law="bipoisson", back_ratio=0.0)
+    poisson = Problem.from_groups(THETA3, 0.6, 0.03, sign=1)
+    assert q0.rate == poisson.rate and q0.current == poisson.current
+    Aq, rq = backward_matrix(q0, make_grid(q0, 8))  # noqa: N806
+    Ap, rp = backward_matrix(poisson, make_grid(poisson, 8))  # noqa: N806
+    assert (Aq != Ap).nnz == 0 and np.array_equal(rq, rp)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rid", ["lawscpu-bipoisson-q0.5-r1.0-p00", "lawscpu-bipoisson-q0.5-r1.0-m00"])
+def test_bipoisson_point_matches_the_committed_simulation(rid):
+    """Pure bidirectional shot noise (q = 0.5, r = 1) at S/theta = 3, both signs: the CPU runs of
+    scripts/laws_cpu.toml (about 40,000 escapes, docs/laws.md) against the exact T."""
+    r = json.load(open(DATA / "laws_cpu_summaries.json"))["runs"][rid]
+    p = Problem.from_dict(r["problem"])
+    assert p.law == "bipoisson" and p.rate_back == pytest.approx(0.5 * p.rate)
+    m = mfpt(p, n=(16, 24, 32))
+    assert ORDER_BAND[0] <= m.order <= ORDER_BAND[1]
+    assert m.T_err < 5e-4 * m.T
+    dev = r["mean_time"] / m.T - 1.0
+    assert abs(dev) < 3.0 * math.hypot(r["stderr"], m.T_err) / m.T, dev
