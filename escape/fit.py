@@ -203,13 +203,12 @@ MODELS = {
     "t0": ("t0",),  # T = t0 + exp(c0 + S/theta): relaxation and run to x_exit
 }
 #: The models ``fit_finite_barrier`` weighs by default, chosen on the exact escape times of the
-#: Gaussian control (``escape.mfpt``; docs/results.md, "Exact escape times of the Gaussian
-#: control"): from ``S/theta = 4`` ``theta`` recovers ``S`` to 0.05% and ``theta2`` to 0.3%,
-#: while ``line`` is the finite-barrier bias itself (-1.1% on 4..8), ``log`` is 0.3-0.9% high
-#: and ``t0`` 0.2-0.8% low on every window.
+#: Gaussian control (``escape.mfpt``; docs/results.md, "Finite-barrier fit" and "Exact escape
+#: times of the Gaussian control"): there ``theta`` and ``theta2`` recover the action from
+#: ``S/theta = 4``, while ``line`` (the finite-barrier bias itself), ``log`` and ``t0`` do not.
 DEFAULT_MODELS = ("theta", "theta2")
 #: Smallest ``S/theta`` of ``fit_finite_barrier`` by default: from 3 the ``theta`` model is
-#: 0.3-0.4% low on exact data (the ``theta^2`` term of the prefactor matters there).
+#: biased on exact data (the ``theta^2`` term of the prefactor matters there).
 DEFAULT_S_MIN = 4.0
 #: A model whose chi-square p-value is below this gets no weight (it does not describe the data).
 P_ACCEPT = 0.01

@@ -33,8 +33,9 @@ The ``poisson`` and ``bipoisson`` laws (``LAWS``). Not the others: the ``exponen
 pulse term is an integral over all pulse sizes (a dense band in ``v``, tens of cells wide per
 pulse mean, which the sparse LU cannot afford), and the ``binomial`` law's attempts come on a
 clock, so its ``T`` depends on the clock's phase too (a third dimension).
-Cost: ``n = (24, 32, 48)`` at ``DeltaU/theta = 8`` (the paper's cubic, Gaussian) is about
-2 x 10^5 to 8 x 10^5 unknowns and 50 s on two cores.
+The grids' sizes grow like ``n^2`` times the well's width in thermal widths, and the LU's fill
+faster; measured costs and every result are in docs/results.md ("Exact escape times of the
+Gaussian control") and docs/laws.md.
 """
 
 from __future__ import annotations
@@ -53,9 +54,8 @@ LAWS = ("poisson", "bipoisson")
 DEFAULT_N = (24, 32, 48)
 #: How far out the grid reaches, in units of the temperature ``theta / (2 alpha)``.
 DEFAULT_K = 20.0
-#: The convergence orders taken as the scheme's second order (the paper's cubic at S/theta ~ 3,
-#: n = 16, 24, 32: Gaussian 2.06, pure shot noise 1.94 (s = +1) and 2.07 (s = -1)); outside,
-#: ``T_err`` is widened.
+#: The convergence orders taken as the scheme's second order (the observed orders of
+#: docs/results.md lie inside); outside, ``T_err`` is widened.
 ORDER_BAND = (1.8, 2.7)
 #: How many pulses the grid reaches beyond that on the side the pulses push.
 DEFAULT_PULSES = 4.0
