@@ -3,7 +3,7 @@
 simulated ones, and the finite-barrier fit models on the exact ``T(theta)`` (issue 12).
 
     python scripts/mfpt_check.py SPEC --groups G1,G2 [--summaries S.json ...] [--max-s 13]
-        [--n 16,24,32] [--json OUT.json]
+        [--n 24,32,48] [--json OUT.json]
 
 For every point of the groups (``S/theta`` of the spec's grid up to ``--max-s``, both signs) it
 solves the backward equation on three grids and extrapolates (``escape.mfpt.mfpt``); where a
@@ -152,7 +152,10 @@ def main(argv=None) -> int:
     ap.add_argument("spec")
     ap.add_argument("--groups", required=True, help="comma-separated group names or patterns")
     ap.add_argument("--summaries", nargs="*", default=[])
-    ap.add_argument("--n", default="16,24,32", help="points per thermal width of the three grids")
+    from escape.mfpt import DEFAULT_N
+
+    ap.add_argument("--n", default=",".join(map(str, DEFAULT_N)),
+                    help="points per thermal width of the three grids (default: escape.mfpt.DEFAULT_N)")
     ap.add_argument("--max-s", type=float, default=13.0, help="largest S/theta solved")
     ap.add_argument("--min-s", type=float, default=None, help="smallest S/theta solved")
     ap.add_argument("--sign", choices=["+", "-"], default=None, help="one sign only")
