@@ -175,6 +175,10 @@ def test_pulse_spans_whole_cells():
         g = make_grid(p, n)
         cells = p.lam / (g.v[1] - g.v[0])
         assert cells == pytest.approx(round(cells), abs=1e-9) and abs(g.n_eff / n - 1) < 0.1
+        # one mesh scaled by h: hx = hv / omega_0 on every grid (with hx from the n asked for,
+        # hx/hv changed between grids and Richardson failed for mixed noise), x_exit a node
+        hx, hv = np.diff(g.x), g.v[1] - g.v[0]
+        assert np.allclose(hx * p.potential.omega0, hv, rtol=1e-9) and g.x[-1] == p.x_exit
     with pytest.raises(ValueError, match="choose n further apart"):
         mfpt(p, n=(8, 9, 10))
 
