@@ -148,12 +148,12 @@ def _print(summary):
 
 
 def main(argv=None) -> int:
+    from escape.mfpt import DEFAULT_N
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("spec")
     ap.add_argument("--groups", required=True, help="comma-separated group names or patterns")
     ap.add_argument("--summaries", nargs="*", default=[])
-    from escape.mfpt import DEFAULT_N
-
     ap.add_argument("--n", default=",".join(map(str, DEFAULT_N)),
                     help="points per thermal width of the three grids (default: escape.mfpt.DEFAULT_N)")
     ap.add_argument("--max-s", type=float, default=13.0, help="largest S/theta solved")
