@@ -114,8 +114,11 @@ def analyse(rows, windows=None) -> list[dict]:
                     f = fit_model(th[sel], T[sel], err[sel], m, theta_unit=dU)
                 except ValueError:
                     continue
-                entry["fits"].setdefault(name, {})[m] = {"S_over_S_wkb": f.S / S, "chi2": f.chi2,
-                                                         "dof": f.dof}
+                # S_err: the solver's T_err propagated (not scaled by chi2: the T errors are
+                # extrapolation bounds, not samples)
+                entry["fits"].setdefault(name, {})[m] = {"S_over_S_wkb": f.S / S,
+                                                         "S_err_over_S_wkb": f.S_err / S,
+                                                         "chi2": f.chi2, "dof": f.dof}
         x = 1.0 / th
         for i in range(th.size - 1):
             slope = (math.log(T[i + 1]) - math.log(T[i])) / (x[i + 1] - x[i])
@@ -138,7 +141,8 @@ def _print(summary):
         print(f"\n{e['group']} {e['sign']}: S_wkb/DeltaU = {e['S_wkb_over_dU']:.5f}, "
               f"third-cumulant S_3/S_wkb = {e['S_wkb3_over_S_wkb']:.5f}")
         for w, fits in e["fits"].items():
-            print(f"  S/theta {w:6s} " + "  ".join(f"{m} {f['S_over_S_wkb']:.5f}" for m, f in fits.items()))
+            print(f"  S/theta {w:6s} " + "  ".join(
+                f"{m} {f['S_over_S_wkb']:.5f} +- {f['S_err_over_S_wkb']:.5f}" for m, f in fits.items()))
         print("  local slopes/S_wkb: " + "  ".join(f"{q['S_over_theta_mid']:.1f}:{q['slope_over_S_wkb']:.5f}"
                                                    for q in e["local"]))
         if "sim_over_exact_mean" in e:

@@ -195,8 +195,8 @@ def _mfpt_check():
 
 def test_mfpt_check_models_on_exact_curves():
     """scripts/mfpt_check.py's analysis on a known T(theta) = Z exp(S/theta + c1 theta/dU):
-    the theta model returns S exactly, the line is biased low, the local slopes rise to S, and
-    T_sim/T_exact is averaged with its weights."""
+    the theta model returns S exactly, the line is biased low (with the slope error of its T
+    errors), the local slopes rise to S, and T_sim/T_exact is averaged with its weights."""
     mod = _mfpt_check()
     dU, S, Z, c1 = 1.7e-3, 1.7e-3 * 1.1, 30.0, 0.5  # noqa: N806
     rows = []
@@ -213,6 +213,8 @@ def test_mfpt_check_models_on_exact_curves():
     theta_fit = e["fits"]["4-13"]["theta"]["S_over_S_wkb"]
     assert theta_fit == pytest.approx(1.0, abs=1e-8)
     assert e["fits"]["3-8"]["line"]["S_over_S_wkb"] < 0.98
+    # the line's slope error from log T errors of 1e-6 at S/theta = 3..8: 1e-6 / sqrt(sum (s - 5.5)^2)
+    assert e["fits"]["3-8"]["line"]["S_err_over_S_wkb"] == pytest.approx(1e-6 / math.sqrt(17.5), rel=1e-6)
     slopes = [q["slope_over_S_wkb"] for q in e["local"]]
     assert slopes == sorted(slopes) and 0.99 < slopes[-1] < 1.0
     assert e["sim_over_exact_mean"] == pytest.approx(0.0, abs=1e-12)
