@@ -263,12 +263,14 @@ def test_bipoisson_point_matches_the_committed_simulation(rid):
     assert abs(dev) < 3.0 * math.hypot(r["stderr"], m.T_err) / m.T, dev
 
 
-@pytest.mark.parametrize("name", ["mfpt_r03.json", "mfpt_r06.json"])
-def test_committed_exact_times_have_the_all_cumulant_exponent(name):
+@pytest.mark.parametrize("name, tol", [("mfpt_r03.json", 3e-4), ("mfpt_r06.json", 3e-4),
+                                       ("mfpt_r1.json", 5e-4)])
+def test_committed_exact_times_have_the_all_cumulant_exponent(name, tol):
     """docs/results.md, "Exact escape times with shot noise": on the committed exact T of mixed
-    noise (S/theta = 4..8, both signs) the theta model returns the fraction of S_all that it
-    returns of DeltaU on the Gaussian control's exact T at the same points, to 3e-4, while the
-    third-cumulant truncation lies 7 or more times that difference above S_all. The rows' S_all and
+    and pure shot noise (S/theta = 4..8, both signs) the theta model returns the fraction of
+    S_all that it returns of DeltaU on the Gaussian control's exact T at the same points, to
+    3e-4 (pure shot noise, whose T have larger errors: 5e-4), while the third-cumulant
+    truncation lies 7 or more times that difference above S_all. The rows' S_all and
     S_3 are the theory's of today's code for the spec's points (the rows name them by id)."""
     from escape.analysis import wkb_actions
     from escape.sweep import load_spec
@@ -290,5 +292,5 @@ def test_committed_exact_times_have_the_all_cumulant_exponent(name):
         assert th["3"]["S"] == pytest.approx(mine[0]["S_wkb3"], rel=1e-6)
         (e,), (g,) = mod.analyse(mine, [(4.0, 8.0)]), mod.analyse(ref, [(4.0, 8.0)])
         diff = e["fits"]["4-8"]["theta"]["S_over_S_wkb"] - g["fits"]["4-8"]["theta"]["S_over_S_wkb"]
-        assert abs(diff) < 3e-4
+        assert abs(diff) < tol
         assert e["S_wkb3_over_S_wkb"] - 1.0 > 7.0 * max(abs(diff), 1e-4)
