@@ -94,7 +94,7 @@ def parse_windows(text: str) -> list[tuple[float, float]]:
 def analyse(rows, windows=None) -> list[dict]:
     import numpy as np
 
-    from escape.fit import fit_model
+    from escape.fit import fit_model, local_slopes
 
     out = []
     for key in sorted({(r["group"], r["sign"]) for r in rows}):
@@ -119,11 +119,10 @@ def analyse(rows, windows=None) -> list[dict]:
                 entry["fits"].setdefault(name, {})[m] = {"S_over_S_wkb": f.S / S,
                                                          "S_err_over_S_wkb": f.S_err / S,
                                                          "chi2": f.chi2, "dof": f.dof}
-        x = 1.0 / th
-        for i in range(th.size - 1):
-            slope = (math.log(T[i + 1]) - math.log(T[i])) / (x[i + 1] - x[i])
-            entry["local"].append({"S_over_theta_mid": S * 0.5 * (x[i] + x[i + 1]),
-                                   "slope_over_S_wkb": slope / S})
+        ls = local_slopes(th, T, err)
+        for a, b, slope, slope_err in zip(ls.theta_a, ls.theta_b, ls.slope, ls.slope_err, strict=True):
+            entry["local"].append({"S_over_theta_mid": S * 0.5 * (1.0 / a + 1.0 / b),
+                                   "slope_over_S_wkb": slope / S, "slope_err_over_S_wkb": slope_err / S})
         sims = [r for r in pts if "T_sim" in r]
         if sims:
             w = np.array([1.0 / r["sim_over_exact_err"] ** 2 for r in sims])

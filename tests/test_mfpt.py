@@ -217,6 +217,9 @@ def test_mfpt_check_models_on_exact_curves():
     assert e["fits"]["3-8"]["line"]["S_err_over_S_wkb"] == pytest.approx(1e-6 / math.sqrt(17.5), rel=1e-6)
     slopes = [q["slope_over_S_wkb"] for q in e["local"]]
     assert slopes == sorted(slopes) and 0.99 < slopes[-1] < 1.0
+    # unit steps in S/theta and log T errors of 1e-6: each slope's error is sqrt(2) 1e-6 of S
+    errs = [q["slope_err_over_S_wkb"] for q in e["local"]]
+    assert errs == pytest.approx([math.sqrt(2) * 1e-6] * 10, rel=1e-6)
     assert e["sim_over_exact_mean"] == pytest.approx(0.0, abs=1e-12)
     assert e["sim_over_exact_mean_err"] == pytest.approx(0.01 / math.sqrt(2))
     with pytest.raises(ValueError, match="not LOW-HIGH"):
