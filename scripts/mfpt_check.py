@@ -119,8 +119,9 @@ def analyse(rows, windows=None) -> list[dict]:
                 entry["fits"].setdefault(name, {})[m] = {"S_over_S_wkb": f.S / S,
                                                          "S_err_over_S_wkb": f.S_err / S,
                                                          "chi2": f.chi2, "dof": f.dof}
-        ls = local_slopes(th, T, err)
-        for a, b, slope, slope_err in zip(ls.theta_a, ls.theta_b, ls.slope, ls.slope_err, strict=True):
+        ls = local_slopes(th, T, err) if th.size >= 2 else None  # one solved point: no slope
+        for a, b, slope, slope_err in ([] if ls is None else
+                                       zip(ls.theta_a, ls.theta_b, ls.slope, ls.slope_err, strict=True)):
             entry["local"].append({"S_over_theta_mid": S * 0.5 * (1.0 / a + 1.0 / b),
                                    "slope_over_S_wkb": slope / S, "slope_err_over_S_wkb": slope_err / S})
         sims = [r for r in pts if "T_sim" in r]

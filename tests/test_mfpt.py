@@ -222,6 +222,9 @@ def test_mfpt_check_models_on_exact_curves():
     assert errs == pytest.approx([math.sqrt(2) * 1e-6] * 10, rel=1e-6)
     assert e["sim_over_exact_mean"] == pytest.approx(0.0, abs=1e-12)
     assert e["sim_over_exact_mean_err"] == pytest.approx(0.01 / math.sqrt(2))
+    # one solved point (a per-point run, combined later): no fit, no slope, and no error
+    (one,) = mod.analyse(rows[5:6], mod.parse_windows("4-13"))
+    assert one["fits"] == {} and one["local"] == []
     with pytest.raises(ValueError, match="not LOW-HIGH"):
         mod.parse_windows("3:8")
     with pytest.raises(ValueError, match="0 < LOW < HIGH"):
