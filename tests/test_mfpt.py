@@ -119,6 +119,23 @@ def test_gaussian_point_matches_the_committed_simulation():
     assert checked >= 6
 
 
+def test_gaussian_point_at_s10_matches_the_committed_exact_time():
+    """The CPU run at DeltaU/theta = 10 (precision_dt.toml's dt = 0.05 point, 60,000 escapes,
+    docs/results.md) against the committed exact T of the same problem (mfpt_gauss.json, n = 24,
+    32, 48): within 3 standard errors, and no more than 1.3% long (the bound docs/results.md
+    states). And today's solver on coarser grids (n = 16, 24, 32, each 1.2-4.9% above the limit
+    here) extrapolates to the committed T within the errors (measured: -0.035 +- 0.12%)."""
+    (r,) = json.load(open(DATA / "precision_dt10_cpu_summaries.json"))["runs"].values()
+    (ex,) = (q for q in json.load(open(DATA / "mfpt_gauss.json"))["points"] if q["id"] == "ratio-r0.000-p07")
+    p = Problem.from_dict(r["problem"])
+    assert p.rate == 0 and p.dt == 0.05 and p.theta == ex["theta"] and r["events"] >= 60000
+    dev = r["mean_time"] / ex["T"] - 1.0
+    err = math.hypot(r["stderr"] / r["mean_time"], ex["T_err"] / ex["T"])
+    assert abs(dev) < 3.0 * err and dev < 0.013, (dev, err)
+    coarse = mfpt(p, n=(16, 24, 32))
+    assert abs(coarse.T / ex["T"] - 1.0) < 3.0 * coarse.T_err / coarse.T + 3.0 * ex["T_err"] / ex["T"]
+
+
 def test_reach_and_validation():
     p = _gauss(3.0)
     default, _ = mfpt_grid(p, 8)
