@@ -119,11 +119,12 @@ def analyse(rows, windows=None) -> list[dict]:
                 entry["fits"].setdefault(name, {})[m] = {"S_over_S_wkb": f.S / S,
                                                          "S_err_over_S_wkb": f.S_err / S,
                                                          "chi2": f.chi2, "dof": f.dof}
-        ls = local_slopes(th, T, err) if th.size >= 2 else None  # one solved point: no slope
-        for a, b, slope, slope_err in ([] if ls is None else
-                                       zip(ls.theta_a, ls.theta_b, ls.slope, ls.slope_err, strict=True)):
-            entry["local"].append({"S_over_theta_mid": S * 0.5 * (1.0 / a + 1.0 / b),
-                                   "slope_over_S_wkb": slope / S, "slope_err_over_S_wkb": slope_err / S})
+        if th.size >= 2:  # a one-point run (per-point drivers, combined later) has no slope
+            ls = local_slopes(th, T, err)
+            entry["local"] = [{"S_over_theta_mid": S * 0.5 * (1.0 / a + 1.0 / b),
+                               "slope_over_S_wkb": slope / S, "slope_err_over_S_wkb": slope_err / S}
+                              for a, b, slope, slope_err in zip(ls.theta_a, ls.theta_b, ls.slope,
+                                                                ls.slope_err, strict=True)]
         sims = [r for r in pts if "T_sim" in r]
         if sims:
             w = np.array([1.0 / r["sim_over_exact_err"] ** 2 for r in sims])
