@@ -76,6 +76,10 @@ def solve(spec, groups, summaries, n, max_s, log=print, *, min_s=None, sign=None
     return rows
 
 
+# what analyse() reads of a row that solve() wrote
+ROW_KEYS = frozenset(("group", "sign", "theta", "delta_U", "S_wkb", "S_wkb3", "T", "T_err"))
+
+
 def parse_windows(text: str) -> list[tuple[float, float]]:
     """``"3-8,4-13"`` -> ``[(3, 8), (4, 13)]``."""
     out = []
@@ -173,6 +177,10 @@ def main(argv=None) -> int:
         windows = parse_windows(a.windows)
         if a.rows:
             rows = json.load(open(a.rows))["points"]
+            bad = [i for i, r in enumerate(rows) if not ROW_KEYS <= r.keys()]
+            if bad:
+                raise ValueError(f"{a.rows}: point {bad[0]} is not a row of mfpt_check "
+                                 f"(needs {', '.join(sorted(ROW_KEYS))})")
         else:
             rows = solve(a.spec, a.groups.split(","), a.summaries, n, a.max_s, min_s=a.min_s,
                          sign=None if a.sign is None else (1 if a.sign == "+" else -1))

@@ -210,7 +210,7 @@ def _mfpt_check():
     return mod
 
 
-def test_mfpt_check_models_on_exact_curves():
+def test_mfpt_check_models_on_exact_curves(tmp_path, capsys):
     """scripts/mfpt_check.py's analysis on a known T(theta) = Z exp(S/theta + c1 theta/dU):
     the theta model returns S exactly, the line is biased low (with the slope error of its T
     errors), the local slopes rise to S, and T_sim/T_exact is averaged with its weights."""
@@ -242,6 +242,11 @@ def test_mfpt_check_models_on_exact_curves():
     # one solved point (a per-point run, combined later): no fit, no slope, and no error
     (one,) = mod.analyse(rows[5:6], mod.parse_windows("4-13"))
     assert one["fits"] == {} and one["local"] == []
+    # --rows of another file's points (the transition probe's): one line and exit 1
+    bad = tmp_path / "probe.json"
+    bad.write_text(json.dumps({"points": [{k: v for k, v in rows[0].items() if k != "sign"}]}))
+    assert mod.main(["spec", "--groups", "g", "--rows", str(bad)]) == 1
+    assert capsys.readouterr().err.count("\n") == 1
     with pytest.raises(ValueError, match="not LOW-HIGH"):
         mod.parse_windows("3:8")
     with pytest.raises(ValueError, match="0 < LOW < HIGH"):
