@@ -292,14 +292,16 @@ def test_bipoisson_point_matches_the_committed_simulation(rid):
 
 
 @pytest.mark.parametrize("name, tol", [("mfpt_r03.json", 3e-4), ("mfpt_r06.json", 3e-4),
-                                       ("mfpt_r1.json", 5e-4)])
+                                       ("mfpt_r1.json", 5e-4), ("mfpt_invI60.json", 5e-4)])
 def test_committed_exact_times_have_the_all_cumulant_exponent(name, tol):
     """docs/results.md, "Exact escape times with shot noise": on the committed exact T of mixed
     and pure shot noise (S/theta = 4..8, both signs) the theta model returns the fraction of
     S_all that it returns of DeltaU on the Gaussian control's exact T at the same points, to
     3e-4 (pure shot noise, whose T have larger errors: 5e-4), while the third-cumulant
-    truncation lies 7 or more times that difference above S_all. The rows' S_all and
-    S_3 are the theory's of today's code for the spec's points (the rows name them by id)."""
+    truncation lies 7 or more times that difference above S_all (where it has a connection:
+    not at 1/I = 60, s = -1). The rows' S_all and S_3 are the theory's of today's code for the
+    spec's points (the rows name them by id); theta_ref points (S/theta off the integers) are
+    left out."""
     from escape.analysis import wkb_actions
     from escape.sweep import load_spec
 
@@ -309,7 +311,8 @@ def test_committed_exact_times_have_the_all_cumulant_exponent(name, tol):
     spec = Path(__file__).resolve().parents[1] / "scripts" / "precision.toml"
     points = {p.id: p.problem for p in load_spec(spec).points}
     for sign in "+-":
-        mine = [r for r in rows if r["sign"] == sign and 3.99 < r["S_over_theta"] < 8.01]
+        mine = [r for r in rows if r["sign"] == sign and 3.99 < r["S_over_theta"] < 8.01
+                and abs(r["S_over_theta"] - round(r["S_over_theta"])) < 0.01]
         s_values = {round(r["S_over_theta"], 2) for r in mine}
         ref = [r for r in gauss if r["sign"] == sign and round(r["S_over_theta"], 2) in s_values]
         assert len(mine) == len(ref) == 5
@@ -317,8 +320,13 @@ def test_committed_exact_times_have_the_all_cumulant_exponent(name, tol):
         assert problem.theta == pytest.approx(mine[0]["theta"], rel=1e-12)
         th = wkb_actions(problem)
         assert th["all"]["S"] == pytest.approx(mine[0]["S_wkb"], rel=1e-6)
-        assert th["3"]["S"] == pytest.approx(mine[0]["S_wkb3"], rel=1e-6)
+        no_s3 = mine[0]["S_wkb3"] is None or math.isnan(mine[0]["S_wkb3"])
+        if no_s3:
+            assert math.isnan(th["3"]["S"])
+        else:
+            assert th["3"]["S"] == pytest.approx(mine[0]["S_wkb3"], rel=1e-6)
         (e,), (g,) = mod.analyse(mine, [(4.0, 8.0)]), mod.analyse(ref, [(4.0, 8.0)])
         diff = e["fits"]["4-8"]["theta"]["S_over_S_wkb"] - g["fits"]["4-8"]["theta"]["S_over_S_wkb"]
         assert abs(diff) < tol
-        assert e["S_wkb3_over_S_wkb"] - 1.0 > 7.0 * max(abs(diff), 1e-4)
+        if not no_s3:
+            assert e["S_wkb3_over_S_wkb"] - 1.0 > 7.0 * max(abs(diff), 1e-4)
