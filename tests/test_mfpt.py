@@ -291,6 +291,37 @@ def test_bipoisson_point_matches_the_committed_simulation(rid):
     assert abs(dev) < 3.0 * math.hypot(r["stderr"], m.T_err) / m.T, dev
 
 
+def test_committed_r03_exact_times_to_s12_have_the_all_cumulant_exponent():
+    """docs/results.md, "r = 0.3": on the committed exact T at S/theta = 4..12, both signs, the
+    theta model on the window 4-12 returns the fraction of S_all that it returns of DeltaU on the
+    Gaussian control's exact T at the same points to 1.5e-4 (measured: 4e-5), the local slopes
+    agree to 1.5e-4 (measured: 9e-5), and the third-cumulant truncation lies more than ten
+    times the theta model's difference above S_all."""
+    mod = _mfpt_check()
+    rows = json.loads((DATA / "mfpt_r03.json").read_text())["points"]
+    gauss = json.loads((DATA / "mfpt_gauss.json").read_text())["points"]
+
+    def on_grid(r, sign):
+        return (r["sign"] == sign and 3.99 < r["S_over_theta"] < 12.01
+                and abs(r["S_over_theta"] - round(r["S_over_theta"])) < 0.01)
+
+    for sign in "+-":
+        mine = [r for r in rows if on_grid(r, sign)]
+        ref = [r for r in gauss if on_grid(r, sign)]
+        assert sorted(round(r["S_over_theta"]) for r in mine) == list(range(4, 13))
+        assert len(ref) == len(mine)
+        (e,), (g,) = mod.analyse(mine, [(4.0, 12.0)]), mod.analyse(ref, [(4.0, 12.0)])
+        fe, fg = e["fits"]["4-12"]["theta"], g["fits"]["4-12"]["theta"]
+        diff = fe["S_over_S_wkb"] - fg["S_over_S_wkb"]
+        assert abs(diff) < 1.5e-4, diff
+        assert fe["S_err_over_S_wkb"] < 1e-4
+        slopes = [(a["slope_over_S_wkb"], b["slope_over_S_wkb"])
+                  for a, b in zip(e["local"], g["local"], strict=True)]
+        assert len(slopes) == 8
+        assert max(abs(a - b) for a, b in slopes) < 1.5e-4
+        assert e["S_wkb3_over_S_wkb"] - 1.0 > 10.0 * max(abs(diff), 1e-4)
+
+
 @pytest.mark.parametrize("name, tol", [("mfpt_r03.json", 3e-4), ("mfpt_r06.json", 3e-4),
                                        ("mfpt_r1.json", 5e-4), ("mfpt_invI60.json", 5e-4)])
 def test_committed_exact_times_have_the_all_cumulant_exponent(name, tol):
