@@ -210,6 +210,13 @@ def _mfpt_check():
     return mod
 
 
+def _on_grid(rows, sign, hi):
+    """The rows of one sign at the integer S/theta = 4..hi (theta_ref points, off the integers,
+    left out)."""
+    return [r for r in rows if r["sign"] == sign and 3.99 < r["S_over_theta"] < hi + 0.01
+            and abs(r["S_over_theta"] - round(r["S_over_theta"])) < 0.01]
+
+
 def test_mfpt_check_models_on_exact_curves(tmp_path, capsys):
     """scripts/mfpt_check.py's analysis on a known T(theta) = Z exp(S/theta + c1 theta/dU):
     the theta model returns S exactly, the line is biased low (with the slope error of its T
@@ -300,14 +307,8 @@ def test_committed_r03_exact_times_to_s12_have_the_all_cumulant_exponent():
     mod = _mfpt_check()
     rows = json.loads((DATA / "mfpt_r03.json").read_text())["points"]
     gauss = json.loads((DATA / "mfpt_gauss.json").read_text())["points"]
-
-    def on_grid(r, sign):
-        return (r["sign"] == sign and 3.99 < r["S_over_theta"] < 12.01
-                and abs(r["S_over_theta"] - round(r["S_over_theta"])) < 0.01)
-
     for sign in "+-":
-        mine = [r for r in rows if on_grid(r, sign)]
-        ref = [r for r in gauss if on_grid(r, sign)]
+        mine, ref = _on_grid(rows, sign, 12), _on_grid(gauss, sign, 12)
         assert sorted(round(r["S_over_theta"]) for r in mine) == list(range(4, 13))
         assert len(ref) == len(mine)
         (e,), (g,) = mod.analyse(mine, [(4.0, 12.0)]), mod.analyse(ref, [(4.0, 12.0)])
@@ -342,16 +343,13 @@ def test_committed_exact_times_have_the_all_cumulant_exponent(name, tol):
     spec = Path(__file__).resolve().parents[1] / "scripts" / "precision.toml"
     points = {p.id: p.problem for p in load_spec(spec).points}
     for sign in "+-":
-        mine = [r for r in rows if r["sign"] == sign and 3.99 < r["S_over_theta"] < 8.01
-                and abs(r["S_over_theta"] - round(r["S_over_theta"])) < 0.01]
-        s_values = {round(r["S_over_theta"], 2) for r in mine}
-        ref = [r for r in gauss if r["sign"] == sign and round(r["S_over_theta"], 2) in s_values]
+        mine, ref = _on_grid(rows, sign, 8), _on_grid(gauss, sign, 8)
         assert len(mine) == len(ref) == 5
         problem = points[mine[0]["id"]]
         assert problem.theta == pytest.approx(mine[0]["theta"], rel=1e-12)
         th = wkb_actions(problem)
         assert th["all"]["S"] == pytest.approx(mine[0]["S_wkb"], rel=1e-6)
-        no_s3 = mine[0]["S_wkb3"] is None or math.isnan(mine[0]["S_wkb3"])
+        no_s3 = math.isnan(mine[0]["S_wkb3"])
         if no_s3:
             assert math.isnan(th["3"]["S"])
         else:
