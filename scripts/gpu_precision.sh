@@ -5,7 +5,8 @@
 #
 # PHASES (comma-separated): precision (scripts/precision.toml; or its parts precision-ratio and
 # precision-poisson, or precision-only with $PRECISION_ONLY and $PRECISION_TAG, each into its own
-# archive), dt (scripts/precision_dt.toml),
+# archive), dt (scripts/precision_dt.toml), precision-rest and dt-rest (the points of those two
+# that the run of 2026-12-21 did not reach),
 # transition (scripts/transition_s_minus_gpu.toml), ab (benchmarks/ab_gpu.sh against $AB_BEFORE),
 # laws-throughput (benchmarks/throughput.py --laws), laws (scripts/laws_gpu.toml; its groups
 # $LAWS_ONLY only, e.g. 'laws-*-r0.6', into laws_gpu_$LAWS_TAG.h5 when $LAWS_TAG is set),
@@ -38,6 +39,9 @@ has precision-poisson && sweep precision precision_poisson 'poisson-*'
 # any groups: PRECISION_ONLY='ratio-r0.000,ratio-r1.000' PRECISION_TAG=r0_r1 ... precision-only
 has precision-only && sweep precision "precision_${PRECISION_TAG:?}" "${PRECISION_ONLY:?}"
 has dt && sweep precision_dt
+# what the run of 2026-12-21 left (scripts/precision_rest.toml, precision_dt_rest.toml)
+has precision-rest && sweep precision_rest
+has dt-rest && sweep precision_dt_rest
 has transition && sweep transition_s_minus_gpu
 has laws && sweep laws_gpu "laws_gpu${LAWS_TAG:+_$LAWS_TAG}" "${LAWS_ONLY:-}"
 if has transient; then
