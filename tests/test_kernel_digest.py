@@ -39,6 +39,23 @@ CASES = {
     "count-f64-wash-ptrs": ("count", "float64", "washboard", -1, 0, None, True),
 }
 
+#: The laws beyond Poisson (issue 14; recorded on 2791753, before the binomial kernel's
+#: single-attempt regime): name -> (law, shape, scheme, precision, sign, I). At ``ratio = 0.6``,
+#: ``theta = DeltaU/2.5``: binomial ``f dt`` = 0.72 (``I = 0.05``, tau 0.3: at most one attempt per
+#: step) and 1.77 (``I = 0.12``, tau 0.5: several); bipoisson net counts past the table (``I =
+#: 0.05``: forward mean 1.84 per step) and the rejection sampler (``I = 0.12``: 10.6); exponential
+#: ``N >= 2`` in a step (mean 0.61).
+LAW_CASES = {
+    "law-binomial-count-f32-single": ("binomial", {"transmission": 0.3}, "count", "float32", 1, 0.05),
+    "law-binomial-count-f64-multi": ("binomial", {"transmission": 0.5}, "count", "float64", -1, 0.12),
+    "law-binomial-exact-f32": ("binomial", {"transmission": 0.3}, "exact", "float32", 1, 0.05),
+    "law-bipoisson-count-f32": ("bipoisson", {"back_ratio": 0.5}, "count", "float32", 1, 0.05),
+    "law-bipoisson-count-f32-ptrs": ("bipoisson", {"back_ratio": 0.5}, "count", "float32", -1, 0.12),
+    "law-bipoisson-exact-f64": ("bipoisson", {"back_ratio": 0.5}, "exact", "float64", 1, 0.05),
+    "law-exponential-count-f32": ("exponential", {}, "count", "float32", 1, 0.05),
+    "law-exponential-exact-f32": ("exponential", {}, "exact", "float32", -1, 0.05),
+}
+
 #: name -> (escapes, sum of escape steps, digest), recorded on 5a95eff (see the module docstring)
 EXPECTED = {
     "count-f32-cubic-scalar": (10, 19438, "46e8cac0d45357ce"),
@@ -57,6 +74,18 @@ EXPECTED = {
     "count-f64-wash-ptrs": (6, 8366, "46e8d7127f23b57c"),
 }
 
+#: name -> (escapes, sum of escape steps, digest) of ``LAW_CASES``, recorded on 2791753
+EXPECTED_LAWS = {
+    "law-binomial-count-f32-single": (11, 15877, "5147d8cdc05b7f18"),
+    "law-binomial-count-f64-multi": (9, 15420, "4eab50df87ef39e3"),
+    "law-binomial-exact-f32": (10, 11714, "99e9619a711dacef"),
+    "law-bipoisson-count-f32": (12, 20255, "57a4735e5703d824"),
+    "law-bipoisson-count-f32-ptrs": (10, 15951, "01bed42a8d32943c"),
+    "law-bipoisson-exact-f64": (11, 15620, "2e388915b7f6a03c"),
+    "law-exponential-count-f32": (11, 15343, "fa3ecbeacae10de3"),
+    "law-exponential-exact-f32": (4, 6864, "a78b0c7ea59028de"),
+}
+
 #: (scheme, precision) -> digest of ``stationary_moments``' float64 output bytes (5a95eff)
 EXPECTED_MOMENTS = {
     ("count", "float32"): "8a71cb78381247f7",
@@ -70,6 +99,10 @@ def _problem(case):
     from escape.potential import Cubic, Washboard
     from escape.problem import Problem
 
+    if case in LAW_CASES:
+        law, shape, scheme, precision, sign, current = LAW_CASES[case]
+        return Problem.from_groups(Cubic().delta_U / 2.5, 0.6, current, law=law, sign=sign, scheme=scheme,
+                                   precision=precision, potential=Cubic(), **shape)
     scheme, precision, pot, sign, _, _, big = CASES[case]
     potential = Cubic() if pot == "cubic" else Washboard()
     theta = potential.delta_U / 2.5
@@ -83,7 +116,7 @@ def _problem(case):
 def run_case(case) -> tuple[int, int, str]:
     from escape.simulate import EscapeSimulation
 
-    *_, lanes, capacity, _ = CASES[case]
+    *_, lanes, capacity, _ = CASES.get(case, (0, None, None))
     sim = EscapeSimulation(_problem(case), particles=37, device="cpu", seed=5, steps_per_launch=1000,
                            chunks=1, capacity=capacity, lanes=lanes)
     try:
@@ -125,6 +158,15 @@ def test_escape_times_bit_identical_to_recorded(case):
     assert digest == want_digest
 
 
+@pytest.mark.parametrize("case", sorted(LAW_CASES))
+def test_law_escape_times_bit_identical_to_recorded(case):
+    n, total, digest = run_case(case)
+    want_n, want_total, want_digest = EXPECTED_LAWS[case]
+    assert n > 0
+    assert (n, total) == (want_n, want_total)
+    assert digest == want_digest
+
+
 @pytest.mark.parametrize("scheme", ["count", "exact"])
 @pytest.mark.parametrize("precision", ["float32", "float64"])
 def test_stationary_moments_bit_identical_to_recorded(scheme, precision):
@@ -134,6 +176,10 @@ def test_stationary_moments_bit_identical_to_recorded(scheme, precision):
 if __name__ == "__main__":  # print the tables above (record them on the reference commit)
     print("EXPECTED = {")
     for c in CASES:
+        print(f"    {c!r}: {run_case(c)!r},")
+    print("}")
+    print("EXPECTED_LAWS = {")
+    for c in LAW_CASES:
         print(f"    {c!r}: {run_case(c)!r},")
     print("}")
     print("EXPECTED_MOMENTS = {")
