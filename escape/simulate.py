@@ -202,7 +202,7 @@ def make_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: f
     prm.scheme = SCHEMES[scheme]
     prm.kind = int(kind)
     prm.law = LAWS[law]
-    prm.ptrs = uses_ptrs(mu) if law != "binomial" else 0
+    prm.ptrs = uses_ptrs(mu) if law != "binomial" else clock_regime(rate, dt)
     prm.p0, prm.p1, prm.alpha, prm.dt = p0, p1, alpha, dt
     prm.g = math.sqrt(alpha * D * dt)  # Gaussian increment scale of a step
     prm.kick = sign * lam  # velocity jump of one pulse
@@ -339,6 +339,13 @@ def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
 def uses_ptrs(mu: float) -> int:
     """1 when the count scheme's Poisson mean per step needs the rejection sampler, else 0."""
     return int(mu >= float(POISSON_PTRS_MIN))
+
+
+def clock_regime(rate: float, dt: float) -> int:
+    """The binomial law's count-scheme regime (its kernels' ``ptrs``): 0 when the clock's period
+    ``1/f`` exceeds the step (with a margin of 1e-9, so that ``floor((dt - tau) f)`` is 0 in
+    float64 as well), so that a step holds at most one attempt; 1 otherwise."""
+    return int(not (rate <= 0.0 or 1.0 / rate > dt * (1.0 + 1e-9)))
 
 
 def _default_chunks(device: str) -> int:

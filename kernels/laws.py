@@ -281,10 +281,23 @@ def clock_attempts(tau: wp.float64, dt: wp.float64, period: wp.float64):
 
 
 @wp.func
-def binomial_jump(uw: wp.uint32, prm: Any, tau: wp.float64):
+def binomial_jump(uw: wp.uint32, prm: Any, tau: wp.float64, ptrs: int):
     """Shot-noise part of a binomial 'count' step and the clock's new ``tau``: ``kick j -
-    drift`` for ``j ~ Binomial(n, tau)`` pulses of the step's ``n`` attempts."""
-    n, tn = clock_attempts(tau, wp.float64(prm.dt), prm.period)
+    drift`` for ``j ~ Binomial(n, tau)`` pulses of the step's ``n`` attempts.
+
+    ``ptrs = 0`` (the host's ``clock_regime``: the clock's period exceeds the step, so a step
+    holds at most one attempt): ``n = 1`` exactly when ``tau < dt``, and ``tau' = tau + period -
+    dt``, the bits of ``clock_attempts`` without its float64 division, and no binomial
+    inversion in the kernel. ``ptrs = 1``: any number of attempts."""
+    dt64 = wp.float64(prm.dt)
+    if ptrs == 0:
+        if tau >= dt64:
+            return -prm.drift, tau - dt64
+        c1 = -prm.drift
+        if uw > prm.thr_mark:
+            c1 = prm.jump1
+        return c1, tau + prm.period - dt64
+    n, tn = clock_attempts(tau, dt64, prm.period)
     c = -prm.drift
     if n == 1:
         if uw > prm.thr_mark:
@@ -367,7 +380,7 @@ def advance_law(law: int, scheme: int, kind: int, ptrs: int, prm: Any, x: Any, y
         elif law == LAW_EXPONENTIAL:
             c = exponential_jump(uw, prm, key, k, ptrs)
         else:
-            c, tn = binomial_jump(uw, prm, tau)
+            c, tn = binomial_jump(uw, prm, tau, ptrs)
         xn, yn = heun(kind, prm.p0, prm.p1, prm.alpha, x, y, prm.dt, prm.g * z + c)
         return xn, yn, tn
     xe, ye, te = exact_step_law(law, kind, prm, x, y, z, tau, key, k)

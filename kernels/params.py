@@ -44,7 +44,8 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
 
     Last, ``scheme`` (``SCHEME_*``), ``kind`` (``potentials.KIND_*``) and ``ptrs`` (1: the
     count scheme's Poisson mean per step is ``>= rng.POISSON_PTRS_MIN`` and every count comes
-    from the rejection sampler; 0: from the integer thresholds): the escape kernels are built
+    from the rejection sampler; 0: from the integer thresholds; for the binomial law 1 when a
+    step may hold more than one clock attempt, ``escape.simulate.clock_regime``): the escape kernels are built
     for one value of each (compile-time constants) and ignore these copies; the moments
     kernel branches on them at run time. The layout is not arbitrary: the CUDA compiler's
     register allocation under the register cap depends on it, and this order gives the float32
