@@ -254,9 +254,9 @@ def skellam_table(mf: float, mb: float) -> tuple[tuple[int, ...], float]:
     """Integer thresholds of the bipoisson 'count' scheme's net count ``m = n_f - n_b`` and the
     CDF at the table's end.
 
-    The net counts in the order 0, +1, -1, +2, -2, +3, -3 (``kernels.laws.skellam_value``): a
-    word ``uw`` gives position ``i`` when ``thr_{i-1} < uw <= thr_i`` (as ``poisson_thresholds``),
-    and the device sums the CDF on from the returned ``cdf`` past ``thr_6``.
+    The net counts in the order 0, +1, -1, ..., +6, -6 (``SKELLAM_TABLE`` of them,
+    ``kernels.laws.skellam_value``): a word ``uw`` gives position ``i`` when ``thr_{i-1} < uw <= thr_i``
+    (as ``poisson_thresholds``), and the device sums the CDF on from the returned ``cdf`` past the last.
     """
     emt = math.exp(-mf) * math.exp(-mb)
     cdf = 0.0
@@ -272,7 +272,8 @@ def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float,
                     sign: int, dt: float, current: float, total: float) -> None:
     """The fields of the laws beyond Poisson (``kernels/laws.py`` reads them) on ``prm``."""
     prm.jm1, prm.jm2, prm.jm3 = (sign * (-lam * j - current * dt) for j in (1, 2, 3))
-    prm.lt0, prm.lt1, prm.lt2, prm.lt3, prm.lt4, prm.lt5, prm.lt6 = (_NEVER,) * SKELLAM_TABLE
+    for i in range(SKELLAM_TABLE):
+        setattr(prm, f"lt{i}", _NEVER)
     prm.thr_mark = _NEVER
     prm.cdf_tab = 1.0
     prm.mf, prm.mb = rate * dt, rate_back * dt
@@ -280,7 +281,8 @@ def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float,
     if law == "bipoisson":
         if not prm.ptrs:
             thr, prm.cdf_tab = skellam_table(rate * dt, rate_back * dt)
-            prm.lt0, prm.lt1, prm.lt2, prm.lt3, prm.lt4, prm.lt5, prm.lt6 = thr
+            for i, w in enumerate(thr):
+                setattr(prm, f"lt{i}", w)
         # exact scheme: a pulse is backward when its mark word exceeds thr_mark
         prm.thr_mark = _word_threshold(rate / total) if total > 0 else _NEVER
     prm.period = 1.0 / rate if (law == "binomial" and rate > 0) else 1.0e300

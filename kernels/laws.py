@@ -5,8 +5,9 @@ The laws (``params.LAW_*``; parameters in the step-parameter struct, filled on t
 
 - ``bipoisson``: pulses ``+lam`` at rate ``Lf``, ``-lam`` at ``Lb``. Only the net count ``m =
   n_f - n_b`` of a step moves the particle; it is Skellam distributed. 'count': ``m`` by
-  inversion of the step's uniform word, with integer thresholds for the seven likeliest values
-  (0, +1, -1, +2, -2, +3, -3) and the Skellam CDF summed on in float64 beyond them (the same
+  inversion of the step's uniform word, with integer thresholds for the 13 likeliest values
+  (0, +1, -1, ..., +6, -6; the first seven select precomputed jumps) and the Skellam CDF summed
+  on in float64 beyond them (the same
   uniform); at ``(Lf + Lb) dt >= POISSON_PTRS_MIN`` the two counts come from their own draws
   (inversion or PTRS). 'exact': pulse times at the total rate ``Lf + Lb``, each pulse backward
   with probability ``Lb/(Lf + Lb)`` (its mark word).
@@ -54,8 +55,12 @@ from .rng import (
     uniform_open,
 )
 
-#: Entries of the bipoisson count table (``lt0..lt6``): net counts 0, +1, -1, +2, -2, +3, -3.
-SKELLAM_TABLE = 7
+#: Entries of the bipoisson count table (``lt0..lt12``): net counts 0, +1, -1, ..., +6, -6. The
+#: first seven select the count step's precomputed jumps; the other six (``|m| = 4..6``, rare)
+#: keep the series ``skellam_tail`` (float64 loops, thousands of GPU instructions, in which a
+#: warp waits for any one of its threads) to below 1.2e-6 per step at the net means of the laws'
+#: specs (7 entries: 1.8e-3 at 0.79 pulses per step).
+SKELLAM_TABLE = 13
 
 
 @wp.func
@@ -106,7 +111,7 @@ def skellam_pmf(m: wp.int32, mf: wp.float64, mb: wp.float64, emt: wp.float64) ->
 
 @wp.func
 def skellam_tail(u: wp.float64, prm: Any) -> wp.int32:
-    """The net count for a uniform word past the table (``uw > lt6``): the inversion goes on
+    """The net count for a uniform word past the table (``uw > lt12``): the inversion goes on
     from the table's CDF ``cdf_tab`` through positions 7, 8, ... of the order."""
     emt = prm.emf * prm.emb
     cdf = prm.cdf_tab
@@ -153,7 +158,22 @@ def bipoisson_jump(uw: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs: i
     if uw > prm.lt5:
         c = prm.jm3
     if uw > prm.lt6:
-        c = kick * type(kick)(skellam_tail(word_uniform(uw), prm)) - prm.drift
+        # |m| >= 4: the table's integer thresholds to |m| = 6 (the same inversion as the series:
+        # a threshold is the word bound of the CDF the series sums), then the series
+        m = wp.int32(4)
+        if uw > prm.lt7:
+            m = wp.int32(-4)
+        if uw > prm.lt8:
+            m = wp.int32(5)
+        if uw > prm.lt9:
+            m = wp.int32(-5)
+        if uw > prm.lt10:
+            m = wp.int32(6)
+        if uw > prm.lt11:
+            m = wp.int32(-6)
+        if uw > prm.lt12:
+            m = skellam_tail(word_uniform(uw), prm)
+        c = kick * type(kick)(m) - prm.drift
     return c
 
 

@@ -57,8 +57,8 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
     law): ``law`` (``LAW_*``; the escape kernels are built per law and ignore it, the init and
     moments kernels branch on it),
     ``jm1..jm3 = s (-lam j - I dt)`` (a count step's net ``-j`` pulses, bipoisson), the
-    bipoisson count table ``lt0..lt6`` (integer thresholds of the net count in the order 0, +1,
-    -1, +2, -2, +3, -3; ``escape.simulate.skellam_table``), ``thr_mark`` (uint32: a pulse's
+    bipoisson count table ``lt0..lt12`` (integer thresholds of the net count in the order 0, +1,
+    -1, +2, -2, ..., +6, -6; ``escape.simulate.skellam_table``), ``thr_mark`` (uint32: a pulse's
     mark is the second kind, a backward pulse or a binomial attempt that fires, when its word
     exceeds it), and in float64 ``mf, mb`` (forward and backward means per step), ``emf, emb``
     (their ``exp(-m)``), ``cdf_tab`` (the net-count CDF at the table's end), ``period = 1/f``
@@ -71,7 +71,7 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
                   scheme=int, kind=int, ptrs=int)
     if not laws:
         return fields
-    fields.update(law=int, jm1=T, jm2=T, jm3=T, lt0=u32, lt1=u32, lt2=u32, lt3=u32, lt4=u32, lt5=u32, lt6=u32,
+    fields.update(law=int, jm1=T, jm2=T, jm3=T, **{f"lt{i}": u32 for i in range(13)},
                   thr_mark=u32, mf=f64, mb=f64, emf=f64, emb=f64, cdf_tab=f64, period=f64, tprob=f64)
     return fields
 
