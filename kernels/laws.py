@@ -231,9 +231,15 @@ def exponential_jump(uw: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs:
             v = (type(kick)(uw - prm.thr0 - wp.uint32(1)) + type(kick)(0.5)) / type(kick)(width)
             c = -kick * wp.log(v) - prm.drift
         else:
+            # N from the Poisson law's integer thresholds up to 3 (the same inversion: each is
+            # the word bound of the CDF that poisson_inversion sums), the float64 inversion beyond
             n = wp.int32(1)
             if uw > prm.thr1:
-                n = poisson_inversion(word_uniform(uw), prm.mu, prm.emu)
+                n = wp.int32(2)
+                if uw > prm.thr2:
+                    n = wp.int32(3)
+                    if uw > prm.thr3:
+                        n = poisson_inversion(word_uniform(uw), prm.mu, prm.emu)
             c = kick * type(kick)(gamma_int(n, key, k)) - prm.drift
     return c
 
