@@ -15,9 +15,11 @@ The laws (``params.LAW_*``; parameters in the step-parameter struct, filled on t
   as the Poisson law's count (thresholds, then inversion or PTRS); the amplitude sum
   ``Gamma(N, lam)``: for ``N = 1`` one exponential from the position of the uniform word inside
   its ``N = 1`` interval (a uniform of at least 24 bits where that interval holds ``2^24``
-  words or more), otherwise the sum of ``N`` exponentials of fresh words (``N < 16``) or
-  Marsaglia-Tsang's gamma sampler (``N >= 16``). 'exact': each pulse's amplitude from its mark
-  word.
+  words or more), otherwise, below the rejection sampler's means, ``-ln`` of the product of
+  ``N`` fresh uniforms (``gamma_words``: one logarithm per four, in the state's float type), and
+  at the rejection sampler's means the sum of ``N`` float64 exponentials (``N < 16``) or
+  Marsaglia-Tsang's gamma sampler (``N >= 16``, ``gamma_int``). 'exact': each pulse's amplitude
+  from its mark word.
 - ``binomial``: attempts on a regular clock of period ``1/f``, each a pulse ``+lam`` with
   probability ``tau``. The clock is the particle's: ``tau`` (the state's float64 register, as the
   exact scheme's waiting time) holds the time to its next attempt, drawn uniform in ``[0, 1/f)``
@@ -215,6 +217,32 @@ def gamma_int(n: wp.int32, key: wp.vec3ui, k: wp.int64) -> wp.float64:
 
 
 @wp.func
+def gamma_words(n: wp.int32, key: wp.vec3ui, k: wp.int64, like: Any):
+    """``Gamma(n, 1)`` for any ``n >= 1`` in the float type of ``like``: ``-ln`` of the product
+    of the uniforms of the words ``(k, TAG_LAW, j)``, four per Philox call and one logarithm per
+    call (a product of four ``uniform_open`` values is at least ``2^-96`` in float32 and
+    ``2^-128`` in float64: no underflow). The 'count' kernels' amplitude sum below the rejection
+    sampler's means, where ``n`` is a few at most: no float64 logarithms in the float32 kernel,
+    and no Marsaglia-Tsang branch compiled in."""
+    s = type(like)(0.0)
+    i = wp.int32(0)
+    j = wp.uint32(0)
+    while i < n:
+        r = random_bits(key, k, TAG_LAW, j)
+        j = j + wp.uint32(1)
+        p = uniform_open(r[0], like)
+        if i + 1 < n:
+            p = p * uniform_open(r[1], like)
+        if i + 2 < n:
+            p = p * uniform_open(r[2], like)
+        if i + 3 < n:
+            p = p * uniform_open(r[3], like)
+        s = s - type(like)(0.6931471805599453) * wp.log2(p)
+        i = i + 4
+    return s
+
+
+@wp.func
 def exponential_jump(uw: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs: int):
     """Shot-noise part of an exponential-law 'count' step: ``kick Gamma(N, 1) - drift``."""
     kick = prm.kick
@@ -240,7 +268,7 @@ def exponential_jump(uw: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs:
                     n = wp.int32(3)
                     if uw > prm.thr3:
                         n = poisson_inversion(word_uniform(uw), prm.mu, prm.emu)
-            c = kick * type(kick)(gamma_int(n, key, k)) - prm.drift
+            c = kick * gamma_words(n, key, k, kick) - prm.drift
     return c
 
 

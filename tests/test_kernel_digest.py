@@ -74,7 +74,9 @@ EXPECTED = {
     "count-f64-wash-ptrs": (6, 8366, "46e8d7127f23b57c"),
 }
 
-#: name -> (escapes, sum of escape steps, digest) of ``LAW_CASES``, recorded on 2791753
+#: name -> (escapes, sum of escape steps, digest) of ``LAW_CASES``, recorded on 2791753; the
+#: exponential 'count' case again after ``laws.gamma_words`` replaced the float64 sum of logs for
+#: ``N >= 2`` (same law, float32 arithmetic: the same escapes and escape steps, other final bits)
 EXPECTED_LAWS = {
     "law-binomial-count-f32-single": (11, 15877, "5147d8cdc05b7f18"),
     "law-binomial-count-f64-multi": (9, 15420, "4eab50df87ef39e3"),
@@ -82,7 +84,7 @@ EXPECTED_LAWS = {
     "law-bipoisson-count-f32": (12, 20255, "57a4735e5703d824"),
     "law-bipoisson-count-f32-ptrs": (10, 15951, "01bed42a8d32943c"),
     "law-bipoisson-exact-f64": (11, 15620, "2e388915b7f6a03c"),
-    "law-exponential-count-f32": (11, 15343, "fa3ecbeacae10de3"),
+    "law-exponential-count-f32": (11, 15343, "8417689dd8a87024"),  # gamma_words (see above)
     "law-exponential-exact-f32": (4, 6864, "a78b0c7ea59028de"),
 }
 

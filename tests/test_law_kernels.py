@@ -24,6 +24,9 @@ import math
 
 import numpy as np
 import pytest
+import warp as wp
+from escape.kernels import laws, rng
+from scipy import stats
 
 from escape import Cubic, Problem
 from escape.campbell import clock_cumulants, closed_forms_kappa, cumulants_with_errors
@@ -65,6 +68,33 @@ def test_campbell_cumulants_of_every_law(law, scheme, device):
         assert abs(est[key] - value) < Z * se[key], (key, est[key], value, se[key])
     # the law's third cumulant is really seen, with its sign
     assert est["k3_x"] * np.sign(exact["k3_x"]) > 5 * se["k3_x"]
+
+
+@wp.kernel(enable_backward=False)
+def _gamma_words_kernel(n: wp.int32, seed: wp.uint32, k: wp.int64, out32: wp.array(dtype=wp.float32),
+                        out64: wp.array(dtype=wp.float64)):
+    p = wp.tid()
+    key = rng.stream_key(p, seed)
+    out32[p] = laws.gamma_words(n, key, k, wp.float32(0.0))
+    out64[p] = laws.gamma_words(n, key, k + wp.int64(1), wp.float64(0.0))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 9, 17])
+def test_gamma_words_is_the_gamma_law(n, device):
+    """``laws.gamma_words`` (the exponential law's amplitude sum in the 'count' kernels below the
+    rejection sampler's means: ``-ln`` of a product of four uniforms per logarithm) draws
+    ``Gamma(n, 1)`` in both float types: Kolmogorov-Smirnov against scipy's law, the mean and
+    the variance (both ``n``) within 4.5 standard errors, on 200,000 draws each."""
+    m = 200_000
+    o32 = wp.zeros(m, dtype=wp.float32, device=device)
+    o64 = wp.zeros(m, dtype=wp.float64, device=device)
+    wp.launch(_gamma_words_kernel, dim=m, inputs=[n, wp.uint32(12345 + n), wp.int64(3), o32, o64],
+              device=device)
+    for g in (o32.numpy().astype(np.float64), o64.numpy()):
+        assert np.all(g > 0)
+        assert stats.kstest(g, stats.gamma(n).cdf).pvalue > 1e-4
+        assert abs(g.mean() - n) < Z * math.sqrt(n / m)
+        assert abs(g.var() - n) < Z * math.sqrt((2 * n * n + 6 * n) / m)  # var of s^2: (mu4 - sigma^4)/m
 
 
 def test_binomial_clock_formula_limits():
