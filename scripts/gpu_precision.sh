@@ -53,6 +53,8 @@ fi
 if has ab; then
   timeout "$limit" bash benchmarks/ab_gpu.sh "${AB_BEFORE:-.before}" "$out/ab" > "$out/ab.log" 2>&1
   tail -30 "$out/ab.log"
+  # one file instead of eight: the device's transfer leaves out files past a count
+  tar -czf "$out/ab.tgz" -C "$out" ab && rm -rf "$out/ab"
 fi
 # issue 14's throughput of every law side by side with Poisson
 if has laws-throughput; then
