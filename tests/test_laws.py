@@ -281,3 +281,31 @@ def test_laws_check_script_compares_each_law_with_poisson(tmp_path):
     assert e["rel_err"] == pytest.approx(err, rel=1e-12)
     assert e["z_all"] == pytest.approx(0.01 / err, rel=1e-12)
     assert out["lawscpu-poisson-r1.0"]["rel"] == 1.0 and "z_all" not in out["lawscpu-poisson-r1.0"]
+
+
+@pytest.mark.parametrize(("mf", "mb"), [(0.53, 0.265), (1.84, 0.92), (0.05, 0.0), (4.0, 3.9)])
+def test_bipoisson_count_table_is_the_skellam_inversion(mf, mb):
+    """``escape.simulate.skellam_table``: the count kernel's integer thresholds of the net count
+    (order 0, +1, -1, ..., +6, -6). Each threshold is the largest word whose uniform ``(w + 1/2)
+    2^-32`` lies at or below the CDF summed in that order (the kernel's float64 series continues
+    from the returned CDF), and the probabilities are scipy's Skellam law."""
+    from escape.kernels.laws import SKELLAM_TABLE
+    from scipy import stats
+
+    from escape.simulate import skellam_pmf, skellam_table
+
+    thr, cdf_end = skellam_table(mf, mb)
+    assert len(thr) == SKELLAM_TABLE == 13
+    order = [0] + [s * j for j in range(1, 7) for s in (1, -1)]
+    emt = math.exp(-mf) * math.exp(-mb)
+    cdf = 0.0
+    for i, m in enumerate(order):
+        p = skellam_pmf(m, mf, mb, emt)
+        ref = stats.skellam.pmf(m, mf, mb) if mb > 0 else stats.poisson.pmf(m, mf)
+        assert p == pytest.approx(ref, rel=1e-12, abs=1e-300)
+        cdf += p
+        w = thr[i]
+        if w < 2**32 - 1:  # the word w is inside, w + 1 outside
+            assert (w + 0.5) * 2.0**-32 <= cdf < (w + 1.5) * 2.0**-32
+    assert cdf_end == cdf
+    assert list(thr) == sorted(thr)
