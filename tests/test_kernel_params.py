@@ -116,3 +116,18 @@ def test_poisson_kernels_take_the_short_struct(law):
     structs = POISSON_STEP_PARAMS if law == "poisson" else STEP_PARAMS
     (arg,) = [a for a in kern.adj.args if a.label == "prm"]
     assert arg.type is structs[wp.float32]
+
+
+def test_binomial_clock_regime_selects_single_attempt_steps():
+    """The binomial count kernel's regime (``ptrs``): 0, at most one clock attempt per step, only
+    where the period ``1/f`` exceeds the step by more than 1e-9 (so ``floor((dt - tau) f)`` is 0 in
+    float64 too); the step parameters carry it."""
+    from escape.simulate import clock_regime, make_step_params
+
+    assert clock_regime(19.99, 0.05) == 0 and clock_regime(0.0, 0.05) == 0
+    assert clock_regime(20.0, 0.05) == 1 and clock_regime(20.0 / (1 + 1e-10), 0.05) == 1
+    assert clock_regime(20.0 / (1 + 1e-8), 0.05) == 0 and clock_regime(200.0, 0.05) == 1
+    kw = dict(scheme="count", kind=KIND_CUBIC, p0=0.0093101, p1=0.4965, alpha=0.5, D=1e-4, lam=0.01,
+              sign=1, dt=0.05, x_exit=0.4, x_min=-0.137, law="binomial", transmission=0.3)
+    assert make_step_params("float32", rate=1.7, **kw).ptrs == 0
+    assert make_step_params("float32", rate=35.0, **kw).ptrs == 1
