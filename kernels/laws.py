@@ -41,7 +41,7 @@ from typing import Any
 import warp as wp
 
 from .integrator import heun
-from .params import LAW_BINOMIAL, LAW_BIPOISSON, LAW_EXPONENTIAL, SCHEME_COUNT
+from .params import LAW_BINOMIAL, LAW_BIPOISSON, LAW_EXPONENTIAL, SCHEME_COUNT, SKELLAM_TABLE
 from .rng import (
     TAG_LAW,
     TAG_LAW_B,
@@ -56,13 +56,6 @@ from .rng import (
     random_bits,
     uniform_open,
 )
-
-#: Entries of the bipoisson count table (``lt0..lt12``): net counts 0, +1, -1, ..., +6, -6. The
-#: first seven select the count step's precomputed jumps; the other six (``|m| = 4..6``, rare)
-#: keep the series ``skellam_tail`` (float64 loops, thousands of GPU instructions, in which a
-#: warp waits for any one of its threads) to below 1.2e-6 per step at the net means of the laws'
-#: specs (7 entries: 1.8e-3 at 0.79 pulses per step).
-SKELLAM_TABLE = 13
 
 
 @wp.func
@@ -231,12 +224,9 @@ def gamma_words(n: wp.int32, key: wp.vec3ui, k: wp.int64, like: Any):
         r = random_bits(key, k, TAG_LAW, j)
         j = j + wp.uint32(1)
         p = uniform_open(r[0], like)
-        if i + 1 < n:
-            p = p * uniform_open(r[1], like)
-        if i + 2 < n:
-            p = p * uniform_open(r[2], like)
-        if i + 3 < n:
-            p = p * uniform_open(r[3], like)
+        for lane in range(1, 4):
+            if i + lane < n:
+                p = p * uniform_open(r[lane], like)
         s = s - type(like)(0.6931471805599453) * wp.log2(p)
         i = i + 4
     return s

@@ -27,6 +27,13 @@ LAW_BINOMIAL = wp.constant(3)
 LAWS = {"poisson": LAW_POISSON, "bipoisson": LAW_BIPOISSON, "exponential": LAW_EXPONENTIAL,
         "binomial": LAW_BINOMIAL}
 
+#: Entries of the bipoisson count table (``lt0..lt12``, ``kernels.laws.bipoisson_jump``): net
+#: counts 0, +1, -1, ..., +6, -6. The first seven select the count step's precomputed jumps; the
+#: other six (``|m| = 4..6``, rare) keep the series ``laws.skellam_tail`` (float64 loops,
+#: thousands of GPU instructions, in which a warp waits for any one of its threads) to below
+#: 1.2e-6 per step at the net means of the laws' specs (7 entries: 1.8e-3 at 0.79 pulses per step).
+SKELLAM_TABLE = 13
+
 
 def step_params_fields(T, *, laws: bool = True) -> dict:
     """Field name -> Warp type of the step parameters for state float type ``T``, in layout order.
@@ -71,7 +78,7 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
                   scheme=int, kind=int, ptrs=int)
     if not laws:
         return fields
-    fields.update(law=int, jm1=T, jm2=T, jm3=T, **{f"lt{i}": u32 for i in range(13)},
+    fields.update(law=int, jm1=T, jm2=T, jm3=T, **{f"lt{i}": u32 for i in range(SKELLAM_TABLE)},
                   thr_mark=u32, mf=f64, mb=f64, emf=f64, emb=f64, cdf_tab=f64, period=f64, tprob=f64)
     return fields
 
