@@ -118,7 +118,7 @@ def _problem(case):
 def run_case(case) -> tuple[int, int, str]:
     from escape.simulate import EscapeSimulation
 
-    *_, lanes, capacity, _ = CASES.get(case, (0, None, None))
+    lanes, capacity = CASES[case][4:6] if case in CASES else (0, None)  # the laws: scalar kernel
     sim = EscapeSimulation(_problem(case), particles=37, device="cpu", seed=5, steps_per_launch=1000,
                            chunks=1, capacity=capacity, lanes=lanes)
     try:
@@ -151,20 +151,11 @@ def run_moments(scheme, precision) -> str:
     return hashlib.sha256(np.ascontiguousarray(m, dtype=np.float64).tobytes()).hexdigest()[:16]
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("case", sorted(CASES) + sorted(LAW_CASES))
 def test_escape_times_bit_identical_to_recorded(case):
     n, total, digest = run_case(case)
-    want_n, want_total, want_digest = EXPECTED[case]
+    want_n, want_total, want_digest = {**EXPECTED, **EXPECTED_LAWS}[case]
     assert n > 0  # escapes happened
-    assert (n, total) == (want_n, want_total)
-    assert digest == want_digest
-
-
-@pytest.mark.parametrize("case", sorted(LAW_CASES))
-def test_law_escape_times_bit_identical_to_recorded(case):
-    n, total, digest = run_case(case)
-    want_n, want_total, want_digest = EXPECTED_LAWS[case]
-    assert n > 0
     assert (n, total) == (want_n, want_total)
     assert digest == want_digest
 
