@@ -9,7 +9,8 @@
 # that the run of 2026-12-21 did not reach),
 # transition (scripts/transition_s_minus_gpu.toml), ab (benchmarks/ab_gpu.sh against $AB_BEFORE),
 # laws-throughput (benchmarks/throughput.py --laws), laws (scripts/laws_gpu.toml; its groups
-# $LAWS_ONLY only, e.g. 'laws-*-r0.6', into laws_gpu_$LAWS_TAG.h5 when $LAWS_TAG is set),
+# $LAWS_ONLY only, e.g. 'laws-*-r0.6', into laws_gpu_$LAWS_TAG.h5 when $LAWS_TAG is set), laws-core
+# (scripts/laws_gpu_core.toml: its S/theta <= 11 points),
 # transient (benchmarks/transient_bias.py),
 # tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
 # /root; rerunning resumes it) and is exported at once to OUTDIR/summaries_NAME.json.
@@ -44,6 +45,8 @@ has precision-rest && sweep precision_rest
 has dt-rest && sweep precision_dt_rest
 has transition && sweep transition_s_minus_gpu
 has laws && sweep laws_gpu "laws_gpu${LAWS_TAG:+_$LAWS_TAG}" "${LAWS_ONLY:-}"
+# S/theta = 3..11 of every law group (scripts/laws_gpu_core.toml, 28% of the full spec's cost)
+has laws-core && sweep laws_gpu_core
 if has transient; then
   timeout "$limit" python3 benchmarks/transient_bias.py --device cuda --out "$out/transient_bias.json" \
       > "$out/transient_bias.log" 2>&1

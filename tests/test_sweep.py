@@ -234,6 +234,28 @@ def test_rest_specs_are_the_points_their_gpu_run_missed(parent):
     assert {g for g in rest.groups} <= set(full.groups)
 
 
+def test_laws_core_spec_is_the_cheap_part_of_the_laws_spec():
+    """scripts/laws_gpu_core.toml is scripts/laws_gpu.toml's reference points and S/theta <= 11
+    (indices 00-08 of each sign), unchanged, r = 0.6 first; the indices it leaves out are the two
+    most expensive of every sign and cost more than twice what it keeps."""
+    import re
+
+    from escape.sweep import estimate_cost
+
+    root = Path(__file__).resolve().parents[1]
+    full = load_spec(root / "scripts" / "laws_gpu.toml")
+    core = load_spec(root / "scripts" / "laws_gpu_core.toml")
+    by_id = {p.id: p for p in full.points}
+    assert (core.name, core.seed) == (full.name, full.seed)
+    assert all(p.canonical() == by_id[p.id].canonical() for p in core.points)
+    index = {i: re.search(r"-[pm](\d\d)$", i) for i in by_id}
+    kept = {i for i, m in index.items() if m is None or int(m.group(1)) <= 8}
+    assert {p.id for p in core.points} == kept and len(kept) == 200
+    r = [float(p.group.rsplit("-r", 1)[1]) for p in core.points]
+    assert r == sorted(r) and r[0] == 0.6 and r[-1] == 1.0
+    assert estimate_cost(full)["total"] > 3 * estimate_cost(core)["total"]
+
+
 @pytest.mark.parametrize("name", ["precision", "precision_dt", "transition_s_minus_gpu", "laws_gpu",
                                   "laws_cpu"])
 def test_gpu_specs_on_disk_are_their_generators(name):
