@@ -60,10 +60,16 @@ if has ab; then
   tar -czf "$out/ab.tgz" -C "$out" ab && rm -rf "$out/ab"
 fi
 # issue 14's throughput of every law side by side with Poisson
+# (once per register cap in $THROUGHPUT_CAPS, default 64; ESCAPE_MAX_REGISTERS, 0 = none; the
+# files of a cap other than 64 end in _cap<N>)
 if has laws-throughput; then
-  timeout "$limit" python3 benchmarks/throughput.py --device cuda --laws poisson,bipoisson,exponential,binomial \
-      --skip-baselines --out "$out/laws_throughput.json" > "$out/laws_throughput.log" 2>&1
-  tail -14 "$out/laws_throughput.log"
+  for cap in ${THROUGHPUT_CAPS:-64}; do
+    sfx=""; [ "$cap" != 64 ] && sfx="_cap$cap"
+    ESCAPE_MAX_REGISTERS=$cap timeout "$limit" python3 benchmarks/throughput.py --device cuda \
+        --laws poisson,bipoisson,exponential,binomial --skip-baselines \
+        --out "$out/laws_throughput$sfx.json" > "$out/laws_throughput$sfx.log" 2>&1
+    tail -18 "$out/laws_throughput$sfx.log"
+  done
 fi
 if has tests; then
   timeout "$limit" python3 -m pytest -q -m cuda -p no:cacheprovider > "$out/cuda_tests.log" 2>&1
