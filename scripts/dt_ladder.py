@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -71,7 +72,7 @@ def ladder(spec_path, summaries_path) -> list[dict]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("summaries")
-    ap.add_argument("--spec", default=str(ROOT / "scripts" / "precision_dt.toml"))
+    ap.add_argument("--spec", default=os.path.relpath(ROOT / "scripts" / "precision_dt.toml"))
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     try:
