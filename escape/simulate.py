@@ -287,9 +287,12 @@ def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float,
         prm.thr_mark = _word_threshold(rate / total) if total > 0 else _NEVER
     prm.period = 1.0 / rate if (law == "binomial" and rate > 0) else 1.0e300
     prm.tprob = transmission
+    prm.bn0, prm.bp0, prm.bp1 = 0, 0.0, 0.0
     if law == "binomial":
         # an attempt fires when its word exceeds thr_mark (probability tau)
         prm.thr_mark = _word_threshold(1.0 - transmission)
+        if prm.ptrs:
+            prm.bn0, prm.bp0, prm.bp1 = binomial_mode_pmfs(rate * dt, transmission)
 
 
 def step_params(problem: Problem):
@@ -341,6 +344,21 @@ def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
 def uses_ptrs(mu: float) -> int:
     """1 when the count scheme's Poisson mean per step needs the rejection sampler, else 0."""
     return int(mu >= float(POISSON_PTRS_MIN))
+
+
+def binomial_mode_pmfs(attempts: float, tau: float) -> tuple[int, float, float]:
+    """``(n0, P0, P1)`` for a binomial clock of ``attempts = f dt`` per step: a step holds ``n0``
+    or ``n0 + 1`` attempts (``n0 = ceil(f dt) - 1``: with the next attempt ``t`` in ``(0, 1/f]``
+    after the step's start, the attempts ``t + j/f < dt``), and ``P0``, ``P1`` are the
+    probabilities of the modes ``floor((n + 1) tau)`` of ``Binomial(n, tau)`` for ``n = n0, n0 + 1``,
+    where the kernel's inversion (``kernels.laws.binomial_inversion``) starts."""
+    n0 = max(int(math.ceil(attempts)) - 1, 0)
+
+    def mode_pmf(n: int) -> float:
+        m0 = min(int(math.floor(float(n + 1) * tau)), n)
+        return math.comb(n, m0) * tau**m0 * (1.0 - tau) ** (n - m0)
+
+    return n0, mode_pmf(n0), mode_pmf(n0 + 1)
 
 
 def clock_regime(rate: float, dt: float) -> int:

@@ -25,7 +25,8 @@ The laws (``params.LAW_*``; parameters in the step-parameter struct, filled on t
   exact scheme's waiting time) holds the time to its next attempt, drawn uniform in ``[0, 1/f)``
   at the start (the random phase) and carried across steps, launches and renewals. 'count': the
   ``n`` attempts falling in the step, ``Binomial(n, tau)`` pulses (``n = 1``: one integer
-  comparison of the uniform word; ``n >= 2``: inversion). 'exact': the step is split at each
+  comparison of the uniform word; ``n >= 2``: inversion from the mode, whose probability the host
+  computed for the two counts a step can have). 'exact': the step is split at each
   attempt that fires.
 
 Random numbers (``rng``): the step's normal and uniform word come from the pair draw as for the
@@ -266,17 +267,23 @@ def exponential_jump(uw: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs:
 
 
 @wp.func
-def binomial_inversion(u: wp.float64, n: wp.int32, p: wp.float64) -> wp.int32:
-    """``Binomial(n, p)`` (``n >= 1``, ``0 < p < 1``) by inversion of ``u`` in the order mode,
-    mode + 1, mode - 1, mode + 2, ... (any fixed order is an exact inversion; this one needs
-    ``O(sqrt(n p (1 - p)))`` terms and no power that could underflow)."""
-    q = wp.float64(1.0) - p
+def binomial_mode(n: wp.int32, p: wp.float64) -> wp.int32:
+    """The mode ``floor((n + 1) p)`` (at most ``n``) where ``binomial_inversion`` starts."""
     m0 = wp.int32(wp.floor(wp.float64(n + 1) * p))
     if m0 > n:
         m0 = n
-    lp = (log_factorial(n) - log_factorial(m0) - log_factorial(n - m0) + wp.float64(m0) * wp.log(p)
-          + wp.float64(n - m0) * wp.log(q))
-    p0 = wp.exp(lp)
+    return m0
+
+
+@wp.func
+def binomial_inversion(u: wp.float64, n: wp.int32, p: wp.float64, p0: wp.float64) -> wp.int32:
+    """``Binomial(n, p)`` (``n >= 1``, ``0 < p < 1``) by inversion of ``u`` in the order mode,
+    mode + 1, mode - 1, mode + 2, ... (any fixed order is an exact inversion; this one needs
+    ``O(sqrt(n p (1 - p)))`` terms and no power that could underflow). ``p0``: the probability
+    of the mode (``binomial_mode``), the host's for the two attempt counts a step can have
+    (``binomial_jump``), else ``binomial_mode_pmf``'s."""
+    q = wp.float64(1.0) - p
+    m0 = binomial_mode(n, p)
     cdf = p0
     if u <= cdf:
         return m0
@@ -308,6 +315,15 @@ def binomial_inversion(u: wp.float64, n: wp.int32, p: wp.float64) -> wp.int32:
 
 
 @wp.func
+def binomial_mode_pmf(n: wp.int32, p: wp.float64) -> wp.float64:
+    """``P(j = mode)`` of ``Binomial(n, p)`` from log-factorials (float64 logs: slow on a GPU)."""
+    m0 = binomial_mode(n, p)
+    lp = (log_factorial(n) - log_factorial(m0) - log_factorial(n - m0) + wp.float64(m0) * wp.log(p)
+          + wp.float64(n - m0) * wp.log(wp.float64(1.0) - p))
+    return wp.exp(lp)
+
+
+@wp.func
 def clock_attempts(tau: wp.float64, dt: wp.float64, period: wp.float64):
     """Attempts of the clock in a step of length ``dt`` whose next attempt is ``tau`` after the
     step's start: ``(n, tau')``, with ``tau'`` the time from the step's end to the next one."""
@@ -332,7 +348,9 @@ def binomial_jump(uw: wp.uint32, prm: Any, tau: wp.float64, ptrs: int):
     ``ptrs = 0`` (the host's ``clock_regime``: the clock's period exceeds the step, so a step
     holds at most one attempt): ``n = 1`` exactly when ``tau < dt``, and ``tau' = tau + period -
     dt``, the bits of ``clock_attempts`` without its float64 division, and no binomial
-    inversion in the kernel. ``ptrs = 1``: any number of attempts."""
+    inversion in the kernel. ``ptrs = 1``: any number of attempts; a step's count is ``bn0`` or
+    ``bn0 + 1``, whose modes' probabilities ``bp0, bp1`` the host computed (no float64 logs in
+    the kernel's common path)."""
     dt64 = wp.float64(prm.dt)
     if ptrs == 0:
         if tau >= dt64:
@@ -347,7 +365,14 @@ def binomial_jump(uw: wp.uint32, prm: Any, tau: wp.float64, ptrs: int):
         if uw > prm.thr_mark:
             c = prm.jump1
     elif n > 1:
-        c = prm.kick * type(prm.kick)(binomial_inversion(word_uniform(uw), n, prm.tprob)) - prm.drift
+        # the mode's probability: the host's for the step's two possible attempt counts
+        # (bn0, bn0 + 1), from log-factorials only where rounding gave another count
+        p0 = prm.bp1
+        if n == prm.bn0:
+            p0 = prm.bp0
+        elif n != prm.bn0 + 1:
+            p0 = binomial_mode_pmf(n, prm.tprob)
+        c = prm.kick * type(prm.kick)(binomial_inversion(word_uniform(uw), n, prm.tprob, p0)) - prm.drift
     return c, tn
 
 

@@ -69,7 +69,10 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
     mark is the second kind, a backward pulse or a binomial attempt that fires, when its word
     exceeds it), and in float64 ``mf, mb`` (forward and backward means per step), ``emf, emb``
     (their ``exp(-m)``), ``cdf_tab`` (the net-count CDF at the table's end), ``period = 1/f``
-    (binomial clock) and ``tprob`` (binomial transmission ``tau``).
+    (binomial clock) and ``tprob`` (binomial transmission ``tau``); last ``bn0`` (int: the fewer
+    of the two attempt counts a binomial step of a clock faster than the step can hold) and in
+    float64 ``bp0, bp1``, the probabilities of the modes of ``Binomial(bn0, tau)`` and
+    ``Binomial(bn0 + 1, tau)`` (``escape.simulate.binomial_mode_pmfs``).
     """
     f64, u32 = wp.float64, wp.uint32
     fields = dict.fromkeys(("p0", "p1", "alpha", "dt", "g", "kick", "drift", "jump1", "jump2", "jump3",
@@ -79,7 +82,8 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
     if not laws:
         return fields
     fields.update(law=int, jm1=T, jm2=T, jm3=T, **{f"lt{i}": u32 for i in range(SKELLAM_TABLE)},
-                  thr_mark=u32, mf=f64, mb=f64, emf=f64, emb=f64, cdf_tab=f64, period=f64, tprob=f64)
+                  thr_mark=u32, mf=f64, mb=f64, emf=f64, emb=f64, cdf_tab=f64, period=f64, tprob=f64,
+                  bn0=int, bp0=f64, bp1=f64)
     return fields
 
 

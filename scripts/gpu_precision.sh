@@ -11,7 +11,8 @@
 # laws-throughput (benchmarks/throughput.py --laws), laws (scripts/laws_gpu.toml; its groups
 # $LAWS_ONLY only, e.g. 'laws-*-r0.6', into laws_gpu_$LAWS_TAG.h5 when $LAWS_TAG is set), laws-core
 # (scripts/laws_gpu_core.toml: its S/theta <= 11 points),
-# transient (benchmarks/transient_bias.py),
+# transient (benchmarks/transient_bias.py), point-rates (benchmarks/point_rate.py on $RATE_POINTS of
+# scripts/laws_gpu.toml),
 # tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
 # /root; rerunning resumes it) and is exported at once to OUTDIR/summaries_NAME.json.
 # Needs warp-lang importable (e.g. PYTHONPATH=$HOME/site from scripts/warp_wheel_xz.sh or
@@ -70,6 +71,14 @@ if has laws-throughput; then
         --out "$out/laws_throughput$sfx.json" > "$out/laws_throughput$sfx.log" 2>&1
     tail -18 "$out/laws_throughput$sfx.log"
   done
+fi
+# the laws' rates in their sweeps' own regimes (benchmarks/point_rate.py; docs/laws.md, "Speed of the
+# laws in these runs"): the slow binomial f dt > 1 and bipoisson points, with references
+if has point-rates; then
+  timeout "$limit" python3 benchmarks/point_rate.py scripts/laws_gpu.toml \
+      "${RATE_POINTS:-laws-poisson-r0.6-p08,laws-binomial-tau0.3-r0.6-p06,laws-binomial-tau0.3-r0.6-p08,laws-binomial-tau0.3-r1.0-p08,laws-bipoisson-q0.5-r0.6-p08,laws-bipoisson-q0.5-r1.0-p08,laws-exponential-r0.6-p08}" \
+      --device cuda --out "$out/point_rates.json" > "$out/point_rates.log" 2>&1
+  grep particle-steps "$out/point_rates.log"
 fi
 if has tests; then
   timeout "$limit" python3 -m pytest -q -m cuda -p no:cacheprovider > "$out/cuda_tests.log" 2>&1

@@ -59,15 +59,52 @@ def expected(law: str, sign: int) -> dict:
 @pytest.mark.parametrize("law", sorted(LAW_CASES))
 def test_campbell_cumulants_of_every_law(law, scheme, device):
     rate, extra, sign = LAW_CASES[law]
-    m = stationary_moments(omega2=OSC["w2"], alpha=OSC["alpha"], D=OSC["D"], lam=OSC["lam"], rate=rate,
+    assert_campbell(expected(law, sign), law=law, lam=OSC["lam"], rate=rate, sign=sign, scheme=scheme,
+                    device=device, **extra)
+
+
+def assert_campbell(exact: dict, *, law: str, lam: float, rate: float, sign: int, scheme: str, device: str,
+                    **extra) -> None:
+    """The oscillator's stationary cumulants (``OSC``, ``dt = 0.02``, float64, 4096 particles)
+    within ``Z`` standard errors of ``exact``, and its third cumulant seen with its sign."""
+    m = stationary_moments(omega2=OSC["w2"], alpha=OSC["alpha"], D=OSC["D"], lam=lam, rate=rate,
                            sign=sign, dt=0.02, scheme=scheme, precision="float64", particles=4096,
                            t_burn=20.0, t_sample=120.0, stride=25, seed=31, device=device, law=law, **extra)
     est, se = cumulants_with_errors(m)
-    exact = expected(law, sign)
     for key, value in exact.items():
         assert abs(est[key] - value) < Z * se[key], (key, est[key], value, se[key])
     # the law's third cumulant is really seen, with its sign
     assert est["k3_x"] * np.sign(exact["k3_x"]) > 5 * se["k3_x"]
+
+
+@pytest.mark.parametrize(("f", "tau"), [(75.0, 0.7), (110.0, 0.3)])
+def test_campbell_cumulants_of_the_binomial_clock_faster_than_the_step(f, tau, device):
+    """The binomial count scheme with several attempts per step (``f dt`` = 1.5 and 2.2: a step
+    holds 1 or 2, 2 or 3 of them; the kernel's ``ptrs = 1``, its inversion starting from the
+    host's mode probabilities) against the clock's exact cumulants, ``kappa_2`` as in
+    ``LAW_CASES`` (``lam = 0.5 sqrt(20/f)``)."""
+    from escape.simulate import clock_regime
+
+    lam = 0.5 * math.sqrt(20.0 / f)
+    assert clock_regime(f, 0.02) == 1
+    exact = clock_cumulants(OSC["w2"], OSC["alpha"], OSC["D"], lam, f, tau, 1)
+    assert_campbell(exact, law="binomial", lam=lam, rate=f, sign=1, scheme="count", device=device,
+                    transmission=tau)
+
+
+def test_binomial_mode_pmfs_are_the_binomial_law():
+    """The host's mode probabilities of the two attempt counts a step can hold, against scipy,
+    and the counts themselves at and around integer ``f dt``."""
+    from escape.simulate import binomial_mode_pmfs
+
+    for attempts, n0 in ((1.5, 1), (2.0, 1), (2.0000001, 2), (3.7, 3), (1.0000001, 1)):
+        for tau in (0.3, 0.5, 0.7):
+            got = binomial_mode_pmfs(attempts, tau)
+            assert got[0] == n0
+            for n, p0 in ((n0, got[1]), (n0 + 1, got[2])):
+                m0 = min(math.floor((n + 1) * tau), n)
+                assert p0 == pytest.approx(stats.binom.pmf(m0, n, tau), rel=1e-14)
+                assert p0 == pytest.approx(stats.binom.pmf(np.arange(n + 1), n, tau).max(), rel=1e-14)
 
 
 @wp.kernel(enable_backward=False)
