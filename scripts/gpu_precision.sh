@@ -28,8 +28,11 @@ sweep() {  # NAME [TAG ONLY]: scripts/NAME.toml -> $adir/TAG.h5 -> $out/summarie
   local name=$1 tag=${2:-$1} only="" resume=""
   [ -n "${3:-}" ] && only="--only $3"
   [ -f "$adir/$tag.h5" ] && resume="--resume"
+  # --time-limit starts no point predicted to overrun (a point killed by timeout is lost and
+  # rerun from its start); timeout stays as the backstop
   ( time timeout "$limit" python3 -c "import sys; from escape.cli import main; sys.exit(main())" \
-      sweep "scripts/$name.toml" --out "$adir/$tag.h5" --device cuda --no-progress $only $resume ) \
+      sweep "scripts/$name.toml" --out "$adir/$tag.h5" --device cuda --no-progress $only $resume \
+      --time-limit $(( limit > 60 ? limit - 20 : limit * 2 / 3 )) ) \
       >> "$out/sweep_$tag.log" 2>&1
   tail -4 "$out/sweep_$tag.log"
   [ -f "$adir/$tag.h5" ] && python3 scripts/analyze_summaries.py --export "$adir/$tag.h5" \

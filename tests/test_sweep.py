@@ -697,6 +697,34 @@ def test_killed_sweep_resumes_to_complete_archive_with_finished_points_unchanged
         assert t2.dtype == times.dtype and t2.tobytes() == times.tobytes()  # bit-identical
 
 
+def test_time_limit_leaves_the_points_that_would_not_finish(tmp_path):
+    """--time-limit: the first point runs; the second, predicted from the first's rate to need
+    thousands of times its time, is left; the third, like the first, runs; exit 3, one line,
+    and a rerun with --resume would start the one left. Bad values exit 2 and write nothing."""
+    spec = tmp_path / "t.toml"
+    spec.write_text(_tiny(events=(150, 10**7, 150), signs=("+", "+", "+"), thetas=(0.0017,) * 3))
+    sw = parse_spec(spec.read_text())
+    cost = estimate_cost(sw)["points"]
+    assert cost["pt1"] > 1000 * cost["pt0"] and cost["pt2"] == cost["pt0"]
+    out = tmp_path / "t.h5"
+    cmd = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())",
+           "sweep", str(spec), "--out", str(out), "--device", "cpu", "--no-progress"]
+    r = subprocess.run(cmd + ["--time-limit", "60"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 3, r.stderr
+    line = r.stderr.strip().splitlines()[-1]
+    assert "time limit: 1 point(s) not started (first pt1)" in line and "--resume" in line
+    assert "2 point(s) run" in r.stdout
+    assert archive.list_runs(out) == ["pt0", "pt2"]
+    rep = run_sweep(sw, tmp_path / "u.h5", device="cpu", progress=False, time_limit=60.0)
+    assert (rep.ran, rep.left) == (["pt0", "pt2"], ["pt1"])
+    for bad in (["--time-limit", "0"], ["--time-limit", "60", "--executor", "processes"]):
+        other = tmp_path / "never.h5"
+        r = subprocess.run(cmd[:5] + ["--out", str(other), "--device", "cpu"] + bad, capture_output=True,
+                           text=True, timeout=120)
+        assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "--time-limit" in r.stderr
+        assert not other.exists()
+
+
 def test_cli_sweep_errors_are_one_line(tmp_path):
     spec = tmp_path / "bad.toml"
     spec.write_text(GOOD.replace("events = 100", "events = -1"))

@@ -40,6 +40,10 @@ def register(sub) -> None:
                    help="run only the points of these groups: comma-separated names or shell patterns "
                         "(e.g. 'fig2,poisson-*'); seeds are those of the full sweep, so the points equal "
                         "its points (write them to an archive of their own)")
+    s.add_argument("--time-limit", metavar="SECONDS", type=float, default=None,
+                   help="start a point only if it is predicted to finish within SECONDS of the start "
+                        "(from the rate of the points already run; inline executor only); the others "
+                        "are left for --resume, and the exit status is 3")
     s.add_argument("--cost", action="store_true",
                    help="only validate the spec and print its estimated cost (particle-steps)")
     s.add_argument("--force", action="store_true",
@@ -64,13 +68,18 @@ def run(args: argparse.Namespace) -> int:
     from ..archive import check_writable
     from ..executors import make_executor
 
+    if args.time_limit is not None:
+        if not args.time_limit > 0:
+            raise ValueError(f"--time-limit must be > 0 seconds, got {args.time_limit:g}")
+        if args.executor not in (None, "inline") or args.scheduler is not None:
+            raise ValueError("--time-limit needs the inline executor (points one after the other)")
     check_writable(args.out)  # before any worker starts
     _check_runnable(sweep, args)  # device, sizes and cost: before the archive exists
     executor = make_executor(args.executor, scheduler=args.scheduler, workers=args.workers,
                              device=args.device)
     try:
         report = run_sweep(sweep, args.out, device=args.device, resume=args.resume,
-                           progress=not args.no_progress, executor=executor)
+                           progress=not args.no_progress, executor=executor, time_limit=args.time_limit)
     except KeyboardInterrupt:
         print(f"escape: interrupted; finished points are kept in {args.out}: rerun with --resume "
               "to complete the sweep", file=sys.stderr)
@@ -87,6 +96,10 @@ def run(args: argparse.Namespace) -> int:
             executor.shutdown(wait=False, cancel_futures=True)
     say(f"sweep {sweep.name}: {len(report.ran)} point(s) run, {len(report.skipped)} already complete, "
           f"{report.wall_s:.1f} s -> {args.out}")
+    if report.left:
+        print(f"escape: time limit: {len(report.left)} point(s) not started (first {report.left[0]}); "
+              f"finished points are kept in {args.out}: rerun with --resume", file=sys.stderr)
+        return 3
     return 0
 
 

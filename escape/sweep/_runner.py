@@ -49,13 +49,45 @@ class SweepReport:
     archive : str
     ran, skipped : list of str
         Point ids simulated now, and those found complete (``resume``) and left alone.
+    left : list of str
+        Point ids not started because they would not have finished within ``time_limit``
+        (``run_sweep``); a rerun with ``resume`` runs them.
     wall_s : float
     """
 
     archive: str
     ran: list = field(default_factory=list)
     skipped: list = field(default_factory=list)
+    left: list = field(default_factory=list)
     wall_s: float = 0.0
+
+
+class _Deadline:
+    """Which points of an inline sweep can still finish within ``limit`` seconds of ``t0``.
+
+    A point's wall time is predicted from its estimated particle-steps (``estimate_cost``) and
+    the seconds per estimated particle-step of the last point run in its group (else of the
+    last point run at all; the first point always runs). Along a scan the points grow more
+    expensive and fill the device better, so the previous point's rate errs on the long side.
+    """
+
+    def __init__(self, sweep: Sweep, limit: float, t0: float):
+        from ._cost import estimate_cost
+
+        self.limit, self.t0 = float(limit), t0
+        self.cost = estimate_cost(sweep)["points"]
+        self.per_step: dict = {}
+        self.last = None
+
+    def fits(self, p: SweepPoint) -> bool:
+        k = self.per_step.get(p.group, self.last)
+        if k is None:
+            return time.perf_counter() - self.t0 < self.limit
+        return time.perf_counter() - self.t0 + k * self.cost[p.id] <= self.limit
+
+    def ran(self, p: SweepPoint, wall_s: float) -> None:
+        if self.cost[p.id] > 0:
+            self.last = self.per_step[p.group] = wall_s / self.cost[p.id]
 
 
 def _prepare_archive(sweep: Sweep, archive_path, resume: bool) -> tuple[set, set]:
@@ -92,7 +124,7 @@ def _prepare_archive(sweep: Sweep, archive_path, resume: bool) -> tuple[set, set
 
 
 def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
-              progress: bool = True, executor=None) -> SweepReport:
+              progress: bool = True, executor=None, time_limit: float | None = None) -> SweepReport:
     """Run every point of a sweep into one archive, a group ``/runs/<point id>`` each.
 
     Parameters
@@ -115,6 +147,11 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
         Run points through ``executor.submit`` (e.g. a ``ProcessPoolExecutor``): each worker
         writes a shard file ``<archive>.shards/<id>.h5``, this process alone merges them into
         the archive. Default: in this process, one point after the other.
+    time_limit : float, optional
+        Seconds from the call: a point is started only if it is predicted to finish by then
+        (``_Deadline``: from the rate of the points already run); the others are listed in
+        the report's ``left``. Inline runs only (no ``executor``). A point that runs longer
+        than predicted is not stopped.
 
     Returns
     -------
@@ -130,6 +167,12 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
     sweep = spec if isinstance(spec, Sweep) else load_spec(spec)
     if device not in ("auto", "cpu", "cuda") and not str(device).startswith("cuda:"):
         raise ValueError(f"device must be auto, cpu or cuda, got {device!r}")
+    if time_limit is not None:
+        if executor is not None:
+            raise ValueError("a time limit needs the inline executor (points one after the other)")
+        if not time_limit > 0:
+            raise ValueError(f"time limit must be > 0 seconds, got {time_limit!r}")
+    deadline = _Deadline(sweep, time_limit, t0) if time_limit is not None else None
     ar = _archive()
     archive_path = os.fspath(archive_path)
     done, stale = _prepare_archive(sweep, archive_path, resume)
@@ -149,12 +192,17 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
     try:
         if executor is None:
             for p in todo:
+                if deadline is not None and not deadline.fits(p):
+                    report.left.append(p.id)
+                    continue
                 if bar is not None:
                     bar.set_postfix_str(p.id)
                 result = _simulate(p, device, progress)
                 ar.append_run(archive_path, result, run_id=p.id, extra_attrs=p.archive_attrs(sweep),
                               replace=p.id in stale)
                 report.ran.append(p.id)
+                if deadline is not None:
+                    deadline.ran(p, result.wall_s)
                 if bar is not None:
                     bar.update(1)
         else:
