@@ -10,7 +10,8 @@
 # transition (scripts/transition_s_minus_gpu.toml), ab (benchmarks/ab_gpu.sh against $AB_BEFORE),
 # laws-throughput (benchmarks/throughput.py --laws), laws (scripts/laws_gpu.toml; its groups
 # $LAWS_ONLY only, e.g. 'laws-*-r0.6', into laws_gpu_$LAWS_TAG.h5 when $LAWS_TAG is set), laws-core
-# (scripts/laws_gpu_core.toml: its S/theta <= 11 points),
+# (scripts/laws_gpu_core.toml: its S/theta <= 11 points), laws-rest (scripts/laws_gpu_rest.toml: the
+# points the run of 2026-12-22 did not reach),
 # transient (benchmarks/transient_bias.py), point-rates (benchmarks/point_rate.py on $RATE_POINTS of
 # scripts/laws_gpu.toml),
 # tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
@@ -51,6 +52,8 @@ has transition && sweep transition_s_minus_gpu
 has laws && sweep laws_gpu "laws_gpu${LAWS_TAG:+_$LAWS_TAG}" "${LAWS_ONLY:-}"
 # S/theta = 3..11 of every law group (scripts/laws_gpu_core.toml, 28% of the full spec's cost)
 has laws-core && sweep laws_gpu_core
+# what the run of 2026-12-22 left of scripts/laws_gpu.toml (scripts/laws_gpu_rest.toml)
+has laws-rest && sweep laws_gpu_rest
 if has transient; then
   timeout "$limit" python3 benchmarks/transient_bias.py --device cuda --out "$out/transient_bias.json" \
       > "$out/transient_bias.log" 2>&1

@@ -217,16 +217,19 @@ def test_transition_spec_on_disk_is_its_generator_and_matches_the_committed_runs
     assert dU_theta == pytest.approx([0.8, 0.9, 1.0, 1.1, 1.2, 1.3], rel=1e-6)
 
 
-@pytest.mark.parametrize("parent", ["precision", "precision_dt"])
-def test_rest_specs_are_the_points_their_gpu_run_missed(parent):
-    """scripts/<parent>_rest.toml holds the points of scripts/<parent>.toml that the GPU run of
-    2026-12-21 did not reach, unchanged (ids, seeds, problems, targets, budgets: the runs are
-    the ones the full spec would have made), and with the committed summaries it covers the
-    spec (true also once the rest's summaries are merged into them)."""
+@pytest.mark.parametrize(("parent", "summaries"), [("precision", "precision_gpu_summaries.json"),
+                                                   ("precision_dt", "precision_dt_gpu_summaries.json"),
+                                                   ("laws_gpu", "laws_gpu_summaries.json")])
+def test_rest_specs_are_the_points_their_gpu_run_missed(parent, summaries):
+    """scripts/<parent>_rest.toml holds the points of scripts/<parent>.toml that a GPU run
+    (2026-12-21 for the precision specs, 2026-12-22 for the laws) did not reach, unchanged (ids,
+    seeds, problems, targets, budgets: the runs are the ones the full spec would have made), and
+    with the committed summaries it covers the spec (true also once the rest's summaries are
+    merged into them)."""
     root = Path(__file__).resolve().parents[1]
     full = load_spec(root / "scripts" / f"{parent}.toml")
     rest = load_spec(root / "scripts" / f"{parent}_rest.toml")
-    done = set(json.loads((root / "docs" / "data" / f"{parent}_gpu_summaries.json").read_text())["runs"])
+    done = set(json.loads((root / "docs" / "data" / summaries).read_text())["runs"])
     by_id = {p.id: p for p in full.points}
     assert (rest.name, rest.seed) == (full.name, full.seed)
     assert rest.points and all(p.canonical() == by_id[p.id].canonical() for p in rest.points)
