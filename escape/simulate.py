@@ -48,8 +48,16 @@ import numpy as np
 
 from .fit import censored_exponential_mle
 from .kernels.cpu_lanes import LANES, LANES_LIBM, LANES_OFF, LANES_POLY
-from .kernels.laws import SKELLAM_TABLE
-from .kernels.params import LAWS, SCHEMES, STEP_PARAMS, EventBuffer, kernel_params
+from .kernels.params import (
+    LAWS,
+    SCHEMES,
+    SKELLAM_TABLE,
+    SKELLAM_WIDE,
+    STEP_PARAMS,
+    WIDE_THRESHOLDS,
+    EventBuffer,
+    kernel_params,
+)
 from .kernels.potentials import KIND_CUBIC, KIND_HARMONIC
 from .kernels.rng import POISSON_PTRS_MIN
 from .noise import LAWS as NOISE_LAWS
@@ -72,6 +80,8 @@ __all__ = [
     "poisson_thresholds",
     "skellam_pmf",
     "skellam_table",
+    "skellam_wide_table",
+    "bipoisson_regime",
     "TRANSIENT_FACTOR",
     "DEFAULT_PARTICLES",
 ]
@@ -202,7 +212,12 @@ def make_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: f
     prm.scheme = SCHEMES[scheme]
     prm.kind = int(kind)
     prm.law = LAWS[law]
-    prm.ptrs = uses_ptrs(mu) if law != "binomial" else clock_regime(rate, dt)
+    if law == "binomial":
+        prm.ptrs = clock_regime(rate, dt)
+    elif law == "bipoisson":
+        prm.ptrs = bipoisson_regime(rate * dt, rate_back * dt)
+    else:
+        prm.ptrs = uses_ptrs(mu)
     prm.p0, prm.p1, prm.alpha, prm.dt = p0, p1, alpha, dt
     prm.g = math.sqrt(alpha * D * dt)  # Gaussian increment scale of a step
     prm.kick = sign * lam  # velocity jump of one pulse
@@ -268,6 +283,57 @@ def skellam_table(mf: float, mb: float) -> tuple[tuple[int, ...], float]:
     return tuple(thr), cdf
 
 
+#: Largest probability per step that the net count of a bipoisson 'count' step falls outside
+#: the 13-entry table around 0 (``skellam_table``) before the kernel switches to the wide table
+#: around the mean (``bipoisson_regime``): beyond it the float64 series of the table's tail would
+#: run in a noticeable fraction of the warps (docs/laws.md, "Speed of the laws in these runs").
+SKELLAM_WIDE_TAIL = 1.0e-5
+
+
+def bipoisson_regime(mf: float, mb: float) -> int:
+    """The bipoisson law's count-scheme regime (its kernels' ``ptrs``) for means ``mf, mb`` per
+    step: 1 (both counts by their own draws) from ``POISSON_PTRS_MIN`` pulses per step, else 0
+    (the 13-entry table around 0) while it leaves at most ``SKELLAM_WIDE_TAIL`` outside, else 2
+    (the wide table around the mean, ``skellam_wide_table``)."""
+    if uses_ptrs(mf + mb):
+        return 1
+    return 0 if 1.0 - skellam_table(mf, mb)[1] <= SKELLAM_WIDE_TAIL else 2
+
+
+def skellam_wide_table(mf: float, mb: float) -> tuple[tuple[int, ...], int, float, float]:
+    """The bipoisson wide table: ``(thresholds, lo, F(lo), F(lo + SKELLAM_WIDE - 1))``.
+
+    ``F`` is the net count's CDF; the thresholds are the word bounds ``floor(F(m) 2^32 - 1/2)``
+    for ``m = lo, ..., lo + SKELLAM_WIDE - 1``, so that a word ``uw`` exceeding ``n`` of them
+    (``0 < n < SKELLAM_WIDE``) is the net count ``lo + n``, the natural-order inversion of its
+    uniform (``kernels.laws.skellam_wide``; ``n = 0``: ``m <= lo``, found by the series). ``lo`` is
+    ``round(mf - mb) - 17``, or above it the first ``m`` whose ``F(m)`` some word's uniform
+    reaches (``F(m) 2^32 >= 1/2``), so that no threshold stands for a CDF no word lies below.
+    ``F(lo)`` sums the series of ``skellam_pmf`` from far below (terms below 1e-30 of the first
+    are dropped)."""
+    emt = math.exp(-mf) * math.exp(-mb)
+    m0 = int(round(mf - mb)) - 17
+    # the left tail at m0, summed upwards from where its terms vanish
+    left, m = [], m0
+    while True:
+        t = skellam_pmf(m, mf, mb, emt)
+        left.append(t)
+        if t < 1.0e-300 or (len(left) > 1 and t < 1.0e-30 * left[0]):
+            break
+        m -= 1
+    cdf = math.fsum(reversed(left))
+    lo = m0
+    while cdf * 2.0**32 < 0.5:
+        lo += 1
+        cdf = cdf + skellam_pmf(lo, mf, mb, emt)
+    F = [cdf]  # noqa: N806
+    for j in range(1, SKELLAM_WIDE):
+        cdf = cdf + skellam_pmf(lo + j, mf, mb, emt)
+        F.append(cdf)
+    thr = tuple(min(int(math.floor(f * 2.0**32 - 0.5)), _NEVER) for f in F)
+    return thr, lo, F[0], F[-1]
+
+
 def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float, transmission: float,
                     sign: int, dt: float, current: float, total: float) -> None:
     """The fields of the laws beyond Poisson (``kernels/laws.py`` reads them) on ``prm``."""
@@ -278,11 +344,16 @@ def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float,
     prm.cdf_tab = 1.0
     prm.mf, prm.mb = rate * dt, rate_back * dt
     prm.emf, prm.emb = math.exp(-prm.mf), math.exp(-prm.mb)
+    prm.wlo, prm.wcdf_lo, prm.wcdf_hi = 0, 0.0, 1.0
+    prm.wt = WIDE_THRESHOLDS(*((_NEVER,) * SKELLAM_WIDE))
     if law == "bipoisson":
-        if not prm.ptrs:
+        if prm.ptrs == 0:
             thr, prm.cdf_tab = skellam_table(rate * dt, rate_back * dt)
             for i, w in enumerate(thr):
                 setattr(prm, f"lt{i}", w)
+        elif prm.ptrs == 2:
+            wt, prm.wlo, prm.wcdf_lo, prm.wcdf_hi = skellam_wide_table(rate * dt, rate_back * dt)
+            prm.wt = WIDE_THRESHOLDS(*wt)
         # exact scheme: a pulse is backward when its mark word exceeds thr_mark
         prm.thr_mark = _word_threshold(rate / total) if total > 0 else _NEVER
     prm.period = 1.0 / rate if (law == "binomial" and rate > 0) else 1.0e300

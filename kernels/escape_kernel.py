@@ -42,6 +42,7 @@ from .integrator import exact_step, heun
 from .laws import advance_law
 from .params import (
     LAW_BINOMIAL,
+    LAW_BIPOISSON,
     LAW_POISSON,
     LAWS,
     POISSON_STEP_PARAMS,
@@ -333,7 +334,10 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
         step[tid] = k
         tau[tid] = tc
 
-    @wp.kernel(enable_backward=False, module="unique", module_options={"fast_math": FAST_MATH},
+    # the bipoisson wide table's count over its SKELLAM_WIDE thresholds is unrolled
+    options = {"fast_math": FAST_MATH, **({"max_unroll": 64} if LAW == LAW_BIPOISSON else {})}
+
+    @wp.kernel(enable_backward=False, module="unique", module_options=options,
                cuda_max_registers=MAXREG or None)
     def escape_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.array(dtype=wp.int64),
                       start: wp.array(dtype=wp.int64), tau: wp.array(dtype=wp.float64), n_steps: wp.int64,

@@ -8,8 +8,10 @@ The laws (``params.LAW_*``; parameters in the step-parameter struct, filled on t
   inversion of the step's uniform word, with integer thresholds for the 13 likeliest values
   (0, +1, -1, ..., +6, -6; the first seven select precomputed jumps) and the Skellam CDF summed
   on in float64 beyond them (the same
-  uniform); at ``(Lf + Lb) dt >= POISSON_PTRS_MIN`` the two counts come from their own draws
-  (inversion or PTRS). 'exact': pulse times at the total rate ``Lf + Lb``, each pulse backward
+  uniform); where that table leaves more than ``escape.simulate.SKELLAM_WIDE_TAIL`` outside it
+  (several pulses per step) a wide table of 34 thresholds around the mean instead (``ptrs = 2``,
+  ``skellam_wide``); at ``(Lf + Lb) dt >= POISSON_PTRS_MIN`` the two counts come from their own
+  draws (inversion or PTRS). 'exact': pulse times at the total rate ``Lf + Lb``, each pulse backward
   with probability ``Lb/(Lf + Lb)`` (its mark word).
 - ``exponential``: compound Poisson, amplitudes ``Exp(mean lam)`` at rate ``Lam``. 'count': ``N``
   as the Poisson law's count (thresholds, then inversion or PTRS); the amplitude sum
@@ -42,7 +44,7 @@ from typing import Any
 import warp as wp
 
 from .integrator import heun
-from .params import LAW_BINOMIAL, LAW_BIPOISSON, LAW_EXPONENTIAL, SCHEME_COUNT, SKELLAM_TABLE
+from .params import LAW_BINOMIAL, LAW_BIPOISSON, LAW_EXPONENTIAL, SCHEME_COUNT, SKELLAM_TABLE, SKELLAM_WIDE
 from .rng import (
     TAG_LAW,
     TAG_LAW_B,
@@ -132,9 +134,51 @@ def count_any(u: wp.float64, mu: wp.float64, emu: wp.float64, key: wp.vec3ui, k:
 
 
 @wp.func
+def skellam_wide(uw: wp.uint32, prm: Any) -> wp.int32:
+    """The net count of a word by the wide table (``ptrs = 2``): ``wlo + n`` where the word
+    exceeds ``n`` of the thresholds ``wt`` (the word bounds of the CDF at ``wlo, wlo + 1, ...``;
+    a count, no branch), the natural-order inversion of its uniform. Past either end (below 1e-6
+    per step at the means that use the table) the inversion goes on with the series
+    ``skellam_pmf``: down from ``wcdf_lo`` or up from ``wcdf_hi``."""
+    n = wp.int32(0)
+    for j in range(SKELLAM_WIDE):
+        if uw > prm.wt[j]:
+            n = n + 1
+    m = prm.wlo + n
+    if n == 0 or n == SKELLAM_WIDE:
+        u = word_uniform(uw)
+        emt = prm.emf * prm.emb
+        if n == 0:
+            # u <= F(wlo): the largest m with F(m - 1) < u, going down
+            m = prm.wlo
+            cdf = prm.wcdf_lo
+            it = wp.int32(0)
+            while it < 100000:
+                below = cdf - skellam_pmf(m, prm.mf, prm.mb, emt)
+                if u > below:
+                    break
+                cdf = below
+                m = m - 1
+                it = it + 1
+        else:
+            # u > F(wlo + SKELLAM_WIDE - 1): the first m with u <= F(m), going up
+            cdf = prm.wcdf_hi
+            it = wp.int32(0)
+            while it < 100000:
+                cdf = cdf + skellam_pmf(m, prm.mf, prm.mb, emt)
+                if u <= cdf:
+                    break
+                m = m + 1
+                it = it + 1
+    return m
+
+
+@wp.func
 def bipoisson_jump(uw: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs: int):
     """Shot-noise part of a bipoisson 'count' step, ``kick m - drift`` (``m``: the net count)."""
     kick = prm.kick
+    if ptrs == 2:
+        return kick * type(kick)(skellam_wide(uw, prm)) - prm.drift
     if ptrs == 1:
         r = random_bits(key, k, TAG_LAW, wp.uint32(0))
         nf = count_any(uniform_open(r[0], wp.float64(0.0)), prm.mf, prm.emf, key, k, TAG_LAW_F)

@@ -34,6 +34,15 @@ LAWS = {"poisson": LAW_POISSON, "bipoisson": LAW_BIPOISSON, "exponential": LAW_E
 #: 1.2e-6 per step at the net means of the laws' specs (7 entries: 1.8e-3 at 0.79 pulses per step).
 SKELLAM_TABLE = 13
 
+#: Thresholds of the bipoisson count's wide table (``wt``, kernel regime ``ptrs = 2``,
+#: ``kernels.laws.skellam_wide``): the word bounds of the net count's CDF at ``wlo .. wlo + 33``
+#: in natural order, ``wlo = round(mean) - 17``, for the means per step at which the 13-entry
+#: table around 0 leaves more than ``escape.simulate.SKELLAM_WIDE_TAIL`` outside it (several
+#: pulses per step, where ``skellam_tail`` would run in most warps). 32 net counts around the
+#: mean: beyond +-5 standard deviations below ``POISSON_PTRS_MIN`` pulses per step.
+SKELLAM_WIDE = 34
+WIDE_THRESHOLDS = wp.types.vector(length=SKELLAM_WIDE, dtype=wp.uint32)
+
 
 def step_params_fields(T, *, laws: bool = True) -> dict:
     """Field name -> Warp type of the step parameters for state float type ``T``, in layout order.
@@ -52,8 +61,10 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
     Last, ``scheme`` (``SCHEME_*``), ``kind`` (``potentials.KIND_*``) and ``ptrs`` (1: the
     count scheme's Poisson mean per step is ``>= rng.POISSON_PTRS_MIN`` and every count comes
     from the rejection sampler; 0: from the integer thresholds; for the binomial law 1 when a
-    step may hold more than one clock attempt, ``escape.simulate.clock_regime``): the escape kernels are built
-    for one value of each (compile-time constants) and ignore these copies; the moments
+    step may hold more than one clock attempt, ``escape.simulate.clock_regime``; for the
+    bipoisson law 2 when the wide table is used, ``escape.simulate.bipoisson_regime``): the
+    escape kernels are built for one value of each (compile-time constants) and ignore these
+    copies; the moments
     kernel branches on them at run time. The layout is not arbitrary: the CUDA compiler's
     register allocation under the register cap depends on it, and this order gives the float32
     step loop the instructions of flat scalar arguments (``benchmarks/sass_report.py``;
@@ -72,7 +83,10 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
     (binomial clock) and ``tprob`` (binomial transmission ``tau``); last ``bn0`` (int: the fewer
     of the two attempt counts a binomial step of a clock faster than the step can hold) and in
     float64 ``bp0, bp1``, the probabilities of the modes of ``Binomial(bn0, tau)`` and
-    ``Binomial(bn0 + 1, tau)`` (``escape.simulate.binomial_mode_pmfs``).
+    ``Binomial(bn0 + 1, tau)`` (``escape.simulate.binomial_mode_pmfs``); then the bipoisson
+    wide table (``ptrs = 2``; ``escape.simulate.skellam_wide_table``): ``wlo`` (int), the net
+    counts' CDF ``wcdf_lo`` at ``wlo`` and ``wcdf_hi`` at ``wlo + SKELLAM_WIDE - 1`` (float64),
+    and ``wt``, the ``SKELLAM_WIDE`` word bounds of the CDF at ``wlo, wlo + 1, ...``.
     """
     f64, u32 = wp.float64, wp.uint32
     fields = dict.fromkeys(("p0", "p1", "alpha", "dt", "g", "kick", "drift", "jump1", "jump2", "jump3",
@@ -83,7 +97,7 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
         return fields
     fields.update(law=int, jm1=T, jm2=T, jm3=T, **{f"lt{i}": u32 for i in range(SKELLAM_TABLE)},
                   thr_mark=u32, mf=f64, mb=f64, emf=f64, emb=f64, cdf_tab=f64, period=f64, tprob=f64,
-                  bn0=int, bp0=f64, bp1=f64)
+                  bn0=int, bp0=f64, bp1=f64, wlo=int, wcdf_lo=f64, wcdf_hi=f64, wt=WIDE_THRESHOLDS)
     return fields
 
 

@@ -42,14 +42,16 @@ CASES = {
 #: The laws beyond Poisson (issue 14; recorded on 2791753, before the binomial kernel's
 #: single-attempt regime): name -> (law, shape, scheme, precision, sign, I). At ``ratio = 0.6``,
 #: ``theta = DeltaU/2.5``: binomial ``f dt`` = 0.72 (``I = 0.05``, tau 0.3: at most one attempt per
-#: step) and 1.77 (``I = 0.12``, tau 0.5: several); bipoisson net counts past the table (``I =
-#: 0.05``: forward mean 1.84 per step) and the rejection sampler (``I = 0.12``: 10.6); exponential
+#: step) and 1.77 (``I = 0.12``, tau 0.5: several); bipoisson on the 13-entry table with net
+#: counts past +-3 (``I = 0.03``: forward mean 0.66 per step), on the wide table (``I = 0.05``:
+#: 1.84) and the rejection sampler (``I = 0.12``: 10.6); exponential
 #: ``N >= 2`` in a step (mean 0.61).
 LAW_CASES = {
     "law-binomial-count-f32-single": ("binomial", {"transmission": 0.3}, "count", "float32", 1, 0.05),
     "law-binomial-count-f64-multi": ("binomial", {"transmission": 0.5}, "count", "float64", -1, 0.12),
     "law-binomial-exact-f32": ("binomial", {"transmission": 0.3}, "exact", "float32", 1, 0.05),
     "law-bipoisson-count-f32": ("bipoisson", {"back_ratio": 0.5}, "count", "float32", 1, 0.05),
+    "law-bipoisson-count-f32-table": ("bipoisson", {"back_ratio": 0.5}, "count", "float32", 1, 0.03),
     "law-bipoisson-count-f32-ptrs": ("bipoisson", {"back_ratio": 0.5}, "count", "float32", -1, 0.12),
     "law-bipoisson-exact-f64": ("bipoisson", {"back_ratio": 0.5}, "exact", "float64", 1, 0.05),
     "law-exponential-count-f32": ("exponential", {}, "count", "float32", 1, 0.05),
@@ -76,12 +78,17 @@ EXPECTED = {
 
 #: name -> (escapes, sum of escape steps, digest) of ``LAW_CASES``, recorded on 2791753; the
 #: exponential 'count' case again after ``laws.gamma_words`` replaced the float64 sum of logs for
-#: ``N >= 2`` (same law, float32 arithmetic: the same escapes and escape steps, other final bits)
+#: ``N >= 2`` (same law, float32 arithmetic: the same escapes and escape steps, other final bits);
+#: the bipoisson 'count' case at ``I = 0.05`` again when its means (2.76 pulses per step) moved to
+#: the wide table (``ptrs = 2``, natural-order inversion: other draws, the same law), and the case
+#: at ``I = 0.03`` (0.99 per step, still the 13-entry table) added, recorded before and after
+#: that change with the same digest
 EXPECTED_LAWS = {
     "law-binomial-count-f32-single": (11, 15877, "5147d8cdc05b7f18"),
     "law-binomial-count-f64-multi": (9, 15420, "4eab50df87ef39e3"),
     "law-binomial-exact-f32": (10, 11714, "99e9619a711dacef"),
-    "law-bipoisson-count-f32": (12, 20255, "57a4735e5703d824"),
+    "law-bipoisson-count-f32": (8, 14596, "ea10e85357a7a6af"),  # the wide table (see above)
+    "law-bipoisson-count-f32-table": (14, 22354, "6cda2be289f2b3bb"),  # = before the wide table
     "law-bipoisson-count-f32-ptrs": (10, 15951, "01bed42a8d32943c"),
     "law-bipoisson-exact-f64": (11, 15620, "2e388915b7f6a03c"),
     "law-exponential-count-f32": (11, 15343, "8417689dd8a87024"),  # gamma_words (see above)

@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 import warp as wp
 from escape.kernels import laws, rng
+from escape.kernels.params import SKELLAM_WIDE, STEP_PARAMS
 from scipy import stats
 
 from escape import Cubic, Problem
@@ -64,17 +65,18 @@ def test_campbell_cumulants_of_every_law(law, scheme, device):
 
 
 def assert_campbell(exact: dict, *, law: str, lam: float, rate: float, sign: int, scheme: str, device: str,
-                    **extra) -> None:
+                    third: bool = True, **extra) -> None:
     """The oscillator's stationary cumulants (``OSC``, ``dt = 0.02``, float64, 4096 particles)
-    within ``Z`` standard errors of ``exact``, and its third cumulant seen with its sign."""
+    within ``Z`` standard errors of ``exact``, and (``third``) its third cumulant seen with its
+    sign."""
     m = stationary_moments(omega2=OSC["w2"], alpha=OSC["alpha"], D=OSC["D"], lam=lam, rate=rate,
                            sign=sign, dt=0.02, scheme=scheme, precision="float64", particles=4096,
                            t_burn=20.0, t_sample=120.0, stride=25, seed=31, device=device, law=law, **extra)
     est, se = cumulants_with_errors(m)
     for key, value in exact.items():
         assert abs(est[key] - value) < Z * se[key], (key, est[key], value, se[key])
-    # the law's third cumulant is really seen, with its sign
-    assert est["k3_x"] * np.sign(exact["k3_x"]) > 5 * se["k3_x"]
+    if third:  # the law's third cumulant is really seen, with its sign
+        assert est["k3_x"] * np.sign(exact["k3_x"]) > 5 * se["k3_x"]
 
 
 @pytest.mark.parametrize(("f", "tau"), [(75.0, 0.7), (110.0, 0.3)])
@@ -90,6 +92,64 @@ def test_campbell_cumulants_of_the_binomial_clock_faster_than_the_step(f, tau, d
     exact = clock_cumulants(OSC["w2"], OSC["alpha"], OSC["D"], lam, f, tau, 1)
     assert_campbell(exact, law="binomial", lam=lam, rate=f, sign=1, scheme="count", device=device,
                     transmission=tau)
+
+
+def test_campbell_cumulants_of_bipoisson_with_several_pulses_per_step(device):
+    """The bipoisson count scheme in its wide-table regime (``ptrs = 2``: 3 pulses per step, net
+    mean 1, where the 13-entry table around 0 would leave 2e-3 outside) against Campbell's
+    cumulants, ``kappa_2 = 1`` as in ``LAW_CASES``. Its third cumulant, ``(Lf - Lb) lam^3 =
+    0.027``, is within the tolerance but not resolved here (the kernel-level inversion test
+    below checks the counts exactly)."""
+    from escape.simulate import bipoisson_regime
+
+    lf, lb = 100.0, 50.0
+    lam = 1.0 / math.sqrt(lf + lb)
+    assert bipoisson_regime(lf * 0.02, lb * 0.02) == 2
+    noise = LAWS["bipoisson"](D=OSC["D"], lam=lam, rate=lf, rate_back=lb)
+    exact = closed_forms_kappa(OSC["w2"], OSC["alpha"], OSC["D"], tuple(noise.kappa(n) for n in (2, 3, 4)), 1)
+    assert_campbell(exact, law="bipoisson", lam=lam, rate=lf, sign=1, scheme="count", device=device,
+                    third=False, rate_back=lb)
+
+
+@wp.kernel(enable_backward=False, module="unique", module_options={"max_unroll": 64})
+def _skellam_wide_kernel(prm: STEP_PARAMS[wp.float64], words: wp.array(dtype=wp.uint32),
+                         out: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    out[i] = laws.skellam_wide(words[i], prm)
+
+
+@pytest.mark.parametrize(("mf", "mb"), [(2.0, 1.0), (4.46, 2.23), (6.6, 3.3), (0.9, 0.6)])
+def test_skellam_wide_table_is_the_natural_order_inversion(mf, mb, device):
+    """``laws.skellam_wide`` (the table, and the series past both of its ends) returns scipy's
+    Skellam quantile of the word's uniform for words at and beside every threshold, the first
+    and last 64 words and at random; the words whose uniform lies within 1e-12 of a CDF value
+    are left out (there scipy's and the series' CDF may round apart). At 9.9 pulses per step
+    both of the series' branches are reached."""
+    from escape.simulate import bipoisson_regime, make_step_params
+
+    prm = make_step_params("float64", scheme="count", kind=0, p0=1.0, p1=1.0, alpha=1.0, D=0.0, lam=0.1,
+                           rate=mf / 0.05, sign=1, dt=0.05, x_exit=1.0, x_min=0.0, law="bipoisson",
+                           rate_back=mb / 0.05)
+    assert prm.ptrs == bipoisson_regime(mf, mb) == 2
+    wt = np.array([int(prm.wt[j]) for j in range(SKELLAM_WIDE)], dtype=np.int64)
+    rs = np.random.default_rng(3)
+    words = np.concatenate([wt - 1, wt, wt + 1, np.arange(64), 2**32 - 1 - np.arange(64),
+                            rs.integers(0, 2**32, 20000), rs.integers(0, max(int(wt[0]), 1), 200),
+                            rs.integers(int(wt[-1]), 2**32, 200)])
+    words = np.clip(words, 0, 2**32 - 1).astype(np.uint32)
+    u = (words.astype(np.float64) + 0.5) * 2.0**-32
+    want = stats.skellam.ppf(u, mf, mb).astype(np.int64)
+    cdf = stats.skellam.cdf(want, mf, mb)
+    clear = (np.abs(cdf - u) > 1e-12) & (np.abs(stats.skellam.cdf(want - 1, mf, mb) - u) > 1e-12)
+    out = wp.zeros(len(words), dtype=wp.int32, device=device)
+    wp.launch(_skellam_wide_kernel, dim=len(words), inputs=[prm, wp.array(words, device=device), out],
+              device=device)
+    got = out.numpy()
+    assert clear.mean() > 0.9
+    np.testing.assert_array_equal(got[clear], want[clear])
+    if mf > 6:  # 9.9 pulses per step: words below the table's first and past its last bound
+        lo = int(prm.wlo)
+        assert (want[clear] <= lo).any() and (want[clear] >= lo + SKELLAM_WIDE).any()
 
 
 def test_binomial_mode_pmfs_are_the_binomial_law():
