@@ -12,8 +12,8 @@
 # $LAWS_ONLY only, e.g. 'laws-*-r0.6', into laws_gpu_$LAWS_TAG.h5 when $LAWS_TAG is set), laws-core
 # (scripts/laws_gpu_core.toml: its S/theta <= 11 points), laws-rest (scripts/laws_gpu_rest.toml: the
 # points the run of 2026-12-22 did not reach),
-# transient (benchmarks/transient_bias.py), point-rates (benchmarks/point_rate.py on $RATE_POINTS of
-# scripts/laws_gpu.toml),
+# transient (benchmarks/transient_bias.py), point-rates and point-rates-before (benchmarks/point_rate.py
+# on $RATE_POINTS of scripts/laws_gpu.toml, in this tree and in $RATES_BEFORE),
 # tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
 # /root; rerunning resumes it) and is exported at once to OUTDIR/summaries_NAME.json.
 # Needs warp-lang importable (e.g. PYTHONPATH=$HOME/site from scripts/warp_wheel_xz.sh or
@@ -80,9 +80,20 @@ if has laws-throughput; then
 fi
 # the laws' rates in their sweeps' own regimes (benchmarks/point_rate.py; docs/laws.md, "Speed of the
 # laws in these runs"): the slow binomial f dt > 1 and bipoisson points, with references
+# (point-rates-before: the same in the tree $RATES_BEFORE, default .before, e.g. `git archive
+# 1fc9e3e | tar -x -C .before && cp benchmarks/point_rate.py .before/benchmarks/`: kernel version
+# 8, the one of the 2026-12-22 sweeps; an A/B on one warm machine)
+rate_points=${RATE_POINTS:-laws-poisson-r0.6-p08,laws-binomial-tau0.3-r0.6-p06,laws-binomial-tau0.3-r0.6-p08,laws-binomial-tau0.3-r1.0-p08,laws-bipoisson-q0.5-r0.6-p08,laws-bipoisson-q0.5-r1.0-p08,laws-exponential-r0.6-p08}
+if has point-rates-before; then
+  bt=$(cd "${RATES_BEFORE:-.before}" && pwd)
+  [ -e "$bt/escape/kernels" ] || ln -sfn ../kernels "$bt/escape/kernels"
+  (cd "$bt" && PYTHONPATH="${SITE:-}:$bt" WARP_CACHE_PATH=/tmp/warpcache-before timeout "$limit" \
+      python3 benchmarks/point_rate.py scripts/laws_gpu.toml "$rate_points" --device cuda \
+      --out "$out/point_rates_before.json") > "$out/point_rates_before.log" 2>&1
+  grep particle-steps "$out/point_rates_before.log"
+fi
 if has point-rates; then
-  timeout "$limit" python3 benchmarks/point_rate.py scripts/laws_gpu.toml \
-      "${RATE_POINTS:-laws-poisson-r0.6-p08,laws-binomial-tau0.3-r0.6-p06,laws-binomial-tau0.3-r0.6-p08,laws-binomial-tau0.3-r1.0-p08,laws-bipoisson-q0.5-r0.6-p08,laws-bipoisson-q0.5-r1.0-p08,laws-exponential-r0.6-p08}" \
+  timeout "$limit" python3 benchmarks/point_rate.py scripts/laws_gpu.toml "$rate_points" \
       --device cuda --out "$out/point_rates.json" > "$out/point_rates.log" 2>&1
   grep particle-steps "$out/point_rates.log"
 fi
