@@ -235,20 +235,21 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
 
     if LW == LAW_POISSON:
         @wp.func
-        def advance_case(xi: Any, yi: Any, tc: wp.float64, z: Any, uw: wp.uint32, key: wp.vec3ui, k: wp.int64,
-                         prm: Any):
-            """``advance`` of this kernel's case (scheme, potential and Poisson regime fixed)."""
+        def advance_case(xi: Any, yi: Any, tc: wp.float64, z: Any, uw: wp.uint32, up: wp.uint32,
+                         key: wp.vec3ui, k: wp.int64, prm: Any):
+            """``advance`` of this kernel's case (scheme, potential and Poisson regime fixed); ``up``,
+            the pair's other count word, is not used by the Poisson law."""
             return advance(wp.static(SC), wp.static(KD), wp.static(PT), prm, xi, yi, tc, z, uw, key, k)
     else:
         if LANES:
             raise ValueError("the lanes kernel covers the Poisson law only")
 
         @wp.func
-        def advance_case(xi: Any, yi: Any, tc: wp.float64, z: Any, uw: wp.uint32, key: wp.vec3ui, k: wp.int64,
-                         prm: Any):
+        def advance_case(xi: Any, yi: Any, tc: wp.float64, z: Any, uw: wp.uint32, up: wp.uint32,
+                         key: wp.vec3ui, k: wp.int64, prm: Any):
             """``laws.advance_law`` of this kernel's case (law, scheme, potential, regime fixed)."""
             return advance_law(wp.static(LW), wp.static(SC), wp.static(KD), wp.static(PT), prm, xi, yi, tc, z,
-                               uw, key, k)
+                               uw, up, key, k)
 
     @wp.func
     def single(xi: Any, yi: Any, tc: wp.float64, k: wp.int64, key: wp.vec3ui, prm: Any, pid: int,
@@ -258,10 +259,12 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
         za, zb, ua, ub = draw_pair(key, k >> wp.int64(1), xi)
         z = za
         uw = ua
+        up = ub
         if (k & wp.int64(1)) == wp.int64(1):
             z = zb
             uw = ub
-        xn, yn, tn = advance_case(xi, yi, tc, z, uw, key, k, prm)
+            up = ua
+        xn, yn, tn = advance_case(xi, yi, tc, z, uw, up, key, k, prm)
         xn, yn, blocked = exited(xn, yn, k + wp.int64(1), prm, pid, start, tid, ev)
         return xn, yn, tn, k + wp.int64(1), blocked
 
@@ -293,8 +296,8 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
             while i < n_loop:
                 k0 = (m + wp.int64(i >> 1)) * wp.int64(2)
                 za, zb, ua, ub = draw_pair(key, k0 >> wp.int64(1), xi)
-                xa, ya, ta = advance_case(xi, yi, tc, za, ua, key, k0, prm)
-                xb, yb, tb = advance_case(xa, ya, ta, zb, ub, key, k0 + wp.int64(1), prm)
+                xa, ya, ta = advance_case(xi, yi, tc, za, ua, ub, key, k0, prm)
+                xb, yb, tb = advance_case(xa, ya, ta, zb, ub, ua, key, k0 + wp.int64(1), prm)
                 if xa >= prm.x_exit or xb >= prm.x_exit:
                     # rare: replay the pair's exit tests in order; when the first step exited,
                     # the second is redone from the restart (same random numbers, so the result
@@ -312,7 +315,7 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
                     ys = yb
                     ts = tb
                     if first:
-                        xs, ys, ts = advance_case(xr, yr, ta, zb, ub, key, k0 + wp.int64(1), prm)
+                        xs, ys, ts = advance_case(xr, yr, ta, zb, ub, ua, key, k0 + wp.int64(1), prm)
                     xs, ys, blocked = exited(xs, ys, k0 + wp.int64(2), prm, pid, start, tid, ev)
                     xi = xs
                     yi = ys
@@ -421,13 +424,16 @@ def moments_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.arra
             fresh = 0
         z = za
         uw = ua
+        up = ub
         if odd:
             z = zb
             uw = ub
+            up = ua
         if prm.law == LAW_POISSON:
             xi, yi, tc = advance(prm.scheme, prm.kind, prm.ptrs, prm, xi, yi, tc, z, uw, key, k)
         else:
-            xi, yi, tc = advance_law(prm.law, prm.scheme, prm.kind, prm.ptrs, prm, xi, yi, tc, z, uw, key, k)
+            xi, yi, tc = advance_law(prm.law, prm.scheme, prm.kind, prm.ptrs, prm, xi, yi, tc, z, uw, up, key,
+                                     k)
         k = k + wp.int64(1)
         if k > k_begin and (k - k_begin) % stride == wp.int64(0):
             xd = wp.float64(xi)

@@ -278,8 +278,14 @@ def gamma_words(n: wp.int32, key: wp.vec3ui, k: wp.int64, like: Any):
 
 
 @wp.func
-def exponential_jump(uw: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs: int):
-    """Shot-noise part of an exponential-law 'count' step: ``kick Gamma(N, 1) - drift``."""
+def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs: int):
+    """Shot-noise part of an exponential-law 'count' step: ``kick Gamma(N, 1) - drift``.
+
+    ``N = 1``: one exponential from the word's position in its interval. ``N = 2`` when the other
+    step of the pair (count word ``up``) has no pulse: ``-ln(u_1 u_2)`` from the positions of the
+    two words in their intervals (``uw`` in ``N = 2``'s, ``up`` in ``N = 0``'s; independent
+    uniforms of at least 24 bits, and the partner step uses no more of ``up`` than that it lies
+    in its interval). Otherwise the fresh words of ``gamma_words``."""
     kick = prm.kick
     c = -prm.drift
     if ptrs == 1:
@@ -303,7 +309,15 @@ def exponential_jump(uw: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs:
                     n = wp.int32(3)
                     if uw > prm.thr3:
                         n = poisson_inversion(word_uniform(uw), prm.mu, prm.emu)
-            c = kick * gamma_words(n, key, k, kick) - prm.drift
+            width2 = prm.thr2 - prm.thr1
+            if (n == 2 and up <= prm.thr0 and width2 >= wp.uint32(16777216)
+                    and prm.thr0 >= wp.uint32(16777215)):
+                # N = 2 beside a partner step without pulses: its word's position is the second uniform
+                v = (type(kick)(uw - prm.thr1 - wp.uint32(1)) + type(kick)(0.5)) / type(kick)(width2)
+                v = v * ((type(kick)(up) + type(kick)(0.5)) / (type(kick)(prm.thr0) + type(kick)(1.0)))
+                c = -kick * wp.log(v) - prm.drift
+            else:
+                c = kick * gamma_words(n, key, k, kick) - prm.drift
     return c
 
 
@@ -482,16 +496,17 @@ def exact_step_law(law: int, kind: int, prm: Any, x: Any, y: Any, z: Any, tau: w
 
 @wp.func
 def advance_law(law: int, scheme: int, kind: int, ptrs: int, prm: Any, x: Any, y: Any, tau: wp.float64,
-                z: Any, uw: wp.uint32, key: wp.vec3ui, k: wp.int64):
+                z: Any, uw: wp.uint32, up: wp.uint32, key: wp.vec3ui, k: wp.int64):
     """Step ``k`` of ``law`` (not Poisson: ``escape_kernel.advance``) in either scheme from ``(x,
-    y, tau)``; returns the new ``(x, y, tau)``. Arguments as ``escape_kernel.advance``."""
+    y, tau)``; returns the new ``(x, y, tau)``. Arguments as ``escape_kernel.advance``, and ``up``
+    the count word of the other step of the pair (``exponential_jump``)."""
     if scheme == SCHEME_COUNT:
         c = -prm.drift
         tn = tau
         if law == LAW_BIPOISSON:
             c = bipoisson_jump(uw, prm, key, k, ptrs)
         elif law == LAW_EXPONENTIAL:
-            c = exponential_jump(uw, prm, key, k, ptrs)
+            c = exponential_jump(uw, up, prm, key, k, ptrs)
         else:
             c, tn = binomial_jump(uw, prm, tau, ptrs)
         xn, yn = heun(kind, prm.p0, prm.p1, prm.alpha, x, y, prm.dt, prm.g * z + c)

@@ -152,6 +152,47 @@ def test_skellam_wide_table_is_the_natural_order_inversion(mf, mb, device):
         assert (want[clear] <= lo).any() and (want[clear] >= lo + SKELLAM_WIDE).any()
 
 
+def test_campbell_cumulants_of_exponential_amplitudes_from_partner_words(device):
+    """The exponential law's count scheme at 0.2 pulses per step, where ``N = 2`` beside a
+    partner step without pulses takes its second uniform from the partner's word (its interval
+    holds 7e7 >= 2^24 words), against Campbell's cumulants (``kappa_2 = 1``)."""
+    rate = 10.0
+    lam = math.sqrt(1.0 / (2.0 * rate))
+    noise = LAWS["exponential"](D=OSC["D"], lam=lam, rate=rate)
+    exact = closed_forms_kappa(OSC["w2"], OSC["alpha"], OSC["D"], tuple(noise.kappa(n) for n in (2, 3, 4)), 1)
+    assert_campbell(exact, law="exponential", lam=lam, rate=rate, sign=1, scheme="count", device=device)
+
+
+@wp.kernel(enable_backward=False)
+def _exponential_jump_kernel(prm: STEP_PARAMS[wp.float64], uw: wp.array(dtype=wp.uint32),
+                             up: wp.array(dtype=wp.uint32), seed: wp.uint32, out: wp.array(dtype=wp.float64)):
+    i = wp.tid()
+    out[i] = laws.exponential_jump(uw[i], up[i], prm, rng.stream_key(i, seed), wp.int64(7), 0)
+
+
+def test_exponential_two_pulse_amplitude_is_gamma_2(device):
+    """``laws.exponential_jump`` for count words with ``N = 2``: beside a partner word with
+    ``N = 0`` (the positions of both words) and beside one with ``N >= 1`` (fresh words), the
+    summed amplitude is ``Gamma(2, lam)`` (Kolmogorov-Smirnov on 100,000 each)."""
+    from escape.simulate import make_step_params
+
+    lam, dt = 0.3, 0.02
+    prm = make_step_params("float64", scheme="count", kind=0, p0=1.0, p1=1.0, alpha=1.0, D=0.0, lam=lam,
+                           rate=10.0, sign=1, dt=dt, x_exit=1.0, x_min=0.0, law="exponential")
+    t0, t1, t2 = int(prm.thr0), int(prm.thr1), int(prm.thr2)
+    assert t2 - t1 >= 2**24 and prm.ptrs == 0
+    rs = np.random.default_rng(11)
+    n = 100_000
+    uw = rs.integers(t1 + 1, t2 + 1, n).astype(np.uint32)
+    for up in (rs.integers(0, t0 + 1, n), rs.integers(t0 + 1, 2**32, n)):
+        out = wp.zeros(n, dtype=wp.float64, device=device)
+        wp.launch(_exponential_jump_kernel, dim=n, inputs=[prm, wp.array(uw, device=device),
+                  wp.array(up.astype(np.uint32), device=device), wp.uint32(5), out], device=device)
+        amp = (out.numpy() + float(prm.drift)) / lam
+        assert stats.kstest(amp, stats.gamma(2.0).cdf).pvalue > 1e-3
+        assert abs(amp.mean() - 2.0) < 4 * math.sqrt(2.0 / n)
+
+
 def test_binomial_mode_pmfs_are_the_binomial_law():
     """The host's mode probabilities of the two attempt counts a step can hold, against scipy,
     and the counts themselves at and around integer ``f dt``."""
