@@ -330,8 +330,7 @@ def skellam_wide_table(mf: float, mb: float) -> tuple[tuple[int, ...], int, floa
     for j in range(1, SKELLAM_WIDE):
         cdf = cdf + skellam_pmf(lo + j, mf, mb, emt)
         F.append(cdf)
-    thr = tuple(min(int(math.floor(f * 2.0**32 - 0.5)), _NEVER) for f in F)
-    return thr, lo, F[0], F[-1]
+    return tuple(_word_threshold(f) for f in F), lo, F[0], F[-1]
 
 
 def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float, transmission: float,

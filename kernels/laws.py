@@ -278,6 +278,13 @@ def gamma_words(n: wp.int32, key: wp.vec3ui, k: wp.int64, like: Any):
 
 
 @wp.func
+def interval_uniform(uw: wp.uint32, first: wp.uint32, width: wp.uint32, like: Any):
+    """The position of the word ``uw`` in the interval of ``width`` words from ``first``, as a
+    uniform ``(uw - first + 1/2) / width`` in ``(0, 1)`` in the float type of ``like``."""
+    return (type(like)(uw - first) + type(like)(0.5)) / type(like)(width)
+
+
+@wp.func
 def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs: int):
     """Shot-noise part of an exponential-law 'count' step: ``kick Gamma(N, 1) - drift``.
 
@@ -297,8 +304,7 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
         width = prm.thr1 - prm.thr0
         if uw <= prm.thr1 and width >= wp.uint32(16777216):
             # N = 1: the word's position in its interval is a uniform of >= 24 bits
-            v = (type(kick)(uw - prm.thr0 - wp.uint32(1)) + type(kick)(0.5)) / type(kick)(width)
-            c = -kick * wp.log(v) - prm.drift
+            c = -kick * wp.log(interval_uniform(uw, prm.thr0 + wp.uint32(1), width, kick)) - prm.drift
         else:
             # N from the Poisson law's integer thresholds up to 3 (the same inversion: each is
             # the word bound of the CDF that poisson_inversion sums), the float64 inversion beyond
@@ -313,7 +319,8 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
             if (n == 2 and up <= prm.thr0 and width2 >= wp.uint32(16777216)
                     and prm.thr0 >= wp.uint32(16777215)):
                 # N = 2 beside a partner step without pulses: its word's position is the second uniform
-                v = (type(kick)(uw - prm.thr1 - wp.uint32(1)) + type(kick)(0.5)) / type(kick)(width2)
+                v = interval_uniform(uw, prm.thr1 + wp.uint32(1), width2, kick)
+                # the partner's interval [0, thr0]: thr0 + 1 words, counted in the float type
                 v = v * ((type(kick)(up) + type(kick)(0.5)) / (type(kick)(prm.thr0) + type(kick)(1.0)))
                 c = -kick * wp.log(v) - prm.drift
             else:

@@ -84,19 +84,17 @@ fi
 # 1fc9e3e | tar -x -C .before && cp benchmarks/point_rate.py .before/benchmarks/`: kernel version
 # 8, the one of the 2026-12-22 sweeps; an A/B on one warm machine)
 rate_points=${RATE_POINTS:-laws-poisson-r0.6-p08,laws-binomial-tau0.3-r0.6-p06,laws-binomial-tau0.3-r0.6-p08,laws-binomial-tau0.3-r1.0-p08,laws-bipoisson-q0.5-r0.6-p08,laws-bipoisson-q0.5-r1.0-p08,laws-exponential-r0.6-p08}
-if has point-rates-before; then
-  bt=$(cd "${RATES_BEFORE:-.before}" && pwd)
-  [ -e "$bt/escape/kernels" ] || ln -sfn ../kernels "$bt/escape/kernels"
-  (cd "$bt" && PYTHONPATH="${SITE:-}:$bt" WARP_CACHE_PATH=/tmp/warpcache-before timeout "$limit" \
+rates() {  # TREE NAME: benchmarks/point_rate.py of TREE on $rate_points -> $out/NAME.{json,log}
+  local tree name=$2
+  tree=$(cd "$1" && pwd)
+  [ -e "$tree/escape/kernels" ] || ln -sfn ../kernels "$tree/escape/kernels"
+  (cd "$tree" && PYTHONPATH="${SITE:-}:$tree" WARP_CACHE_PATH="/tmp/warpcache-$name" timeout "$limit" \
       python3 benchmarks/point_rate.py scripts/laws_gpu.toml "$rate_points" --device cuda \
-      --out "$out/point_rates_before.json") > "$out/point_rates_before.log" 2>&1
-  grep particle-steps "$out/point_rates_before.log"
-fi
-if has point-rates; then
-  timeout "$limit" python3 benchmarks/point_rate.py scripts/laws_gpu.toml "$rate_points" \
-      --device cuda --out "$out/point_rates.json" > "$out/point_rates.log" 2>&1
-  grep particle-steps "$out/point_rates.log"
-fi
+      --out "$out/$name.json") > "$out/$name.log" 2>&1
+  grep particle-steps "$out/$name.log"
+}
+has point-rates-before && rates "${RATES_BEFORE:-.before}" point_rates_before
+has point-rates && rates . point_rates
 if has tests; then
   timeout "$limit" python3 -m pytest -q -m cuda -p no:cacheprovider > "$out/cuda_tests.log" 2>&1
   tail -3 "$out/cuda_tests.log"

@@ -71,11 +71,15 @@ class _Deadline:
     expensive and fill the device better, so the previous point's rate errs on the long side.
     """
 
-    def __init__(self, sweep: Sweep, limit: float, t0: float):
+    def __init__(self, sweep: Sweep, limit: float, t0: float, device: str):
+        from ..simulate import resolve_device
+        from ..timescales import DEFAULT_PARTICLES
         from ._cost import estimate_cost
 
         self.limit, self.t0 = float(limit), t0
-        self.cost = estimate_cost(sweep)["points"]
+        # points without a particle count run with the default of the device they run on
+        kind = "cpu" if resolve_device(device) == "cpu" else "cuda"
+        self.cost = estimate_cost(sweep, default_particles=DEFAULT_PARTICLES[kind])["points"]
         self.per_step: dict = {}
         self.last = None
 
@@ -172,7 +176,7 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
             raise ValueError("a time limit needs the inline executor (points one after the other)")
         if not time_limit > 0:
             raise ValueError(f"time limit must be > 0 seconds, got {time_limit!r}")
-    deadline = _Deadline(sweep, time_limit, t0) if time_limit is not None else None
+    deadline = _Deadline(sweep, time_limit, t0, device) if time_limit is not None else None
     ar = _archive()
     archive_path = os.fspath(archive_path)
     done, stale = _prepare_archive(sweep, archive_path, resume)
