@@ -82,6 +82,7 @@ __all__ = [
     "skellam_table",
     "skellam_wide_table",
     "bipoisson_regime",
+    "exponential_constants",
     "TRANSIENT_FACTOR",
     "DEFAULT_PARTICLES",
 ]
@@ -363,6 +364,19 @@ def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float,
         prm.thr_mark = _word_threshold(1.0 - transmission)
         if prm.ptrs:
             prm.bn0, prm.bp0, prm.bp1 = binomial_mode_pmfs(rate * dt, transmission)
+    prm.ek, prm.ew0, prm.ew1, prm.ew2 = (exponential_constants(sign * lam, prm.thr0, prm.thr1, prm.thr2)
+                                         if law == "exponential" else (0.0,) * 4)
+
+
+def exponential_constants(kick: float, thr0: int, thr1: int, thr2: int) -> tuple[float, float, float, float]:
+    """The exponential law's 'count' constants ``(ek, ew0, ew1, ew2)`` for a pulse ``kick`` and
+    the Poisson thresholds ``thr0..thr2`` (``poisson_thresholds``): ``ek = -kick ln 2``, so that
+    the amplitude of one pulse ``kick (-ln u)`` is ``ek log2 u``, and the reciprocal widths of the
+    words' intervals of ``N = 0, 1, 2`` pulses, ``[0, thr0]``, ``(thr0, thr1]``, ``(thr1, thr2]``
+    (``kernels.laws.interval_uniform``; 0 for an empty interval): a multiply in the kernel
+    instead of a division (rounded to the state type when stored)."""
+    widths = (thr0 + 1, thr1 - thr0, thr2 - thr1)
+    return (-kick * math.log(2.0), *(1.0 / w if w > 0 else 0.0 for w in widths))
 
 
 def step_params(problem: Problem):

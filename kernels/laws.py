@@ -278,10 +278,12 @@ def gamma_words(n: wp.int32, key: wp.vec3ui, k: wp.int64, like: Any):
 
 
 @wp.func
-def interval_uniform(uw: wp.uint32, first: wp.uint32, width: wp.uint32, like: Any):
-    """The position of the word ``uw`` in the interval of ``width`` words from ``first``, as a
-    uniform ``(uw - first + 1/2) / width`` in ``(0, 1)`` in the float type of ``like``."""
-    return (type(like)(uw - first) + type(like)(0.5)) / type(like)(width)
+def interval_uniform(d: wp.uint32, inv_width: Any):
+    """The position of a word ``d`` words into its interval (``1 <= d <= width``, the word minus the
+    threshold below the interval) as a uniform ``(d - 1/2) / width`` in ``(0, 1]``, from the
+    reciprocal width ``inv_width`` (host: ``escape.simulate.exponential_constants``), in its float
+    type; the rounding of the multiply cannot carry it past 1."""
+    return wp.min((type(inv_width)(d) - type(inv_width)(0.5)) * inv_width, type(inv_width)(1.0))
 
 
 @wp.func
@@ -304,7 +306,7 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
         width = prm.thr1 - prm.thr0
         if uw <= prm.thr1 and width >= wp.uint32(16777216):
             # N = 1: the word's position in its interval is a uniform of >= 24 bits
-            c = -kick * wp.log(interval_uniform(uw, prm.thr0 + wp.uint32(1), width, kick)) - prm.drift
+            c = prm.ek * wp.log2(interval_uniform(uw - prm.thr0, prm.ew1)) - prm.drift
         else:
             # N from the Poisson law's integer thresholds up to 3 (the same inversion: each is
             # the word bound of the CDF that poisson_inversion sums), the float64 inversion beyond
@@ -318,11 +320,10 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
             width2 = prm.thr2 - prm.thr1
             if (n == 2 and up <= prm.thr0 and width2 >= wp.uint32(16777216)
                     and prm.thr0 >= wp.uint32(16777215)):
-                # N = 2 beside a partner step without pulses: its word's position is the second uniform
-                v = interval_uniform(uw, prm.thr1 + wp.uint32(1), width2, kick)
-                # the partner's interval [0, thr0]: thr0 + 1 words, counted in the float type
-                v = v * ((type(kick)(up) + type(kick)(0.5)) / (type(kick)(prm.thr0) + type(kick)(1.0)))
-                c = -kick * wp.log(v) - prm.drift
+                # N = 2 beside a partner step without pulses: its word's position is the second
+                # uniform (the partner's interval [0, thr0]: word up is up + 1 words into it)
+                v = interval_uniform(uw - prm.thr1, prm.ew2) * interval_uniform(up + wp.uint32(1), prm.ew0)
+                c = prm.ek * wp.log2(v) - prm.drift
             else:
                 c = kick * gamma_words(n, key, k, kick) - prm.drift
     return c
