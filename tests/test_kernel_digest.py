@@ -83,11 +83,11 @@ EXPECTED = {
 #: its second uniform from the partner's word (other draws, the same law: 11 escapes, steps
 #: 15343 -> 15020), and again when the word's position in its interval took the host's reciprocal
 #: width and the amplitude ``ek log2 u`` (``escape.simulate.exponential_constants``: the same
-#: escapes and escape steps, other final bits); the bipoisson 'count' case at ``I = 0.05`` again when its means (2.76
-#: pulses per step) moved to the wide table (``ptrs = 2``, natural-order inversion: other draws,
-#: the same law), and the case
-#: at ``I = 0.03`` (0.99 per step, still the 13-entry table) added, recorded before and after
-#: that change with the same digest
+#: escapes and escape steps, other final bits); the bipoisson 'count' case at ``I = 0.05``
+#: again when its means (2.76 pulses per step) moved to the wide table (``ptrs = 2``,
+#: natural-order inversion: other draws, the same law), and the case at ``I = 0.03`` (0.99 per
+#: step, still the 13-entry table) added, recorded before and after that change with the same
+#: digest
 EXPECTED_LAWS = {
     "law-binomial-count-f32-single": (11, 15877, "5147d8cdc05b7f18"),
     "law-binomial-count-f64-multi": (9, 15420, "4eab50df87ef39e3"),
