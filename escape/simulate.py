@@ -364,19 +364,35 @@ def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float,
         prm.thr_mark = _word_threshold(1.0 - transmission)
         if prm.ptrs:
             prm.bn0, prm.bp0, prm.bp1 = binomial_mode_pmfs(rate * dt, transmission)
-    prm.ek, prm.ew0, prm.ew1, prm.ew2 = (exponential_constants(sign * lam, prm.thr0, prm.thr1, prm.thr2)
-                                         if law == "exponential" else (0.0,) * 4)
+    prm.ek, prm.ew0, prm.ew1, prm.ew2, prm.ethr = (
+        exponential_constants(sign * lam, prm.thr0, prm.thr1, prm.thr2) if law == "exponential"
+        else (0.0, 0.0, 0.0, 0.0, _NEVER))
 
 
-def exponential_constants(kick: float, thr0: int, thr1: int, thr2: int) -> tuple[float, float, float, float]:
-    """The exponential law's 'count' constants ``(ek, ew0, ew1, ew2)`` for a pulse ``kick`` and
-    the Poisson thresholds ``thr0..thr2`` (``poisson_thresholds``): ``ek = -kick ln 2``, so that
-    the amplitude of one pulse ``kick (-ln u)`` is ``ek log2 u``, and the reciprocal widths of the
-    words' intervals of ``N = 0, 1, 2`` pulses, ``[0, thr0]``, ``(thr0, thr1]``, ``(thr1, thr2]``
-    (``kernels.laws.interval_uniform``; 0 for an empty interval): a multiply in the kernel
-    instead of a division (rounded to the state type when stored)."""
+#: the fewest words of an interval whose position is a uniform for an exponential amplitude
+#: (``exponential_constants``): 24 bits, a float32 uniform's resolution
+EXPONENTIAL_MIN_WIDTH = 2**24
+
+
+def exponential_constants(kick: float, thr0: int, thr1: int,
+                          thr2: int) -> tuple[float, float, float, float, int]:
+    """The exponential law's 'count' constants ``(ek, ew0, ew1, ew2, ethr)`` for a pulse ``kick``
+    and the Poisson thresholds ``thr0..thr2`` (``poisson_thresholds``).
+
+    ``ek = -kick ln 2``, so that the amplitude of one pulse ``kick (-ln u)`` is ``ek log2 u``;
+    ``ew0, ew1, ew2``: the reciprocal widths of the words' intervals of ``N = 0, 1, 2`` pulses,
+    ``[0, thr0]``, ``(thr0, thr1]``, ``(thr1, thr2]`` (``kernels.laws.interval_uniform``; 0 for
+    an empty interval), a multiply in the kernel instead of a division (rounded to the state
+    type when stored); ``ethr``: the words up to which the kernel takes a pulse's uniforms from
+    those positions, ``thr2`` (``N = 1`` from its own word, ``N = 2`` beside a partner step
+    without pulses from the two words), lowered to ``thr1`` unless the ``N = 2`` interval and
+    the partner's ``N = 0`` interval hold ``EXPONENTIAL_MIN_WIDTH`` words each, and to ``thr0``
+    unless the ``N = 1`` interval does: above ``ethr`` the amplitudes come from fresh words."""
     widths = (thr0 + 1, thr1 - thr0, thr2 - thr1)
-    return (-kick * math.log(2.0), *(1.0 / w if w > 0 else 0.0 for w in widths))
+    ethr = thr0
+    if widths[1] >= EXPONENTIAL_MIN_WIDTH:
+        ethr = thr2 if min(widths[0], widths[2]) >= EXPONENTIAL_MIN_WIDTH else thr1
+    return (-kick * math.log(2.0), *(1.0 / w if w > 0 else 0.0 for w in widths), ethr)
 
 
 def step_params(problem: Problem):

@@ -90,7 +90,9 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
     state type, the exponential law's count constants (``escape.simulate.exponential_constants``):
     ``ek = -kick ln 2`` (a pulse's amplitude ``kick (-ln u) = ek log2 u``) and the reciprocal
     widths ``ew0 = 1/(thr0 + 1)``, ``ew1 = 1/(thr1 - thr0)``, ``ew2 = 1/(thr2 - thr1)`` of the
-    words' intervals of ``N = 0, 1, 2`` pulses (``laws.interval_uniform``).
+    words' intervals of ``N = 0, 1, 2`` pulses (``laws.interval_uniform``), and ``ethr`` (uint32),
+    the word bound of the pulses drawn from those positions (``thr2``; ``thr1`` or ``thr0`` where
+    an interval holds fewer than ``2^24`` words).
     """
     f64, u32 = wp.float64, wp.uint32
     fields = dict.fromkeys(("p0", "p1", "alpha", "dt", "g", "kick", "drift", "jump1", "jump2", "jump3",
@@ -102,7 +104,7 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
     fields.update(law=int, jm1=T, jm2=T, jm3=T, **{f"lt{i}": u32 for i in range(SKELLAM_TABLE)},
                   thr_mark=u32, mf=f64, mb=f64, emf=f64, emb=f64, cdf_tab=f64, period=f64, tprob=f64,
                   bn0=int, bp0=f64, bp1=f64, wlo=int, wcdf_lo=f64, wcdf_hi=f64, wt=WIDE_THRESHOLDS,
-                  ek=T, ew0=T, ew1=T, ew2=T)
+                  ek=T, ew0=T, ew1=T, ew2=T, ethr=u32)
     return fields
 
 

@@ -193,6 +193,46 @@ def test_exponential_two_pulse_amplitude_is_gamma_2(device):
         assert abs(amp.mean() - 2.0) < 4 * math.sqrt(2.0 / n)
 
 
+@pytest.mark.parametrize("dt, regime", [(0.02, "thr2"), (1.0e-3, "thr1"), (3.0e-4, "thr0")])
+def test_exponential_jump_draws_gamma_n_in_every_word_interval(dt, regime, device):
+    """``laws.exponential_jump`` with the host's constants (``escape.simulate.exponential_constants``)
+    at 0.2, 0.01 and 0.003 pulses per step, where ``ethr`` is ``thr2`` (both word positions used),
+    ``thr1`` (the ``N = 2`` interval holds fewer than 2^24 words: fresh words) and ``thr0`` (so
+    does the ``N = 1`` one): words of ``N = 0`` give the bare drift, words of ``N = 1, 2, 3``
+    (beside partners with and without pulses) the amplitude ``Gamma(N, lam)`` (Kolmogorov-Smirnov
+    on 50,000 each, mean within 4 standard errors); ``ek``, ``ew0..ew2`` against their formulas."""
+    from escape.simulate import EXPONENTIAL_MIN_WIDTH, exponential_constants, make_step_params
+
+    lam = 0.3
+    prm = make_step_params("float64", scheme="count", kind=0, p0=1.0, p1=1.0, alpha=1.0, D=0.0, lam=lam,
+                           rate=10.0, sign=1, dt=dt, x_exit=1.0, x_min=0.0, law="exponential")
+    t0, t1, t2, t3 = (int(prm.thr0), int(prm.thr1), int(prm.thr2), int(prm.thr3))
+    assert prm.ptrs == 0 and t0 < t1 < t2 <= t3
+    assert int(prm.ethr) == {"thr2": t2, "thr1": t1, "thr0": t0}[regime]
+    widths = (t0 + 1, t1 - t0, t2 - t1)
+    assert (widths[1] >= EXPONENTIAL_MIN_WIDTH) == (regime != "thr0")
+    assert (min(widths) >= EXPONENTIAL_MIN_WIDTH) == (regime == "thr2")
+    ek, *ew, ethr = exponential_constants(lam, t0, t1, t2)
+    assert ek == pytest.approx(-lam * math.log(2.0), rel=1e-15) and float(prm.ek) == ek
+    assert [float(getattr(prm, f"ew{i}")) for i in range(3)] == ew == [1.0 / w for w in widths]
+    rs = np.random.default_rng(23)
+    n = 50_000
+    for count, lo, hi in ((0, 0, t0), (1, t0 + 1, t1), (2, t1 + 1, t2), (3, t2 + 1, t3)):
+        uw = rs.integers(lo, hi + 1, n).astype(np.uint32)
+        for up in (rs.integers(0, t0 + 1, n), rs.integers(t0 + 1, 2**32, n)):
+            out = wp.zeros(n, dtype=wp.float64, device=device)
+            wp.launch(_exponential_jump_kernel, dim=n, inputs=[prm, wp.array(uw, device=device),
+                      wp.array(up.astype(np.uint32), device=device), wp.uint32(9 + count), out],
+                      device=device)
+            amp = (out.numpy() + float(prm.drift)) / lam
+            if count == 0:
+                assert np.all(out.numpy() == -float(prm.drift))
+                continue
+            assert np.all(amp > 0)
+            assert stats.kstest(amp, stats.gamma(float(count)).cdf).pvalue > 1e-3
+            assert abs(amp.mean() - count) < 4 * math.sqrt(count / n)
+
+
 def test_binomial_mode_pmfs_are_the_binomial_law():
     """The host's mode probabilities of the two attempt counts a step can hold, against scipy,
     and the counts themselves at and around integer ``f dt``."""
