@@ -8,7 +8,8 @@
 # archive), dt (scripts/precision_dt.toml), precision-rest and dt-rest (the points of those two
 # that the run of 2026-12-21 did not reach),
 # transition (scripts/transition_s_minus_gpu.toml), ab (benchmarks/ab_gpu.sh against $AB_BEFORE),
-# laws-throughput (benchmarks/throughput.py --laws), laws (scripts/laws_gpu.toml; its groups
+# laws-throughput (benchmarks/throughput.py --laws; laws-throughput-trees: the same in other
+# trees), laws (scripts/laws_gpu.toml; its groups
 # $LAWS_ONLY only, e.g. 'laws-*-r0.6', into laws_gpu_$LAWS_TAG.h5 when $LAWS_TAG is set), laws-core
 # (scripts/laws_gpu_core.toml: its S/theta <= 11 points), laws-rest (scripts/laws_gpu_rest.toml: the
 # points the run of 2026-12-22 did not reach),
@@ -69,13 +70,29 @@ fi
 # issue 14's throughput of every law side by side with Poisson
 # (once per register cap in $THROUGHPUT_CAPS, default 64; ESCAPE_MAX_REGISTERS, 0 = none; the
 # files of a cap other than 64 end in _cap<N>)
+# ($THROUGHPUT_ARGS: more arguments, e.g. '--schemes count --precisions float32')
 if has laws-throughput; then
   for cap in ${THROUGHPUT_CAPS:-64}; do
     sfx=""; [ "$cap" != 64 ] && sfx="_cap$cap"
+    # shellcheck disable=SC2086
     ESCAPE_MAX_REGISTERS=$cap timeout "$limit" python3 benchmarks/throughput.py --device cuda \
-        --laws poisson,bipoisson,exponential,binomial --skip-baselines \
+        --laws poisson,bipoisson,exponential,binomial --skip-baselines ${THROUGHPUT_ARGS:-} \
         --out "$out/laws_throughput$sfx.json" > "$out/laws_throughput$sfx.log" 2>&1
     tail -18 "$out/laws_throughput$sfx.log"
+  done
+fi
+# the same for $TREES_LAWS (default exponential) in each tree of $THROUGHPUT_TREES (e.g. '.v9 .v10':
+# `git archive <commit> | tar -x -C .v9`), count float32 only: an A/B of kernel versions on one
+# warm machine, into laws_throughput_<tree name>.json
+if has laws-throughput-trees; then
+  for t in ${THROUGHPUT_TREES:?}; do
+    tree=$(cd "$t" && pwd); name=$(basename "$tree"); name=${name#.}
+    [ -e "$tree/escape/kernels" ] || ln -sfn ../kernels "$tree/escape/kernels"
+    (cd "$tree" && PYTHONPATH="${SITE:-}:$tree" WARP_CACHE_PATH="/tmp/warpcache-$name" timeout "$limit" \
+        python3 benchmarks/throughput.py --device cuda --laws "${TREES_LAWS:-exponential}" --skip-baselines \
+        --schemes count --precisions float32 --out "$out/laws_throughput_$name.json") \
+        > "$out/laws_throughput_$name.log" 2>&1
+    tail -4 "$out/laws_throughput_$name.log"
   done
 fi
 # the laws' rates in their sweeps' own regimes (benchmarks/point_rate.py; docs/laws.md, "Speed of the
