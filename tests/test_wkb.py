@@ -237,6 +237,7 @@ def test_full_S_minus_rises_with_inverse_current():
     assert np.all(np.diff(S) > 0)
 
 
+@pytest.mark.slow  # ~110 s on two cores: the chain's continuation from 1/I = 90 to 120
 def test_analysis_theory_continues_along_the_poisson_scan_but_invents_no_connection():
     # The analysis' chained theory (escape.analysis.wkb_actions): at 1/I = 100, s = -1, the
     # single-point solve finds no all-cumulant connection and continuation from 1/I = 90 does
