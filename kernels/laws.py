@@ -294,9 +294,9 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
     step of the pair (count word ``up``) has no pulse: ``-ln(u_1 u_2)`` from the positions of the
     two words in their intervals (``uw`` in ``N = 2``'s, ``up`` in ``N = 0``'s; independent
     uniforms of at least 24 bits, and the partner step uses no more of ``up`` than that it lies
-    in its interval); both as ``ek log2 u`` with the host's reciprocal widths, computed in every
-    thread and kept where the word has a pulse. Otherwise (words above ``ethr``, or ``N = 2``
-    beside a partner with pulses) the fresh words of ``gamma_words``."""
+    in its interval); both as ``ek log2 u`` with the host's reciprocal widths, ``N = 1`` computed
+    in every thread and kept where the word has a pulse. Otherwise (words above ``ethr``, or
+    ``N = 2`` beside a partner with pulses) the fresh words of ``gamma_words``."""
     kick = prm.kick
     c = -prm.drift
     if ptrs == 1:
@@ -304,33 +304,31 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
         if n > 0:
             c = kick * type(kick)(gamma_int(n, key, k)) - prm.drift
         return c
-    # the common pulses without a branch (a warp holds some in nearly every step): N = 1, its
-    # uniform the word's position in (thr0, thr1]; N = 2 beside a partner step without pulses,
-    # the second uniform the partner word's position in [0, thr0]
-    two = uw > prm.thr1
-    lo = prm.thr0
-    w = prm.ew1
-    p = type(kick)(1.0)
-    if two:
-        lo = prm.thr1
-        w = prm.ew2
-        p = interval_uniform(up + wp.uint32(1), prm.ew0)
-    e = prm.ek * wp.log2(interval_uniform(uw - lo, w) * p) - prm.drift
+    # N = 1, the common pulse (a warp holds one in nearly every step), without a branch: its
+    # uniform is the word's position in (thr0, thr1], computed in every thread, kept where the
+    # word has a pulse
+    e = prm.ek * wp.log2(interval_uniform(uw - prm.thr0, prm.ew1)) - prm.drift
     if uw > prm.thr0:
         c = e
-    if uw > prm.ethr or (two and up > prm.thr0):
-        # the rest (N >= 3, N = 2 beside a partner with pulses, intervals of fewer than 2^24
-        # words: ethr, escape.simulate.exponential_constants): N from the Poisson law's integer
-        # thresholds up to 3 (each the word bound of the CDF that poisson_inversion sums), the
-        # float64 inversion beyond, the amplitude from the fresh words of gamma_words
-        n = wp.int32(1)
-        if uw > prm.thr1:
-            n = wp.int32(2)
-            if uw > prm.thr2:
-                n = wp.int32(3)
-                if uw > prm.thr3:
-                    n = poisson_inversion(word_uniform(uw), prm.mu, prm.emu)
-        c = kick * gamma_words(n, key, k, kick) - prm.drift
+    if uw > prm.thr1 or uw > prm.ethr:
+        if uw <= prm.ethr and up <= prm.thr0:
+            # N = 2 beside a partner step without pulses: the second uniform is the partner
+            # word's position in [0, thr0] (word up is up + 1 words into it)
+            v = interval_uniform(uw - prm.thr1, prm.ew2) * interval_uniform(up + wp.uint32(1), prm.ew0)
+            c = prm.ek * wp.log2(v) - prm.drift
+        else:
+            # the rest (N >= 3, N = 2 beside a partner with pulses, intervals of fewer than
+            # 2^24 words: ethr, escape.simulate.exponential_constants): N from the Poisson law's
+            # integer thresholds up to 3 (each the word bound of the CDF that poisson_inversion
+            # sums), the float64 inversion beyond, the amplitude from the fresh words of gamma_words
+            n = wp.int32(1)
+            if uw > prm.thr1:
+                n = wp.int32(2)
+                if uw > prm.thr2:
+                    n = wp.int32(3)
+                    if uw > prm.thr3:
+                        n = poisson_inversion(word_uniform(uw), prm.mu, prm.emu)
+            c = kick * gamma_words(n, key, k, kick) - prm.drift
     return c
 
 
