@@ -40,6 +40,13 @@ sweep() {  # NAME [TAG ONLY]: scripts/NAME.toml -> $adir/TAG.h5 -> $out/summarie
   [ -f "$adir/$tag.h5" ] && python3 scripts/analyze_summaries.py --export "$adir/$tag.h5" \
       "$out/summaries_$tag.json"
 }
+in_tree() {  # TREE NAME CMD...: CMD in the source tree TREE (its own kernels and Warp cache), with the timeout
+  local tree name=$2
+  tree=$(cd "$1" && pwd)
+  shift 2
+  [ -e "$tree/escape/kernels" ] || ln -sfn ../kernels "$tree/escape/kernels"
+  (cd "$tree" && PYTHONPATH="${SITE:-}:$tree" WARP_CACHE_PATH="/tmp/warpcache-$name" timeout "$limit" "$@")
+}
 has precision && sweep precision
 has precision-ratio && sweep precision precision_ratio 'ratio-*'
 has precision-poisson && sweep precision precision_poisson 'poisson-*'
@@ -86,13 +93,10 @@ fi
 # warm machine, into laws_throughput_<tree name>.json
 if has laws-throughput-trees; then
   for t in ${THROUGHPUT_TREES:?}; do
-    tree=$(cd "$t" && pwd); name=$(basename "$tree"); name=${name#.}
-    [ -e "$tree/escape/kernels" ] || ln -sfn ../kernels "$tree/escape/kernels"
-    (cd "$tree" && PYTHONPATH="${SITE:-}:$tree" WARP_CACHE_PATH="/tmp/warpcache-$name" timeout "$limit" \
-        python3 benchmarks/throughput.py --device cuda --laws "${TREES_LAWS:-exponential}" --skip-baselines \
-        --schemes count --precisions float32 --out "$out/laws_throughput_$name.json") \
-        > "$out/laws_throughput_$name.log" 2>&1
-    tail -4 "$out/laws_throughput_$name.log"
+    name=$(basename "$(cd "$t" && pwd)"); name=laws_throughput_${name#.}
+    in_tree "$t" "$name" python3 benchmarks/throughput.py --device cuda --laws "${TREES_LAWS:-exponential}" \
+        --skip-baselines --schemes count --precisions float32 --out "$out/$name.json" > "$out/$name.log" 2>&1
+    tail -4 "$out/$name.log"
   done
 fi
 # the laws' rates in their sweeps' own regimes (benchmarks/point_rate.py; docs/laws.md, "Speed of the
@@ -102,13 +106,9 @@ fi
 # 8, the one of the 2026-12-22 sweeps; an A/B on one warm machine)
 rate_points=${RATE_POINTS:-laws-poisson-r0.6-p08,laws-binomial-tau0.3-r0.6-p06,laws-binomial-tau0.3-r0.6-p08,laws-binomial-tau0.3-r1.0-p08,laws-bipoisson-q0.5-r0.6-p08,laws-bipoisson-q0.5-r1.0-p08,laws-exponential-r0.6-p08}
 rates() {  # TREE NAME: benchmarks/point_rate.py of TREE on $rate_points -> $out/NAME.{json,log}
-  local tree name=$2
-  tree=$(cd "$1" && pwd)
-  [ -e "$tree/escape/kernels" ] || ln -sfn ../kernels "$tree/escape/kernels"
-  (cd "$tree" && PYTHONPATH="${SITE:-}:$tree" WARP_CACHE_PATH="/tmp/warpcache-$name" timeout "$limit" \
-      python3 benchmarks/point_rate.py scripts/laws_gpu.toml "$rate_points" --device cuda \
-      --out "$out/$name.json") > "$out/$name.log" 2>&1
-  grep particle-steps "$out/$name.log"
+  in_tree "$1" "$2" python3 benchmarks/point_rate.py scripts/laws_gpu.toml "$rate_points" --device cuda \
+      --out "$out/$2.json" > "$out/$2.log" 2>&1
+  grep particle-steps "$out/$2.log"
 }
 has point-rates-before && rates "${RATES_BEFORE:-.before}" point_rates_before
 has point-rates && rates . point_rates
