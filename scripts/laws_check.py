@@ -2,7 +2,7 @@
 """Each shot-noise law's simulated actions against its theory, and against the Poisson law's
 (issue 14, item 6).
 
-    python scripts/laws_check.py SPEC ANALYSIS.json [--json OUT.json]
+    python scripts/laws_check.py SPEC ANALYSIS.json [--json OUT.json] [--markdown]
 
 ANALYSIS.json is the ``--precision-json`` of ``escape analyze`` or ``scripts/analyze_summaries.py``
 (one row per group and sign: the fitted ``S/DeltaU``, the all-cumulant and third-cumulant WKB
@@ -21,6 +21,11 @@ the law's all-cumulant action) and ``f_P`` the same for the Poisson group of the
   if the third-cumulant truncation were (for every law, Poisson included), ``rel = rel_3 =
   (S_3/S_all) / (S_3/S_all)_P``. ``z_all``, ``z_3``: ``rel`` from each, in standard errors (the
   two rows' errors in quadrature).
+
+``--markdown`` prints instead the two tables of docs/laws.md: one line per row with a
+finite-barrier fit (``status`` ``"ok"``) against its law's all-cumulant and third-cumulant
+action, and per law the weighted mean of ``corrected/all - 1`` and the chi2 of the rows about
+each theory (no free parameter).
 """
 
 from __future__ import annotations
@@ -80,13 +85,57 @@ def check(spec_path, analysis_path) -> list[dict]:
     return out
 
 
+def _shape_name(meta: dict) -> str:
+    law = meta.get("law", "poisson")
+    if law == "bipoisson":
+        return f"bipoisson q={meta['back_ratio']:g}"
+    if law == "binomial":
+        return f"binomial tau={meta['transmission']:g}"
+    return law
+
+
+def markdown(spec_path, analysis_path) -> str:
+    """docs/laws.md's tables of the finite-barrier fits (``status`` ``"ok"``) against the theories."""
+    from escape.sweep import load_spec
+
+    sweep = load_spec(spec_path)
+    lines = ["| law | r | sign | corrected `S/dU` | rel. error | all cumulants | corrected/all - 1 | "
+             "third cumulant | corrected/third - 1 | chi2/dof |", "|---|---|---|---|---|---|---|---|---|---|"]
+    per_law: dict[str, list[tuple[float, float, float, float]]] = {}
+    for r in json.load(open(analysis_path))["groups"]:
+        if r.get("status") != "ok" or not (_finite(r.get("S_over_dU_all")) and _finite(r.get("S_over_dU_3"))):
+            continue
+        meta = sweep.groups[r["group"]].meta
+        s, e, s_all, s_3 = r["S_over_dU"], r["S_over_dU_err"], r["S_over_dU_all"], r["S_over_dU_3"]
+        z_all, z_3 = (s - s_all) / e, (s - s_3) / e
+        lines.append(f"| {_shape_name(meta)} | {r['ratio']:g} | {r['sign']} | {s:.4f} +- {e:.4f} | "
+                     f"{100 * e / s:.3f}% | {s_all:.4f} | "
+                     f"{100 * (s / s_all - 1):+.2f}% ({z_all:+.1f} err.) | "
+                     f"{s_3:.4f} | {100 * (s / s_3 - 1):+.2f}% ({z_3:+.1f}) | {r['chi2']:.1f}/{r['dof']} |")
+        per_law.setdefault(meta.get("law", "poisson"), []).append((s / s_all - 1, e / s_all, z_all, z_3))
+    lines += ["", "| law | rows | mean of corrected/all - 1 | chi2 against all cumulants | "
+              "chi2 against the third cumulant |", "|---|---|---|---|---|"]
+    for law, v in per_law.items():
+        w = [1.0 / de ** 2 for _, de, _, _ in v]
+        mean = sum(wi * d for wi, (d, _, _, _) in zip(w, v, strict=True)) / sum(w)
+        chi2_all, chi2_3 = sum(a * a for _, _, a, _ in v), sum(b * b for _, _, _, b in v)
+        lines.append(f"| {law} | {len(v)} | {100 * mean:+.2f} +- {100 * sum(w) ** -0.5:.2f}% | "
+                     f"{chi2_all:.1f}/{len(v)} | {chi2_3:.1f}/{len(v)} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("spec")
     ap.add_argument("analysis", help="the --precision-json of escape analyze / analyze_summaries.py")
     ap.add_argument("--json", default=None, help="write the rows here")
+    ap.add_argument("--markdown", action="store_true",
+                    help="print instead the tables of docs/laws.md (the fits against the theories)")
     a = ap.parse_args(argv)
     try:
+        if a.markdown:
+            print(markdown(a.spec, a.analysis))
+            return 0
         rows = check(a.spec, a.analysis)
     except (ValueError, OSError, KeyError) as exc:
         print(f"laws_check.py: error: {exc}", file=sys.stderr)

@@ -283,6 +283,42 @@ def test_laws_check_script_compares_each_law_with_poisson(tmp_path):
     assert out["lawscpu-poisson-r1.0"]["rel"] == 1.0 and "z_all" not in out["lawscpu-poisson-r1.0"]
 
 
+def test_laws_check_markdown_tables_weigh_each_law_by_its_errors(tmp_path):
+    """scripts/laws_check.py --markdown: one line per finite-barrier fit, and per law the
+    inverse-variance mean of corrected/all - 1 and the chi2 about each theory (rows without a
+    fit left out)."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("laws_check", root / "scripts" / "laws_check.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+
+    def row(group, sign, fit, err, s_all, s_3, status="ok"):
+        return {"group": group, "sign": sign, "ratio": 1.0, "status": status, "model": "theta",
+                "S_over_dU": fit, "S_over_dU_err": err, "S_over_dU_all": s_all, "S_over_dU_3": s_3,
+                "chi2": 4.0, "dof": 5}
+
+    # exponential: +1% (2 errors of 0.5%) and -1% (1 error of 1%) about all cumulants
+    rows = [row("lawscpu-exponential-r1.0", "+", 1.01 * 0.8, 0.004, 0.8, 0.8 * 1.03),
+            row("lawscpu-exponential-r1.0", "-", 0.99 * 1.2, 0.012, 1.2, 1.2 * 0.97),
+            row("lawscpu-poisson-r1.0", "+", 0.9, 0.003, 0.9, 0.903),
+            row("lawscpu-poisson-r1.0", "-", math.nan, math.nan, 1.1, 1.12, status="4 points")]
+    path = tmp_path / "a.json"
+    path.write_text(json.dumps({"groups": rows}))
+    text = mod.markdown(root / "scripts" / "laws_cpu.toml", path)
+    lines = text.splitlines()
+    assert len([ln for ln in lines if ln.startswith("| exponential | 1 |")]) == 2
+    assert ("| exponential | 1 | + | 0.8080 +- 0.0040 | 0.495% | 0.8000 | +1.00% (+2.0 err.) | 0.8240 |"
+            in text)
+    # weights 1/0.005^2 and 1/0.01^2: mean (4 * 1% - 1%) / 5 = +0.60%, error 1/sqrt(5e4) = 0.45%
+    # chi2 about all: 2^2 + 1^2; about the third cumulant ((1.01 - 1.03)/0.005)^2 + ((0.99 - 0.97)/0.01)^2
+    assert "| exponential | 2 | +0.60 +- 0.45% | 5.0/2 | 20.0/2 |" in text
+    assert "| poisson | 1 | +0.00 +- 0.33% | 0.0/1 | 1.0/1 |" in text
+
+
 @pytest.mark.parametrize(("mf", "mb"), [(0.53, 0.265), (1.84, 0.92), (0.05, 0.0), (4.0, 3.9)])
 def test_bipoisson_count_table_is_the_skellam_inversion(mf, mb):
     """``escape.simulate.skellam_table``: the count kernel's integer thresholds of the net count
