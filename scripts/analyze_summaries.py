@@ -11,6 +11,8 @@ runs the same analysis as ``escape analyze`` / ``escape figures`` on them:
         --precision-json docs/data/paper_corrected_analysis.json
 
 It checks that every summary belongs to the spec (same problem and seed as the spec's point).
+``--exclude PATTERNS`` leaves out the runs whose ids match one of the comma-separated
+shell-style patterns (e.g. ``'*-[pm]09,*-[pm]10'``: the same exponent window in every group).
 On the machine that holds the archive, write the summaries with
 
     python scripts/analyze_summaries.py --export paper.h5 summaries.json
@@ -44,6 +46,20 @@ def load_runs(sweep, path) -> dict:
     return out
 
 
+def _exclude(runs: dict, patterns: str) -> dict:
+    """``runs`` without the ids that match one of the comma-separated ``patterns`` (``ValueError``
+    for a pattern that matches no run: a typo would otherwise change nothing)."""
+    from fnmatch import fnmatchcase
+
+    pats = [p.strip() for p in patterns.split(",") if p.strip()]
+    if not pats:
+        raise ValueError(f"--exclude: no pattern in {patterns!r}")
+    for pat in pats:
+        if not any(fnmatchcase(rid, pat) for rid in runs):
+            raise ValueError(f"--exclude: pattern {pat!r} matches no run")
+    return {rid: r for rid, r in runs.items() if not any(fnmatchcase(rid, pat) for pat in pats)}
+
+
 def export(archive_path, out_path) -> int:
     """Write ``{"runs": {id: summary + problem}}`` of every complete run of an archive."""
     from escape import archive
@@ -73,6 +89,8 @@ def main(argv=None) -> int:
     ap.add_argument("--precision-json", default=None,
                     help="write one row per group and sign here (corrected and straight-line actions)")
     ap.add_argument("--no-theory", action="store_true")
+    ap.add_argument("--exclude", default=None, metavar="PATTERNS",
+                    help="leave out the runs whose ids match one of these comma-separated patterns")
     a = ap.parse_args(argv)
     try:
         return _run(a)
@@ -90,6 +108,8 @@ def _run(a) -> int:
         if twice:
             raise SystemExit(f"{path}: run(s) {twice[:5]} already read from an earlier file")
         runs.update(part)
+    if a.exclude is not None:
+        runs = _exclude(runs, a.exclude)
     result = analyze_runs(sweep, runs, theory=not a.no_theory, source=", ".join(a.summaries))
     print(format_table(result))
     if a.json:

@@ -319,6 +319,33 @@ def test_laws_check_markdown_tables_weigh_each_law_by_its_errors(tmp_path):
     assert "| poisson | 1 | +0.00 +- 0.33% | 0.0/1 | 1.0/1 |" in text
 
 
+def test_committed_gpu_summaries_fit_every_law_on_one_window(tmp_path, capsys):
+    """scripts/analyze_summaries.py on the two committed GPU exports of scripts/laws_gpu.toml (every
+    run is a point of the spec: same problem and seed), with ``--exclude`` of the S/theta = 12, 13
+    indices: all 20 rows (5 laws and shapes x r = 0.6, 1 x two signs) have a finite-barrier fit
+    whose window ends below S/theta = 11.5; a pattern that matches no run exits 2."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    path = root / "scripts" / "analyze_summaries.py"
+    spec = importlib.util.spec_from_file_location("analyze_summaries", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    data = [str(root / "docs" / "data" / n) for n in ("laws_gpu_summaries.json",
+                                                      "laws_gpu_rest_summaries_h100_2026-12-22.json")]
+    out = tmp_path / "rows.json"
+    assert mod.main([str(root / "scripts" / "laws_gpu.toml"), *data, "--exclude", "*-[pm]09,*-[pm]10",
+                     "--precision-json", str(out)]) == 0
+    rows = json.loads(out.read_text())["groups"]
+    assert len(rows) == 20 and all(r["status"] == "ok" for r in rows)
+    assert max(r["S_over_theta_max"] for r in rows) < 11.5 < min(r["S_over_theta_max"] for r in rows) + 1
+    capsys.readouterr()
+    assert mod.main([str(root / "scripts" / "laws_gpu.toml"), data[0], "--exclude", "*-x99"]) == 2
+    assert "matches no run" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(("mf", "mb"), [(0.53, 0.265), (1.84, 0.92), (0.05, 0.0), (4.0, 3.9)])
 def test_bipoisson_count_table_is_the_skellam_inversion(mf, mb):
     """``escape.simulate.skellam_table``: the count kernel's integer thresholds of the net count
