@@ -12,7 +12,8 @@
 # trees), laws (scripts/laws_gpu.toml; its groups
 # $LAWS_ONLY only, e.g. 'laws-*-r0.6', into laws_gpu_$LAWS_TAG.h5 when $LAWS_TAG is set), laws-core
 # (scripts/laws_gpu_core.toml: its S/theta <= 11 points), laws-rest (scripts/laws_gpu_rest.toml: the
-# points the run of 2026-12-22 did not reach),
+# points the run of 2026-12-22 did not reach), laws-rest2 (scripts/laws_gpu_rest2.toml: what neither
+# run of 2026-12-22 reached),
 # transient (benchmarks/transient_bias.py), point-rates and point-rates-before (benchmarks/point_rate.py
 # on $RATE_POINTS of scripts/laws_gpu.toml, in this tree and in $RATES_BEFORE),
 # tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
@@ -62,6 +63,8 @@ has laws && sweep laws_gpu "laws_gpu${LAWS_TAG:+_$LAWS_TAG}" "${LAWS_ONLY:-}"
 has laws-core && sweep laws_gpu_core
 # what the run of 2026-12-22 left of scripts/laws_gpu.toml (scripts/laws_gpu_rest.toml)
 has laws-rest && sweep laws_gpu_rest
+# what neither run of 2026-12-22 reached (scripts/laws_gpu_rest2.toml: 27 points of S/theta = 12, 13)
+has laws-rest2 && sweep laws_gpu_rest2
 if has transient; then
   timeout "$limit" python3 benchmarks/transient_bias.py --device cuda --out "$out/transient_bias.json" \
       > "$out/transient_bias.log" 2>&1

@@ -346,6 +346,28 @@ def test_committed_gpu_summaries_fit_every_law_on_one_window(tmp_path, capsys):
     assert "matches no run" in capsys.readouterr().err
 
 
+def test_laws_rest2_spec_is_what_the_committed_gpu_runs_left():
+    """scripts/laws_gpu_rest2.toml holds exactly the points of scripts/laws_gpu.toml that neither
+    committed GPU export has, with the full spec's problems and seeds (so its summaries analyse
+    together with the other two)."""
+    import json
+    from pathlib import Path
+
+    from escape.sweep import load_spec
+
+    root = Path(__file__).resolve().parents[1]
+    full = {p.id: p for p in load_spec(root / "scripts" / "laws_gpu.toml").points}
+    rest = load_spec(root / "scripts" / "laws_gpu_rest2.toml").points
+    done = set()
+    for name in ("laws_gpu_summaries.json", "laws_gpu_rest_summaries_h100_2026-12-22.json"):
+        done |= set(json.loads((root / "docs" / "data" / name).read_text())["runs"])
+    assert done <= set(full) and len(done) == 213
+    assert sorted(p.id for p in rest) == sorted(set(full) - done)
+    for p in rest:
+        assert p.problem == full[p.id].problem and p.seed == full[p.id].seed
+        assert p.events == full[p.id].events and p.group == full[p.id].group
+
+
 @pytest.mark.parametrize(("mf", "mb"), [(0.53, 0.265), (1.84, 0.92), (0.05, 0.0), (4.0, 3.9)])
 def test_bipoisson_count_table_is_the_skellam_inversion(mf, mb):
     """``escape.simulate.skellam_table``: the count kernel's integer thresholds of the net count
