@@ -1,8 +1,10 @@
 """escape.noise's laws: cumulants, generating functions, the map from the groups, Problem's law
 fields and their archive dicts."""
 
+import importlib.util
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +25,18 @@ LAW_CASES = [Poisson(0.0, 0.7, 5.0), BiPoisson(0.0, 0.7, 5.0, 2.0), Exponential(
              Binomial(0.0, 0.7, 8.0, 0.3)]
 IDS = [n.name for n in LAW_CASES]
 SHAPES = {"poisson": None, "bipoisson": 0.4, "exponential": None, "binomial": 0.3}
+ROOT = Path(__file__).resolve().parents[1]
+#: the two committed GPU exports of scripts/laws_gpu.toml (docs/laws.md, "GPU simulations")
+GPU_EXPORTS = [ROOT / "docs" / "data" / n for n in ("laws_gpu_summaries.json",
+                                                    "laws_gpu_rest_summaries_h100_2026-12-22.json")]
+
+
+def _script(name: str):
+    """The module scripts/NAME.py (the scripts are not a package)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 @pytest.mark.parametrize("law", LAW_CASES, ids=IDS)
@@ -240,14 +254,7 @@ def test_options_law_messages(opts, text):
 def test_laws_check_script_compares_each_law_with_poisson(tmp_path):
     """scripts/laws_check.py: rel = (S_fit/S_all) / (S_fit/S_all)_Poisson at the same ratio and sign,
     rel_3 the value the third-cumulant truncation would give, errors in quadrature."""
-    import importlib.util
-    import json
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("laws_check", root / "scripts" / "laws_check.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _script("laws_check")
 
     def row(group, sign, fit, err, s_all, s_3):
         return {"group": group, "sign": sign, "ratio": 1.0, "status": "ok", "model": "line", "S_over_dU": fit,
@@ -263,7 +270,7 @@ def test_laws_check_script_compares_each_law_with_poisson(tmp_path):
                   S_over_dU_line=0.98 * 1.17 * 1.005, S_over_dU_line_err=0.003)]
     path = tmp_path / "a.json"
     path.write_text(json.dumps({"groups": rows}))
-    res = mod.check(root / "scripts" / "laws_cpu.toml", path)
+    res = mod.check(ROOT / "scripts" / "laws_cpu.toml", path)
     minus = {r["group"]: r for r in res if r["sign"] == "-"}
     assert set(minus) == {"lawscpu-poisson-r1.0", "lawscpu-exponential-r1.0"}
     m = minus["lawscpu-exponential-r1.0"]
@@ -287,14 +294,7 @@ def test_laws_check_markdown_tables_weigh_each_law_by_its_errors(tmp_path):
     """scripts/laws_check.py --markdown: one line per finite-barrier fit, and per law the
     inverse-variance mean of corrected/all - 1 and the chi2 about each theory (rows without a
     fit left out)."""
-    import importlib.util
-    import json
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("laws_check", root / "scripts" / "laws_check.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _script("laws_check")
 
     def row(group, sign, fit, err, s_all, s_3, status="ok"):
         return {"group": group, "sign": sign, "ratio": 1.0, "status": status, "model": "theta",
@@ -308,7 +308,7 @@ def test_laws_check_markdown_tables_weigh_each_law_by_its_errors(tmp_path):
             row("lawscpu-poisson-r1.0", "-", math.nan, math.nan, 1.1, 1.12, status="4 points")]
     path = tmp_path / "a.json"
     path.write_text(json.dumps({"groups": rows}))
-    text = mod.markdown(root / "scripts" / "laws_cpu.toml", path)
+    text = mod.markdown(ROOT / "scripts" / "laws_cpu.toml", path)
     lines = text.splitlines()
     assert len([ln for ln in lines if ln.startswith("| exponential | 1 |")]) == 2
     assert ("| exponential | 1 | + | 0.8080 +- 0.0040 | 0.495% | 0.8000 | +1.00% (+2.0 err.) | 0.8240 |"
@@ -324,25 +324,16 @@ def test_committed_gpu_summaries_fit_every_law_on_one_window(tmp_path, capsys):
     run is a point of the spec: same problem and seed), with ``--exclude`` of the S/theta = 12, 13
     indices: all 20 rows (5 laws and shapes x r = 0.6, 1 x two signs) have a finite-barrier fit
     whose window ends below S/theta = 11.5; a pattern that matches no run exits 2."""
-    import importlib.util
-    import json
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
-    path = root / "scripts" / "analyze_summaries.py"
-    spec = importlib.util.spec_from_file_location("analyze_summaries", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    data = [str(root / "docs" / "data" / n) for n in ("laws_gpu_summaries.json",
-                                                      "laws_gpu_rest_summaries_h100_2026-12-22.json")]
+    mod = _script("analyze_summaries")
+    data = [str(p) for p in GPU_EXPORTS]
     out = tmp_path / "rows.json"
-    assert mod.main([str(root / "scripts" / "laws_gpu.toml"), *data, "--exclude", "*-[pm]09,*-[pm]10",
+    assert mod.main([str(ROOT / "scripts" / "laws_gpu.toml"), *data, "--exclude", "*-[pm]09,*-[pm]10",
                      "--precision-json", str(out)]) == 0
     rows = json.loads(out.read_text())["groups"]
     assert len(rows) == 20 and all(r["status"] == "ok" for r in rows)
     assert max(r["S_over_theta_max"] for r in rows) < 11.5 < min(r["S_over_theta_max"] for r in rows) + 1
     capsys.readouterr()
-    assert mod.main([str(root / "scripts" / "laws_gpu.toml"), data[0], "--exclude", "*-x99"]) == 2
+    assert mod.main([str(ROOT / "scripts" / "laws_gpu.toml"), data[0], "--exclude", "*-x99"]) == 2
     assert "matches no run" in capsys.readouterr().err
 
 
@@ -350,17 +341,13 @@ def test_laws_rest2_spec_is_what_the_committed_gpu_runs_left():
     """scripts/laws_gpu_rest2.toml holds exactly the points of scripts/laws_gpu.toml that neither
     committed GPU export has, with the full spec's problems and seeds (so its summaries analyse
     together with the other two)."""
-    import json
-    from pathlib import Path
-
     from escape.sweep import load_spec
 
-    root = Path(__file__).resolve().parents[1]
-    full = {p.id: p for p in load_spec(root / "scripts" / "laws_gpu.toml").points}
-    rest = load_spec(root / "scripts" / "laws_gpu_rest2.toml").points
+    full = {p.id: p for p in load_spec(ROOT / "scripts" / "laws_gpu.toml").points}
+    rest = load_spec(ROOT / "scripts" / "laws_gpu_rest2.toml").points
     done = set()
-    for name in ("laws_gpu_summaries.json", "laws_gpu_rest_summaries_h100_2026-12-22.json"):
-        done |= set(json.loads((root / "docs" / "data" / name).read_text())["runs"])
+    for path in GPU_EXPORTS:
+        done |= set(json.loads(path.read_text())["runs"])
     assert done <= set(full) and len(done) == 213
     assert sorted(p.id for p in rest) == sorted(set(full) - done)
     for p in rest:
