@@ -8,7 +8,11 @@ blocks (escape recording, ``n >= 4`` pulses: blocks with atomics, calls or float
 That rule fits the 'count' scheme; for 'exact' (whose common no-pulse step also does float64
 work) only the registers and the loop size are meaningful.
 
-    python benchmarks/sass_report.py [--arch 90] [--case count,float32,0,0] [--sass]
+    python benchmarks/sass_report.py [--arch 90] [--case count,float32,0,0[,LAW]] [--sass]
+
+``LAW`` (``poisson``, the default, ``bipoisson``, ``exponential``, ``binomial``) picks the
+shot-noise law's kernel; for the laws the hot path takes every block that holds no call, atomic
+or float64 math, so it counts the pulse paths as if every warp took them.
 
 Prints one line per case: registers, spill stack, static loop size, hot-path instructions per
 pair of steps (one loop iteration = two steps).
@@ -61,7 +65,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arch", type=int, default=90)
     ap.add_argument("--case", action="append", default=None,
-                    help="scheme,precision,kind,ptrs (default: count, float32 and float64, cubic)")
+                    help="scheme,precision,kind,ptrs[,law] (default: count, float32 and float64, cubic, "
+                         "poisson)")
     ap.add_argument("--sass", action="store_true", help="print the hot path")
     a = ap.parse_args(argv)
     if shutil.which("cuobjdump") is None:
@@ -70,13 +75,19 @@ def main(argv=None) -> int:
 
     wp.config.quiet = True
     from escape.kernels import escape_kernel as ek
-    from escape.kernels.params import SCHEMES
+    from escape.kernels.params import LAWS, SCHEMES
 
     cases = a.case or ["count,float32,0,0", "count,float64,0,0"]
     for case in cases:
-        scheme, prec, kind, ptrs = case.split(",")
+        fields = case.split(",")
+        if len(fields) not in (4, 5) or fields[0] not in SCHEMES or fields[1] not in ("float32", "float64") \
+                or (len(fields) == 5 and fields[4] not in LAWS):
+            raise SystemExit(f"--case {case!r}: expected scheme,precision,kind,ptrs[,law] with a scheme of "
+                             f"{sorted(SCHEMES)}, float32 or float64, a law of {sorted(LAWS)}")
+        scheme, prec, kind, ptrs = fields[:4]
+        law = fields[4] if len(fields) == 5 else "poisson"
         T = {"float32": wp.float32, "float64": wp.float64}[prec]
-        kern = ek.escape_kernel(T, SCHEMES[scheme], int(kind), int(ptrs))
+        kern = ek.escape_kernel(T, SCHEMES[scheme], int(kind), int(ptrs), law=LAWS[law])
         with tempfile.TemporaryDirectory() as d:
             wp.compile_aot_module(kern.module, arch=a.arch, module_dir=d, use_ptx=False)
             cubin = next(os.path.join(d, f) for f in os.listdir(d) if f.endswith(".cubin"))
@@ -90,7 +101,7 @@ def main(argv=None) -> int:
         fsrc = ranked[-1] if prec == "float64" else ranked[0]
         chosen = (fsrc.split("Function : ")[1].split()[0], *hot_path(fsrc))
         name, static, hot, path = chosen
-        print(f"{scheme:5s} {prec} kind {kind} ptrs {ptrs} max_registers {ek.MAX_REGISTERS or 'auto'}: "
+        print(f"{law} {scheme:5s} {prec} kind {kind} ptrs {ptrs} max_registers {ek.MAX_REGISTERS or 'auto'}: "
               f"{usage.get(name, '?')}  loop {static} instr, hot path {hot} instr per pair of steps")
         if a.sass:
             print("\n".join(path))

@@ -278,15 +278,6 @@ def gamma_words(n: wp.int32, key: wp.vec3ui, k: wp.int64, like: Any):
 
 
 @wp.func
-def interval_uniform(d: wp.uint32, inv_width: Any):
-    """The position of a word ``d`` words into its interval (``1 <= d <= width``, the word minus the
-    threshold below the interval) as a uniform ``(d - 1/2) / width`` in ``(0, 1]``, from the
-    reciprocal width ``inv_width`` (host: ``escape.simulate.exponential_constants``), in its float
-    type; the rounding of the multiply cannot carry it past 1."""
-    return wp.min((type(inv_width)(d) - type(inv_width)(0.5)) * inv_width, type(inv_width)(1.0))
-
-
-@wp.func
 def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs: int):
     """Shot-noise part of an exponential-law 'count' step: ``kick Gamma(N, 1) - drift``.
 
@@ -294,9 +285,17 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
     step of the pair (count word ``up``) has no pulse: ``-ln(u_1 u_2)`` from the positions of the
     two words in their intervals (``uw`` in ``N = 2``'s, ``up`` in ``N = 0``'s; independent
     uniforms of at least 24 bits, and the partner step uses no more of ``up`` than that it lies
-    in its interval); both as ``ek log2 u`` with the host's reciprocal widths, ``N = 1`` computed
-    in every thread and kept where the word has a pulse. Otherwise (words above ``ethr``, or
-    ``N = 2`` beside a partner with pulses) the fresh words of ``gamma_words``."""
+    in its interval). A word ``d`` words into an interval of ``W`` words (``1 <= d <= W``) stands
+    for the uniform ``u = (2d - 1)/(2W)``; the kernel takes the logarithm of the integer ``2d - 1``
+    (``2 uw + eo``, wrapping modulo ``2^32``; for ``N = 2`` times the partner's ``(up + 1/2)/W_0``)
+    and adds the host's ``ec = kick ln(2W) - drift``, so that the step's shot-noise part ``kick
+    (-ln u) - drift`` is ``ek log2(2d - 1) + ec`` with ``ek = -kick ln 2``
+    (``escape.simulate.exponential_constants``): no multiply, clamp or offset in float for ``N =
+    1``. It is computed in every thread and kept where the word has a pulse. Otherwise (words
+    above ``ethr``, or ``N = 2`` beside a partner with pulses) the fresh words of ``gamma_words``;
+    ``ethr1 = min(thr1, ethr)`` is the one bound that sends a word there or to ``N = 2``. In
+    float32 the logarithm of ``2d - 1`` (up to 31 bits, so about 30) and ``ec`` carry rounding
+    errors of about ``10^-6 kick`` (``tests/test_law_kernels.py``)."""
     kick = prm.kick
     c = -prm.drift
     if ptrs == 1:
@@ -307,15 +306,16 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
     # N = 1, the common pulse (a warp holds one in nearly every step), without a branch: its
     # uniform is the word's position in (thr0, thr1], computed in every thread, kept where the
     # word has a pulse
-    e = prm.ek * wp.log2(interval_uniform(uw - prm.thr0, prm.ew1)) - prm.drift
+    a = prm.ek * wp.log2(type(kick)(uw * wp.uint32(2) + prm.eo1)) + prm.ec1
     if uw > prm.thr0:
-        c = e
-    if uw > prm.thr1 or uw > prm.ethr:
+        c = a
+    if uw > prm.ethr1:
         if uw <= prm.ethr and up <= prm.thr0:
             # N = 2 beside a partner step without pulses: the second uniform is the partner
-            # word's position in [0, thr0] (word up is up + 1 words into it)
-            v = interval_uniform(uw - prm.thr1, prm.ew2) * interval_uniform(up + wp.uint32(1), prm.ew0)
-            c = prm.ek * wp.log2(v) - prm.drift
+            # word's position (up + 1/2)/(thr0 + 1) in [0, thr0], one FFMA with the host's
+            # ew0 = 1/(thr0 + 1) and ew0/2 (so the product's logarithm stays below 27)
+            v = type(kick)(uw * wp.uint32(2) + prm.eo2) * (type(kick)(up) * prm.ew0 + prm.eh0)
+            c = prm.ek * wp.log2(v) + prm.ec2
         else:
             # the rest (N >= 3, N = 2 beside a partner with pulses, intervals of fewer than
             # 2^24 words: ethr, escape.simulate.exponential_constants): N from the Poisson law's

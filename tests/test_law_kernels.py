@@ -170,6 +170,48 @@ def _exponential_jump_kernel(prm: STEP_PARAMS[wp.float64], uw: wp.array(dtype=wp
     out[i] = laws.exponential_jump(uw[i], up[i], prm, rng.stream_key(i, seed), wp.int64(7), 0)
 
 
+@wp.kernel(enable_backward=False)
+def _exponential_jump_kernel32(prm: STEP_PARAMS[wp.float32], uw: wp.array(dtype=wp.uint32),
+                               up: wp.array(dtype=wp.uint32), seed: wp.uint32,
+                               out: wp.array(dtype=wp.float32)):
+    i = wp.tid()
+    out[i] = laws.exponential_jump(uw[i], up[i], prm, rng.stream_key(i, seed), wp.int64(7), 0)
+
+
+@pytest.mark.parametrize("precision, worst, bias", [("float64", 1e-12, 1e-13), ("float32", 3e-6, 1e-6)])
+def test_exponential_amplitudes_from_word_positions_are_exact(precision, worst, bias, device):
+    """The amplitudes that ``laws.exponential_jump`` forms from word positions (``ek log2(2d - 1)
+    + ec``, no normalised uniform) against float64 ``-lam ln u`` with ``u = (2d - 1)/(2W)`` for
+    ``N = 1`` and ``u_2 u_0`` for ``N = 2`` beside a partner without pulses, at both ends of the
+    intervals and 40,000 random positions: the largest error and the mean error (the bias a
+    rounded ``ec`` would leave in every pulse), in units of ``lam``. float32: the logarithm of
+    ``2d - 1 < 2^31`` is about 30, so its rounding (``2^-20``) and ``ec``'s set the scale."""
+    from escape.simulate import make_step_params
+
+    lam = 0.3
+    prm = make_step_params(precision, scheme="count", kind=0, p0=1.0, p1=1.0, alpha=1.0, D=0.0, lam=lam,
+                           rate=10.0, sign=1, dt=0.02, x_exit=1.0, x_min=0.0, law="exponential")
+    t0, t1, t2 = int(prm.thr0), int(prm.thr1), int(prm.thr2)
+    assert int(prm.ethr) == t2
+    kern, T = ((_exponential_jump_kernel32, wp.float32) if precision == "float32"
+               else (_exponential_jump_kernel, wp.float64))
+    rs = np.random.default_rng(31)
+    for lo, hi in ((t0, t1), (t1, t2)):
+        w = hi - lo
+        d = np.concatenate([[1, 2, 3, w // 2, w - 1, w], rs.integers(1, w + 1, 40_000)])
+        up = np.concatenate([[0, t0, t0 // 2, 1, t0 - 1, 7], rs.integers(0, t0 + 1, d.size - 6)])
+        out = wp.zeros(d.size, dtype=T, device=device)
+        wp.launch(kern, dim=d.size, inputs=[prm, wp.array((lo + d).astype(np.uint32), device=device),
+                  wp.array(up.astype(np.uint32), device=device), wp.uint32(3), out], device=device)
+        got = (out.numpy().astype(np.float64) + float(prm.drift)) / lam
+        u = (2.0 * d - 1.0) / (2.0 * (hi - lo))
+        if lo == t1:
+            u = u * (up + 0.5) / (t0 + 1.0)
+        err = got + np.log(u)
+        assert np.max(np.abs(err)) < worst, (lo, np.max(np.abs(err)))
+        assert abs(err.mean()) < bias, (lo, err.mean())
+
+
 def test_exponential_two_pulse_amplitude_is_gamma_2(device):
     """``laws.exponential_jump`` for count words with ``N = 2``: beside a partner word with
     ``N = 0`` (the positions of both words) and beside one with ``N >= 1`` (fresh words), the
@@ -200,7 +242,8 @@ def test_exponential_jump_draws_gamma_n_in_every_word_interval(dt, regime, devic
     ``thr1`` (the ``N = 2`` interval holds fewer than 2^24 words: fresh words) and ``thr0`` (so
     does the ``N = 1`` one): words of ``N = 0`` give the bare drift, words of ``N = 1, 2, 3``
     (beside partners with and without pulses) the amplitude ``Gamma(N, lam)`` (Kolmogorov-Smirnov
-    on 50,000 each, mean within 4 standard errors); ``ek``, ``ew0..ew2`` against their formulas."""
+    on 50,000 each, mean within 4 standard errors); the constants ``ek, ec1, ec2, ew0, eh0, eo1,
+    eo2, ethr1`` against their formulas."""
     from escape.simulate import EXPONENTIAL_MIN_WIDTH, exponential_constants, make_step_params
 
     lam = 0.3
@@ -212,9 +255,19 @@ def test_exponential_jump_draws_gamma_n_in_every_word_interval(dt, regime, devic
     widths = (t0 + 1, t1 - t0, t2 - t1)
     assert (widths[1] >= EXPONENTIAL_MIN_WIDTH) == (regime != "thr0")
     assert (min(widths) >= EXPONENTIAL_MIN_WIDTH) == (regime == "thr2")
-    ek, *ew, ethr = exponential_constants(lam, t0, t1, t2)
+    drift = float(prm.drift)
+    ek, ec1, ec2, ew0, eh0, eo1, eo2, ethr, ethr1 = exponential_constants(lam, t0, t1, t2, drift)
     assert ek == pytest.approx(-lam * math.log(2.0), rel=1e-15) and float(prm.ek) == ek
-    assert [float(getattr(prm, f"ew{i}")) for i in range(3)] == ew == [1.0 / w for w in widths]
+    assert ec1 == pytest.approx(lam * math.log(2.0 * widths[1]) - drift, rel=1e-15)
+    assert ec2 == pytest.approx(lam * math.log(2.0 * widths[2]) - drift, rel=1e-15)
+    assert ew0 == 1.0 / widths[0] and eh0 == 0.5 / widths[0]
+    assert tuple(float(getattr(prm, f)) for f in ("ec1", "ec2", "ew0", "eh0")) == (ec1, ec2, ew0, eh0)
+    assert (int(prm.eo1), int(prm.eo2)) == (eo1, eo2)
+    assert ethr == int(prm.ethr) and ethr1 == int(prm.ethr1) == min(t1, ethr)
+    # 2 uw + eo (uint32, wrapping) is 2d - 1 for the word d words into its interval, at both ends
+    for lo, hi, eo in ((t0, t1, eo1), (t1, t2, eo2)):
+        w = np.array([lo + 1, lo + 2, (lo + hi) // 2, hi], dtype=np.uint32)
+        assert np.array_equal(w * np.uint32(2) + np.uint32(eo), 2 * (w.astype(np.int64) - lo) - 1)
     rs = np.random.default_rng(23)
     n = 50_000
     for count, lo, hi in ((0, 0, t0), (1, t0 + 1, t1), (2, t1 + 1, t2), (3, t2 + 1, t3)):
