@@ -364,9 +364,9 @@ def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float,
         prm.thr_mark = _word_threshold(1.0 - transmission)
         if prm.ptrs:
             prm.bn0, prm.bp0, prm.bp1 = binomial_mode_pmfs(rate * dt, transmission)
-    prm.ek, prm.ec1, prm.ec2, prm.ew0, prm.eh0, prm.eo1, prm.eo2, prm.ethr, prm.ethr1 = (
-        exponential_constants(sign * lam, prm.thr0, prm.thr1, prm.thr2, float(prm.drift))
-        if law == "exponential" else (0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, _NEVER, _NEVER))
+    (prm.ek, prm.ec1, prm.ec2, prm.ew0, prm.eh0, prm.ew2h, prm.eo1, prm.eo2, prm.e2w, prm.ethr,
+     prm.ethr1) = (exponential_constants(sign * lam, prm.thr0, prm.thr1, prm.thr2, float(prm.drift))
+                   if law == "exponential" else (0.0,) * 6 + (0, 0, 0, _NEVER, _NEVER))
 
 
 #: the fewest words of an interval whose position is a uniform for an exponential amplitude
@@ -375,9 +375,9 @@ EXPONENTIAL_MIN_WIDTH = 2**24
 
 
 def exponential_constants(kick: float, thr0: int, thr1: int, thr2: int,
-                          drift: float = 0.0) -> tuple[float, float, float, float, float, int, int, int, int]:
-    """The exponential law's 'count' constants ``(ek, ec1, ec2, ew0, eh0, eo1, eo2, ethr, ethr1)``
-    for a pulse ``kick``, the Poisson thresholds ``thr0..thr2`` (``poisson_thresholds``) and the
+                          drift: float = 0.0) -> tuple:
+    """The exponential law's 'count' constants ``(ek, ec1, ec2, ew0, eh0, ew2h, eo1, eo2, e2w, ethr,
+    ethr1)`` for a pulse ``kick``, the Poisson thresholds ``thr0..thr2`` (``poisson_thresholds``) and the
     step's ``drift`` (``kernels.laws.exponential_jump``).
 
     The words of ``N = 0, 1, 2`` pulses are ``[0, thr0]``, ``(thr0, thr1]``, ``(thr1, thr2]``, of
@@ -388,7 +388,10 @@ def exponential_constants(kick: float, thr0: int, thr1: int, thr2: int,
     2^32`` (exact: ``2 W_1 < 2^32``). ``N = 2`` beside a partner step without pulses: ``-ln(u_2
     u_0)`` with ``u_2 = (2 d_2 - 1)/(2 W_2)`` (``eo2 = -(2 thr1 + 1) mod 2^32``, ``ec2 = kick ln(2
     W_2) - drift``) and the partner's ``u_0 = (up + 1/2)/W_0 = up ew0 + eh0`` (``ew0 = 1/W_0``,
-    ``eh0 = ew0/2``). ``ec1``, ``ec2`` are ``-drift`` for an empty interval. ``ethr``: the words
+    ``eh0 = ew0/2``). ``N = 2`` beside a partner with pulses: ``Gamma(2)`` by inverting its
+    survival function at ``u_2`` (``kernels.laws.gamma2_survival_inverse``), from ``ms = 2 d_2 - 1``
+    and ``e2w - ms`` with ``e2w = 2 W_2``, ``ew2h = 1/(2 W_2)``. ``ec1``, ``ec2`` are ``-drift``
+    (``ew2h`` 0) for an empty interval. ``ethr``: the words
     up to which the kernel takes a pulse's uniforms from those positions, ``thr2`` (``N = 1``
     from its own word, ``N = 2`` beside a partner step without pulses from the two words),
     lowered to ``thr1`` unless the ``N = 2`` interval and the partner's ``N = 0`` interval hold
@@ -400,8 +403,8 @@ def exponential_constants(kick: float, thr0: int, thr1: int, thr2: int,
         ethr = thr2 if min(w0, w2) >= EXPONENTIAL_MIN_WIDTH else thr1
     mod = 1 << 32
     ec1, ec2 = ((kick * math.log(2.0 * w) if w > 0 else 0.0) - drift for w in (w1, w2))
-    return (-kick * math.log(2.0), ec1, ec2, 1.0 / w0, 0.5 / w0, -(2 * thr0 + 1) % mod,
-            -(2 * thr1 + 1) % mod, ethr, min(thr1, ethr))
+    return (-kick * math.log(2.0), ec1, ec2, 1.0 / w0, 0.5 / w0, 0.5 / w2 if w2 > 0 else 0.0,
+            -(2 * thr0 + 1) % mod, -(2 * thr1 + 1) % mod, (2 * w2) % mod, ethr, min(thr1, ethr))
 
 
 def step_params(problem: Problem):

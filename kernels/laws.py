@@ -278,6 +278,81 @@ def gamma_words(n: wp.int32, key: wp.vec3ui, k: wp.int64, like: Any):
 
 
 @wp.func
+def gamma2_refine(x: wp.float32, ln_u: wp.float32) -> wp.float32:
+    """Two Newton steps on ``x - ln(1 + x) = -ln u`` from ``gamma2_survival_inverse``'s start (its
+    relative error, at most 1.2%, falls to 2e-5 and 4e-11): enough for float32."""
+    for _ in range(2):
+        x = x - (x - wp.log(wp.float32(1.0) + x) + ln_u) * (wp.float32(1.0) + x) / x
+    return x
+
+
+@wp.func
+def gamma2_refine(x: wp.float64, ln_u: wp.float64) -> wp.float64:  # noqa: F811 - Warp overload
+    """Three Newton steps (float64: to its rounding)."""
+    for _ in range(3):
+        x = x - (x - wp.log(wp.float64(1.0) + x) + ln_u) * (wp.float64(1.0) + x) / x
+    return x
+
+
+@wp.func
+def gamma2_survival_inverse(ms: wp.uint32, mv: wp.uint32, prm: Any, like: Any):
+    """The ``x`` with ``(1 + x) e^{-x} = u`` (the ``Gamma(2, 1)`` survival function) for ``u = ms
+    ew2h`` and ``1 - u = mv ew2h`` (``ms = 2d - 1``, ``mv = 2(W_2 - d) + 1`` for a word ``d`` words
+    into the ``N = 2`` interval of ``W_2``; ``ew2h = 1/(2 W_2)``), in the float type of ``like``.
+
+    With ``v = 1 - u < 1/8`` (``x < 0.59``) by series, free of the cancellation in ``x - ln(1 +
+    x)``: ``L = -ln(1 - v)`` to ``v^16``, then ``x`` from ``s = sqrt(2L)`` by the inverse series of
+    ``x - ln(1 + x) = s^2/2`` to ``s^14`` (both truncations below 1e-13 at ``v = 1/8``). Otherwise
+    Newton on ``x - ln(1 + x) = L = -ln u`` from ``L + ln(1 + sqrt(2L) + 2L/3)``
+    (``gamma2_refine``). The series' coefficients are written as float64 literals (Warp rounds
+    a quotient of literals to float32). Errors (``tests/test_law_kernels.py``): float64 1e-13,
+    float32 a few 1e-7 relative in ``u`` or ``1 - u``, whichever is smaller, where ``1 - u > 1/8``
+    (a logarithm's rounding), 1e-6 where ``u`` is small (``L`` near 20, rounded to 2^-19)."""
+    one = type(like)(1.0)
+    v = type(like)(mv) * prm.ew2h
+    if v < type(like)(0.125):
+        # L = -ln(1 - v) = v (1 + v/2 + v^2/3 + ... + v^15/16), Horner
+        lv = type(like)(0.0625)
+        lv = type(like)(0.06666666666666667) + v * lv
+        lv = type(like)(0.07142857142857142) + v * lv
+        lv = type(like)(0.07692307692307693) + v * lv
+        lv = type(like)(0.08333333333333333) + v * lv
+        lv = type(like)(0.09090909090909091) + v * lv
+        lv = type(like)(0.1) + v * lv
+        lv = type(like)(0.1111111111111111) + v * lv
+        lv = type(like)(0.125) + v * lv
+        lv = type(like)(0.14285714285714285) + v * lv
+        lv = type(like)(0.16666666666666666) + v * lv
+        lv = type(like)(0.2) + v * lv
+        lv = type(like)(0.25) + v * lv
+        lv = type(like)(0.3333333333333333) + v * lv
+        lv = type(like)(0.5) + v * lv
+        lv = type(like)(1.0) + v * lv
+        lv = v * lv
+        q = wp.sqrt(type(like)(2.0) * lv)
+        # x = q + q^2/3 + q^3/36 - q^4/270 + ... (inverse series of x - ln(1 + x) = q^2/2), Horner
+        x = type(like)(7.32986413160022e-10)
+        x = type(like)(5.159887341078076e-10) + q * x
+        x = type(like)(-1.47216272806884e-08) + q * x
+        x = type(like)(7.542464855411896e-08) + q * x
+        x = type(like)(-1.85406221071516e-07) + q * x
+        x = type(like)(-2.428276122977769e-07) + q * x
+        x = type(like)(4.899078973153047e-06) + q * x
+        x = type(like)(-2.553644914756026e-05) + q * x
+        x = type(like)(5.878894767783657e-05) + q * x
+        x = type(like)(0.0002314814814814815) + q * x
+        x = type(like)(-0.003703703703703704) + q * x
+        x = type(like)(0.027777777777777776) + q * x
+        x = type(like)(0.3333333333333333) + q * x
+        x = type(like)(1.0) + q * x
+        return q * x
+    ln_u = type(like)(0.6931471805599453) * wp.log2(type(like)(ms) * prm.ew2h)
+    lu = -ln_u
+    x0 = lu + wp.log(one + wp.sqrt(type(like)(2.0) * lu) + type(like)(0.6666666666666666) * lu)
+    return gamma2_refine(x0, ln_u)
+
+
+@wp.func
 def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs: int):
     """Shot-noise part of an exponential-law 'count' step: ``kick Gamma(N, 1) - drift``.
 
@@ -316,11 +391,15 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
             # ew0 = 1/(thr0 + 1) and ew0/2 (so the product's logarithm stays below 27)
             v = type(kick)(uw * wp.uint32(2) + prm.eo2) * (type(kick)(up) * prm.ew0 + prm.eh0)
             c = prm.ek * wp.log2(v) + prm.ec2
+        elif uw <= prm.ethr:
+            # N = 2 beside a partner with pulses: Gamma(2) from this word's position alone
+            ms = uw * wp.uint32(2) + prm.eo2
+            c = kick * gamma2_survival_inverse(ms, prm.e2w - ms, prm, kick) - prm.drift
         else:
-            # the rest (N >= 3, N = 2 beside a partner with pulses, intervals of fewer than
-            # 2^24 words: ethr, escape.simulate.exponential_constants): N from the Poisson law's
-            # integer thresholds up to 3 (each the word bound of the CDF that poisson_inversion
-            # sums), the float64 inversion beyond, the amplitude from the fresh words of gamma_words
+            # the rest (N >= 3, intervals of fewer than 2^24 words: ethr,
+            # escape.simulate.exponential_constants): N from the Poisson law's integer thresholds
+            # up to 3 (each the word bound of the CDF that poisson_inversion sums), the float64
+            # inversion beyond, the amplitude from the fresh words of gamma_words
             n = wp.int32(1)
             if uw > prm.thr1:
                 n = wp.int32(2)

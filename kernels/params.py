@@ -92,10 +92,11 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
     ln(2 W_2) - drift`` (``W_1 = thr1 - thr0``, ``W_2 = thr2 - thr1``: the words of ``N = 1, 2``
     pulses), so that a step with a pulse ``d`` words into its interval moves by ``ek log2(2d - 1) +
     ec1``, and ``ew0 = 1/(thr0 + 1)``, ``eh0 = ew0/2`` (a partner word's position in the ``N = 0``
-    interval); in uint32 the offsets ``eo1 = -(2 thr0 + 1)``, ``eo2 = -(2 thr1 + 1)`` modulo
-    ``2^32`` (``2 uw + eo = 2d - 1``), ``ethr``, the word bound of the pulses drawn from those
-    positions (``thr2``; ``thr1`` or ``thr0`` where an interval holds fewer than ``2^24`` words),
-    and ``ethr1 = min(thr1, ethr)``, above which a word has ``N = 2`` or fresh words.
+    interval), ``ew2h = 1/(2 W_2)`` (``laws.gamma2_survival_inverse``); in uint32 the offsets
+    ``eo1 = -(2 thr0 + 1)``, ``eo2 = -(2 thr1 + 1)`` modulo ``2^32`` (``2 uw + eo = 2d - 1``), ``e2w
+    = 2 W_2``, ``ethr``, the word bound of the pulses drawn from those positions (``thr2``;
+    ``thr1`` or ``thr0`` where an interval holds fewer than ``2^24`` words), and ``ethr1 =
+    min(thr1, ethr)``, above which a word has ``N = 2`` or fresh words.
     """
     f64, u32 = wp.float64, wp.uint32
     fields = dict.fromkeys(("p0", "p1", "alpha", "dt", "g", "kick", "drift", "jump1", "jump2", "jump3",
@@ -107,7 +108,8 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
     fields.update(law=int, jm1=T, jm2=T, jm3=T, **{f"lt{i}": u32 for i in range(SKELLAM_TABLE)},
                   thr_mark=u32, mf=f64, mb=f64, emf=f64, emb=f64, cdf_tab=f64, period=f64, tprob=f64,
                   bn0=int, bp0=f64, bp1=f64, wlo=int, wcdf_lo=f64, wcdf_hi=f64, wt=WIDE_THRESHOLDS,
-                  ek=T, ec1=T, ec2=T, ew0=T, eh0=T, eo1=u32, eo2=u32, ethr=u32, ethr1=u32)
+                  ek=T, ec1=T, ec2=T, ew0=T, eh0=T, ew2h=T, eo1=u32, eo2=u32, e2w=u32, ethr=u32,
+                  ethr1=u32)
     return fields
 
 

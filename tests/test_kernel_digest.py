@@ -85,7 +85,10 @@ EXPECTED = {
 #: width and the amplitude ``ek log2 u`` (``escape.simulate.exponential_constants``: the same
 #: escapes and escape steps, other final bits), and again (kernel version 13) when the amplitude
 #: became ``ek log2(2d - 1) + ec`` from the integer position (the same draws, float32 rounding of
-#: about ``1e-6 kick``: the same 11 escapes, one escape a step later, 15020 -> 15021); the
+#: about ``1e-6 kick``: the same 11 escapes, one escape a step later, 15020 -> 15021), and again
+#: (version 14) when ``N = 2`` beside a partner with pulses took ``Gamma(2)`` by inverting its
+#: survival function at the word's position instead of fresh words (other draws, the same law:
+#: 11 escapes, steps 15021 -> 16140); the
 #: bipoisson 'count' case at ``I = 0.05``
 #: again when its means (2.76 pulses per step) moved to the wide table (``ptrs = 2``,
 #: natural-order inversion: other draws, the same law), and the case at ``I = 0.03`` (0.99 per
@@ -99,7 +102,7 @@ EXPECTED_LAWS = {
     "law-bipoisson-count-f32-table": (14, 22354, "6cda2be289f2b3bb"),  # = before the wide table
     "law-bipoisson-count-f32-ptrs": (10, 15951, "01bed42a8d32943c"),
     "law-bipoisson-exact-f64": (11, 15620, "2e388915b7f6a03c"),
-    "law-exponential-count-f32": (11, 15021, "d3cb1cba37537ce7"),  # log2(2d - 1) + ec (see above)
+    "law-exponential-count-f32": (11, 16140, "7e03480ab25c69e6"),  # Gamma(2) inversion (see above)
     "law-exponential-exact-f32": (4, 6864, "a78b0c7ea59028de"),
 }
 

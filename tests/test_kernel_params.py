@@ -57,7 +57,8 @@ def test_both_structs_have_the_same_fields_and_the_state_type_where_it_belongs()
     state_typed = [k for k in f32 if f32[k] is wp.float32]
     assert state_typed == [k for k in f64 if f64[k] is wp.float64 and f32[k] is not wp.float64]
     assert set(state_typed) == {"p0", "p1", "alpha", "dt", "g", "kick", "drift", "jump1", "jump2", "jump3",
-                                "x_exit", "x_min", "jm1", "jm2", "jm3", "ek", "ec1", "ec2", "ew0", "eh0"}
+                                "x_exit", "x_min", "jm1", "jm2", "jm3", "ek", "ec1", "ec2", "ew0", "eh0",
+                                "ew2h"}
     # the laws' fields come after the Poisson law's (whose layout the CUDA build depends on)
     assert list(f32)[: list(f32).index("ptrs") + 1][-3:] == ["scheme", "kind", "ptrs"]
     assert list(f32).index("law") == list(f32).index("ptrs") + 1

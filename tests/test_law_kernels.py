@@ -212,6 +212,51 @@ def test_exponential_amplitudes_from_word_positions_are_exact(precision, worst, 
         assert abs(err.mean()) < bias, (lo, err.mean())
 
 
+@wp.kernel(enable_backward=False)
+def _gamma2_kernel(prm32: STEP_PARAMS[wp.float32], prm64: STEP_PARAMS[wp.float64],
+                   ms: wp.array(dtype=wp.uint32), out32: wp.array(dtype=wp.float32),
+                   out64: wp.array(dtype=wp.float64)):
+    i = wp.tid()
+    out32[i] = laws.gamma2_survival_inverse(ms[i], prm32.e2w - ms[i], prm32, wp.float32(0.0))
+    out64[i] = laws.gamma2_survival_inverse(ms[i], prm64.e2w - ms[i], prm64, wp.float64(0.0))
+
+
+def test_gamma2_survival_inverse_against_scipy(device):
+    """``laws.gamma2_survival_inverse`` (the exponential law's ``N = 2`` beside a partner with
+    pulses) for words across the ``N = 2`` interval, its ends, both sides of the series/Newton
+    boundary (``1 - u = 1/8``) and the far tail, against the exact survival function ``Q(2, x) =
+    (1 + x) e^{-x}``: on the side where it is the smaller, the relative error of ``u = Q`` or of
+    ``1 - u = P(2, x)`` (scipy's regularised incomplete gamma functions), below 1e-13 in float64
+    and 5e-6 in float32 (there ``L = -ln u`` up to 19, rounded to 2^-20); and ``x`` itself
+    against scipy's ``gammainccinv`` where ``x > 0.1``."""
+    from scipy import special
+
+    from escape.simulate import make_step_params
+
+    prms = [make_step_params(p, scheme="count", kind=0, p0=1.0, p1=1.0, alpha=1.0, D=0.0, lam=0.3,
+                             rate=10.0, sign=1, dt=0.02, x_exit=1.0, x_min=0.0, law="exponential")
+            for p in ("float32", "float64")]
+    w2 = int(prms[1].thr2) - int(prms[1].thr1)
+    rs = np.random.default_rng(5)
+    near = int(w2 * 0.875)  # 1 - u = 1/8 at d = 7 W_2/8
+    d = np.concatenate([np.arange(1, 6), np.arange(w2 - 4, w2 + 1), np.arange(near - 50, near + 50),
+                        rs.integers(1, w2 + 1, 30_000), rs.integers(1, 2000, 2000)])
+    ms = 2 * d - 1
+    o32 = wp.zeros(d.size, dtype=wp.float32, device=device)
+    o64 = wp.zeros(d.size, dtype=wp.float64, device=device)
+    wp.launch(_gamma2_kernel, dim=d.size, inputs=[*prms, wp.array(ms.astype(np.uint32), device=device),
+              o32, o64], device=device)
+    u = ms / (2.0 * w2)
+    v = (2.0 * w2 - ms) / (2.0 * w2)
+    for x, tol in ((o64.numpy(), 1e-13), (o32.numpy().astype(np.float64), 5e-6)):
+        assert np.all(x > 0)
+        err = np.where(u < 0.5, special.gammaincc(2.0, x) / u - 1.0, special.gammainc(2.0, x) / v - 1.0)
+        assert np.max(np.abs(err)) < tol, np.max(np.abs(err))
+    ref = special.gammainccinv(2.0, u)
+    big = ref > 0.1
+    assert np.max(np.abs(o64.numpy()[big] / ref[big] - 1.0)) < 1e-12
+
+
 def test_exponential_two_pulse_amplitude_is_gamma_2(device):
     """``laws.exponential_jump`` for count words with ``N = 2``: beside a partner word with
     ``N = 0`` (the positions of both words) and beside one with ``N >= 1`` (fresh words), the
@@ -242,8 +287,8 @@ def test_exponential_jump_draws_gamma_n_in_every_word_interval(dt, regime, devic
     ``thr1`` (the ``N = 2`` interval holds fewer than 2^24 words: fresh words) and ``thr0`` (so
     does the ``N = 1`` one): words of ``N = 0`` give the bare drift, words of ``N = 1, 2, 3``
     (beside partners with and without pulses) the amplitude ``Gamma(N, lam)`` (Kolmogorov-Smirnov
-    on 50,000 each, mean within 4 standard errors); the constants ``ek, ec1, ec2, ew0, eh0, eo1,
-    eo2, ethr1`` against their formulas."""
+    on 50,000 each, mean within 4 standard errors); the constants ``ek, ec1, ec2, ew0, eh0, ew2h,
+    eo1, eo2, e2w, ethr1`` against their formulas."""
     from escape.simulate import EXPONENTIAL_MIN_WIDTH, exponential_constants, make_step_params
 
     lam = 0.3
@@ -256,13 +301,16 @@ def test_exponential_jump_draws_gamma_n_in_every_word_interval(dt, regime, devic
     assert (widths[1] >= EXPONENTIAL_MIN_WIDTH) == (regime != "thr0")
     assert (min(widths) >= EXPONENTIAL_MIN_WIDTH) == (regime == "thr2")
     drift = float(prm.drift)
-    ek, ec1, ec2, ew0, eh0, eo1, eo2, ethr, ethr1 = exponential_constants(lam, t0, t1, t2, drift)
+    ek, ec1, ec2, ew0, eh0, ew2h, eo1, eo2, e2w, ethr, ethr1 = exponential_constants(lam, t0, t1, t2,
+                                                                                      drift)
     assert ek == pytest.approx(-lam * math.log(2.0), rel=1e-15) and float(prm.ek) == ek
     assert ec1 == pytest.approx(lam * math.log(2.0 * widths[1]) - drift, rel=1e-15)
     assert ec2 == pytest.approx(lam * math.log(2.0 * widths[2]) - drift, rel=1e-15)
-    assert ew0 == 1.0 / widths[0] and eh0 == 0.5 / widths[0]
-    assert tuple(float(getattr(prm, f)) for f in ("ec1", "ec2", "ew0", "eh0")) == (ec1, ec2, ew0, eh0)
-    assert (int(prm.eo1), int(prm.eo2)) == (eo1, eo2)
+    assert ew0 == 1.0 / widths[0] and eh0 == 0.5 / widths[0] and ew2h == 0.5 / widths[2]
+    assert e2w == 2 * widths[2]
+    got = tuple(float(getattr(prm, f)) for f in ("ec1", "ec2", "ew0", "eh0", "ew2h"))
+    assert got == (ec1, ec2, ew0, eh0, ew2h)
+    assert (int(prm.eo1), int(prm.eo2), int(prm.e2w)) == (eo1, eo2, e2w)
     assert ethr == int(prm.ethr) and ethr1 == int(prm.ethr1) == min(t1, ethr)
     # 2 uw + eo (uint32, wrapping) is 2d - 1 for the word d words into its interval, at both ends
     for lo, hi, eo in ((t0, t1, eo1), (t1, t2, eo2)):
