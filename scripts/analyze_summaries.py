@@ -13,6 +13,8 @@ runs the same analysis as ``escape analyze`` / ``escape figures`` on them:
 It checks that every summary belongs to the spec (same problem and seed as the spec's point).
 ``--exclude PATTERNS`` leaves out the runs whose ids match one of the comma-separated
 shell-style patterns (e.g. ``'*-[pm]09,*-[pm]10'``: the same exponent window in every group).
+A run read from two files is an error unless ``--replace``, with which the later file's run
+replaces it (points rerun after a kernel change, e.g. ``docs/laws.md``'s exponential rerun).
 On the machine that holds the archive, write the summaries with
 
     python scripts/analyze_summaries.py --export paper.h5 summaries.json
@@ -91,6 +93,10 @@ def main(argv=None) -> int:
     ap.add_argument("--no-theory", action="store_true")
     ap.add_argument("--exclude", default=None, metavar="PATTERNS",
                     help="leave out the runs whose ids match one of these comma-separated patterns")
+    ap.add_argument("--replace", action="store_true",
+                    help="a run in a later file replaces the run of the same id from an earlier one "
+                         "(e.g. points rerun with another kernel version); without it a run read twice "
+                         "is an error")
     a = ap.parse_args(argv)
     try:
         return _run(a)
@@ -105,8 +111,11 @@ def _run(a) -> int:
     for path in a.summaries:
         part = load_runs(sweep, path)
         twice = sorted(set(part) & set(runs))
+        if twice and not a.replace:
+            raise SystemExit(f"{path}: run(s) {twice[:5]} already read from an earlier file (--replace: "
+                             "the later file's runs replace them)")
         if twice:
-            raise SystemExit(f"{path}: run(s) {twice[:5]} already read from an earlier file")
+            print(f"{path}: {len(twice)} run(s) replace those of the same id read before", file=sys.stderr)
         runs.update(part)
     if a.exclude is not None:
         runs = _exclude(runs, a.exclude)

@@ -11,9 +11,10 @@
 # laws-throughput (benchmarks/throughput.py --laws; laws-throughput-trees: the same in other
 # trees), laws (scripts/laws_gpu.toml; its groups
 # $LAWS_ONLY only, e.g. 'laws-*-r0.6', into laws_gpu_$LAWS_TAG.h5 when $LAWS_TAG is set), laws-core
-# (scripts/laws_gpu_core.toml: its S/theta <= 11 points), laws-rest (scripts/laws_gpu_rest.toml: the
+# (scripts/laws_gpu_core.toml: its S/theta <= 11 points; laws-core-only: its groups $LAWS_ONLY into
+# laws_gpu_core_$LAWS_TAG.h5), laws-rest (scripts/laws_gpu_rest.toml: the
 # points the run of 2026-12-22 did not reach), laws-rest2 (scripts/laws_gpu_rest2.toml: what neither
-# run of 2026-12-22 reached),
+# run of 2026-12-22 reached), laws-exponential-tail (scripts/laws_gpu_exponential_tail.toml),
 # transient (benchmarks/transient_bias.py), point-rates and point-rates-before (benchmarks/point_rate.py
 # on $RATE_POINTS of scripts/laws_gpu.toml, in this tree and in $RATES_BEFORE),
 # tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
@@ -61,10 +62,14 @@ has transition && sweep transition_s_minus_gpu
 has laws && sweep laws_gpu "laws_gpu${LAWS_TAG:+_$LAWS_TAG}" "${LAWS_ONLY:-}"
 # S/theta = 3..11 of every law group (scripts/laws_gpu_core.toml, 28% of the full spec's cost)
 has laws-core && sweep laws_gpu_core
+# its groups $LAWS_ONLY only (e.g. 'laws-exponential-*' after a kernel change), into laws_gpu_core_$LAWS_TAG.h5
+has laws-core-only && sweep laws_gpu_core "laws_gpu_core_${LAWS_TAG:?}" "${LAWS_ONLY:?}"
 # what the run of 2026-12-22 left of scripts/laws_gpu.toml (scripts/laws_gpu_rest.toml)
 has laws-rest && sweep laws_gpu_rest
 # what neither run of 2026-12-22 reached (scripts/laws_gpu_rest2.toml: 27 points of S/theta = 12, 13)
 has laws-rest2 && sweep laws_gpu_rest2
+# the exponential S/theta = 12, 13 points that laws-core leaves out (scripts/laws_gpu_exponential_tail.toml)
+has laws-exponential-tail && sweep laws_gpu_exponential_tail
 if has transient; then
   timeout "$limit" python3 benchmarks/transient_bias.py --device cuda --out "$out/transient_bias.json" \
       > "$out/transient_bias.log" 2>&1
