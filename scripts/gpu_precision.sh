@@ -13,8 +13,8 @@
 # $LAWS_ONLY only, e.g. 'laws-*-r0.6', into laws_gpu_$LAWS_TAG.h5 when $LAWS_TAG is set), laws-core
 # (scripts/laws_gpu_core.toml: its S/theta <= 11 points; laws-core-only: its groups $LAWS_ONLY into
 # laws_gpu_core_$LAWS_TAG.h5), laws-rest (scripts/laws_gpu_rest.toml: the
-# points the run of 2026-12-22 did not reach), laws-rest2 (scripts/laws_gpu_rest2.toml: what neither
-# run of 2026-12-22 reached), laws-exponential-tail (scripts/laws_gpu_exponential_tail.toml),
+# points the run of 2026-12-22 did not reach), laws-rest2 (scripts/laws_gpu_rest2.toml: what no
+# committed run reached), laws-exponential-tail (scripts/laws_gpu_exponential_tail.toml),
 # transient (benchmarks/transient_bias.py), point-rates and point-rates-before (benchmarks/point_rate.py
 # on $RATE_POINTS of scripts/laws_gpu.toml, in this tree and in $RATES_BEFORE),
 # tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
@@ -66,7 +66,7 @@ has laws-core && sweep laws_gpu_core
 has laws-core-only && sweep laws_gpu_core "laws_gpu_core_${LAWS_TAG:?}" "${LAWS_ONLY:?}"
 # what the run of 2026-12-22 left of scripts/laws_gpu.toml (scripts/laws_gpu_rest.toml)
 has laws-rest && sweep laws_gpu_rest
-# what neither run of 2026-12-22 reached (scripts/laws_gpu_rest2.toml: 27 points of S/theta = 12, 13)
+# what no committed run reached (scripts/laws_gpu_rest2.toml: 24 points of S/theta = 12, 13)
 has laws-rest2 && sweep laws_gpu_rest2
 # the exponential S/theta = 12, 13 points that laws-core leaves out (scripts/laws_gpu_exponential_tail.toml)
 has laws-exponential-tail && sweep laws_gpu_exponential_tail

@@ -29,6 +29,9 @@ ROOT = Path(__file__).resolve().parents[1]
 #: the two committed GPU exports of scripts/laws_gpu.toml (docs/laws.md, "GPU simulations")
 GPU_EXPORTS = [ROOT / "docs" / "data" / n for n in ("laws_gpu_summaries.json",
                                                     "laws_gpu_rest_summaries_h100_2026-12-22.json")]
+#: the exponential points rerun with kernel version 14 (the core's 40, then the 8 of S/theta 12, 13)
+V14_EXPORTS = [ROOT / "docs" / "data" / f"laws_gpu_{n}_v14_summaries_h100_2026-12-22.json"
+               for n in ("core_exponential", "exponential_tail")]
 
 
 def _script(name: str):
@@ -337,18 +340,45 @@ def test_committed_gpu_summaries_fit_every_law_on_one_window(tmp_path, capsys):
     assert "matches no run" in capsys.readouterr().err
 
 
+def test_version_14_exponential_reruns_replace_the_earlier_runs_and_agree_with_the_theory(tmp_path, capsys):
+    """The exponential law's 48 points of scripts/laws_gpu.toml rerun with kernel version 14: read
+    after the two earlier exports they are refused (a run read twice) unless ``--replace``; with it
+    the four exponential rows use only them (48 runs, 3 of them new) and, on every point, each is
+    within 2 errors of its all-cumulant action and more than 5 from the third-cumulant one."""
+    mod = _script("analyze_summaries")
+    spec = str(ROOT / "scripts" / "laws_gpu.toml")
+    data = [str(p) for p in GPU_EXPORTS + V14_EXPORTS]
+    v14 = set()
+    for path in V14_EXPORTS:
+        v14 |= set(json.loads(path.read_text())["runs"])
+    old = set()
+    for path in GPU_EXPORTS:
+        old |= set(json.loads(path.read_text())["runs"])
+    assert len(v14) == 48 and all(r.startswith("laws-exponential-") for r in v14) and len(v14 - old) == 3
+    with pytest.raises(SystemExit, match="already read from an earlier file"):
+        mod.main([spec, *data])
+    out = tmp_path / "rows.json"
+    assert mod.main([spec, *data, "--replace", "--precision-json", str(out)]) == 0
+    assert "40 run(s) replace" in capsys.readouterr().err
+    rows = [r for r in json.loads(out.read_text())["groups"] if r["group"].startswith("laws-exponential-")]
+    assert len(rows) == 4 and all(r["status"] == "ok" for r in rows)
+    for r in rows:
+        assert abs(r["S_over_dU"] - r["S_over_dU_all"]) < 2 * r["S_over_dU_err"]
+        assert abs(r["S_over_dU"] - r["S_over_dU_3"]) > 5 * r["S_over_dU_err"]
+
+
 def test_laws_rest2_spec_is_what_the_committed_gpu_runs_left():
-    """scripts/laws_gpu_rest2.toml holds exactly the points of scripts/laws_gpu.toml that neither
-    committed GPU export has, with the full spec's problems and seeds (so its summaries analyse
-    together with the other two)."""
+    """scripts/laws_gpu_rest2.toml holds exactly the points of scripts/laws_gpu.toml that no
+    committed GPU export has (the two runs of 2026-12-22 and the version-14 exponential reruns),
+    with the full spec's problems and seeds (so its summaries analyse together with the others)."""
     from escape.sweep import load_spec
 
     full = {p.id: p for p in load_spec(ROOT / "scripts" / "laws_gpu.toml").points}
     rest = load_spec(ROOT / "scripts" / "laws_gpu_rest2.toml").points
     done = set()
-    for path in GPU_EXPORTS:
+    for path in GPU_EXPORTS + V14_EXPORTS:
         done |= set(json.loads(path.read_text())["runs"])
-    assert done <= set(full) and len(done) == 213
+    assert done <= set(full) and len(done) == 216 and len(rest) == 24
     assert sorted(p.id for p in rest) == sorted(set(full) - done)
     for p in rest:
         assert p.problem == full[p.id].problem and p.seed == full[p.id].seed
