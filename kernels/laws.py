@@ -366,9 +366,12 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
     and adds the host's ``ec = kick ln(2W) - drift``, so that the step's shot-noise part ``kick
     (-ln u) - drift`` is ``ek log2(2d - 1) + ec`` with ``ek = -kick ln 2``
     (``escape.simulate.exponential_constants``): no multiply, clamp or offset in float for ``N =
-    1``. It is computed in every thread and kept where the word has a pulse. Otherwise (words
-    above ``ethr``, or ``N = 2`` beside a partner with pulses) the fresh words of ``gamma_words``;
-    ``ethr1 = min(thr1, ethr)`` is the one bound that sends a word there or to ``N = 2``. In
+    1``. It is computed in every thread and kept where the word has a pulse. ``N = 2`` beside a
+    partner with pulses: ``Gamma(2)`` by inverting its survival function at the word's position
+    (``gamma2_survival_inverse``) where the host found that it pays (``einv``, at low means:
+    ``escape.simulate.gamma2_inversion_pays``). Otherwise (words above ``ethr`` or ``einv``) the
+    fresh words of ``gamma_words``; ``ethr1 = min(thr1, ethr)`` is the one bound that sends a
+    word to ``N = 2`` or there. In
     float32 the logarithm of ``2d - 1`` (up to 31 bits, so about 30) and ``ec`` carry rounding
     errors of about ``10^-6 kick`` (``tests/test_law_kernels.py``)."""
     kick = prm.kick
@@ -391,15 +394,17 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
             # ew0 = 1/(thr0 + 1) and ew0/2 (so the product's logarithm stays below 27)
             v = type(kick)(uw * wp.uint32(2) + prm.eo2) * (type(kick)(up) * prm.ew0 + prm.eh0)
             c = prm.ek * wp.log2(v) + prm.ec2
-        elif uw <= prm.ethr:
-            # N = 2 beside a partner with pulses: Gamma(2) from this word's position alone
+        elif uw <= prm.einv:
+            # N = 2 beside a partner with pulses, at the host's low means (einv,
+            # escape.simulate.gamma2_inversion_pays): Gamma(2) from this word's position alone
             ms = uw * wp.uint32(2) + prm.eo2
             c = kick * gamma2_survival_inverse(ms, prm.e2w - ms, prm, kick) - prm.drift
         else:
-            # the rest (N >= 3, intervals of fewer than 2^24 words: ethr,
-            # escape.simulate.exponential_constants): N from the Poisson law's integer thresholds
-            # up to 3 (each the word bound of the CDF that poisson_inversion sums), the float64
-            # inversion beyond, the amplitude from the fresh words of gamma_words
+            # the rest (N >= 3, N = 2 beside a partner with pulses above einv, intervals of fewer
+            # than 2^24 words: ethr, escape.simulate.exponential_constants): N from the Poisson
+            # law's integer thresholds up to 3 (each the word bound of the CDF that
+            # poisson_inversion sums), the float64 inversion beyond, the amplitude from the fresh
+            # words of gamma_words
             n = wp.int32(1)
             if uw > prm.thr1:
                 n = wp.int32(2)

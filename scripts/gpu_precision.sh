@@ -16,7 +16,8 @@
 # points the run of 2026-12-22 did not reach), laws-rest2 (scripts/laws_gpu_rest2.toml: what no
 # committed run reached), laws-exponential-tail (scripts/laws_gpu_exponential_tail.toml),
 # transient (benchmarks/transient_bias.py), point-rates and point-rates-before (benchmarks/point_rate.py
-# on $RATE_POINTS of scripts/laws_gpu.toml, in this tree and in $RATES_BEFORE),
+# on $RATE_POINTS of scripts/laws_gpu.toml, in this tree and in $RATES_BEFORE; point-rates-trees: in
+# each tree of $RATES_TREES),
 # tests (CUDA tests). Each sweep runs with a timeout into $ESCAPE_ARCHIVE_DIR/NAME.h5 (default
 # /root; rerunning resumes it) and is exported at once to OUTDIR/summaries_NAME.json.
 # Needs warp-lang importable (e.g. PYTHONPATH=$HOME/site from scripts/warp_wheel_xz.sh or
@@ -120,6 +121,12 @@ rates() {  # TREE NAME: benchmarks/point_rate.py of TREE on $rate_points -> $out
 }
 has point-rates-before && rates "${RATES_BEFORE:-.before}" point_rates_before
 has point-rates && rates . point_rates
+# the same in each tree of $RATES_TREES (e.g. '.v12 .v14': kernel versions side by side on one machine)
+if has point-rates-trees; then
+  for t in ${RATES_TREES:?}; do
+    name=$(basename "$(cd "$t" && pwd)"); rates "$t" "point_rates_${name#.}"
+  done
+fi
 if has tests; then
   timeout "$limit" python3 -m pytest -q -m cuda -p no:cacheprovider > "$out/cuda_tests.log" 2>&1
   tail -3 "$out/cuda_tests.log"

@@ -45,7 +45,8 @@ CASES = {
 #: step) and 1.77 (``I = 0.12``, tau 0.5: several); bipoisson on the 13-entry table with net
 #: counts past +-3 (``I = 0.03``: forward mean 0.66 per step), on the wide table (``I = 0.05``:
 #: 1.84) and the rejection sampler (``I = 0.12``: 10.6); exponential
-#: ``N >= 2`` in a step (mean 0.61).
+#: ``N >= 2`` in a step (mean 0.61) and, at ``I = 0.03`` (mean 0.22), ``N = 2`` beside a
+#: partner with pulses by the ``Gamma(2)`` inversion.
 LAW_CASES = {
     "law-binomial-count-f32-single": ("binomial", {"transmission": 0.3}, "count", "float32", 1, 0.05),
     "law-binomial-count-f64-multi": ("binomial", {"transmission": 0.5}, "count", "float64", -1, 0.12),
@@ -55,6 +56,7 @@ LAW_CASES = {
     "law-bipoisson-count-f32-ptrs": ("bipoisson", {"back_ratio": 0.5}, "count", "float32", -1, 0.12),
     "law-bipoisson-exact-f64": ("bipoisson", {"back_ratio": 0.5}, "exact", "float64", 1, 0.05),
     "law-exponential-count-f32": ("exponential", {}, "count", "float32", 1, 0.05),
+    "law-exponential-count-f32-inv": ("exponential", {}, "count", "float32", -1, 0.03),
     "law-exponential-exact-f32": ("exponential", {}, "exact", "float32", -1, 0.05),
 }
 
@@ -85,10 +87,11 @@ EXPECTED = {
 #: width and the amplitude ``ek log2 u`` (``escape.simulate.exponential_constants``: the same
 #: escapes and escape steps, other final bits), and again (kernel version 13) when the amplitude
 #: became ``ek log2(2d - 1) + ec`` from the integer position (the same draws, float32 rounding of
-#: about ``1e-6 kick``: the same 11 escapes, one escape a step later, 15020 -> 15021), and again
-#: (version 14) when ``N = 2`` beside a partner with pulses took ``Gamma(2)`` by inverting its
-#: survival function at the word's position instead of fresh words (other draws, the same law:
-#: 11 escapes, steps 15021 -> 16140); the
+#: about ``1e-6 kick``: the same 11 escapes, one escape a step later, 15020 -> 15021; version 14,
+#: which inverted ``Gamma(2)`` for ``N = 2`` beside a partner with pulses at every mean, gave
+#: 16140 steps; version 15 inverts only below about 0.59 pulses per step and is back at version
+#: 13's digest at this case's 0.61), and the exponential case at ``I = 0.03`` (0.22 pulses per
+#: step, ``s = -1``: the inversion) added with version 15; the
 #: bipoisson 'count' case at ``I = 0.05``
 #: again when its means (2.76 pulses per step) moved to the wide table (``ptrs = 2``,
 #: natural-order inversion: other draws, the same law), and the case at ``I = 0.03`` (0.99 per
@@ -102,7 +105,8 @@ EXPECTED_LAWS = {
     "law-bipoisson-count-f32-table": (14, 22354, "6cda2be289f2b3bb"),  # = before the wide table
     "law-bipoisson-count-f32-ptrs": (10, 15951, "01bed42a8d32943c"),
     "law-bipoisson-exact-f64": (11, 15620, "2e388915b7f6a03c"),
-    "law-exponential-count-f32": (11, 16140, "7e03480ab25c69e6"),  # Gamma(2) inversion (see above)
+    "law-exponential-count-f32": (11, 15021, "d3cb1cba37537ce7"),  # log2(2d - 1) + ec (see above)
+    "law-exponential-count-f32-inv": (6, 9634, "3bbd85b2d674d65d"),  # Gamma(2) inversion (version 15)
     "law-exponential-exact-f32": (4, 6864, "a78b0c7ea59028de"),
 }
 

@@ -257,15 +257,18 @@ def test_gamma2_survival_inverse_against_scipy(device):
     assert np.max(np.abs(o64.numpy()[big] / ref[big] - 1.0)) < 1e-12
 
 
-def test_exponential_two_pulse_amplitude_is_gamma_2(device):
+@pytest.mark.parametrize("dt, inversion", [(0.02, True), (0.08, False)])
+def test_exponential_two_pulse_amplitude_is_gamma_2(dt, inversion, device):
     """``laws.exponential_jump`` for count words with ``N = 2``: beside a partner word with
-    ``N = 0`` (the positions of both words) and beside one with ``N >= 1`` (fresh words), the
-    summed amplitude is ``Gamma(2, lam)`` (Kolmogorov-Smirnov on 100,000 each)."""
+    ``N = 0`` (the positions of both words) and beside one with ``N >= 1`` (at 0.2 pulses per
+    step by inverting ``Gamma(2)`` at the word's position, at 0.8 from fresh words: the host's
+    ``einv``), the summed amplitude is ``Gamma(2, lam)`` (Kolmogorov-Smirnov on 100,000 each)."""
     from escape.simulate import make_step_params
 
-    lam, dt = 0.3, 0.02
+    lam = 0.3
     prm = make_step_params("float64", scheme="count", kind=0, p0=1.0, p1=1.0, alpha=1.0, D=0.0, lam=lam,
                            rate=10.0, sign=1, dt=dt, x_exit=1.0, x_min=0.0, law="exponential")
+    assert int(prm.ethr) == int(prm.thr2) and (int(prm.einv) == int(prm.thr2)) == inversion
     t0, t1, t2 = int(prm.thr0), int(prm.thr1), int(prm.thr2)
     assert t2 - t1 >= 2**24 and prm.ptrs == 0
     rs = np.random.default_rng(11)
@@ -301,8 +304,8 @@ def test_exponential_jump_draws_gamma_n_in_every_word_interval(dt, regime, devic
     assert (widths[1] >= EXPONENTIAL_MIN_WIDTH) == (regime != "thr0")
     assert (min(widths) >= EXPONENTIAL_MIN_WIDTH) == (regime == "thr2")
     drift = float(prm.drift)
-    ek, ec1, ec2, ew0, eh0, ew2h, eo1, eo2, e2w, ethr, ethr1 = exponential_constants(lam, t0, t1, t2,
-                                                                                      drift)
+    ek, ec1, ec2, ew0, eh0, ew2h, eo1, eo2, e2w, ethr, ethr1, einv = exponential_constants(
+        lam, t0, t1, t2, drift, 10.0 * dt)
     assert ek == pytest.approx(-lam * math.log(2.0), rel=1e-15) and float(prm.ek) == ek
     assert ec1 == pytest.approx(lam * math.log(2.0 * widths[1]) - drift, rel=1e-15)
     assert ec2 == pytest.approx(lam * math.log(2.0 * widths[2]) - drift, rel=1e-15)
@@ -312,6 +315,9 @@ def test_exponential_jump_draws_gamma_n_in_every_word_interval(dt, regime, devic
     assert got == (ec1, ec2, ew0, eh0, ew2h)
     assert (int(prm.eo1), int(prm.eo2), int(prm.e2w)) == (eo1, eo2, e2w)
     assert ethr == int(prm.ethr) and ethr1 == int(prm.ethr1) == min(t1, ethr)
+    # Gamma(2) inversion beside a partner with pulses: at 0.2 pulses per step (thr2), not where
+    # the N = 2 interval is too narrow for the positions
+    assert einv == int(prm.einv) == (t2 if regime == "thr2" else ethr1)
     # 2 uw + eo (uint32, wrapping) is 2d - 1 for the word d words into its interval, at both ends
     for lo, hi, eo in ((t0, t1, eo1), (t1, t2, eo2)):
         w = np.array([lo + 1, lo + 2, (lo + hi) // 2, hi], dtype=np.uint32)
@@ -332,6 +338,28 @@ def test_exponential_jump_draws_gamma_n_in_every_word_interval(dt, regime, devic
             assert np.all(amp > 0)
             assert stats.kstest(amp, stats.gamma(float(count)).cdf).pvalue > 1e-3
             assert abs(amp.mean() - count) < 4 * math.sqrt(count / n)
+
+
+def test_gamma2_inversion_pays_below_about_0_59_pulses_per_step():
+    """``escape.simulate.gamma2_inversion_pays``: the warp-level cost model (inversion at half a
+    Philox path) against its own terms at 0.18 and 1 pulses per step (the numbers its docstring
+    gives), its break-even between 0.58 and 0.60, none at zero mean, and a cheaper inversion
+    moving the break-even up."""
+    from escape import simulate
+
+    def terms(mu):
+        p0 = math.exp(-mu)
+        pi, p3 = p0 * mu * mu / 2 * (1 - p0), 1 - p0 * (1 + mu + mu * mu / 2)
+        a, b, c = (1 - (1 - p) ** 32 for p in (pi, p3, pi + p3))
+        return 0.5 * a + b, c
+
+    assert terms(0.18) == pytest.approx((0.061, 0.094), abs=1e-3)
+    assert terms(1.0) == pytest.approx((1.422, 0.999), abs=1e-3)
+    assert simulate.gamma2_inversion_pays(0.18) and not simulate.gamma2_inversion_pays(1.0)
+    assert simulate.gamma2_inversion_pays(0.58) and not simulate.gamma2_inversion_pays(0.60)
+    assert not simulate.gamma2_inversion_pays(0.0)
+    grid = np.linspace(0.01, 2.0, 200)
+    assert [simulate.gamma2_inversion_pays(m) for m in grid] == [terms(m)[0] < terms(m)[1] for m in grid]
 
 
 def test_binomial_mode_pmfs_are_the_binomial_law():
