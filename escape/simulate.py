@@ -365,9 +365,10 @@ def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float,
         if prm.ptrs:
             prm.bn0, prm.bp0, prm.bp1 = binomial_mode_pmfs(rate * dt, transmission)
     (prm.ek, prm.ec1, prm.ec2, prm.ew0, prm.eh0, prm.ew2h, prm.eo1, prm.eo2, prm.e2w, prm.ethr,
-     prm.ethr1, prm.einv) = (
-        exponential_constants(sign * lam, prm.thr0, prm.thr1, prm.thr2, float(prm.drift), float(prm.mu))
-        if law == "exponential" else (0.0,) * 6 + (0, 0, 0, _NEVER, _NEVER, _NEVER))
+     prm.ethr1) = (exponential_constants(sign * lam, prm.thr0, prm.thr1, prm.thr2, float(prm.drift))
+                   if law == "exponential" else (0.0,) * 6 + (0, 0, 0, _NEVER, _NEVER))
+    if law == "exponential" and prm.ptrs == 0 and prm.ethr == prm.thr2 and gamma2_inversion_pays(prm.mu):
+        prm.ptrs = 2  # N = 2 beside a partner with pulses by the Gamma(2) inversion
 
 
 #: the fewest words of an interval whose position is a uniform for an exponential amplitude
@@ -388,7 +389,9 @@ def gamma2_inversion_pays(mu: float, warp: int = 32) -> bool:
     without it; the inversion pays when ``GAMMA2_INVERSION_COST a + b < c``, i.e. below about
     0.59 pulses per step (at 0.18, issue 14's benchmark, ``0.06 < 0.09``; at 1, ``1.42 > 1.00``:
     there nearly every warp holds an ``N >= 3`` as well, so the inversion would add to the
-    Philox call instead of replacing it)."""
+    Philox call instead of replacing it). ``make_step_params`` then picks the kernel regime
+    ``ptrs = 2`` (the inversion compiled in); measured on one H100 (docs/performance.md) the
+    inversion gains 6-13% below the break-even and loses 13-15% at 1-2 pulses per step."""
     if mu <= 0.0:
         return False
     p0 = math.exp(-mu)
@@ -399,11 +402,10 @@ def gamma2_inversion_pays(mu: float, warp: int = 32) -> bool:
 
 
 def exponential_constants(kick: float, thr0: int, thr1: int, thr2: int,
-                          drift: float = 0.0, mu: float = 0.0) -> tuple:
+                          drift: float = 0.0) -> tuple:
     """The exponential law's 'count' constants ``(ek, ec1, ec2, ew0, eh0, ew2h, eo1, eo2, e2w, ethr,
-    ethr1, einv)`` for a pulse ``kick``, the Poisson thresholds ``thr0..thr2``
-    (``poisson_thresholds``), the step's ``drift`` and its mean ``mu`` of pulses
-    (``kernels.laws.exponential_jump``).
+    ethr1)`` for a pulse ``kick``, the Poisson thresholds ``thr0..thr2`` (``poisson_thresholds``)
+    and the step's ``drift`` (``kernels.laws.exponential_jump``).
 
     The words of ``N = 0, 1, 2`` pulses are ``[0, thr0]``, ``(thr0, thr1]``, ``(thr1, thr2]``, of
     ``W_0, W_1, W_2`` words. A word ``d`` words into the ``N = 1`` interval (``1 <= d <= W_1``)
@@ -421,19 +423,17 @@ def exponential_constants(kick: float, thr0: int, thr1: int, thr2: int,
     from its own word, ``N = 2`` beside a partner step without pulses from the two words),
     lowered to ``thr1`` unless the ``N = 2`` interval and the partner's ``N = 0`` interval hold
     ``EXPONENTIAL_MIN_WIDTH`` words each, and to ``thr0`` unless the ``N = 1`` interval does:
-    above ``ethr`` the amplitudes come from fresh words; ``ethr1 = min(thr1, ethr)``. ``einv``:
-    the words up to which ``N = 2`` beside a partner with pulses inverts ``Gamma(2)``, ``ethr =
-    thr2`` where ``gamma2_inversion_pays(mu)``, else ``ethr1`` (none: fresh words)."""
+    above ``ethr`` the amplitudes come from fresh words; ``ethr1 = min(thr1, ethr)``. (``N = 2``
+    beside a partner with pulses inverts ``Gamma(2)`` in the kernel regime ``ptrs = 2``, which
+    ``make_step_params`` picks where ``ethr = thr2`` and ``gamma2_inversion_pays``.)"""
     w0, w1, w2 = thr0 + 1, thr1 - thr0, thr2 - thr1
     ethr = thr0
     if w1 >= EXPONENTIAL_MIN_WIDTH:
         ethr = thr2 if min(w0, w2) >= EXPONENTIAL_MIN_WIDTH else thr1
     mod = 1 << 32
     ec1, ec2 = ((kick * math.log(2.0 * w) if w > 0 else 0.0) - drift for w in (w1, w2))
-    ethr1 = min(thr1, ethr)
-    einv = ethr if (ethr == thr2 and gamma2_inversion_pays(mu)) else ethr1
     return (-kick * math.log(2.0), ec1, ec2, 1.0 / w0, 0.5 / w0, 0.5 / w2 if w2 > 0 else 0.0,
-            -(2 * thr0 + 1) % mod, -(2 * thr1 + 1) % mod, (2 * w2) % mod, ethr, ethr1, einv)
+            -(2 * thr0 + 1) % mod, -(2 * thr1 + 1) % mod, (2 * w2) % mod, ethr, min(thr1, ethr))
 
 
 def step_params(problem: Problem):

@@ -489,7 +489,8 @@ def escape_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = LANES_O
     """The escape kernel overload for float type ``T``, ``scheme`` (``SCHEME_*``), potential
     ``kind`` (``KIND_*``), Poisson regime ``ptrs`` (1 when the count scheme's mean per step is
     at least ``POISSON_PTRS_MIN``; binomial: when a step may hold several clock attempts;
-    bipoisson: 2 for the wide table; ignored for 'exact') and shot-noise ``law`` (``LAW_*``), built
+    bipoisson: 2 for the wide table; exponential: 2 for the ``Gamma(2)`` inversion of
+    ``laws.exponential_jump``; ignored for 'exact') and shot-noise ``law`` (``LAW_*``), built
     on first use with the register cap ``MAX_REGISTERS``, then cached. ``lanes`` (a
     ``cpu_lanes.LANES_*`` mode other than ``LANES_OFF``): the CPU lanes kernel, float32 and the
     Poisson law only."""

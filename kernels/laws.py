@@ -17,7 +17,10 @@ The laws (``params.LAW_*``; parameters in the step-parameter struct, filled on t
   as the Poisson law's count (thresholds, then inversion or PTRS); the amplitude sum
   ``Gamma(N, lam)``: for ``N = 1`` one exponential from the position of the uniform word inside
   its ``N = 1`` interval (a uniform of at least 24 bits where that interval holds ``2^24``
-  words or more), otherwise, below the rejection sampler's means, ``-ln`` of the product of
+  words or more), for ``N = 2`` the positions of the word and of a pulse-free partner word,
+  or beside a partner with pulses (kernel regime ``ptrs = 2``, at low means) the inverse of
+  ``Gamma(2)``'s survival function at the word's position (``gamma2_survival_inverse``);
+  otherwise, below the rejection sampler's means, ``-ln`` of the product of
   ``N`` fresh uniforms (``gamma_words``: one logarithm per four, in the state's float type), and
   at the rejection sampler's means the sum of ``N`` float64 exponentials (``N < 16``) or
   Marsaglia-Tsang's gamma sampler (``N >= 16``, ``gamma_int``). 'exact': each pulse's amplitude
@@ -368,10 +371,12 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
     (``escape.simulate.exponential_constants``): no multiply, clamp or offset in float for ``N =
     1``. It is computed in every thread and kept where the word has a pulse. ``N = 2`` beside a
     partner with pulses: ``Gamma(2)`` by inverting its survival function at the word's position
-    (``gamma2_survival_inverse``) where the host found that it pays (``einv``, at low means:
-    ``escape.simulate.gamma2_inversion_pays``). Otherwise (words above ``ethr`` or ``einv``) the
-    fresh words of ``gamma_words``; ``ethr1 = min(thr1, ethr)`` is the one bound that sends a
-    word to ``N = 2`` or there. In
+    (``gamma2_survival_inverse``) in the kernel regime ``ptrs = 2``, which the host picks where
+    that pays (at low means: ``escape.simulate.gamma2_inversion_pays``; the code is compiled
+    into that regime's kernel alone, since in the others it would cost registers and a stack
+    reload per pair of steps). Otherwise (words above ``ethr``, ``N = 2`` beside a partner with
+    pulses outside ``ptrs = 2``) the fresh words of ``gamma_words``; ``ethr1 = min(thr1, ethr)``
+    is the one bound that sends a word to ``N = 2`` or there. In
     float32 the logarithm of ``2d - 1`` (up to 31 bits, so about 30) and ``ec`` carry rounding
     errors of about ``10^-6 kick`` (``tests/test_law_kernels.py``)."""
     kick = prm.kick
@@ -394,14 +399,15 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
             # ew0 = 1/(thr0 + 1) and ew0/2 (so the product's logarithm stays below 27)
             v = type(kick)(uw * wp.uint32(2) + prm.eo2) * (type(kick)(up) * prm.ew0 + prm.eh0)
             c = prm.ek * wp.log2(v) + prm.ec2
-        elif uw <= prm.einv:
-            # N = 2 beside a partner with pulses, at the host's low means (einv,
-            # escape.simulate.gamma2_inversion_pays): Gamma(2) from this word's position alone
+        elif ptrs == 2 and uw <= prm.ethr:
+            # N = 2 beside a partner with pulses, in the kernel regime of the host's low means
+            # (ptrs = 2, escape.simulate.gamma2_inversion_pays; compiled out of the others):
+            # Gamma(2) from this word's position alone
             ms = uw * wp.uint32(2) + prm.eo2
             c = kick * gamma2_survival_inverse(ms, prm.e2w - ms, prm, kick) - prm.drift
         else:
-            # the rest (N >= 3, N = 2 beside a partner with pulses above einv, intervals of fewer
-            # than 2^24 words: ethr, escape.simulate.exponential_constants): N from the Poisson
+            # the rest (N >= 3, N = 2 beside a partner with pulses outside ptrs = 2, intervals of
+            # fewer than 2^24 words: ethr, escape.simulate.exponential_constants): N from the Poisson
             # law's integer thresholds up to 3 (each the word bound of the CDF that
             # poisson_inversion sums), the float64 inversion beyond, the amplitude from the fresh
             # words of gamma_words

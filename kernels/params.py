@@ -96,8 +96,7 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
     ``eo1 = -(2 thr0 + 1)``, ``eo2 = -(2 thr1 + 1)`` modulo ``2^32`` (``2 uw + eo = 2d - 1``), ``e2w
     = 2 W_2``, ``ethr``, the word bound of the pulses drawn from those positions (``thr2``;
     ``thr1`` or ``thr0`` where an interval holds fewer than ``2^24`` words), ``ethr1 =
-    min(thr1, ethr)``, above which a word has ``N = 2`` or fresh words, and ``einv``, up to which
-    ``N = 2`` beside a partner with pulses inverts ``Gamma(2)`` (``ethr1``: never).
+    min(thr1, ethr)``, above which a word has ``N = 2`` or fresh words.
     """
     f64, u32 = wp.float64, wp.uint32
     fields = dict.fromkeys(("p0", "p1", "alpha", "dt", "g", "kick", "drift", "jump1", "jump2", "jump3",
@@ -110,7 +109,7 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
                   thr_mark=u32, mf=f64, mb=f64, emf=f64, emb=f64, cdf_tab=f64, period=f64, tprob=f64,
                   bn0=int, bp0=f64, bp1=f64, wlo=int, wcdf_lo=f64, wcdf_hi=f64, wt=WIDE_THRESHOLDS,
                   ek=T, ec1=T, ec2=T, ew0=T, eh0=T, ew2h=T, eo1=u32, eo2=u32, e2w=u32, ethr=u32,
-                  ethr1=u32, einv=u32)
+                  ethr1=u32)
     return fields
 
 

@@ -167,7 +167,7 @@ def test_campbell_cumulants_of_exponential_amplitudes_from_partner_words(device)
 def _exponential_jump_kernel(prm: STEP_PARAMS[wp.float64], uw: wp.array(dtype=wp.uint32),
                              up: wp.array(dtype=wp.uint32), seed: wp.uint32, out: wp.array(dtype=wp.float64)):
     i = wp.tid()
-    out[i] = laws.exponential_jump(uw[i], up[i], prm, rng.stream_key(i, seed), wp.int64(7), 0)
+    out[i] = laws.exponential_jump(uw[i], up[i], prm, rng.stream_key(i, seed), wp.int64(7), prm.ptrs)
 
 
 @wp.kernel(enable_backward=False)
@@ -175,7 +175,7 @@ def _exponential_jump_kernel32(prm: STEP_PARAMS[wp.float32], uw: wp.array(dtype=
                                up: wp.array(dtype=wp.uint32), seed: wp.uint32,
                                out: wp.array(dtype=wp.float32)):
     i = wp.tid()
-    out[i] = laws.exponential_jump(uw[i], up[i], prm, rng.stream_key(i, seed), wp.int64(7), 0)
+    out[i] = laws.exponential_jump(uw[i], up[i], prm, rng.stream_key(i, seed), wp.int64(7), prm.ptrs)
 
 
 @pytest.mark.parametrize("precision, worst, bias", [("float64", 1e-12, 1e-13), ("float32", 3e-6, 1e-6)])
@@ -262,15 +262,16 @@ def test_exponential_two_pulse_amplitude_is_gamma_2(dt, inversion, device):
     """``laws.exponential_jump`` for count words with ``N = 2``: beside a partner word with
     ``N = 0`` (the positions of both words) and beside one with ``N >= 1`` (at 0.2 pulses per
     step by inverting ``Gamma(2)`` at the word's position, at 0.8 from fresh words: the host's
-    ``einv``), the summed amplitude is ``Gamma(2, lam)`` (Kolmogorov-Smirnov on 100,000 each)."""
+    kernel regime ``ptrs``), the summed amplitude is ``Gamma(2, lam)`` (Kolmogorov-Smirnov on
+    100,000 each)."""
     from escape.simulate import make_step_params
 
     lam = 0.3
     prm = make_step_params("float64", scheme="count", kind=0, p0=1.0, p1=1.0, alpha=1.0, D=0.0, lam=lam,
                            rate=10.0, sign=1, dt=dt, x_exit=1.0, x_min=0.0, law="exponential")
-    assert int(prm.ethr) == int(prm.thr2) and (int(prm.einv) == int(prm.thr2)) == inversion
+    assert int(prm.ethr) == int(prm.thr2) and (prm.ptrs == 2) == inversion
     t0, t1, t2 = int(prm.thr0), int(prm.thr1), int(prm.thr2)
-    assert t2 - t1 >= 2**24 and prm.ptrs == 0
+    assert t2 - t1 >= 2**24 and prm.ptrs in (0, 2)
     rs = np.random.default_rng(11)
     n = 100_000
     uw = rs.integers(t1 + 1, t2 + 1, n).astype(np.uint32)
@@ -298,14 +299,14 @@ def test_exponential_jump_draws_gamma_n_in_every_word_interval(dt, regime, devic
     prm = make_step_params("float64", scheme="count", kind=0, p0=1.0, p1=1.0, alpha=1.0, D=0.0, lam=lam,
                            rate=10.0, sign=1, dt=dt, x_exit=1.0, x_min=0.0, law="exponential")
     t0, t1, t2, t3 = (int(prm.thr0), int(prm.thr1), int(prm.thr2), int(prm.thr3))
-    assert prm.ptrs == 0 and t0 < t1 < t2 <= t3
+    assert prm.ptrs in (0, 2) and t0 < t1 < t2 <= t3
     assert int(prm.ethr) == {"thr2": t2, "thr1": t1, "thr0": t0}[regime]
     widths = (t0 + 1, t1 - t0, t2 - t1)
     assert (widths[1] >= EXPONENTIAL_MIN_WIDTH) == (regime != "thr0")
     assert (min(widths) >= EXPONENTIAL_MIN_WIDTH) == (regime == "thr2")
     drift = float(prm.drift)
-    ek, ec1, ec2, ew0, eh0, ew2h, eo1, eo2, e2w, ethr, ethr1, einv = exponential_constants(
-        lam, t0, t1, t2, drift, 10.0 * dt)
+    ek, ec1, ec2, ew0, eh0, ew2h, eo1, eo2, e2w, ethr, ethr1 = exponential_constants(lam, t0, t1, t2,
+                                                                                      drift)
     assert ek == pytest.approx(-lam * math.log(2.0), rel=1e-15) and float(prm.ek) == ek
     assert ec1 == pytest.approx(lam * math.log(2.0 * widths[1]) - drift, rel=1e-15)
     assert ec2 == pytest.approx(lam * math.log(2.0 * widths[2]) - drift, rel=1e-15)
@@ -315,9 +316,9 @@ def test_exponential_jump_draws_gamma_n_in_every_word_interval(dt, regime, devic
     assert got == (ec1, ec2, ew0, eh0, ew2h)
     assert (int(prm.eo1), int(prm.eo2), int(prm.e2w)) == (eo1, eo2, e2w)
     assert ethr == int(prm.ethr) and ethr1 == int(prm.ethr1) == min(t1, ethr)
-    # Gamma(2) inversion beside a partner with pulses: at 0.2 pulses per step (thr2), not where
-    # the N = 2 interval is too narrow for the positions
-    assert einv == int(prm.einv) == (t2 if regime == "thr2" else ethr1)
+    # Gamma(2) inversion beside a partner with pulses (kernel regime 2): at 0.2 pulses per step
+    # (thr2), not where the N = 2 interval is too narrow for the positions
+    assert prm.ptrs == (2 if regime == "thr2" else 0)
     # 2 uw + eo (uint32, wrapping) is 2d - 1 for the word d words into its interval, at both ends
     for lo, hi, eo in ((t0, t1, eo1), (t1, t2, eo2)):
         w = np.array([lo + 1, lo + 2, (lo + hi) // 2, hi], dtype=np.uint32)
