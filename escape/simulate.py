@@ -391,7 +391,7 @@ def gamma2_inversion_pays(mu: float, warp: int = 32) -> bool:
     there nearly every warp holds an ``N >= 3`` as well, so the inversion would add to the
     Philox call instead of replacing it). ``make_step_params`` then picks the kernel regime
     ``ptrs = 2`` (the inversion compiled in); measured on one H100 (docs/performance.md) the
-    inversion gains 6-13% below the break-even and loses 13-15% at 1-2 pulses per step."""
+    inversion gains 5-11% at 0.29-0.58 pulses per step and loses 2% at 0.67, 14-15% at 1-2."""
     if mu <= 0.0:
         return False
     p0 = math.exp(-mu)

@@ -376,9 +376,9 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
     into that regime's kernel alone, since in the others it would cost registers and a stack
     reload per pair of steps). Otherwise (words above ``ethr``, ``N = 2`` beside a partner with
     pulses outside ``ptrs = 2``) the fresh words of ``gamma_words``; ``ethr1 = min(thr1, ethr)``
-    is the one bound that sends a word to ``N = 2`` or there. In
-    float32 the logarithm of ``2d - 1`` (up to 31 bits, so about 30) and ``ec`` carry rounding
-    errors of about ``10^-6 kick`` (``tests/test_law_kernels.py``)."""
+    is the one bound that sends a word to ``N = 2`` or there. In float32 the logarithm of ``2d -
+    1`` (up to 31 bits, so about 30) and ``ec`` carry rounding errors of about ``10^-6 kick``
+    (``tests/test_law_kernels.py``)."""
     kick = prm.kick
     c = -prm.drift
     if ptrs == 1:
