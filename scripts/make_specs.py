@@ -215,7 +215,7 @@ def laws_cpu_spec() -> dict:
 #: name -> (generator, header text, source named in the header)
 SPECS = {
     "paper_quick": (paper_quick_spec,
-                    "Quick reproduction (the README's example) on a 2-core CPU (sweep ~27 s: README).\n"
+                    "Quick reproduction (the README's example) on a 2-core CPU (sweep 27-37 s: README).\n"
                     "escape sweep scripts/paper_quick.toml --out quick.h5 --device cpu", None),
     "paper": (paper_spec,
               "Full reproduction of the paper's Figs. 2-6 (>= 20,000 escapes per point), for a GPU.\n"
