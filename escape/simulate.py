@@ -82,6 +82,7 @@ __all__ = [
     "skellam_table",
     "skellam_wide_table",
     "bipoisson_regime",
+    "exponential_regime",
     "exponential_constants",
     "TRANSIENT_FACTOR",
     "DEFAULT_PARTICLES",
@@ -213,10 +214,14 @@ def make_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: f
     prm.scheme = SCHEMES[scheme]
     prm.kind = int(kind)
     prm.law = LAWS[law]
+    # integer inversion thresholds of a Poisson count (never exceeded where the law has none)
+    thr = poisson_thresholds(mu) if law in ("poisson", "exponential") else (_NEVER,) * 4
     if law == "binomial":
         prm.ptrs = clock_regime(rate, dt)
     elif law == "bipoisson":
         prm.ptrs = bipoisson_regime(rate * dt, rate_back * dt)
+    elif law == "exponential":
+        prm.ptrs = exponential_regime(mu, thr)
     else:
         prm.ptrs = uses_ptrs(mu)
     prm.p0, prm.p1, prm.alpha, prm.dt = p0, p1, alpha, dt
@@ -228,8 +233,6 @@ def make_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: f
     prm.x_exit, prm.x_min = x_exit, x_min
     prm.mu = mu
     prm.emu = math.exp(-mu)
-    # integer inversion thresholds of a Poisson count (never exceeded where the law has none)
-    thr = poisson_thresholds(mu) if law in ("poisson", "exponential") else (_NEVER,) * 4
     prm.thr0, prm.thr1, prm.thr2, prm.thr3 = thr
     prm.alpha_D = alpha * D
     prm.sdrift = sign * current
@@ -367,8 +370,6 @@ def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float,
     (prm.ek, prm.ec1, prm.ec2, prm.ew0, prm.eh0, prm.ew2h, prm.eo1, prm.eo2, prm.e2w, prm.ethr,
      prm.ethr1) = (exponential_constants(sign * lam, prm.thr0, prm.thr1, prm.thr2, float(prm.drift))
                    if law == "exponential" else (0.0,) * 6 + (0, 0, 0, _NEVER, _NEVER))
-    if law == "exponential" and prm.ptrs == 0 and prm.ethr == prm.thr2 and gamma2_inversion_pays(prm.mu):
-        prm.ptrs = 2  # N = 2 beside a partner with pulses by the Gamma(2) inversion
 
 
 #: the fewest words of an interval whose position is a uniform for an exponential amplitude
@@ -389,7 +390,7 @@ def gamma2_inversion_pays(mu: float, warp: int = 32) -> bool:
     without it; the inversion pays when ``GAMMA2_INVERSION_COST a + b < c``, i.e. below about
     0.59 pulses per step (at 0.18, issue 14's benchmark, ``0.06 < 0.09``; at 1, ``1.42 > 1.00``:
     there nearly every warp holds an ``N >= 3`` as well, so the inversion would add to the
-    Philox call instead of replacing it). ``make_step_params`` then picks the kernel regime
+    Philox call instead of replacing it). ``exponential_regime`` then picks the kernel regime
     ``ptrs = 2`` (the inversion compiled in); measured on one H100 (docs/performance.md) the
     inversion gains 5-11% at 0.29-0.58 pulses per step and loses 2% at 0.67, 14-15% at 1-2."""
     if mu <= 0.0:
@@ -399,6 +400,28 @@ def gamma2_inversion_pays(mu: float, warp: int = 32) -> bool:
     p3 = max(1.0 - p0 * (1.0 + mu + mu * mu / 2.0), 0.0)
     a, b, c = (1.0 - (1.0 - p) ** warp for p in (pi, p3, pi + p3))
     return GAMMA2_INVERSION_COST * a + b < c
+
+
+def exponential_word_bound(thr0: int, thr1: int, thr2: int) -> int:
+    """``ethr`` of ``exponential_constants``: the words up to which the exponential 'count' kernel
+    takes a pulse's uniforms from the words' positions in their intervals (``[0, thr0]``,
+    ``(thr0, thr1]``, ``(thr1, thr2]`` for ``N = 0, 1, 2``): ``thr2``, lowered to ``thr1`` unless
+    the ``N = 2`` and ``N = 0`` intervals hold ``EXPONENTIAL_MIN_WIDTH`` words each, and to
+    ``thr0`` unless the ``N = 1`` interval does."""
+    if thr1 - thr0 < EXPONENTIAL_MIN_WIDTH:
+        return thr0
+    return thr2 if min(thr0 + 1, thr2 - thr1) >= EXPONENTIAL_MIN_WIDTH else thr1
+
+
+def exponential_regime(mu: float, thr: tuple[int, ...]) -> int:
+    """The exponential law's count-scheme regime (its kernels' ``ptrs``) at ``mu`` pulses per step
+    with the Poisson thresholds ``thr`` (``poisson_thresholds(mu)``): 1 for the rejection sampler
+    (``uses_ptrs``); 2 where ``N = 2`` beside a partner step with pulses inverts ``Gamma(2)``
+    (``kernels.laws.gamma2_survival_inverse``): every interval holds a uniform's words
+    (``exponential_word_bound`` is ``thr2``) and ``gamma2_inversion_pays(mu)``; 0 otherwise."""
+    if uses_ptrs(mu):
+        return 1
+    return 2 if exponential_word_bound(*thr[:3]) == thr[2] and gamma2_inversion_pays(mu) else 0
 
 
 def exponential_constants(kick: float, thr0: int, thr1: int, thr2: int,
@@ -418,18 +441,14 @@ def exponential_constants(kick: float, thr0: int, thr1: int, thr2: int,
     ``eh0 = ew0/2``). ``N = 2`` beside a partner with pulses: ``Gamma(2)`` by inverting its
     survival function at ``u_2`` (``kernels.laws.gamma2_survival_inverse``), from ``ms = 2 d_2 - 1``
     and ``e2w - ms`` with ``e2w = 2 W_2``, ``ew2h = 1/(2 W_2)``. ``ec1``, ``ec2`` are ``-drift``
-    (``ew2h`` 0) for an empty interval. ``ethr``: the words
-    up to which the kernel takes a pulse's uniforms from those positions, ``thr2`` (``N = 1``
-    from its own word, ``N = 2`` beside a partner step without pulses from the two words),
-    lowered to ``thr1`` unless the ``N = 2`` interval and the partner's ``N = 0`` interval hold
-    ``EXPONENTIAL_MIN_WIDTH`` words each, and to ``thr0`` unless the ``N = 1`` interval does:
-    above ``ethr`` the amplitudes come from fresh words; ``ethr1 = min(thr1, ethr)``. (``N = 2``
-    beside a partner with pulses inverts ``Gamma(2)`` in the kernel regime ``ptrs = 2``, which
-    ``make_step_params`` picks where ``ethr = thr2`` and ``gamma2_inversion_pays``.)"""
+    (``ew2h`` 0) for an empty interval. ``ethr``
+    (``exponential_word_bound``): the words up to which the kernel takes a pulse's uniforms from
+    those positions (``N = 1`` from its own word, ``N = 2`` beside a partner step without pulses
+    from the two words); above ``ethr`` the amplitudes come from fresh words; ``ethr1 = min(thr1,
+    ethr)``. (``N = 2`` beside a partner with pulses inverts ``Gamma(2)`` in the kernel regime
+    ``ptrs = 2``, which ``exponential_regime`` picks.)"""
     w0, w1, w2 = thr0 + 1, thr1 - thr0, thr2 - thr1
-    ethr = thr0
-    if w1 >= EXPONENTIAL_MIN_WIDTH:
-        ethr = thr2 if min(w0, w2) >= EXPONENTIAL_MIN_WIDTH else thr1
+    ethr = exponential_word_bound(thr0, thr1, thr2)
     mod = 1 << 32
     ec1, ec2 = ((kick * math.log(2.0 * w) if w > 0 else 0.0) - drift for w in (w1, w2))
     return (-kick * math.log(2.0), ec1, ec2, 1.0 / w0, 0.5 / w0, 0.5 / w2 if w2 > 0 else 0.0,
