@@ -34,6 +34,11 @@ V14_EXPORTS = [ROOT / "docs" / "data" / f"laws_gpu_{n}_v14_summaries_h100_2026-1
                for n in ("core_exponential", "exponential_tail")]
 
 
+def _run_ids(paths) -> set:
+    """The run ids of the summary exports ``paths`` (``scripts/analyze_summaries.py --export``)."""
+    return set().union(*(json.loads(Path(p).read_text())["runs"] for p in paths))
+
+
 def _script(name: str):
     """The module scripts/NAME.py (the scripts are not a package)."""
     spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
@@ -348,12 +353,7 @@ def test_version_14_exponential_reruns_replace_the_earlier_runs_and_agree_with_t
     mod = _script("analyze_summaries")
     spec = str(ROOT / "scripts" / "laws_gpu.toml")
     data = [str(p) for p in GPU_EXPORTS + V14_EXPORTS]
-    v14 = set()
-    for path in V14_EXPORTS:
-        v14 |= set(json.loads(path.read_text())["runs"])
-    old = set()
-    for path in GPU_EXPORTS:
-        old |= set(json.loads(path.read_text())["runs"])
+    v14, old = _run_ids(V14_EXPORTS), _run_ids(GPU_EXPORTS)
     assert len(v14) == 48 and all(r.startswith("laws-exponential-") for r in v14) and len(v14 - old) == 3
     with pytest.raises(SystemExit, match="already read from an earlier file"):
         mod.main([spec, *data])
@@ -375,9 +375,7 @@ def test_laws_rest2_spec_is_what_the_committed_gpu_runs_left():
 
     full = {p.id: p for p in load_spec(ROOT / "scripts" / "laws_gpu.toml").points}
     rest = load_spec(ROOT / "scripts" / "laws_gpu_rest2.toml").points
-    done = set()
-    for path in GPU_EXPORTS + V14_EXPORTS:
-        done |= set(json.loads(path.read_text())["runs"])
+    done = _run_ids(GPU_EXPORTS + V14_EXPORTS)
     assert done <= set(full) and len(done) == 216 and len(rest) == 24
     assert sorted(p.id for p in rest) == sorted(set(full) - done)
     for p in rest:
