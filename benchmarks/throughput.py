@@ -127,6 +127,18 @@ def bench_warp(problem: Problem, device: str, particles: int, steps: int, reps: 
     return out
 
 
+def _baseline_counts(option: str | None, warp_particles: int, second: int) -> list[int]:
+    """Particle counts of the baselines: ``--baseline-particles`` (comma-separated) or Warp's own
+    count and ``second``, largest first, without repeats."""
+    if option:
+        counts = [int(float(v)) for v in str(option).split(",") if v.strip()]
+        if not counts or min(counts) < 1:
+            raise SystemExit(f"throughput.py: --baseline-particles needs positive counts, got {option!r}")
+    else:
+        counts = [warp_particles, second]
+    return sorted(set(counts), reverse=True)
+
+
 def bench_numpy(problem: Problem, particles: int, steps: int, reps: int) -> dict:
     samples = [numpy_run(problem, particles, steps, seed=i) for i in range(reps)]
     out = _stats(samples)
@@ -195,7 +207,9 @@ def main(argv=None) -> int:
     ap.add_argument("--schemes", default="count,exact")
     ap.add_argument("--precisions", default="float32,float64")
     ap.add_argument("--skip-baselines", action="store_true")
-    ap.add_argument("--baseline-particles", type=int, default=None)
+    ap.add_argument("--baseline-particles", default=None,
+                    help="comma-separated particle counts of the baselines (default: Warp's count and "
+                         "2^20 on CUDA, 2^16 for NumPy on the CPU)")
     ap.add_argument("--baseline-steps", type=int, default=200)
     ap.add_argument("--out", default=None, help="write JSON here")
     ap.add_argument("--scaling", action="store_true",
@@ -238,23 +252,26 @@ def main(argv=None) -> int:
             report["warp_runs"].append(r)
             rows.append((f"warp {scheme} {prec}", r))
     if not args.skip_baselines:
-        bp = args.baseline_particles or (1 << 20 if cuda else 1 << 16)
-        npp = min(bp, 1 << 16)
-        r = bench_numpy(fig2_problem(), npp, args.baseline_steps, 3)
-        r.update(name="numpy count float32 (cpu)")
-        report["baselines"].append(r)
-        rows.append((r["name"], r))
+        # Like with like: every baseline at Warp's own particle count, and at 2^20 (CUDA) or
+        # 2^16 (NumPy) as a second row; NumPy, a CPU baseline, at most 2^20 particles.
+        counts = _baseline_counts(args.baseline_particles, particles, 1 << 20 if cuda else 1 << 16)
+        for npp in sorted({min(n, 1 << 20) for n in counts}, reverse=True):
+            r = bench_numpy(fig2_problem(), npp, args.baseline_steps, 3)
+            r.update(name=f"numpy count float32 (cpu) n={npp}")
+            report["baselines"].append(r)
+            rows.append((r["name"], r))
         try:
             import torch
         except ImportError:
             torch = None
         if torch is not None and torch.cuda.is_available() and cuda:
             report["torch"] = torch.__version__
-            for comp in (False, True):
-                r = bench_torch(fig2_problem(), bp, args.baseline_steps, 3, comp)
-                r.update(name=f"torch{' compile' if comp else ''} count float32 (cuda)")
-                report["baselines"].append(r)
-                rows.append((r["name"], r))
+            for bp in counts:
+                for comp in (False, True):
+                    r = bench_torch(fig2_problem(), bp, args.baseline_steps, 3, comp)
+                    r.update(name=f"torch{' compile' if comp else ''} count float32 (cuda) n={bp}")
+                    report["baselines"].append(r)
+                    rows.append((r["name"], r))
     print(f"device: {report['device']}   warp {report['warp']}   particles {particles}   "
           f"steps/launch {steps}   max registers {report['max_registers'] or 'auto'}")
     print(f"{'variant':34s} {'steps/s (median)':>17s} {'min':>10s} {'max':>10s} {'escapes/s':>10s}")
