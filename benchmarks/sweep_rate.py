@@ -1,0 +1,230 @@
+"""A sweep's wall time against its kernel-time bound, broken down per point.
+
+    python benchmarks/sweep_rate.py SPEC --device cuda --out F.json
+        [--only GROUPS] [--archive A.h5] [--point-rates ID,...] [--skip-analysis]
+
+Phases, all in this one call on one device:
+
+1. the standard benchmark (``benchmarks/throughput.py``'s Fig. 2 point, count float32, 2^23
+   particles x 2000 steps on CUDA, 2^14 x 400 on the CPU, median of 5 launches): its
+   particle-steps/s is the rate the kernel-time bound divides by;
+2. ``escape.sweep.run_sweep`` of the spec (inline executor, as ``escape sweep`` runs it), timed
+   whole (``wall_s``) and per point: ``startup_s`` (``EscapeSimulation`` construction: step
+   parameters, module load, allocation, the init kernel), ``launch_s`` (``step()``: the kernel
+   launches and the event-count read that waits for them), ``drain_s`` (``drain()``: the escape
+   times copied to the host), ``archive_s`` (``archive.append_run``), ``other_s`` (the rest of
+   the point: the stopping rule, the result, progress); ``kernel_bound_s`` of a point is its
+   particle-steps over the standard rate;
+3. ``escape analyze ARCHIVE`` and ``escape figures ARCHIVE --out DIR`` as a user runs them
+   (subprocesses on this machine's CPU): ``analyze_s``, ``figures_s``;
+4. with ``--point-rates``: the particle-steps/s of the named points at the spec's own particle
+   count against 2^23 (CUDA) particles (``benchmarks/point_rate.py``'s measurement).
+
+JSON keys: ``spec``, ``device_name``, ``points``, ``particle_steps``, ``wall_s``,
+``kernel_bound_s``, ``standard_rate``, ``wall_over_bound``, ``analyze_s``, ``figures_s``,
+``breakdown`` (the per-point sums), ``per_point`` (one row per point), ``point_rates``.
+A failed phase (an ``escape`` command's exit status) is reported with its status and stderr
+tail, and the script exits 1 after writing what it has.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+class _Timers:
+    """Per-point time accumulators, filled by wrappers around the simulator and the archive."""
+
+    def __init__(self):
+        self.rows: dict[str, dict] = {}
+        self.current: str | None = None
+
+    def add(self, key: str, dt: float) -> None:
+        if self.current is not None:
+            row = self.rows[self.current]
+            row[key] = row.get(key, 0.0) + dt
+
+
+def _wrap(owner, name: str, timers: _Timers, key: str):
+    orig = getattr(owner, name)
+
+    def timed(*args, **kw):
+        t0 = time.perf_counter()
+        try:
+            return orig(*args, **kw)
+        finally:
+            timers.add(key, time.perf_counter() - t0)
+
+    setattr(owner, name, timed)
+    return orig
+
+
+def standard_rate(device: str) -> dict:
+    """The standard benchmark's count float32 rate on ``device`` (``throughput.bench_warp``)."""
+    from throughput import bench_warp, fig2_problem
+
+    cuda = device != "cpu"
+    n, steps = (1 << 23, 2000) if cuda else (1 << 14, 400)
+    r = bench_warp(fig2_problem("count", "float32"), device, n, steps, 5)
+    return {"particles": n, "steps_per_launch": steps, "particle_steps_per_s": r["steps_per_s"],
+            "min": r["steps_per_s_min"], "max": r["steps_per_s_max"]}
+
+
+def timed_sweep(spec_path: str, archive: str, device: str, only: str | None) -> tuple[dict, float]:
+    """Run the sweep with per-point timers; ``(rows by point id, wall seconds of run_sweep)``."""
+    from escape import archive as ar
+    from escape import simulate as sim_mod
+    from escape.sweep import _runner, load_spec
+
+    sweep = load_spec(spec_path)
+    if only:
+        from escape.cli.sweep import _only
+
+        sweep = _only(sweep, only)
+    timers = _Timers()
+    orig_simulate = _runner._simulate
+
+    def point(p, dev, progress):
+        timers.current = p.id
+        timers.rows[p.id] = {"group": p.group}
+        t0 = time.perf_counter()
+        try:
+            res = orig_simulate(p, dev, progress)
+        finally:
+            timers.rows[p.id]["point_s"] = time.perf_counter() - t0
+        r = timers.rows[p.id]
+        r.update(particles=res.particles, particle_steps=int(res.particle_steps), escapes=int(res.events),
+                 sim_wall_s=res.wall_s)
+        return res
+
+    es = sim_mod.EscapeSimulation
+    saved = [(es, "__init__", _wrap(es, "__init__", timers, "startup_s")),
+             (es, "step", _wrap(es, "step", timers, "launch_s")),
+             (es, "drain", _wrap(es, "drain", timers, "drain_s")),
+             (ar, "append_run", _wrap(ar, "append_run", timers, "archive_s"))]
+    _runner._simulate = point
+    try:
+        t0 = time.perf_counter()
+        _runner.run_sweep(sweep, archive, device=device, progress=False)
+        wall = time.perf_counter() - t0
+    finally:
+        _runner._simulate = orig_simulate
+        for owner, name, orig in saved:
+            setattr(owner, name, orig)
+    for r in timers.rows.values():
+        parts = sum(r.get(k, 0.0) for k in ("startup_s", "launch_s", "drain_s"))
+        r["other_s"] = max(0.0, r.get("point_s", 0.0) - parts)
+    return timers.rows, wall
+
+
+def _escape_cli(args: list[str]) -> tuple[float, int, str]:
+    t0 = time.perf_counter()
+    code = "import sys; from escape.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
+    return time.perf_counter() - t0, proc.returncode, proc.stderr[-2000:]
+
+
+def point_rates(spec_path: str, ids: str, device: str, spec_particles: dict) -> dict:
+    """Particle-steps/s of each point at the spec's own particle count and at 2^23 (CUDA)."""
+    import point_rate
+
+    out = {}
+    big = 1 << 23 if device != "cpu" else 1 << 16
+    for n_label, n in (("spec", None), ("large", big)):
+        for pid in ids.split(","):
+            n_use = n if n is not None else spec_particles.get(pid)
+            if not n_use:
+                continue
+            with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as f:
+                tmp = f.name
+            try:
+                rc = point_rate.main([spec_path, pid, "--device", device, "--particles", str(n_use),
+                                      "--launches", "3", "--out", tmp])
+                if rc == 0:
+                    row = json.loads(Path(tmp).read_text())["points"][pid]
+                    out.setdefault(pid, {})[f"{n_label}_particles"] = n_use
+                    out[pid][f"{n_label}_rate"] = row["particle_steps_per_s"]
+                    out[pid]["events_per_step"] = row["events_per_step"]
+                    out[pid]["kernel_ptrs"] = row["kernel_ptrs"]
+            finally:
+                os.unlink(tmp)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("spec")
+    ap.add_argument("--device", default="cuda")
+    ap.add_argument("--out", required=True, help="write the JSON report here")
+    ap.add_argument("--only", default=None, help="comma-separated groups (as escape sweep --only)")
+    ap.add_argument("--archive", default=None, help="archive path (default: a temporary file, removed)")
+    ap.add_argument("--point-rates", default=None, help="comma-separated point ids for phase 4")
+    ap.add_argument("--skip-analysis", action="store_true", help="no analyze/figures phase")
+    a = ap.parse_args(argv)
+
+    import warp as wp
+
+    from escape.simulate import resolve_device
+
+    wp.config.quiet = True
+    device = resolve_device(a.device)
+    tmpdir = tempfile.mkdtemp(prefix="sweep_rate_")
+    archive = a.archive or os.path.join(tmpdir, "sweep.h5")
+    if os.path.exists(archive):
+        print(f"sweep_rate: {archive} exists; give a new --archive", file=sys.stderr)
+        return 2
+    given = argv if argv is not None else sys.argv[1:]
+    report: dict = {"spec": a.spec, "device": device, "only": a.only,
+                    "device_name": wp.get_device(device).name if device != "cpu" else "cpu",
+                    "command": " ".join(["benchmarks/sweep_rate.py", *given])}
+    failed = False
+    try:
+        report["standard"] = std = standard_rate(device)
+        rows, wall = timed_sweep(a.spec, archive, device, a.only)
+        steps = sum(r.get("particle_steps", 0) for r in rows.values())
+        rate = std["particle_steps_per_s"]
+        for r in rows.values():
+            r["kernel_bound_s"] = r.get("particle_steps", 0) / rate
+        keys = ("startup_s", "launch_s", "drain_s", "archive_s", "other_s", "kernel_bound_s")
+        report.update(points=len(rows), particle_steps=steps, wall_s=wall, standard_rate=rate,
+                      kernel_bound_s=steps / rate, wall_over_bound=wall / (steps / rate) if steps else None,
+                      breakdown={k: sum(r.get(k, 0.0) for r in rows.values()) for k in keys},
+                      per_point=rows)
+        bound = steps / rate
+        print(f"{len(rows)} points, {steps:.3e} particle-steps: wall {wall:.1f} s, kernel bound "
+              f"{bound:.1f} s at {rate:.3e} particle-steps/s ({wall / bound:.1f}x)", flush=True)
+        print("breakdown: " + ", ".join(f"{k} {v:.1f}" for k, v in report["breakdown"].items()), flush=True)
+        if not a.skip_analysis:
+            t, rc, err = _escape_cli(["analyze", archive])
+            report["analyze_s"] = t
+            report["analyze_rc"] = rc
+            t2, rc2, err2 = _escape_cli(["figures", archive, "--out", os.path.join(tmpdir, "figures")])
+            report["figures_s"] = t2
+            report["figures_rc"] = rc2
+            if rc or rc2:
+                failed = True
+                report["analysis_stderr"] = (err + err2)[-2000:]
+            print(f"analyze {t:.1f} s (exit {rc}), figures {t2:.1f} s (exit {rc2})", flush=True)
+        if a.point_rates:
+            report["point_rates"] = point_rates(a.spec, a.point_rates, device,
+                                                {k: r["particles"] for k, r in rows.items()})
+    finally:
+        Path(a.out).write_text(json.dumps(report, indent=1))
+        if a.archive is None:
+            import shutil
+
+            shutil.rmtree(tmpdir, ignore_errors=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
