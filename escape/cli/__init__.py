@@ -15,17 +15,23 @@ from importlib import import_module
 
 __all__ = ["main", "build_parser"]
 
-#: Subcommand modules, in the order ``escape --help`` lists them.
-COMMANDS = ("simulate", "action", "sweep", "analyze", "figures")
+#: Subcommand modules, in the order ``escape --help`` lists them (a new one: its module here).
+COMMANDS = ("simulate", "exact", "action", "sweep", "analyze", "info", "figures")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+    from .common import one_line_errors
+
     parser = argparse.ArgumentParser(
         prog="escape",
         description="Noise-induced escape under Poisson shot noise: simulation and WKB theory.")
+    parser.add_argument("--version", action="version", version=f"escape {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
         import_module(f".{name}", __name__).register(sub)
+    for p in (parser, *sub.choices.values()):  # every usage error in one line, exit 2
+        one_line_errors(p)
     return parser
 
 
@@ -46,6 +52,14 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("escape: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader of stdout left (escape info A.h5 | head): no message
+        import os
+
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no error at exit's flush
+        except (OSError, ValueError):
+            pass
+        return 141  # 128 + SIGPIPE, what a shell reports for a command its pipe closed
     except OSError as exc:  # a file-system failure the checks could not foresee (disk full, ...)
         text = " ".join(str(exc).split()) or type(exc).__name__
         name = getattr(exc, "filename", None)

@@ -10,7 +10,7 @@ from ..potential import Cubic, Washboard
 from ..problem import DEFAULT_ALPHA, DEFAULT_DT, Problem, parse_sign
 
 __all__ = ["add_problem_args", "problem_from_args", "positive_int", "print_json", "say", "results_to",
-           "quiet_warp"]
+           "quiet_warp", "progress_bars", "one_line_errors"]
 
 #: Where results go: the process's stdout while ``escape.cli.main`` sends everything else
 #: (Warp's banner and module-load lines, library prints) to stderr.
@@ -37,6 +37,30 @@ def quiet_warp() -> None:
         wp.config.quiet = True  # older Warp
 
 
+def progress_bars() -> bool:
+    """Whether a command draws progress bars (tqdm, on stderr): only where stderr is a terminal.
+    A log that stderr is redirected to gets the command's own lines, not thousands of bar
+    updates."""
+    import sys
+
+    isatty = getattr(sys.stderr, "isatty", None)
+    return bool(isatty is not None and isatty())
+
+
+def one_line_errors(parser: argparse.ArgumentParser) -> None:
+    """Make ``parser.error`` print one line, ``PROG: error: MESSAGE``, and exit with status 2 (no
+    usage block: ``PROG --help`` has it). An invalid ``--noise`` also says how Gaussian noise is
+    given, since it is no law of its own."""
+
+    def error(message: str):
+        text = " ".join(str(message).split())
+        if "--noise" in text and "invalid choice" in text:
+            text += " (Gaussian noise alone: --ratio 0, or --D without --lam and --rate)"
+        parser.exit(2, f"{parser.prog}: error: {text}\n")
+
+    parser.error = error
+
+
 def say(*parts) -> None:
     """Print a result line on the results stream (stdout of the command)."""
     import sys
@@ -44,7 +68,10 @@ def say(*parts) -> None:
     print(*parts, file=_RESULTS or sys.stdout, flush=True)
 
 
-def add_problem_args(p: argparse.ArgumentParser, *, integrator: bool) -> None:
+def add_problem_args(p: argparse.ArgumentParser, *, integrator: bool, exit_point: bool | None = None) -> None:
+    """The problem's options: potential, damping, noise (both forms), sign; with ``integrator``
+    the time step, scheme and precision too; ``exit_point`` (default: ``integrator``) adds
+    ``--x-exit``, which the exact solver needs without the integrator."""
     g = p.add_argument_group("potential and damping")
     g.add_argument("--potential", choices=("cubic", "washboard"), default="cubic",
                    help="cubic U = a x - b x^3/3 (default) or washboard U = sin x - tilt x")
@@ -71,12 +98,15 @@ def add_problem_args(p: argparse.ArgumentParser, *, integrator: bool) -> None:
     n.add_argument("--rate-back", type=float, dest="rate_back",
                    help="bipoisson, raw form: rate of the pulses -lam (< --rate)")
     n.add_argument("--sign", required=True, help="+ (pulses towards the barrier) or -")
-    if integrator:
-        i = p.add_argument_group("integrator")
+    i = p.add_argument_group("integrator") if integrator else None
+    if i is not None:
         i.add_argument("--dt", type=float, default=DEFAULT_DT,
                        help="time step in model time units (default %(default)s)")
-        i.add_argument("--x-exit", type=float, default=None,
-                       help="exit point past the barrier (default x_max + (x_max - x_min))")
+    if integrator if exit_point is None else exit_point:
+        (i or p.add_argument_group("exit")).add_argument(
+            "--x-exit", type=float, default=None,
+            help="exit point past the barrier (default x_max + (x_max - x_min))")
+    if i is not None:
         i.add_argument("--scheme", choices=("count", "exact"), default="count",
                        help="shot noise: Poisson count per step (the paper's) or exact pulse times "
                             "(default %(default)s)")
@@ -95,7 +125,9 @@ def problem_from_args(args: argparse.Namespace, *, integrator: bool = True) -> P
     noise = noise_from_options(options, alpha=args.alpha, label=lambda k: "--" + k.replace("_", "-"))
     kw = {"potential": potential, "alpha": args.alpha, "sign": parse_sign(args.sign)}
     if integrator:
-        kw.update(dt=args.dt, x_exit=args.x_exit, scheme=args.scheme, precision=args.precision)
+        kw.update(dt=args.dt, scheme=args.scheme, precision=args.precision)
+    if getattr(args, "x_exit", None) is not None:
+        kw["x_exit"] = args.x_exit
     return Problem.from_noise(noise, **kw)
 
 

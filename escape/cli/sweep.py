@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import say
+from .common import progress_bars, say
 
 
 def register(sub) -> None:
@@ -25,7 +25,8 @@ def register(sub) -> None:
                         "cuda (default %(default)s)")
     s.add_argument("--resume", action="store_true",
                    help="complete an interrupted sweep: skip points already complete in --out")
-    s.add_argument("--no-progress", action="store_true", help="no progress bars")
+    s.add_argument("--no-progress", action="store_true",
+                   help="no progress bars (there are none anyway where stderr is not a terminal)")
     x = s.add_argument_group("executors (where the points run; README: Sweeps on a cluster)")
     x.add_argument("--executor", choices=("inline", "processes", "gpus", "dask"), default=None,
                    help="inline: in this process, one point after the other (default); processes: "
@@ -79,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
                              device=args.device)
     try:
         report = run_sweep(sweep, args.out, device=args.device, resume=args.resume,
-                           progress=not args.no_progress, executor=executor, time_limit=args.time_limit)
+                           progress=not args.no_progress and progress_bars(), executor=executor,
+                           time_limit=args.time_limit)
     except KeyboardInterrupt:
         print(f"escape: interrupted; finished points are kept in {args.out}: rerun with --resume "
               "to complete the sweep", file=sys.stderr)
@@ -141,9 +143,10 @@ def _check_runnable(sweep, args) -> None:
         for p in sweep.points:
             try:
                 check_run_size(p.particles or DEFAULT_PARTICLES[kind], p.events, dev)
-            except ValueError as exc:
-                raise ValueError(f"point {p.id}: {exc}") from None
+            except ValueError as exc:  # the device's memory: named like every error of the spec
+                raise ValueError(f"{sweep.source}: point {p.id}: {exc}") from None
     cost = estimate_cost(sweep, default_particles=DEFAULT_PARTICLES[kind])
     for pid, steps in cost["points"].items():
-        check_feasible(steps, kind, f"point {pid}", force=args.force)
-    check_feasible(cost["total"], kind, f"sweep {sweep.name} ({len(sweep)} points)", force=args.force)
+        check_feasible(steps, kind, f"{sweep.source}: point {pid}", force=args.force)
+    check_feasible(cost["total"], kind, f"{sweep.source}: sweep {sweep.name} ({len(sweep)} points)",
+                   force=args.force)

@@ -217,11 +217,20 @@ def _check_table(source: str, where: str, value, allowed) -> None:
         raise _err(source, where, f"unknown field(s) {sorted(unknown)} (allowed: {sorted(allowed)})")
 
 
-def _int_field(source, where, name, value, *, optional=False):
+#: Largest particle count and escape target of a point: the simulator's ``MAX_PARTICLES`` and
+#: ``MAX_EVENTS`` (Warp arrays use 32-bit indices; tests/test_cli_robust.py checks they agree),
+#: not imported from ``escape.simulate`` because spec work loads no Warp.
+INDEX_MAX = 2**31 - 1
+
+
+def _int_field(source, where, name, value, *, optional=False, hi=None):
     if value is None and optional:
         return None
     if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
         raise _err(source, where, f"field '{name}' must be an integer > 0, got {value!r}")
+    if hi is not None and value > hi:
+        raise _err(source, where, f"field '{name}' must be an integer in [1, {hi}] (Warp arrays use "
+                                  f"32-bit indices), got {value!r}")
     return int(value)
 
 
@@ -372,8 +381,9 @@ def spec_from_dict(d: Mapping, *, text: str | None = None, source: str = "<strin
         problem = _problem(source, where, merged)
         if "events" not in merged:
             raise _err(source, where, "field 'events' is missing (escapes wanted, an integer > 0)")
-        events = _int_field(source, where, "events", merged["events"])
-        particles = _int_field(source, where, "particles", merged.get("particles"), optional=True)
+        events = _int_field(source, where, "events", merged["events"], hi=INDEX_MAX)
+        particles = _int_field(source, where, "particles", merged.get("particles"), optional=True,
+                               hi=INDEX_MAX)
         max_steps = _int_field(source, where, "max_steps", merged.get("max_steps"), optional=True)
         fit = merged.get("fit", True)
         if not isinstance(fit, bool):
