@@ -49,3 +49,33 @@ def test_test_extra_declares_what_the_tests_import():
         pattern = r"^\s*(?:import|from) (sympy|psutil|hypothesis|dask|pytest)\b"
         imported |= set(re.findall(pattern, f.read_text(), flags=re.M))
     assert imported <= extra, imported - extra
+
+
+def _readme_python_blocks() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    return re.findall(r"^```python\n(.*?)^```", text, flags=re.S | re.M)
+
+
+def test_readme_python_example_runs(tmp_path):
+    """The README's Python code runs as printed, in a fresh interpreter (so ``import escape``
+    meets nothing imported before), in an empty folder (it writes its archive there). The
+    example asserts its own round trip; here its printed numbers are checked against theory:
+    r = 0.3, 1/I = 66.7, s = +1 has S/dU = 0.9710 (docs/results.md, quick table)."""
+    import os
+    import subprocess
+    import sys
+
+    blocks = _readme_python_blocks()
+    assert len(blocks) >= 1 and "escape.run_simulation" in blocks[0]
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.setdefault("WARP_CACHE_PATH", "/tmp/warpcache-archive")
+    for code in blocks:
+        out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                             timeout=600, env=env)
+        assert out.returncode == 0, out.stderr[-3000:]
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith(("T = ", "S/dU = "))]  # not Warp's banner
+    assert len(lines) == 2, out.stdout
+    T, err, n = re.fullmatch(r"T = (\d+) \+- (\d+) \((\d+) escapes\)", lines[0]).groups()  # noqa: N806
+    assert int(n) >= 500 and int(err) == round(int(T) / int(n) ** 0.5)  # stderr = T / sqrt(escapes)
+    assert re.fullmatch(r"S/dU = 0\.9710, so Z = \d+\.\d", lines[1]), lines[1]
+    assert (tmp_path / "one_run.h5").is_file()

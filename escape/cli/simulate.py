@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         check_feasible(run_cost(problem, events, n), kind, "this run", force=args.force)
     # (escape.cli.main sends Warp's start-up and module-load messages to stderr)
     result = simulate(problem, events=events, particles=particles, max_steps=max_steps,
-                      device=args.device, seed=args.seed, progress=not args.json)
+                      device=args.device, seed=args.seed, progress=not args.json and sys.stderr.isatty())
     run_id = None
     if args.out is not None:
         try:
