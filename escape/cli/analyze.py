@@ -87,7 +87,8 @@ def small_barrier_note(result) -> str | None:
     """One line on rows without a finite-barrier fit, when some have none because their barriers
     are small (``corrected_status`` says the window holds too few points); else None.
 
-    It gives the count of such rows, their largest ``S/theta``, what the fit needs
+    It gives the count of such rows, their largest ``S/theta`` (small barriers, where that is
+    below 1.5 times the window's start), what the fit needs
     (``escape.fit``'s window and point count), how the straight line compares with the WKB value
     over all rows (its well-known low bias at small barriers), and where the precise numbers are.
     """
@@ -95,7 +96,8 @@ def small_barrier_note(result) -> str | None:
     from ..fit import DEFAULT_MODELS, MODELS
 
     rows = [b for g in result.groups.values() for _, b in g.signs() if b.line is not None]
-    short = [b for b in rows if b.corrected is None and b.corrected_status]
+    # fit_finite_barrier's refusal of a short window ("3 points with S/theta >= 4: ... needs 5")
+    short = [b for b in rows if b.corrected is None and "points with S/theta" in b.corrected_status]
     if not short:
         return None
     need = min(4 + len(MODELS[m]) for m in DEFAULT_MODELS)  # fit_finite_barrier's rule (k + 2 points)
@@ -110,12 +112,14 @@ def small_barrier_note(result) -> str | None:
         below += s < th.S_over_dU
     theory = ""
     if sig:
-        lo, hi = min(sig), max(sig)
-        theory = (f"; there the straight line lies below the WKB value as expected ({below} of {len(sig)} "
-                  f"rows, {lo:.1f} to {hi:.1f} sigma), since log Z still depends on theta")
-    return (f"note: {len(short)} of {len(rows)} rows have no finite-barrier fit ('-' in S/dU corr): their "
-            f"barriers are small (S/theta at most {_range(smax)}) and the fit needs {need} points at "
-            f"S/theta >= {FB_S_MIN:g}{theory}; precise actions (the full GPU run): docs/results.md")
+        theory = (f" At small barriers the straight line lies below the WKB value (here {below} of "
+                  f"{len(sig)} rows, {min(sig):.1f} to {max(sig):.1f} sigma) because log Z still varies "
+                  "with theta.")
+    small = max(smax) < 1.5 * FB_S_MIN
+    why = "their barriers are small" if small else "too few of their points are at large barriers"
+    return (f"note: {len(short)} of {len(rows)} rows have no finite-barrier fit ('-' in S/dU corr): {why} "
+            f"(largest S/theta {_range(smax)}), and that fit needs {need} points at S/theta >= "
+            f"{FB_S_MIN:g}.{theory} Precise actions (the full GPU run): docs/results.md")
 
 
 def _range(values) -> str:
