@@ -103,7 +103,7 @@ def _bad_archives(tmp_path):
             "missing": tmp_path / "nothere.h5"}
 
 
-@pytest.mark.parametrize("command", ["analyze", "figures"])
+@pytest.mark.parametrize("command", ["analyze", "figures", "info"])
 @pytest.mark.parametrize("kind", ["text", "toml", "truncated", "directory", "missing"])
 def test_analyze_and_figures_refuse_bad_archives_in_one_line(tmp_path, capsys, command, kind):
     path = _bad_archives(tmp_path)[kind]
@@ -168,8 +168,38 @@ def test_sweep_that_cannot_run_writes_no_archive(tmp_path, capsys, case):
     assert status == 2 and not out.exists() and time.perf_counter() - t0 < 20
     if case == "cost":
         assert "point a" in line and "--force" in line
-    if case == "particles":
-        assert "particles" in line
+    if case == "particles":  # a spec error, and like every spec error it names the file
+        assert "particles" in line and line.startswith(f"escape: error: {spec}: point 'a'")
+
+
+@pytest.mark.parametrize("value", ["1e11", "100000000000", "2147483648"])
+def test_spec_particles_beyond_the_index_range_name_the_file(tmp_path, capsys, value):
+    """Issue 33: ``particles = 1e11`` named no file (the bound was the simulator's, checked once
+    the device was known). Now the spec refuses it, for ``--cost`` too, naming file and point."""
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC.format(theta="0.0006", extra=f"particles = {value}"))
+    assert run_cli(["sweep", str(spec), "--cost"]) == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert line.startswith(f"escape: error: {spec}: point 'a' (#1): field 'particles' must be an integer")
+    assert ("2147483647" in line) == ("e" not in value)  # a float is refused as no integer at all
+
+
+def test_spec_bound_is_the_simulators():
+    from escape.simulate import MAX_EVENTS, MAX_PARTICLES
+    from escape.sweep._spec import INDEX_MAX
+
+    assert INDEX_MAX == MAX_PARTICLES == MAX_EVENTS
+
+
+def test_memory_refusal_of_a_point_names_the_spec(tmp_path, capsys):
+    """2^31 - 1 particles pass the spec but not the CPU's memory (96 bytes each: 206 GB): the
+    refusal names the spec file and the point, like the spec's own errors."""
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC.format(theta="0.0006", extra="particles = 2147483647"))
+    out = tmp_path / "o.h5"
+    assert run_cli(["sweep", str(spec), "--out", str(out), "--device", "cpu"]) == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert line.startswith(f"escape: error: {spec}: point a: ") and "GiB" in line and not out.exists()
 
 
 def test_simulate_refuses_what_cannot_finish(capsys):
