@@ -251,8 +251,14 @@ def test_info_json_and_an_archive_of_simulate_runs(tmp_path, capsys, fake_simula
         back = archive.read_run(out, r["id"])
         assert (r["T"], r["T_err"], r["events"], r["status"]) == (back.mean_time, back.stderr, 20, "complete")
     assert got["runs"][1]["problem"] == "theta=0.0005 r=0.3 1/I=66.67 s=+ dU/theta=3.4"
+    import h5py
+
+    with h5py.File(out, "a") as f:  # what a write killed half-way leaves (escape.archive: never a run)
+        f["runs"].create_group(archive.PARTIAL_PREFIX + "run-0002-dead")
     assert run_cli(["info", str(out)]) == 0
-    assert "(no sweep spec: runs of 'escape simulate --out')" in capsys.readouterr().out.splitlines()[0]
+    head = capsys.readouterr().out.splitlines()[0]
+    assert head == (f"archive {out}: 2 run(s) (no sweep spec: runs of 'escape simulate --out'); 1 unfinished "
+                    f"write(s) not read: {archive.PARTIAL_PREFIX}run-0002-dead")
 
 
 def _synthetic_runs(path, thetas, S_over_dU, Z, sign=1, ratio=0.3):  # noqa: N803
