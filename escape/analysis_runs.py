@@ -83,7 +83,8 @@ def runs_analysis(archive_path, *, theory: bool = True) -> dict:
     -------
     dict
         ``archive``; ``runs``: one dict per run (``id``, ``brief``, ``theta``, ``dU_over_theta``,
-        ``T``, ``T_err``, ``events``, ``status``, ``device``, ``scan``: the index of its scan);
+        ``problem`` (``Problem.to_dict``), ``T``, ``T_err``, ``events``, ``status``, ``device``,
+        ``scan``: the index of its scan);
         ``scans``: one dict per set of runs sharing ``scan_key`` (``runs``, ``delta_U``,
         ``theory``: ``{mode: S/dU}`` (NaN without a connection), ``Z_theory``: per run
         ``T exp(-S_all/theta)``, and where its runs have two or more ``theta``, ``line``: the
@@ -100,9 +101,9 @@ def runs_analysis(archive_path, *, theory: bool = True) -> dict:
     for rid, r in results.items():
         p = r.problem
         scan = keys.setdefault(scan_key(p), len(keys))
-        runs.append({"id": rid, "brief": brief(p), "theta": p.theta, "dU_over_theta": p.delta_U / p.theta,
-                     "T": r.mean_time, "T_err": r.stderr, "events": r.events, "status": r.status,
-                     "device": r.device, "scan": scan})
+        runs.append({"id": rid, "brief": brief(p), "problem": p.to_dict(), "theta": p.theta,
+                     "dU_over_theta": p.delta_U / p.theta, "T": r.mean_time, "T_err": r.stderr,
+                     "events": r.events, "status": r.status, "device": r.device, "scan": scan})
     scans = []
     for i in range(len(keys)):
         members = [row for row in runs if row["scan"] == i]

@@ -250,7 +250,8 @@ def test_info_json_and_an_archive_of_simulate_runs(tmp_path, capsys, fake_simula
     for r in got["runs"]:
         back = archive.read_run(out, r["id"])
         assert (r["T"], r["T_err"], r["events"], r["status"]) == (back.mean_time, back.stderr, 20, "complete")
-    assert got["runs"][1]["problem"] == "theta=0.0005 r=0.3 1/I=66.67 s=+ dU/theta=3.4"
+    assert got["runs"][1]["brief"] == "theta=0.0005 r=0.3 1/I=66.67 s=+ dU/theta=3.4"
+    assert Problem.from_dict(got["runs"][1]["problem"]) == archive.read_run(out, "run-0001").problem
     import h5py
 
     with h5py.File(out, "a") as f:  # what a write killed half-way leaves (escape.archive: never a run)

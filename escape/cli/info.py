@@ -38,7 +38,8 @@ def run(args: argparse.Namespace) -> int:
         r = archive.read_run(args.archive, rid)
         a = archive.run_attrs(args.archive, rid)
         commit = str(a.get("git_commit", ""))
-        rows.append({"id": rid, "problem": brief(r.problem), "events": r.events, "T": r.mean_time,
+        rows.append({"id": rid, "brief": brief(r.problem), "problem": r.problem.to_dict(), "events": r.events,
+                     "T": r.mean_time,
                      "T_err": r.stderr, "status": r.status, "device": r.device,
                      "version": str(a.get("version.escape", "?")) + (f" ({commit[:7]})" if commit else ""),
                      "created": str(a.get("created", ""))})
@@ -54,13 +55,13 @@ def run(args: argparse.Namespace) -> int:
     if not rows:
         return 0
     wid = max(len(r["id"]) for r in rows)
-    wp = max(len(r["problem"]) for r in rows)
+    wp = max(len(r["brief"]) for r in rows)
     hdr = (f"{'id':<{wid}}  {'problem':<{wp}}  {'escapes':>9}  {'T +- err':>22}  {'status':<8}  "
            f"{'device':<7}  version")
     say(hdr)
     say("-" * len(hdr))
     for r in rows:
         t = f"{r['T']:.6g} +- {r['T_err']:.3g}"
-        say(f"{r['id']:<{wid}}  {r['problem']:<{wp}}  {r['events']:>9}  {t:>22}  {r['status']:<8}  "
+        say(f"{r['id']:<{wid}}  {r['brief']:<{wp}}  {r['events']:>9}  {t:>22}  {r['status']:<8}  "
             f"{r['device']:<7}  {r['version']}")
     return 0
