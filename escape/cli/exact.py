@@ -15,6 +15,8 @@ MAX_UNKNOWNS = 700_000
 
 
 def register(sub) -> None:
+    from ..mfpt import DEFAULT_K, DEFAULT_N
+
     e = sub.add_parser(
         "exact", help="exact mean escape time T from the backward equation (no time step, no sampling)",
         description="The mean escape time T(x_min, 0) of a renewal run (the simulation's T in the "
@@ -38,10 +40,10 @@ def register(sub) -> None:
                     "--precision) do not enter. T in model time units.")
     add_problem_args(e, integrator=False, exit_point=True)
     g = e.add_argument_group("grids")
-    g.add_argument("--n", default="24,32,48", metavar="N1,N2,N3",
+    g.add_argument("--n", default=",".join(map(str, DEFAULT_N)), metavar="N1,N2,N3",
                    help="points per thermal width of the three grids, increasing integers >= 4 "
                         "(default %(default)s)")
-    g.add_argument("--K", type=float, default=20.0,
+    g.add_argument("--K", type=float, default=DEFAULT_K,
                    help="the grid's reach, in units of theta/(2 alpha) of energy (default %(default)s)")
     g.add_argument("--force", action="store_true",
                    help=f"solve even where the finest grid exceeds {MAX_UNKNOWNS:,} unknowns")
