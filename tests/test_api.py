@@ -46,9 +46,10 @@ def test_import_escape_and_theory_load_no_warp():
     got = _fresh(
         "import json, sys, escape; p = escape.Problem.from_groups(0.0006, 0.3, 0.015); "
         "S = escape.wkb.action(escape.wkb.WKBParams.from_problem(p)).S_over_dU; "
-        "before = 'warp' in sys.modules; escape.run_simulation; "
-        "print(json.dumps({'before': before, 'after': 'warp' in sys.modules, 'S': S}))")
-    assert got["before"] is False and got["after"] is True
+        "mods = sorted(m for m in sys.modules if m.split('.')[0] == 'warp' or m in ('escape.simulate', "
+        "'escape.kernels')); "
+        "print(json.dumps({'loaded': mods, 'S': S, 'listed': 'run_simulation' in dir(escape)}))")
+    assert got["loaded"] == [] and got["listed"]  # (the first test shows run_simulation loads it)
     # r = 0.3, 1/I = 66.7, s = +1: 0.9710 in docs/results.md's quick table (printed to 4 decimals)
     assert abs(got["S"] - 0.9710) < 5e-5
 
