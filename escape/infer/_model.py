@@ -1,0 +1,410 @@
+"""The likelihood of measured escape counts and its profile: :class:`Inference`.
+
+Point ``i`` saw ``n_i`` escapes in the observed time ``t_i``; the escapes are a Poisson process of
+rate ``1/T_i`` (renewal, exponential escape times), so up to a constant
+
+    -log L = sum_i [ n_i log T_i + t_i / T_i ],    log T_i = log Z_i + S_i / (c_2 theta_i)
+
+with ``theta_i`` the point's nominal ``theta``, ``c_2`` (``theta_scale``) the common factor of
+the effective temperature, ``S_i`` the model's WKB action at the point's sign and the model's
+parameter (:mod:`escape.infer._tables`). ``c_2`` scales every amplitude with ``theta`` (as a
+constrained scan does), so ``S`` does not depend on it.
+
+The prefactors ``log Z_i = b_i + A_i nu`` are nuisance parameters ``nu`` profiled out exactly
+(the negative log likelihood is convex in them: Newton's method):
+
+``common``
+    one ``log Z`` for every point (the Gaussian control measured alongside, ``ratio = 0``,
+    shares it), and with ``z_asym_err > 0`` a log ratio ``eps = log(Z_+/Z_-)`` (``log Z_s = z +
+    s eps/2``) of that Gaussian prior width;
+``per-sign``
+    a free ``log Z`` per sign (and one for the Gaussian controls): the asymmetry then comes from
+    the slopes in ``1/theta`` only;
+``given``
+    ``b_i`` the points' ``log_Z`` (a simulation fit) and one offset per sign with the Gaussian
+    prior width of their ``log_Z_err`` (0: fixed).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize, stats
+
+from ._tables import F3_MAX, F3_NODES, SHAPE_GRIDS, Setup, TableCache, build_tables, law_f3, shape_name
+
+__all__ = ["Inference", "Fit", "MODELS", "PREFACTORS", "CHI2_95"]
+
+MODELS = ("gaussian", "third", "all")
+PREFACTORS = ("common", "per-sign", "given")
+#: ``2 Delta(-log L)`` at the ends of a 95% profile-likelihood interval (chi^2_1 quantile).
+CHI2_95 = float(stats.chi2.ppf(0.95, 1))
+#: Range of ``log c_2`` searched.
+LOG_C2_RANGE = (math.log(0.2), math.log(5.0))
+
+
+@dataclass
+class Fit:
+    """The maximum of one model's likelihood."""
+
+    model: str
+    names: tuple
+    x: np.ndarray
+    nll: float
+    k: int
+    nu: np.ndarray
+
+    def value(self, name):
+        return float(self.x[self.names.index(name)])
+
+
+class Inference:
+    """The likelihood of ``points`` (:class:`escape.infer.Point`) under the three models.
+
+    Parameters
+    ----------
+    points : list of Point
+    prefactor : {"common", "per-sign", "given"}
+    theta_known : bool
+        ``c_2 = 1`` fixed (the nominal ``theta`` is the effective temperature).
+    z_asym_err : float
+        ``common`` only: prior width of ``log(Z_+/Z_-)`` (0: ``Z_+ = Z_-``).
+    models : tuple of str
+    cache : TableCache, optional
+    first_order : bool
+        The ``third`` model from first-order perturbation theory instead of the WKB truncation.
+    f3_max, f3_nodes : float, int
+        The tabulated range of ``s F3``.
+    """
+
+    def __init__(self, points, *, prefactor="common", theta_known=False, z_asym_err=0.0,
+                 models=MODELS, cache: TableCache | None = None, first_order=False, f3_max=F3_MAX,
+                 f3_nodes=F3_NODES, progress=None, tables=None):
+        if prefactor not in PREFACTORS:
+            raise ValueError(f"prefactor must be one of {', '.join(PREFACTORS)}, got {prefactor!r}")
+        if not z_asym_err >= 0:
+            raise ValueError(f"the prior width of log(Z+/Z-) must be >= 0, got {z_asym_err!r}")
+        self.points = list(points)
+        self.prefactor, self.theta_known, self.z_asym_err = prefactor, bool(theta_known), float(z_asym_err)
+        self.models = tuple(models)
+        p = self.points
+        self.n = np.array([q.escapes for q in p], float)
+        self.t = np.array([q.total_time for q in p], float)
+        self.theta = np.array([q.theta for q in p], float)
+        self.shot = np.array([q.ratio > 0 for q in p])
+        self.sign = np.array([q.sign if q.ratio > 0 else 0 for q in p], int)
+        self.law = next(q.law for q in p if q.ratio > 0)
+        self.setups = []
+        cell_of = {}
+        self.cell = np.empty(len(p), int)
+        for i, q in enumerate(p):
+            st = Setup(q.potential, q.alpha, q.ratio, q.current if q.ratio > 0 else 0.0, q.law)
+            key = (st, int(self.sign[i]))
+            if key not in cell_of:
+                cell_of[key] = len(cell_of)
+                if st not in self.setups and st.ratio > 0:
+                    self.setups.append(st)
+            self.cell[i] = cell_of[key]
+        self.cells = list(cell_of)
+        kinds = tuple(m for m in self.models if m != "gaussian")
+        self.tables = tables if tables is not None else build_tables(
+            self.setups, kinds, cache=cache, f3_max=f3_max, f3_nodes=f3_nodes, first_order=first_order,
+            progress=progress)
+        self._nuisance()
+        self._check_identifiable()
+
+    # ------------------------------------------------------------------ structure
+    def _nuisance(self):
+        """``b``, ``A``, prior means and widths of the prefactor nuisances."""
+        p, m = self.points, len(self.points)
+        groups = [g for g in (1, -1, 0) if np.any(self.sign == g)]
+        self.b = np.zeros(m)
+        cols, sig, names = [], [], []
+        if self.prefactor == "common":
+            cols.append(np.ones(m))
+            sig.append(math.inf)
+            names.append("log_Z")
+            if self.z_asym_err > 0:
+                cols.append(self.sign / 2.0)
+                sig.append(self.z_asym_err)
+                names.append("log_Z+/Z-")
+        elif self.prefactor == "per-sign":
+            for g in groups:
+                cols.append((self.sign == g).astype(float))
+                sig.append(math.inf)
+                names.append({1: "log_Z+", -1: "log_Z-", 0: "log_Z0"}[g])
+        else:
+            missing = [q.label for q in p if q.log_Z is None]
+            if missing:
+                raise ValueError(f"prefactor given needs log_Z in every point (missing in {missing[0]})")
+            self.b = np.array([q.log_Z for q in p], float)
+            for g in groups:
+                errs = [q.log_Z_err or 0.0 for q, s in zip(p, self.sign, strict=True) if s == g]
+                e = math.sqrt(np.mean(np.square(errs)))
+                if e > 0:
+                    cols.append((self.sign == g).astype(float))
+                    sig.append(e)
+                    names.append({1: "dlog_Z+", -1: "dlog_Z-", 0: "dlog_Z0"}[g])
+        self.A = np.array(cols).T if cols else np.zeros((m, 0))
+        self.prior_w = np.array([0.0 if math.isinf(s) else 1.0 / s**2 for s in sig])
+        self.nu_names = tuple(names)
+        # free prefactors of disjoint groups: the closed form min_z
+        disjoint = self.A.size == 0 or np.all((self.A != 0).sum(axis=1) <= 1)
+        if np.all(self.prior_w == 0) and disjoint:
+            self._groups = [(self.A[:, j] != 0, float(self.n[self.A[:, j] != 0].sum()))
+                            for j in range(self.A.shape[1])]
+            rest = ~np.any(self.A != 0, axis=1) if self.A.size else np.ones(m, bool)
+            if rest.any():
+                self._groups.append((rest, -1.0))
+        else:
+            self._groups = None
+
+    def _check_identifiable(self):
+        """``ValueError`` naming what the data cannot tell apart."""
+        thetas = {round(float(v), 12) for v in self.theta[self.n > 0]}
+        free_z = self.prefactor != "given" or len(self.nu_names) < 1
+        if not self.theta_known and self.prefactor != "given" and len(thetas) < 2:
+            raise ValueError("not identifiable: with one theta the effective temperature (theta_scale) "
+                             "and a free prefactor log Z give the same rates; measure at two or more "
+                             "theta, give log_Z (prefactor given) or fix theta (theta known)")
+        if self.prefactor == "per-sign":
+            for g in (1, -1):
+                th = {round(float(v), 12) for v in self.theta[(self.sign == g) & (self.n > 0)]}
+                if len(th) < 2:
+                    raise ValueError("not identifiable: a free prefactor per sign needs escapes at two or "
+                                     f"more theta of each sign (sign {g:+d} has {len(th)})")
+        for j, name in enumerate(self.nu_names):
+            if self.prior_w[j] == 0 and self.n[self.A[:, j] != 0].sum() == 0:
+                raise ValueError(f"not identifiable: no escapes in the points of the prefactor {name}")
+        del free_z
+
+    def shape_domain(self, model):
+        """The range of the model's parameter that every point's table covers."""
+        lo, hi = -math.inf, math.inf
+        for (st, s) in self.cells:
+            if st.ratio == 0:
+                continue
+            if model == "all" and self.law in SHAPE_GRIDS:
+                tb = self.tables[(st, "all", s)]
+                lo, hi = max(lo, tb.lo), min(hi, tb.hi)
+            else:
+                tb = self.tables[(st, model, 0)]
+                a, b = sorted((s * tb.lo, s * tb.hi))
+                lo, hi = max(lo, a), min(hi, b)
+        return lo, hi
+
+    def param_names(self, model):
+        names = () if self.theta_known else ("theta_scale",)
+        if model == "third":
+            names += ("F3",)
+        elif model == "all":
+            names += (shape_name(self.law),)
+        return names
+
+    # ------------------------------------------------------------------ likelihood
+    def actions(self, model, phi):
+        """``S`` of every point (``nan`` outside the model's domain)."""
+        out = np.empty(len(self.cells))
+        for c, (st, s) in enumerate(self.cells):
+            if st.ratio == 0 or model == "gaussian":
+                out[c] = st.S_gauss
+            elif model == "all" and self.law in SHAPE_GRIDS:
+                out[c] = self.tables[(st, "all", s)](float(phi))
+            else:
+                out[c] = self.tables[(st, model, 0)](float(s * phi))
+        return out[self.cell]
+
+    def _split(self, model, x):
+        x = np.atleast_1d(np.asarray(x, float))
+        u = 0.0 if self.theta_known else x[0]
+        phi = x[-1] if model != "gaussian" else 0.0
+        return u, phi
+
+    def log_T_base(self, model, x):
+        """``S_i / (c_2 theta_i)`` (the part of ``log T`` without the prefactor)."""
+        u, phi = self._split(model, x)
+        return self.actions(model, phi) / (math.exp(u) * self.theta)
+
+    def _profile_nu(self, c, nu0=None):
+        """``min_nu`` of ``-log L`` at ``log T = b + c + A nu``: Newton (convex); returns
+        ``(nll, nu)``."""
+        n, t, A, w = self.n, self.t, self.A, self.prior_w
+        base = self.b + c
+        k = A.shape[1]
+        if nu0 is None:
+            nu = np.zeros(k)
+            for j in range(k):
+                sel = A[:, j] != 0
+                if w[j] == 0 and n[sel].sum() > 0:
+                    nu[j] = math.log(np.sum(t[sel] * np.exp(-base[sel])) / n[sel].sum())
+        else:
+            nu = np.array(nu0, float)
+        def f(nu):
+            L = base + A @ nu
+            return float(np.sum(n * L + t * np.exp(-L)) + 0.5 * np.sum(w * nu**2))
+        val = f(nu)
+        for _ in range(50):
+            if k == 0:
+                break
+            L = base + A @ nu
+            e = t * np.exp(-L)
+            g = A.T @ (n - e) + w * nu
+            H = (A.T * e) @ A + np.diag(w)
+            step = np.linalg.solve(H + 1e-300 * np.eye(k), g)
+            lam = 1.0
+            while True:
+                new = nu - lam * step
+                fv = f(new)
+                if fv <= val + 1e-12 * abs(val) or lam < 1e-8:
+                    break
+                lam *= 0.5
+            done = abs(val - fv) < 1e-11 * max(1.0, abs(val))
+            nu, val = new, fv
+            if done:
+                break
+        return val, nu
+
+    def _nll_c(self, c):
+        """``min_nu -log L`` at ``log T = b + c + A nu`` (closed form for free, disjoint
+        prefactor groups; else Newton)."""
+        if self._groups is None:
+            return self._profile_nu(c)[0]
+        L = self.b + c
+        val = float(np.sum(self.n * L))
+        for sel, ng in self._groups:
+            if ng > 0:
+                val += ng * math.log(np.sum(self.t[sel] * np.exp(-L[sel])) / ng) + ng
+            else:  # a group without escapes and a fixed prefactor: Z enters through t / T only
+                val += float(np.sum(self.t[sel] * np.exp(-L[sel])))
+        return val
+
+    def _prof_u(self, S):
+        """``(min_u nll, u)`` at the actions ``S`` of the points."""
+        inv = 1.0 / self.theta
+        if self.theta_known:
+            return self._nll_c(S * inv), 0.0
+        if self._groups is not None and all(ng > 0 for _, ng in self._groups):
+            return self._newton_w(S * inv)
+        r = optimize.minimize_scalar(lambda u: self._nll_c(S * inv * math.exp(-u)), bounds=LOG_C2_RANGE,
+                                     method="bounded", options={"xatol": 1e-9})
+        return float(r.fun), float(r.x)
+
+    def _newton_w(self, a):
+        """``min over w = 1/c_2`` of ``sum_i n_i (b_i + a_i w) + sum_g N_g log(sum_g t e^-(b + a w)
+        / N_g)``: convex in ``w`` (each group's term is ``N_g`` times a log-sum-exp), so Newton's
+        method (safeguarded to the range of ``c_2``) converges in a few steps."""
+        n, t, b = self.n, self.t, self.b
+        na = float(np.dot(n, a))
+        w_lo, w_hi = math.exp(-LOG_C2_RANGE[1]), math.exp(-LOG_C2_RANGE[0])
+        w = 1.0
+        for _ in range(60):
+            g, h = na, 0.0
+            for sel, ng in self._groups:
+                aa = a[sel]
+                lw = -(b[sel] + aa * w)
+                e = t[sel] * np.exp(lw - lw.max())
+                se = e.sum()
+                m1 = float(np.dot(e, aa)) / se
+                m2 = float(np.dot(e, aa * aa)) / se
+                g -= ng * m1
+                h += ng * (m2 - m1 * m1)
+            step = g / h if h > 0 else math.copysign(w, -g)
+            w_new = min(max(w - step, w_lo), w_hi)
+            if abs(w_new - w) <= 1e-13 * w:
+                w = w_new
+                break
+            w = w_new
+        return self._nll_c(a * w), -math.log(w)
+
+    def nll(self, model, x):
+        """``-log L`` (constant dropped) with the prefactors profiled out; ``inf`` outside the
+        model's domain."""
+        c = self.log_T_base(model, x)
+        if not np.all(np.isfinite(c)):
+            return math.inf
+        return self._nll_c(c)
+
+    def nll_saturated(self):
+        """``-log L`` of the saturated model ``T_i = t_i/n_i``."""
+        n, t = self.n, self.t
+        pos = n > 0
+        return float(np.sum(n[pos] * np.log(t[pos] / n[pos]) + n[pos]))
+
+    # ------------------------------------------------------------------ maximum and profiles
+    def bounds(self, model):
+        b = [] if self.theta_known else [LOG_C2_RANGE]
+        if model != "gaussian":
+            b.append(self.shape_domain(model))
+        return b
+
+    def _prof_phi(self, model, phi):
+        S = self.actions(model, phi)
+        if not np.all(np.isfinite(S)):
+            return math.inf, 0.0
+        return self._prof_u(S)
+
+    def fit(self, model) -> Fit:
+        """The maximum likelihood of ``model``: the shape on a grid and Brent's method, ``c_2`` by
+        Brent's method inside."""
+        names = self.param_names(model)
+        if model == "gaussian":
+            val, u = self._prof_u(self.actions(model, 0.0))
+            x = np.zeros(0) if self.theta_known else np.array([u])
+            return Fit(model, names, x, val, len(names) + len(self.nu_names), self._nu(model, x))
+        lo, hi = self.shape_domain(model)
+        grid = np.linspace(lo, hi, 15)
+        vals = [self._prof_phi(model, g)[0] for g in grid]
+        j = int(np.argmin(vals))
+        a, b = grid[max(j - 1, 0)], grid[min(j + 1, len(grid) - 1)]
+        r = optimize.minimize_scalar(lambda v: self._prof_phi(model, v)[0], bounds=(a, b), method="bounded",
+                                     options={"xatol": 1e-10 * max(1.0, abs(hi - lo))})
+        phi = float(r.x) if r.fun <= vals[j] else float(grid[j])
+        val, u = self._prof_phi(model, phi)
+        x = np.array([phi] if self.theta_known else [u, phi])
+        return Fit(model, names, x, val, len(names) + len(self.nu_names), self._nu(model, x))
+
+    def _nu(self, model, x):
+        return self._profile_nu(self.log_T_base(model, x))[1]
+
+    def profile(self, fit: Fit, name: str, value: float) -> float:
+        """``min -log L`` with parameter ``name`` held at ``value``."""
+        if name != "theta_scale":
+            return self._prof_phi(fit.model, value)[0]
+        if fit.model == "gaussian":
+            return self.nll("gaussian", [value])
+        lo, hi = self.shape_domain(fit.model)
+        r = optimize.minimize_scalar(lambda v: self.nll(fit.model, [value, v]), bounds=(lo, hi),
+                                     method="bounded", options={"xatol": 1e-10 * max(1.0, hi - lo)})
+        return float(r.fun)
+
+    def interval(self, fit: Fit, name: str, level: float = CHI2_95):
+        """The profile-likelihood interval ``2 (min_rest -log L - nll_max) <= level``: ``(lo, hi,
+        closed_lo, closed_hi)`` (an end not closed is the edge of the parameter's range)."""
+        j = fit.names.index(name)
+        lo_b, hi_b = self.bounds(fit.model)[j]
+        v0 = float(fit.x[j])
+
+        def g(v):
+            return 2.0 * (self.profile(fit, name, v) - fit.nll) - level
+        ends = []
+        for edge in (lo_b, hi_b):
+            if g(edge) < 0 or not math.isfinite(g(edge)) and g(v0 + 0.999 * (edge - v0)) < 0:
+                ends.append((edge, False))
+                continue
+            # the profile may be inf at the edge (outside a table): bracket from inside
+            a, e = v0, edge
+            while not math.isfinite(g(e)):
+                e = a + 0.5 * (e - a)
+            ends.append((optimize.brentq(g, a, e, xtol=1e-10 * max(1.0, abs(v0)), rtol=1e-10), True))
+        return ends[0][0], ends[1][0], ends[0][1], ends[1][1]
+
+    # ------------------------------------------------------------------ simulation of data
+    def expected_T(self, model, x, nu):
+        """``T_i`` of the model at parameters ``x`` and prefactor nuisances ``nu``."""
+        return np.exp(self.b + self.log_T_base(model, x) + self.A @ np.asarray(nu, float))
+
+    def f3_of(self, value):
+        """``F3`` of the all-cumulant model's parameter."""
+        return float(value) if self.law not in SHAPE_GRIDS else law_f3(self.law, float(value))
