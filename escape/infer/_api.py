@@ -9,16 +9,24 @@ import math
 import numpy as np
 from scipy import stats
 
-from ._model import MODELS, Inference
+from ._model import CHI2_95, MODELS, Inference
 from ._tables import SHAPE_GRIDS, law_f3, shape_name
 
-__all__ = ["infer", "draw", "asymmetry"]
+__all__ = ["infer", "draw", "asymmetry", "WKB_ERR"]
+
+#: Default relative error of the WKB action at finite barriers: the common offset of the
+#: simulated actions from the all-cumulant WKB value, -0.9% (docs/results.md, item 1).
+WKB_ERR = 0.01
 
 
-def _interval(inf: Inference, fit, name):
+def _interval(inf: Inference, fit, name, wkb_err=0.0):
     lo, hi, closed_lo, closed_hi = inf.interval(fit, name)
     v = fit.value(name)
     if name == "theta_scale":
+        # a common relative error d of S is exactly c_2 -> c_2 / (1 + d): with a Gaussian prior of
+        # width wkb_err its profile adds (1.96 wkb_err)^2 to the squared half-widths of log c_2
+        z = math.sqrt(CHI2_95) * wkb_err
+        lo, hi = v - math.hypot(v - lo, z), v + math.hypot(hi - v, z)
         v, lo, hi = math.exp(v), math.exp(lo), math.exp(hi)
     out = {"value": v, "lo": lo, "hi": hi}
     if not (closed_lo and closed_hi):
@@ -53,11 +61,12 @@ def asymmetry(inf: Inference, model: str, x, theta=None):
     return out
 
 
-def infer(points, *, prefactor="common", theta_known=False, z_asym_err=0.0, models=MODELS,
-          estimate="all", cache=None, first_order=False, progress=None, tables=None) -> dict:
+def infer(points, *, prefactor="common", theta_known=False, z_asym_err=0.0, wkb_err=WKB_ERR,
+          models=MODELS, estimate="all", cache=None, first_order=False, progress=None, tables=None) -> dict:
     """Estimates with 95% profile-likelihood intervals, the model comparison and the goodness of
     fit (the options: :class:`escape.infer.Inference`; ``estimate``: the model whose parameters
-    are the estimates).
+    are the estimates; ``wkb_err``: the relative error of the WKB action at the data's barriers,
+    a Gaussian prior of a common factor ``1 + d`` of ``S`` that only ``theta_scale`` feels).
 
     Raises ``ValueError`` where the data cannot identify a parameter (its interval spans the
     whole range)."""
@@ -66,11 +75,11 @@ def infer(points, *, prefactor="common", theta_known=False, z_asym_err=0.0, mode
     inf = Inference(points, prefactor=prefactor, theta_known=theta_known, z_asym_err=z_asym_err,
                     models=models, cache=cache, first_order=first_order, progress=progress, tables=tables)
     res = {"law": inf.law, "points": len(inf.points), "escapes": int(inf.n.sum()), "prefactor": prefactor,
-           "theta_known": bool(theta_known), "models": {}}
+           "theta_known": bool(theta_known), "z_asym_err": z_asym_err, "wkb_err": wkb_err, "models": {}}
     fits = {}
     for m in models:
         f = fits[m] = inf.fit(m)
-        params = {n: _interval(inf, f, n) for n in f.names}
+        params = {n: _interval(inf, f, n, wkb_err) for n in f.names}
         if m != "gaussian":
             name = f.names[-1]
             if "open" in params[name] and len(params[name]["open"]) == 2:

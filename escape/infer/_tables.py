@@ -37,7 +37,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from .. import __version__
 from ..noise import LAWS
 
 __all__ = ["ActionTable", "Setup", "TableCache", "SHAPE_GRIDS", "F3_MAX", "F3_NODES", "law_f3",
@@ -78,7 +77,7 @@ class Setup:
         return 2.0 * self.alpha * self.potential.delta_U
 
     def key(self, kind: str, grid) -> str:
-        return json.dumps([__version__, self.potential.to_dict(), self.alpha, self.ratio, self.current,
+        return json.dumps([self.potential.to_dict(), self.alpha, self.ratio, self.current,
                            self.law, kind, [float(g) for g in grid]])
 
     def params(self, kind: str, sign: int, value: float):
