@@ -106,8 +106,14 @@ def main(argv=None) -> int:
     if not all(math.isfinite(v) and v > 0 for v in x) or len(x) < 2:
         print("infer_e2e: error: --dU-over-theta needs two or more positive values", file=sys.stderr)
         return 2
-    rep = run(device=a.device, events=a.events, dU_over_theta=x, particles=a.particles, out_dir=a.out_dir,
-              prefactor=a.prefactor, z_asym_err=a.z_asym_err, progress=True)
+    import contextlib
+
+    from escape.cli.common import quiet_warp
+
+    quiet_warp()
+    with contextlib.redirect_stdout(sys.stderr):  # stdout: the JSON only (Warp's lines to stderr)
+        rep = run(device=a.device, events=a.events, dU_over_theta=x, particles=a.particles,
+                  out_dir=a.out_dir, prefactor=a.prefactor, z_asym_err=a.z_asym_err, progress=True)
     from escape._json import jsonable
 
     print(json.dumps(jsonable(rep, nonfinite_as_null=True), indent=1))

@@ -89,9 +89,11 @@ def format_result(res: dict) -> str:
         lines.append(f"  {m:9s} {r['k']:2d} {r['deviance']:9.3f} {r['dof']:4d}  {p:7s} {r['aic']:8.2f} "
                      f"{cmp['delta_aic'][m]:6.2f}  {par}")
     for k, v in cmp["likelihood_ratio"].items():
-        p = "" if v["p_value"] is None else f", p = {v['p_value']:.3g}"
+        p = " (not nested: the AIC decides)" if v["p_value"] is None else f", p = {v['p_value']:.3g}"
         lines.append(f"likelihood ratio {k.replace('_', ' ')}: {v['statistic']:.3f}{p}")
-    lines.append(f"preferred by AIC: {cmp['preferred']}")
+    tied = cmp["not_told_apart"]
+    lines.append(f"preferred by AIC: {cmp['preferred']}" + (
+        f" (not told apart, dAIC < 2: {', '.join(tied)})" if len(tied) > 1 else ""))
     g = res["goodness_of_fit"]
     pg = "no dof left" if g["p_value"] is None else f"p = {g['p_value']:.3g}"
     lines.append(f"goodness of fit ({g['model']}): deviance {g['deviance']:.3f} on {g['dof']} dof, {pg}")
@@ -131,8 +133,8 @@ def plot(res: dict, out: str) -> None:
             if sel.size:
                 ax.plot(x[sel], np.log(T[sel]), styles[m], color=colors[s], lw=1,
                         label=f"{m} model" if s == 1 else None)
-        ar.plot(x[pos], (logT[pos] - np.log(T[pos])) / err[pos], styles[m][0] if m != "all" else "o",
-                marker={"all": "o", "third": "s", "gaussian": "x"}[m], ls="none", label=m, ms=4)
+        ar.plot(x[pos], (logT[pos] - np.log(T[pos])) / err[pos], ls="none",
+                marker={"all": "o", "third": "s", "gaussian": "x"}[m], label=m, ms=4)
     ax.set_xlabel("DeltaU / theta (nominal)")
     ax.set_ylabel("log T (model time units)")
     ax.legend(fontsize=8)

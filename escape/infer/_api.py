@@ -103,8 +103,10 @@ def infer(points, *, prefactor="common", theta_known=False, z_asym_err=0.0, wkb_
     res["estimates"] = est
     aic = {m: res["models"][m]["aic"] for m in models}
     best = min(aic, key=aic.get)
+    # models within 2 of the best AIC are not told apart by the data (Burnham & Anderson's rule)
+    tied = [m for m in models if aic[m] - aic[best] < 2.0]
     cmp = {"aic": aic, "delta_aic": {m: a - aic[best] for m, a in aic.items()}, "preferred": best,
-           "likelihood_ratio": {}}
+           "not_told_apart": tied, "likelihood_ratio": {}}
     if "gaussian" in models:
         for m in models:
             if m != "gaussian":

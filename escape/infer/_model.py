@@ -287,6 +287,8 @@ class Inference:
             return self._nll_c(S * inv), 0.0
         if self._groups is not None and all(ng > 0 for _, ng in self._groups):
             return self._newton_w(S * inv)
+        if self.A.shape[1] > 0:
+            return self._newton_joint(S * inv)
         r = optimize.minimize_scalar(lambda u: self._nll_c(S * inv * math.exp(-u)), bounds=LOG_C2_RANGE,
                                      method="bounded", options={"xatol": 1e-9})
         return float(r.fun), float(r.x)
@@ -317,6 +319,41 @@ class Inference:
                 break
             w = w_new
         return self._nll_c(a * w), -math.log(w)
+
+    def _newton_joint(self, a):
+        """``min over (w = 1/c_2, nu)`` of ``-log L`` at ``log T = b + a w + A nu`` with the
+        nuisances' Gaussian priors: convex (``log T`` is linear in ``(w, nu)``), Newton's method with
+        backtracking, ``w`` kept in the range of ``c_2``."""
+        n, t, A, wp = self.n, self.t, self.A, self.prior_w
+        w_lo, w_hi = math.exp(-LOG_C2_RANGE[1]), math.exp(-LOG_C2_RANGE[0])
+        _, nu = self._profile_nu(a)
+        v = np.r_[1.0, nu]
+        M = np.column_stack([a, A])
+        W = np.r_[0.0, wp]
+
+        def f(v):
+            L = self.b + M @ v
+            return float(np.sum(n * L + t * np.exp(-L)) + 0.5 * np.sum(W * v * v))
+        val = f(v)
+        for _ in range(100):
+            L = self.b + M @ v
+            e = t * np.exp(-L)
+            g = M.T @ (n - e) + W * v
+            H = (M.T * e) @ M + np.diag(W)
+            step = np.linalg.solve(H, g)
+            lam = 1.0
+            while True:
+                new = v - lam * step
+                new[0] = min(max(new[0], w_lo), w_hi)
+                fv = f(new)
+                if fv <= val or lam < 1e-10:
+                    break
+                lam *= 0.5
+            done = val - fv < 1e-12 * max(1.0, abs(val))
+            v, val = new, min(fv, val)
+            if done:
+                break
+        return val, -math.log(v[0])
 
     def nll(self, model, x):
         """``-log L`` (constant dropped) with the prefactors profiled out; ``inf`` outside the

@@ -1,0 +1,115 @@
+"""``escape infer``: the example file, --json, --plot, and bad input (one line, exit 2, nothing
+written)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from escape.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "docs" / "data" / "infer_example.csv"
+TABLES = ROOT / "docs" / "data" / "infer_tables.json"
+
+
+@pytest.fixture()
+def tables(tmp_path):
+    """A copy of the committed tables (a run may add to the cache it is given)."""
+    p = tmp_path / "tables.json"
+    shutil.copy(TABLES, p)
+    return str(p)
+
+
+def _run(capsys, *argv):
+    rc = main(["infer", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_example_json(capsys, tables, tmp_path):
+    """The example (CPU simulation of Poisson noise, F3 = 1, theta_scale = 1 kept out of the file):
+    --json has the issue's keys, the intervals hold the truth, the Gaussian model is rejected;
+    --plot writes a PNG."""
+    png = tmp_path / "fit.png"
+    rc, out, err = _run(capsys, EXAMPLE, "--json", "--tables", tables, "--plot", png)
+    assert rc == 0, err
+    d = json.loads(out)
+    for k in ("estimates", "model_comparison", "goodness_of_fit"):
+        assert k in d
+    e = d["estimates"]
+    assert set(e) >= {"theta_scale", "F3"}
+    for name, truth in (("F3", 1.0), ("theta_scale", 1.0)):
+        assert set(e[name]) >= {"value", "lo", "hi"}
+        assert e[name]["lo"] <= truth <= e[name]["hi"]
+    assert d["model_comparison"]["likelihood_ratio"]["all_vs_gaussian"]["p_value"] < 1e-20
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_example_text(capsys, tables):
+    rc, out, _ = _run(capsys, EXAMPLE, "--tables", tables)
+    assert rc == 0
+    assert "F3" in out and "goodness of fit" in out and "likelihood ratio" in out
+
+
+def _csv(tmp_path, text):
+    p = tmp_path / "d.csv"
+    p.write_text(text)
+    return p
+
+
+HEAD = "sign,theta,ratio,current,escapes,total_time\n"
+ROWS = ("+1,0.000425,0.6,0.05,3000,5.1e6\n-1,0.000425,0.6,0.05,3000,6.4e6\n"
+        "+1,0.00034,0.6,0.05,3000,1.3e7\n-1,0.00034,0.6,0.05,3000,1.8e7\n")
+
+
+@pytest.mark.parametrize("text, match", [
+    ("sign,theta,ratio,current,total_time\n+1,0.0004,0.6,0.05,1e6\n", "missing column 'escapes'"),
+    ("sign,ratio,current,escapes,total_time\n+1,0.6,0.05,10,1e6\n", "missing noise columns"),
+    ("sign,theta,ratio,current,escapes\n+1,0.0004,0.6,0.05,10\n", "missing column: give one of"),
+    (HEAD + "+1,0.0004,0.6,0.05,-3,1e6\n-1,0.0004,0.6,0.05,3,1e6\n", "escapes must be an integer >= 0"),
+    (HEAD + "+1,0.0004,0.6,0.05,3,-1e6\n-1,0.0004,0.6,0.05,3,1e6\n", "total_time must be > 0"),
+    (HEAD + "+1,0.0004,0.6,0.05,30,1e6\n+1,0.0003,0.6,0.05,30,1e6\n", "one sign only"),
+    (HEAD + "+1,0.0004,0.6,0.05,30,1e6\n-1,0.0004,0.6,0.05,30,1e6\n", "not identifiable"),
+    (HEAD + "2,0.0004,0.6,0.05,30,1e6\n", "sign must be"),
+    ("sign,theta,ratio,current,escapes,total_time,colour\n", "unknown column"),
+    (HEAD + ROWS.replace("0.6,", "1.6,", 1), "ratio"),
+])
+def test_bad_input_one_line_exit_2(capsys, tmp_path, tables, text, match):
+    png = tmp_path / "p.png"
+    rc, out, err = _run(capsys, _csv(tmp_path, text), "--tables", tables, "--plot", png)
+    assert rc == 2
+    assert out == ""
+    assert err.count("\n") == 1 and err.startswith("escape: error: ") and match in err, err
+    assert not png.exists()
+
+
+def test_bad_options(capsys, tmp_path, tables):
+    rc, _, err = _run(capsys, EXAMPLE, "--plot", tmp_path / "nodir" / "x.png", "--tables", tables)
+    assert rc == 2 and "folder" in err
+    rc, _, err = _run(capsys, tmp_path / "none.csv")
+    assert rc == 2 and "no such file" in err
+    rc, _, err = _run(capsys, EXAMPLE, "--z-asym-err", "-1", "--tables", tables)
+    assert rc == 2 and "--z-asym-err" in err
+    rc, _, err = _run(capsys, EXAMPLE, "--prefactor", "given", "--tables", tables)
+    assert rc == 2 and "log_Z" in err
+
+
+def test_given_prefactor_identifies_theta_at_one_theta(capsys, tmp_path, tables):
+    """With log Z from a simulation fit (columns log_Z, log_Z_err) one theta suffices; the
+    prefactor's error widens theta_scale (it enters log T as log Z does)."""
+    text = ("sign,theta,ratio,current,escapes,total_time,log_Z,log_Z_err\n"
+            "+1,0.00042496252863773653,0.6,0.05,3052,5120000.0,3.60,0.01\n"
+            "-1,0.00042496252863773653,0.6,0.05,3026,6400000.0,3.60,0.01\n")
+    p = _csv(tmp_path, text)
+    widths = []
+    for err_ in ("0.01", "0.1"):
+        p.write_text(text.replace(",0.01\n", f",{err_}\n"))
+        rc, out, err = _run(capsys, p, "--prefactor", "given", "--wkb-err", "0", "--json", "--tables", tables)
+        assert rc == 0, err
+        e = json.loads(out)["estimates"]["theta_scale"]
+        widths.append(e["hi"] - e["lo"])
+    assert widths[1] > 2 * widths[0]
