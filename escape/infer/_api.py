@@ -80,8 +80,7 @@ def infer(points, *, prefactor="common", theta_known=False, z_asym_err=0.0, wkb_
     for m in models:
         f = fits[m] = inf.fit(m)
         params = {n: _interval(inf, f, n, wkb_err) for n in f.names}
-        if m != "gaussian":
-            name = f.names[-1]
+        for name in f.names:
             if "open" in params[name] and len(params[name]["open"]) == 2:
                 raise ValueError(f"not identifiable: the {m} model's {name} is not bounded by the data "
                                  f"(the 95% interval spans the whole tabulated range "

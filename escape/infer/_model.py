@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize, stats
 
+from ._data import check_points
 from ._tables import F3_MAX, F3_NODES, SHAPE_GRIDS, Setup, TableCache, build_tables, law_f3, shape_name
 
 __all__ = ["Inference", "Fit", "MODELS", "PREFACTORS", "CHI2_95"]
@@ -87,6 +88,7 @@ class Inference:
         if not z_asym_err >= 0:
             raise ValueError(f"the prior width of log(Z+/Z-) must be >= 0, got {z_asym_err!r}")
         self.points = list(points)
+        check_points(self.points)
         self.prefactor, self.theta_known, self.z_asym_err = prefactor, bool(theta_known), float(z_asym_err)
         self.models = tuple(models)
         p = self.points
@@ -164,7 +166,6 @@ class Inference:
     def _check_identifiable(self):
         """``ValueError`` naming what the data cannot tell apart."""
         thetas = {round(float(v), 12) for v in self.theta[self.n > 0]}
-        free_z = self.prefactor != "given" or len(self.nu_names) < 1
         if not self.theta_known and self.prefactor != "given" and len(thetas) < 2:
             raise ValueError("not identifiable: with one theta the effective temperature (theta_scale) "
                              "and a free prefactor log Z give the same rates; measure at two or more "
@@ -178,7 +179,6 @@ class Inference:
         for j, name in enumerate(self.nu_names):
             if self.prior_w[j] == 0 and self.n[self.A[:, j] != 0].sum() == 0:
                 raise ValueError(f"not identifiable: no escapes in the points of the prefactor {name}")
-        del free_z
 
     def shape_domain(self, model):
         """The range of the model's parameter that every point's table covers."""
