@@ -75,6 +75,9 @@ ROWS = ("+1,0.000425,0.6,0.05,3000,5.1e6\n-1,0.000425,0.6,0.05,3000,6.4e6\n"
     (HEAD + "+1,0.0004,0.6,0.05,30,1e6\n+1,0.0003,0.6,0.05,30,1e6\n", "one sign only"),
     (HEAD + "+1,0.0004,0.6,0.05,30,1e6\n-1,0.0004,0.6,0.05,30,1e6\n", "not identifiable"),
     (HEAD + "2,0.0004,0.6,0.05,30,1e6\n", "sign must be"),
+    # three escapes per point: F3's interval spans the whole table (say so, no number)
+    (HEAD + ROWS.replace(",3000,", ",3,").replace("e6\n", "e3\n").replace("e7\n", "e4\n"),
+     "not bounded by the data"),
     ("sign,theta,ratio,current,escapes,total_time,colour\n", "unknown column"),
     (HEAD + ROWS.replace("0.6,", "1.6,", 1), "ratio"),
 ])
