@@ -6,10 +6,13 @@ back with ``escape.infer.read_archive`` (which drops the law's shape: the truth 
 estimator's input) and runs ``escape.infer.infer``; it prints one JSON object with, per law,
 the truth, the estimates with their 95% intervals and whether each interval holds the truth.
 
-GPU (the committed run; ~1-3 minutes on one H100)::
+GPU (the committed run; ~9e11 particle-steps, a few seconds of stepping and the kernels' compile
+on one H100), then the same archives with a free prefactor per sign::
 
     python scripts/infer_e2e.py --device cuda --events 200000 --dU-over-theta 4,5,6,7 \\
         --out-dir /tmp/infer_e2e > docs/data/infer_e2e_gpu.json
+    python scripts/infer_e2e.py --reuse --prefactor per-sign --dU-over-theta 4,5,6,7 \\
+        --out-dir /tmp/infer_e2e > docs/data/infer_e2e_gpu_per_sign.json
 
 CPU (the slow test, tests/test_infer_e2e.py; ~2-4 minutes on 2 cores)::
 
@@ -54,8 +57,10 @@ def spec_for(law, option, shape, *, events, dU_over_theta, particles, seed=20261
     return d
 
 
-def run(*, device, events, dU_over_theta, particles, out_dir, prefactor, z_asym_err, progress=False):  # noqa: N803
-    """Simulate and infer each law; the JSON-ready report."""
+def run(*, device, events, dU_over_theta, particles, out_dir, prefactor, z_asym_err, progress=False,  # noqa: N803
+        reuse=False):
+    """Simulate and infer each law; the JSON-ready report (``reuse``: infer from the archives an
+    earlier run left in ``out_dir``, without simulating)."""
     from escape.infer import infer, read_archive
     from escape.sweep import run_sweep, spec_from_dict, to_toml
 
@@ -69,9 +74,13 @@ def run(*, device, events, dU_over_theta, particles, out_dir, prefactor, z_asym_
         spec_path = out_dir / f"infer_e2e_{law}.toml"
         spec_path.write_text(text)
         arch = out_dir / f"infer_e2e_{law}.h5"
-        if arch.exists():
-            arch.unlink()
-        run_sweep(spec_from_dict(d, text=text, source=str(spec_path)), arch, device=device, progress=progress)
+        if not reuse:
+            if arch.exists():
+                arch.unlink()
+            run_sweep(spec_from_dict(d, text=text, source=str(spec_path)), arch, device=device,
+                      progress=progress)
+        elif not arch.exists():
+            raise ValueError(f"--reuse: no archive {arch}")
         points = read_archive(arch)
         res = infer(points, prefactor=prefactor, z_asym_err=z_asym_err)
         est = res["estimates"]
@@ -99,6 +108,8 @@ def main(argv=None) -> int:
     ap.add_argument("--particles", type=int, default=None)
     ap.add_argument("--out-dir", default="infer_e2e")
     ap.add_argument("--prefactor", default="common", choices=("common", "per-sign"))
+    ap.add_argument("--reuse", action="store_true",
+                    help="infer from the archives in --out-dir (no simulation)")
     ap.add_argument("--z-asym-err", type=float, default=0.03,
                     help="prior width of log(Z+/Z-) (docs/results.md: Z+/Z- = 1.00-1.03 at r <= 0.6)")
     a = ap.parse_args(argv)
@@ -113,7 +124,8 @@ def main(argv=None) -> int:
     quiet_warp()
     with contextlib.redirect_stdout(sys.stderr):  # stdout: the JSON only (Warp's lines to stderr)
         rep = run(device=a.device, events=a.events, dU_over_theta=x, particles=a.particles,
-                  out_dir=a.out_dir, prefactor=a.prefactor, z_asym_err=a.z_asym_err, progress=True)
+                  out_dir=a.out_dir, prefactor=a.prefactor, z_asym_err=a.z_asym_err, progress=True,
+                  reuse=a.reuse)
     from escape._json import jsonable
 
     print(json.dumps(jsonable(rep, nonfinite_as_null=True), indent=1))
