@@ -12,11 +12,14 @@ from scipy import stats
 from ._model import CHI2_95, MODELS, Inference
 from ._tables import SHAPE_GRIDS, law_f3, shape_name
 
-__all__ = ["infer", "draw", "asymmetry", "WKB_ERR"]
+__all__ = ["infer", "draw", "asymmetry", "WKB_ERR", "S_THETA_MIN"]
 
 #: Default relative error of the WKB action at finite barriers: the common offset of the
 #: simulated actions from the all-cumulant WKB value, -0.9% (docs/results.md, item 1).
 WKB_ERR = 0.01
+#: Below this S/theta the escape time is not an exponential in 1/theta to the WKB error
+#: (docs/sweeps.md: the full fits start at S/theta = 4).
+S_THETA_MIN = 4.0
 
 
 def _interval(inf: Inference, fit, name, wkb_err=0.0):
@@ -127,9 +130,15 @@ def _systematics(inf: Inference, fit):
     """What the prefactor and the WKB accuracy do to the estimate (linearised at the fit)."""
     u, phi = inf._split(fit.model, fit.x)
     S_theta = inf.actions(fit.model, phi) / (math.exp(u) * inf.theta)
+    low = int(np.sum(S_theta < S_THETA_MIN))
     out = {"S_over_theta": [float(min(S_theta)), float(max(S_theta))],
            "note": "a common relative error d of the WKB action goes into theta_scale (times 1/(1+d)); "
                    "an error e of log(Z+/Z-) shifts the shape as below"}
+    if low:
+        out["warning"] = (f"{low} point(s) at S/theta < {S_THETA_MIN:g}: there the time outside the "
+                          "exponential (relaxation, the run to x_exit: ~25 time units of the cubic, 1.4% "
+                          "of T at S/theta = 4) and the theta-dependence of Z bias the fit beyond the WKB "
+                          "error (docs/sweeps.md)")
     if fit is None or fit.model == "gaussian":
         return out
     name, phi = fit.names[-1], fit.x[-1]
