@@ -116,3 +116,32 @@ def test_given_prefactor_identifies_theta_at_one_theta(capsys, tmp_path, tables)
         e = json.loads(out)["estimates"]["theta_scale"]
         widths.append(e["hi"] - e["lo"])
     assert widths[1] > 2 * widths[0]
+
+
+def test_archive_input_drops_the_shape(capsys, tmp_path, tables):
+    """An archive (runs appended as the simulator writes them) is read as points with the
+    problem's groups and law, the shape (the simulation's truth) left out; escape infer takes it."""
+    import numpy as np
+
+    from escape.archive import append_run
+    from escape.infer import read_archive
+    from escape.problem import Problem
+    from escape.result import SimulationResult
+
+    path = tmp_path / "a.h5"
+    dU = 0.0016998501145509461
+    runs = ((4, 1, 3052, 5.12e6), (4, -1, 3026, 6.4e6), (5, 1, 3096, 1.344e7), (5, -1, 3001, 1.792e7))
+    for k, s, n, t in runs:
+        p = Problem.from_groups(dU / k, 0.6, 0.05, law="binomial", transmission=0.3, sign=s)
+        res = SimulationResult(problem=p, escape_times=np.ones(n), mean_time=t / n, stderr=t / n**1.5,
+                               naive_mean=t / n, events=n, censored=0, particle_steps=int(round(t / p.dt)),
+                               wall_s=1.0, device="cpu", seed=1, particles=128)
+        append_run(path, res, run_id=f"r{k}{s:+d}")
+    pts = read_archive(path)
+    assert [p.law for p in pts] == ["binomial"] * 4
+    assert all(p.ratio == pytest.approx(0.6) and p.current == pytest.approx(0.05) for p in pts)
+    assert not any(hasattr(p, "transmission") for p in pts)
+    assert sorted(p.escapes for p in pts) == [3001, 3026, 3052, 3096]
+    rc, out, err = _run(capsys, path, "--json", "--tables", tables)
+    assert rc == 0, err
+    assert "tau" in json.loads(out)["estimates"]
