@@ -210,3 +210,27 @@ def test_third_cumulant_correction_fades_with_the_barrier():
         S = {s: wkb.action(st.params("third", 0, float(s))[0], cumulants="3").S for s in (1, -1)}
         rel = (S[-1] - S[1]) / (2 * st.S_gauss)
         assert rel == pytest.approx((8 / 15) * k3 * pot.a, rel=0.01)
+
+
+def test_gaussian_control_and_per_sign_and_first_order(poisson_tables):
+    """Gaussian controls (ratio 0) share the common prefactor and pin it; per-sign prefactors and
+    the first-order third model run on the same data and hold the truth (F3 = 1, theta_scale = 1;
+    the first-order model is within its own ~1e-3 accuracy of the WKB truncation at F3 = 1)."""
+    tb, _ = poisson_tables
+    pts = _points("poisson", 20000) + [Point(1, DU / k, 0.0, None, 20000, 1.0, label=f"g{k}") for k in X6]
+    inf0 = Inference(pts, tables=tb)
+    data = draw(inf0, "all", [0.0, 1.0], [3.6], np.random.default_rng(3))
+    r = infer(data, tables=tb)
+    assert r["estimates"]["F3"]["lo"] <= 1.0 <= r["estimates"]["F3"]["hi"]
+    assert r["models"]["all"]["nuisance"]["log_Z"] == pytest.approx(3.6, abs=0.02)
+    shot = [p for p in data if p.ratio > 0]
+    rp = infer(shot, tables=tb, prefactor="per-sign", models=("gaussian", "all"))
+    assert rp["estimates"]["F3"]["lo"] <= 1.0 <= rp["estimates"]["F3"]["hi"]
+    assert set(rp["models"]["all"]["nuisance"]) == {"log_Z+", "log_Z-"}
+    inf1 = Inference(shot, models=("third",), first_order=True)
+    f = inf1.fit("third")
+    lo, hi, *_ = inf1.interval(f, "F3")
+    assert lo <= 1.0 <= hi
+
+
+X6 = (4.0, 5.0, 6.0)

@@ -145,3 +145,16 @@ def test_archive_input_drops_the_shape(capsys, tmp_path, tables):
     rc, out, err = _run(capsys, path, "--json", "--tables", tables)
     assert rc == 0, err
     assert "tau" in json.loads(out)["estimates"]
+
+
+def test_escape_rate_and_mean_time_columns(tmp_path):
+    """A rate with its count (escape_rate) gives the same points as total_time."""
+    from escape.infer import read_csv
+
+    a = read_csv(_csv(tmp_path, HEAD + ROWS))
+    rows = [r.split(",") for r in ROWS.strip().split("\n")]
+    rate = "sign,theta,ratio,current,escapes,escape_rate\n" + "".join(
+        f"{s},{t},{r},{c},{n},{int(n) / float(T)!r}\n" for s, t, r, c, n, T in rows)
+    b = read_csv(_csv(tmp_path, rate))
+    assert [p.total_time for p in b] == pytest.approx([p.total_time for p in a], rel=1e-12)
+    assert [p.escapes for p in b] == [p.escapes for p in a]
