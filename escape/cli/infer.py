@@ -54,7 +54,7 @@ def _read(path: str):
 
     p = Path(path)
     if not p.is_file():
-        raise ValueError(f"{path}: no such file")
+        raise ValueError(f"{path}: no such file" + (" (a directory)" if p.is_dir() else ""))
     with open(p, "rb") as fh:
         head = fh.read(8)
     if head == b"\x89HDF\r\n\x1a\n":
