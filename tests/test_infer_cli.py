@@ -158,3 +158,15 @@ def test_escape_rate_and_mean_time_columns(tmp_path):
     b = read_csv(_csv(tmp_path, rate))
     assert [p.total_time for p in b] == pytest.approx([p.total_time for p in a], rel=1e-12)
     assert [p.escapes for p in b] == [p.escapes for p in a]
+
+
+def test_readme_and_docs_show_what_the_example_prints(capsys, tables):
+    """The printed lines that README.md and docs/inference.md quote are the command's output."""
+    rc, out, _ = _run(capsys, EXAMPLE, "--tables", tables)
+    assert rc == 0
+    got = {line.strip() for line in out.splitlines()}
+    for doc, start in (("README.md", "## Inferring the noise"), ("docs/inference.md", "## The example")):
+        section = (ROOT / doc).read_text().split(start, 1)[1].split("\n## ", 1)[0]
+        block = [ln.strip() for ln in section.splitlines()
+                 if ln.startswith("    ") and not ln.strip().startswith(("escape infer", "$", "..."))]
+        assert block and all(ln in got for ln in block), [ln for ln in block if ln not in got]
