@@ -102,7 +102,10 @@ class Inference:
         cell_of = {}
         self.cell = np.empty(len(p), int)
         for i, q in enumerate(p):
-            st = Setup(q.potential, q.alpha, q.ratio, q.current if q.ratio > 0 else 0.0, q.law)
+            # 12 significant digits: the groups of a raw problem (an archive's) and the nominal ones
+            # of a CSV give one setup and one cached table
+            st = Setup(q.potential, q.alpha, float(f"{q.ratio:.12g}"),
+                       float(f"{q.current:.12g}") if q.ratio > 0 else 0.0, q.law)
             key = (st, int(self.sign[i]))
             if key not in cell_of:
                 cell_of[key] = len(cell_of)
