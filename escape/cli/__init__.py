@@ -16,7 +16,7 @@ from importlib import import_module
 __all__ = ["main", "build_parser"]
 
 #: Subcommand modules, in the order ``escape --help`` lists them (a new one: its module here).
-COMMANDS = ("simulate", "exact", "action", "sweep", "analyze", "info", "figures")
+COMMANDS = ("simulate", "exact", "action", "sweep", "analyze", "info", "figures", "infer")
 
 
 def build_parser() -> argparse.ArgumentParser:
