@@ -16,7 +16,7 @@ from importlib import import_module
 __all__ = ["main", "build_parser"]
 
 #: Subcommand modules, in the order ``escape --help`` lists them.
-COMMANDS = ("simulate", "action", "sweep", "analyze", "figures")
+COMMANDS = ("simulate", "action", "sweep", "analyze", "figures", "junction")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -9,8 +9,8 @@ from ..noise import GROUP_FIELDS, LAW_FIELDS, LAW_NAMES, RAW_FIELDS, noise_from_
 from ..potential import Cubic, Washboard
 from ..problem import DEFAULT_ALPHA, DEFAULT_DT, Problem, parse_sign
 
-__all__ = ["add_problem_args", "problem_from_args", "positive_int", "print_json", "say", "results_to",
-           "quiet_warp"]
+__all__ = ["add_problem_args", "add_law_args", "problem_from_args", "positive_int", "print_json", "say",
+           "results_to", "quiet_warp"]
 
 #: Where results go: the process's stdout while ``escape.cli.main`` sends everything else
 #: (Warp's banner and module-load lines, library prints) to stderr.
@@ -61,15 +61,7 @@ def add_problem_args(p: argparse.ArgumentParser, *, integrator: bool) -> None:
     n.add_argument("--theta", type=float, help="effective intensity alpha D + lambda^2 Lambda")
     n.add_argument("--ratio", type=float, help="shot-noise share lambda^2 Lambda / theta in [0,1]")
     n.add_argument("--current", type=float, help="bias I = kappa_1 (Poisson: lambda Lambda)")
-    n.add_argument("--noise", choices=LAW_NAMES, default=None,
-                   help="shot-noise law: poisson (default), bipoisson (pulses +lam at --rate and -lam "
-                        "at --rate-back), exponential (amplitudes Exp(mean --lam)), binomial (attempts "
-                        "at frequency --rate, each a pulse with probability --transmission)")
-    n.add_argument("--back-ratio", type=float, dest="back_ratio",
-                   help="bipoisson: back ratio q = rate_back/rate in [0, 1)")
-    n.add_argument("--transmission", type=float, help="binomial: transmission tau in (0, 1)")
-    n.add_argument("--rate-back", type=float, dest="rate_back",
-                   help="bipoisson, raw form: rate of the pulses -lam (< --rate)")
+    add_law_args(n)
     n.add_argument("--sign", required=True, help="+ (pulses towards the barrier) or -")
     if integrator:
         i = p.add_argument_group("integrator")
@@ -83,6 +75,21 @@ def add_problem_args(p: argparse.ArgumentParser, *, integrator: bool) -> None:
         i.add_argument("--precision", choices=("float32", "float64"), default="float32",
                        help="floating-point type of the particle state; time is an integer step "
                             "count either way (default %(default)s)")
+
+
+def add_law_args(n, *, raw: bool = True) -> None:
+    """The law options ``--noise``, ``--back-ratio``, ``--transmission`` (and, with ``raw``,
+    ``--rate-back``) on the argument group ``n``."""
+    n.add_argument("--noise", choices=LAW_NAMES, default=None,
+                   help="shot-noise law: poisson (default), bipoisson (pulses +lam at --rate and -lam "
+                        "at --rate-back), exponential (amplitudes Exp(mean --lam)), binomial (attempts "
+                        "at frequency --rate, each a pulse with probability --transmission)")
+    n.add_argument("--back-ratio", type=float, dest="back_ratio",
+                   help="bipoisson: back ratio q = rate_back/rate in [0, 1)")
+    n.add_argument("--transmission", type=float, help="binomial: transmission tau in (0, 1)")
+    if raw:
+        n.add_argument("--rate-back", type=float, dest="rate_back",
+                       help="bipoisson, raw form: rate of the pulses -lam (< --rate)")
 
 
 def problem_from_args(args: argparse.Namespace, *, integrator: bool = True) -> Problem:

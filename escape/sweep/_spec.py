@@ -30,6 +30,7 @@ import numpy as np
 from ..noise import GROUP_FIELDS, LAW_FIELDS, LAWS, RAW_FIELDS, noise_from_options
 from ..potential import Cubic, Potential, potential_from_dict
 from ..problem import DEFAULT_ALPHA, Problem, parse_sign
+from ._junction_spec import JUNCTION, junction_problem, merge_junction
 
 #: Version of the spec layout (the top-level ``format`` key).
 SPEC_FORMAT = 1
@@ -38,7 +39,7 @@ _ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+=-]*$")
 _PROBLEM_FIELDS = ("potential", "alpha", "sign", "dt", "x_exit", "scheme", "precision")
 _RUN_FIELDS = ("events", "particles", "max_steps")
 _POINT_FIELDS = frozenset(("id", "group", "fit") + _PROBLEM_FIELDS + RAW_FIELDS + GROUP_FIELDS
-                          + LAW_FIELDS + _RUN_FIELDS)
+                          + LAW_FIELDS + _RUN_FIELDS + (JUNCTION,))
 _DEFAULT_FIELDS = _POINT_FIELDS - {"id"}
 _GROUP_FIELDS = frozenset(("scan", "theta_ref", "description", "meta"))
 _SWEEP_FIELDS = frozenset(("name", "seed", "description"))
@@ -369,7 +370,8 @@ def spec_from_dict(d: Mapping, *, text: str | None = None, source: str = "<strin
             for k in RAW_FIELDS:
                 merged.pop(k, None)
         merged.update(pd)
-        problem = _problem(source, where, merged)
+        merge_junction(defaults, pd, merged)  # a junction table merges key by key
+        problem = (junction_problem if JUNCTION in merged else _problem)(source, where, merged)
         if "events" not in merged:
             raise _err(source, where, "field 'events' is missing (escapes wanted, an integer > 0)")
         events = _int_field(source, where, "events", merged["events"])
