@@ -120,10 +120,13 @@ def fulton_dunkleberger(bias, log_rate, ramp_per_s: float) -> dict:
     cell = np.diff(s) * np.where(flat, 0.5 * (g[1:] + g[:-1]), (g[1:] - g[:-1]) / np.where(flat, 1.0, d))
     h = np.concatenate([[0.0], np.cumsum(cell)])
     w = np.exp(-h)
-    # mean and variance from the survival: E[s] = s0 + int W, E[(s - s0)^2] = 2 int (s - s0) W
-    m1 = trapezoid(w, s)
-    m2 = 2.0 * trapezoid((s - s[0]) * w, s)
-    return {"mean": s[0] + m1, "std": math.sqrt(max(0.0, m2 - m1 * m1)), "survival_end": float(w[-1]),
+    # moments of the density P = Gamma/I' W (smooth and peaked: the trapezoids are accurate to
+    # (ds/width)^2), normalised by its integral 1 - W_end
+    p = g * w
+    norm = trapezoid(p, s)
+    mean = trapezoid(s * p, s) / norm
+    var = trapezoid((s - mean) ** 2 * p, s) / norm
+    return {"mean": mean, "std": math.sqrt(var), "survival_end": float(w[-1]),
             "hazard_start": float(cell[0]) if cell.size else 0.0, "bias": s, "density": g * w, "survival": w}
 
 
