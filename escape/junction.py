@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass, replace
 from scipy import constants
 
 from ._checks import check_number
-from .noise import LAW_OPTIONS, LAWS, check_law_options, law_class, noise_from_options
+from .noise import LAWS, check_law_options, law_class, noise_from_options
 from .potential import Cubic, Potential, Washboard
 from .problem import Problem, parse_sign
 
@@ -343,7 +343,3 @@ class Junction:
                 "delta_U_over_E_J": self.washboard().delta_U, "delta_U_over_kT": self.delta_U_over_kT,
                 "delta_U_cubic_over_kT": self.delta_U_cubic_over_kT, "source_bias": self.source_bias,
                 "retrapping_bias": self.retrapping_bias}
-
-
-#: The junction's law options (for the CLI and the specs: the same names as escape.noise's).
-LAW_SHAPES = tuple(k for k in LAW_OPTIONS if k != "rate_back")

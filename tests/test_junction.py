@@ -291,18 +291,22 @@ def test_spec_junction_errors(edit, match):
 # ----------------------------------------------------------------------------- slow physics checks
 @pytest.mark.slow
 def test_gaussian_limit_of_the_shot_noise_rates():
-    """I_N -> 0: the WKB rates of both signs tend to the Gaussian rate at the same theta, and their
-    asymmetry log(Gamma-/Gamma+) is linear in I_N (the third cumulant's first order)."""
-    asym = []
-    for i_n in (2e-9, 4e-9):
+    """I_N -> 0: the WKB rates of both signs tend to the Gaussian rate at the same theta, the
+    deviations linear in I_N (the third and fourth cumulants' first order at fixed lam), and so is
+    the asymmetry log(Gamma-/Gamma+). Measured at 2 and 4 nA: log asymmetry -0.203 and -0.377
+    (ratio 1.86: the second order is 7% there), so the check runs 8 times lower, where it is ~1%."""
+    dev, asym = [], []
+    for i_n in (0.25e-9, 0.5e-9):
         j = lab(bias=0.9, noise_current=i_n)
         p = j.problem()
         gauss = j.to_rate(1.0 / (prefactor(p) * math.exp(2 * p.alpha * p.delta_U / p.theta)))
         rp, rm = rate(j, sign=1)["rate"], rate(j, sign=-1)["rate"]
         assert rp > gauss > rm  # kappa_3 > 0 pushing towards the barrier helps
-        assert rp / gauss - 1 < 0.05 and 1 - rm / gauss < 0.05
+        dev.append((math.log(rp / gauss), math.log(gauss / rm)))
         asym.append(math.log(rm / rp))
-    assert asym[1] / asym[0] == pytest.approx(2.0, rel=0.05)  # second order: relative I_N = 2e-3
+    assert dev[1][0] / dev[0][0] == pytest.approx(2.0, rel=0.05)
+    assert dev[1][1] / dev[0][1] == pytest.approx(2.0, rel=0.05)
+    assert asym[1] / asym[0] == pytest.approx(2.0, rel=0.03)
 
 
 @pytest.mark.slow
