@@ -217,6 +217,17 @@ def test_cli_json_and_problem_for_simulate(capsys, tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("kw", [{"noise": "bipoisson", "back_ratio": 0.4},
+                                {"noise": "binomial", "transmission": 0.3},
+                                {"noise": "exponential", "sign": -1}])
+def test_simulate_takes_the_problem_of_every_law(kw):
+    from escape.cli.junction import simulate_args, simulate_fields
+
+    p = lab(noise_current=1e-7, **kw).problem()
+    args = build_parser().parse_args(["simulate", *simulate_args(simulate_fields(p)), "--events", "10"])
+    assert problem_from_args(args) == p
+
+
 @pytest.mark.parametrize("extra, match", [
     (["--Ic=-1e-6"], "Ic"), (["--bias", "1.2"], "bias"), (["--T=-1"], "T"),
     (["--Q", "3"], "not allowed with"), (["--ramp", "1e9"], "reaches Ic"),
