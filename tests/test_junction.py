@@ -327,7 +327,7 @@ def test_exact_escape_time_is_the_turnover_formula(Q, barrier):  # noqa: N803
     Mel'nikov-Meshkov's turnover formula, which is the leading term in kT/DeltaU: its error must
     be of that order. Measured on the washboard at s = 0.95 (n = 16, 24, 32; minutes each on the
     2-core CPU): T_exact/T_MM - 1 = 0.046 (Q = 1, 5 kT), 0.021 (Q = 3, 8 kT), 0.065 (Q = 30, 8 kT),
-    0.158 (Q = 30, 5 kT), 0.092 +- 0.04 (Q = 10, 8 kT): coefficients of kT/DeltaU 0.17-0.79.
+    0.158 (Q = 30, 5 kT), 0.092 +- 0.042 (Q = 10, 8 kT): coefficients of kT/DeltaU 0.17-0.79.
     The bound: a coefficient of 1 (docs/junction.md)."""
     from escape.mfpt import mfpt
 
