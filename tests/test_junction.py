@@ -325,10 +325,11 @@ def test_gaussian_limit_of_the_shot_noise_rates():
 def test_exact_escape_time_is_the_turnover_formula(Q, barrier):  # noqa: N803
     """The exact mean escape time (escape.mfpt) of the mapped Gaussian problem against
     Mel'nikov-Meshkov's turnover formula, which is the leading term in kT/DeltaU: its error must
-    be of that order. Measured on the washboard at s = 0.95 (n = 16, 24, 32; minutes each on the
-    2-core CPU): T_exact/T_MM - 1 = 0.046 (Q = 1, 5 kT), 0.021 (Q = 3, 8 kT), 0.065 (Q = 30, 8 kT),
-    0.158 (Q = 30, 5 kT), 0.092 +- 0.042 (Q = 10, 8 kT): coefficients of kT/DeltaU 0.17-0.79.
-    The bound: a coefficient of 1 (docs/junction.md)."""
+    be of that order. Measured on the washboard at s = 0.95 (docs/junction.md's table, minutes
+    each on the 2-core CPU): T_exact/T_MM - 1 = 0.046 (Q = 1, 5 kT), 0.021 (Q = 3, 8 kT), 0.065
+    (Q = 30, 8 kT), 0.158 (Q = 30, 5 kT), 0.092 +- 0.042 (Q = 10, 8 kT): coefficients of kT/DeltaU
+    0.17-0.79. The bound: a coefficient of 1. These three points: 160, 505, 152 s on the loaded
+    2-core CPU (2026-12-23)."""
     from escape.mfpt import mfpt
 
     w = Washboard(0.95)
