@@ -4,8 +4,10 @@ The driver follows Warp's examples: ``EscapeSimulation`` allocates everything in
 (per-particle state, event buffers) and advances all particles by one launch in ``step()``;
 the device comes from ``wp.ScopedDevice``. ``simulate`` runs launches until the escape target
 is met and every particle has run at least ``min_time`` (start-up transient, below), or the
-particle-step budget is spent (``_run_to_target``), and returns a ``SimulationResult``
-(``_result``).
+particle-step budget is spent, or Ctrl-C stops it (``escape._stopping``), and returns a
+``SimulationResult`` (``_result``). Without a particle count it runs the device's default,
+lowered where the start-up rule would multiply the escape target's work
+(``escape.sweep._cost.default_particles``).
 
 Kernel parameters
 -----------------
@@ -42,10 +44,10 @@ import math
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 
 import numpy as np
 
+from ._stopping import Run, SimulationInterrupted, run_to_target
 from .fit import censored_exponential_mle
 from .kernels.cpu_lanes import LANES, LANES_LIBM, LANES_OFF, LANES_POLY
 from .kernels.params import (
@@ -67,6 +69,7 @@ from .timescales import DEFAULT_PARTICLES, TRANSIENT_FACTOR, default_min_time, t
 
 __all__ = [
     "simulate",
+    "SimulationInterrupted",
     "EscapeSimulation",
     "resolve_device",
     "transient_time",
@@ -531,11 +534,9 @@ def clock_regime(rate: float, dt: float) -> int:
 def _default_chunks(device: str) -> int:
     if device != "cpu":
         return 1
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - non-Linux
-        n = os.cpu_count() or 1
-    return max(1, min(n, 16))
+    from .sweep._cost import cpu_threads
+
+    return cpu_threads()
 
 
 # ----------------------------------------------------------------------------- driver
@@ -779,7 +780,10 @@ def simulate(
         Escapes to record (>= 1).
     particles : int, optional
         Parallel particles; default ``DEFAULT_PARTICLES`` of the device type (CPU 1024,
-        CUDA 2^20).
+        CUDA 2^20), lowered where every particle's ``min_time`` would cost more than
+        ``STARTUP_EXCESS_MAX`` times the escape target's work and more than
+        ``NOTICE_SECONDS`` (``escape.sweep._cost.default_particles``; then
+        ``info["particles_sizing"]`` says so).
     max_steps : int, optional
         Budget of particle-steps (all particles together); when spent first the result has
         ``status = "budget"``. Default: unlimited.
@@ -812,6 +816,12 @@ def simulate(
         ``mean_time = particle_steps * dt / events`` (censoring-aware MLE) and its standard
         error, the plain mean of completed times, escape times (float64, sorted by particle,
         then chronologically), counts, wall time, device and ``info`` (launch facts).
+
+    Raises
+    ------
+    SimulationInterrupted
+        Ctrl-C in the main thread: its ``result`` is the run so far (``status =
+        "interrupted"``; ``escape._stopping``). A ``KeyboardInterrupt``.
     """
     if not isinstance(problem, Problem):
         raise ValueError(f"problem must be a Problem, got {type(problem).__name__}")
@@ -819,18 +829,22 @@ def simulate(
         raise ValueError(f"max_steps must be an integer >= 1 or None, got {max_steps!r}")
     dev = resolve_device(device)
     kind = "cpu" if dev == "cpu" else "cuda"
+    relax = min_time is None  # the default rule may relax where T itself is short (run_to_target)
+    rule_time = default_min_time(problem) if min_time is None else float(min_time)
+    if not (math.isfinite(rule_time) and rule_time >= 0.0):
+        raise ValueError(f"min_time must be finite and >= 0, got {min_time!r}")
+    check_run_size(particles or 1, events, dev)  # the escape target's bounds first
+    sizing = None
     if particles is None:
-        particles = DEFAULT_PARTICLES[kind]
+        from .sweep._cost import default_particles
+
+        particles, sizing = default_particles(problem, int(events), kind, min_time=min_time, max_steps=max_steps,
+                                              lanes=cpu_lanes_mode(problem, dev) != LANES_OFF)
     check_run_size(particles, events, dev)  # both counts' bounds, and the device's memory
     nchunks = _default_chunks(dev) if chunks is None else int(chunks)
     if steps_per_launch is None:
         steps_per_launch = _default_steps_per_launch(dev, int(particles))
-    relax = min_time is None  # the default rule may relax where T itself is short (_run_to_target)
-    if min_time is None:
-        min_time = default_min_time(problem)
-    min_time = float(min_time)
-    if not (math.isfinite(min_time) and min_time >= 0.0):
-        raise ValueError(f"min_time must be finite and >= 0, got {min_time!r}")
+    min_time = rule_time
     min_steps = int(math.ceil(min_time / problem.dt - 1e-9)) if min_time > 0 else 0
 
     t0 = time.perf_counter()
@@ -842,85 +856,24 @@ def simulate(
 
         bar = tqdm(total=int(events), desc="escapes", unit="esc", dynamic_ncols=True, leave=False)
     try:
-        run = _run_to_target(sim, events=int(events), max_steps=max_steps, min_steps=min_steps, relax=relax,
-                             bar=bar)
+        run = run_to_target(sim, events=int(events), max_steps=max_steps, min_steps=min_steps, relax=relax,
+                            bar=bar)
     finally:
         if bar is not None:
             bar.close()
         sim.close()
-    return _result(sim, run, min_time=min_time, wall=time.perf_counter() - t0)
-
-
-@dataclass
-class _Run:
-    """What the stopping-rule loop leaves for the result builder."""
-
-    pids: np.ndarray  # int32 (escapes,): the particle of each escape, in drain order
-    steps: np.ndarray  # int64 (escapes,): steps from its restart to its crossing
-    events: int
-    particle_steps: int  # total over all particles
-    status: str  # "complete" or "budget"
-    min_steps: int  # the start-up-transient rule's steps per particle, as finally applied
-    censored: int  # particles in flight at the end
-    step_counts: np.ndarray  # int64 (particles,): steps each particle ran
-
-
-def _run_to_target(sim: EscapeSimulation, *, events: int, max_steps: int | None, min_steps: int, relax: bool,
-                   bar=None) -> _Run:
-    """Launch until ``events`` escapes are recorded and every particle has run ``min_steps``
-    steps (status ``"complete"``), or until ``max_steps`` particle-steps are spent
-    (``"budget"``). ``relax``: ``min_steps`` is the default rule, which may relax where ``T``
-    is short (below). ``bar``: a tqdm bar to update, or None."""
-    dt = sim.problem.dt
-    all_pids: list[np.ndarray] = []
-    all_steps: list[np.ndarray] = []
-    n_events = 0
-    while True:
-        counts = sim.step_counts()
-        particle_steps = int(counts.sum())
-        min_run = int(counts.min())
-        if relax and n_events >= events:
-            # The bias of T_hat is c / L with c = (mu^2 - sigma^2) / (2 mu) <= mu / 2 for any
-            # interval law, so where T is shorter than twice the lag, TRANSIENT_FACTOR * T/2
-            # per particle bounds it as well (and a run of tiny T does not record millions
-            # of escapes per particle to reach min_time).
-            t_hat = particle_steps * dt / n_events
-            relaxed = int(math.ceil(TRANSIENT_FACTOR * 0.5 * t_hat / dt))
-            min_steps = min(min_steps, max(relaxed, 1))
-        if n_events >= events and min_run >= min_steps:
-            status = "complete"
-            break
-        if max_steps is not None and particle_steps >= max_steps:
-            status = "budget"
-            break
-        n = sim.steps_per_launch
-        if n_events >= events:
-            n = min(n, min_steps - min_run)
-        if max_steps is not None:
-            n = min(n, -(-(max_steps - particle_steps) // sim.particles))
-        got = sim.step(max(int(n), 1))
-        pids, steps = sim.drain()
-        all_pids.append(pids)
-        all_steps.append(steps)
-        n_events += got
-        if bar is not None:
-            bar.update(min(got, max(0, events - bar.n)))
-            t_est = (particle_steps + sim.particles * n) * dt / max(n_events, 1)
-            bar.set_postfix_str(f"T~{t_est:.4g}" + ("" if n_events < events else " (min_time)"),
-                                refresh=False)
-    return _Run(
-        pids=np.concatenate(all_pids) if all_pids else np.zeros(0, np.int32),
-        steps=np.concatenate(all_steps) if all_steps else np.zeros(0, np.int64),
-        events=n_events, particle_steps=particle_steps, status=status, min_steps=min_steps,
-        censored=sim.in_flight(), step_counts=sim.step_counts(),
-    )
+    result = _result(sim, run, min_time=min_time, wall=time.perf_counter() - t0, sizing=sizing)
+    if run.status == "interrupted":
+        raise SimulationInterrupted(result)
+    return result
 
 
 #: ``info["kernel"]``: which escape kernel drew the noise.
 _KERNEL_NAMES = {LANES_OFF: "scalar", LANES_POLY: "lanes", LANES_LIBM: "lanes-libm"}
 
 
-def _result(sim: EscapeSimulation, run: _Run, *, min_time: float, wall: float) -> SimulationResult:
+def _result(sim: EscapeSimulation, run: Run, *, min_time: float, wall: float,
+            sizing=None) -> SimulationResult:
     """The ``SimulationResult`` of a finished run: escape times per particle, the censoring-aware
     estimate of ``T`` and the launch facts."""
     import warp as wp
@@ -948,6 +901,8 @@ def _result(sim: EscapeSimulation, run: _Run, *, min_time: float, wall: float) -
         "numpy_version": np.__version__,
         "particle_steps_per_s": run.particle_steps / wall if wall > 0 else math.nan,
     }
+    if sizing is not None:  # the default particle count, lowered by the start-up rule
+        info["particles_sizing"] = sizing.record()
     return SimulationResult(
         problem=problem,
         escape_times=escape_times,
