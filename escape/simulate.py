@@ -838,7 +838,8 @@ def simulate(
     if particles is None:
         from .sweep._cost import default_particles
 
-        particles, sizing = default_particles(problem, int(events), kind, min_time=min_time, max_steps=max_steps,
+        particles, sizing = default_particles(problem, int(events), kind, min_time=min_time,
+                                              max_steps=max_steps,
                                               lanes=cpu_lanes_mode(problem, dev) != LANES_OFF)
     check_run_size(particles, events, dev)  # both counts' bounds, and the device's memory
     nchunks = _default_chunks(dev) if chunks is None else int(chunks)

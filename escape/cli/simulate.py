@@ -150,6 +150,8 @@ def _print_cost(size, *, json_out: bool) -> int:
     say(f"{size.steps():.3e} particle-steps, ~{size.seconds():.3g} s on {size.kind} "
         f"({size.particles} particles at ~{size.rate():.2g} particle-steps/s; T~{size.T:.4g} estimated, "
         f"min_time {size.min_time:.4g} per particle)")
+    if size.requested is not None and size.excessive():
+        say(f"(refused without --force: {size.refusal()})")
     return 0
 
 

@@ -65,6 +65,9 @@ CPU_CORE_RATE = {"lanes": 2.27e8, ("count", "float32"): 5.3e7, ("count", "float6
 #: Poisson law, docs/performance.md; the other laws run up to 3x slower).
 CUDA_RATE = {("count", "float32"): 3.44e11, ("count", "float64"): 1.43e11,
              ("exact", "float32"): 7.2e10, ("exact", "float64"): 4.2e10}
+#: CPU threads of the rule's cost (``RunSize.excessive``): the 2-core reference machine, so that
+#: a default particle count (and with it a seed's escape times) does not depend on the cores.
+RULE_THREADS = 2
 #: Particles an H100 runs at once (132 SMs x 4 blocks of 256 threads): fewer fill it in
 #: proportion (measured: 1e4 particles 5e10 particle-steps/s, 1e5 2.6e11).
 CUDA_FULL = 1.35e5
@@ -260,7 +263,8 @@ class RunSize:
 
     def excessive(self, particles: int | None = None) -> bool:
         """Whether the start-up rule would cost more than ``STARTUP_EXCESS_MAX`` times the
-        target's work and more than ``NOTICE_SECONDS``."""
+        target's work and more than ``NOTICE_SECONDS`` (on the CPU: with ``RULE_THREADS``
+        threads, whatever this machine has)."""
         n = self.particles if particles is None else particles
         work = self.startup_work(n)
         if not work > STARTUP_EXCESS_MAX * self.target_work:
@@ -268,7 +272,8 @@ class RunSize:
         st = work / self.problem.dt
         if self.max_steps is not None:
             st = min(st, float(self.max_steps))
-        return st / self.rate(n) > NOTICE_SECONDS
+        rate = run_rate(self.problem, n, self.kind, lanes=self.lanes, threads=RULE_THREADS)
+        return st / rate > NOTICE_SECONDS
 
     @property
     def lowered(self) -> bool:
@@ -295,7 +300,9 @@ class RunSize:
 
     def estimate_note(self) -> str:
         """One line with the estimated wall time."""
-        return (f"estimated wall time ~{self.seconds():.3g} s on {self.kind} "
+        secs = self.seconds()
+        human = f" ({_duration(secs)})" if secs >= 60 else ""
+        return (f"estimated wall time ~{secs:.3g} s{human} on {self.kind} "
                 f"({self.steps():.3g} particle-steps at ~{self.rate():.2g}/s; T~{self.T:.4g} estimated, "
                 f"{self.particles} particles)")
 
@@ -349,14 +356,15 @@ def default_particles(problem: Problem, events: int, kind: str, *, min_time: flo
     """The particle count of a run that gives none, and its ``RunSize`` where it was lowered.
 
     Costs nothing where the default count's start-up work alone is estimated below
-    ``NOTICE_SECONDS`` (no action is computed then).
+    ``NOTICE_SECONDS`` (no action is computed then). The result depends on the problem, the
+    escape target and the device kind only (not on this machine's cores: ``RULE_THREADS``).
     """
     n = DEFAULT_PARTICLES[kind]
     mt = default_min_time(problem) if min_time is None else float(min_time)
     st = n * mt / problem.dt
     if max_steps is not None:
         st = min(st, float(max_steps))
-    if st / run_rate(problem, n, kind, lanes=lanes) <= NOTICE_SECONDS:
+    if st / run_rate(problem, n, kind, lanes=lanes, threads=RULE_THREADS) <= NOTICE_SECONDS:
         return n, None
     size = size_run(problem, events, None, kind, min_time=min_time, max_steps=max_steps, lanes=lanes)
     return (size.particles, size) if size.lowered else (n, None)
@@ -511,8 +519,8 @@ def check_feasible(steps: float, device_kind: str, what: str, *, force: bool = F
         raise ValueError(f"{what}: no escape expected within a day on {device_kind}: the estimated mean "
                          f"escape time is ~10^{size.log10_T:.0f} time units (DeltaU/theta = "
                          f"{size.problem.delta_U / size.problem.theta:.4g}), and a day simulates "
-                         f"~{day_time:.2g} time units (all particles together, at {rate:.2g} particle-steps/s): not "
-                         "started (check theta; --force runs it anyway)")
+                         f"~{day_time:.2g} time units (all particles together, at {rate:.2g} "
+                         "particle-steps/s): not started (check theta; --force runs it anyway)")
     if not math.isfinite(secs):
         raise ValueError(f"{what}: no escape expected within any run on {device_kind} (an estimated mean "
                          "escape time beyond 1e300 time units): not started (check theta and the "
