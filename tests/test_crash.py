@@ -317,3 +317,60 @@ def test_archive_of_another_format_version_is_one_line_and_untouched(finished):
     err = _one_line_error(r, out)
     assert r.returncode == 2 and f"format version {archive.FORMAT_VERSION + 1}" in err
     assert out.read_bytes() == raw
+
+
+# ------------------------------------------------------------------------------ Ctrl-C
+# ``escape simulate`` with a marker file touched after every launch, so that SIGINT lands in a
+# run that has recorded escapes (and the test waits for that, not for a guessed delay).
+_MARK_LAUNCHES = textwrap.dedent("""
+    import importlib, os, sys
+    sim = importlib.import_module("escape.simulate")
+    step = sim.EscapeSimulation.step
+    def marked(self, *a, **kw):
+        out = step(self, *a, **kw)
+        open(os.environ["ESCAPE_TEST_MARK"], "a").close()
+        return out
+    sim.EscapeSimulation.step = marked
+    from escape.cli import main
+    sys.exit(main(sys.argv[1:]))
+""")
+
+
+def test_ctrl_c_keeps_the_run_of_escape_simulate(tmp_path):
+    """SIGINT during ``escape simulate --out``: exit 130, one line saying what was kept, and the
+    archive holds the run (status interrupted) whose escapes and censored time give T. Its escape
+    times are bit for bit those of the same seed and particles stopped by a budget at the same
+    particle-steps (nothing lost, nothing invented)."""
+    from escape.problem import Problem
+    from escape.simulate import simulate
+
+    out, mark = tmp_path / "o.h5", tmp_path / "mark"
+    # 10^8 escapes at T ~ 530: ~2300 s (the estimate line is printed); stopped after a launch
+    args = ["simulate", "--theta", "0.0006", "--ratio", "0.3", "--current", "0.015", "--sign", "+",
+            "--events", "100000000", "--particles", "64", "--device", "cpu", "--seed", "3", "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-c", _MARK_LAUNCHES, *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "ESCAPE_TEST_MARK": str(mark)})
+    t0 = time.monotonic()
+    while not mark.exists() and proc.poll() is None and time.monotonic() - t0 < 120:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr[-2000:]
+    err = [ln for ln in stderr.replace("\r", "\n").splitlines()
+           if ln.strip() and not ln.startswith(("Warp ", "escapes:"))]
+    assert err[0].startswith("escape: estimated wall time ~") and len(err) == 2, err
+    assert err[1].startswith(f"escape: interrupted: the run so far is kept in {out} as run-0000 "
+                             "(status interrupted)"), err
+    r = archive.read_run(out, "run-0000")
+    assert r.status == "interrupted" and r.events > 0 and r.censored == 64
+    assert f"{r.events} escapes" in err[1] and f"T = {r.mean_time:.6g}" in err[1]
+    # T = total simulated time / escapes, the censoring-aware estimate; the completed times fit in it
+    assert r.mean_time == pytest.approx(r.particle_steps * r.problem.dt / r.events, rel=1e-12)
+    assert r.escape_times.sum() < r.particle_steps * r.problem.dt
+    assert r.particle_steps % 64 == 0  # whole launches only: every particle ran the same steps
+    problem = Problem.from_groups(0.0006, 0.3, 0.015, sign=1)
+    ref = simulate(problem, events=10**8, particles=64, device="cpu", seed=3, progress=False,
+                   max_steps=r.particle_steps)
+    assert ref.status == "budget" and ref.particle_steps == r.particle_steps
+    assert np.array_equal(ref.escape_times, r.escape_times)
+    assert "T = " in stdout and "written to" in stdout
