@@ -45,23 +45,25 @@ def register(sub) -> None:
                         "(from the rate of the points already run; inline executor only); the others "
                         "are left for --resume, and the exit status is 3")
     s.add_argument("--cost", action="store_true",
-                   help="only validate the spec and print its estimated cost (particle-steps)")
+                   help="only validate the spec and print its estimated cost (particle-steps, and seconds "
+                        "on --device: this machine's CPU cores, or one H100)")
     s.add_argument("--force", action="store_true",
-                   help="run even points (or a sweep) estimated to take more than a day")
+                   help="run even points (or a sweep) estimated to take more than a day, or points whose "
+                        "particles' min_time costs many times their escape target's work")
     s.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..sweep import estimate_cost, load_spec, run_sweep
+    from ..sweep import load_spec, run_sweep
 
     sweep = load_spec(args.spec)  # validates every point before anything runs
     if args.only is not None:
         sweep = _only(sweep, args.only)
     if args.cost:
-        c = estimate_cost(sweep)
-        for gid, steps in c["groups"].items():
-            say(f"{gid or '(no group)':<24} {steps:.3e} particle-steps")
-        say(f"{'total':<24} {c['total']:.3e} particle-steps ({len(sweep)} points)")
+        from ..sweep._cost import cost_lines
+
+        for line in cost_lines(sweep, "cuda" if args.device == "cuda" else "cpu"):
+            say(line)
         return 0
     if args.out is None:
         raise ValueError("--out ARCHIVE.h5 is needed to run a sweep (only --cost runs without one)")
@@ -130,7 +132,7 @@ def _check_runnable(sweep, args) -> None:
 
     quiet_warp()
     from ..simulate import DEFAULT_PARTICLES, check_run_size, resolve_device
-    from ..sweep import check_feasible, estimate_cost
+    from ..sweep._cost import check_sweep
 
     remote = args.scheduler is not None or args.executor == "dask"
     if remote:
@@ -143,7 +145,6 @@ def _check_runnable(sweep, args) -> None:
                 check_run_size(p.particles or DEFAULT_PARTICLES[kind], p.events, dev)
             except ValueError as exc:
                 raise ValueError(f"point {p.id}: {exc}") from None
-    cost = estimate_cost(sweep, default_particles=DEFAULT_PARTICLES[kind])
-    for pid, steps in cost["points"].items():
-        check_feasible(steps, kind, f"point {pid}", force=args.force)
-    check_feasible(cost["total"], kind, f"sweep {sweep.name} ({len(sweep)} points)", force=args.force)
+    # the day bound and the start-up rule per point; notes: lowered counts, the wall time
+    for note in check_sweep(sweep, kind, force=args.force, default_particles=DEFAULT_PARTICLES[kind]):
+        print(f"escape: {note}", file=sys.stderr)

@@ -384,8 +384,7 @@ def gpu_particles(problem: Problem, events: int, S: float | None = None, *, min_
 
 def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | None = None,
                   default_particles: int | None = None, kind: str | None = None) -> dict:
-    """Estimated particle-steps per point (``run_cost``), per group and in all, and each
-    point's ``RunSize``.
+    """Estimated particle-steps per point (``run_cost``), per group and in all.
 
     Parameters
     ----------
@@ -405,9 +404,13 @@ def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | N
     Returns
     -------
     dict
-        ``{"points": {id: steps}, "groups": {group: steps}, "total": steps, "sizes": {id:
-        RunSize}, "seconds": {id: estimated wall time on kind}}``.
+        ``{"points": {id: steps}, "groups": {group: steps}, "total": steps}``.
     """
+    return _estimate(sweep, action, default_particles, kind)[0]
+
+
+def _estimate(sweep: Sweep, action, default_particles, kind) -> tuple[dict, dict, dict]:
+    """``estimate_cost``'s dict, and per point its ``RunSize`` and estimated wall time (s)."""
     cache: dict = {}
     if action is None:
         # The generators record the action they built each grid from (meta.S_grid_plus/minus).
@@ -420,7 +423,9 @@ def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | N
     if kind is None:
         kind = "cuda" if default_particles == DEFAULT_PARTICLES["cuda"] else "cpu"
     default_particles = default_particles or DEFAULT_PARTICLES[kind]
-    out: dict = {"points": {}, "groups": {}, "total": 0.0, "sizes": {}, "seconds": {}}
+    out: dict = {"points": {}, "groups": {}, "total": 0.0}
+    sizes: dict = {}
+    seconds: dict = {}
     for p in sweep.points:
         key = (p.group, p.problem.sign) if p.group is not None else (p.id,)
         if key not in cache:
@@ -432,9 +437,9 @@ def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | N
         out["points"][p.id] = steps
         out["groups"][p.group] = out["groups"].get(p.group, 0.0) + steps
         out["total"] += steps
-        out["sizes"][p.id] = size
-        out["seconds"][p.id] = steps / size.rate(n)
-    return out
+        sizes[p.id] = size
+        seconds[p.id] = steps / size.rate(n)
+    return out, sizes, seconds
 
 
 def check_sweep(sweep: Sweep, kind: str, *, force: bool = False,
@@ -443,16 +448,16 @@ def check_sweep(sweep: Sweep, kind: str, *, force: bool = False,
     (``ValueError`` naming the point, unless ``force``); return the lines to print before it
     runs: the points whose default particle count is lowered, and the estimated wall time
     where it exceeds ``NOTICE_SECONDS``."""
-    cost = estimate_cost(sweep, default_particles=default_particles, kind=kind)
+    cost, sizes, seconds = _estimate(sweep, None, default_particles, kind)
     notes, lowered, secs = [], [], 0.0
     for pid, steps in cost["points"].items():
-        size = cost["sizes"][pid]
+        size = sizes[pid]
         if size.requested is not None and size.excessive() and not force:
             raise ValueError(f"point {pid}: {size.refusal(particles_opt='particles =', min_time_opt=None)}")
         check_feasible(steps, kind, f"point {pid}", force=force, size=size)
         if size.lowered:
             lowered.append(f"{pid} ({size.particles})")
-        secs += cost["seconds"][pid]
+        secs += seconds[pid]
     check_feasible(cost["total"], kind, f"sweep {sweep.name} ({len(sweep)} points)", force=force)
     if lowered:
         notes.append(f"{len(lowered)} point(s) without a particle count run fewer than the default "
@@ -467,10 +472,10 @@ def check_sweep(sweep: Sweep, kind: str, *, force: bool = False,
 def cost_lines(sweep: Sweep, kind: str = "cpu") -> list[str]:
     """``escape sweep --cost``: particle-steps and estimated seconds on ``kind`` per group and
     in all (the seconds at ``run_rate``: CPU cores of this machine, or one H100)."""
-    cost = estimate_cost(sweep, kind=kind)
+    cost, _, seconds = _estimate(sweep, None, None, kind)
     secs: dict = {}
     for p in sweep.points:
-        secs[p.group] = secs.get(p.group, 0.0) + cost["seconds"][p.id]
+        secs[p.group] = secs.get(p.group, 0.0) + seconds[p.id]
     lines = [f"{gid or '(no group)':<24} {steps:.3e} particle-steps  ~{secs[gid]:.3g} s on {kind}"
              for gid, steps in cost["groups"].items()]
     lines.append(f"{'total':<24} {cost['total']:.3e} particle-steps ({len(sweep)} points)  "
