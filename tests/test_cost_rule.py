@@ -106,7 +106,8 @@ def test_wall_time_estimate_line():
     rate = CPU_CORE_RATE["lanes"] * min(cpu_threads(), 20000 / 16)
     assert size.seconds() == pytest.approx(steps / rate, rel=1e-9) and size.seconds() > NOTICE_SECONDS
     note = size.estimate_note()
-    assert note.startswith(f"estimated wall time ~{steps / rate:.3g} s") and f"{steps:.3g} particle-steps" in note
+    assert note.startswith(f"estimated wall time ~{steps / rate:.3g} s")
+    assert f"{steps:.3g} particle-steps" in note
 
 
 def test_cost_prints_particle_steps_and_seconds(capsys):
@@ -120,11 +121,13 @@ def test_cost_prints_particle_steps_and_seconds(capsys):
                    "estimated, min_time 2.734e+04 per particle)"]
     assert run_cli(["simulate", *ISSUE, "--particles", "20000", "--cost"]) == 0
     out = capsys.readouterr().out
-    assert f"{20000 * issue_numbers()[0] / 0.01:.3e} particle-steps" in out and "refused without --force" in out
+    assert f"{20000 * issue_numbers()[0] / 0.01:.3e} particle-steps" in out
+    assert "refused without --force" in out
 
 
 def test_no_escape_expected_is_said_in_words(capsys):
-    args = ["simulate", "--theta", "1e-6", "--ratio", "0", "--sign", "+", "--events", "100", "--device", "cpu"]
+    args = ["simulate", "--theta", "1e-6", "--ratio", "0", "--sign", "+", "--events", "100",
+            "--device", "cpu"]
     status = run_cli(args)
     err = lines(capsys.readouterr().err)
     assert status == 2 and len(err) == 1

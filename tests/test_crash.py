@@ -349,7 +349,8 @@ def test_ctrl_c_keeps_the_run_of_escape_simulate(tmp_path):
     args = ["simulate", "--theta", "0.0006", "--ratio", "0.3", "--current", "0.015", "--sign", "+",
             "--events", "100000000", "--particles", "64", "--device", "cpu", "--seed", "3", "--out", str(out)]
     proc = subprocess.Popen([sys.executable, "-c", _MARK_LAUNCHES, *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env={**os.environ, "ESCAPE_TEST_MARK": str(mark)})
+                            stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "ESCAPE_TEST_MARK": str(mark)})
     t0 = time.monotonic()
     while not mark.exists() and proc.poll() is None and time.monotonic() - t0 < 120:
         time.sleep(0.02)

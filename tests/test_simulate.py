@@ -360,3 +360,84 @@ def test_washboard_matches_cubic(device):
         out.append(simulate(p, events=2000, particles=200, device=device, seed=40 + i, progress=False))
     assert agree(out[0], out[1]), [(r.mean_time, r.stderr) for r in out]
 
+
+
+# ----------------------------------------------------------------------------- Ctrl-C, sizing
+def _sigint_after(monkeypatch, launch: int, times: int = 1) -> list:
+    """Make ``EscapeSimulation.step`` send this process ``times`` SIGINTs after launch ``launch``."""
+    import os
+    import signal
+
+    step, calls = EscapeSimulation.step, []
+
+    def step_then_sigint(self, *a, **kw):
+        out = step(self, *a, **kw)
+        calls.append(out)
+        if len(calls) == launch:
+            for _ in range(times):
+                os.kill(os.getpid(), signal.SIGINT)
+        return out
+
+    monkeypatch.setattr(EscapeSimulation, "step", step_then_sigint)
+    return calls
+
+
+def test_ctrl_c_stops_at_the_launch_and_keeps_the_run(monkeypatch):
+    """The first SIGINT stops the run at the end of the launch in progress: SimulationInterrupted
+    (a KeyboardInterrupt) holds every escape of the launches run and their time."""
+    import pickle
+
+    from escape.simulate import SimulationInterrupted
+
+    calls = _sigint_after(monkeypatch, 2)
+    p = gaussian(3.0, dt=0.02)  # T ~ 650: ~40 escapes in 2 launches of 10^4 steps x 64 particles
+    with pytest.raises(SimulationInterrupted) as info:
+        simulate(p, events=10**7, particles=64, device="cpu", progress=False, steps_per_launch=10_000)
+    r = info.value.result
+    assert isinstance(info.value, KeyboardInterrupt) and len(calls) == 2
+    assert r.status == "interrupted" and r.particle_steps == 2 * 64 * 10_000 and r.censored == 64
+    assert r.events == sum(calls) == r.escape_times.size > 0
+    assert r.mean_time == pytest.approx(r.particle_steps * p.dt / r.events, rel=1e-12)
+    # the same seed stopped by a budget at the same particle-steps: the same escapes
+    monkeypatch.undo()
+    ref = simulate(p, events=10**7, particles=64, device="cpu", progress=False, steps_per_launch=10_000,
+                   max_steps=r.particle_steps)
+    assert np.array_equal(ref.escape_times, r.escape_times)
+    # picklable, result included (a process-pool worker sends it back)
+    assert pickle.loads(pickle.dumps(info.value)).result.events == r.events
+
+
+def test_a_second_ctrl_c_aborts_at_once(monkeypatch):
+    from escape.simulate import SimulationInterrupted
+
+    _sigint_after(monkeypatch, 1, times=2)
+    with pytest.raises(KeyboardInterrupt) as info:
+        simulate(gaussian(3.0, dt=0.02), events=10**7, particles=64, device="cpu", progress=False,
+                 steps_per_launch=1000)
+    assert not isinstance(info.value, SimulationInterrupted)
+
+
+def test_simulate_lowers_the_default_particle_count(monkeypatch):
+    """Without a count, simulate asks the cost model (escape.sweep._cost.default_particles): 1024
+    particles x min_time 2.5e5 (5e6 steps each, 5e9 in all, 11 s at the rule's 4.5e8/s) for 20
+    escapes of T ~ 650 are 2e4 times the target's work, so it runs the floor of 64."""
+    import escape.simulate as sim_mod
+
+    class Stop(Exception):
+        pass
+
+    seen = {}
+
+    class Recorder:
+        def __init__(self, problem, *, particles, **kw):
+            seen["particles"] = particles
+            raise Stop
+
+    monkeypatch.setattr(sim_mod, "EscapeSimulation", Recorder)
+    with pytest.raises(Stop):
+        simulate(gaussian(3.0, dt=0.05), events=20, device="cpu", progress=False, min_time=2.5e5)
+    assert seen["particles"] == 64
+    with pytest.raises(Stop):  # a budget bounds the cost: the default stays
+        simulate(gaussian(3.0, dt=0.05), events=20, device="cpu", progress=False, min_time=2.5e5,
+                 max_steps=10**8)
+    assert seen["particles"] == 1024
