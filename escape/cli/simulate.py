@@ -101,9 +101,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"escape: {size.estimate_note()}", file=sys.stderr)
     # (escape.cli.main sends Warp's start-up and module-load messages to stderr)
     interrupted = False
+    rule = {} if args.min_time is None else {"min_time": args.min_time}
     try:
         result = simulate(problem, events=events, particles=particles, max_steps=max_steps,
-                          device=args.device, seed=args.seed, progress=not args.json, min_time=args.min_time)
+                          device=args.device, seed=args.seed, progress=not args.json, **rule)
     except SimulationInterrupted as exc:  # Ctrl-C: the run up to the last launch
         result, interrupted = exc.result, True
     run_id = None
