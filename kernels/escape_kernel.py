@@ -23,7 +23,9 @@ Kernels:
 - ``init_kernel``: particles at ``(x_min, 0)``, step 0, first waiting time drawn.
 - ``escape_kernel(T, scheme, kind, ptrs)``: advance every particle by ``n_steps`` steps
   (fewer if blocked); built per (scheme, potential, Poisson regime) so that each variant
-  compiles only its own code (``make_escape_kernel``).
+  compiles only its own code (``make_escape_kernel``). The potential ``KIND_WASHBOARD_RAMP``
+  builds the switching mode: the tilt ramps in time (``integrator.tilt_at``) and an escaped
+  particle stops at its first crossing (no renewal, no event; ``escape.switching``).
 - ``moments_kernel``: run without exit (e.g. the harmonic test potential) and accumulate
   per-particle power sums of ``x`` and ``y`` every ``stride`` steps (stationary moments).
 
@@ -38,7 +40,7 @@ import warp as wp
 
 from . import cpu_lanes
 from .cpu_lanes import LANES_OFF
-from .integrator import exact_step, heun
+from .integrator import exact_step, heun_at
 from .laws import advance_law
 from .params import (
     LAW_BINOMIAL,
@@ -51,7 +53,7 @@ from .params import (
     STEP_PARAMS,
     EventBuffer,
 )
-from .potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD, potential_dU
+from .potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD, KIND_WASHBOARD_RAMP, potential_dU
 from .rng import (
     TAG_INIT,
     TAG_STEP,
@@ -155,7 +157,7 @@ def advance(scheme: int, kind: int, ptrs: int, prm: Any, x: Any, y: Any, tau: wp
             c = kick * type(kick)(poisson_ptrs(prm.mu, key, k)) - prm.drift
         else:
             c = pulse_jump(uw, prm)
-        xn, yn = heun(kind, prm.p0, prm.p1, prm.alpha, x, y, prm.dt, prm.g * z + c)
+        xn, yn = heun_at(kind, prm, k, 0.0, x, y, prm.dt, prm.g * z + c)
         return xn, yn, tau
     xe, ye, te = exact_step(kind, prm, x, y, z, tau, key, k)
     return xe, ye, te
@@ -232,6 +234,17 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
                 return prm.x_min, type(xi)(0.0), wp.int32(0)
             return xi, yi, wp.int32(1)
         return xi, yi, wp.int32(0)
+
+    if KD == KIND_WASHBOARD_RAMP:
+        @wp.func
+        def exited(xi: Any, yi: Any, k: wp.int64, prm: Any, pid: int, start: wp.array(dtype=wp.int64),  # noqa: F811
+                   tid: int, ev: EventBuffer):
+            """The switching mode's exit (no renewal, nothing recorded): a particle at ``xi >=
+            x_exit`` stops there, its step index frozen at its first crossing, in this launch and
+            every later one (``escape.switching`` reads the switching step from ``step``)."""
+            if xi >= prm.x_exit:
+                return xi, yi, wp.int32(1)
+            return xi, yi, wp.int32(0)
 
     if LW == LAW_POISSON:
         @wp.func
@@ -500,7 +513,7 @@ def escape_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = LANES_O
         key = key + (int(law),)
     if key not in _ESCAPE_KERNELS:
         if key[0] not in (SCHEME_COUNT, SCHEME_EXACT) or key[1] not in (KIND_CUBIC, KIND_WASHBOARD,
-                                                                          KIND_HARMONIC):
+                                                                          KIND_HARMONIC, KIND_WASHBOARD_RAMP):
             raise ValueError(f"no escape kernel for scheme {scheme!r}, potential kind {kind!r}")
         if int(law) not in LAWS.values():
             raise ValueError(f"no escape kernel for shot-noise law {law!r}")

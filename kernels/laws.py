@@ -46,7 +46,7 @@ from typing import Any
 
 import warp as wp
 
-from .integrator import heun
+from .integrator import heun_at
 from .params import LAW_BINOMIAL, LAW_BIPOISSON, LAW_EXPONENTIAL, SCHEME_COUNT, SKELLAM_TABLE, SKELLAM_WIDE
 from .rng import (
     TAG_LAW,
@@ -539,10 +539,10 @@ def binomial_jump(uw: wp.uint32, prm: Any, tau: wp.float64, ptrs: int):
 
 
 @wp.func
-def sub_step(kind: int, prm: Any, x: Any, y: Any, h: wp.float64, z: Any):
-    """A Heun sub-step of length ``h`` (float64) with the normal ``z`` (the exact scheme's)."""
+def sub_step(kind: int, prm: Any, x: Any, y: Any, h: wp.float64, z: Any, k: wp.int64, t0: wp.float64):
+    """A Heun sub-step of length ``h`` (float64), ``t0`` into step ``k``, with the normal ``z``."""
     dn = type(x)(wp.sqrt(prm.alpha_D * h)) * z - type(x)(prm.sdrift * h)
-    return heun(kind, prm.p0, prm.p1, prm.alpha, x, y, type(x)(h), dn)
+    return heun_at(kind, prm, k, t0, x, y, type(x)(h), dn)
 
 
 @wp.func
@@ -560,7 +560,7 @@ def exact_step_law(law: int, kind: int, prm: Any, x: Any, y: Any, z: Any, tau: w
     dt64 = wp.float64(prm.dt)
     if tau >= dt64:
         # no pulse, no attempt in this step (the common case): one plain Heun step
-        xn, yn = heun(kind, prm.p0, prm.p1, prm.alpha, x, y, prm.dt, prm.g * z - type(x)(prm.sdrift * dt64))
+        xn, yn = heun_at(kind, prm, k, 0.0, x, y, prm.dt, prm.g * z - type(x)(prm.sdrift * dt64))
         return xn, yn, tau - dt64
     xc = x
     yc = y
@@ -582,7 +582,7 @@ def exact_step_law(law: int, kind: int, prm: Any, x: Any, y: Any, z: Any, tau: w
         elif law == LAW_EXPONENTIAL:
             kk = prm.kick * type(x)(exponential(r[3], wp.float64(1.0)))
         if fire == 1:
-            xc, yc = sub_step(kind, prm, xc, yc, tc - t0, zc)
+            xc, yc = sub_step(kind, prm, xc, yc, tc - t0, zc, k, t0)
             yc = yc + kk
             t0 = tc
             z1, z2 = normal_pair(r[1], r[2], x)
@@ -591,7 +591,7 @@ def exact_step_law(law: int, kind: int, prm: Any, x: Any, y: Any, z: Any, tau: w
             tc = tc + prm.period
         else:
             tc = tc + exponential(r[0], prm.rate)
-    xc, yc = sub_step(kind, prm, xc, yc, dt64 - t0, zc)
+    xc, yc = sub_step(kind, prm, xc, yc, dt64 - t0, zc, k, t0)
     return xc, yc, tc - dt64
 
 
@@ -610,7 +610,7 @@ def advance_law(law: int, scheme: int, kind: int, ptrs: int, prm: Any, x: Any, y
             c = exponential_jump(uw, up, prm, key, k, ptrs)
         else:
             c, tn = binomial_jump(uw, prm, tau, ptrs)
-        xn, yn = heun(kind, prm.p0, prm.p1, prm.alpha, x, y, prm.dt, prm.g * z + c)
+        xn, yn = heun_at(kind, prm, k, 0.0, x, y, prm.dt, prm.g * z + c)
         return xn, yn, tn
     xe, ye, te = exact_step_law(law, kind, prm, x, y, z, tau, key, k)
     return xe, ye, te
