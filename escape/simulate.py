@@ -58,7 +58,7 @@ from .kernels.params import (
     EventBuffer,
     kernel_params,
 )
-from .kernels.potentials import KIND_CUBIC, KIND_HARMONIC
+from .kernels.potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD_RAMP
 from .kernels.rng import POISSON_PTRS_MIN
 from .noise import LAWS as NOISE_LAWS
 from .problem import Problem
@@ -455,11 +455,15 @@ def exponential_constants(kick: float, thr0: int, thr1: int, thr2: int,
             -(2 * thr0 + 1) % mod, -(2 * thr1 + 1) % mod, (2 * w2) % mod, ethr, min(thr1, ethr))
 
 
-def step_params(problem: Problem):
-    """The kernels' step parameters for ``problem`` (``make_step_params``)."""
+def step_params(problem: Problem, ramp: float | None = None):
+    """The kernels' step parameters for ``problem`` (``make_step_params``); ``ramp``: the switching
+    mode's tilt rate ``dtilt/dt`` (a washboard's kernel ``KIND_WASHBOARD_RAMP``, ``escape.switching``)."""
     pot = problem.potential
     p0, p1 = pot.params
-    return make_step_params(problem.precision, scheme=problem.scheme, kind=pot.kind, p0=p0, p1=p1,
+    kind = pot.kind
+    if ramp is not None:
+        kind, p1 = KIND_WASHBOARD_RAMP, float(ramp)
+    return make_step_params(problem.precision, scheme=problem.scheme, kind=kind, p0=p0, p1=p1,
                             alpha=problem.alpha, D=problem.D, lam=problem.lam, rate=problem.rate,
                             sign=problem.sign, dt=problem.dt, x_exit=problem.x_exit, x_min=pot.x_min,
                             law=problem.law, rate_back=problem.rate_back, transmission=problem.transmission)
@@ -636,7 +640,7 @@ class EscapeSimulation:
 
     def __init__(self, problem: Problem, *, particles: int, device: str, seed: int = 0,
                  steps_per_launch: int = 1000, chunks: int | None = None,
-                 capacity: int | None = None, lanes: int | None = None):
+                 capacity: int | None = None, lanes: int | None = None, ramp: float | None = None):
         import warp as wp
 
         from .kernels import escape_kernel as ek
@@ -654,7 +658,7 @@ class EscapeSimulation:
         self.seed = int(seed)
         self.steps_per_launch = int(steps_per_launch)
         self.T = T = _float_type(problem.precision)
-        self.params = prm = step_params(problem)
+        self.params = prm = step_params(problem, ramp)  # ramp: the switching mode (escape.switching)
         nchunks = _default_chunks(device) if chunks is None else int(chunks)
         nchunks = max(1, min(nchunks, self.particles))
         bounds = np.linspace(0, self.particles, nchunks + 1).astype(np.int64)
