@@ -27,7 +27,8 @@ a run is the same whatever its launch shape, and the same seed gives the same sw
 
 Theory: the Fulton-Dunkleberger relation turns the fixed-bias escape rates ``Gamma(s)`` into
 the switching distribution of a slow ramp, ``P(s) = Gamma(s)/r exp(-int_{s0}^s Gamma ds'/r)``
-(``fd_cdf``, ``fd_density``), and a pulse of length ``t_p`` switches with probability ``1 -
+(``fd_cdf``, ``fd_density``; the quasi-stationary rates and the detection lag from renewal runs:
+``fixed_bias_rates``), and a pulse of length ``t_p`` switches with probability ``1 -
 exp(-Gamma t_p)`` (``pulse_probability``).
 
 Archive: ``SwitchingResult.to_simulation_result`` gives the ``SimulationResult`` that
@@ -262,10 +263,12 @@ def pulse(problem: Problem, *, t_p: float, particles: int, **kwargs) -> Switchin
     return switching(problem, rate=0.0, t_end=t_p, particles=particles, **kwargs)
 
 
-def pulse_probability(gamma, t_p):
+def pulse_probability(gamma, t_p, lag=0.0):
     """Switching probability ``1 - exp(-Gamma t_p)`` of a pulse of length ``t_p`` at the rate
-    ``Gamma`` (the escape from a thermalised well; a pulse from rest adds the well's relaxation)."""
-    return -np.expm1(-np.asarray(gamma, dtype=float) * np.asarray(t_p, dtype=float))
+    ``Gamma``; with ``lag`` (a pulse from rest, counted at ``x_exit``: ``fixed_bias_rates``)
+    ``1 - exp(-Gamma (t_p - lag))``, 0 for ``t_p <= lag``."""
+    t = np.maximum(np.asarray(t_p, dtype=float) - np.asarray(lag, dtype=float), 0.0)
+    return -np.expm1(-np.asarray(gamma, dtype=float) * t)
 
 
 def _log_gamma_segments(tilts, gammas):
@@ -307,54 +310,70 @@ def _integral(s_grid, lg, a, b):
     return out
 
 
-def fd_cdf(tilts, gammas, *, rate: float, tilt0: float):
+def fd_cdf(tilts, gammas, *, rate: float, tilt0: float, lag: float = 0.0):
     """The Fulton-Dunkleberger switching distribution's CDF ``F(s) = 1 - exp(-int_{s0}^s Gamma
     ds'/r)`` for a ramp from ``tilt0`` at ``rate``, from rates ``gammas`` at ``tilts``
     (increasing), interpolated linearly in ``log Gamma`` (exact integrals per piece; the end
-    pieces' lines extrapolate). Returns a vectorised callable of ``s`` (0 below ``tilt0``)."""
+    pieces' lines extrapolate). ``lag``: a delay between the escape and its detection (a ramp's
+    particle is counted at ``x_exit``, ``fixed_bias_rates``' lag after it left the well's
+    quasi-stationary state), which moves the distribution up by ``rate * lag``. Returns a
+    vectorised callable of ``s`` (0 below ``tilt0``)."""
     s_grid, lg = _log_gamma_segments(tilts, gammas)
     r = float(rate)
     if not (math.isfinite(r) and r > 0):
         raise ValueError(f"rate must be finite and > 0, got {rate!r}")
+    shift = r * float(lag)
 
     def cdf(s):
-        s = np.asarray(s, dtype=float)
+        s = np.asarray(s, dtype=float) - shift
         lam = _integral(s_grid, lg, np.full(s.shape, float(tilt0)), np.maximum(s, tilt0)).reshape(s.shape) / r
         return -np.expm1(-lam)
 
     return cdf
 
 
-def fd_density(tilts, gammas, *, rate: float, tilt0: float):
+def fd_density(tilts, gammas, *, rate: float, tilt0: float, lag: float = 0.0):
     """The Fulton-Dunkleberger density ``P(s) = Gamma(s)/r exp(-int_{s0}^s Gamma ds'/r)`` (the
-    derivative of ``fd_cdf``), as a vectorised callable."""
+    derivative of ``fd_cdf``, the same arguments), as a vectorised callable."""
     s_grid, lg = _log_gamma_segments(tilts, gammas)
-    cdf = fd_cdf(tilts, gammas, rate=rate, tilt0=tilt0)
+    cdf = fd_cdf(tilts, gammas, rate=rate, tilt0=tilt0, lag=lag)
+    shift = float(rate) * float(lag)
 
     def pdf(s):
         s = np.asarray(s, dtype=float)
-        g = np.exp(_log_gamma(s_grid, lg, s)[0])
-        return np.where(s >= tilt0, g / float(rate) * (1.0 - cdf(s)), 0.0)
+        g = np.exp(_log_gamma(s_grid, lg, s - shift)[0])
+        return np.where(s - shift >= tilt0, g / float(rate) * (1.0 - cdf(s)), 0.0)
 
     return pdf
 
 
 def fixed_bias_rates(problem: Problem, tilts, *, events: int, **simulate_kwargs):
-    """Renewal escape rates ``Gamma(s) = 1 / T(s)`` of ``problem`` with its washboard's tilt set
-    to each of ``tilts`` (``escape.simulate``; ``x_exit`` re-derived at each tilt unless the
-    problem's lies past every barrier, where it is kept). Returns ``(gamma, gamma_err)``."""
+    """Escape rates and lags of ``problem`` with its washboard's tilt set to each of ``tilts``, from
+    renewal runs (``escape.simulate``; the problem's ``x_exit`` is kept where it lies past the
+    barrier, else re-derived at that tilt).
+
+    A renewal restarts from rest at the well bottom, as a ramp's particle starts, and its first
+    passage to ``x_exit`` is a delay (the well's relaxation, then the run from the barrier to
+    ``x_exit``) and an exponential wait at the quasi-stationary rate ``Gamma``: the escape
+    times' mean is ``1/Gamma + lag``, their standard deviation ``1/Gamma``. So ``Gamma = 1/std``
+    and ``lag = mean - std`` (the renewal count's constant term; benchmarks/transient_bias.py).
+    Returns ``(gamma, gamma_err, lag)`` arrays, ``gamma_err = gamma sqrt(2/n)`` (the standard
+    error of an exponential sample's standard deviation)."""
     from .simulate import simulate
 
     _check_problem(problem)
-    g, e = [], []
+    g, e, lags = [], [], []
     for s in tilts:
         pot = Washboard(float(s))
         xe = problem.x_exit if problem.x_exit > pot.x_max else None
         res = simulate(problem.replace(potential=pot, x_exit=xe), events=events, progress=False,
                        **simulate_kwargs)
-        g.append(1.0 / res.mean_time)
-        e.append(res.stderr / res.mean_time**2)
-    return np.array(g), np.array(e)
+        t = res.escape_times
+        sd = float(t.std(ddof=1))
+        g.append(1.0 / sd)
+        e.append(math.sqrt(2.0 / t.size) / sd)
+        lags.append(float(t.mean()) - sd)
+    return np.array(g), np.array(e), np.array(lags)
 
 
 def read_switching(path, run_id: str) -> SwitchingResult:

@@ -26,7 +26,7 @@ from escape.potential import Cubic, Washboard
 # 1/(r dlnGamma/ds) ~ 80, far slower than the well's relaxation: the quasi-static regime of FD.
 FD_PROBLEM = Problem(potential=Washboard(0.85), alpha=1.0, D=0.05, dt=0.05)
 FD_RATE = 3e-4
-FD_TILTS = (0.86, 0.88, 0.90, 0.92, 0.94, 0.96, 0.98)
+FD_TILTS = (0.88, 0.90, 0.92, 0.94, 0.96, 0.98)  # T from 450 to 35: the lower tail extrapolates
 
 
 def _heun_ramp(s0, r, alpha, dt, n, x, y, correct=True):
@@ -143,39 +143,58 @@ def test_reproducible_per_seed_any_launch_shape():
     assert np.all((a.tilts > 0.9) & (a.tilts <= 1.1)) and np.mean(a.tilts < 1.0) > 0.7
 
 
-def _fd_check(device, particles):
-    ramp = sw.switching(FD_PROBLEM, rate=FD_RATE, tilt_end=1.0, particles=particles, seed=5, device=device)
-    assert ramp.censored == 0  # nothing survives to s = 1 (DeltaU = 0)
-    # renewal rates at fixed tilts, the same integrator (Gaussian, dt = 0.05): 600 escapes each
-    # (a 4% error per rate, ~2% on the integral of Gamma over the switching region)
-    gam, err = sw.fixed_bias_rates(FD_PROBLEM, FD_TILTS, events=600, particles=64, device=device, seed=9,
-                                   min_time=0)
+def _fd_check(device, particles, events, tilts=FD_TILTS):
+    ramp = sw.switching(FD_PROBLEM, rate=FD_RATE, tilt_end=1.05, particles=particles, seed=5, device=device)
+    # nothing survives the ramp: past s = 1 (no barrier) every particle runs away within ~50 time units
+    assert ramp.censored == 0
+    # quasi-stationary rates Gamma = 1/std and lags mean - std of the renewal escape times at fixed
+    # tilts (the same integrator: Gaussian, dt = 0.05); 500 escapes: a 6% error per rate, ~2.5% on
+    # the integral of Gamma over the switching region
+    gam, err, lag = sw.fixed_bias_rates(FD_PROBLEM, tilts, events=events, particles=64, device=device,
+                                        seed=9, min_time=0)
     assert np.all(np.diff(gam) > 0)
-    cdf = sw.fd_cdf(FD_TILTS, gam, rate=FD_RATE, tilt0=FD_PROBLEM.potential.tilt)
+    # the lag (relaxation from rest, then the run from the barrier to x_exit) is a few time units,
+    # at the switching tilts ~8 (measured at 4000 escapes); it moves FD up by r lag ~ 0.0025
+    lag_sw = float(np.interp(np.median(ramp.tilts), tilts, lag))
+    assert 2.0 < lag_sw < 20.0, lag
+    cdf = sw.fd_cdf(tilts, gam, rate=FD_RATE, tilt0=FD_PROBLEM.potential.tilt, lag=lag_sw)
     ks = stats.kstest(ramp.tilts, cdf)
-    # agreement: FD's errors (the rates' 2-4%, 1/MFPT against the quasi-stationary rate: the well's
-    # start-up lag of a few time units against T ~ 100, 2-3%) move the CDF by ~1%, below the KS
-    # test's resolution 1.36/sqrt(N) = 3% at N = 2000; p > 0.001 fails once in a thousand runs
+    # agreement within the KS resolution 1.36/sqrt(N) (3% at N = 2000, 1% at 20000), FD's
+    # errors (the rates') ~1% in the CDF; p > 0.001 fails once in a thousand runs. Without the lag
+    # (or with 1/mean for the rate) the 20000 ramps reject FD at p < 1e-9 (test_fulton_dunkleberger_large)
     assert ks.pvalue > 1e-3, ks
-    # and the test discriminates: a ramp 1.3 times faster (the same rates) is rejected
-    wrong = sw.fd_cdf(FD_TILTS, gam, rate=1.3 * FD_RATE, tilt0=FD_PROBLEM.potential.tilt)
+    # and the test discriminates: a ramp 1.5 times faster (the same rates; the switching tilts
+    # shift by ln(1.5)/(dlnGamma/ds) ~ 0.01, a third of the width) is rejected
+    wrong = sw.fd_cdf(tilts, gam, rate=1.5 * FD_RATE, tilt0=FD_PROBLEM.potential.tilt, lag=lag_sw)
     assert stats.kstest(ramp.tilts, wrong).pvalue < 1e-6
     # the FD density integrates to the CDF
-    pdf = sw.fd_density(FD_TILTS, gam, rate=FD_RATE, tilt0=FD_PROBLEM.potential.tilt)
+    pdf = sw.fd_density(tilts, gam, rate=FD_RATE, tilt0=FD_PROBLEM.potential.tilt, lag=lag_sw)
     s = np.linspace(0.85, 1.0, 3001)
     np.testing.assert_allclose(np.trapezoid(pdf(s), s), cdf(1.0) - cdf(0.85), rtol=1e-4)
-    return ramp, gam
+    return ramp, gam, lag_sw
 
 
 def test_fulton_dunkleberger(device):
-    """The switching tilts of 2000 ramps against FD from the renewal rates at seven tilts."""
-    _fd_check(device, 2000)
+    """The switching tilts of 2000 ramps against FD from the renewal rates at six tilts."""
+    _fd_check(device, 2000, 500)
+
+
+@pytest.mark.slow
+def test_fulton_dunkleberger_large(device):
+    """The same at 20000 ramps (KS resolution 1%) and 4000 escapes per rate at seven tilts (2.2%
+    per rate). Here FD needs the quasi-stationary rate and the lag: the renewal rate 1/mean and no
+    lag give KS p = 7e-10, the quasi-stationary rate without the lag 4e-26, with it 0.52 (CPU,
+    2026-12-23)."""
+    ramp, gam, lag_sw = _fd_check(device, 20000, 4000, tilts=(0.86,) + FD_TILTS)
+    no_lag = sw.fd_cdf((0.86,) + FD_TILTS, gam, rate=FD_RATE, tilt0=FD_PROBLEM.potential.tilt)
+    assert stats.kstest(ramp.tilts, no_lag).pvalue < 1e-6
 
 
 def test_pulse_probability(device):
-    """A pulse of length t_p at fixed tilt 0.92: the fraction switched against 1 - exp(-t_p/T)
-    (T from a renewal run) and against the renewal run's own first-passage times <= t_p (the same
-    process: each renewal restarts from rest at the well bottom, as a pulse starts)."""
+    """A pulse of length t_p at fixed tilt 0.92: the fraction switched against the renewal run's
+    own first-passage times <= t_p (the same process: each renewal restarts from rest at the well
+    bottom, as a pulse starts) and against 1 - exp(-Gamma (t_p - lag)), Gamma and lag from the
+    renewal times (``fixed_bias_rates``), and 1 - exp(-t_p/T)."""
     from escape.simulate import simulate
 
     prob = FD_PROBLEM.replace(potential=Washboard(0.92))
@@ -184,14 +203,17 @@ def test_pulse_probability(device):
     n = 3000
     pul = sw.pulse(prob, t_p=t_p, particles=n, device=device, seed=4)
     p = pul.probability
-    q = np.mean(ren.escape_times <= pul.steps * prob.dt)
-    sigma = np.sqrt(p * (1 - p) / n + q * (1 - q) / ren.events)
-    assert abs(p - q) < 4 * sigma, (p, q, sigma)  # the same distribution: binomial errors only
-    theory = float(sw.pulse_probability(1.0 / ren.mean_time, t_p))
-    # 1 - exp(-t_p/T) neglects the start-up lag (the well relaxes over a few time units, T ~ 130:
-    # P lower by ~ e^-1 lag/T < 0.015) and T's 1.8% error (0.007 in P); binomial sigma 0.009
-    assert abs(p - theory) < 4 * np.sqrt(p * (1 - p) / n) + 0.02, (p, theory)
     assert pul.censored == n - round(p * n)
+    binom = np.sqrt(p * (1 - p) / n)  # 0.009
+    q = np.mean(ren.escape_times <= pul.steps * prob.dt)
+    assert abs(p - q) < 4 * np.hypot(binom, np.sqrt(q * (1 - q) / ren.events)), (p, q)
+    t = ren.escape_times
+    gamma, lag = 1.0 / t.std(ddof=1), t.mean() - t.std(ddof=1)  # as fixed_bias_rates
+    theory = float(sw.pulse_probability(gamma, t_p, lag))
+    # Gamma's error sqrt(2/3000) = 2.6% moves P by 0.01: with the binomial error, 4 sigma
+    assert abs(p - theory) < 4 * np.hypot(binom, 0.01), (p, theory)
+    # 1 - exp(-t_p/T), T the mean: the same within the lag's effect (~e^-1 lag/T ~ 0.02) and errors
+    assert abs(p - float(sw.pulse_probability(1.0 / ren.mean_time, t_p))) < 4 * binom + 0.03
 
 
 def test_archive_round_trip(tmp_path):
