@@ -143,14 +143,14 @@ def test_reproducible_per_seed_any_launch_shape():
     assert np.all((a.tilts > 0.9) & (a.tilts <= 1.1)) and np.mean(a.tilts < 1.0) > 0.7
 
 
-def _fd_check(device, particles, events, tilts=FD_TILTS):
-    ramp = sw.switching(FD_PROBLEM, rate=FD_RATE, tilt_end=1.05, particles=particles, seed=5, device=device)
+def _fd_check(device, particles, events, tilts=FD_TILTS, problem=FD_PROBLEM):
+    ramp = sw.switching(problem, rate=FD_RATE, tilt_end=1.05, particles=particles, seed=5, device=device)
     # nothing survives the ramp: past s = 1 (no barrier) every particle runs away within ~50 time units
     assert ramp.censored == 0
     # quasi-stationary rates Gamma = 1/std and lags mean - std of the renewal escape times at fixed
     # tilts (the same integrator: Gaussian, dt = 0.05); 500 escapes: a 6% error per rate, ~2.5% on
     # the integral of Gamma over the switching region
-    gam, err, lag = sw.fixed_bias_rates(FD_PROBLEM, tilts, events=events, particles=64, device=device,
+    gam, err, lag = sw.fixed_bias_rates(problem, tilts, events=events, particles=64, device=device,
                                         seed=9, min_time=0)
     assert np.all(np.diff(gam) > 0)
     # the lag (relaxation from rest, then the run from the barrier to x_exit) is a few time units,
@@ -188,6 +188,17 @@ def test_fulton_dunkleberger_large(device):
     ramp, gam, lag_sw = _fd_check(device, 20000, 4000, tilts=(0.86,) + FD_TILTS)
     no_lag = sw.fd_cdf((0.86,) + FD_TILTS, gam, rate=FD_RATE, tilt0=FD_PROBLEM.potential.tilt)
     assert stats.kstest(ramp.tilts, no_lag).pvalue < 1e-6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scheme", ["count", "exact"])
+def test_fulton_dunkleberger_shot_noise(device, scheme):
+    """FD with Poisson shot noise (half of theta = 0.05 from pulses, kappa_1 = 0.25: amplitude 0.1,
+    a third of the velocity sqrt(2 DeltaU) that crosses the barrier near s = 0.92, rate 2.5: 0.125
+    per step), both schemes: the 'exact' scheme's pulses split steps, whose sub-steps take the
+    tilt at their own times."""
+    prob = Problem.from_groups(0.05, 0.5, 0.25, potential=Washboard(0.85), alpha=1.0, dt=0.05, scheme=scheme)
+    _fd_check(device, 2000, 500, problem=prob)
 
 
 def test_pulse_probability(device):
