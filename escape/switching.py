@@ -224,12 +224,11 @@ def switching(problem: Problem, *, rate: float, particles: int, tilt_end: float 
     the wall time. Stops early once every particle has switched."""
     import warp as wp
 
-    from .simulate import EscapeSimulation, resolve_device
+    from .simulate import EscapeSimulation, check_run_size, resolve_device
 
     n_end = ramp_steps(problem, rate, tilt_end=tilt_end, t_end=t_end)
-    if not (isinstance(particles, (int, np.integer)) and particles >= 1):
-        raise ValueError(f"particles must be an integer >= 1, got {particles!r}")
     dev = resolve_device(device)
+    check_run_size(particles, 1, dev)  # the particle count's bounds and the device's memory
     spl = steps_per_launch or _DEFAULT_STEPS_PER_LAUNCH["cpu" if dev == "cpu" else "cuda"]
     t0 = time.perf_counter()
     sim = EscapeSimulation(problem, particles=int(particles), device=dev, seed=int(seed),

@@ -128,11 +128,11 @@ def test_rate_zero_is_the_fixed_bias_kernel(precision):
     assert np.all(ramp0["x"][~alive] >= prob.x_exit * (1 - 1e-6))  # stopped past the exit
 
 
-def test_reproducible_per_seed_any_launch_shape():
-    """Same seed, other launch shape (steps per launch, CPU threads): the same switching steps;
-    another seed: other ones."""
+def test_reproducible_per_seed_any_launch_shape(device):
+    """Same seed, other launch shape (steps per launch, particle chunks): the same switching steps;
+    another seed: other ones. (No atomics in the switching kernel: on CUDA too.)"""
     prob = FD_PROBLEM.replace(potential=Washboard(0.9))
-    kw = dict(rate=1e-3, tilt_end=1.1, particles=300, device="cpu")
+    kw = dict(rate=1e-3, tilt_end=1.1, particles=300, device=device)
     a = sw.switching(prob, seed=11, steps_per_launch=500, chunks=2, **kw)
     b = sw.switching(prob, seed=11, steps_per_launch=333, chunks=1, **kw)
     c = sw.switching(prob, seed=12, steps_per_launch=500, chunks=2, **kw)
@@ -241,6 +241,11 @@ def test_archive_round_trip(tmp_path):
     plain = archive.read_run(path, rid)  # the usual reader sees a run like any other
     assert plain.events == 200 - res.censored and plain.censored == res.censored
     assert archive.run_attrs(path, rid)["ramp.tilt0"] == 0.9
+
+
+def test_bad_particles():
+    with pytest.raises(ValueError, match="particles must be an integer"):
+        sw.switching(FD_PROBLEM, rate=1e-3, tilt_end=1.0, particles=0, device="cpu")
 
 
 @pytest.mark.parametrize("kwargs, match", [
