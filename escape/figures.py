@@ -35,8 +35,6 @@ only (Figs. 3-6) or skipped (Fig. 2); ``draw_all`` says which.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -44,6 +42,17 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import SIGN_KEYS, GroupAnalysis, SweepAnalysis, analyze, stored_analysis
+from .figures_theory import (  # noqa: F401  (the names of the theory curves, re-exported)
+    CURVE_TOL,
+    END_TOL,
+    POISSON_TOP,
+    THEORY_FILE,
+    on_common_grid,
+    poisson_grid,
+    theory_branch,
+    theory_curves,
+    theory_key,
+)
 from .fit import log1p_gamma_S
 from .potential import Cubic, Washboard
 
@@ -71,213 +80,6 @@ def _save(fig, out: Path, name: str, formats) -> list[str]:
         files.append(str(p))
     _plt().close(fig)
     return files
-
-
-# ==================================================================================== theory curves
-#: Adaptive theory grids: a midpoint is added where ``S/DeltaU`` departs from the chord of its
-#: interval by more than ``CURVE_TOL`` (about a tenth of a line width on the figures); the end
-#: of a connection is located by bisection to ``END_TOL`` in the scan variable.
-CURVE_TOL = 2e-3
-END_TOL = 0.01
-#: The theory cache shipped with the repository (``scripts/theory_curves.py`` writes it); used
-#: when its key matches, so that the figures need no WKB solve.
-THEORY_FILE = Path(__file__).resolve().parents[1] / "docs" / "data" / "theory_curves.json"
-
-
-def _params_of(kind, theta, alpha, potential, lam_over_theta):
-    from . import wkb
-    from .noise import Poisson
-
-    def make(x, s):
-        if kind == "ratio":
-            return wkb.WKBParams.from_groups(theta, x, Poisson.current_from(x, lam_over_theta), sign=s,
-                                             alpha=alpha, potential=potential)
-        return wkb.WKBParams.from_groups(theta, 1.0, 1.0 / x, sign=s, alpha=alpha, potential=potential)
-
-    return make
-
-
-def theory_branch(make, xs, sign: int, mode: str, *, tol: float = CURVE_TOL, end_tol: float = END_TOL,
-                  max_points: int = 400) -> dict:
-    """One theory curve ``S/DeltaU(x)`` of one sign and cumulant mode, by ``wkb.ActionChain``.
-
-    The base grid ``xs`` is taken in increasing order with one chain (each point solved alone,
-    and where that finds no connection the last orbit is continued to it: the rule of the
-    analysis and of ``scripts/wkb_table.py``). Then, with the same rule seeded by the left
-    neighbour's orbit (the nearest orbit below in the scan), (i) an interval between two
-    solved points is halved while the
-    midpoint's ``S/DeltaU`` is more than ``tol`` off the chord, and (ii) the interval between
-    the last solved point and the first unsolved one is marched through in steps of
-    ``10 end_tol``, then ``end_tol`` (a failing continuation costs far more than a solved
-    point, so two failures instead of a bisection's five): the end of the connection, to
-    ``end_tol``. Points of the base grid past a located end are not solved (the chain ends the
-    branch at its first failure, ``end_at_failure``); they are NaN.
-
-    Returns
-    -------
-    dict
-        ``{"x": [...], "S": [...]}`` (``S/DeltaU``, NaN where no connection; sorted by ``x``),
-        ``"end"``: ``[last x solved, first x unsolved]`` or None when the branch has no end.
-    """
-    from . import wkb
-
-    xs = sorted(float(x) for x in xs)
-    pts: dict = {}  # x -> ActionResult (exists) or None (no connection)
-
-    def seeded(x, prev):
-        r, _ = wkb.ActionChain(mode, start=prev).action(make(x, sign))
-        return r if r.exists else None
-
-    chain = wkb.ActionChain(mode, end_at_failure=True)
-    end = None
-    for i, x in enumerate(xs):
-        r, _ = chain.action(make(x, sign))
-        pts[x] = r if r.exists else None
-        if pts[x] is None and i > 0 and pts[xs[i - 1]] is not None:
-            lo, hi = xs[i - 1], x
-            for step in (10 * end_tol, end_tol):  # march: a failure costs far more than a success
-                k, prev = 1, pts[lo]
-                while lo + k * step < hi - 1e-9 * step:
-                    xk = round(lo + k * step, 10)
-                    pts[xk] = prev = seeded(xk, prev)
-                    if prev is None:
-                        hi = xk
-                        break
-                    k += 1
-                lo = max(p for p in pts if p < hi and pts[p] is not None)
-            end = [lo, hi]
-            break
-    # refinement where the curve bends
-    stack = [(a, b) for a, b in zip(sorted(pts)[:-1], sorted(pts)[1:], strict=True)]
-    while stack and len(pts) < max_points:
-        a, b = stack.pop()
-        if pts[a] is None or pts[b] is None or b - a <= end_tol:
-            continue
-        mid = 0.5 * (a + b)
-        r = seeded(mid, pts[a])
-        pts[mid] = r
-        if r is None:
-            continue
-        chord = 0.5 * (pts[a].S_over_dU + pts[b].S_over_dU)
-        if abs(r.S_over_dU - chord) > tol:
-            stack += [(a, mid), (mid, b)]
-    grid = sorted(set(pts) | set(xs))
-    S = [float(pts[x].S_over_dU) if pts.get(x) is not None else _NAN for x in grid]  # noqa: N806
-    return {"x": grid, "S": S, "end": end}
-
-
-def theory_curves(
-    kind: str,
-    xs,
-    *,
-    theta: float,
-    alpha: float = 0.5,
-    potential=None,
-    lam_over_theta: float = 20.0,
-    cache: Path | None = None,
-    tol: float = CURVE_TOL,
-    end_tol: float = END_TOL,
-    stats: dict | None = None,
-    workers: int = 1,
-) -> dict:
-    """WKB actions along the ratio scan (``kind="ratio"``, ``xs`` = r) or the pure-Poisson scan
-    (``kind="poisson"``, ``xs`` = 1/I), both signs, all cumulants and third cumulant, each on
-    its own adaptive grid (``theory_branch``: ``wkb.ActionChain``, refinement where ``S``
-    bends, the end of a connection bisected to ``end_tol``).
-
-    Ratio scan: ``I = r / lam_over_theta`` (so ``lam/theta`` fixed). ``theta`` drops out of
-    ``S`` (it only has to be valid). ``cache``: a JSON file of earlier results keyed by
-    ``theory_key`` (read, then written with this one added); the repository's ``THEORY_FILE``
-    is read too. ``stats``: if given, ``stats["solved"]`` counts
-    the curves computed here (0 when every curve came from a cache). ``workers``: processes
-    for the four curves.
-
-    Returns
-    -------
-    dict
-        ``{"plus_all": {"x", "S", "end"}, "plus_3": ..., "minus_all": ..., "minus_3": ...,
-        "key": digest}``.
-    """
-    potential = potential or Cubic()
-    xs = [float(x) for x in xs]
-    key = theory_key(kind, xs, alpha=alpha, potential=potential, lam_over_theta=lam_over_theta, tol=tol,
-                     end_tol=end_tol)
-    digest = hashlib.sha256(key.encode()).hexdigest()[:16]
-    if stats is not None:
-        stats.setdefault("solved", 0)
-    store = {}
-    for path in (THEORY_FILE, cache):
-        if path is None or not Path(path).is_file():
-            continue
-        try:
-            got = json.loads(Path(path).read_text())
-        except (OSError, ValueError):
-            continue
-        if path == cache:
-            store = got
-        if digest in got:
-            return _curves_from_json(got[digest], digest)
-    jobs = [(kind, theta, alpha, potential.to_dict(), lam_over_theta, xs, s, mode, tol, end_tol)
-            for s in SIGN_KEYS for mode in ("all", "3")]
-    if workers > 1:
-        import multiprocessing
-
-        with multiprocessing.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-            branches = pool.map(_branch_job, jobs)
-    else:
-        branches = [_branch_job(j) for j in jobs]
-    out: dict = {f"{SIGN_KEYS[j[6]]}_{j[7]}": b for j, b in zip(jobs, branches, strict=True)}
-    if stats is not None:
-        stats["solved"] += len(jobs)
-    if cache is not None:
-        store[digest] = dict(out, args=json.loads(key))
-        try:
-            Path(cache).write_text(json.dumps(store, allow_nan=True))
-        except OSError:
-            pass
-    return _curves_from_json(out, digest)
-
-
-def theory_key(kind, xs, *, alpha, potential, lam_over_theta, tol, end_tol) -> str:
-    """The cache key of ``theory_curves``: every argument that ``S/DeltaU`` depends on.
-    ``theta`` drops out of ``S`` (``wkb.WKBParams.from_groups``) and ``lam_over_theta`` of the
-    Poisson scan's, so neither is in the key of a scan that does not use it."""
-    return json.dumps([kind, [float(x) for x in xs], alpha, potential.to_dict(),
-                       lam_over_theta if kind == "ratio" else None, tol, end_tol], sort_keys=True)
-
-
-def _branch_job(job) -> dict:
-    from .potential import potential_from_dict
-
-    kind, theta, alpha, pot, lot, xs, s, mode, tol, end_tol = job
-    make = _params_of(kind, theta, alpha, potential_from_dict(pot), lot)
-    return theory_branch(make, xs, s, mode, tol=tol, end_tol=end_tol)
-
-
-def _curves_from_json(d: dict, digest: str) -> dict:
-    out = {"key": digest}
-    for k, v in d.items():
-        if k == "args":
-            continue
-        out[k] = {"x": np.asarray(v["x"], float), "S": np.asarray(v["S"], float), "end": v.get("end")}
-    return out
-
-
-def _on_common_grid(curves: dict, a: str, b: str):
-    """``x, S_a, S_b`` on the union of the two curves' grids (linear interpolation inside each
-    curve's solved range, NaN outside)."""
-    x = np.union1d(curves[a]["x"], curves[b]["x"])
-
-    def interp(k):
-        xx, ss = curves[k]["x"], curves[k]["S"]
-        ok = np.isfinite(ss)
-        if ok.sum() < 2:
-            return np.full_like(x, _NAN)
-        y = np.interp(x, xx[ok], ss[ok])
-        y[(x < xx[ok].min()) | (x > xx[ok].max())] = _NAN
-        return y
-
-    return x, interp(a), interp(b)
 
 
 # ==================================================================================== helpers
@@ -344,20 +146,29 @@ def _S_points(ax, data: ScanData, sel=None):  # noqa: N802
 
 
 
+def _curve_to(c: dict, xmax: float):
+    """A theory curve's ``(x, S)`` up to ``xmax``, ending at ``xmax`` (interpolated) where the
+    curve's solved range runs past it, so that it reaches the frame's edge and not beyond."""
+    x, y = np.asarray(c["x"], float), np.asarray(c["S"], float)
+    sel = x <= xmax
+    if math.isfinite(xmax) and sel.any() and (x > xmax).any() and np.isfinite(y[x > xmax][0]):
+        return np.r_[x[sel], xmax], np.r_[y[sel], np.interp(xmax, x, y)]
+    return x[sel], y[sel]
+
+
 def _theory_lines(ax, curves, xmax=np.inf):
     """``S_pm/DeltaU`` theory: all cumulants solid, third-cumulant truncation dashed (every figure)."""
     for s, key in SIGN_KEYS.items():
         st = _STYLE[s]
         for mode, ls, lw, lab in (("all", "-", 1.2, "all cumulants"), ("3", "--", 1.0, "third cumulant")):
-            c = curves[f"{key}_{mode}"]
-            sel = c["x"] <= xmax
+            x, y = _curve_to(curves[f"{key}_{mode}"], xmax)
             sup = "" if mode == "all" else "^3"
-            ax.plot(c["x"][sel], c["S"][sel], ls, color=st["color"], lw=lw,
+            ax.plot(x, y, ls, color=st["color"], lw=lw,
                     label=f"$S{sup}_{st['label']}$ theory, {lab} ({'solid' if ls == '-' else 'dashed'})")
 
 
 def _gamma_theory(curves, mode, dU, theta_ref):  # noqa: N803
-    x, sp, sm = _on_common_grid(curves, f"plus_{mode}", f"minus_{mode}")
+    x, sp, sm = on_common_grid(curves, f"plus_{mode}", f"minus_{mode}")
     return x, log1p_gamma_S(sp, sm, theta_ref, unit=dU)  # log(1 + Gamma_S)
 
 
@@ -463,21 +274,23 @@ def _fig2_group(result: SweepAnalysis) -> GroupAnalysis | None:
 
 def _fig2_zoom(g: GroupAnalysis) -> float:
     """Upper end (in ``1/theta``) of Fig. 2(b): the large-``theta`` end, every unfitted point and
-    the first half of the fitted ones (at least four per sign where there are)."""
+    the first half of the fitted ones (at least four per sign where there are). Where that
+    leaves out less than a quarter of the ``1/theta`` range (few points: the quick run), the
+    lower half of the range instead, with at least two points of each sign."""
     xs, fx = [], []
     for _, b in g.signs():
         if b.points is None:
             continue
         x = b.points.inv_theta
-        xs.append(x)
+        xs.append(np.sort(x))
         fx.append(np.sort(x[b.points.fit]))
     allx = np.concatenate(xs)
+    lo, span = float(allx.min()), float(np.ptp(allx))
     fitted = [f for f in fx if f.size]
-    if not fitted:
-        return float(allx.min() + 0.5 * np.ptp(allx))
-    return float(max(f[min(len(f) - 1, max(3, (len(f) - 1) // 2))] for f in fitted))
-
-
+    hi = max(float(f[min(len(f) - 1, max(3, (len(f) - 1) // 2))]) for f in fitted) if fitted else np.inf
+    if hi <= lo + 0.75 * span:
+        return hi
+    return max([lo + 0.5 * span] + [float(x[min(1, x.size - 1)]) for x in xs])
 
 
 def fig2(result: SweepAnalysis, out: Path, formats=("png", "pdf")):
@@ -602,8 +415,6 @@ def _scan_rows(result: SweepAnalysis, scans, x_key: str) -> ScanData:
             sm, em = g.minus.line_S_over_dU()
         cp, cm = _corr_value(g.plus), _corr_value(g.minus)
         pp, pm = _fit_p(g.plus), _fit_p(g.minus)
-        if g.scan == "gauss" and not math.isfinite(sm):
-            sm, em, pm, cm = sp, ep, pp, cp  # the Gaussian limit is sign-blind
         if not math.isfinite(sp) and not math.isfinite(sm):
             continue
         gm = g.gamma
@@ -613,22 +424,40 @@ def _scan_rows(result: SweepAnalysis, scans, x_key: str) -> ScanData:
     return ScanData.from_rows(rows)
 
 
-
-
-
-
-
-
 def _ratio_data(result: SweepAnalysis) -> ScanData:
-    return _scan_rows(result, ("ratio", "gauss"), "ratio")
+    return _scan_rows(result, ("ratio",), "ratio")
 
 
+def _gauss_points(ax, result: SweepAnalysis) -> int:
+    """The groups of scan ``gauss`` (the Gaussian limit, sign-blind: one point each, whatever
+    sign was simulated) in Fig. 3: a black star at their ratio from the more precise (smaller
+    error) of their straight-line and finite-barrier actions; a cross where that fit is
+    rejected (p < REJECT_P). Returns the number of points drawn."""
+    n = 0
+    for g in result.of_scans(("gauss",)):
+        fits = []
+        for _, b in g.signs():
+            S, e = b.line_S_over_dU()  # noqa: N806
+            Sc, ec, pc = _corr_value(b)  # noqa: N806
+            fits += [(e, S, "straight-line fit", _fit_p(b)), (ec, Sc, "finite-barrier fit", pc)]
+        fits = [f for f in fits if math.isfinite(f[0]) and math.isfinite(f[1])]
+        if not fits:
+            continue
+        err, val, what, p = min(fits, key=lambda f: f[0])
+        bad = p < REJECT_P
+        ax.errorbar([g.ratio], [val], yerr=[err], ls="none", marker="x" if bad else "*", ms=11, mfc="none",
+                    color="k", capsize=2, zorder=3,
+                    label=None if n else f"Gaussian limit, simulation ({what}{', rejected' if bad else ''})")
+        n += 1
+    return n
 
 
 def _lam_over_theta(result: SweepAnalysis, default=20.0):
+    """``lambda/theta`` of the ratio scan, to 12 digits: the groups' value is ``r/I`` in floating
+    point (20.000000000000004 for r = 0.3), and the theory cache is keyed by it."""
     for g in result.of_scans(("ratio",)):
         if g.ratio > 0:
-            return float(g.lam_over_theta)
+            return float(f"{g.lam_over_theta:.12g}")
     return default
 
 
@@ -648,7 +477,7 @@ def fig3_4(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: flo
     dU = _dU(result)
     notes = {}
     for name in ("fig3", "fig4"):
-        if curves is None and not len(data):
+        if curves is None and not len(data) and not (name == "fig3" and result.of_scans(("gauss",))):
             notes[name] = "skipped: no ratio scan in the archive and no theory"
             continue
         fig, ax = plt.subplots(figsize=(5.5, 4.4))
@@ -661,14 +490,16 @@ def fig3_4(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: flo
                                               r"$\Gamma_S^3$ theory, third cumulant (dashed)")):
                     x, lg = _gamma_theory(curves, mode, dU, theta_ref)
                     ax.plot(x, np.expm1(lg), ls, color=color, lw=1.2 if mode == "all" else 1.0, label=lab)
+        ng = _gauss_points(ax, result) if name == "fig3" else 0
+        gauss = f" and {ng} of the Gaussian limit" if ng else ""
         if len(data):
             if name == "fig3":
                 _S_points(ax, data)
             else:
                 _gamma_points(ax, data)
-            notes[name] = f"{len(data)} group(s) of the ratio scan"
+            notes[name] = f"{len(data)} group(s) of the ratio scan{gauss}"
         else:
-            notes[name] = "theory only: no ratio scan in the archive"
+            notes[name] = f"theory only: no ratio scan in the archive{gauss}"
         ax.set_xlabel(r"$\lambda^2\Lambda/\theta$")
         ax.set_ylabel(r"$S_\pm/\Delta U$" if name == "fig3" else r"$\Gamma$")
         _top_axis(ax, lambda v, c=lot: v / c, lambda v, c=lot: v * c, "$I$")
@@ -687,6 +518,20 @@ def _poisson_data(result: SweepAnalysis) -> ScanData:
 
 
 
+def _fig5_ylim(ax, data: ScanData) -> tuple[float, float]:
+    """The y-range of Fig. 5(a): the data with their error bars and the theory lines drawn,
+    but at most 1.15 times the largest action measured (``S_-`` diverges at the end of its
+    connection)."""
+    vals = np.column_stack([data.S_plus + data.S_plus_err, data.S_minus + data.S_minus_err,
+                            data.Sc_plus + data.Sc_plus_err, data.Sc_minus + data.Sc_minus_err,
+                            data.S_plus - data.S_plus_err, data.S_minus - data.S_minus_err,
+                            data.Sc_plus - data.Sc_plus_err, data.Sc_minus - data.Sc_minus_err])
+    th = [y for ln in ax.get_lines() for y in np.asarray(ln.get_ydata(), float)]
+    top = 1.15 * np.nanmax(vals)
+    lo, hi = np.nanmin([*th, np.nanmin(vals)]), min(top, np.nanmax([*th, np.nanmax(vals)]))
+    return lo - 0.04 * (hi - lo), hi + 0.04 * (hi - lo)
+
+
 def fig5_6(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: float, formats=("png", "pdf")):
     plt = _plt()
     data = _poisson_data(result)
@@ -699,21 +544,18 @@ def fig5_6(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: flo
         if len(data)
         else "theory only: no pure-Poisson scan in the archive"
     )
-    # Fig. 5: two panels, the full range and 1/I <= 10.
+    # Fig. 5: two panels, the data's range (the theory's without data) and 1/I <= 10.
     cx = [v for k, c in (curves or {}).items() if k != "key" for v in c["x"]]
-    xmax = max([*cx, *data.x])
+    xmax = 1.04 * float(data.x.max()) if len(data) else max(cx)
     fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.4))
-    for ax, (lo, hi), tag in zip(
-        axes, ((0.0, xmax * 1.02), (0.0, min(10.0, xmax * 1.02))), ("(a)", "(b)"), strict=True
-    ):
+    for ax, hi, tag in zip(axes, (xmax, min(10.0, xmax)), ("(a)", "(b)"), strict=True):
         if curves is not None:
             _theory_lines(ax, curves, hi)
         if len(data):
             _S_points(ax, data, data.x <= hi)
-        ax.set_xlim(lo, hi)
-        if len(data) and tag == "(a)":  # S_- diverges at the end of its connection: clip
-            vals = np.column_stack([data.S_plus, data.S_minus, data.Sc_plus, data.Sc_minus])
-            ax.set_ylim(0.9 * np.nanmin(vals), 1.15 * np.nanmax(vals))
+        ax.set_xlim(0.0, hi)
+        if len(data) and tag == "(a)":
+            ax.set_ylim(*_fig5_ylim(ax, data))
         ax.set_xlabel("$1/I$")
         ax.set_ylabel(r"$S_\pm/\Delta U$")
         ax.set_title(tag, loc="left")
@@ -725,8 +567,10 @@ def fig5_6(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: flo
     if curves is not None:
         for mode, ls, lab in (("all", "-", r"$1 + \Gamma_S$ theory, all cumulants (solid)"),
                               ("3", "--", r"$1 + \Gamma_S^3$ theory, third cumulant (dashed)")):
-            x, lg = _gamma_theory(curves, mode, dU, theta_ref)
+            gx, glg = _gamma_theory(curves, mode, dU, theta_ref)
+            x, lg = _curve_to({"x": gx, "S": glg}, xmax)
             ax.plot(x, np.exp(lg), ls, color="k", lw=1.2 if mode == "all" else 1.0, label=lab)
+    ax.set_xlim(0.0, xmax)  # as Fig. 5(a): the data's range
     if len(data):
         _gamma_points(ax, data, log=True)
         bad = _gamma_rejected(data)
@@ -767,96 +611,126 @@ def fig5_6(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: flo
 SLOPE_MIN_STEP = 0.25
 
 
-def _slope_panel(ax, g: GroupAnalysis) -> bool:
-    """One group: local slopes of both signs over ``S_all``, the fit's slope curve, theory = 1."""
-    from .fit import MODELS, fit_model, local_slopes
+def _sign_slopes(b, dU):  # noqa: N803
+    """``(theta, T, T_err, LocalSlopes, norm)`` of one ``SignAnalysis`` (``norm``: the
+    all-cumulant action, else the corrected one, else the straight line's), or None where
+    fewer than two points ``SLOPE_MIN_STEP`` apart in ``DeltaU/theta`` have a time."""
+    from .fit import local_slopes
+
+    p = b.points
+    th_all = b.theory.get("all")
+    norm = (th_all.S if th_all is not None and th_all.exists else b.corrected.S if b.corrected is not None
+            else b.line.S if b.line is not None else _NAN)
+    if p is None or not math.isfinite(norm):
+        return None
+    ok = np.isfinite(p.T) & (p.T_err > 0)
+    th, T, e = p.theta[ok], p.T[ok], p.T_err[ok]  # noqa: N806
+    keep, last = [], -np.inf
+    for i in np.argsort(1.0 / th):
+        if dU / th[i] - last >= SLOPE_MIN_STEP:
+            keep.append(i)
+            last = dU / th[i]
+    if len(keep) < 2:
+        return None
+    keep = np.array(keep)
+    return th, T, e, local_slopes(th[keep], T[keep], e[keep]), norm
+
+
+def _slope_panel(ax, g: GroupAnalysis) -> list | None:
+    """One group: local slopes of both signs over ``S_all``, the fits' slopes, theory = 1.
+    Returns why a sign has no finite-barrier fit (``"+: status"``), or None where no sign
+    has a local slope (nothing drawn but the reference line)."""
+    from .fit import MODELS, fit_model
 
     dU = g.delta_U
-    drawn = False
+    drawn, why = False, []
     for s, b in g.signs():
-        p, c = b.points, b.corrected
-        if p is None or c is None:
+        got = _sign_slopes(b, dU)
+        if got is None:
             continue
-        st = _STYLE[s]
-        th_all = b.theory.get("all")
-        has_all = th_all is not None and th_all.exists
-        norm = th_all.S if has_all else c.S  # no theory: the corrected action
-        th, T, e = p.theta, p.T, p.T_err  # noqa: N806
-        ok = np.isfinite(T) & (e > 0)
-        th, T, e = th[ok], T[ok], e[ok]  # noqa: N806
-        order = np.argsort(1.0 / th)
-        keep, last = [], -np.inf
-        for i in order:
-            if dU / th[i] - last >= SLOPE_MIN_STEP:
-                keep.append(i)
-                last = dU / th[i]
-        keep = np.array(keep)
-        if keep.size < 2:
-            continue
-        ls = local_slopes(th[keep], T[keep], e[keep])
-        inw = ls.theta_a <= c.theta_max * (1 + 1e-9)  # both ends in the window (theta_b < theta_a)
+        th, T, e, ls, norm = got  # noqa: N806
+        c, st = b.corrected, _STYLE[s]
+        inw = (ls.theta_a <= c.theta_max * (1 + 1e-9) if c is not None  # both ends in the window
+               else np.ones(ls.slope.size, bool))
         for sel, alpha in ((inw, 1.0), (~inw, 0.35)):
             ax.errorbar(ls.theta_eff[sel] / norm, ls.slope[sel] / norm, yerr=ls.slope_err[sel] / norm,
                         ls="none", marker=st["marker"], mfc="none", color=st["color"], ms=4, capsize=2,
                         alpha=alpha)
-        win = (th >= c.theta_min * (1 - 1e-9)) & (th <= c.theta_max * (1 + 1e-9))
-        model = c.model
-        if model in MODELS and win.sum() > 2 + len(MODELS[model]):
-            m = fit_model(th[win], T[win], e[win], model, theta_unit=dU)
-            xx = np.linspace(0.0, float(c.theta_max), 60)[1:]  # the window only
-            ax.plot(np.r_[0.0, xx] / norm, np.r_[m.S, m.slope(xx)] / norm, "-", color=st["color"], lw=1)
-        rejected = float(c.p_value) < REJECT_P  # not exponential: a cross, as in Figs. 2-6
-        ax.errorbar([0.0], [c.S / norm], yerr=[c.S_err / norm], marker="x" if rejected else "D",
-                    color=st["color"], ms=7 if rejected else 5, capsize=3, ls="none")
-        if has_all:
-            th3 = b.theory.get("3")
-            if th3 is not None and th3.exists:
-                ax.axhline(th3.S / norm, color=st["color"], ls=":", lw=0.8)
+        if b.line is not None:  # the straight line: one slope over its fit range
+            ax.plot(np.array([b.line.theta_min, b.line.theta_max]) / norm, [b.line.S / norm] * 2, "--",
+                    color=st["color"], lw=1)
+        if c is not None:
+            win = (th >= c.theta_min * (1 - 1e-9)) & (th <= c.theta_max * (1 + 1e-9))
+            if c.model in MODELS and win.sum() > 2 + len(MODELS[c.model]):
+                m = fit_model(th[win], T[win], e[win], c.model, theta_unit=dU)
+                xx = np.linspace(0.0, float(c.theta_max), 60)[1:]  # the window only
+                ax.plot(np.r_[0.0, xx] / norm, np.r_[m.S, m.slope(xx)] / norm, "-", color=st["color"], lw=1)
+            rejected = float(c.p_value) < REJECT_P  # not exponential: a cross, as in Figs. 2-6
+            ax.errorbar([0.0], [c.S / norm], yerr=[c.S_err / norm], marker="x" if rejected else "D",
+                        color=st["color"], ms=7 if rejected else 5, capsize=3, ls="none")
+        elif b.corrected_status:
+            why.append(f"{st['label']}: {b.corrected_status}")
+        th3 = b.theory.get("3")
+        if th3 is not None and th3.exists and b.theory.get("all") is not None and b.theory["all"].exists:
+            ax.axhline(th3.S / norm, color=st["color"], ls=":", lw=0.8)
         drawn = True
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_title(g.id, fontsize=8)
     ax.tick_params(labelsize=7)
-    return drawn
+    ax.xaxis.get_major_locator().set_params(nbins=5)
+    if drawn and why:
+        ax.text(0.98, 0.03, f"no finite-barrier fit ({', '.join(w.split(':')[0] for w in why)})",
+                transform=ax.transAxes, fontsize=6, ha="right", va="bottom", color="0.3")
+    return why if drawn else None
 
 
 def fig_slopes(result: SweepAnalysis, out: Path, scan: str, formats=("png", "pdf")):
-    """Local slopes of every group of ``scan`` (``"fig2"``, ``"ratio"`` or ``"poisson"``).
+    """Local slopes of every group of ``scan`` (``"fig2"``, ``"ratio"`` or ``"poisson"``) that
+    has two points of a sign to difference.
 
     Each panel: ``d log T/d(1/theta)`` between neighbouring points (markers: circles ``+``,
     squares ``-``; faint: outside the finite-barrier window) against ``theta_eff =
     sqrt(theta_a theta_b)``, both divided by the all-cumulant action ``S_all`` of the sign (by
-    the corrected action where there is no connection), so that the theory is the line at 1
-    (third-cumulant truncation: dotted). Lines: the slope of the chosen finite-barrier model,
-    extrapolated to ``theta = 0``, where the diamond is the corrected action with its error.
+    the corrected action where there is no connection, by the straight line's without either),
+    so that the theory is the line at 1 (third-cumulant truncation: dotted). Dashed: the
+    straight line's action over its fit range. Solid: the slope of the chosen finite-barrier
+    model, extrapolated to ``theta = 0``, where the diamond is the corrected action with its
+    error; a group without a finite-barrier fit says why in its panel.
 
     Returns
     -------
     (list of str or None, str)
-        The files written (None when the scan has no fitted group) and a note.
+        The files written (None, and nothing written, when no group has a local slope) and a note.
     """
+    scans = ("ratio", "gauss") if scan == "ratio" else (scan,)  # the Gaussian limit is r = 0
     gs = [g for gid, g in result.groups.items()
-          if (gid == "fig2" if scan == "fig2" else (g.scan == scan and gid != "fig2"))]
-    gs = [g for g in gs if any(b.corrected is not None or b.corrected_status for _, b in g.signs())]
+          if (gid == "fig2" if scan == "fig2" else (g.scan in scans and gid != "fig2"))]
     if not gs:
-        return None, f"skipped: no finite-barrier fit in scan {scan!r}"
+        return None, f"skipped: no group of scan {scan!r} in the archive"
+    gs = [g for g in gs if any(_sign_slopes(b, g.delta_U) is not None for _, b in g.signs())]
+    if not gs:
+        return None, f"skipped: no group of scan {scan!r} has two points of a sign to difference"
     plt = _plt()
     ncol = min(len(gs), 4)
     nrow = -(-len(gs) // ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.5 * nrow), squeeze=False)
-    for ax, g in zip(axes.flat, gs, strict=False):
-        _slope_panel(ax, g)
+    why = sorted({w.split(": ", 1)[1] for ax, g in zip(axes.flat, gs, strict=False)
+                  for w in _slope_panel(ax, g)})
     for ax in axes.flat[len(gs):]:
         ax.set_visible(False)
     for ax in axes[-1, :]:
         ax.set_xlabel(r"$\theta/S_{\rm all}$", fontsize=8)
     for ax in axes[:, 0]:
         ax.set_ylabel(r"$(d\log T/d\theta^{-1})/S_{\rm all}$", fontsize=8)
-    fig.suptitle("local slopes (o: +, s: -), finite-barrier fit and its extrapolation (diamond: corrected S; "
-                 f"x: fit rejected, p < {REJECT_P:g}); theory all cumulants = 1, dotted: 3rd cumulant",
-                 fontsize=9)
+    fig.suptitle("local slopes (o: +, s: -); dashed: straight-line fit; solid: finite-barrier fit and its "
+                 f"extrapolation (diamond: corrected S; x: fit rejected, p < {REJECT_P:g});\ntheory all "
+                 "cumulants = 1, dotted: 3rd cumulant", fontsize=9)
+    if why:  # why the groups so marked have no finite-barrier fit
+        fig.text(0.01, 0.0, "no finite-barrier fit: " + "; ".join(why), fontsize=7, ha="left", va="top",
+                 color="0.3", wrap=True)
     fig.tight_layout()
-    name = f"slopes_{scan}"
-    return _save(fig, out, name, formats), f"{len(gs)} groups"
+    nfit = sum(any(b.corrected is not None for _, b in g.signs()) for g in gs)
+    return _save(fig, out, f"slopes_{scan}", formats), f"{len(gs)} groups ({nfit} with a finite-barrier fit)"
 
 
 # ==================================================================================== driver
@@ -868,17 +742,6 @@ def _theta_ref(result: SweepAnalysis, scans, default: float = 0.00042) -> float:
     return default
 
 
-
-
-#: The Poisson-scan theory runs to at least this ``1/I`` (1.1 times the paper's largest, 120).
-POISSON_TOP = 132.0
-
-
-def poisson_grid(top: float, curve_points: int = 21) -> np.ndarray:
-    """Base grid of the Poisson-scan theory: ``1/I`` = 1..10 in steps of 1, then
-    ``curve_points`` points up to ``top`` (refined by ``theory_branch``)."""
-    xs = np.concatenate([np.arange(1.0, 10.0), np.linspace(10.0, top, max(curve_points, 4))])
-    return np.unique(np.round(xs, 10))
 
 
 def result_theory(result: SweepAnalysis, *, curve_points: int = 21, cache=None, stats=None,

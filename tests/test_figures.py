@@ -2,8 +2,6 @@
 
 import os
 import struct
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -59,21 +57,181 @@ def _png_size(p: Path) -> tuple[int, int]:
     return struct.unpack(">II", head[16:24])
 
 
-def test_figures_command_writes_every_file(small_archive, tmp_path):
+def _shown(ax) -> int:
+    """Data artists of an axes inside its frame: lines in data coordinates (not the
+    axhline/axvline references, whose transform is blended with axes coordinates) with a finite
+    point within the view limits. 0 for an empty panel."""
+    (x0, x1), (y0, y1) = sorted(ax.get_xlim()), sorted(ax.get_ylim())
+    n = 0
+    for ln in ax.get_lines():
+        if ln.get_transform() is not ax.transData or not ln.get_visible():
+            continue
+        xy = np.asarray(ln.get_xydata(), float).reshape(-1, 2)
+        n += bool(np.any((xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)))
+    return n
+
+
+def _panels_show_data(fig, name):
+    """Every visible axes of a figure shows data (``_shown``; ``get_xlim`` applies the pending
+    autoscaling, as saving would): no empty panel."""
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert axes, name
+    for ax in axes:
+        assert _shown(ax) > 0, f"{name}: panel {ax.get_title() or ax.get_title(loc='left')!r} is empty"
+
+
+def test_empty_panel_detector_sees_an_empty_panel():
+    """``_shown`` counts only data in the frame: a reference line (axhline) or a point outside
+    the view limits is an empty panel, as in the slopes figures of the quick run before."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b, c) = plt.subplots(1, 3)
+    a.axhline(1.0)
+    b.plot([5.0], [5.0], "o")
+    b.set_xlim(0, 1)
+    c.errorbar([0.5], [0.5], yerr=[0.1], marker="o")
+    assert (_shown(a), _shown(b), _shown(c)) == (0, 0, 1)
+    with pytest.raises(AssertionError, match="empty"):
+        _panels_show_data(fig, "test")
+    plt.close(fig)
+
+
+def test_figures_command_writes_every_file(small_archive, tmp_path, monkeypatch, capsys):
+    """``escape figures`` on a small archive: every file named, each figure with data in every
+    panel; a figure with nothing to draw is not written and said so on stderr."""
+    import escape.figures as F  # noqa: N812
+    from escape.cli import main
+
+    real = F._save
+
+    def checked(fig, out, name, formats):
+        _panels_show_data(fig, name)
+        return real(fig, out, name, formats)
+
+    monkeypatch.setattr(F, "_save", checked)
     out = tmp_path / "figs"
-    cmd = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())",
-           "figures", str(small_archive), "--out", str(out)]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr
-    for name in NAMES:
+    assert main(["figures", str(small_archive), "--out", str(out)]) == 0
+    r = capsys.readouterr()
+    for name in (*NAMES, "slopes_ratio", "slopes_poisson"):
         png, pdf = out / f"{name}.png", out / f"{name}.pdf"
         w, h = _png_size(png)
         assert w > 300 and h > 200
         assert pdf.read_bytes()[:5] == b"%PDF-"
+        assert f"{name}: " in r.out
     # The archive has a ratio group at r = 0.3, I = 0.015: Fig. 2 uses it; Figs. 3-6 have data.
-    assert "fig2: group ratio-r0.300" in r.stdout
-    assert "fig3: 1 group(s) of the ratio scan" in r.stdout
-    assert "fig5: 1 group(s) of the Poisson scan" in r.stdout
+    assert "fig2: group ratio-r0.300" in r.out
+    assert "fig3: 1 group(s) of the ratio scan" in r.out
+    assert "fig5: 1 group(s) of the Poisson scan" in r.out
+    # two points a sign: one local slope each, no finite-barrier fit
+    assert "slopes_ratio: 1 groups (0 with a finite-barrier fit)" in r.out
+    # no Fig. 2 group: no slopes_fig2 file, one line on stderr, nothing on stdout
+    assert not (out / "slopes_fig2.png").exists() and "slopes_fig2" not in r.out
+    assert [ln for ln in r.err.splitlines() if "slopes_fig2" in ln] == [
+        "escape figures: slopes_fig2: skipped: no group of scan 'fig2' in the archive"]
+
+
+def _quick_like_analysis(theory_actions: bool = True):
+    """The analysis of the quick spec (``scripts/paper_quick.toml``: a Gaussian group, three
+    ratio and three Poisson groups, 4-5 points a sign at DeltaU/theta 2-5) on synthetic times
+    ``T = 5 exp(S/theta) (1 + 0.01 z)``, ``z`` standard normal, errors 1%, ``S`` the spec's WKB
+    action (``meta.S_grid_*``); the WKB actions of the groups from the same meta (no solve)."""
+    import dataclasses
+    import types
+
+    from escape.analysis import TheoryAction, analyze_runs
+    from escape.sweep import load_spec
+
+    sw = load_spec(Path(__file__).resolve().parents[1] / "scripts" / "paper_quick.toml")
+    rng = np.random.default_rng(3)
+
+    def action(gid, sign):
+        m = sw.groups[gid].meta
+        return m["S_grid_plus" if sign > 0 or "S_grid_minus" not in m else "S_grid_minus"]
+
+    runs = {}
+    for p in sw.points:
+        z = rng.standard_normal()
+        T = 5.0 * np.exp(action(p.group, p.problem.sign) / p.problem.theta) * (1 + 0.01 * z)  # noqa: N806
+        runs[p.id] = types.SimpleNamespace(mean_time=T, stderr=0.01 * T, naive_mean=T, events=p.events,
+                                           censored=0, particle_steps=1000, wall_s=0.1)
+    res = analyze_runs(sw, runs, theory=False)
+    if not theory_actions:
+        return res
+    groups = {}
+    for gid, g in res.groups.items():
+        blocks = {}
+        for s, b in g.signs():
+            S = action(gid, s)  # noqa: N806
+            th = TheoryAction(S=S, S_over_dU=S / g.delta_U, exists=True, status="spec meta")
+            blocks["plus" if s > 0 else "minus"] = dataclasses.replace(b, theory={"all": th, "3": th})
+        groups[gid] = dataclasses.replace(g, **blocks)
+    return dataclasses.replace(res, groups=groups)
+
+
+def _markers(ax, marker):
+    return np.concatenate([ln.get_xydata() for ln in ax.get_lines() if ln.get_marker() == marker]
+                          or [np.empty((0, 2))])
+
+
+def test_quick_figures_show_what_the_data_support(captured, tmp_path, monkeypatch):
+    """The quick run's layout (no finite-barrier fit but the Gaussian group's): every panel of
+    every figure shows data; the slopes show the local slopes and the fits that exist; Fig. 2(b)
+    zooms; Fig. 5(a) and 6(a) span the data, the theory inside the frame; Fig. 3's Gaussian
+    point is one star from the more precise fit."""
+    from escape import wkb
+    from escape.figures import draw_result
+
+    def boom(self, params):
+        raise AssertionError("solved although the curves are in docs/data/theory_curves.json")
+
+    monkeypatch.setattr(wkb.ActionChain, "action", boom)
+    res = _quick_like_analysis()
+    rep = draw_result(res, tmp_path)
+    drawn = {k for k, v in rep.items() if not v.startswith("skipped")}
+    assert drawn == set(captured) == {*NAMES, "slopes_ratio", "slopes_poisson"}, rep
+    assert rep["slopes_fig2"].startswith("skipped")
+    for name, fig in captured.items():
+        _panels_show_data(fig, name)
+    # slopes: the Gaussian group (with its finite-barrier fit: the diamond at theta = 0) and the
+    # three ratio groups (2-4 local slopes of each sign, the straight lines dashed)
+    sl = [ax for ax in captured["slopes_ratio"].axes if ax.get_visible()]
+    assert [ax.get_title() for ax in sl] == ["gauss", "ratio-r0.300", "ratio-r0.600", "ratio-r1.000"]
+    c = res.groups["gauss"].plus.corrected
+    np.testing.assert_allclose(_markers(sl[0], "D"), [[0.0, c.S / res.groups["gauss"].plus.theory["all"].S]])
+    for ax in sl[1:]:
+        assert len(_markers(ax, "o")) >= 2 and len(_markers(ax, "s")) >= 2 and not len(_markers(ax, "D"))
+        assert sum(ln.get_linestyle() == "--" for ln in ax.get_lines()) == 2
+    # Fig. 2(b): the large-theta end only, at least two points of each sign
+    a, b = captured["fig2"].axes[:2]
+    (a0, a1), b1 = a.get_xlim(), b.get_xlim()[1]
+    assert b1 < a1 - 0.25 * (a1 - a0)
+    assert len(_markers(b, "o")) >= 2 and len(_markers(b, "s")) >= 2
+    # Fig. 5(a), 6(a): 1/I to 1.04 x 32, the largest of the data; the theory lines in the frame
+    for fig in (captured["fig5"], captured["fig6"]):
+        ax = fig.axes[0]
+        assert ax.get_xlim() == pytest.approx((0.0, 1.04 * 32.0))
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        theory = [ln for ln in ax.get_lines() if "theory" in ln.get_label()]
+        assert len(theory) == (4 if fig is captured["fig5"] else 2)
+        for ln in theory:
+            xy = np.asarray(ln.get_xydata(), float)
+            xy = xy[np.isfinite(xy).all(axis=1)]
+            assert xy[:, 0].max() == pytest.approx(x1)  # to the frame's edge
+            inside = (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
+            assert inside.all(), ln.get_label()
+    # Fig. 3: the Gaussian limit once, a black star at r = 0 from the straight line (error ~0.4%,
+    # the finite-barrier fit's ~10 times larger); no S_+ or S_- marker there
+    g = res.groups["gauss"].plus
+    S, S_err = g.line_S_over_dU()  # noqa: N806
+    assert S_err < g.corrected.S_over_dU_err
+    f3 = captured["fig3"].axes[0]
+    np.testing.assert_allclose(_markers(f3, "*"), [[0.0, S]])
+    assert [ln.get_color() for ln in f3.get_lines() if ln.get_marker() == "*"] == ["k"]
+    assert not np.any(_markers(f3, "o")[:, 0] == 0.0) and not np.any(_markers(f3, "s")[:, 0] == 0.0)
+    assert rep["fig3"].startswith("3 group(s) of the ratio scan and 1 of the Gaussian limit")
 
 
 def test_plotted_data_are_the_analysis_values(small_archive):

@@ -20,6 +20,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
     from pathlib import Path
 
     from ..archive import check_readable
@@ -28,8 +29,11 @@ def run(args: argparse.Namespace) -> int:
     check_readable(args.archive)
     _check_out_dir(Path(args.out))
     report = draw_all(args.archive, args.out, theory=not args.no_theory)
-    for name, note in report.items():
-        say(f"{name}: {note}")
+    for name, note in report.items():  # what was drawn on stdout; what was not (no file) on stderr
+        if note.startswith("skipped"):
+            print(f"escape figures: {name}: {note}", file=sys.stderr)
+        else:
+            say(f"{name}: {note}")
     return 0
 
 
