@@ -2,25 +2,30 @@
 
 ``draw_all(archive, out_dir)`` reads the analysis stored in the archive when it is current
 (``escape.analysis.stored_analysis``), else analyses it in memory (``escape.analysis.analyze``),
-computes the WKB theory curves (``theory_curves``: read from ``docs/data/theory_curves.json``
-when its key matches, which ``scripts/theory_curves.py`` writes, else solved and cached in
-``out_dir/.theory-cache.json``) and draws
+computes the WKB theory curves (``escape.figures_theory.theory_curves``: read from
+``docs/data/theory_curves.json`` when its key matches, which ``scripts/theory_curves.py``
+writes, else solved and cached in ``out_dir/.theory-cache.json``) and draws
 
 - ``fig1b``: Poisson distributions (``Lambda = 4.5``, ``dt = 1``) of the centred count, initial
   and flipped, and a Gaussian of the same variance (no data needed);
 - ``fig1c``: the washboard and cubic potentials with a labelled inset around the well (no data);
 - ``fig2``: ``T_pm`` against ``1/theta`` (log scale) with the fitted lines, upper axis
   ``DeltaU/theta``, unfitted points faded; (b) zooms on the large-``theta`` end (every
-  unfitted point and the first half of the fitted ones);
-- ``fig3``: ``S_pm/DeltaU`` against the ratio ``r``, upper axis ``I``;
+  unfitted point and the first half of the fitted ones; with few points, the lower half of
+  the ``1/theta`` range);
+- ``fig3``: ``S_pm/DeltaU`` against the ratio ``r``, upper axis ``I``; the Gaussian limit
+  (scan ``gauss``) one black star;
 - ``fig4``: ``Gamma_S`` (theory), ``Gamma_S^n`` (+) and ``Gamma_T^n`` (x) against ``r``;
-- ``fig5``: ``S_pm/DeltaU`` against ``1/I`` (pure Poisson), two panels for two ranges;
-- ``fig6``: (a) ``1 + Gamma`` against ``1/I`` on a log axis (``Gamma`` comes close to ``-1``),
+- ``fig5``: ``S_pm/DeltaU`` against ``1/I`` (pure Poisson), two panels: the data's range
+  (the theory's without data) and ``1/I <= 10``;
+- ``fig6``: (a) ``1 + Gamma`` against ``1/I`` on a log axis (``Gamma`` comes close to ``-1``;
+  the range of Fig. 5(a)),
   (b) ``(1 + Gamma_T^n)/(1 + Gamma_S^n) = Z_+/Z_-``;
 - ``slopes_fig2``, ``slopes_ratio``, ``slopes_poisson`` (``fig_slopes``): per group of the scan,
   the local slopes ``d log T / d(1/theta)`` against ``theta``, both in units of the
-  all-cumulant action, with the finite-barrier fit's slope curve and its extrapolation to
-  ``theta -> 0``.
+  all-cumulant action, with the straight line's action and, where the analysis has one, the
+  finite-barrier fit's slope curve and its extrapolation to ``theta -> 0``; not written when
+  no group has two points of a sign.
 
 One convention everywhere: theory lines are solid for all cumulants and dashed for the
 third-cumulant truncation (also for Fig. 5, where the paper has the reverse), and the legend
@@ -30,7 +35,8 @@ analysis has them, with the straight-line actions faint. A fit with a chi-square
 below ``REJECT_P`` is a cross in Figs. 2-6. ``Gamma_T^n = T_+/T_- - 1`` (simulated times at
 ``theta_ref``) and ``Gamma_S^n = exp((S_+ - S_-)/theta_ref) - 1`` (straight-line actions) are
 defined in the legends. A figure whose scan is absent from the archive is drawn from theory
-only (Figs. 3-6) or skipped (Fig. 2); ``draw_all`` says which.
+only (Figs. 3-6) or skipped (Fig. 2); ``draw_all`` says which (``escape figures``: what was
+drawn on stdout, what was skipped on stderr).
 """
 
 from __future__ import annotations
@@ -90,15 +96,9 @@ def _fit_p(b) -> float:
     return _NAN if b is None or b.line is None else float(b.line.p_value)
 
 
-
-
 #: A fit whose chi-square p-value is below this is not an exponential (docs/results.md: the
 #: ``s = -1`` end of the Poisson scan); its slope is drawn with a cross, not as a measured action.
 REJECT_P = 1e-4
-
-
-
-
 
 
 def _top_axis(ax, fwd, inv, label):
@@ -144,8 +144,6 @@ def _S_points(ax, data: ScanData, sel=None):  # noqa: N802
                         alpha=0.35)
 
 
-
-
 def _curve_to(c: dict, xmax: float):
     """A theory curve's ``(x, S)`` up to ``xmax``, ending at ``xmax`` (interpolated) where the
     curve's solved range runs past it, so that it reaches the frame's edge and not beyond."""
@@ -172,16 +170,12 @@ def _gamma_theory(curves, mode, dU, theta_ref):  # noqa: N803
     return x, log1p_gamma_S(sp, sm, theta_ref, unit=dU)  # log(1 + Gamma_S)
 
 
-
-
 GAMMA_T_LABEL = r"$\Gamma_T^n = T_+/T_- - 1$ at $\theta_{\rm ref}$ (simulated)"
 GAMMA_S_LABEL = r"$\Gamma_S^n = e^{(S_+ - S_-)/\theta_{\rm ref}} - 1$ (fitted straight-line $S_\pm$)"
 
 
 def _gamma_rejected(data: ScanData):
     return (data.p_plus < REJECT_P) | (data.p_minus < REJECT_P)
-
-
 
 
 def _gamma_points(ax, data: ScanData, log: bool = False) -> None:
@@ -201,8 +195,6 @@ def _gamma_points(ax, data: ScanData, log: bool = False) -> None:
     if rb.any():
         ax.plot(x[rb], data.gamma_S_n[rb] + off, ls="none", marker="x", ms=11, mew=2, color="tab:purple",
                 label=rf"$\Gamma_S^n$ from a rejected fit (p < {REJECT_P:g})")
-
-
 
 
 # ==================================================================================== Fig. 1
@@ -268,8 +260,6 @@ def _fig2_group(result: SweepAnalysis) -> GroupAnalysis | None:
             if any(b.points is not None for _, b in g.signs()):
                 return g
     return None
-
-
 
 
 def _fig2_zoom(g: GroupAnalysis) -> float:
@@ -342,8 +332,6 @@ def fig2(result: SweepAnalysis, out: Path, formats=("png", "pdf")):
                 transform=ax.transAxes, ha="right", va="bottom", fontsize=8)
         ax.legend(frameon=False, fontsize=7, loc="upper left")
     return _save(fig, out, "fig2", formats), f"group {g.id}"
-
-
 
 
 # ==================================================================================== Figs. 3-4
@@ -461,13 +449,9 @@ def _lam_over_theta(result: SweepAnalysis, default=20.0):
     return default
 
 
-
-
 def _dU(result: SweepAnalysis) -> float:  # noqa: N802
     dU = result.delta_U or Cubic().delta_U
     return dU if math.isfinite(dU) else Cubic().delta_U
-
-
 
 
 def fig3_4(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: float, formats=("png", "pdf")):
@@ -514,8 +498,6 @@ def fig3_4(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: flo
 # ==================================================================================== Figs. 5-6
 def _poisson_data(result: SweepAnalysis) -> ScanData:
     return _scan_rows(result, ("poisson",), "inv_current")
-
-
 
 
 def _fig5_ylim(ax, data: ScanData) -> tuple[float, float]:
@@ -740,8 +722,6 @@ def _theta_ref(result: SweepAnalysis, scans, default: float = 0.00042) -> float:
         if t is not None and math.isfinite(t):
             return float(t)
     return default
-
-
 
 
 def result_theory(result: SweepAnalysis, *, curve_points: int = 21, cache=None, stats=None,
