@@ -70,10 +70,10 @@ def test_tilt_at_host_twin():
     """``integrator.tilt_at`` at whole steps and sub-step times against ``kernel_tilt`` (float32:
     computed in float64 from the fields, rounded once; the same fused operations, so equal bits)."""
     import warp as wp
-
     from escape.kernels.integrator import tilt_at
     from escape.kernels.params import STEP_PARAMS
     from escape.kernels.potentials import KIND_WASHBOARD_RAMP
+
     from escape.simulate import step_params
 
     @wp.kernel
