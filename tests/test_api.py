@@ -76,3 +76,15 @@ def test_unknown_root_name_is_an_attribute_error():
     with pytest.raises(AttributeError, match="no attribute 'simulation'"):
         escape.simulation  # noqa: B018
     assert "run_simulation" in dir(escape)
+
+
+def test_python_dash_m_escape_is_the_escape_command():
+    """``python -m escape`` runs ``escape.cli.main``: the version line and a usage error's exit 2."""
+    import escape
+
+    ok = subprocess.run([sys.executable, "-m", "escape", "--version"], cwd=ROOT, capture_output=True,
+                        text=True, timeout=120)
+    assert (ok.returncode, ok.stdout.strip()) == (0, f"escape {escape.__version__}")
+    bad = subprocess.run([sys.executable, "-m", "escape", "action", "--noise", "gauss"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
