@@ -40,7 +40,7 @@ and ``_gmam`` (the three methods), ``_action`` (:func:`action`, :func:`gmam_acti
 ``_continuation`` (:func:`action_scan`, :class:`ActionChain`, :func:`continue_by_halving`).
 """
 
-from ._action import GMAM_H_TOL, action, gmam_action
+from ._action import GMAM_H_TOL, action, gmam_action, gmam_levels
 from ._continuation import ActionChain, action_scan, continue_by_halving
 from ._gmam import (
     BOUND_EPS,
@@ -51,6 +51,7 @@ from ._gmam import (
     continued_lagrangian,
     gmam_path,
     initial_arc,
+    linear_flow,
     quadratic_cap,
 )
 from ._orbits import gaussian_orbit, perturbation_action, perturbation_J
@@ -83,6 +84,7 @@ __all__ = [
     "GMAM_H_TOL",
     "action",
     "gmam_action",
+    "gmam_levels",
     "action_scan",
     "ActionChain",
     "continue_by_halving",
@@ -91,6 +93,7 @@ __all__ = [
     "perturbation_action",
     "GMAMPath",
     "gmam_path",
+    "linear_flow",
     "initial_arc",
     "quadratic_cap",
     "continued_lagrangian",

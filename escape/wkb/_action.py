@@ -124,13 +124,27 @@ def _pole_failure(params, label, info, status, method, detail=""):
 GMAM_H_TOL = 1e-2
 
 
+def gmam_levels(n_nodes: int) -> list[int]:
+    """The resolution ladder of :func:`gmam_action`: ``[N/4, N/2, N]`` where ``N/4 >= 50``
+    (integer), else ``[N/2, N]``."""
+    if n_nodes % 4 == 0 and n_nodes // 4 >= 50:
+        return [n_nodes // 4, n_nodes // 2, n_nodes]
+    return [n_nodes // 2, n_nodes]
+
+
 def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int = 200,
                 tol: float = 1e-11) -> ActionResult:
     """The action by the geometric minimum action method (the path minimisation of ``_gmam``).
 
-    Minimises the discretised geometric action with ``N/2`` and then ``N`` segments (the
-    coarse path seeds the fine one) and Richardson-extrapolates the second-order error:
-    ``S = S_N + (S_N - S_{N/2})/3``.
+    Minimises the discretised geometric action on the ladder :func:`gmam_levels` (``N/4``
+    where ``N >= 200``, ``N/2``, ``N`` segments; each level starts on the previous one's path,
+    joined to the well bottom along the linearised escape path) and Richardson-extrapolates
+    the second-order error: ``S = S_N + (S_N - S_{N/2})/3``. Without a guess the coarsest
+    level is solved from several starts (the Gaussian escape path and the slow arc of height
+    0.05; the slower arc 0.01 where neither ends inside the force cut) and the
+    least action inside the force cut is refined: at pure shot noise, ``s = -1``, near the
+    force bound the starts end in different local minima, and a start solved at ``N/2`` or
+    ``N`` directly ends in a higher one than at ``N/4`` (measured at 1/I = 92, docs/wkb.md).
 
     Parameters
     ----------
@@ -138,10 +152,9 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
     cumulants : {"all", "3"} or int
     guess : ActionResult or (t, z) or (X, Y) or None
         Initial path: an orbit (``z`` shape (4, m), its ``x, y`` rows are used), a path ``(X,
-        Y)`` of shape (m,) each, or ``None``: the Gaussian escape path (its force ``2 alpha y``
-        may exceed the bound ``I`` of pure shot noise at ``s = -1``: the continued action of
-        :meth:`escape.wkb.GMAMPath.segments` applies there), or where that fails the slow
-        arc :func:`escape.wkb.initial_arc`.
+        Y)`` of shape (m,) each, or ``None``: the starts above (the Gaussian path's force
+        ``2 alpha y`` may exceed the bound ``I`` of pure shot noise at ``s = -1``; the continued
+        action of :meth:`escape.wkb.GMAMPath.segments` applies there).
     n_nodes : int
         ``N`` (even, >= 20).
     tol : float
@@ -152,17 +165,22 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
     ActionResult
         ``method="gmam"``; ``t, x, y, px, py`` at the interior nodes of the ``N`` path
         (``p_y`` from the inner Legendre problem, ``p_x`` from Hamilton's ``p_y'`` equation),
-        ``H_max`` on them; ``info``: ``S_N``, ``S_N2`` (un-extrapolated), ``err_N`` (the
-        estimated error of ``S_N``, ``|S_N - S_{N/2}|/3``), ``T`` (duration of the path),
+        ``H_max`` on them; ``info``: ``levels`` and ``S_levels`` (the un-extrapolated actions of
+        the ladder), ``S_N``, ``S_N2`` (the last two), ``err_N`` (the estimated error of
+        ``S_N``, ``|S_N - S_{N/2}|/3``), ``err`` (the estimated error of the returned ``S``: the
+        change of the extrapolated action between the last two pairs of levels where there are
+        three levels, else ``err_N``; at least ``1e-7 S``, the stopping rule's spread),
+        ``start`` (the start refined) and ``starts`` (each start's coarsest-level action,
+        ``nan`` where it failed or crossed the force cut), ``T`` (duration of the path),
         ``dt_max_interior`` (longest segment time away from the ends: a path that lingers at
-        another fixed point is a chain of connections), ``outer``, ``stop``/``stop_coarse``
-        (which stopping rule of :func:`escape.wkb.gmam_path` ended the ``N``/``N/2`` stage:
-        ``"nodes"`` or ``"action"``), ``spread``/``spread_coarse`` (relative spread of ``S``
-        over the last rounds), ``bound_segments`` (segments beyond the force cut, both stages;
-        non-zero is a failure) and ``force_margin`` (smallest relative distance of the ``N``
-        path's noise force to the bound), ``S_lower`` (only where ``bound_segments > 0``, with
-        ``exists = False``: the extrapolated continued action, a lower bound of the local minimum
-        of the true action near the path).
+        another fixed point is a chain of connections), ``outer``/``outer_coarse``,
+        ``stop``/``stop_coarse`` (which stopping rule of :func:`escape.wkb.gmam_path` ended the
+        ``N``/``N/2`` level: ``"nodes"`` or ``"action"``), ``spread``/``spread_coarse``
+        (relative spread of ``S`` over the last rounds), ``bound_segments`` (segments beyond the
+        force cut, last two levels; non-zero is a failure) and ``force_margin`` (smallest
+        relative distance of the ``N`` path's noise force to the bound), ``S_lower`` (only
+        where ``bound_segments > 0``, with ``exists = False``: the extrapolated continued
+        action, a lower bound of the local minimum of the true action near the path).
     """
     n = parse_cumulants(cumulants)
     label = "all" if n is None else str(n)
@@ -170,47 +188,63 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
         raise ValueError(f"gmam_nodes must be an even integer >= 20, got {n_nodes!r}")
     ham = params.hamiltonian(cumulants)
     if guess is None:
-        path = gaussian_orbit(params.potential, params.alpha, q=params.q)[1][:2]
+        starts = {"gaussian": gaussian_orbit(params.potential, params.alpha, q=params.q)[1][:2],
+                  "arc 0.05": _gmam.initial_arc(ham, height=0.05)}
     elif isinstance(guess, ActionResult):
         if not guess.exists:
             return ActionResult.failure(params, label, _status.STATUS_GMAM_FAILED, "gmam",
                                         detail="guess has no orbit")
-        path = (guess.x, guess.y)
+        starts = {"guess": (guess.x, guess.y)}
     else:
         a, b = (np.asarray(v, float) for v in guess)
-        path = (b[0], b[1]) if b.ndim == 2 else (a, b)
-    coarse = _gmam.gmam_path(ham, path, n_nodes=n_nodes // 2, tol=tol)
-    info = {"n_nodes": int(n_nodes), "outer_coarse": coarse["outer"], "start": "guess"}
-    if guess is None:
-        info["start"] = "gaussian"
-        # Should the Gaussian start fail (a path that runs backwards in time after the
-        # minimisation), try slow arcs (f ~ U'(x)).
-        for height in (0.05, 0.01):
-            if coarse["ok"]:
-                break
-            coarse = _gmam.gmam_path(ham, _gmam.initial_arc(ham, height=height),
-                                     n_nodes=n_nodes // 2, tol=tol)
-            info["start"] = f"arc {height}"
-    if not coarse["ok"]:
+        starts = {"guess": (b[0], b[1]) if b.ndim == 2 else (a, b)}
+    levels = gmam_levels(int(n_nodes))
+    info = {"n_nodes": int(n_nodes), "levels": levels, "starts": {}}
+    runs = {}
+    queue = list(starts.items())
+    while queue:
+        name, path = queue.pop(0)
+        r = _gmam.gmam_path(ham, path, n_nodes=levels[0], tol=tol)
+        runs[name] = r
+        inside = r["ok"] and r["path"].bound_segments() == 0
+        info["starts"][name] = r["S"] / params.delta_U if inside else math.nan
+        if not queue and guess is None and name != "arc 0.01" and not any(
+                map(math.isfinite, info["starts"].values())):
+            queue.append(("arc 0.01", _gmam.initial_arc(ham, height=0.01)))  # a slower arc
+    good = [k for k in runs if runs[k]["ok"]]
+    if not good:
         return ActionResult.failure(params, label, _status.STATUS_GMAM_FAILED, "gmam", info,
-                        f"N = {n_nodes // 2}: {coarse['why']}")
-    fine = _gmam.gmam_path(ham, (coarse["X"], coarse["Y"]), n_nodes=n_nodes, tol=tol)
-    if not fine["ok"] and "infeasible" in fine["why"]:
-        # Interpolating the coarse path at turning points can make a segment run backwards.
-        fine = _gmam.gmam_path(ham, coarse["start"], n_nodes=n_nodes, tol=tol)
-        info["fine_from_start"] = True
-    info["outer"] = fine["outer"]
-    info.update(stop_coarse=coarse["stop"], stop=fine["stop"], spread_coarse=coarse["spread"],
-                spread=fine["spread"])
-    if not fine["ok"]:
-        return ActionResult.failure(params, label, _status.STATUS_GMAM_FAILED, "gmam", info,
-                                    f"N = {n_nodes}: {fine['why']}")
-    S_N, S_N2 = float(fine["S"]), float(coarse["S"])
-    S = S_N + (S_N - S_N2) / (2**_gmam.ORDER - 1)
+                                    f"N = {levels[0]}: {runs[next(iter(runs))]['why']}")
+    # The least action inside the force cut; failing that, the least continued action (it
+    # ends as a failure with S_lower below).
+    inside = [k for k in good if math.isfinite(info["starts"][k])]
+    info["start"] = min(inside or good, key=lambda k: runs[k]["S"])
+    ladder = [runs[info["start"]]]
+    for level in levels[1:]:
+        prev = ladder[-1]
+        r = _gmam.gmam_path(ham, (prev["X"], prev["Y"]), n_nodes=level, tol=tol)
+        if not r["ok"]:
+            info["outer"] = r["outer"]
+            return ActionResult.failure(params, label, _status.STATUS_GMAM_FAILED, "gmam", info,
+                                        f"N = {level}: {r['why']}")
+        ladder.append(r)
+    coarse, fine = ladder[-2], ladder[-1]
+    info.update(outer_coarse=coarse["outer"], outer=fine["outer"], stop_coarse=coarse["stop"],
+                stop=fine["stop"], spread_coarse=coarse["spread"], spread=fine["spread"])
+    Sl = [float(r["S"]) for r in ladder]
+    c = 2**_gmam.ORDER - 1
+    S_N, S_N2 = Sl[-1], Sl[-2]
+    S = S_N + (S_N - S_N2) / c
+    err_N = abs(S_N - S_N2) / c
+    # Richardson's own error: the change of the extrapolated action from (N/4, N/2) to
+    # (N/2, N) (its error is of higher order, so this bounds it where the sequence is
+    # asymptotic), not below the stopping rule's spread.
+    err = abs(S - (S_N2 + (S_N2 - Sl[-3]) / c)) if len(Sl) > 2 else err_N
+    err = max(err, _gmam.S_TOL * abs(S))
     t, z = fine["path"].orbit()
     dt = fine["path"].segments()[0]
     k = max(2, n_nodes // 10)
-    info.update(S_N=S_N, S_N2=S_N2, err_N=abs(S_N - S_N2) / (2**_gmam.ORDER - 1), T=float(np.sum(dt)),
+    info.update(S_levels=Sl, S_N=S_N, S_N2=S_N2, err_N=err_N, err=err, T=float(np.sum(dt)),
                 dt_max_interior=float(np.max(dt[k:-k])), r0=fine["r0"],
                 bound_segments=fine["path"].bound_segments() + coarse["path"].bound_segments(),
                 force_margin=fine["path"].force_margin())

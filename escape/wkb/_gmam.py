@@ -53,8 +53,8 @@ from scipy.optimize import minimize
 
 from ..hamiltonian import Hamiltonian
 
-__all__ = ["GMAMPath", "gmam_path", "initial_arc", "quadratic_cap", "ORDER", "BOUND_EPS",
-           "continued_lagrangian", "S_TOL", "S_ROUNDS"]
+__all__ = ["GMAMPath", "gmam_path", "initial_arc", "quadratic_cap", "linear_flow", "ORDER",
+           "BOUND_EPS", "continued_lagrangian", "S_TOL", "S_ROUNDS"]
 
 #: Order of the discretisation error of ``S`` in ``1/N`` (midpoint rule; measured, docs/wkb.md).
 ORDER = 2
@@ -288,11 +288,45 @@ def _repair(X, Y):
     return X, Y
 
 
-def _start_on_circle(X, Y, x0: float, ys: float, r: float):
+def linear_flow(ham: Hamiltonian) -> np.ndarray:
+    """``M`` (shape (2, 2)) with ``q' = M (q - q_min)`` on the unstable plane
+    ``p = A (q - q_min)`` of :func:`quadratic_cap`: the linearised escape path near the well
+    bottom (its first row is ``x' = y``)."""
+    J = ham.jac(ham.fixed_point("min"))
+    return J[:2, :2] + J[:2, 2:] @ quadratic_cap(ham)
+
+
+def _spiral_in(X, Y, x0: float, ys: float, r: float, flow: np.ndarray):
+    """Prepend to a path that starts outside the circle of radius ``r`` about ``(x0, 0)`` the
+    linearised escape path (:func:`linear_flow`) backwards in time from its first point, down
+    to radius ``r/2``: the join runs forward in time (``x' = y`` holds on it), where a straight
+    line to the well bottom need not (from a node left of ``x0`` with ``y > 0`` it runs
+    backwards). Steps of ``0.05/|lambda|_max`` in time."""
+    from scipy.linalg import expm
+    q = np.array([X[0] - x0, Y[0]])
+    dt = 0.05 / float(np.max(np.abs(np.linalg.eigvals(flow))))
+    step = expm(-flow * dt)
+    pts = []
+    for _ in range(100000):
+        q = step @ q
+        pts.append(q)
+        if math.hypot(q[0], q[1] / ys) < 0.5 * r:
+            break
+    pts = np.array(pts[::-1])
+    return np.concatenate([x0 + pts[:, 0], X]), np.concatenate([pts[:, 1], Y])
+
+
+def _start_on_circle(X, Y, x0: float, ys: float, r: float, flow: np.ndarray | None = None):
     """Cut the initial path where it leaves the circle of radius ``r`` (scaled metric) about
-    ``(x0, 0)`` for the last time: the loops inside are replaced by the quadratic cap."""
+    ``(x0, 0)`` for the last time: the loops inside are replaced by the quadratic cap. A path
+    that starts on a larger circle (a coarser solution) is first joined to the well bottom:
+    along the linearised escape path (:func:`_spiral_in`) if ``flow`` is given, else by a
+    straight line."""
     d = np.hypot(X - x0, Y / ys)
-    if d[0] >= r:  # a path that starts on a larger circle: join it to the well bottom
+    if d[0] >= r and flow is not None:
+        X, Y = _spiral_in(X, Y, x0, ys, r, flow)
+        d = np.hypot(X - x0, Y / ys)
+    elif d[0] >= r:
         X, Y, d = (np.concatenate([[x0], X]), np.concatenate([[0.0], Y]),
                    np.concatenate([[0.0], d]))
     inside = np.nonzero(d < r)[0]
@@ -339,7 +373,9 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
     ham : Hamiltonian
     path0 : (X, Y) of ndarrays, shape (m,) each
         Initial path from the well bottom ``(x_min, 0)`` to the barrier top ``(x_max, 0)``
-        (its last point is replaced by the barrier top).
+        (its last point is replaced by the barrier top), or from a circle about the well bottom
+        larger than this ``N``'s (a coarser solution): it is then joined to the well bottom along
+        the linearised escape path (:func:`linear_flow`), which runs forward in time.
     n_nodes : int
         Number of segments ``N``; node 0 lies on the circle of radius
         ``r0 = (x_max - x_min)/N`` (metric ``(x, y/omega_0)``) about the well bottom, and the
@@ -377,7 +413,7 @@ def gmam_path(ham: Hamiltonian, path0, *, n_nodes: int = 200, tol: float = 1e-11
     Y0 = np.asarray(path0[1], dtype=float).copy()
     X0[-1], Y0[-1] = pot.x_max, 0.0
     r0 = (pot.x_max - pot.x_min) / n_nodes
-    X0, Y0 = _start_on_circle(X0, Y0, pot.x_min, ys, r0)
+    X0, Y0 = _start_on_circle(X0, Y0, pot.x_min, ys, r0, linear_flow(ham))
     X, Y = _repair(*_reparametrise(X0, Y0, ys, n_nodes))
     cap = quadratic_cap(ham)
     S_scale = pot.delta_U
