@@ -19,6 +19,7 @@ import pytest
 from escape import wkb
 from escape.cli import main
 from escape.hamiltonian import NoiseTerm
+from escape.wkb import _gmam
 
 FIG3 = {"theta": 0.00042, "ratio": 0.3, "current": 0.015}  # Fig. 3 at r = 0.3 (lam/theta = 20)
 TABLE = {1: 0.970951, -1: 1.028234}  # docs/wkb_table.md (a), r = 0.30, all cumulants
@@ -56,6 +57,36 @@ def test_gaussian_exact_and_second_order():
     r = wkb.action(p, method="gmam")
     assert r.exists and r.method == "gmam" and r.status == 0
     assert r.S == pytest.approx(2 * p.alpha * p.delta_U, rel=2e-6)
+    # The reported error covers the true one (ladder 50, 100, 200: Richardson's change).
+    assert r.info["levels"] == [50, 100, 200] and len(r.info["S_levels"]) == 3
+    assert abs(r.S - 2 * p.alpha * p.delta_U) <= r.info["err"] < 1e-4 * r.S
+
+
+def test_linear_flow_and_the_join_to_the_well_bottom():
+    # Gaussian: the escape path near the well bottom is the time-reversed relaxation,
+    # x'' = alpha x' - omega0^2 (x - x_min): eigenvalues alpha/2 +- i sqrt(omega0^2 - alpha^2/4).
+    p = wkb.WKBParams()
+    ham = p.hamiltonian()
+    M = wkb.linear_flow(ham)
+    w2 = float(p.potential.d2U(p.potential.x_min))
+    lam = np.sort_complex(np.linalg.eigvals(M))
+    ref = p.alpha / 2 + np.array([-1j, 1j]) * np.sqrt(w2 - p.alpha**2 / 4)
+    np.testing.assert_allclose(lam, ref, rtol=1e-10)  # rounding of the 4x4 eigenproblem
+    np.testing.assert_allclose(M[0], [0.0, 1.0], atol=1e-14)  # x' = y
+    # A coarse path whose first node lies left of the well bottom with y > 0 (as at pure shot
+    # noise, s = -1, 1/I = 92): a straight join to the well bottom runs backwards in time, the
+    # join along the linearised escape path forward.
+    ys, x0 = np.sqrt(w2), p.potential.x_min
+    X = x0 + np.array([-0.005, -0.003, 0.0, 0.004, 0.01])
+    Y = np.array([0.0005, 0.0024, 0.0043, 0.006, 0.0075])
+    r = 0.002
+    Xs, Ys = _gmam._start_on_circle(X, Y, x0, ys, r)
+    assert not _gmam._feasible(Xs, Ys)
+    Xs, Ys = _gmam._start_on_circle(X, Y, x0, ys, r, M)
+    assert _gmam._feasible(Xs, Ys)
+    # Node 0 on its circle, to the chord error of the linear cut between the join's points
+    # (time steps 0.05/|lambda|: relative ~ 0.05^2/8 = 3e-4 at most; measured 2e-5).
+    assert np.hypot(Xs[0] - x0, Ys[0] / ys) == pytest.approx(r, rel=3e-4)
 
 
 @pytest.mark.parametrize("sign", [1, -1])
@@ -221,3 +252,21 @@ def test_fig5_points(row):
         g = wkb.action(p, method="gmam")
     assert g.exists, g.message
     assert g.S_over_dU == pytest.approx(ref, rel=5e-6)  # table rounded to 5e-7; requirement 1e-4
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("inv, ref", [(92, 2.603263), (100, 3.822000)])
+def test_s_minus_strong_asymmetry_from_the_default_start(inv, ref):
+    """Issue 33: pure shot noise, s = -1, 1/I = 92 and 100 (the CLI's --ratio 1 --current 1/I
+    --sign - --theta 0.00042 --alpha 0.5), from GMAM's own start. References: the continued
+    solve_bvp chain (docs/wkb.md: 2.603263 at 92, 3.822000 at 100; GMAM from that orbit agrees).
+    Before the coarse-to-fine ladder the default start ended at 2.6054137 (+8e-4) with err_N
+    3.5e-7 in S against a true error of 3.7e-6. Now: within 1e-4 relative (the method's
+    promise), and the reported error covers the true one."""
+    p = wkb.WKBParams.pure_poisson(1.0 / inv, sign=-1)
+    g = wkb.action(p, method="gmam")
+    assert g.exists, g.message
+    assert g.info["bound_segments"] == 0
+    assert g.S_over_dU == pytest.approx(ref, rel=1e-4)
+    assert abs(g.S_over_dU - ref) <= g.info["err"] / p.delta_U + 5e-7  # + the reference's rounding
+    assert g.info["err"] < 1e-4 * g.S

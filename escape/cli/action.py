@@ -47,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(res.to_dict())
     elif res.exists:
-        say(f"S = {res.S:.8g}  S/dU = {res.S_over_dU:.8g}  max|H| = {res.H_max:.2e}  "
+        err = f" +- {res.info['err'] / res.params.delta_U:.1e}" if "err" in res.info else ""  # gmam
+        say(f"S = {res.S:.8g}  S/dU = {res.S_over_dU:.8g}{err}  max|H| = {res.H_max:.2e}  "
               f"({res.message})")
     elif not failed:
         say(f"{res.message} (status {res.status})")
