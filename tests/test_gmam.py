@@ -240,16 +240,15 @@ def test_s_minus_at_1_over_I_100_action_rule():
                                  (65, 1, 0.778933), (65, -1, 1.583666)])
 def test_fig5_points(row):
     """docs/wkb_table.md (b), all cumulants (scripts/gmam_fig5.py, docs/data/gmam_fig5.json:
-    measured within 7e-7 relative). s = -1 at 1/I = 65 from the Gaussian start ends in another,
-    higher local minimum (measured 1.584602, +5.9e-4): there GMAM is started on the bvp orbit."""
+    measured within 7e-7 relative). s = -1 at 1/I = 65: before the coarse-to-fine ladder the
+    default start ended in another, higher local minimum (1.584602, +5.9e-4); now it is checked
+    against the table like the others, and GMAM from the bvp orbit as well."""
     inv, sign, ref = row
     p = wkb.WKBParams.pure_poisson(1.0 / inv, sign=sign)
     if (inv, sign) == (65, -1):
-        own = wkb.action(p, method="gmam")
-        assert own.exists and own.S_over_dU - ref == pytest.approx(9.4e-4, rel=0.05)
-        g = wkb.action(p, method="gmam", guess=wkb.action(p, method="bvp"))
-    else:
-        g = wkb.action(p, method="gmam")
+        b = wkb.action(p, method="gmam", guess=wkb.action(p, method="bvp"))
+        assert b.exists and b.S_over_dU == pytest.approx(ref, rel=5e-6)
+    g = wkb.action(p, method="gmam")
     assert g.exists, g.message
     assert g.S_over_dU == pytest.approx(ref, rel=5e-6)  # table rounded to 5e-7; requirement 1e-4
 

@@ -166,7 +166,7 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
         ``method="gmam"``; ``t, x, y, px, py`` at the interior nodes of the ``N`` path
         (``p_y`` from the inner Legendre problem, ``p_x`` from Hamilton's ``p_y'`` equation),
         ``H_max`` on them; ``info``: ``levels`` and ``S_levels`` (the un-extrapolated actions of
-        the ladder), ``S_N``, ``S_N2`` (the last two), ``err_N`` (the estimated error of
+        the ladder), ``S_N``, ``S_N2``, ``S_N4`` (the same, as scalars), ``err_N`` (the estimated error of
         ``S_N``, ``|S_N - S_{N/2}|/3``), ``err`` (the estimated error of the returned ``S``: the
         change of the extrapolated action between the last two pairs of levels where there are
         three levels, else ``err_N``; at least ``1e-7 S``, the stopping rule's spread),
@@ -244,6 +244,8 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
     t, z = fine["path"].orbit()
     dt = fine["path"].segments()[0]
     k = max(2, n_nodes // 10)
+    if len(Sl) > 2:
+        info["S_N4"] = Sl[-3]
     info.update(S_levels=Sl, S_N=S_N, S_N2=S_N2, err_N=err_N, err=err, T=float(np.sum(dt)),
                 dt_max_interior=float(np.max(dt[k:-k])), r0=fine["r0"],
                 bound_segments=fine["path"].bound_segments() + coarse["path"].bound_segments(),
