@@ -140,8 +140,9 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
     where ``N >= 200``, ``N/2``, ``N`` segments; each level starts on the previous one's path,
     joined to the well bottom along the linearised escape path) and Richardson-extrapolates
     the second-order error: ``S = S_N + (S_N - S_{N/2})/3``. Without a guess the coarsest
-    level is solved from several starts (the Gaussian escape path and the slow arc of height
-    0.05; the slower arc 0.01 where neither ends inside the force cut) and the
+    level is solved from several starts (the Gaussian escape path; where the noise force is
+    bounded or that start fails, also the slow arc of height 0.05; the slower arc 0.01 where
+    neither ends inside the force cut) and the
     least action inside the force cut is refined: at pure shot noise, ``s = -1``, near the
     force bound the starts end in different local minima, and a start solved at ``N/2`` or
     ``N`` directly ends in a higher one than at ``N/4`` (measured at 1/I = 92, docs/wkb.md).
@@ -188,8 +189,7 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
         raise ValueError(f"gmam_nodes must be an even integer >= 20, got {n_nodes!r}")
     ham = params.hamiltonian(cumulants)
     if guess is None:
-        starts = {"gaussian": gaussian_orbit(params.potential, params.alpha, q=params.q)[1][:2],
-                  "arc 0.05": _gmam.initial_arc(ham, height=0.05)}
+        starts = {"gaussian": gaussian_orbit(params.potential, params.alpha, q=params.q)[1][:2]}
     elif isinstance(guess, ActionResult):
         if not guess.exists:
             return ActionResult.failure(params, label, _status.STATUS_GMAM_FAILED, "gmam",
@@ -202,14 +202,17 @@ def gmam_action(params: WKBParams, *, cumulants="all", guess=None, n_nodes: int 
     info = {"n_nodes": int(n_nodes), "levels": levels, "starts": {}}
     runs = {}
     queue = list(starts.items())
+    bounded = not all(map(math.isinf, ham.noise.dK_range()))
     while queue:
         name, path = queue.pop(0)
         r = _gmam.gmam_path(ham, path, n_nodes=levels[0], tol=tol)
         runs[name] = r
         inside = r["ok"] and r["path"].bound_segments() == 0
         info["starts"][name] = r["S"] / params.delta_U if inside else math.nan
-        if not queue and guess is None and name != "arc 0.01" and not any(
-                map(math.isfinite, info["starts"].values())):
+        if name == "gaussian" and (bounded or not math.isfinite(info["starts"][name])):
+            # A bounded noise force (pure shot noise at s = -1): local minima (docs/wkb.md).
+            queue.append(("arc 0.05", _gmam.initial_arc(ham, height=0.05)))
+        elif name == "arc 0.05" and not any(map(math.isfinite, info["starts"].values())):
             queue.append(("arc 0.01", _gmam.initial_arc(ham, height=0.01)))  # a slower arc
     good = [k for k in runs if runs[k]["ok"]]
     if not good:
