@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .analysis_theory import MODES, sweep_theory, wkb_actions
 from .fit import (
     DEFAULT_S_MIN,
     P_ACCEPT,
@@ -44,7 +45,6 @@ from .fit import (
     gamma_T_from_fits,
     pooled_model_weights,
 )
-from .problem import Problem
 
 __all__ = ["analyze", "analyze_runs", "stored_analysis", "load_sweep", "wkb_actions", "format_table",
            "precision_rows", "write_precision_json", "SweepAnalysis", "GroupAnalysis", "SignAnalysis",
@@ -58,7 +58,6 @@ ANALYSIS_VERSION = 1
 #: Keys of the two signs in the results.
 SIGN_KEYS = {1: "plus", -1: "minus"}
 #: The WKB cumulant modes: all cumulants, third-cumulant truncation.
-MODES = ("all", "3")
 _NAN = float("nan")
 #: Smallest ``S/theta`` of the finite-barrier fit (``escape.fit.DEFAULT_S_MIN``).
 FB_S_MIN = DEFAULT_S_MIN
@@ -605,48 +604,6 @@ def stored_analysis(archive_path, *, theory: bool = True) -> SweepAnalysis | Non
 
 
 # ==================================================================================== theory
-def _theory_actions(problem: Problem, chains: Mapping) -> dict:
-    """``{mode: TheoryAction}`` of ``problem`` through ``wkb.ActionChain`` (one per mode):
-    the point solved alone, and where that finds no connection the chain's last orbit of that
-    sign continued to it. A mode without a chain in ``chains`` gets a fresh one."""
-    from . import wkb
-
-    params = wkb.WKBParams.from_problem(problem)
-    out = {}
-    for mode in MODES:
-        try:
-            r, continued = (chains.get(mode) or wkb.ActionChain(mode)).action(params)
-            ok = bool(r.exists)
-            out[mode] = TheoryAction(S=float(r.S) if ok else _NAN,
-                                     S_over_dU=float(r.S_over_dU) if ok else _NAN, exists=ok,
-                                     status="continued" if continued else str(getattr(r, "status", "")))
-        except Exception as exc:  # noqa: BLE001 - report, don't abort the whole analysis
-            out[mode] = TheoryAction(S=_NAN, S_over_dU=_NAN, exists=False,
-                                     status=f"error: {type(exc).__name__}: {exc}")
-    return out
-
-
-def wkb_actions(problem: Problem, chain=None) -> dict:
-    """WKB actions of ``problem`` for both cumulant modes, as plain dicts.
-
-    ``chain``: the ``escape.wkb.ActionChain`` (all cumulants) the caller keeps along a scan of
-    nearby problems, or a mapping ``{"all": chain, "3": chain}`` (what ``analyze_runs`` keeps
-    along the Poisson scan in increasing ``1/I``, with ``end_at_failure``: the one continuation
-    rule of the analysis, the figures' theory curves and ``scripts/wkb_table.py``). Where the
-    single-point solve finds no connection, the last orbit of the chain with that sign is
-    continued (docs/wkb.md: where that finds the ``s = -1`` branch the solve alone misses).
-
-    Returns
-    -------
-    dict
-        ``{"all": {...}, "3": {...}}``, each with ``S``, ``S_over_dU`` (NaN without a
-        solution), ``exists`` and ``status`` (``"continued"`` when found by continuation, or
-        the error met).
-    """
-    chains = chain if isinstance(chain, Mapping) else ({} if chain is None else {"all": chain})
-    return {m: t.to_dict() for m, t in _theory_actions(problem, chains).items()}
-
-
 # ==================================================================================== analysis
 def _points(pts, runs, dU) -> Points:  # noqa: N803
     """The ``Points`` of one sign, sorted by ``1/theta``."""
@@ -718,7 +675,8 @@ def analyze(archive_path, *, write: bool = True, theory: bool = True) -> SweepAn
 
     sweep = load_sweep(archive_path)
     complete = set(archive.list_runs(archive_path))
-    runs = {p.id: archive.read_run(archive_path, p.id) for p in sweep.points if p.id in complete}
+    runs = archive.read_runs(archive_path, [p.id for p in sweep.points if p.id in complete],
+                             times=False)  # the summaries alone: no escape times read
     out = dataclasses.replace(analyze_runs(sweep, runs, theory=theory, source=str(archive_path)),
                               inputs=_inputs_digest(archive_path))
     if write:
@@ -734,11 +692,8 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
     ``SimulationResult``, or the per-run summaries ``SimulationResult.summary()`` exported from
     an archive that stayed elsewhere). Points without an entry are listed as missing.
     """
-    from . import wkb
-
     missing = tuple(p.id for p in sweep.points if p.id not in runs)
     dUs = {p.problem.delta_U for p in sweep.points}
-    chains: dict = {}  # per (potential, alpha): the WKB chains (both modes) along the Poisson scan
     parts: dict = {}  # gid -> (ref, group, {sign: [points, line, fb, status, theory]})
 
     def order(item):  # the Poisson scan in increasing 1/I, so that continuation follows it
@@ -746,7 +701,11 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
         ref = next((p.problem for p in sweep.points if p.group == gid), None)
         return (g.scan != "poisson", 1.0 / ref.current if ref is not None and ref.current > 0 else 0.0)
 
-    for gid, g in sorted(sweep.groups.items(), key=order):
+    walk = [(gid, g) for gid, g in sorted(sweep.groups.items(), key=order)
+            if any(p.group == gid for p in sweep.points)]
+    # the WKB actions of every group and sign, once (kept in the user's cache: analysis_theory)
+    theory_of = sweep_theory(sweep, [gid for gid, _ in walk]) if theory else {}
+    for gid, g in walk:
         allpts = [p for p in sweep.points if p.group == gid]
         if not allpts:
             continue
@@ -758,13 +717,7 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
                 continue
             spts = [p for p in sall if p.id in runs]
             part = list(_fit_sign(_points(spts, runs, ref.delta_U))) if spts else [None, None, None, ""]
-            th = {}
-            if theory:
-                gch = {}
-                if g.scan == "poisson":
-                    gch = chains.setdefault((repr(ref.potential), ref.alpha),
-                                            {m: wkb.ActionChain(m, end_at_failure=True) for m in MODES})
-                th = _theory_actions(sall[0].problem, gch)
+            th = {m: TheoryAction.from_dict(d) for m, d in theory_of.get(gid, {}).get(s, {}).items()}
             signs[s] = part + [th]
         parts[gid] = (ref, g, signs, sum(p.id in runs for p in allpts), len(allpts))
     fb_keys = [(gid, s) for gid, (_, _, signs, *_) in parts.items() for s, part in signs.items()

@@ -95,7 +95,7 @@ def runs_analysis(archive_path, *, theory: bool = True) -> dict:
     from .fit import fit_scaling
 
     ids = archive.list_runs(archive_path)
-    results = {rid: archive.read_run(archive_path, rid) for rid in ids}
+    results = archive.read_runs(archive_path, ids, times=False)  # summaries: no escape times read
     keys: dict[str, int] = {}
     runs = []
     for rid, r in results.items():

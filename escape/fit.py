@@ -370,7 +370,7 @@ def fit_model(theta, T, T_err, model: str = "theta", *, theta_unit: float | None
     ValueError
         Unknown model, too few points, or the checks of ``fit_scaling``.
     """
-    from scipy import stats
+    from scipy.special import chdtrc  # the chi-square survival function (scipy.stats' chi2.sf)
 
     if model not in MODELS:
         raise ValueError(f"unknown model {model!r}; known: {', '.join(MODELS)}")
@@ -392,7 +392,7 @@ def fit_model(theta, T, T_err, model: str = "theta", *, theta_unit: float | None
                  theta_min=float(th.min()), theta_max=float(th.max()), theta_unit=unit)
     r = (y - m.log_T(th)) / sig
     chi2 = float(r @ r)
-    p = float(stats.chi2.sf(chi2, m.dof)) if m.dof > 0 else math.nan
+    p = float(chdtrc(m.dof, chi2)) if m.dof > 0 else math.nan
     return replace(m, chi2=chi2, p_value=p, aicc=_aicc(chi2, k, m.n))
 
 

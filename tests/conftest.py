@@ -8,6 +8,9 @@ imported only when such a test runs, so theory-only test modules never load it.
 from __future__ import annotations
 
 import functools
+import os
+import shutil
+import tempfile
 
 import pytest
 
@@ -21,6 +24,19 @@ def cuda_available() -> bool:
     wp.config.quiet = True
     wp.init()
     return bool(wp.is_cuda_available())
+
+
+_CACHE = tempfile.mkdtemp(prefix="escape-test-cache-")
+
+
+def pytest_configure(config):
+    # The theory cache (escape._cache) of the tests is their own: the user's is neither read nor
+    # filled, and a session starts empty. Subprocesses inherit it through the environment.
+    os.environ.setdefault("ESCAPE_CACHE_DIR", _CACHE)
+
+
+def pytest_unconfigure(config):
+    shutil.rmtree(_CACHE, ignore_errors=True)
 
 
 def pytest_generate_tests(metafunc):

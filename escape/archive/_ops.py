@@ -185,13 +185,44 @@ def read_run(path, run_id: str) -> SimulationResult:
     """
     with _open(path, "r") as f:
         _check_format(f, path)
-        g = _run_group(f, path, run_id)
-        a = {k: _py(v) for k, v in g.attrs.items()}
-        s = {k: _py(v) for k, v in g["summary"].attrs.items()}
-        times = np.asarray(g["escape_time"][()], dtype=np.float64)
+        return _result_of(_run_group(f, path, run_id), times=True)
+
+
+def read_runs(path, run_ids=None, *, times: bool = True) -> dict:
+    """Several runs of ``path`` in one opening of the file: ``{run id: SimulationResult}``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Archive file.
+    run_ids : iterable of str, optional
+        Runs to read (each must be complete, as ``read_run``); default every complete run.
+    times : bool
+        Read the escape-time datasets too (default). ``False`` reads the attributes alone, the
+        summaries and problems that the analysis needs: each result's ``escape_times`` is then
+        ``None`` (not read), and a paper-size archive reads in a second instead of the time
+        its hundreds of megabytes of escape times take.
+
+    Returns
+    -------
+    dict
+        In the order of ``run_ids`` (default: sorted by name).
+    """
+    with _open(path, "r") as f:
+        _check_format(f, path)
+        if run_ids is None:
+            runs = f["runs"] if "runs" in f else {}
+            run_ids = [n for n in sorted(runs) if not n.startswith(PARTIAL_PREFIX) and _complete(runs[n])]
+        return {rid: _result_of(_run_group(f, path, rid), times=times) for rid in run_ids}
+
+
+def _result_of(g, *, times: bool) -> SimulationResult:
+    a = {k: _py(v) for k, v in g.attrs.items()}
+    s = {k: _py(v) for k, v in g["summary"].attrs.items()}
+    escape_times = np.asarray(g["escape_time"][()], dtype=np.float64) if times else None
     return SimulationResult(
         problem=Problem.from_dict(json.loads(a["problem"])),
-        escape_times=times,
+        escape_times=escape_times,
         mean_time=float(s["mean_time"]),
         stderr=float(s["stderr"]),
         naive_mean=float(s["naive_mean"]),

@@ -34,8 +34,9 @@ def run(args: argparse.Namespace) -> int:
     except KeyError:
         params = {}
     rows = []
+    results = archive.read_runs(args.archive, ids, times=False)  # summaries: no escape times read
     for rid in ids:
-        r = archive.read_run(args.archive, rid)
+        r = results[rid]
         a = archive.run_attrs(args.archive, rid)
         commit = str(a.get("git_commit", ""))
         rows.append({"id": rid, "brief": brief(r.problem), "problem": r.problem.to_dict(), "events": r.events,
