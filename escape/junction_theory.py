@@ -25,6 +25,7 @@ import numpy as np
 
 from .junction import Junction
 from .rates import turnover_prefactor
+from .switching import piece_hazard
 
 __all__ = ["PREFACTOR", "prefactor", "rate", "rates", "switching_histogram", "fulton_dunkleberger"]
 
@@ -113,11 +114,10 @@ def fulton_dunkleberger(bias, log_rate, ramp_per_s: float) -> dict:
     s = np.asarray(bias, dtype=float)
     lg = np.asarray(log_rate, dtype=float) - math.log(ramp_per_s)
     g = np.exp(lg)
-    # cumulative hazard: each cell's integral with log Gamma linear across it (exact for a
-    # locally exponential rate; the trapezoid where the rate is flat)
-    d = np.diff(lg)
-    flat = np.abs(d) < 1e-8
-    cell = np.diff(s) * np.where(flat, 0.5 * (g[1:] + g[:-1]), (g[1:] - g[:-1]) / np.where(flat, 1.0, d))
+    # cumulative hazard: each cell's integral with log Gamma linear across it (exact;
+    # escape.switching.piece_hazard, the formula's one definition)
+    ds = np.diff(s)
+    cell = piece_hazard(lg[:-1], np.diff(lg) / ds, ds)
     h = np.concatenate([[0.0], np.cumsum(cell)])
     w = np.exp(-h)
     # moments of the density P = Gamma/I' W (smooth and peaked: the trapezoids are accurate to

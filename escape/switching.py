@@ -49,7 +49,7 @@ from .problem import Problem
 from .result import SimulationResult
 
 __all__ = ["SwitchingResult", "switching", "pulse", "ramp_steps", "kernel_tilt", "fd_cdf", "fd_density",
-           "pulse_probability", "fixed_bias_rates", "read_switching", "MAX_TILT_END", "MAX_RAMP_STEPS"]
+           "pulse_probability", "piece_hazard", "fixed_bias_rates", "read_switching", "MAX_TILT_END", "MAX_RAMP_STEPS"]
 
 #: The largest ramp end: past ``s = 1`` the washboard has no barrier and every particle runs
 #: away within a few time units, so a ramp need not go further.
@@ -288,6 +288,18 @@ def _log_gamma(s_grid, lg, s):
     return lg[i] + b * (s - s_grid[i]), b, i
 
 
+def piece_hazard(log_gamma_lo, slope, width):
+    """``int_0^width exp(log_gamma_lo + slope u) du``: the hazard of one piece of a rate whose
+    ``log`` is linear across it (exact; ``width >= 0``). The one definition of the
+    Fulton-Dunkleberger integral, here and in ``escape.junction_theory.fulton_dunkleberger``."""
+    lg = np.asarray(log_gamma_lo, dtype=float)
+    w = np.asarray(width, dtype=float)
+    # g_lo w (exp(z) - 1)/z, z = slope w (1 at z = 0)
+    z = np.asarray(slope, dtype=float) * w
+    ratio = np.where(np.abs(z) > 1e-12, np.expm1(z) / np.where(z == 0, 1.0, z), 1.0)
+    return np.where(w > 0, np.exp(lg) * w * ratio, 0.0)
+
+
 def _integral(s_grid, lg, a, b):
     """``int_a^b Gamma ds`` for ``log Gamma`` piecewise linear (exact per piece), ``a <= b`` arrays."""
     knots = np.asarray(s_grid, dtype=float)
@@ -300,12 +312,7 @@ def _integral(s_grid, lg, a, b):
         lo = np.clip(a, edges[j], edges[j + 1])
         hi = np.clip(b, edges[j], edges[j + 1])
         slope = (lg[j + 1] - lg[j]) / (knots[j + 1] - knots[j])
-        g_lo = np.exp(lg[j] + slope * (lo - knots[j]))
-        width = hi - lo
-        # int exp(c + slope u) du over [lo, hi] = g_lo w (exp(z) - 1)/z, z = slope w (1 at z = 0)
-        z = slope * width
-        ratio = np.where(np.abs(z) > 1e-12, np.expm1(z) / np.where(z == 0, 1.0, z), 1.0)
-        out += np.where(width > 0, g_lo * width * ratio, 0.0)
+        out += piece_hazard(lg[j] + slope * (lo - knots[j]), slope, hi - lo)
     return out
 
 
