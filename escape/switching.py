@@ -49,7 +49,8 @@ from .problem import Problem
 from .result import SimulationResult
 
 __all__ = ["SwitchingResult", "switching", "pulse", "ramp_steps", "kernel_tilt", "fd_cdf", "fd_density",
-           "pulse_probability", "piece_hazard", "fixed_bias_rates", "read_switching", "MAX_TILT_END", "MAX_RAMP_STEPS"]
+           "pulse_probability", "piece_hazard", "fixed_bias_rates", "read_switching", "MAX_TILT_END",
+           "MAX_RAMP_STEPS"]
 
 #: The largest ramp end: past ``s = 1`` the washboard has no barrier and every particle runs
 #: away within a few time units, so a ramp need not go further.
