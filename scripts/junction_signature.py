@@ -24,7 +24,7 @@ For both signs:
 
 The bias window comes from the Gaussian-equivalent junction (the shunt at the noise's effective
 temperature ``kT_eff = theta/(2 alpha)``, ``junction_theory.switching_histogram``): the ramp runs
-from ``s0 = m - 6 sd`` to ``m + 8 sd``, the fixed-bias grid spans ``m - 1.5 sd`` to ``m + 2.5 sd``.
+from ``s0 = m - 6 sd`` to ``m + 8 sd``, the fixed-bias grid spans ``m - 2 sd`` to ``m + 2.5 sd``.
 The detection lag (docs/junction.md, "Bias ramps and switching": ~10 time units) moves the
 histograms by ``r lag``, below 2e-4 in ``s`` at the ramps used here, and is not corrected.
 """
@@ -46,8 +46,9 @@ BASE = {"Ic": 1e-6, "C": 1e-12, "R": 100.0, "T": 0.05, "noise_current": 1e-6}
 #: Run sizes: ramp (A/s), ramp particles per sign, escapes per fixed bias, biases in the grid.
 SIZES = {
     # 1e-2 A/s sweeps the switching region (6 widths, ~130 nA) in ~13 us (experiments: 1e-4 to
-    # 1e-1 A/s); 20000 ramps give the mean to 1% of a width, 5000 escapes the rates to 1.4%.
-    "full": {"ramp": 1e-2, "particles": 20000, "events": 5000, "biases": 7},
+    # 1e-1 A/s); 40000 ramps give the means to 0.5% of a width, 5000 escapes the rates to 1.4%.
+    # Estimated 1.55e12 particle-steps (ramps 1.16e12, renewal runs 3.9e11: estimate_cost).
+    "full": {"ramp": 1e-2, "particles": 40000, "events": 5000, "biases": 7},
     # the CPU test size: a ramp 100 times faster (the switching moves up by ~0.07 Ic)
     "small": {"ramp": 1.0, "particles": 300, "events": 400, "biases": 4},
 }
@@ -107,20 +108,19 @@ def fit_prefactor(log_ratio, rel_err):
             "chi2": chi2, "dof": dof}
 
 
-def fd_moments(tilts, gammas, *, rate, tilt0, upper):
-    """Mean and std of the Fulton-Dunkleberger distribution of the rates ``gammas`` at
-    ``tilts`` (``escape.switching.fd_cdf``: log-linear between them, the end lines beyond) from
-    ``tilt0`` at ``rate``: ``E[s - s0] = int (1 - F)``, ``E[(s - s0)^2] = 2 int (s - s0)(1 - F)``
-    on ``[tilt0, upper]`` (``upper`` where the survival is ~0)."""
-    from scipy.integrate import trapezoid
+def fd_of_rates(tilts, gammas, rel_err, fine, ramp_per_s):
+    """Mean and std (units of ``Ic``) of the Fulton-Dunkleberger distribution of measured rates:
+    ``log Gamma`` fitted by a quadratic in ``s`` (weights ``1/rel_err^2``; the barrier's ``(1 -
+    s)^(3/2)`` makes ``log Gamma`` concave, which a straight extrapolation past the grid would
+    miss in the histogram's low tail), on the grid ``fine`` from the ramp's start
+    (``escape.junction_theory.fulton_dunkleberger``, the one FD integral)."""
+    from escape.junction_theory import fulton_dunkleberger
 
-    from escape.switching import fd_cdf
-
-    s = np.linspace(tilt0, upper, 4001)
-    surv = 1.0 - fd_cdf(tilts, gammas, rate=rate, tilt0=tilt0)(s)
-    m1 = trapezoid(surv, s)
-    m2 = 2.0 * trapezoid((s - tilt0) * surv, s)
-    return tilt0 + m1, math.sqrt(max(m2 - m1 * m1, 0.0)), float(surv[-1])
+    s = np.asarray(tilts, dtype=float)
+    poly = np.polynomial.Polynomial.fit(s, np.log(np.asarray(gammas, dtype=float)), min(2, s.size - 1),
+                                        w=1.0 / np.asarray(rel_err, dtype=float))
+    fd = fulton_dunkleberger(fine, poly(np.asarray(fine, dtype=float)), ramp_per_s)
+    return fd["mean"], fd["std"], fd["survival_end"]
 
 
 class WKBTheory:
@@ -160,7 +160,7 @@ def estimate_cost(j, ramp, size, m, sd):
     dt = p.dt
     r = ramp / j.Ic * j.time_unit
     ramp_steps = 2 * size["particles"] * (6.0 * sd / r) / dt
-    grid = np.linspace(m - 1.5 * sd, m + 2.5 * sd, size["biases"])
+    grid = np.linspace(m - 2.0 * sd, m + 2.5 * sd, size["biases"])
     per = [size["events"] / (rate(jg.replace(bias=float(s)))["rate"] * j.time_unit) / dt for s in grid]
     rates = 2.0 * float(np.sum(per))
     return {"ramp": ramp_steps, "rates": rates, "total": ramp_steps + rates}
@@ -177,7 +177,7 @@ def run(size, *, device, seed, noise_current, log=print):
     ramp = size["ramp"]
     m, sd = window(j, ramp)
     s0, s_end = m - 6.0 * sd, m + 8.0 * sd
-    grid = np.linspace(m - 1.5 * sd, m + 2.5 * sd, size["biases"])
+    grid = np.linspace(m - 2.0 * sd, m + 2.5 * sd, size["biases"])
     r = ramp / j.Ic * j.time_unit  # ds/dt per time unit 1/omega_p0
     cost = estimate_cost(j, ramp, size, m, sd)
     log(f"window: Gaussian-equivalent mean s = {m:.5f}, sd = {sd:.5f}; ramp {s0:.4f} -> {s_end:.4f} at "
@@ -239,6 +239,9 @@ def run(size, *, device, seed, noise_current, log=print):
         row["asymmetry_wkb"] = row["wkb_rate_minus"] / row["wkb_rate_plus"] - 1.0
         rows.append(row)
     # (3) the prefactor fit and the theory
+    bad = [rw["bias"] for rw in rows for name in SIGNS if not math.isfinite(rw[f"wkb_rate_{name}"])]
+    if bad:
+        raise ValueError(f"the WKB action has no solution at the biases {bad}")
     fit = {name: fit_prefactor([math.log(rw[f"rate_{name}"] / rw[f"wkb_rate_{name}"]) for rw in rows],
                                [rw[f"rate_{name}_rel_err"] for rw in rows]) for name in SIGNS}
     dlc = fit["minus"]["log_c"] - fit["plus"]["log_c"]
@@ -250,12 +253,15 @@ def run(size, *, device, seed, noise_current, log=print):
         rw["asymmetry_theory_err"] = (1.0 + rw["asymmetry_theory"]) * dlc_err
     out["rates"] = rows
     out["prefactor_fit"] = fit
-    fine = np.linspace(s0, s_end, 3001)
+    # the theory's grid: from the ramp's start to 6 widths past the mean (survival ~0 there;
+    # the ramp itself may run past s = 1, where the washboard has no barrier)
+    s_hi = min(m + 6.0 * sd, 0.999)
+    fine = np.linspace(s0, s_hi, 3001)
     theory = {"bias": fine.tolist()}
     fd_sim = {}
     rng = np.random.default_rng(seed)
     for name, sg in SIGNS.items():
-        wk = WKBTheory(j, sg, grid, [rw[f"S_over_gauss_{name}"] for rw in rows], s0, s_end)
+        wk = WKBTheory(j, sg, grid, [rw[f"S_over_gauss_{name}"] for rw in rows], s0, s_hi)
         lw = wk.log_rate(fine)
         res = {}
         lc, lc_err = fit[name]["log_c"], fit[name]["log_c_err_scaled"]
@@ -266,12 +272,13 @@ def run(size, *, device, seed, noise_current, log=print):
                         "mean_A_err": abs(res["_hi"]["mean"] - fd["mean"]) * j.Ic,
                         "survival_end": fd["survival_end"], "density_per_A": (fd["density"] / j.Ic).tolist(),
                         "log_rate": (lw + lc).tolist()}
-        # FD of the simulated rates themselves, its error from the rates' (100 Gaussian draws)
+        # FD of the simulated rates themselves (a quadratic fit of log Gamma), its error from
+        # the rates' (100 Gaussian draws)
         g = np.array([rw[f"rate_{name}"] for rw in rows])
         eg = np.array([rw[f"rate_{name}_rel_err"] for rw in rows])
-        mm, ss, surv = fd_moments(grid, g, rate=ramp / j.Ic, tilt0=s0, upper=s_end)
-        draws = [fd_moments(grid, g * np.exp(eg * rng.standard_normal(g.size)), rate=ramp / j.Ic, tilt0=s0,
-                            upper=s_end)[0] for _ in range(100)]
+        mm, ss, surv = fd_of_rates(grid, g, eg, fine, ramp / j.Ic)
+        draws = [fd_of_rates(grid, g * np.exp(eg * rng.standard_normal(g.size)), eg, fine, ramp / j.Ic)[0]
+                 for _ in range(100)]
         fd_sim[name] = {"mean_A": mm * j.Ic, "mean_A_err": float(np.std(draws, ddof=1)) * j.Ic,
                         "std_A": ss * j.Ic,
                         "survival_end": surv, "draws_mean_A": [d * j.Ic for d in draws]}

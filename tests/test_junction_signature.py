@@ -16,14 +16,15 @@ js = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(js)
 
 
-def test_fd_moments_of_an_exponential_rate_are_gumbel():
+def test_fd_of_rates_of_an_exponential_rate_is_gumbel():
     # Gamma = g0 exp(beta s) from far below: the switching tilt is Gumbel, mean mu - gamma_E/beta,
-    # std pi/(beta sqrt 6), mu = ln(r beta/g0)/beta (exact; two knots carry the exponential exactly)
+    # std pi/(beta sqrt 6), mu = ln(r beta/g0)/beta (exact; the quadratic fit of a linear log
+    # Gamma is that line)
     g0, beta, r = 1e-30, 60.0, 1e-3
     mu = math.log(r * beta / g0) / beta
-    s0 = mu - 0.5
-    mean, std, surv = js.fd_moments([mu - 0.1, mu + 0.1], g0 * np.exp(beta * np.array([mu - 0.1, mu + 0.1])),
-                                    rate=r, tilt0=s0, upper=mu + 0.3)
+    s = mu + np.array([-0.05, 0.0, 0.05, 0.1])
+    fine = np.linspace(mu - 0.5, mu + 0.3, 4001)
+    mean, std, surv = js.fd_of_rates(s, g0 * np.exp(beta * s), np.full(4, 0.02), fine, r)
     assert surv < 1e-30
     # 4001 trapezoid points over 0.8 (ds = 2e-4 against a width of 0.021): error ~ (ds/width)^2
     assert mean == pytest.approx(mu - np.euler_gamma / beta, abs=1e-5)
