@@ -190,6 +190,14 @@ def run(size, *, device, seed, noise_current, log=print):
                           **size},
            "prefactor": PREFACTOR + ", times a constant per sign fitted to the simulated rates",
            "cost": {"estimate": cost}}
+    # the WKB solves (seconds to minutes each, CPU) in worker processes while the simulations run
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    workers = max(1, min(2 * grid.size, os.cpu_count() or 1))
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    futures = {(i, name): pool.submit(wkb_rate, j.replace(bias=float(s), sign=sg))
+               for i, s in enumerate(grid) for name, sg in SIGNS.items()}
     # (1) the ramps
     hist, steps_ramp = {}, 0
     for k, (name, sg) in enumerate(SIGNS.items()):
@@ -222,26 +230,44 @@ def run(size, *, device, seed, noise_current, log=print):
             res = simulate(jj.problem(), events=size["events"], device=device, seed=seed + 100 + 2 * i + k,
                            progress=False, particles=particles, min_time=0.0)
             steps_rates += res.particle_steps
-            t_sim = time.time() - t
-            th = wkb_rate(jj)
+            p = jj.problem()
             row.update({f"rate_{name}": jj.to_rate(1.0 / res.mean_time),
-                        f"rate_{name}_rel_err": res.stderr / res.mean_time,
-                        f"events_{name}": res.events, f"wkb_rate_{name}": th["rate"],
-                        f"S_over_gauss_{name}": th["S_over_gauss"],
-                        f"S_over_theta_{name}": th["S_over_theta"]})
+                        f"rate_{name}_rel_err": res.stderr / res.mean_time, f"events_{name}": res.events,
+                        f"gauss_exponent_{name}": 2.0 * p.alpha * p.delta_U / p.theta})
             log(f"s = {s:.4f} {name}: Gamma = {row[f'rate_{name}']:.4g} s^-1 "
-                f"+- {100 * row[f'rate_{name}_rel_err']:.1f}% ({res.events} escapes), "
-                f"WKB x MM {th['rate']:.4g} (simulation {t_sim:.0f} s, WKB {time.time() - t - t_sim:.0f} s)")
-        e = math.hypot(row["rate_plus_rel_err"], row["rate_minus_rel_err"])
-        row["asymmetry"] = row["rate_minus"] / row["rate_plus"] - 1.0
-        row["asymmetry_err"] = (1.0 + row["asymmetry"]) * e
-        # WKB with one prefactor (Mel'nikov-Meshkov's, the same for both signs)
-        row["asymmetry_wkb"] = row["wkb_rate_minus"] / row["wkb_rate_plus"] - 1.0
+                f"+- {100 * row[f'rate_{name}_rel_err']:.1f}% ({res.events} escapes, "
+                f"{time.time() - t:.0f} s)")
         rows.append(row)
+    t = time.time()
+    for (i, name), fut in futures.items():
+        th = fut.result()
+        rows[i].update({f"wkb_rate_{name}": th["rate"], f"S_over_gauss_{name}": th["S_over_gauss"],
+                        f"Z_{name}": th["Z"], f"wkb_note_{name}": th["note"]})
+    pool.shutdown()
+    log(f"WKB solves: {time.time() - t:.0f} s after the simulations")
+    # where the solver failed at a bias, S/(2 alpha DeltaU) from a quadratic through the others
+    # (smooth in s: a few per cent across the grid), flagged wkb_interpolated_*
+    for name in SIGNS:
+        ok = [i for i, rw in enumerate(rows) if math.isfinite(rw[f"S_over_gauss_{name}"])]
+        if len(ok) < 2:
+            raise ValueError(f"the WKB action has a solution at {len(ok)} of the {len(rows)} biases ({name})")
+        poly = np.polynomial.Polynomial.fit([rows[i]["bias"] for i in ok],
+                                            [rows[i][f"S_over_gauss_{name}"] for i in ok],
+                                            min(2, len(ok) - 1))
+        for i, rw in enumerate(rows):
+            rw[f"wkb_interpolated_{name}"] = i not in ok
+            if i not in ok:
+                rw[f"S_over_gauss_{name}"] = float(poly(rw["bias"]))
+                rw[f"wkb_rate_{name}"] = j.to_rate(1.0 / (rw[f"Z_{name}"] * math.exp(
+                    rw[f"S_over_gauss_{name}"] * rw[f"gauss_exponent_{name}"])))
+                log(f"WKB failed at s = {rw['bias']:.4f} ({name}): {rw[f'wkb_note_{name}']}; interpolated")
+    for rw in rows:
+        e = math.hypot(rw["rate_plus_rel_err"], rw["rate_minus_rel_err"])
+        rw["asymmetry"] = rw["rate_minus"] / rw["rate_plus"] - 1.0
+        rw["asymmetry_err"] = (1.0 + rw["asymmetry"]) * e
+        # WKB with one prefactor (Mel'nikov-Meshkov's, the same for both signs)
+        rw["asymmetry_wkb"] = rw["wkb_rate_minus"] / rw["wkb_rate_plus"] - 1.0
     # (3) the prefactor fit and the theory
-    bad = [rw["bias"] for rw in rows for name in SIGNS if not math.isfinite(rw[f"wkb_rate_{name}"])]
-    if bad:
-        raise ValueError(f"the WKB action has no solution at the biases {bad}")
     fit = {name: fit_prefactor([math.log(rw[f"rate_{name}"] / rw[f"wkb_rate_{name}"]) for rw in rows],
                                [rw[f"rate_{name}_rel_err"] for rw in rows]) for name in SIGNS}
     dlc = fit["minus"]["log_c"] - fit["plus"]["log_c"]
