@@ -283,7 +283,8 @@ def run(size, *, device, seed, noise_current, log=print):
     # the ramp itself may run past s = 1, where the washboard has no barrier)
     s_hi = min(m + 6.0 * sd, 0.999)
     fine = np.linspace(s0, s_hi, 3001)
-    theory = {"bias": fine.tolist()}
+    every = 5  # the JSON keeps every 5th point of the theory's grid (601 points)
+    theory = {"bias": fine[::every].tolist()}
     fd_sim = {}
     rng = np.random.default_rng(seed)
     for name, sg in SIGNS.items():
@@ -296,8 +297,9 @@ def run(size, *, device, seed, noise_current, log=print):
         fd = res[""]
         theory[name] = {"mean_A": fd["mean"] * j.Ic, "std_A": fd["std"] * j.Ic,
                         "mean_A_err": abs(res["_hi"]["mean"] - fd["mean"]) * j.Ic,
-                        "survival_end": fd["survival_end"], "density_per_A": (fd["density"] / j.Ic).tolist(),
-                        "log_rate": (lw + lc).tolist()}
+                        "survival_end": fd["survival_end"],
+                        "density_per_A": (fd["density"][::every] / j.Ic).tolist(),
+                        "log_rate": (lw + lc)[::every].tolist()}
         # FD of the simulated rates themselves (a quadratic fit of log Gamma), its error from
         # the rates' (100 Gaussian draws)
         g = np.array([rw[f"rate_{name}"] for rw in rows])
