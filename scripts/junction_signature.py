@@ -17,7 +17,7 @@ For both signs:
 4. one JSON of everything, 5. the figure (histograms; ``Gamma(-I_N)/Gamma(+I_N) - 1`` against
    the bias).
 
-    python scripts/junction_signature.py --small --json sig.json --figure sig.png     # CPU, ~3 min
+    python scripts/junction_signature.py --small --json sig.json --figure sig.png     # CPU, ~4 min
     python scripts/junction_signature.py --device cuda --json $OUT/junction_signature.json \\
         --figure $OUT/junction_signature.png                                          # one H100
     python scripts/junction_signature.py --replot sig.json --figure sig.png           # redraw
