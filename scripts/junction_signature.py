@@ -217,10 +217,19 @@ def run(size, *, device, seed, noise_current, log=print):
     hist["shift_A_err"] = math.hypot(hist["minus"]["mean_A_err"], hist["plus"]["mean_A_err"])
     out["histograms"] = hist
     # (2) fixed-bias rates, (3) WKB at the same biases
-    # renewal runs: few particles, each running many mean escape times (CPU: ~6, CUDA: ~0.3 at
-    # the full size), so the start from rest (a lag of ~10 time units against 1/Gamma >= 2000)
-    # biases the rate by < 0.1%; the default min_time rule would make every particle run ~3/Gamma
-    particles = 2**14 if device.startswith("cuda") else 64
+    # renewal runs with few enough particles that each runs >= 5000 time units (CPU: 64, each
+    # ~6/Gamma), so the start from rest (a lag of ~10 time units) biases the rate by < 0.2%; the
+    # default min_time rule would make every particle run ~3/Gamma
+    from escape.junction_theory import rate as _rate
+
+    t_eff = j.problem().theta / (2.0 * j.problem().alpha) * j.E_J_over_k
+    jg = j.replace(T=t_eff, noise_current=0.0)
+
+    def n_particles(s):
+        if not device.startswith("cuda"):
+            return 64
+        t_gauss = 1.0 / (_rate(jg.replace(bias=float(s)))["rate"] * j.time_unit)
+        return int(min(2**16, max(64, size["events"] * t_gauss / 5000.0)))
     rows, steps_rates = [], 0
     for i, s in enumerate(grid):
         row = {"bias": float(s), "I_b_A": float(s) * j.Ic}
@@ -228,7 +237,7 @@ def run(size, *, device, seed, noise_current, log=print):
             t = time.time()
             jj = j.replace(bias=float(s), sign=sg)
             res = simulate(jj.problem(), events=size["events"], device=device, seed=seed + 100 + 2 * i + k,
-                           progress=False, particles=particles, min_time=0.0)
+                           progress=False, particles=n_particles(s), min_time=0.0)
             steps_rates += res.particle_steps
             p = jj.problem()
             row.update({f"rate_{name}": jj.to_rate(1.0 / res.mean_time),
