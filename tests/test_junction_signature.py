@@ -65,8 +65,8 @@ def test_bad_input_is_one_line_and_nothing_written(args, tmp_path, capsys, monke
 
 @pytest.mark.slow
 def test_small_run_fd_and_third_cumulant_sign(tmp_path):
-    """The CPU size end to end (~4 min on 2 cores): 300 ramps per sign at 1 A/s, 400 escapes at
-    4 biases per sign."""
+    """The CPU size end to end (4-8 min on the shared 2 cores; 494 s measured): 300 ramps per sign
+    at 1 A/s, 400 escapes at 4 biases per sign."""
     jp, fp = tmp_path / "s.json", tmp_path / "s.png"
     assert js.main(["--small", "--quiet", "--json", str(jp), "--figure", str(fp)]) == 0
     out = json.loads(jp.read_text())
