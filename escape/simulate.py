@@ -871,43 +871,30 @@ def _run_to_target(sim: EscapeSimulation, *, events: int, max_steps: int | None,
     steps (status ``"complete"``), or until ``max_steps`` particle-steps are spent
     (``"budget"``). ``relax``: ``min_steps`` is the default rule, which may relax where ``T``
     is short (below). ``bar``: a tqdm bar to update, or None."""
+    from .stopping import StopRule
+
     dt = sim.problem.dt
+    rule = StopRule(events=events, max_steps=max_steps, min_steps=min_steps, relax=relax,
+                    particles=sim.particles, steps_per_launch=sim.steps_per_launch, dt=dt)
     all_pids: list[np.ndarray] = []
     all_steps: list[np.ndarray] = []
-    n_events = 0
     while True:
         counts = sim.step_counts()
-        particle_steps = int(counts.sum())
-        min_run = int(counts.min())
-        if relax and n_events >= events:
-            # The bias of T_hat is c / L with c = (mu^2 - sigma^2) / (2 mu) <= mu / 2 for any
-            # interval law, so where T is shorter than twice the lag, TRANSIENT_FACTOR * T/2
-            # per particle bounds it as well (and a run of tiny T does not record millions
-            # of escapes per particle to reach min_time).
-            t_hat = particle_steps * dt / n_events
-            relaxed = int(math.ceil(TRANSIENT_FACTOR * 0.5 * t_hat / dt))
-            min_steps = min(min_steps, max(relaxed, 1))
-        if n_events >= events and min_run >= min_steps:
-            status = "complete"
+        n = rule.next_steps(int(counts.sum()), int(counts.min()))
+        if n is None:
             break
-        if max_steps is not None and particle_steps >= max_steps:
-            status = "budget"
-            break
-        n = sim.steps_per_launch
-        if n_events >= events:
-            n = min(n, min_steps - min_run)
-        if max_steps is not None:
-            n = min(n, -(-(max_steps - particle_steps) // sim.particles))
-        got = sim.step(max(int(n), 1))
+        got = sim.step(n)
         pids, steps = sim.drain()
         all_pids.append(pids)
         all_steps.append(steps)
-        n_events += got
+        rule.add_events(got)
         if bar is not None:
             bar.update(min(got, max(0, events - bar.n)))
-            t_est = (particle_steps + sim.particles * n) * dt / max(n_events, 1)
-            bar.set_postfix_str(f"T~{t_est:.4g}" + ("" if n_events < events else " (min_time)"),
+            t_est = (rule.particle_steps + sim.particles * n) * dt / max(rule.n_events, 1)
+            bar.set_postfix_str(f"T~{t_est:.4g}" + ("" if rule.n_events < events else " (min_time)"),
                                 refresh=False)
+    n_events, particle_steps, status, min_steps = (rule.n_events, rule.particle_steps, rule.status,
+                                                   rule.min_steps)
     return _Run(
         pids=np.concatenate(all_pids) if all_pids else np.zeros(0, np.int32),
         steps=np.concatenate(all_steps) if all_steps else np.zeros(0, np.int64),

@@ -349,6 +349,8 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
         id ``pid0 + tid``) and restarting escaped particles."""
         run_particle(wp.tid(), x, y, step, start, tau, n_steps, pid0, seed, prm, ev)
 
+    # the per-particle body, for the batched kernels of kernels/batch_kernel.py
+    escape_kernel.run_particle = run_particle
     if not LANES:
         return escape_kernel
     if SC != SCHEME_COUNT or PT != 0 or KD not in (KIND_CUBIC, KIND_HARMONIC):

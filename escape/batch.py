@@ -1,0 +1,438 @@
+"""Many runs in flight at once: one launch advances the particles of many runs (sweep points)
+of the same kernel variant, and each run's escape times are bit-identical to its run alone.
+
+``run_batched(requests, device)`` takes runs as ``simulate`` does (problem, events, particles,
+max_steps, seed; the default ``steps_per_launch``, ``min_time`` and ``chunks``) and returns
+their ``SimulationResult``s, calling ``on_done(index, result)`` as each run finishes (a sweep
+writes it to the archive then).
+
+How a run stays what it is alone:
+
+- its particles are the chunks of ``EscapeSimulation`` (the same bounds, ids and event-buffer
+  capacities), laid out in one set of state arrays (``kernels.batch_kernel``), initialised by the
+  same init kernel with the same ids and seed;
+- each thread runs the escape kernel's own per-particle body (``run_particle``) with its run's
+  step parameters, seed, ids and steps for the launch;
+- each run's launch schedule is its own: a ``stopping.StopRule`` (the rule of
+  ``simulate._run_to_target``) gives the steps of its next launch from its own step counts and
+  escapes, or ends it; a launch of the batch advances each unfinished run by its own steps, and
+  a finished run leaves the launch (its particles cost nothing more);
+- a chunk whose buffer overflowed is grown and its run relaunched with zero steps, as
+  ``EscapeSimulation.step`` does, before the next decision.
+
+On the CPU every run's chunk is launched whole by one host thread (the chunks of the batch split
+over ``_default_chunks`` threads, as a run alone splits its chunks), so even the order in which
+a chunk's particles claim buffer slots is that of the run alone. On CUDA that order is not fixed
+alone either (``simulate``'s ``seed``).
+
+Batches: runs are grouped by kernel variant (float type, scheme, potential kind, Poisson
+regime, lanes mode, law; ``variant``). On the CPU a variant's runs form one batch; on CUDA
+batches are filled to ``fill`` particles (default four times the device's resident threads at
+the kernels' register cap), the runs sorted by estimated work (``sweep._cost.run_cost``) so
+that runs of similar length share a batch.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .problem import Problem
+from .stopping import StopRule
+
+__all__ = ["RunRequest", "run_batched", "variant"]
+
+#: Threads per SM resident at the escape kernels' register cap (64 registers: 4 blocks of 256).
+_RESIDENT_PER_SM = 1024
+#: A CUDA batch holds up to this many times the device's resident threads.
+_FILL_FACTOR = 4
+
+
+@dataclass
+class RunRequest:
+    """One run, as ``simulate(problem, events=..., particles=..., max_steps=..., seed=...)``."""
+
+    problem: Problem
+    events: int
+    particles: int | None = None
+    max_steps: int | None = None
+    seed: int = 0
+
+
+@dataclass
+class _Plan:
+    """What ``simulate`` derives for a run before it launches."""
+
+    index: int  # in the requests
+    req: RunRequest
+    particles: int
+    nchunks: int
+    steps_per_launch: int
+    min_time: float
+    min_steps: int
+    prm: object = None
+    lanes: int = 0
+    key: tuple = ()
+    segs: list = field(default_factory=list)  # segment indices of the batch
+    rule: StopRule | None = None
+    pids: list = field(default_factory=list)
+    steps: list = field(default_factory=list)
+    launches: int = 0
+    overflows: int = 0
+    wall: float = 0.0
+    j: int = 0  # in its batch
+
+
+def _plan(index: int, req: RunRequest, dev: str, chunks: int | None) -> _Plan:
+    from . import simulate as sm
+    from .kernels.params import LAWS
+
+    if not isinstance(req.problem, Problem):
+        raise ValueError(f"problem must be a Problem, got {type(req.problem).__name__}")
+    ms = req.max_steps
+    if ms is not None and not (isinstance(ms, (int, np.integer)) and ms >= 1):
+        raise ValueError(f"max_steps must be an integer >= 1 or None, got {ms!r}")
+    if not (isinstance(req.seed, (int, np.integer)) and 0 <= req.seed < 2**32):
+        raise ValueError(f"seed must be an integer in [0, 2^32), got {req.seed!r}")
+    kind = "cpu" if dev == "cpu" else "cuda"
+    particles = sm.DEFAULT_PARTICLES[kind] if req.particles is None else req.particles
+    sm.check_run_size(particles, req.events, dev)
+    particles = int(particles)
+    nchunks = sm._default_chunks(dev) if chunks is None else int(chunks)
+    nchunks = max(1, min(nchunks, particles))
+    min_time = float(sm.default_min_time(req.problem))
+    min_steps = int(math.ceil(min_time / req.problem.dt - 1e-9)) if min_time > 0 else 0
+    prm = sm.step_params(req.problem)
+    lanes = sm.cpu_lanes_mode(req.problem, dev)
+    ptrs = int(prm.ptrs) if prm.scheme == 0 else 0
+    law = int(LAWS[req.problem.law])
+    key = (req.problem.precision, int(prm.scheme), int(prm.kind), ptrs, int(lanes), law)
+    p = _Plan(index=index, req=req, particles=particles, nchunks=nchunks,
+              steps_per_launch=sm._default_steps_per_launch(dev, particles), min_time=min_time,
+              min_steps=min_steps, prm=prm, lanes=lanes, key=key)
+    p.rule = StopRule(events=req.events, max_steps=ms, min_steps=min_steps, relax=True, particles=particles,
+                      steps_per_launch=p.steps_per_launch, dt=req.problem.dt)
+    return p
+
+
+def variant(problem: Problem, device: str) -> tuple:
+    """The kernel variant of ``problem`` on the Warp device ``device``: runs of one variant can
+    share a batch. ``(precision, scheme, potential kind, regime, lanes mode, law)``."""
+    return _plan(0, RunRequest(problem, 1, 1), device, 1).key
+
+
+def _fill(dev: str) -> int:
+    import warp as wp
+
+    return _FILL_FACTOR * _RESIDENT_PER_SM * int(wp.get_device(dev).sm_count)
+
+
+def _batches(plans: list[_Plan], dev: str, fill: int | None) -> list[list[_Plan]]:
+    """The batches: per variant, all its runs (CPU) or runs of similar work up to ``fill``
+    particles (CUDA)."""
+    by_key: dict = {}
+    for p in plans:
+        by_key.setdefault(p.key, []).append(p)
+    if dev == "cpu" and fill is None:
+        return list(by_key.values())
+    from .sweep._cost import run_cost
+
+    fill = _fill(dev) if fill is None else int(fill)
+    out = []
+    for group in by_key.values():
+        group = sorted(group, key=lambda p: -run_cost(p.req.problem, p.req.events, p.particles))
+        cur, n = [], 0
+        for p in group:
+            if cur and n + p.particles > fill:
+                out.append(cur)
+                cur, n = [], 0
+            cur.append(p)
+            n += p.particles
+        if cur:
+            out.append(cur)
+    return out
+
+
+def run_batched(requests, device: str = "auto", *, on_done=None, chunks: int | None = None,
+                fill: int | None = None, timers: dict | None = None) -> list:
+    """Run every request, many at once; return their ``SimulationResult``s in request order.
+
+    Parameters
+    ----------
+    requests : sequence of RunRequest
+    device : {"auto", "cpu", "cuda", "cuda:N"}
+    on_done : callable, optional
+        ``on_done(index, result)`` as each run finishes (before the others of its batch).
+    chunks : int, optional
+        Chunks per run, as ``simulate``'s (default: the CPU's cores, 1 on CUDA).
+    fill : int, optional
+        Particles per batch (default: a variant's runs all together on the CPU, four times the
+        resident threads on CUDA).
+    timers : dict, optional
+        Filled with ``{index: {"startup_s", "launch_s", "drain_s"}}``: each run's share of its
+        batch's set-up, launches and event reads (benchmarks/sweep_rate.py).
+
+    Every result equals ``simulate(r.problem, events=r.events, particles=r.particles,
+    max_steps=r.max_steps, seed=r.seed, device=device)`` in everything but wall time: escape
+    times, counts, status and ``info`` (but ``particle_steps_per_s``).
+    """
+    from .simulate import resolve_device
+
+    dev = resolve_device(device)
+    plans = [_plan(i, r, dev, chunks) for i, r in enumerate(requests)]
+    results: list = [None] * len(plans)
+    for group in _batches(plans, dev, fill):
+        batch = _Batch(group, dev)
+        try:
+            for p, res in batch.run():
+                results[p.index] = res
+                if timers is not None:
+                    timers[p.index] = batch.timers[p.index]
+                if on_done is not None:
+                    on_done(p.index, res)
+        finally:
+            batch.close()
+    return results
+
+
+class _Batch:
+    """The runs of one batch on one device: state, segments, event buffers, launches."""
+
+    def __init__(self, plans: list[_Plan], dev: str):
+        import warp as wp
+
+        from . import simulate as sm
+        from .kernels import batch_kernel as bk
+        from .kernels import escape_kernel as ek
+        from .kernels.cpu_lanes import LANES
+        from .kernels.params import LAW_POISSON, POISSON_STEP_PARAMS, STEP_PARAMS, EventBuffer, kernel_params
+
+        t0 = time.perf_counter()
+        self.wp, self.dev, self.plans = wp, dev, plans
+        self.timers = {p.index: {"startup_s": 0.0, "launch_s": 0.0, "drain_s": 0.0} for p in plans}
+        first = plans[0]
+        precision, scheme, kind, ptrs, lanes, law = first.key
+        self.T = T = sm._float_type(precision)
+        self.lanes = lanes
+        self.kernel = bk.batch_kernel(T, scheme, kind, ptrs, lanes, law)
+        wp.load_module(self.kernel.module, device=dev)
+        # segments: every run's chunks, as EscapeSimulation's, in consecutive slots (lanes:
+        # each starting on a group of LANES)
+        seg_pid0, seg_point, seg_off, seg_n, caps = [], [], [], [], []
+        slot = 0
+        for j, p in enumerate(plans):
+            p.j = j
+            bounds = np.linspace(0, p.particles, p.nchunks + 1).astype(np.int64)
+            for c in range(p.nchunks):
+                n = int(bounds[c + 1] - bounds[c])
+                p.segs.append(len(seg_off))
+                seg_off.append(slot)
+                seg_n.append(n)
+                seg_pid0.append(int(bounds[c]) - slot)
+                seg_point.append(j)
+                caps.append(max(1024, 2 * n))
+                slot += -(-n // LANES) * LANES if lanes else n
+        if slot >= 2**31:
+            raise ValueError(f"a batch of {slot} particle slots exceeds Warp's 32-bit indices")
+        self.seg_off, self.seg_n = np.array(seg_off, np.int64), np.array(seg_n, np.int64)
+        self.nslots = slot
+        with wp.ScopedDevice(dev):
+            self.x = wp.zeros(slot, dtype=T)
+            self.y = wp.zeros(slot, dtype=T)
+            self.step = wp.zeros(slot, dtype=wp.int64)
+            self.start = wp.zeros(slot, dtype=wp.int64)
+            self.tau = wp.zeros(slot, dtype=wp.float64)
+            self.counts = wp.zeros((len(seg_off), 1), dtype=wp.int32)
+            self.evlist = [sm.event_buffer(c, dev, count=self.counts[s]) for s, c in enumerate(caps)]
+            self.evs = wp.array(self.evlist, dtype=EventBuffer)
+            self.seg_pid0 = wp.array(np.array(seg_pid0, np.int32), dtype=wp.int32)
+            self.seg_point = wp.array(np.array(seg_point, np.int32), dtype=wp.int32)
+            self.seeds = wp.array(np.array([p.req.seed for p in plans], np.uint32), dtype=wp.uint32)
+            kps = [kernel_params(p.prm) for p in plans]
+            structs = POISSON_STEP_PARAMS if law == LAW_POISSON else STEP_PARAMS
+            self.prms = wp.array(kps, dtype=structs[T])
+            self.n_steps_host = np.zeros(len(plans), np.int64)
+            self.n_steps = wp.zeros(len(plans), dtype=wp.int64)
+            if lanes:
+                g_base, g_n, g_seg = [], [], []
+                self.seg_groups = []
+                for s, (off, n) in enumerate(zip(seg_off, seg_n, strict=True)):
+                    first_g = len(g_base)
+                    for b in range(0, n, LANES):
+                        g_base.append(off + b)
+                        g_n.append(min(LANES, n - b))
+                        g_seg.append(s)
+                    self.seg_groups.append(np.arange(first_g, len(g_base), dtype=np.int32))
+                self.g_base = wp.array(np.array(g_base, np.int32), dtype=wp.int32)
+                self.g_n = wp.array(np.array(g_n, np.int32), dtype=wp.int32)
+                self.g_seg = wp.array(np.array(g_seg, np.int32), dtype=wp.int32)
+            else:
+                seg_of = np.full(slot, -1, np.int32)
+                for s, (off, n) in enumerate(zip(seg_off, seg_n, strict=True)):
+                    seg_of[off:off + n] = s
+                self.seg_of = wp.array(seg_of, dtype=wp.int32)
+            init = ek.OVERLOADS[T]["init"]
+            for p in plans:
+                for s in p.segs:
+                    a, n = seg_off[s], seg_n[s]
+                    views = [arr[a:a + n] for arr in (self.x, self.y, self.step, self.tau)]
+                    wp.launch(init, dim=n, inputs=[*views, p.prm, seg_pid0[s] + a, wp.uint32(p.req.seed)])
+            wp.synchronize_device(dev)
+        self.nthreads = sm._default_chunks(dev) if dev == "cpu" else 1
+        self.nthreads = max(1, min(self.nthreads, len(seg_off)))
+        self._pool = ThreadPoolExecutor(max_workers=self.nthreads) if self.nthreads > 1 else None
+        share = (time.perf_counter() - t0) / len(plans)
+        for p in plans:
+            self.timers[p.index]["startup_s"] = share
+            p.wall = share
+
+    # -- launching --------------------------------------------------------------------------
+    def _pieces(self, segs: list[int], cost: np.ndarray) -> list[list[int]]:
+        """``segs`` split into at most ``nthreads`` runs of whole segments of similar cost."""
+        k = self.nthreads
+        if k == 1 or len(segs) == 1:
+            return [segs]
+        total = float(cost.sum())
+        out, cur, acc = [], [], 0.0
+        for s, c in zip(segs, cost, strict=True):
+            cur.append(s)
+            acc += float(c)
+            if len(out) < k - 1 and acc >= total * (len(out) + 1) / k:
+                out.append(cur)
+                cur = []
+        if cur:
+            out.append(cur)
+        return out
+
+    def _launch_piece(self, segs: list[int]) -> None:
+        wp = self.wp
+        with wp.ScopedDevice(self.dev):
+            if self.lanes:
+                idx = np.concatenate([self.seg_groups[s] for s in segs])
+                wp.launch(self.kernel, dim=len(idx), inputs=[
+                    self.x, self.y, self.step, self.start, self.tau, wp.array(idx, dtype=wp.int32),
+                    self.g_base, self.g_n, self.g_seg, self.seg_pid0, self.seg_point, self.n_steps,
+                    self.seeds, self.prms, self.evs])
+            else:
+                off, n = self.seg_off, self.seg_n
+                idx = np.concatenate([np.arange(off[s], off[s] + n[s], dtype=np.int32) for s in segs])
+                wp.launch(self.kernel, dim=len(idx), inputs=[
+                    self.x, self.y, self.step, self.start, self.tau, wp.array(idx, dtype=wp.int32),
+                    self.seg_of, self.seg_pid0, self.seg_point, self.n_steps, self.seeds, self.prms,
+                    self.evs])
+            if self.dev == "cpu":
+                return
+            wp.synchronize_device(self.dev)
+
+    def _round(self, runs: list[_Plan], steps: list[int]) -> list[_Plan]:
+        """One launch of ``runs``, run ``j`` by ``steps[j]`` steps: record the events, grow
+        overflowed buffers; returns the runs whose buffers overflowed."""
+        from .kernels.params import EventBuffer
+        from .simulate import event_buffer
+
+        wp = self.wp
+        t0 = time.perf_counter()
+        self.n_steps_host[:] = 0
+        segs, cost = [], []
+        for p, n in zip(runs, steps, strict=True):
+            self.n_steps_host[p.j] = n
+            for s in p.segs:
+                segs.append(s)
+                cost.append(max(n, 1) * int(self.seg_n[s]))
+        self.n_steps.assign(self.n_steps_host)
+        pieces = self._pieces(segs, np.array(cost, np.float64))
+        if self._pool is not None and len(pieces) > 1:
+            list(self._pool.map(self._launch_piece, pieces))
+        else:
+            for piece in pieces:
+                self._launch_piece(piece)
+        t1 = time.perf_counter()
+        counts = self.counts.numpy()[:, 0]
+        overflowed = []
+        for p in runs:
+            got_any = False
+            for s in p.segs:
+                rec = int(counts[s])
+                if rec == 0:
+                    continue
+                ev = self.evlist[s]
+                m = min(rec, ev.capacity)
+                p.pids.append(ev.pid[:m].numpy().copy())
+                p.steps.append(ev.steps[:m].numpy().copy())
+                p.rule.add_events(m)
+                if rec > ev.capacity:
+                    # parked particles record at the zero-step relaunch, into a larger buffer
+                    p.overflows += 1
+                    got_any = True
+                    self.evlist[s] = event_buffer(2 * max(ev.capacity, rec), self.dev, count=ev.count)
+            if got_any:
+                overflowed.append(p)
+        self.counts.zero_()
+        if overflowed:
+            self.evs = wp.array(self.evlist, dtype=EventBuffer, device=self.dev)
+        t2 = time.perf_counter()
+        work = np.array([max(n, 1) * p.particles for p, n in zip(runs, steps, strict=True)], np.float64)
+        w = work / work.sum()
+        for p, f in zip(runs, w, strict=True):
+            tm = self.timers[p.index]
+            tm["launch_s"] += f * (t1 - t0)
+            tm["drain_s"] += f * (t2 - t1)
+            p.wall += f * (t2 - t0)
+        return overflowed
+
+    # -- the runs ---------------------------------------------------------------------------
+    def _slots(self, p: _Plan, arr: np.ndarray) -> np.ndarray:
+        return np.concatenate([arr[self.seg_off[s]:self.seg_off[s] + self.seg_n[s]] for s in p.segs])
+
+    def run(self):
+        """Launch until every run is done; yields ``(plan, result)`` as runs finish."""
+        active = list(self.plans)
+        while active:
+            step = self.step.numpy()
+            runs, steps = [], []
+            for p in active:
+                counts = self._slots(p, step)
+                n = p.rule.next_steps(int(counts.sum()), int(counts.min()))
+                if n is None:
+                    yield p, self._finish(p, step)
+                else:
+                    runs.append(p)
+                    steps.append(n)
+            active = runs
+            if not runs:
+                break
+            over = self._round(runs, steps)
+            for p in runs:
+                p.launches += 1
+            while over:
+                over = self._round(over, [0] * len(over))
+
+    def _finish(self, p: _Plan, step: np.ndarray):
+        from types import SimpleNamespace
+
+        from .simulate import _result, _Run
+
+        t0 = time.perf_counter()
+        counts = self._slots(p, step)
+        start = self._slots(p, self.start.numpy())
+        rule = p.rule
+        run = _Run(pids=np.concatenate(p.pids) if p.pids else np.zeros(0, np.int32),
+                   steps=np.concatenate(p.steps) if p.steps else np.zeros(0, np.int64),
+                   events=rule.n_events, particle_steps=rule.particle_steps, status=rule.status,
+                   min_steps=rule.min_steps, censored=int(np.count_nonzero(counts > start)),
+                   step_counts=counts.astype(np.int64))
+        p.pids, p.steps = [], []
+        view = SimpleNamespace(problem=p.req.problem, steps_per_launch=p.steps_per_launch,
+                               launches=p.launches, chunks=p.segs, overflows=p.overflows, lanes=p.lanes,
+                               device=self.dev, seed=int(p.req.seed), particles=p.particles)
+        p.wall += time.perf_counter() - t0
+        return _result(view, run, min_time=p.min_time, wall=p.wall)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
