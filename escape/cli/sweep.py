@@ -26,11 +26,15 @@ def register(sub) -> None:
     s.add_argument("--resume", action="store_true",
                    help="complete an interrupted sweep: skip points already complete in --out")
     s.add_argument("--no-progress", action="store_true", help="no progress bars")
+    s.add_argument("--no-batch", action="store_true",
+                   help="inline executor: run the points one after the other instead of many per launch "
+                        "(the same escape times; for comparison; also ESCAPE_BATCH=0)")
     x = s.add_argument_group("executors (where the points run; README: Sweeps on a cluster)")
     x.add_argument("--executor", choices=("inline", "processes", "gpus", "dask"), default=None,
-                   help="inline: in this process, one point after the other (default); processes: "
-                        "--workers spawned CPU processes; gpus: one process per visible GPU; "
-                        "dask: a dask.distributed cluster (--scheduler, else a local one)")
+                   help="inline: in this process, many points per launch (default; --no-batch: one "
+                        "after the other); processes: --workers spawned CPU processes; gpus: one "
+                        "process per visible GPU; dask: a dask.distributed cluster (--scheduler, else a "
+                        "local one)")
     x.add_argument("--workers", type=int, default=None,
                    help="worker processes of the processes executor or of a local dask cluster "
                         "(default: the available cores)")
@@ -79,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
                              device=args.device)
     try:
         report = run_sweep(sweep, args.out, device=args.device, resume=args.resume,
-                           progress=not args.no_progress, executor=executor, time_limit=args.time_limit)
+                           progress=not args.no_progress, executor=executor, time_limit=args.time_limit,
+                           batch=False if args.no_batch else None)
     except KeyboardInterrupt:
         print(f"escape: interrupted; finished points are kept in {args.out}: rerun with --resume "
               "to complete the sweep", file=sys.stderr)

@@ -11,6 +11,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from . import _batch
 from ._spec import SPEC_FORMAT, Sweep, SweepPoint, load_spec, to_toml
 
 
@@ -128,7 +129,8 @@ def _prepare_archive(sweep: Sweep, archive_path, resume: bool) -> tuple[set, set
 
 
 def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
-              progress: bool = True, executor=None, time_limit: float | None = None) -> SweepReport:
+              progress: bool = True, executor=None, time_limit: float | None = None,
+              batch: bool | None = None) -> SweepReport:
     """Run every point of a sweep into one archive, a group ``/runs/<point id>`` each.
 
     Parameters
@@ -150,12 +152,17 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
     executor : concurrent.futures.Executor, optional
         Run points through ``executor.submit`` (e.g. a ``ProcessPoolExecutor``): each worker
         writes a shard file ``<archive>.shards/<id>.h5``, this process alone merges them into
-        the archive. Default: in this process, one point after the other.
+        the archive. Default: in this process (``batch``: many points per launch).
     time_limit : float, optional
         Seconds from the call: a point is started only if it is predicted to finish by then
         (``_Deadline``: from the rate of the points already run); the others are listed in
         the report's ``left``. Inline runs only (no ``executor``). A point that runs longer
         than predicted is not stopped.
+    batch : bool, optional
+        Inline runs: advance many points per launch (``escape.batch``; each point's escape
+        times are bit-identical to its run alone, and each is archived as it finishes) instead
+        of one point after the other. Default: true unless ``ESCAPE_BATCH=0``. A
+        ``time_limit`` runs one point after the other.
 
     Returns
     -------
@@ -194,7 +201,9 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
         bar = tqdm(total=len(sweep.points), initial=len(done), desc=f"sweep {sweep.name}",
                    unit="point", position=0)
     try:
-        if executor is None:
+        if executor is None and time_limit is None and (_batch.BATCH_DEFAULT if batch is None else batch):
+            _batch.run_points(sweep, todo, archive_path, device, stale, report, bar)
+        elif executor is None:
             for p in todo:
                 if deadline is not None and not deadline.fits(p):
                     report.left.append(p.id)

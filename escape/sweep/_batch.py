@@ -1,0 +1,51 @@
+"""The inline sweep through the batch engine (``escape.batch``): the points of a kernel variant
+advanced by the same launches, each written to the archive as soon as it finishes.
+
+Each point's run is bit-identical to its run alone (``escape.batch``), so the archive is the
+one the one-point-at-a-time path writes, but for wall times and the order in which the runs
+were written. ``escape sweep --no-batch`` or ``ESCAPE_BATCH=0`` selects that path instead.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+#: The batch engine is the inline default unless ``ESCAPE_BATCH=0``.
+BATCH_DEFAULT = os.environ.get("ESCAPE_BATCH", "1") != "0"
+
+#: benchmarks/sweep_rate.py sets a dict here: it receives, per point id, the point's share of
+#: its batch's start-up, launches and event reads, its archive write and its result's counts.
+PROFILE: dict | None = None
+
+
+def run_points(sweep, todo, archive_path: str, device: str, stale: set, report, bar) -> None:
+    """Run the points ``todo`` of ``sweep`` batched, appending each finished point to the
+    archive (``replace`` for the ``stale`` ids) and to ``report.ran``; ``bar``: tqdm or None."""
+    from .. import archive as ar
+    from ..batch import RunRequest, run_batched
+
+    reqs = [RunRequest(p.problem, p.events, p.particles, p.max_steps, p.seed) for p in todo]
+    timers: dict = {}
+    profile = PROFILE
+
+    def done(i: int, result) -> None:
+        p = todo[i]
+        t0 = time.perf_counter()
+        ar.append_run(archive_path, result, run_id=p.id, extra_attrs=p.archive_attrs(sweep),
+                      replace=p.id in stale)
+        if profile is not None:
+            row = dict(timers.get(i, {}), group=p.group, archive_s=time.perf_counter() - t0,
+                       particles=result.particles, particle_steps=int(result.particle_steps),
+                       escapes=int(result.events), sim_wall_s=result.wall_s)
+            row["point_s"] = result.wall_s
+            profile[p.id] = row
+        report.ran.append(p.id)
+        if bar is not None:
+            bar.set_postfix_str(p.id)
+            bar.update(1)
+
+    run_batched(reqs, device, on_done=done, timers=timers)
+    # the spec's order, as the one-point-at-a-time path reports it
+    ran = set(report.ran)
+    report.ran[:] = [p for p in (q.id for q in sweep.points) if p in ran]
