@@ -8,21 +8,25 @@ Phases, all in this one call on one device:
 1. the standard benchmark (``benchmarks/throughput.py``'s Fig. 2 point, count float32, 2^23
    particles x 2000 steps on CUDA, 2^14 x 400 on the CPU, median of 5 launches): its
    particle-steps/s is the rate the kernel-time bound divides by;
-2. ``escape.sweep.run_sweep`` of the spec (inline executor, as ``escape sweep`` runs it), timed
-   whole (``wall_s``) and per point: ``startup_s`` (``EscapeSimulation`` construction: step
-   parameters, module load, allocation, the init kernel), ``launch_s`` (``step()``: the kernel
-   launches and the event-count read that waits for them), ``drain_s`` (``drain()``: the escape
-   times copied to the host), ``archive_s`` (``archive.append_run``), ``other_s`` (the rest of
-   the point: the stopping rule, the result, progress); ``kernel_bound_s`` of a point is its
-   particle-steps over the standard rate;
+2. ``escape.sweep.run_sweep`` of the spec (inline executor, as ``escape sweep`` runs it: the
+   batch engine, or with ``--no-batch`` one point after the other), timed whole (``wall_s``)
+   and per point: ``startup_s`` (``EscapeSimulation`` construction: step parameters, module
+   load, allocation, the init kernel), ``launch_s`` (``step()``: the kernel launches and the
+   event-count read that waits for them), ``drain_s`` (``drain()``: the escape times copied to
+   the host), ``archive_s`` (``archive.append_run``), ``other_s`` (the rest of the point: the
+   stopping rule, the result, progress); batched, a point's start-up, launch and drain times
+   are its share of its batch's (by its particle-steps in each launch), and ``point_s`` its
+   result's wall time; ``kernel_bound_s`` of a point is its particle-steps over the standard
+   rate;
 3. ``escape analyze ARCHIVE`` and ``escape figures ARCHIVE --out DIR`` as a user runs them
    (subprocesses on this machine's CPU): ``analyze_s``, ``figures_s``;
 4. with ``--point-rates``: the particle-steps/s of the named points at the spec's own particle
    count against 2^23 (CUDA) particles (``benchmarks/point_rate.py``'s measurement).
 
-JSON keys: ``spec``, ``device_name``, ``points``, ``particle_steps``, ``wall_s``,
-``kernel_bound_s``, ``standard_rate``, ``wall_over_bound``, ``analyze_s``, ``figures_s``,
-``breakdown`` (the per-point sums), ``per_point`` (one row per point), ``point_rates``.
+JSON keys: ``spec``, ``device_name``, ``engine`` (``batch`` or ``one-point``), ``points``,
+``particle_steps``, ``wall_s``, ``kernel_bound_s``, ``standard_rate``, ``wall_over_bound``,
+``analyze_s``, ``figures_s``, ``breakdown`` (the per-point sums), ``per_point`` (one row per point),
+``point_rates``.
 A failed phase (an ``escape`` command's exit status) is reported with its status and stderr
 tail, and the script exits 1 after writing what it has.
 """
@@ -79,11 +83,16 @@ def standard_rate(device: str) -> dict:
             "min": r["steps_per_s_min"], "max": r["steps_per_s_max"]}
 
 
-def timed_sweep(spec_path: str, archive: str, device: str, only: str | None) -> tuple[dict, float]:
-    """Run the sweep with per-point timers; ``(rows by point id, wall seconds of run_sweep)``."""
+def timed_sweep(spec_path: str, archive: str, device: str, only: str | None,
+                batch: bool = True) -> tuple[dict, float]:
+    """Run the sweep with per-point timers; ``(rows by point id, wall seconds of run_sweep)``.
+
+    ``batch``: through the batch engine (``escape.batch``, the inline default), whose per-point
+    rows are each point's share of its batch's start-up, launches and event reads
+    (``escape.sweep._batch.PROFILE``); else one point after the other (``--no-batch``)."""
     from escape import archive as ar
     from escape import simulate as sim_mod
-    from escape.sweep import _runner, load_spec
+    from escape.sweep import _batch, _runner, load_spec
 
     sweep = load_spec(spec_path)
     if only:
@@ -112,14 +121,18 @@ def timed_sweep(spec_path: str, archive: str, device: str, only: str | None) -> 
              (es, "drain", _wrap(es, "drain", timers, "drain_s")),
              (ar, "append_run", _wrap(ar, "append_run", timers, "archive_s"))]
     _runner._simulate = point
+    profile: dict = {}
+    _batch.PROFILE = profile
     try:
         t0 = time.perf_counter()
-        _runner.run_sweep(sweep, archive, device=device, progress=False)
+        _runner.run_sweep(sweep, archive, device=device, progress=False, batch=batch)
         wall = time.perf_counter() - t0
     finally:
         _runner._simulate = orig_simulate
+        _batch.PROFILE = None
         for owner, name, orig in saved:
             setattr(owner, name, orig)
+    timers.rows.update(profile)
     for r in timers.rows.values():
         parts = sum(r.get(k, 0.0) for k in ("startup_s", "launch_s", "drain_s"))
         r["other_s"] = max(0.0, r.get("point_s", 0.0) - parts)
@@ -169,6 +182,8 @@ def main(argv=None) -> int:
     ap.add_argument("--archive", default=None, help="archive path (default: a temporary file, removed)")
     ap.add_argument("--point-rates", default=None, help="comma-separated point ids for phase 4")
     ap.add_argument("--skip-analysis", action="store_true", help="no analyze/figures phase")
+    ap.add_argument("--no-batch", action="store_true",
+                    help="time the one-point-at-a-time path (escape sweep --no-batch), not the batch engine")
     a = ap.parse_args(argv)
 
     import warp as wp
@@ -189,7 +204,8 @@ def main(argv=None) -> int:
     failed = False
     try:
         report["standard"] = std = standard_rate(device)
-        rows, wall = timed_sweep(a.spec, archive, device, a.only)
+        report["engine"] = "one-point" if a.no_batch else "batch"
+        rows, wall = timed_sweep(a.spec, archive, device, a.only, batch=not a.no_batch)
         steps = sum(r.get("particle_steps", 0) for r in rows.values())
         rate = std["particle_steps_per_s"]
         for r in rows.values():

@@ -1,0 +1,209 @@
+"""Batching changes nothing but time (issue 30): every run of a batch (``escape.batch``) is
+bit-identical to the same run alone (``escape.simulate.simulate``, same seed, particles, device
+and precision), for both schemes, both precisions and every noise law, including runs that
+finish at different launches, runs that stop on a step budget and chunks whose event buffer
+overflows; a batched sweep's archive equals the one-point-at-a-time sweep's run by run; a sweep
+killed mid-batch resumes to the same archive.
+
+Nothing here is statistical: the comparisons are of bits (tolerance zero). Each case takes the
+``device`` fixture, so ``-m cuda`` runs it on a GPU (where a buffer overflow makes even two runs
+alone differ, ``simulate``'s ``seed``: those runs are left out of the comparison there).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from escape import archive
+from escape.sweep import parse_spec, run_sweep
+
+DU = 4.0 / 3.0  # Cubic(a=1, b=1)
+
+
+@pytest.fixture(autouse=True)
+def _warp_cache(monkeypatch):
+    monkeypatch.setenv("WARP_CACHE_PATH", os.environ.get("WARP_CACHE_PATH", "/tmp/warpcache-sweep"))
+
+
+def spec_text(defaults: str = "", *, particles=(16, 37, 64, 24), events=(60, 150, 300, 90),
+              exponents=(1.5, 1.75, 2.0, 1.2), max_steps=(None, None, None, None), name="b") -> str:
+    """Points on Cubic(a=1, b=1) at DeltaU/theta = ``exponents``, alternating signs; each with its
+    own particle count (partial lane groups and chunks), escape target and budget."""
+    head = textwrap.dedent(f"""\
+        format = 1
+        [sweep]
+        name = "{name}"
+        seed = 5
+        [defaults]
+        potential = {{name = "cubic", a = 1.0, b = 1.0}}
+        alpha = 0.5
+        ratio = 0.5
+        current = 0.5
+        """) + textwrap.dedent(defaults)
+    pts = []
+    for k, (n, ev, e, ms) in enumerate(zip(particles, events, exponents, max_steps, strict=True)):
+        extra = f"max_steps = {ms}\n" if ms else ""
+        pts.append(f'[[points]]\nid = "q{k:02d}"\nsign = "{"+-"[k % 2]}"\ntheta = {DU / e!r}\n'
+                   f"particles = {n}\nevents = {ev}\n{extra}")
+    return head + "\n".join(pts)
+
+
+def _info(res) -> dict:
+    return {k: v for k, v in res.info.items() if k != "particle_steps_per_s"}  # a wall-time rate
+
+
+def _same(a, b) -> None:
+    assert a.escape_times.dtype == b.escape_times.dtype
+    assert a.escape_times.tobytes() == b.escape_times.tobytes()
+    for k in ("events", "censored", "particle_steps", "status", "mean_time", "stderr", "naive_mean",
+              "seed", "particles", "device"):
+        assert getattr(a, k) == getattr(b, k), k
+    assert _info(a) == _info(b)
+
+
+# law, scheme, precision and shape of each case (a spec's [defaults] lines)
+CASES = {
+    "poisson-count-f32": 'scheme = "count"\nprecision = "float32"\n',  # the CPU lanes kernel
+    "poisson-count-f64": 'scheme = "count"\nprecision = "float64"\n',
+    "poisson-exact-f32": 'scheme = "exact"\nprecision = "float32"\n',
+    "bipoisson-count-f32": 'scheme = "count"\nnoise = "bipoisson"\nback_ratio = 0.5\n',
+    "exponential-count-f64": 'scheme = "count"\nprecision = "float64"\nnoise = "exponential"\n',
+    "binomial-exact-f32": 'scheme = "exact"\nnoise = "binomial"\ntransmission = 0.3\n',
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_batched_runs_equal_runs_alone(device, case):
+    from escape.batch import RunRequest, run_batched
+    from escape.simulate import simulate
+
+    # q03 stops on its step budget; DeltaU/theta = 1.2 with 24 particles overflows a chunk's
+    # buffer of 1024 slots in a launch of 10^5 steps on the CPU (checked below)
+    sw = parse_spec(spec_text(CASES[case], max_steps=(None, None, None, 3_000_000)))
+    reqs = [RunRequest(p.problem, p.events, p.particles, p.max_steps, p.seed) for p in sw.points]
+    finished = []
+    batched = run_batched(reqs, device, on_done=lambda i, r: finished.append(i))
+    alone = [simulate(r.problem, events=r.events, particles=r.particles, max_steps=r.max_steps, seed=r.seed,
+                      device=device, progress=False) for r in reqs]
+    assert sorted(finished) == list(range(len(reqs)))
+    launches = {a.info["launches"] for a in alone}
+    assert len(launches) > 1  # the runs finish at different launches of the batch
+    assert alone[3].status == "budget" and alone[0].status == "complete"
+    compared = 0
+    for a, b in zip(alone, batched, strict=True):
+        if device != "cpu" and a.info["buffer_overflows"]:
+            continue  # which particles park is not fixed on CUDA, even alone
+        _same(a, b)
+        compared += 1
+    assert compared >= 3
+    if device == "cpu":
+        assert any(a.info["buffer_overflows"] for a in alone)
+
+
+def test_batch_of_many_runs_splits_and_fills(device):
+    """Runs of two variants (count and exact) in one call, and a CUDA batch limit that splits a
+    variant's runs: each run still equals its run alone."""
+    from escape.batch import RunRequest, run_batched
+    from escape.simulate import simulate
+
+    reqs = []
+    for defaults in (CASES["poisson-count-f64"], CASES["poisson-exact-f32"]):
+        sw = parse_spec(spec_text(defaults, particles=(8, 8, 8, 8), events=(20, 40, 30, 10)))
+        reqs += [RunRequest(p.problem, p.events, p.particles, p.max_steps, p.seed) for p in sw.points]
+    batched = run_batched(reqs, device, fill=16)  # batches of two runs
+    for r, b in zip(reqs, batched, strict=True):
+        a = simulate(r.problem, events=r.events, particles=r.particles, seed=r.seed, device=device,
+                     progress=False)
+        if device == "cpu" or not a.info["buffer_overflows"]:
+            _same(a, b)
+
+
+def _snapshot(path) -> dict:
+    """{run id: (escape_time bytes, run attrs, summary attrs)} without what differs between
+    two runs of the same point: its uuid, creation time, wall time and particle-steps per second."""
+    out = {}
+    with h5py.File(path, "r") as f:
+        for rid in archive.list_runs(path):
+            g = f["runs"][rid]
+            attrs = {k: _plain(v) for k, v in g.attrs.items() if k not in ("uuid", "created")}
+            summ = {k: _plain(v) for k, v in g["summary"].attrs.items() if k != "wall_s"}
+            info = json.loads(summ.pop("info"))
+            info.pop("particle_steps_per_s")
+            ev = g["event"]
+            ev = {k: ev[k][()].tobytes() for k in ev} if isinstance(ev, h5py.Group) else ev[()].tobytes()
+            out[rid] = (g["escape_time"][()].tobytes(), ev, attrs, summ, info)
+    return out
+
+
+def _plain(v):
+    return (v.dtype.str, v.shape, v.tobytes()) if isinstance(v, np.ndarray) else v
+
+
+def test_batched_sweep_archive_equals_the_one_point_path(tmp_path, device):
+    text = spec_text(CASES["poisson-count-f32"])
+    sw = parse_spec(text)
+    one, many = tmp_path / "one.h5", tmp_path / "many.h5"
+    dev = "cpu" if device == "cpu" else "cuda"
+    rep1 = run_sweep(sw, one, device=dev, progress=False, batch=False)
+    rep2 = run_sweep(sw, many, device=dev, progress=False, batch=True)
+    assert rep1.ran == rep2.ran == [p.id for p in sw.points]
+    a, b = _snapshot(one), _snapshot(many)
+    assert sorted(a) == sorted(b) == sorted(rep1.ran)
+    for rid in a:
+        if dev == "cuda" and a[rid][4]["buffer_overflows"]:
+            continue  # which particles park is not fixed on CUDA
+        assert a[rid] == b[rid], rid
+    assert archive.get_parameters(one)["sweep_digest"] == archive.get_parameters(many)["sweep_digest"]
+
+
+def test_sweep_killed_mid_batch_resumes_to_the_same_archive(tmp_path):
+    """SIGKILL once the batch's first point is archived (the others in flight): the archive holds
+    the finished points, --resume runs the rest (batched), and every run equals the
+    uninterrupted one-point-at-a-time sweep's."""
+    # q00 finishes in a fraction of the others' launches
+    text = spec_text(CASES["poisson-count-f32"], particles=(8, 32, 32, 32), events=(40, 20000, 20000, 20000),
+                     exponents=(1.5, 2.0, 2.0, 1.8))
+    spec = tmp_path / "k.toml"
+    spec.write_text(text)
+    ref = tmp_path / "ref.h5"
+    run_sweep(parse_spec(text), ref, device="cpu", progress=False, batch=False)
+    out = tmp_path / "k.h5"
+    cmd = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())",
+           "sweep", str(spec), "--out", str(out), "--device", "cpu", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    t0 = time.time()
+    try:
+        while time.time() - t0 < 300 and proc.poll() is None:
+            try:
+                if out.exists() and archive.list_runs(out):
+                    break
+            except (OSError, ValueError):
+                pass
+            time.sleep(0.02)
+        assert proc.poll() is None, "the sweep finished before it could be killed: make points larger"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    before = {rid: v for rid, v in _snapshot(out).items()}
+    assert 1 <= len(before) < 4 and "q00" in before
+    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert f"{4 - len(before)} point(s) run, {len(before)} already complete" in r.stdout
+    after, reference = _snapshot(out), _snapshot(ref)
+    assert sorted(after) == sorted(reference) == ["q00", "q01", "q02", "q03"]
+    for rid in before:
+        assert after[rid] == before[rid]
+    for rid in reference:
+        assert after[rid] == reference[rid], rid
