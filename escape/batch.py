@@ -26,10 +26,11 @@ a chunk's particles claim buffer slots is that of the run alone. On CUDA that or
 alone either (``simulate``'s ``seed``).
 
 Batches: runs are grouped by kernel variant (float type, scheme, potential kind, Poisson
-regime, lanes mode, law; ``variant``). On the CPU a variant's runs form one batch; on CUDA
-batches are filled to ``fill`` particles (default four times the device's resident threads at
-the kernels' register cap), the runs sorted by estimated work (``sweep._cost.run_cost``) so
-that runs of similar length share a batch.
+regime, lanes mode, law; ``variant``), one batch per variant. On the CPU all its runs start at
+once; on CUDA the batch is a pool of ``fill`` particle slots (default four times the device's
+resident threads at the kernels' register cap) that admits the variant's runs longest first
+(estimated work, ``sweep._cost.run_cost``), each as soon as slots are free, so that the device
+stays full until the last runs.
 """
 
 from __future__ import annotations
@@ -131,30 +132,20 @@ def _fill(dev: str) -> int:
     return _FILL_FACTOR * _RESIDENT_PER_SM * int(wp.get_device(dev).sm_count)
 
 
-def _batches(plans: list[_Plan], dev: str, fill: int | None) -> list[list[_Plan]]:
-    """The batches: per variant, all its runs (CPU) or runs of similar work up to ``fill``
-    particles (CUDA)."""
+def _batches(plans: list[_Plan], dev: str, fill: int | None) -> list[tuple[list[_Plan], int | None]]:
+    """The batches, ``(runs in order of admission, slot capacity)``: per variant, all its runs at
+    once (CPU, ``fill`` None: capacity None), or a pool of ``fill`` particle slots (CUDA) that
+    admits the variant's runs longest first (``sweep._cost.run_cost``) as others finish."""
     by_key: dict = {}
     for p in plans:
         by_key.setdefault(p.key, []).append(p)
     if dev == "cpu" and fill is None:
-        return list(by_key.values())
+        return [(group, None) for group in by_key.values()]
     from .sweep._cost import run_cost
 
     fill = _fill(dev) if fill is None else int(fill)
-    out = []
-    for group in by_key.values():
-        group = sorted(group, key=lambda p: -run_cost(p.req.problem, p.req.events, p.particles))
-        cur, n = [], 0
-        for p in group:
-            if cur and n + p.particles > fill:
-                out.append(cur)
-                cur, n = [], 0
-            cur.append(p)
-            n += p.particles
-        if cur:
-            out.append(cur)
-    return out
+    return [(sorted(group, key=lambda p: -run_cost(p.req.problem, p.req.events, p.particles)), fill)
+            for group in by_key.values()]
 
 
 def run_batched(requests, device: str = "auto", *, on_done=None, chunks: int | None = None,
@@ -170,8 +161,8 @@ def run_batched(requests, device: str = "auto", *, on_done=None, chunks: int | N
     chunks : int, optional
         Chunks per run, as ``simulate``'s (default: the CPU's cores, 1 on CUDA).
     fill : int, optional
-        Particles per batch (default: a variant's runs all together on the CPU, four times the
-        resident threads on CUDA).
+        Particle slots of a batch: a run starts when slots are free (default: a variant's runs
+        all at once on the CPU, four times the resident threads on CUDA).
     timers : dict, optional
         Filled with ``{index: {"startup_s", "launch_s", "drain_s"}}``: each run's share of its
         batch's set-up, launches and event reads (benchmarks/sweep_rate.py).
@@ -185,8 +176,8 @@ def run_batched(requests, device: str = "auto", *, on_done=None, chunks: int | N
     dev = resolve_device(device)
     plans = [_plan(i, r, dev, chunks) for i, r in enumerate(requests)]
     results: list = [None] * len(plans)
-    for group in _batches(plans, dev, fill):
-        batch = _Batch(group, dev)
+    for group, capacity in _batches(plans, dev, fill):
+        batch = _Batch(group, dev, capacity)
         try:
             for p, res in batch.run():
                 results[p.index] = res
@@ -200,95 +191,158 @@ def run_batched(requests, device: str = "auto", *, on_done=None, chunks: int | N
 
 
 class _Batch:
-    """The runs of one batch on one device: state, segments, event buffers, launches."""
+    """The runs of one variant on one device: a pool of particle slots, the segments (chunks)
+    of the runs admitted to it, their event buffers, the launches."""
 
-    def __init__(self, plans: list[_Plan], dev: str):
+    def __init__(self, plans: list[_Plan], dev: str, capacity: int | None):
         import warp as wp
 
         from . import simulate as sm
         from .kernels import batch_kernel as bk
-        from .kernels import escape_kernel as ek
         from .kernels.cpu_lanes import LANES
-        from .kernels.params import LAW_POISSON, POISSON_STEP_PARAMS, STEP_PARAMS, EventBuffer, kernel_params
+        from .kernels.params import LAW_POISSON, POISSON_STEP_PARAMS, STEP_PARAMS, kernel_params
 
         t0 = time.perf_counter()
         self.wp, self.dev, self.plans = wp, dev, plans
         self.timers = {p.index: {"startup_s": 0.0, "launch_s": 0.0, "drain_s": 0.0} for p in plans}
-        first = plans[0]
-        precision, scheme, kind, ptrs, lanes, law = first.key
+        precision, scheme, kind, ptrs, lanes, law = plans[0].key
         self.T = T = sm._float_type(precision)
         self.lanes = lanes
+        self.group = LANES if lanes else 1
         self.kernel = bk.batch_kernel(T, scheme, kind, ptrs, lanes, law)
         wp.load_module(self.kernel.module, device=dev)
-        # segments: every run's chunks, as EscapeSimulation's, in consecutive slots (lanes:
-        # each starting on a group of LANES)
-        seg_pid0, seg_point, seg_off, seg_n, caps = [], [], [], [], []
-        slot = 0
+        # every run's chunks, as EscapeSimulation's; their slots are assigned on admission
+        seg_pid, seg_point, seg_n = [], [], []
         for j, p in enumerate(plans):
             p.j = j
             bounds = np.linspace(0, p.particles, p.nchunks + 1).astype(np.int64)
+            p.segs = list(range(len(seg_n), len(seg_n) + p.nchunks))
             for c in range(p.nchunks):
-                n = int(bounds[c + 1] - bounds[c])
-                p.segs.append(len(seg_off))
-                seg_off.append(slot)
-                seg_n.append(n)
-                seg_pid0.append(int(bounds[c]) - slot)
+                seg_n.append(int(bounds[c + 1] - bounds[c]))
+                seg_pid.append(int(bounds[c]))
                 seg_point.append(j)
-                caps.append(max(1024, 2 * n))
-                slot += -(-n // LANES) * LANES if lanes else n
-        if slot >= 2**31:
-            raise ValueError(f"a batch of {slot} particle slots exceeds Warp's 32-bit indices")
-        self.seg_off, self.seg_n = np.array(seg_off, np.int64), np.array(seg_n, np.int64)
-        self.nslots = slot
+            p.block = sum(self._padded(seg_n[s]) for s in p.segs)
+        nseg = len(seg_n)
+        self.seg_n = np.array(seg_n, np.int64)
+        self.seg_local = np.array(seg_pid, np.int64)  # a chunk's first particle id in its run
+        self.seg_off = np.zeros(nseg, np.int64)
+        need = max(p.block for p in plans)
+        cap = sum(p.block for p in plans) if capacity is None else max(int(capacity), need)
+        if cap >= 2**31:
+            raise ValueError(f"a batch of {cap} particle slots exceeds Warp's 32-bit indices")
+        self.free = [(0, cap)]  # free slot ranges (start, length), sorted
+        self.queue = list(plans)
+        self.active: list[_Plan] = []
         with wp.ScopedDevice(dev):
-            self.x = wp.zeros(slot, dtype=T)
-            self.y = wp.zeros(slot, dtype=T)
-            self.step = wp.zeros(slot, dtype=wp.int64)
-            self.start = wp.zeros(slot, dtype=wp.int64)
-            self.tau = wp.zeros(slot, dtype=wp.float64)
-            self.counts = wp.zeros((len(seg_off), 1), dtype=wp.int32)
-            self.evlist = [sm.event_buffer(c, dev, count=self.counts[s]) for s, c in enumerate(caps)]
-            self.evs = wp.array(self.evlist, dtype=EventBuffer)
-            self.seg_pid0 = wp.array(np.array(seg_pid0, np.int32), dtype=wp.int32)
+            self.x = wp.zeros(cap, dtype=T)
+            self.y = wp.zeros(cap, dtype=T)
+            self.step = wp.zeros(cap, dtype=wp.int64)
+            self.start = wp.zeros(cap, dtype=wp.int64)
+            self.tau = wp.zeros(cap, dtype=wp.float64)
+            self.counts = wp.zeros((nseg, 1), dtype=wp.int32)
+            self.placeholder = [sm.event_buffer(1, dev, count=self.counts[s]) for s in range(nseg)]
+            self.evlist = list(self.placeholder)
             self.seg_point = wp.array(np.array(seg_point, np.int32), dtype=wp.int32)
             self.seeds = wp.array(np.array([p.req.seed for p in plans], np.uint32), dtype=wp.uint32)
-            kps = [kernel_params(p.prm) for p in plans]
             structs = POISSON_STEP_PARAMS if law == LAW_POISSON else STEP_PARAMS
-            self.prms = wp.array(kps, dtype=structs[T])
+            self.prms = wp.array([kernel_params(p.prm) for p in plans], dtype=structs[T])
             self.n_steps_host = np.zeros(len(plans), np.int64)
             self.n_steps = wp.zeros(len(plans), dtype=wp.int64)
-            if lanes:
-                g_base, g_n, g_seg = [], [], []
-                self.seg_groups = []
-                for s, (off, n) in enumerate(zip(seg_off, seg_n, strict=True)):
-                    first_g = len(g_base)
-                    for b in range(0, n, LANES):
-                        g_base.append(off + b)
-                        g_n.append(min(LANES, n - b))
-                        g_seg.append(s)
-                    self.seg_groups.append(np.arange(first_g, len(g_base), dtype=np.int32))
-                self.g_base = wp.array(np.array(g_base, np.int32), dtype=wp.int32)
-                self.g_n = wp.array(np.array(g_n, np.int32), dtype=wp.int32)
-                self.g_seg = wp.array(np.array(g_seg, np.int32), dtype=wp.int32)
-            else:
-                seg_of = np.full(slot, -1, np.int32)
-                for s, (off, n) in enumerate(zip(seg_off, seg_n, strict=True)):
-                    seg_of[off:off + n] = s
-                self.seg_of = wp.array(seg_of, dtype=wp.int32)
-            init = ek.OVERLOADS[T]["init"]
-            for p in plans:
-                for s in p.segs:
-                    a, n = seg_off[s], seg_n[s]
-                    views = [arr[a:a + n] for arr in (self.x, self.y, self.step, self.tau)]
-                    wp.launch(init, dim=n, inputs=[*views, p.prm, seg_pid0[s] + a, wp.uint32(p.req.seed)])
-            wp.synchronize_device(dev)
+        self.seg_of_host = np.full(cap, -1, np.int32)
         self.nthreads = sm._default_chunks(dev) if dev == "cpu" else 1
-        self.nthreads = max(1, min(self.nthreads, len(seg_off)))
         self._pool = ThreadPoolExecutor(max_workers=self.nthreads) if self.nthreads > 1 else None
-        share = (time.perf_counter() - t0) / len(plans)
-        for p in plans:
-            self.timers[p.index]["startup_s"] = share
-            p.wall = share
+        self._setup_s = time.perf_counter() - t0
+
+    def _padded(self, n: int) -> int:
+        return -(-n // self.group) * self.group
+
+    # -- the slot pool ----------------------------------------------------------------------
+    def _alloc(self, n: int) -> int | None:
+        for k, (a, m) in enumerate(self.free):
+            if m >= n:
+                self.free[k:k + 1] = [(a + n, m - n)] if m > n else []
+                return a
+        return None
+
+    def _release(self, p: _Plan) -> None:
+        a = int(self.seg_off[p.segs[0]])
+        self.free.append((a, p.block))
+        self.free.sort()
+        merged: list = []
+        for b, m in self.free:
+            if merged and merged[-1][0] + merged[-1][1] == b:
+                merged[-1] = (merged[-1][0], merged[-1][1] + m)
+            else:
+                merged.append((b, m))
+        self.free = merged
+        for s in p.segs:
+            self.evlist[s] = self.placeholder[s]
+            self.seg_of_host[self.seg_off[s]:self.seg_off[s] + self.seg_n[s]] = -1
+        self.active.remove(p)
+
+    def _admit(self) -> list[_Plan]:
+        """Admit queued runs, in order, while their slots fit: place and initialise them."""
+        wp = self.wp
+        from . import simulate as sm
+        from .kernels import escape_kernel as ek
+
+        t0 = time.perf_counter()
+        new = []
+        while self.queue:
+            a = self._alloc(self.queue[0].block)
+            if a is None:
+                break
+            p = self.queue.pop(0)
+            for s in p.segs:
+                n = int(self.seg_n[s])
+                self.seg_off[s] = a
+                self.seg_of_host[a:a + n] = s
+                self.evlist[s] = sm.event_buffer(max(1024, 2 * n), self.dev, count=self.counts[s])
+                a += self._padded(n)
+            new.append(p)
+        if not new:
+            return new
+        with wp.ScopedDevice(self.dev):
+            init = ek.OVERLOADS[self.T]["init"]
+            for p in new:
+                for s in p.segs:
+                    a, n = int(self.seg_off[s]), int(self.seg_n[s])
+                    views = [arr[a:a + n] for arr in (self.x, self.y, self.step, self.tau)]
+                    wp.launch(init, dim=n, inputs=[*views, p.prm, int(self.seg_local[s]),
+                                                   wp.uint32(p.req.seed)])
+                    self.start[a:a + n].zero_()
+            self.active += new
+            self._upload()
+            wp.synchronize_device(self.dev)
+        share = (time.perf_counter() - t0 + self._setup_s) / len(new)
+        self._setup_s = 0.0
+        for p in new:
+            self.timers[p.index]["startup_s"] += share
+            p.wall += share
+        return new
+
+    def _upload(self) -> None:
+        """The segment tables of the runs admitted now, on the device."""
+        wp = self.wp
+        from .kernels.params import EventBuffer
+
+        self.evs = wp.array(self.evlist, dtype=EventBuffer)
+        self.seg_pid0 = wp.array((self.seg_local - self.seg_off).astype(np.int32), dtype=wp.int32)
+        if self.lanes:
+            g_base, g_n, g_seg = [], [], []
+            self.seg_groups = {}
+            for p in self.active:
+                for s in p.segs:
+                    off, n, first = int(self.seg_off[s]), int(self.seg_n[s]), len(g_base)
+                    for b in range(0, n, self.group):
+                        g_base.append(off + b)
+                        g_n.append(min(self.group, n - b))
+                        g_seg.append(s)
+                    self.seg_groups[s] = np.arange(first, len(g_base), dtype=np.int32)
+            self.g_base, self.g_n, self.g_seg = (wp.array(np.array(v, np.int32), dtype=wp.int32)
+                                                 for v in (g_base, g_n, g_seg))
+        else:
+            self.seg_of = wp.array(self.seg_of_host, dtype=wp.int32)
 
     # -- launching --------------------------------------------------------------------------
     def _pieces(self, segs: list[int], cost: np.ndarray) -> list[list[int]]:
@@ -324,9 +378,8 @@ class _Batch:
                     self.x, self.y, self.step, self.start, self.tau, wp.array(idx, dtype=wp.int32),
                     self.seg_of, self.seg_pid0, self.seg_point, self.n_steps, self.seeds, self.prms,
                     self.evs])
-            if self.dev == "cpu":
-                return
-            wp.synchronize_device(self.dev)
+            if self.dev != "cpu":
+                wp.synchronize_device(self.dev)
 
     def _round(self, runs: list[_Plan], steps: list[int]) -> list[_Plan]:
         """One launch of ``runs``, run ``j`` by ``steps[j]`` steps: record the events, grow
@@ -354,7 +407,7 @@ class _Batch:
         counts = self.counts.numpy()[:, 0]
         overflowed = []
         for p in runs:
-            got_any = False
+            over = False
             for s in p.segs:
                 rec = int(counts[s])
                 if rec == 0:
@@ -367,17 +420,16 @@ class _Batch:
                 if rec > ev.capacity:
                     # parked particles record at the zero-step relaunch, into a larger buffer
                     p.overflows += 1
-                    got_any = True
+                    over = True
                     self.evlist[s] = event_buffer(2 * max(ev.capacity, rec), self.dev, count=ev.count)
-            if got_any:
+            if over:
                 overflowed.append(p)
         self.counts.zero_()
         if overflowed:
             self.evs = wp.array(self.evlist, dtype=EventBuffer, device=self.dev)
         t2 = time.perf_counter()
         work = np.array([max(n, 1) * p.particles for p, n in zip(runs, steps, strict=True)], np.float64)
-        w = work / work.sum()
-        for p, f in zip(runs, w, strict=True):
+        for p, f in zip(runs, work / work.sum(), strict=True):
             tm = self.timers[p.index]
             tm["launch_s"] += f * (t1 - t0)
             tm["drain_s"] += f * (t2 - t1)
@@ -390,21 +442,24 @@ class _Batch:
 
     def run(self):
         """Launch until every run is done; yields ``(plan, result)`` as runs finish."""
-        active = list(self.plans)
-        while active:
+        while self.active or self.queue:
             step = self.step.numpy()
             runs, steps = [], []
-            for p in active:
+            for p in list(self.active):
                 counts = self._slots(p, step)
                 n = p.rule.next_steps(int(counts.sum()), int(counts.min()))
                 if n is None:
-                    yield p, self._finish(p, step)
+                    res = self._finish(p, step)
+                    self._release(p)
+                    yield p, res
                 else:
                     runs.append(p)
                     steps.append(n)
-            active = runs
+            for p in self._admit():  # into the slots of the runs just finished
+                runs.append(p)
+                steps.append(p.rule.next_steps(0, 0))  # every particle at step 0
             if not runs:
-                break
+                continue
             over = self._round(runs, steps)
             for p in runs:
                 p.launches += 1

@@ -110,17 +110,20 @@ def test_batched_runs_equal_runs_alone(device, case):
         assert any(a.info["buffer_overflows"] for a in alone)
 
 
-def test_batch_of_many_runs_splits_and_fills(device):
-    """Runs of two variants (count and exact) in one call, and a CUDA batch limit that splits a
-    variant's runs: each run still equals its run alone."""
+@pytest.mark.parametrize("case,fill", [("poisson-count-f64", 16), ("poisson-exact-f32", 16),
+                                       ("poisson-count-f32", 64)])
+def test_a_pool_of_slots_admits_runs_as_others_finish(device, case, fill):
+    """A batch of ``fill`` particle slots (two runs of 8 particles at a time; on the CPU lanes
+    kernel a run's two chunks take a group of 16 slots each) admits the next run into the slots
+    of one that finished: each run still equals its run alone."""
     from escape.batch import RunRequest, run_batched
     from escape.simulate import simulate
 
-    reqs = []
-    for defaults in (CASES["poisson-count-f64"], CASES["poisson-exact-f32"]):
-        sw = parse_spec(spec_text(defaults, particles=(8, 8, 8, 8), events=(20, 40, 30, 10)))
-        reqs += [RunRequest(p.problem, p.events, p.particles, p.max_steps, p.seed) for p in sw.points]
-    batched = run_batched(reqs, device, fill=16)  # batches of two runs
+    sw = parse_spec(spec_text(CASES[case], particles=(8, 8, 8, 8), events=(20, 40, 30, 10)))
+    reqs = [RunRequest(p.problem, p.events, p.particles, p.max_steps, p.seed) for p in sw.points]
+    order = []
+    batched = run_batched(reqs, device, fill=fill, on_done=lambda i, r: order.append(i))
+    assert sorted(order) == [0, 1, 2, 3]
     for r, b in zip(reqs, batched, strict=True):
         a = simulate(r.problem, events=r.events, particles=r.particles, seed=r.seed, device=device,
                      progress=False)
