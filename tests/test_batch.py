@@ -58,6 +58,16 @@ def spec_text(defaults: str = "", *, particles=(16, 37, 64, 24), events=(60, 150
     return head + "\n".join(pts)
 
 
+#: DeltaU/theta of the four points. On CUDA (one chunk per run) the barriers are higher, so that
+#: no run records more than its buffer's 1024 slots in a launch of 10^5 steps (T ~ 530 steps at
+#: 1.5, ~ 3900 at 3.5): a buffer overflow makes even two CUDA runs alone differ.
+EXPONENTS = {"cpu": (1.5, 1.75, 2.0, 1.2), "cuda": (3.5, 4.0, 4.5, 3.5)}
+
+
+def _exponents(device: str) -> tuple:
+    return EXPONENTS["cpu" if device == "cpu" else "cuda"]
+
+
 def _info(res) -> dict:
     return {k: v for k, v in res.info.items() if k != "particle_steps_per_s"}  # a wall-time rate
 
@@ -87,9 +97,10 @@ def test_batched_runs_equal_runs_alone(device, case):
     from escape.batch import RunRequest, run_batched
     from escape.simulate import simulate
 
-    # q03 stops on its step budget; DeltaU/theta = 1.2 with 24 particles overflows a chunk's
-    # buffer of 1024 slots in a launch of 10^5 steps on the CPU (checked below)
-    sw = parse_spec(spec_text(CASES[case], max_steps=(None, None, None, 3_000_000)))
+    # q03 stops on its step budget; on the CPU DeltaU/theta = 1.2 with 24 particles overflows a
+    # chunk's buffer of 1024 slots in a launch of 10^5 steps (checked below)
+    sw = parse_spec(spec_text(CASES[case], max_steps=(None, None, None, 3_000_000),
+                              exponents=_exponents(device)))
     reqs = [RunRequest(p.problem, p.events, p.particles, p.max_steps, p.seed) for p in sw.points]
     finished = []
     batched = run_batched(reqs, device, on_done=lambda i, r: finished.append(i))
@@ -119,16 +130,20 @@ def test_a_pool_of_slots_admits_runs_as_others_finish(device, case, fill):
     from escape.batch import RunRequest, run_batched
     from escape.simulate import simulate
 
-    sw = parse_spec(spec_text(CASES[case], particles=(8, 8, 8, 8), events=(20, 40, 30, 10)))
+    sw = parse_spec(spec_text(CASES[case], particles=(8, 8, 8, 8), events=(20, 40, 30, 10),
+                              exponents=_exponents(device)))
     reqs = [RunRequest(p.problem, p.events, p.particles, p.max_steps, p.seed) for p in sw.points]
     order = []
     batched = run_batched(reqs, device, fill=fill, on_done=lambda i, r: order.append(i))
     assert sorted(order) == [0, 1, 2, 3]
+    compared = 0
     for r, b in zip(reqs, batched, strict=True):
         a = simulate(r.problem, events=r.events, particles=r.particles, seed=r.seed, device=device,
                      progress=False)
         if device == "cpu" or not a.info["buffer_overflows"]:
             _same(a, b)
+            compared += 1
+    assert compared >= 3
 
 
 def _snapshot(path) -> dict:
@@ -153,7 +168,7 @@ def _plain(v):
 
 
 def test_batched_sweep_archive_equals_the_one_point_path(tmp_path, device):
-    text = spec_text(CASES["poisson-count-f32"])
+    text = spec_text(CASES["poisson-count-f32"], exponents=_exponents(device))
     sw = parse_spec(text)
     one, many = tmp_path / "one.h5", tmp_path / "many.h5"
     dev = "cpu" if device == "cpu" else "cuda"
@@ -162,10 +177,13 @@ def test_batched_sweep_archive_equals_the_one_point_path(tmp_path, device):
     assert rep1.ran == rep2.ran == [p.id for p in sw.points]
     a, b = _snapshot(one), _snapshot(many)
     assert sorted(a) == sorted(b) == sorted(rep1.ran)
+    compared = 0
     for rid in a:
         if dev == "cuda" and a[rid][4]["buffer_overflows"]:
             continue  # which particles park is not fixed on CUDA
         assert a[rid] == b[rid], rid
+        compared += 1
+    assert compared >= 3
     assert archive.get_parameters(one)["sweep_digest"] == archive.get_parameters(many)["sweep_digest"]
 
 
