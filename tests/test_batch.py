@@ -202,7 +202,7 @@ def test_sweep_killed_mid_batch_resumes_to_the_same_archive(tmp_path):
     run_sweep(parse_spec(text), ref, device="cpu", progress=False, batch=False)
     out = tmp_path / "k.h5"
     cmd = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())",
-           "sweep", str(spec), "--out", str(out), "--device", "cpu", "--no-progress"]
+           "sweep", str(spec), "--out", str(out), "--device", "cpu", "--no-progress", "--batch"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     t0 = time.time()
     try:

@@ -27,15 +27,19 @@ def register(sub) -> None:
                    help="complete an interrupted sweep: skip points already complete in --out")
     s.add_argument("--no-progress", action="store_true",
                    help="no progress bars (there are none anyway where stderr is not a terminal)")
-    s.add_argument("--no-batch", action="store_true",
-                   help="inline executor: run the points one after the other instead of many per launch "
-                        "(the same escape times; for comparison; also ESCAPE_BATCH=0)")
+    b = s.add_mutually_exclusive_group()
+    b.add_argument("--batch", action="store_true",
+                   help="inline executor: many points per launch (the default on CUDA; on the CPU "
+                        "opt-in; the same escape times either way; also ESCAPE_BATCH=1)")
+    b.add_argument("--no-batch", action="store_true",
+                   help="inline executor: one point after the other (the default on the CPU; also "
+                        "ESCAPE_BATCH=0)")
     x = s.add_argument_group("executors (where the points run; README: Sweeps on a cluster)")
     x.add_argument("--executor", choices=("inline", "processes", "gpus", "dask"), default=None,
-                   help="inline: in this process, many points per launch (default; --no-batch: one "
-                        "after the other); processes: --workers spawned CPU processes; gpus: one "
-                        "process per visible GPU; dask: a dask.distributed cluster (--scheduler, else a "
-                        "local one)")
+                   help="inline: in this process (default; many points per launch on CUDA, one "
+                        "after the other on the CPU: --batch/--no-batch); processes: --workers "
+                        "spawned CPU processes; gpus: one process per visible GPU; dask: a "
+                        "dask.distributed cluster (--scheduler, else a local one)")
     x.add_argument("--workers", type=int, default=None,
                    help="worker processes of the processes executor or of a local dask cluster "
                         "(default: the available cores)")
@@ -87,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         report = run_sweep(sweep, args.out, device=args.device, resume=args.resume,
                            progress=not args.no_progress and progress_bars(), executor=executor,
-                           time_limit=args.time_limit, batch=False if args.no_batch else None)
+                           time_limit=args.time_limit,
+                           batch=True if args.batch else False if args.no_batch else None)
     except KeyboardInterrupt:
         print(f"escape: interrupted; finished points are kept in {args.out}: rerun with --resume "
               "to complete the sweep", file=sys.stderr)

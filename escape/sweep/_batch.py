@@ -3,7 +3,8 @@ advanced by the same launches, each written to the archive as soon as it finishe
 
 Each point's run is bit-identical to its run alone (``escape.batch``), so the archive is the
 one the one-point-at-a-time path writes, but for wall times and the order in which the runs
-were written. ``escape sweep --no-batch`` or ``ESCAPE_BATCH=0`` selects that path instead.
+were written. The default: on CUDA only (``batch_default``); ``escape sweep --batch``/``--no-batch`` or
+``ESCAPE_BATCH=1``/``0`` choose.
 """
 
 from __future__ import annotations
@@ -11,8 +12,17 @@ from __future__ import annotations
 import os
 import time
 
-#: The batch engine is the inline default unless ``ESCAPE_BATCH=0``.
-BATCH_DEFAULT = os.environ.get("ESCAPE_BATCH", "1") != "0"
+def batch_default(device: str) -> bool:
+    """Whether an inline sweep on ``device`` goes through the batch engine by default:
+    ``ESCAPE_BATCH=1`` always, ``ESCAPE_BATCH=0`` never, else on CUDA only. On the CPU the
+    engine is 1.3x faster on the quick spec but 1.5x slower on an escape-heavy one, and it
+    starts every point of a variant at once, so a kill loses them all (docs/sweeps.md)."""
+    env = os.environ.get("ESCAPE_BATCH", "").strip()
+    if env in ("0", "1"):
+        return env == "1"
+    from ..simulate import resolve_device
+
+    return resolve_device(device) != "cpu"
 
 #: benchmarks/sweep_rate.py sets a dict here: it receives, per point id, the point's share of
 #: its batch's start-up, launches and event reads, its archive write and its result's counts.

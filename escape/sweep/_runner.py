@@ -161,7 +161,8 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
     batch : bool, optional
         Inline runs: advance many points per launch (``escape.batch``; each point's escape
         times are bit-identical to its run alone, and each is archived as it finishes) instead
-        of one point after the other. Default: true unless ``ESCAPE_BATCH=0``. A
+        of one point after the other. Default: on CUDA only (``_batch.batch_default``:
+        ``ESCAPE_BATCH=1``/``0`` forces it on or off). A
         ``time_limit`` runs one point after the other.
 
     Returns
@@ -201,7 +202,7 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
         bar = tqdm(total=len(sweep.points), initial=len(done), desc=f"sweep {sweep.name}",
                    unit="point", position=0)
     try:
-        if executor is None and time_limit is None and (_batch.BATCH_DEFAULT if batch is None else batch):
+        if executor is None and time_limit is None and (_batch.batch_default(device) if batch is None else batch):
             _batch.run_points(sweep, todo, archive_path, device, stale, report, bar)
         elif executor is None:
             for p in todo:
