@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import time
 
+
 def batch_default(device: str) -> bool:
     """Whether an inline sweep on ``device`` goes through the batch engine by default:
     ``ESCAPE_BATCH=1`` always, ``ESCAPE_BATCH=0`` never, else on CUDA only. On the CPU the
