@@ -202,8 +202,8 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
         bar = tqdm(total=len(sweep.points), initial=len(done), desc=f"sweep {sweep.name}",
                    unit="point", position=0)
     try:
-        batched = _batch.batch_default(device) if batch is None else batch
-        if executor is None and time_limit is None and batched:
+        inline = executor is None and time_limit is None
+        if inline and (_batch.batch_default(device) if batch is None else batch):
             _batch.run_points(sweep, todo, archive_path, device, stale, report, bar)
         elif executor is None:
             for p in todo:
