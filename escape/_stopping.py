@@ -31,7 +31,7 @@ import numpy as np
 
 from .timescales import TRANSIENT_FACTOR
 
-__all__ = ["SimulationInterrupted", "deferred_sigint", "run_to_target", "Run"]
+__all__ = ["SimulationInterrupted", "StopRule", "deferred_sigint", "run_to_target", "Run"]
 
 
 class SimulationInterrupted(KeyboardInterrupt):
@@ -91,52 +91,106 @@ def run_to_target(sim, *, events: int, max_steps: int | None, min_steps: int, re
     """Launch until ``events`` escapes are recorded and every particle has run ``min_steps``
     steps (status ``"complete"``), until ``max_steps`` particle-steps are spent (``"budget"``),
     or until Ctrl-C (``"interrupted"``, at the end of the launch in progress: module
-    docstring). ``relax``: ``min_steps`` is the default rule, which may relax where ``T`` is
-    short (below). ``bar``: a tqdm bar to update, or None."""
+    docstring); the schedule of launches is a ``StopRule``'s, as in a batch (``escape.batch``).
+    ``relax``: ``min_steps`` is the default rule, which may relax where ``T`` is short
+    (``StopRule``). ``bar``: a tqdm bar to update, or None."""
     dt = sim.problem.dt
+    rule = StopRule(events=events, max_steps=max_steps, min_steps=min_steps, relax=relax,
+                    particles=sim.particles, steps_per_launch=sim.steps_per_launch, dt=dt)
     all_pids: list[np.ndarray] = []
     all_steps: list[np.ndarray] = []
-    n_events = 0
+    status = None
     with deferred_sigint() as sigint:
         while True:
             counts = sim.step_counts()
-            particle_steps = int(counts.sum())
-            min_run = int(counts.min())
-            if relax and n_events >= events:
-                # The bias of T_hat is c / L with c = (mu^2 - sigma^2) / (2 mu) <= mu / 2 for any
-                # interval law, so where T is shorter than twice the lag, TRANSIENT_FACTOR * T/2
-                # per particle bounds it as well (and a run of tiny T does not record millions
-                # of escapes per particle to reach min_time).
-                t_hat = particle_steps * dt / n_events
-                relaxed = int(math.ceil(TRANSIENT_FACTOR * 0.5 * t_hat / dt))
-                min_steps = min(min_steps, max(relaxed, 1))
-            if n_events >= events and min_run >= min_steps:
-                status = "complete"
-                break
-            if max_steps is not None and particle_steps >= max_steps:
-                status = "budget"
+            n = rule.next_steps(int(counts.sum()), int(counts.min()))
+            if n is None:
+                status = rule.status
                 break
             if sigint.hit:
                 status = "interrupted"
                 break
-            n = sim.steps_per_launch
-            if n_events >= events:
-                n = min(n, min_steps - min_run)
-            if max_steps is not None:
-                n = min(n, -(-(max_steps - particle_steps) // sim.particles))
-            got = sim.step(max(int(n), 1))
+            got = sim.step(n)
             pids, steps = sim.drain()
             all_pids.append(pids)
             all_steps.append(steps)
-            n_events += got
+            rule.add_events(got)
             if bar is not None:
                 bar.update(min(got, max(0, events - bar.n)))
-                t_est = (particle_steps + sim.particles * n) * dt / max(n_events, 1)
-                bar.set_postfix_str(f"T~{t_est:.4g}" + ("" if n_events < events else " (min_time)"),
+                t_est = (rule.particle_steps + sim.particles * n) * dt / max(rule.n_events, 1)
+                bar.set_postfix_str(f"T~{t_est:.4g}" + ("" if rule.n_events < events else " (min_time)"),
                                     refresh=False)
     return Run(
         pids=np.concatenate(all_pids) if all_pids else np.zeros(0, np.int32),
         steps=np.concatenate(all_steps) if all_steps else np.zeros(0, np.int64),
-        events=n_events, particle_steps=particle_steps, status=status, min_steps=min_steps,
+        events=rule.n_events, particle_steps=rule.particle_steps, status=status, min_steps=rule.min_steps,
         censored=sim.in_flight(), step_counts=sim.step_counts(),
     )
+
+
+class StopRule:
+    """The stopping state of one run.
+
+    Parameters
+    ----------
+    events : int
+        Escape target.
+    max_steps : int or None
+        Particle-step budget (all particles together); None: unlimited.
+    min_steps : int
+        Steps every particle must run (the start-up-transient rule).
+    relax : bool
+        ``min_steps`` is the default rule and may relax where ``T`` is short (module docstring).
+    particles : int
+    steps_per_launch : int
+    dt : float
+
+    Use: ``n = rule.next_steps(particle_steps, min_run)`` with the run's particle-steps so far
+    and the fewest steps any particle has run; ``None`` means the run is done (``status`` says
+    how), else launch ``n`` steps and report the escapes with ``rule.add_events(got)``.
+    """
+
+    def __init__(self, *, events: int, max_steps: int | None, min_steps: int, relax: bool, particles: int,
+                 steps_per_launch: int, dt: float):
+        self.events = int(events)
+        self.max_steps = max_steps
+        self.min_steps = int(min_steps)
+        self.relax = bool(relax)
+        self.particles = int(particles)
+        self.steps_per_launch = int(steps_per_launch)
+        self.dt = float(dt)
+        self.n_events = 0
+        self.particle_steps = 0
+        self.status: str | None = None  # "complete" or "budget" once done
+
+    @property
+    def done(self) -> bool:
+        return self.status is not None
+
+    def next_steps(self, particle_steps: int, min_run: int) -> int | None:
+        """Steps of the next launch (>= 1), or None when the run is done (``status`` set)."""
+        if self.status is not None:
+            return None
+        self.particle_steps = particle_steps = int(particle_steps)
+        min_run = int(min_run)
+        n_events, events = self.n_events, self.events
+        if self.relax and n_events >= events:
+            t_hat = particle_steps * self.dt / n_events
+            relaxed = int(math.ceil(TRANSIENT_FACTOR * 0.5 * t_hat / self.dt))
+            self.min_steps = min(self.min_steps, max(relaxed, 1))
+        if n_events >= events and min_run >= self.min_steps:
+            self.status = "complete"
+            return None
+        if self.max_steps is not None and particle_steps >= self.max_steps:
+            self.status = "budget"
+            return None
+        n = self.steps_per_launch
+        if n_events >= events:
+            n = min(n, self.min_steps - min_run)
+        if self.max_steps is not None:
+            n = min(n, -(-(self.max_steps - particle_steps) // self.particles))
+        return max(int(n), 1)
+
+    def add_events(self, got: int) -> None:
+        """Escapes recorded by the last launch."""
+        self.n_events += int(got)
