@@ -5,7 +5,9 @@
 #
 #   bash scripts/gpu_session.sh OUTDIR PHASES
 #
-# PHASES (comma-separated): tests, ramp, throughput, infer, cost, sweep-rate, sweep-rate-precision.
+# PHASES (comma-separated): tests, batch-tests, ramp, throughput, infer, cost, sweep-rate,
+# sweep-rate-ab (a subset of the paper spec batched and one point after the other),
+# sweep-rate-precision, junction.
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
 # Needs warp-lang importable (PYTHONPATH=$HOME/site from ../shared/tools/warp-wheel-parts).
 set -u
@@ -18,6 +20,12 @@ if has tests; then
   stamp tests
   timeout 420 python3 -m pytest -q -m cuda -p no:cacheprovider > "$out/cuda_tests.log" 2>&1
   tail -4 "$out/cuda_tests.log"
+fi
+if has batch-tests; then
+  stamp batch-tests
+  timeout 420 python3 -m pytest -q -m cuda -p no:cacheprovider tests/test_batch.py tests/test_kernel_digest.py \
+    tests/test_simulate.py > "$out/cuda_batch_tests.log" 2>&1
+  tail -4 "$out/cuda_batch_tests.log"
 fi
 if has ramp; then
   stamp ramp
@@ -60,6 +68,32 @@ if has sweep-rate; then
     --point-rates fig2-p00,ratio-r1.000-m03,poisson-invI1-p00,poisson-invI5-p05,poisson-invI20-p01,poisson-invI120-m00 \
     --out "$out/sweep_rate_paper.json" > "$out/sweep_rate.log" 2>&1
   tail -6 "$out/sweep_rate.log"
+fi
+if has sweep-rate-ab; then
+  stamp sweep-rate-ab
+  for eng in batch no-batch; do
+    flag=$([ $eng = no-batch ] && echo --no-batch)
+    timeout 280 python3 benchmarks/sweep_rate.py scripts/paper.toml --device cuda $flag --skip-analysis \
+      --only 'fig2*,ratio-r0.600' --archive /tmp/ab_$eng.h5 --out "$out/sweep_rate_ab_$eng.json" \
+      > "$out/sweep_rate_ab_$eng.log" 2>&1
+    tail -2 "$out/sweep_rate_ab_$eng.log"
+  done
+  python3 - <<'PY' > "$out/sweep_rate_ab_compare.txt" 2>&1
+from escape import archive
+a, b = "/tmp/ab_batch.h5", "/tmp/ab_no-batch.h5"
+ids = archive.list_runs(a)
+assert ids == archive.list_runs(b), "different runs"
+same = sum(bool((archive.read_run(a, i).escape_times == archive.read_run(b, i).escape_times).all()
+                and archive.read_run(a, i).events == archive.read_run(b, i).events) for i in ids)
+print(f"{same} of {len(ids)} runs bit-identical batched and one point after the other")
+PY
+  cat "$out/sweep_rate_ab_compare.txt"
+fi
+if has junction; then
+  stamp junction
+  timeout 560 python3 scripts/junction_signature.py --device cuda --json "$out/junction_signature.json" \
+    --figure "$out/junction_signature.png" 2> "$out/junction_signature.log"
+  tail -25 "$out/junction_signature.log"
 fi
 if has sweep-rate-precision; then
   stamp sweep-rate-precision
