@@ -3,8 +3,7 @@ advanced by the same launches, each written to the archive as soon as it finishe
 
 Each point's run is bit-identical to its run alone (``escape.batch``), so the archive is the
 one the one-point-at-a-time path writes, but for wall times and the order in which the runs
-were written. The default: on CUDA only (``batch_default``); ``escape sweep --batch``/``--no-batch`` or
-``ESCAPE_BATCH=1``/``0`` choose.
+were written. Opt-in (``batch_default``): ``escape sweep --batch`` or ``ESCAPE_BATCH=1``.
 """
 
 from __future__ import annotations
@@ -14,16 +13,16 @@ import time
 
 
 def batch_default(device: str) -> bool:
-    """Whether an inline sweep on ``device`` goes through the batch engine by default:
-    ``ESCAPE_BATCH=1`` always, ``ESCAPE_BATCH=0`` never, else on CUDA only. On the CPU the
-    engine is 1.3x faster on the quick spec but 1.5x slower on an escape-heavy one, and it
-    starts every point of a variant at once, so a kill loses them all (docs/sweeps.md)."""
-    env = os.environ.get("ESCAPE_BATCH", "").strip()
-    if env in ("0", "1"):
-        return env == "1"
-    from ..simulate import resolve_device
+    """Whether an inline sweep goes through the batch engine by default: only with
+    ``ESCAPE_BATCH=1`` (or ``escape sweep --batch``), on any device. It is opt-in because on
+    one H100 (2026-12-23) batched runs of the count scheme in float32 were not bit-identical to
+    their runs alone (tests/test_batch.py under ``-m cuda``: 3 of 29 failed; float64 and the
+    exact scheme passed), and on the CPU it measured 1.3x faster on the quick spec but 1.5x
+    slower on an escape-heavy one, starting every point of a variant at once, so that a kill
+    loses them all (docs/sweeps.md). ``device`` is kept for a device-dependent default."""
+    del device
+    return os.environ.get("ESCAPE_BATCH", "").strip() == "1"
 
-    return resolve_device(device) != "cpu"
 
 #: benchmarks/sweep_rate.py sets a dict here: it receives, per point id, the point's share of
 #: its batch's start-up, launches and event reads, its archive write and its result's counts.

@@ -161,8 +161,8 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
     batch : bool, optional
         Inline runs: advance many points per launch (``escape.batch``; each point's escape
         times are bit-identical to its run alone, and each is archived as it finishes) instead
-        of one point after the other. Default: on CUDA only (``_batch.batch_default``:
-        ``ESCAPE_BATCH=1``/``0`` forces it on or off). A
+        of one point after the other. Default: off unless ``ESCAPE_BATCH=1``
+        (``_batch.batch_default``: on CUDA batched count-float32 runs are not yet bit-identical). A
         ``time_limit`` runs one point after the other.
 
     Returns
