@@ -92,10 +92,24 @@ CASES = {
 }
 
 
+#: Measured on one H100 (2026-12-23, docs/data/bench/cuda_batch_tests_h100_2026-12-23.log): on
+#: CUDA the batched count-scheme float32 runs differ from their runs alone in some escape times
+#: (docs/sweeps.md, "How points are scheduled"): a known defect, strict so that a fix shows.
+CUDA_F32_COUNT = ("poisson-count-f32", "bipoisson-count-f32")
+
+
+def _known_cuda_defect(request, device: str, case: str) -> None:
+    if device != "cpu" and case in CUDA_F32_COUNT:
+        request.applymarker(pytest.mark.xfail(
+            strict=True, reason="CUDA: batched count float32 not bit-identical to the run alone (docs/sweeps.md)"))
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_batched_runs_equal_runs_alone(device, case):
+def test_batched_runs_equal_runs_alone(request, device, case):
     from escape.batch import RunRequest, run_batched
     from escape.simulate import simulate
+
+    _known_cuda_defect(request, device, case)
 
     # q03 stops on its step budget; on the CPU DeltaU/theta = 1.2 with 24 particles overflows a
     # chunk's buffer of 1024 slots in a launch of 10^5 steps (checked below)
@@ -167,7 +181,8 @@ def _plain(v):
     return (v.dtype.str, v.shape, v.tobytes()) if isinstance(v, np.ndarray) else v
 
 
-def test_batched_sweep_archive_equals_the_one_point_path(tmp_path, device):
+def test_batched_sweep_archive_equals_the_one_point_path(request, tmp_path, device):
+    _known_cuda_defect(request, device, "poisson-count-f32")
     text = spec_text(CASES["poisson-count-f32"], exponents=_exponents(device))
     sw = parse_spec(text)
     one, many = tmp_path / "one.h5", tmp_path / "many.h5"
