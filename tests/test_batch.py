@@ -101,7 +101,7 @@ CUDA_F32_COUNT = ("poisson-count-f32", "bipoisson-count-f32")
 def _known_cuda_defect(request, device: str, case: str) -> None:
     if device != "cpu" and case in CUDA_F32_COUNT:
         request.applymarker(pytest.mark.xfail(
-            strict=True, reason="CUDA: batched count float32 not bit-identical to the run alone (docs/sweeps.md)"))
+            strict=True, reason="CUDA: batched count float32 not bit-identical to alone (docs/sweeps.md)"))
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
