@@ -48,9 +48,11 @@ def kramers_reference(problem: Problem) -> dict:
     - ``T_K = (wb / lambda_+) (2 pi / w0) exp(DeltaU / kT)``, ``lambda_+ = sqrt(alpha^2/4 +
       wb^2) - alpha/2``.
     - Energy diffusion (Mel'nikov-Meshkov 1986): the rate carries the depopulation factor
-      ``A(Delta) = exp[(1/pi) int ln(1 - exp(-Delta (x^2 + 1/4))) / (x^2 + 1/4) dx]``,
-      ``Delta = alpha I_b / kT`` with ``I_b = oint y dx`` on the separatrix (6.788 for this
-      cubic). At 6 kT: ``Delta = 15.3``, ``A = 0.9885`` (T longer by 1.2 %).
+      ``A(Delta) = exp[(1/(2 pi)) int ln(1 - exp(-Delta (x^2 + 1/4))) / (x^2 + 1/4) dx]`` over
+      the real line (``A -> Delta`` as ``Delta -> 0``; ``escape.rates.depopulation_factor``,
+      computed here independently), ``Delta = alpha I_b / kT`` with ``I_b = oint y dx`` on the
+      separatrix (6.788 for this cubic). At 6 kT: ``Delta = 15.3``, ``A = 0.9943`` (T longer by
+      0.6 %). (Before 2026-12-23 this test wrote ``1/pi``, ``A = 0.9885``: ``A -> Delta^2``.)
     - Finite barrier, well side: the population of the well is ``Z_well = int e^{-U/kT}``,
       not its harmonic value; the exact ratio (quadrature) is 1.030 at 6 kT (first-order
       Laplace: ``1 + (5/24) U'''^2 / U''^3 kT = 1.023``).
@@ -78,7 +80,7 @@ def kramers_reference(problem: Problem) -> dict:
     def f(x):
         return math.log1p(-math.exp(-delta * (x * x + 0.25))) / (x * x + 0.25)
 
-    A = math.exp(integrate.quad(f, -np.inf, np.inf, limit=200)[0] / math.pi)
+    A = math.exp(integrate.quad(f, -np.inf, np.inf, limit=200)[0] / (2 * math.pi))
     z_well = integrate.quad(lambda x: math.exp(-(U(x) - u_min) / kT), x_turn - 2.0, pot.x_max)[0]
     c_well = z_well / (math.sqrt(2 * math.pi * kT) / w0)
     # overdamped exact MFPT (friction a, D_x = kT / a) from x_min to x_exit vs Kramers-Smoluchowski
@@ -94,7 +96,10 @@ def test_kramers_reference_numbers():
     ref = kramers_reference(gaussian(6.0))
     assert ref["I_b"] == pytest.approx(2 * math.sqrt(2 / 3) * (2 * 3**1.5 - 0.4 * 3**2.5), rel=1e-9)
     assert ref["T_K"] == pytest.approx(2137.0, rel=1e-3)
-    assert ref["A"] == pytest.approx(0.9885, abs=2e-4)
+    assert ref["A"] == pytest.approx(0.9943, abs=2e-4)
+    from escape.rates import depopulation_factor  # the package's own A(Delta), another quadrature
+
+    assert ref["A"] == pytest.approx(float(depopulation_factor(ref["Delta"])), rel=1e-9)
     assert ref["c_well"] == pytest.approx(1.030, abs=1e-3)
     assert ref["r_od"] == pytest.approx(1.060, abs=1e-3)
 
