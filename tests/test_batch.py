@@ -14,15 +14,13 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
-import sys
 import textwrap
-import time
 
 import h5py
 import numpy as np
 import pytest
+from helpers import ESCAPE_CMD, kill_once_a_run_is_archived
 
 from escape import archive
 from escape.sweep import parse_spec, run_sweep
@@ -216,24 +214,8 @@ def test_sweep_killed_mid_batch_resumes_to_the_same_archive(tmp_path):
     ref = tmp_path / "ref.h5"
     run_sweep(parse_spec(text), ref, device="cpu", progress=False, batch=False)
     out = tmp_path / "k.h5"
-    cmd = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())",
-           "sweep", str(spec), "--out", str(out), "--device", "cpu", "--no-progress", "--batch"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    t0 = time.time()
-    try:
-        while time.time() - t0 < 300 and proc.poll() is None:
-            try:
-                if out.exists() and archive.list_runs(out):
-                    break
-            except (OSError, ValueError):
-                pass
-            time.sleep(0.02)
-        assert proc.poll() is None, "the sweep finished before it could be killed: make points larger"
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    cmd = [*ESCAPE_CMD, "sweep", str(spec), "--out", str(out), "--device", "cpu", "--no-progress", "--batch"]
+    kill_once_a_run_is_archived(cmd, out, wait_s=300)
     before = {rid: v for rid, v in _snapshot(out).items()}
     assert 1 <= len(before) < 4 and "q00" in before
     r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=600)

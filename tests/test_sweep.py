@@ -6,12 +6,12 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
+from helpers import ESCAPE_CMD, kill_once_a_run_is_archived
 
 from escape import archive
 from escape.analysis import analyze
@@ -665,27 +665,8 @@ def test_killed_sweep_resumes_to_complete_archive_with_finished_points_unchanged
     spec.write_text(_tiny(events=(150, 20000, 20000, 20000), signs=("+", "+", "-", "-"),
                           thetas=(0.0017, 0.0012, 0.0012, 0.0017)))
     out = tmp_path / "k.h5"
-    cmd = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())",
-           "sweep", str(spec), "--out", str(out), "--device", "cpu", "--no-progress"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    done: list = []
-    t0 = time.time()
-    try:
-        while time.time() - t0 < 120 and proc.poll() is None:
-            if out.exists():
-                try:
-                    done = archive.list_runs(out)
-                except (OSError, ValueError):
-                    done = []
-                if done:
-                    break
-            time.sleep(0.02)
-        assert proc.poll() is None, "the sweep finished before it could be killed: make points larger"
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    cmd = [*ESCAPE_CMD, "sweep", str(spec), "--out", str(out), "--device", "cpu", "--no-progress"]
+    proc = kill_once_a_run_is_archived(cmd, out, wait_s=120)
     assert proc.returncode == -signal.SIGKILL
     before = {rid: _times(out, rid) for rid in archive.list_runs(out)}
     assert 1 <= len(before) < 4
