@@ -12,7 +12,6 @@ of another one, solves nothing.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Mapping
 
 from . import _cache
@@ -102,7 +101,8 @@ def sweep_theory(sweep, order) -> dict:
             ch = chains.setdefault((repr(problem.potential), problem.alpha),
                                    {m: wkb.ActionChain(m, end_at_failure=True) for m in MODES})
         out.setdefault(gid, {})[s] = wkb_actions(problem, ch)
-    if all(math.isfinite(t["S"]) or not t["status"].startswith("error") for d in out.values()
-           for th in d.values() for t in th.values()):
+    # a solver's exception may be transient: such a result is returned but not kept
+    statuses = [t["status"] for d in out.values() for th in d.values() for t in th.values()]
+    if not any(st.startswith("error") for st in statuses):
         _cache.store("sweep_theory", key, {gid: {str(s): v for s, v in d.items()} for gid, d in out.items()})
     return out

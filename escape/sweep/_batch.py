@@ -12,15 +12,14 @@ import os
 import time
 
 
-def batch_default(device: str) -> bool:
+def batch_default() -> bool:
     """Whether an inline sweep goes through the batch engine by default: only with
     ``ESCAPE_BATCH=1`` (or ``escape sweep --batch``), on any device. It is opt-in because on
     one H100 (2026-12-23) batched runs of the count scheme in float32 were not bit-identical to
     their runs alone (tests/test_batch.py under ``-m cuda``: 3 of 29 failed; float64 and the
     exact scheme passed), and on the CPU it measured 1.3x faster on the quick spec but 1.5x
     slower on an escape-heavy one, starting every point of a variant at once, so that a kill
-    loses them all (docs/sweeps.md). ``device`` is kept for a device-dependent default."""
-    del device
+    loses them all (docs/sweeps.md)."""
     return os.environ.get("ESCAPE_BATCH", "").strip() == "1"
 
 

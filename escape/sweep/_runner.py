@@ -203,7 +203,7 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
                    unit="point", position=0)
     try:
         inline = executor is None and time_limit is None
-        if inline and (_batch.batch_default(device) if batch is None else batch):
+        if inline and (_batch.batch_default() if batch is None else batch):
             _batch.run_points(sweep, todo, archive_path, device, stale, report, bar)
         elif executor is None:
             for p in todo:
