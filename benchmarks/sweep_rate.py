@@ -141,8 +141,7 @@ def timed_sweep(spec_path: str, archive: str, device: str, only: str | None,
 
 def _escape_cli(args: list[str]) -> tuple[float, int, str]:
     t0 = time.perf_counter()
-    code = "import sys; from escape.cli import main; sys.exit(main(sys.argv[1:]))"
-    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "escape", *args], capture_output=True, text=True)
     return time.perf_counter() - t0, proc.returncode, proc.stderr[-2000:]
 
 
