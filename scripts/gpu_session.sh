@@ -7,7 +7,7 @@
 #
 # PHASES (comma-separated): tests, batch-tests, ramp, throughput, infer, cost, sweep-rate,
 # sweep-rate-ab (a subset of the paper spec batched and one point after the other),
-# sweep-rate-precision, junction.
+# sweep-rate-precision, junction, infer2 (the inference with the finite-barrier term, and pairs).
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
 # Needs warp-lang importable (PYTHONPATH=$HOME/site from ../shared/tools/warp-wheel-parts).
 set -u
@@ -46,6 +46,18 @@ if has infer; then
   timeout 200 python3 scripts/infer_e2e.py --reuse --prefactor per-sign --dU-over-theta 4,5,6,7 \
     --out-dir /tmp/infer_e2e > "$out/infer_e2e_gpu_per_sign.json" 2>> "$out/infer.log"
   tail -5 "$out/infer.log"; head -c 1500 "$out/infer_e2e_gpu.json"; echo
+fi
+if has infer2; then
+  # the end-to-end inference at seven DeltaU/theta (the finite-barrier term needs 3+ theta a sign),
+  # the points kept as CSV files; then 40 independent binomial pairs of 128 particles (batched)
+  stamp infer2
+  timeout 420 python3 scripts/infer_e2e.py --device cuda --events 200000 --dU-over-theta 4,4.5,5,5.5,6,6.5,7 \
+    --barrier per-sign --out-dir /tmp/infer_e2e2 > "$out/infer_e2e_gpu_barrier.json" 2> "$out/infer2.log"
+  cp /tmp/infer_e2e2/*.csv "$out/"
+  tail -3 "$out/infer2.log"; head -c 600 "$out/infer_e2e_gpu_barrier.json"; echo
+  timeout 240 python3 scripts/infer_e2e.py --device cuda --pairs 40 --batch --events 6000 --particles 128 \
+    --dU-over-theta 4 --out-dir /tmp/infer_pairs > "$out/infer_pairs_gpu.json" 2>> "$out/infer2.log"
+  tail -c 400 "$out/infer_pairs_gpu.json"; echo
 fi
 if has cost; then
   stamp cost

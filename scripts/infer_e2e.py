@@ -58,16 +58,17 @@ def spec_for(law, option, shape, *, events, dU_over_theta, particles, seed=20261
 
 
 def run(*, device, events, dU_over_theta, particles, out_dir, prefactor, z_asym_err, progress=False,  # noqa: N803
-        reuse=False):
+        reuse=False, barrier="none", batch=None):
     """Simulate and infer each law; the JSON-ready report (``reuse``: infer from the archives an
     earlier run left in ``out_dir``, without simulating)."""
-    from escape.infer import infer, read_archive
+    from escape.infer import infer, read_archive, write_csv
     from escape.sweep import run_sweep, spec_from_dict, to_toml
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     report = {"device": device, "events": events, "dU_over_theta": list(dU_over_theta), "ratio": RATIO,
-              "current": CURRENT, "prefactor": prefactor, "z_asym_err": z_asym_err, "laws": {}}
+              "current": CURRENT, "prefactor": prefactor, "z_asym_err": z_asym_err, "barrier": barrier,
+              "laws": {}}
     for law, option, shape, pname, truth in LAWS:
         d = spec_for(law, option, shape, events=events, dU_over_theta=dU_over_theta, particles=particles)
         text = to_toml(d)
@@ -78,11 +79,13 @@ def run(*, device, events, dU_over_theta, particles, out_dir, prefactor, z_asym_
             if arch.exists():
                 arch.unlink()
             run_sweep(spec_from_dict(d, text=text, source=str(spec_path)), arch, device=device,
-                      progress=progress)
+                      progress=progress, batch=batch)
         elif not arch.exists():
             raise ValueError(f"--reuse: no archive {arch}")
         points = read_archive(arch)
-        res = infer(points, prefactor=prefactor, z_asym_err=z_asym_err)
+        # the points as a CSV of escape infer (no shape: the truth stays out), to refit later
+        write_csv(out_dir / f"infer_e2e_{law}.csv", points)
+        res = infer(points, prefactor=prefactor, z_asym_err=z_asym_err, barrier=barrier)
         est = res["estimates"]
         truths = {pname: truth, "theta_scale": 1.0}
         if pname != "F3":
@@ -100,6 +103,43 @@ def run(*, device, events, dU_over_theta, particles, out_dir, prefactor, z_asym_
     return report
 
 
+def pairs(*, device, events, dU_over_theta, particles, out_dir, count, law="binomial", batch=None):  # noqa: N803
+    """``count`` independent (+, -) pairs of one setup at ``DeltaU/theta``: each pair's
+    ``log(T_-/T_+)`` and its counting error ``sqrt(1/n_+ + 1/n_-)``, and the dispersion of the
+    pairs about their weighted mean (chi^2 with ``count - 1`` dof): extra variance of small runs
+    shows as a chi^2 far above its dof (docs/inference.md, the CPU binomial pairs)."""
+    from scipy import stats
+
+    from escape import archive
+    from escape.sweep import run_sweep, spec_from_dict, to_toml
+
+    (option, shape), = [(o, v) for lw, o, v, _, _ in LAWS if lw == law]
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    d = spec_for(law, option, shape, events=events, dU_over_theta=[dU_over_theta], particles=particles)
+    base = d["points"]
+    d["points"] = [dict(pt, id=f"{pt['id']}-k{k:03d}") for k in range(count) for pt in base]
+    arch = out_dir / f"infer_pairs_{law}.h5"
+    if arch.exists():
+        arch.unlink()
+    text = to_toml(d)
+    run_sweep(spec_from_dict(d, text=text), arch, device=device, progress=False, batch=batch)
+    runs = archive.read_runs(arch, times=False)
+    rows = []
+    for k in range(count):
+        r = {s: runs[f"{base[j]['id']}-k{k:03d}"] for j, s in ((0, 1), (1, -1))}
+        a = math.log((r[-1].total_time / r[-1].events) / (r[1].total_time / r[1].events))
+        rows.append({"pair": k, "log_Tm_over_Tp": a, "err": math.sqrt(1 / r[1].events + 1 / r[-1].events),
+                     "escapes": [int(r[1].events), int(r[-1].events)]})
+    a = [q["log_Tm_over_Tp"] for q in rows]
+    w = [1 / q["err"] ** 2 for q in rows]
+    mean = sum(x * wi for x, wi in zip(a, w, strict=True)) / sum(w)
+    chi2 = sum((x - mean) ** 2 * wi for x, wi in zip(a, w, strict=True))
+    return {"device": device, "law": law, "dU_over_theta": dU_over_theta, "particles": particles,
+            "events": events, "pairs": rows, "weighted_mean": mean, "mean_err": sum(w) ** -0.5,
+            "chi2": chi2, "dof": count - 1, "p_value": float(stats.chi2.sf(chi2, count - 1))}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--device", default="auto")
@@ -108,13 +148,19 @@ def main(argv=None) -> int:
     ap.add_argument("--particles", type=int, default=None)
     ap.add_argument("--out-dir", default="infer_e2e")
     ap.add_argument("--prefactor", default="common", choices=("common", "per-sign"))
+    ap.add_argument("--barrier", default="none", choices=("none", "common", "per-sign"),
+                    help="finite-barrier term of log Z (escape infer --barrier)")
+    ap.add_argument("--batch", action="store_true", help="the batch engine (escape sweep --batch)")
+    ap.add_argument("--pairs", type=int, default=0, metavar="K",
+                    help="instead: K independent binomial (+, -) pairs at the first DeltaU/theta, and their "
+                         "dispersion against the counting errors")
     ap.add_argument("--reuse", action="store_true",
                     help="infer from the archives in --out-dir (no simulation)")
     ap.add_argument("--z-asym-err", type=float, default=0.03,
                     help="prior width of log(Z+/Z-) (docs/results.md: Z+/Z- = 1.00-1.03 at r <= 0.6)")
     a = ap.parse_args(argv)
     x = [float(v) for v in a.dU_over_theta.split(",")]
-    if not all(math.isfinite(v) and v > 0 for v in x) or len(x) < 2:
+    if not all(math.isfinite(v) and v > 0 for v in x) or len(x) < (1 if a.pairs else 2):
         print("infer_e2e: error: --dU-over-theta needs two or more positive values", file=sys.stderr)
         return 2
     import contextlib
@@ -123,9 +169,13 @@ def main(argv=None) -> int:
 
     quiet_warp()
     with contextlib.redirect_stdout(sys.stderr):  # stdout: the JSON only (Warp's lines to stderr)
-        rep = run(device=a.device, events=a.events, dU_over_theta=x, particles=a.particles,
-                  out_dir=a.out_dir, prefactor=a.prefactor, z_asym_err=a.z_asym_err, progress=True,
-                  reuse=a.reuse)
+        if a.pairs:
+            rep = pairs(device=a.device, events=a.events, dU_over_theta=x[0], particles=a.particles,
+                        out_dir=a.out_dir, count=a.pairs, batch=True if a.batch else None)
+        else:
+                rep = run(device=a.device, events=a.events, dU_over_theta=x, particles=a.particles,
+                      out_dir=a.out_dir, prefactor=a.prefactor, z_asym_err=a.z_asym_err, progress=True,
+                      reuse=a.reuse, barrier=a.barrier, batch=True if a.batch else None)
     from escape._json import jsonable
 
     print(json.dumps(jsonable(rep, nonfinite_as_null=True), indent=1))

@@ -29,6 +29,9 @@ def register(sub) -> None:
     a.add_argument("--prefactor", choices=("common", "per-sign", "given"), default="common",
                    help="common: one free log Z for every point (default); per-sign: one per sign (the "
                         "asymmetry from the slopes only); given: the points' log_Z, log_Z_err columns")
+    a.add_argument("--barrier", choices=("none", "common", "per-sign"), default="none",
+                   help="finite-barrier term c theta/DeltaU in log Z: none (default), one free c, or a "
+                        "free c per sign (the systematic at 10^6+ escapes a point; needs 3+ theta a sign)")
     a.add_argument("--theta-known", action="store_true",
                    help="the nominal theta is the effective temperature (theta_scale = 1 fixed)")
     a.add_argument("--z-asym-err", type=float, default=0.0, metavar="E",
@@ -76,7 +79,8 @@ def _interval_text(e):
 def format_result(res: dict) -> str:
     """The text report of :func:`escape.infer.infer`."""
     lines = [f"{res['points']} points, law {res['law']}, {res['escapes']} escapes; "
-             f"prefactor {res['prefactor']}" + (" (theta known)" if res["theta_known"] else "")]
+             f"prefactor {res['prefactor']}" + (" (theta known)" if res["theta_known"] else "")
+             + (f", barrier term {res['barrier']}" if res.get("barrier", "none") != "none" else "")]
     est_model = res["goodness_of_fit"]["model"]
     lines.append(f"estimates ({est_model} model, 95% profile-likelihood intervals):")
     for k, e in res["estimates"].items():
@@ -175,9 +179,10 @@ def run(args: argparse.Namespace) -> int:
     from ..infer import Inference
 
     inf = Inference(points, prefactor=args.prefactor, theta_known=args.theta_known,
-                    z_asym_err=args.z_asym_err, cache=cache, first_order=args.first_order, **f3)
+                    z_asym_err=args.z_asym_err, cache=cache, first_order=args.first_order,
+                    barrier=args.barrier, **f3)
     res = infer(points, prefactor=args.prefactor, theta_known=args.theta_known, z_asym_err=args.z_asym_err,
-                wkb_err=wkb_err, estimate=args.model, tables=inf.tables)
+                wkb_err=wkb_err, estimate=args.model, tables=inf.tables, barrier=args.barrier)
     if args.plot is not None:
         plot(res, args.plot)
     cache.save()

@@ -65,7 +65,8 @@ def asymmetry(inf: Inference, model: str, x, theta=None):
 
 
 def infer(points, *, prefactor="common", theta_known=False, z_asym_err=0.0, wkb_err=WKB_ERR,
-          models=MODELS, estimate="all", cache=None, first_order=False, progress=None, tables=None) -> dict:
+          models=MODELS, estimate="all", cache=None, first_order=False, progress=None, tables=None,
+          barrier="none") -> dict:
     """Estimates with 95% profile-likelihood intervals, the model comparison and the goodness of
     fit (the options: :class:`escape.infer.Inference`; ``estimate``: the model whose parameters
     are the estimates; ``wkb_err``: the relative error of the WKB action at the data's barriers,
@@ -76,8 +77,10 @@ def infer(points, *, prefactor="common", theta_known=False, z_asym_err=0.0, wkb_
     if estimate not in models:
         raise ValueError(f"the estimate's model {estimate!r} is not among the models {models}")
     inf = Inference(points, prefactor=prefactor, theta_known=theta_known, z_asym_err=z_asym_err,
-                    models=models, cache=cache, first_order=first_order, progress=progress, tables=tables)
+                    models=models, cache=cache, first_order=first_order, progress=progress, tables=tables,
+                    barrier=barrier)
     res = {"law": inf.law, "points": len(inf.points), "escapes": int(inf.n.sum()), "prefactor": prefactor,
+           "barrier": barrier,
            "theta_known": bool(theta_known), "z_asym_err": z_asym_err, "wkb_err": wkb_err, "models": {}}
     fits = {}
     for m in models:

@@ -23,6 +23,13 @@ The prefactors ``log Z_i = b_i + A_i nu`` are nuisance parameters ``nu`` profile
 ``given``
     ``b_i`` the points' ``log_Z`` (a simulation fit) and one offset per sign with the Gaussian
     prior width of their ``log_Z_err`` (0: fixed).
+
+The finite-barrier term (``barrier``) adds ``c theta_i / DeltaU_i`` to ``log Z_i``: the first
+order of the prefactor's expansion in ``theta/DeltaU`` (``escape.fit``'s finite-barrier models
+have the same ``theta`` term). ``common``: one free ``c`` for every point; ``per-sign``: a free
+``c`` per sign (and one for the Gaussian controls), which the non-Gaussian noise makes differ
+(``docs/inference.md``). Both are linear nuisances like the prefactors and are profiled out the
+same way; they need three or more ``theta`` per sign to be identified (a rank check says so).
 """
 
 from __future__ import annotations
@@ -36,10 +43,11 @@ from scipy import optimize, stats
 from ._data import check_points
 from ._tables import F3_MAX, F3_NODES, SHAPE_GRIDS, Setup, TableCache, build_tables, law_f3, shape_name
 
-__all__ = ["Inference", "Fit", "MODELS", "PREFACTORS", "CHI2_95"]
+__all__ = ["Inference", "Fit", "MODELS", "PREFACTORS", "BARRIERS", "CHI2_95"]
 
 MODELS = ("gaussian", "third", "all")
 PREFACTORS = ("common", "per-sign", "given")
+BARRIERS = ("none", "common", "per-sign")
 #: ``2 Delta(-log L)`` at the ends of a 95% profile-likelihood interval (chi^2_1 quantile).
 CHI2_95 = float(stats.chi2.ppf(0.95, 1))
 #: Range of ``log c_2`` searched.
@@ -78,13 +86,18 @@ class Inference:
         The ``third`` model from first-order perturbation theory instead of the WKB truncation.
     f3_max, f3_nodes : float, int
         The tabulated range of ``s F3``.
+    barrier : {"none", "common", "per-sign"}
+        The finite-barrier term ``c theta/DeltaU`` of ``log Z``: none, one ``c``, a ``c`` per sign.
     """
 
     def __init__(self, points, *, prefactor="common", theta_known=False, z_asym_err=0.0,
                  models=MODELS, cache: TableCache | None = None, first_order=False, f3_max=F3_MAX,
-                 f3_nodes=F3_NODES, progress=None, tables=None):
+                 f3_nodes=F3_NODES, progress=None, tables=None, barrier="none"):
         if prefactor not in PREFACTORS:
             raise ValueError(f"prefactor must be one of {', '.join(PREFACTORS)}, got {prefactor!r}")
+        if barrier not in BARRIERS:
+            raise ValueError(f"barrier must be one of {', '.join(BARRIERS)}, got {barrier!r}")
+        self.barrier = barrier
         if not z_asym_err >= 0:
             raise ValueError(f"the prior width of log(Z+/Z-) must be >= 0, got {z_asym_err!r}")
         self.points = list(points)
@@ -152,6 +165,17 @@ class Inference:
                     cols.append((self.sign == g).astype(float))
                     sig.append(e)
                     names.append({1: "dlog_Z+", -1: "dlog_Z-", 0: "dlog_Z0"}[g])
+        # the finite-barrier term c theta/DeltaU of log Z: free nuisances, one or one per sign
+        x = np.array([q.theta / q.potential.delta_U for q in p], float)
+        if self.barrier == "common":
+            cols.append(x)
+            sig.append(math.inf)
+            names.append("c_barrier")
+        elif self.barrier == "per-sign":
+            for g in groups:
+                cols.append(x * (self.sign == g))
+                sig.append(math.inf)
+                names.append({1: "c_barrier+", -1: "c_barrier-", 0: "c_barrier0"}[g])
         self.A = np.array(cols).T if cols else np.zeros((m, 0))
         self.prior_w = np.array([0.0 if math.isinf(s) else 1.0 / s**2 for s in sig])
         self.nu_names = tuple(names)
@@ -182,6 +206,30 @@ class Inference:
         for j, name in enumerate(self.nu_names):
             if self.prior_w[j] == 0 and self.n[self.A[:, j] != 0].sum() == 0:
                 raise ValueError(f"not identifiable: no escapes in the points of the prefactor {name}")
+        if self.barrier != "none":
+            self._check_rank()
+
+    def _check_rank(self):
+        """``ValueError`` where the linearised model's free directions are not independent: the
+        columns ``d log T / d(log c_2, shape, free nuisances)`` at the middle of the shape's range,
+        weighted by the escapes, must have full rank."""
+        pos = self.n > 0
+        free = [j for j in range(self.A.shape[1]) if self.prior_w[j] == 0]
+        for model in self.models:
+            cols = [] if self.theta_known else [self.actions(model, 0.0) / self.theta]
+            if model != "gaussian":
+                lo, hi = self.shape_domain(model)
+                mid, h = 0.5 * (lo + hi), 1e-3 * (hi - lo)
+                dS = self.actions(model, mid + h) - self.actions(model, mid - h)
+                cols.append(dS / (2 * h * self.theta))
+            cols += [self.A[:, j] for j in free]
+            M = np.column_stack(cols)[pos] * np.sqrt(self.n[pos])[:, None]
+            M = M / np.linalg.norm(M, axis=0)
+            sv = np.linalg.svd(M, compute_uv=False)
+            if M.shape[0] < M.shape[1] or sv[-1] < 1e-6 * sv[0]:
+                raise ValueError(f"not identifiable: the finite-barrier term (barrier {self.barrier}) "
+                                 f"with the prefactor {self.prefactor} leaves the {model} model's parameters "
+                                 "undetermined: measure at three or more theta of each sign")
 
     def shape_domain(self, model):
         """The range of the model's parameter that every point's table covers."""
