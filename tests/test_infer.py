@@ -141,6 +141,50 @@ def test_infer_recovers_and_compares_models(poisson_tables):
     assert res["goodness_of_fit"]["dof"] == 3 and res["goodness_of_fit"]["p_value"] > 1e-3
 
 
+def test_barrier_term_per_sign_removes_the_bias_of_sign_dependent_prefactors(poisson_tables):
+    """Data whose log Z carries c_s theta/DeltaU with c_+ = 0.6, c_- = 0.3 (a sign-dependent
+    finite-barrier prefactor: 0.04-0.15 in log Z at DeltaU/theta = 4-7), 10^6 escapes per point.
+    Without the term F3 comes out ~12% low, far outside its interval (the bias this systematic
+    put into the GPU end-to-end run, docs/inference.md); with a free c per sign the intervals
+    hold the truth. 40 seeds: at a true 95% coverage, >= 34 hits has probability 0.998
+    (binomial), and the mean F3 is within 3 standard errors of 1."""
+    tb, _ = poisson_tables
+    pts = _points("poisson", 10**6, x=(4.0, 5.0, 6.0, 7.0))
+    truth = Inference(pts, tables=tb, models=("all",), barrier="per-sign")
+    assert truth.nu_names == ("log_Z", "c_barrier+", "c_barrier-")
+    rng = np.random.default_rng(1)
+    hits, hits_none, vals = 0, 0, []
+    for _ in range(40):
+        d = draw(truth, "all", [0.0, 1.0], [3.6, 0.6, 0.3], rng)
+        for barrier in ("none", "per-sign"):
+            inf = Inference(d, tables=tb, models=("all",), barrier=barrier)
+            f = inf.fit("all")
+            lo, hi, *_ = inf.interval(f, "F3")
+            if barrier == "none":
+                hits_none += lo <= 1.0 <= hi
+                assert f.value("F3") < 0.95
+            else:
+                hits += lo <= 1.0 <= hi
+                vals.append(f.value("F3"))
+    assert hits_none == 0
+    assert hits >= 34, hits
+    assert abs(np.mean(vals) - 1.0) < 3 * np.std(vals) / math.sqrt(len(vals))
+
+
+def test_barrier_term_needs_three_theta_a_sign(poisson_tables):
+    """Two theta a sign give four rates for log Z, two c_s and the two slopes: the rank check
+    says so instead of returning a number; a common c with three theta is identified."""
+    tb, _ = poisson_tables
+    with pytest.raises(ValueError, match="not identifiable: the finite-barrier term"):
+        Inference(_points("poisson", 10**4, x=(4.0, 5.0)), tables=tb, barrier="per-sign")
+    with pytest.raises(ValueError, match="not identifiable: the finite-barrier term"):
+        Inference(_points("poisson", 10**4, x=(4.0, 5.0)), tables=tb, barrier="common")
+    inf = Inference(_points("poisson", 10**4), tables=tb, barrier="per-sign")
+    assert inf.nu_names == ("log_Z", "c_barrier+", "c_barrier-")
+    with pytest.raises(ValueError, match="barrier must be one of"):
+        Inference(_points("poisson", 10**4), tables=tb, barrier="yes")
+
+
 def test_one_theta_with_free_prefactor_is_not_identifiable(poisson_tables):
     tb, _ = poisson_tables
     with pytest.raises(ValueError, match="not identifiable"):

@@ -170,3 +170,56 @@ def test_readme_and_docs_show_what_the_example_prints(capsys, tables):
         block = [ln.strip() for ln in section.splitlines()
                  if ln.startswith("    ") and not ln.strip().startswith(("escape infer", "$", "..."))]
         assert block and all(ln in got for ln in block), [ln for ln in block if ln not in got]
+
+
+
+JHEAD = "sign,noise,Ic,C,T,bias,Q,noise_current,charge,escapes,total_time_s\n"
+JROW = "{s},poisson,1e-6,1e-12,0.05,{b},5,5e-9,1,{n},{t}\n"
+JKW = {"Ic": 1e-6, "C": 1e-12, "T": 0.05, "Q": 5, "noise_current": 5e-9}
+
+
+def _groups(q):
+    return (q.theta, q.ratio, q.current)
+
+
+def test_junction_columns_map_through_escape_junction(tmp_path):
+    """A junction in SI units (Ic, C, T, bias, Q, I_N, charge; times in seconds) reads as the
+    groups, damping and washboard of escape.junction.Junction.problem() (the one map), and the
+    observed seconds become model time (t omega_p0). A binomial source with fano = 1 - tau is the
+    junction's binomial law of transmission tau (same kappa_1, kappa_2: the shape is left to the
+    inference)."""
+    from escape.infer import read_csv
+    from escape.junction import Junction
+
+    p = tmp_path / "j.csv"
+    rows = ((1, 0.95, 2e-6), (-1, 0.96, 1e-6))
+    p.write_text(JHEAD + "".join(JROW.format(s=f"{s:+d}", b=b, n=50, t=t) for s, b, t in rows))
+    for q, (s, b, t) in zip(read_csv(p), rows, strict=True):
+        j = Junction(**JKW, bias=b, sign=s)
+        prob = j.problem()
+        assert _groups(q) == pytest.approx(_groups(prob), rel=1e-12)
+        assert q.alpha == pytest.approx(prob.alpha, rel=1e-15) and q.potential == prob.potential
+        assert q.total_time == pytest.approx(t * j.omega_p0, rel=1e-15) and q.sign == s
+    row = "{s},binomial,1e-6,1e-12,0.05,0.95,5,5e-9,1,0.7,10,1e-6\n"
+    p.write_text(JHEAD.replace("escapes", "fano,escapes") + row.format(s="+1") + row.format(s="-1"))
+    prob = Junction(**JKW, bias=0.95, noise="binomial", transmission=0.3).problem()
+    assert _groups(read_csv(p)[0]) == pytest.approx(_groups(prob), rel=1e-12)
+
+
+JBIN = "{s},binomial,1e-6,1e-12,0.05,0.95,5,5e-9,1,10,1e-6\n"
+JPOI = "+1,poisson,1e-6,1e-12,0.05,{b},5,5e-9,1,10,1e-6\n"
+
+
+@pytest.mark.parametrize("text, match", [
+    (JHEAD + JBIN.format(s="+1") + JBIN.format(s="-1"), "give fano"),
+    (JHEAD.replace("total_time_s", "total_time") + JPOI.format(b=0.95), "take the times in seconds"),
+    (HEAD.replace("total_time", "total_time_s") + "+1,0.0004,0.6,0.05,30,1e-6\n",
+     "needs the junction columns"),
+    (JHEAD.replace("sign,", "sign,alpha,") + "+1,0.5," + JPOI.format(b=0.95)[3:],
+     "the junction sets the damping"),
+    (JHEAD + JPOI.format(b=1.2), "bias"),
+])
+def test_junction_bad_input_one_line_exit_2(capsys, tmp_path, tables, text, match):
+    rc, out, err = _run(capsys, _csv(tmp_path, text), "--tables", tables)
+    assert rc == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith("escape: error: ") and match in err, err

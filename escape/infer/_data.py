@@ -22,8 +22,8 @@ from ..noise import LAWS, Groups, noise_from_options
 from ..potential import Cubic, Potential, Washboard
 from ..problem import DEFAULT_ALPHA, parse_sign
 
-__all__ = ["Point", "read_csv", "read_archive", "write_csv", "check_points", "NOISE_FORMS",
-           "COUNT_FORMS", "OPTIONAL_COLUMNS"]
+__all__ = ["Point", "Setting", "read_csv", "read_archive", "write_csv", "check_points", "NOISE_FORMS",
+           "COUNT_FORMS", "SI_COUNT_FORMS", "OPTIONAL_COLUMNS"]
 
 
 @dataclass(frozen=True)
@@ -70,24 +70,68 @@ class Point:
                 round(self.ratio, 14), cur, self.law)
 
 
-#: Noise column sets: name -> (columns, converter(row dict, alpha) -> Groups). The converter
-#: gets the row's values as floats (missing: ``None``) and its law; a physical form goes here.
-def _grouped(row, alpha, law):
-    return Groups(row["theta"], row["ratio"], row.get("current"))
+#: Noise column sets: name -> (columns, converter(row dict, alpha, law, line) -> Setting). The
+#: converter gets the row's values as floats (missing: ``None``), its law and its line.
+@dataclass(frozen=True)
+class Setting:
+    """What a noise form gives: the groups, and for a physical form the damping, the potential
+    and the model time unit in seconds (``None``: the row's own ``alpha``/potential columns,
+    times in model units)."""
+
+    groups: Groups
+    alpha: float | None = None
+    potential: Potential | None = None
+    time_unit: float | None = None
 
 
-def _raw(row, alpha, law):
+def _grouped(row, alpha, law, line):
+    return Setting(Groups(row["theta"], row["ratio"], row.get("current")))
+
+
+def _raw(row, alpha, law, line):
     opts = {k: row.get(k) for k in ("D", "lam", "rate", "rate_back", "back_ratio", "transmission")}
-    return noise_from_options({"noise": law, **opts}, alpha=alpha).to_groups(alpha)
+    return Setting(noise_from_options({"noise": law, **opts}, alpha=alpha).to_groups(alpha))
 
 
-NOISE_FORMS = {"grouped": (("theta", "ratio"), _grouped), "raw": (("D", "lam", "rate"), _raw)}
-#: Count column sets: escapes with the observed time, its mean time per escape, or the rate.
+def _junction(row, alpha, law, line):
+    """A junction (``escape.junction``) in SI units: ``Ic`` (A), ``C`` (F), ``T`` (K), ``bias``
+    (``s``: the mean current through the junction over ``Ic``), ``R`` (Ohm) or ``Q``, and its
+    noise source: ``noise_current`` (``I_N``, A), ``charge`` (pulse charge over ``e``, default
+    1) and ``fano`` (``F2 = kappa_2/(charge e I_N)``: the law's own for poisson, 1, and
+    exponential, 2; to be given for binomial and bipoisson, whose shape is what is inferred)."""
+    from ..junction import Junction
+    from ..noise import LAWS as _LAWS
+
+    kw = {k: row[k] for k in ("Ic", "C", "T", "bias", "R", "Q") if row.get(k) is not None}
+    if law in ("binomial", "bipoisson") and row.get("fano") is None:
+        raise ValueError(f"noise {law}: give fano (F2 = kappa_2 / (charge e I_N), the source's measured "
+                         "second cumulant): its shape is what is inferred")
+    cls = _LAWS[law]
+    f2 = row["fano"] if row.get("fano") is not None else cls._c(2, 0.0) / cls._c(1, 0.0)
+    if not f2 > 0:
+        raise ValueError(f"fano must be > 0, got {f2!r}")
+    # the law-independent part of the map (damping, D, the kick of one pulse, the potential):
+    # a Poisson source of the same charge; then kappa_1 = I_N / Ic and kappa_2 = F2 lam kappa_1
+    j = Junction(**kw, noise_current=row.get("noise_current") or 0.0, charge=row.get("charge") or 1.0)
+    k1 = j.noise_current / j.Ic
+    k2 = f2 * j.lam * k1
+    theta = j.alpha * j.D + k2
+    return Setting(Groups(theta, k2 / theta, k1 if k1 > 0 else None), j.alpha,
+                   j.potential(row.get("potential_name", "washboard")), j.time_unit)
+
+
+NOISE_FORMS = {"grouped": (("theta", "ratio"), _grouped), "raw": (("D", "lam", "rate"), _raw),
+               "junction": (("Ic", "C", "T", "bias"), _junction)}
+#: Count column sets: escapes with the observed time, its mean time per escape, or the rate; in
+#: model time units, or (the junction form) in seconds.
 COUNT_FORMS = {"total_time": lambda n, v: v, "mean_time": lambda n, v: n * v,
                "escape_rate": lambda n, v: n / v if v > 0 else math.nan}
+SI_COUNT_FORMS = {"total_time_s": "total_time", "mean_time_s": "mean_time",
+                  "escape_rate_per_s": "escape_rate"}
 #: Columns a CSV may also have.
 OPTIONAL_COLUMNS = ("id", "noise", "alpha", "potential", "a", "b", "tilt", "current", "rate_back",
-                    "back_ratio", "transmission", "log_Z", "log_Z_err")
+                    "back_ratio", "transmission", "log_Z", "log_Z_err", "R", "Q", "noise_current", "charge",
+                    "fano")
 
 
 def _float(name, text, line):
@@ -111,12 +155,19 @@ def _potential(row, line):
     raise ValueError(f"line {line}: potential must be cubic or washboard, got {name!r}")
 
 
+#: The numeric columns, read as floats.
+_NUMERIC = ("theta", "ratio", "current", "D", "lam", "rate", "rate_back", "back_ratio", "transmission",
+            "Ic", "C", "T", "bias", "R", "Q", "noise_current", "charge", "fano")
+
+
 def read_csv(path) -> list[Point]:
     """The points of a CSV file (one header line; ``#`` lines are comments).
 
-    Required: ``sign``, a noise form (:data:`NOISE_FORMS`: ``theta,ratio[,current]`` or
-    ``D,lam,rate``), ``escapes`` and a count form (:data:`COUNT_FORMS`: ``total_time``,
-    ``mean_time`` or ``escape_rate``). ``ValueError`` with the line for anything else wrong.
+    Required: ``sign``, a noise form (:data:`NOISE_FORMS`: ``theta,ratio[,current]``,
+    ``D,lam,rate`` or a junction's ``Ic,C,T,bias`` with ``R`` or ``Q`` and its noise source),
+    ``escapes`` and a count form (:data:`COUNT_FORMS`: ``total_time``, ``mean_time`` or
+    ``escape_rate``; with a junction :data:`SI_COUNT_FORMS`, in seconds). ``ValueError`` with
+    the line for anything else wrong.
     """
     try:
         with open(path, newline="") as fh:
@@ -130,7 +181,7 @@ def read_csv(path) -> list[Point]:
     reader = csv.DictReader([ln for _, ln in lines], skipinitialspace=True)
     cols = [c.strip() for c in (reader.fieldnames or [])]
     reader.fieldnames = cols
-    known = {"sign", "escapes", *COUNT_FORMS, *OPTIONAL_COLUMNS,
+    known = {"sign", "escapes", *COUNT_FORMS, *SI_COUNT_FORMS, *OPTIONAL_COLUMNS,
              *(c for cs, _ in NOISE_FORMS.values() for c in cs)}
     unknown = [c for c in cols if c not in known]
     if unknown:
@@ -142,10 +193,23 @@ def read_csv(path) -> list[Point]:
     if len(forms) != 1:
         opts = " or ".join(",".join(cs) for cs, _ in NOISE_FORMS.values())
         raise ValueError(f"{path}: missing noise columns: give {opts} (exactly one form)")
-    counts = [c for c in COUNT_FORMS if c in cols]
+    form = forms[0]
+    counts = [c for c in (*COUNT_FORMS, *SI_COUNT_FORMS) if c in cols]
     if len(counts) != 1:
-        raise ValueError(f"{path}: missing column: give one of {', '.join(COUNT_FORMS)} with escapes")
-    ccol, conv = counts[0], NOISE_FORMS[forms[0]][1]
+        raise ValueError(f"{path}: missing column: give one of {', '.join(COUNT_FORMS)} with escapes "
+                         f"(or, with junction columns, one of {', '.join(SI_COUNT_FORMS)})")
+    ccol, conv = counts[0], NOISE_FORMS[form][1]
+    if form == "junction":
+        if ccol not in SI_COUNT_FORMS:
+            raise ValueError(f"{path}: the junction columns take the times in seconds: give "
+                             f"{', '.join(SI_COUNT_FORMS)} instead of {ccol}")
+        clash = [c for c in ("alpha", "a", "b", "tilt") if c in cols]
+        if clash:
+            raise ValueError(f"{path}: column(s) {clash} with the junction columns: the junction sets the "
+                             "damping and the potential (docs/junction.md)")
+    elif ccol in SI_COUNT_FORMS:
+        raise ValueError(f"{path}: {ccol} (seconds) needs the junction columns Ic, C, T, bias; in model "
+                         f"units give {SI_COUNT_FORMS[ccol]}")
     points = []
     for (line, _), row in zip(lines[1:], reader, strict=False):
         row = {k: (v.strip() if isinstance(v, str) else v) for k, v in row.items()}
@@ -159,24 +223,29 @@ def read_csv(path) -> list[Point]:
         if n < 0 or n != int(n):
             raise ValueError(f"line {line}: escapes must be an integer >= 0, got {row['escapes']}")
         v = _float(ccol, row[ccol], line)
-        if v < 0 or (v == 0 and ccol != "escape_rate"):
+        if v < 0 or (v == 0 and not ccol.startswith("escape_rate")):
             raise ValueError(f"line {line}: {ccol} must be > 0, got {row[ccol]}")
-        t = COUNT_FORMS[ccol](int(n), v)
+        t = COUNT_FORMS[SI_COUNT_FORMS.get(ccol, ccol)](int(n), v)
         if not (t > 0 and math.isfinite(t)):
             raise ValueError(f"line {line}: the observed time from {ccol} = {row[ccol]} with "
-                             f"{int(n)} escapes is not > 0 (give total_time)")
+                             f"{int(n)} escapes is not > 0 (give a total time)")
         law = row.get("noise") or "poisson"
         if law not in LAWS:
             raise ValueError(f"line {line}: noise must be one of {', '.join(LAWS)}, got {law!r}")
-        nums = {k: _float(k, row[k], line) for k in ("theta", "ratio", "current", "D", "lam", "rate",
-                                                      "rate_back", "back_ratio", "transmission")
-                if row.get(k) not in (None, "")}
+        nums = {k: _float(k, row[k], line) for k in _NUMERIC if row.get(k) not in (None, "")}
         alpha = _float("alpha", row["alpha"], line) if row.get("alpha") not in (None, "") else DEFAULT_ALPHA
         try:
-            groups = conv(nums, alpha, law)
-            pot = _potential(row, line)
+            if form == "junction":
+                nums["potential_name"] = (row.get("potential") or "washboard").strip().lower()
+            st = conv(nums, alpha, law, line)
+            pot = st.potential if st.potential is not None else _potential(row, line)
         except ValueError as exc:
             raise ValueError(f"line {line}: {exc}") from None
+        if st.alpha is not None:
+            alpha = st.alpha
+        if st.time_unit is not None:
+            t = t / st.time_unit  # seconds -> model time
+        groups = st.groups
         lz = {k: _float(k, row[k], line) for k in ("log_Z", "log_Z_err") if row.get(k) not in (None, "")}
         points.append(Point(sign, groups.theta, groups.ratio, groups.current, int(n), float(t), law, alpha,
                             pot, lz.get("log_Z"), lz.get("log_Z_err"), row.get("id") or f"line {line}"))

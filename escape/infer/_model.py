@@ -138,7 +138,7 @@ class Inference:
         """``b``, ``A``, prior means and widths of the prefactor nuisances."""
         p, m = self.points, len(self.points)
         groups = [g for g in (1, -1, 0) if np.any(self.sign == g)]
-        self.b = np.zeros(m)
+        self.b = self._prefactor_shape()
         cols, sig, names = [], [], []
         if self.prefactor == "common":
             cols.append(np.ones(m))
@@ -190,16 +190,32 @@ class Inference:
         else:
             self._groups = None
 
+    def _prefactor_shape(self):
+        """``log Z_i - log Z_0`` where the points' potentials or damping differ (a junction's bias
+        scan): Mel'nikov-Meshkov's turnover prefactor of each point's potential, damping and
+        ``kT = theta/(2 alpha)`` (:func:`escape.rates.turnover_prefactor`), so that the free
+        ``log Z`` is one number; zeros where every point shares potential and damping."""
+        p = self.points
+        if len({(q.potential, q.alpha) for q in p}) == 1:
+            return np.zeros(len(p))
+        from ..rates import turnover_prefactor
+
+        z = np.array([math.log(turnover_prefactor(q.potential, q.alpha, q.theta / (2.0 * q.alpha)))
+                      for q in p])
+        return z - z[0]
+
     def _check_identifiable(self):
         """``ValueError`` naming what the data cannot tell apart."""
-        thetas = {round(float(v), 12) for v in self.theta[self.n > 0]}
+        # distinct Gaussian S/theta (a bias scan at one theta varies S)
+        x = np.array([2.0 * q.alpha * q.potential.delta_U / q.theta for q in self.points])
+        thetas = {round(float(v), 12) for v in x[self.n > 0]}
         if not self.theta_known and self.prefactor != "given" and len(thetas) < 2:
             raise ValueError("not identifiable: with one theta the effective temperature (theta_scale) "
                              "and a free prefactor log Z give the same rates; measure at two or more "
                              "theta, give log_Z (prefactor given) or fix theta (theta known)")
         if self.prefactor == "per-sign":
             for g in (1, -1):
-                th = {round(float(v), 12) for v in self.theta[(self.sign == g) & (self.n > 0)]}
+                th = {round(float(v), 12) for v in x[(self.sign == g) & (self.n > 0)]}
                 if len(th) < 2:
                     raise ValueError("not identifiable: a free prefactor per sign needs escapes at two or "
                                      f"more theta of each sign (sign {g:+d} has {len(th)})")
