@@ -185,6 +185,51 @@ def test_barrier_term_needs_three_theta_a_sign(poisson_tables):
         Inference(_points("poisson", 10**4), tables=tb, barrier="yes")
 
 
+#: A junction's bias scan (escape.junction, SI units): Ic = 1 uA, C = 1 pF, Q0 = 5, T = 20 mK, a
+#: tunnel-junction source of I_N = 50 nA (charge e), biases s = 0.96, 0.965, 0.97 (Gaussian
+#: S/theta = 7.8, 6.4, 5.1 at one theta: only the barrier changes). Its WKB tables are in TABLES.
+JUNCTION = {"Ic": 1e-6, "C": 1e-12, "T": 0.02, "Q": 5, "noise_current": 5e-8, "charge": 1.0}
+BIASES = (0.96, 0.965, 0.97)
+
+
+def test_junction_bias_scan_in_si_units_recovers_f3(tmp_path):
+    """Counts in seconds at three biases and both signs, drawn from the forward model (F3 = 1,
+    theta_scale = 1; log Z of each bias from the turnover prefactor plus one offset), written
+    as a junction CSV and read back: 40 seeds of 10^5 escapes per point, the F3 intervals hold
+    the truth in >= 34 (probability 0.998 at a true 95%), and the nominal theta the junction
+    gives is what theta_scale multiplies."""
+    from escape.infer import read_csv
+    from escape.junction import Junction
+
+    rows = [(s, b) for b in BIASES for s in (1, -1)]
+    head = "sign,Ic,C,T,bias,Q,noise_current,charge,escapes,total_time_s\n"
+    p = tmp_path / "junction.csv"
+
+    def write(times):
+        body = [f"{s:+d},1e-6,1e-12,0.02,{b},5,5e-8,1,100000,{float(t)!r}\n"
+                for (s, b), t in zip(rows, times, strict=True)]
+        p.write_text(head + "".join(body))
+    write([1.0] * len(rows))
+    pts = read_csv(p)
+    cache = TableCache(TABLES)
+    inf0 = Inference(pts, cache=cache)
+    assert not cache.dirty  # the committed tables hold this setup: no WKB solve here
+    assert len({q.theta for q in pts}) == 1 and len(inf0.setups) == 3
+    w = Junction(**JUNCTION, bias=0.96).omega_p0
+    T = inf0.expected_T("all", [0.0, 1.0], [2.0])  # model time
+    rng = np.random.default_rng(4)
+    hits, vals = 0, []
+    for _ in range(40):
+        write([rng.gamma(100000, t) / w for t in T])
+        inf = Inference(read_csv(p), tables=inf0.tables, models=("all",))
+        f = inf.fit("all")
+        lo, hi, *_ = inf.interval(f, "F3")
+        hits += lo <= 1.0 <= hi
+        vals.append(f.value("F3"))
+    assert hits >= 34, hits
+    assert abs(np.mean(vals) - 1.0) < 3 * np.std(vals) / math.sqrt(40)
+
+
 def test_one_theta_with_free_prefactor_is_not_identifiable(poisson_tables):
     tb, _ = poisson_tables
     with pytest.raises(ValueError, match="not identifiable"):

@@ -58,8 +58,9 @@ def asymmetry(inf: Inference, model: str, x, theta=None):
                 S[s] = inf.tables[(st, "all", s)](float(phi))
             else:
                 S[s] = inf.tables[(st, model, 0)](float(s * phi))
-        th = np.asarray(theta if theta is not None else
-                        sorted({p.theta for p in inf.points if p.ratio == st.ratio and p.ratio > 0}), float)
+        # the setup's own points (their ratio is rounded in the setup: match by cell, not by value)
+        own = {float(inf.theta[i]) for i in range(len(inf.points)) if inf.cells[inf.cell[i]][0] == st}
+        th = np.asarray(theta if theta is not None else sorted(own), float)
         out[st] = (S[-1] - S[1]) / (math.exp(u) * th)
     return out
 
