@@ -7,7 +7,8 @@
 #
 # PHASES (comma-separated): tests, batch-tests, ramp, throughput, infer, cost, sweep-rate,
 # sweep-rate-ab (a subset of the paper spec batched and one point after the other),
-# sweep-rate-precision, junction, infer2 (the inference with the finite-barrier term, and pairs).
+# sweep-rate-precision, junction, infer2 (the inference with the finite-barrier term, and pairs),
+# fma-diag (the batched CUDA count float32 runs with and without fast math).
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
 # Needs warp-lang importable (PYTHONPATH=$HOME/site from ../shared/tools/warp-wheel-parts).
 set -u
@@ -58,6 +59,16 @@ if has infer2; then
   timeout 240 python3 scripts/infer_e2e.py --device cuda --pairs 40 --batch --events 6000 --particles 128 \
     --dU-over-theta 4 --out-dir /tmp/infer_pairs > "$out/infer_pairs_gpu.json" 2>> "$out/infer2.log"
   tail -c 400 "$out/infer_pairs_gpu.json"; echo
+fi
+if has fma-diag; then
+  # is CUDA fast math (approximate division/sqrt, FMA contraction) why batched count float32 runs
+  # differ from their runs alone? The strict xfails run as plain tests (--runxfail), with and without
+  stamp fma-diag
+  for fm in 1 0; do
+    ESCAPE_FAST_MATH=$fm timeout 240 python3 -m pytest -q -m cuda --runxfail -p no:cacheprovider \
+      tests/test_batch.py -k "count-f32" > "$out/fma_diag_fast_math_$fm.log" 2>&1
+    echo "ESCAPE_FAST_MATH=$fm: $(tail -1 "$out/fma_diag_fast_math_$fm.log")"
+  done
 fi
 if has cost; then
   stamp cost
