@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._status import Status
 from .timescales import TRANSIENT_FACTOR
 
 __all__ = ["SimulationInterrupted", "StopRule", "deferred_sigint", "run_to_target", "Run"]
@@ -81,7 +82,7 @@ class Run:
     steps: np.ndarray  # int64 (escapes,): steps from its restart to its crossing
     events: int
     particle_steps: int  # total over all particles
-    status: str  # "complete", "budget" or "interrupted"
+    status: Status  # COMPLETE, BUDGET or INTERRUPTED
     min_steps: int  # the start-up-transient rule's steps per particle, as finally applied
     censored: int  # particles in flight at the end
     step_counts: np.ndarray  # int64 (particles,): steps each particle ran
@@ -108,7 +109,7 @@ def run_to_target(sim, *, events: int, max_steps: int | None, min_steps: int, re
                 status = rule.status
                 break
             if sigint.hit:
-                status = "interrupted"
+                status = Status.INTERRUPTED
                 break
             got = sim.step(n)
             pids, steps = sim.drain()
@@ -161,7 +162,7 @@ class StopRule:
         self.dt = float(dt)
         self.n_events = 0
         self.particle_steps = 0
-        self.status: str | None = None  # "complete" or "budget" once done
+        self.status: Status | None = None  # COMPLETE or BUDGET once done
 
     @property
     def done(self) -> bool:
@@ -179,10 +180,10 @@ class StopRule:
             relaxed = int(math.ceil(TRANSIENT_FACTOR * 0.5 * t_hat / self.dt))
             self.min_steps = min(self.min_steps, max(relaxed, 1))
         if n_events >= events and min_run >= self.min_steps:
-            self.status = "complete"
+            self.status = Status.COMPLETE
             return None
         if self.max_steps is not None and particle_steps >= self.max_steps:
-            self.status = "budget"
+            self.status = Status.BUDGET
             return None
         n = self.steps_per_launch
         if n_events >= events:

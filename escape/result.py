@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._status import Status
 from .problem import Problem
 
 __all__ = ["SimulationResult"]
@@ -41,9 +42,10 @@ class SimulationResult:
         Seed of the counter-based generator.
     particles : int
         Number of parallel particles.
-    status : str
-        ``"complete"`` (event target met, transient condition met) or ``"budget"`` (step
-        budget spent first).
+    status : Status
+        ``Status.COMPLETE`` (event target met, transient condition met), ``Status.BUDGET`` (step
+        budget spent first) or ``Status.INTERRUPTED`` (Ctrl-C: the run so far); given as a
+        member or its text (``"complete"``, as archives store it).
     info : dict
         Extra facts: steps per launch, launches, versions, ... (archived as attributes).
     """
@@ -60,8 +62,11 @@ class SimulationResult:
     device: str
     seed: int
     particles: int
-    status: str = "complete"
+    status: Status = Status.COMPLETE
     info: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        object.__setattr__(self, "status", Status(self.status))  # a text outside the enum is an error
 
     @property
     def total_time(self) -> float:

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._status import Status
 from .potential import Washboard
 from .problem import Problem
 from .result import SimulationResult
@@ -212,7 +213,7 @@ class SwitchingResult:
                                 censored=self.censored, particle_steps=self.particle_steps,
                                 wall_s=self.wall_s,
                                 device=self.device, seed=self.seed, particles=self.particles,
-                                status="complete", info=info)
+                                status=Status.COMPLETE, info=info)
 
 
 def switching(problem: Problem, *, rate: float, particles: int, tilt_end: float | None = None,

@@ -79,7 +79,7 @@ def test_corrected_fit_round_trip(tmp_path):
     c = res.groups["gauss"].plus.corrected
     assert isinstance(c, CorrectedFit) and c.model != "line" and c.S_over_dU == pytest.approx(1.0, abs=0.01)
     path = tmp_path / "c.h5"
-    from escape.analysis import _storable
+    from escape.analysis._store import _storable
 
     archive.write_analysis(path, ANALYSIS_NAME, _storable(res.to_dict()))
     back = SweepAnalysis.from_dict(archive.read_analysis(path, ANALYSIS_NAME))

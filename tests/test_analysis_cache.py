@@ -10,7 +10,7 @@ import pytest
 from test_figures import SPEC, _points  # two groups, both signs, two points each
 
 from escape import _cache, archive
-from escape.analysis_theory import sweep_theory
+from escape.analysis import sweep_theory
 from escape.sweep import parse_spec, run_sweep
 
 

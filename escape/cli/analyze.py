@@ -69,8 +69,8 @@ def _has_sweep_spec(path) -> bool:
 
 
 def _run_runs(args: argparse.Namespace) -> int:
-    """An archive without a sweep spec: its runs, one line each (``escape.analysis_runs``)."""
-    from ..analysis_runs import format_runs, runs_analysis
+    """An archive without a sweep spec: its runs, one line each (``escape.analysis.runs_analysis``)."""
+    from ..analysis import format_runs, runs_analysis
 
     if args.precision_json is not None:
         raise ValueError(f"--precision-json: {args.archive} holds no sweep spec (runs of 'escape simulate "

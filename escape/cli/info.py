@@ -24,7 +24,7 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from .. import archive
-    from ..analysis_runs import brief
+    from ..analysis import brief
 
     archive.check_readable(args.archive)
     ids = archive.list_runs(args.archive)

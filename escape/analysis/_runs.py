@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from .potential import Cubic
-from .problem import DEFAULT_ALPHA, DEFAULT_DT, Problem
+from ..potential import Cubic
+from ..problem import DEFAULT_ALPHA, DEFAULT_DT, Problem
 
 __all__ = ["brief", "scan_key", "runs_analysis", "format_runs"]
 
@@ -90,9 +90,9 @@ def runs_analysis(archive_path, *, theory: bool = True) -> dict:
         ``T exp(-S_all/theta)``, and where its runs have two or more ``theta``, ``line``: the
         straight-line fit as ``S_over_dU``, ``S_over_dU_err``, ``logZ``, ``chi2``, ``dof``).
     """
-    from . import archive
-    from .analysis import wkb_actions
-    from .fit import fit_scaling
+    from .. import archive
+    from ..fit import fit_scaling
+    from ._theory import wkb_actions
 
     ids = archive.list_runs(archive_path)
     results = archive.read_runs(archive_path, ids, times=False)  # summaries: no escape times read

@@ -14,7 +14,8 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 
-from . import _cache
+from .. import _cache
+from .._status import Status
 
 __all__ = ["MODES", "sweep_theory", "wkb_actions"]
 
@@ -39,10 +40,10 @@ def wkb_actions(problem, chain=None) -> dict:
     -------
     dict
         ``{"all": {...}, "3": {...}}``, each with ``S``, ``S_over_dU`` (NaN without a
-        solution), ``exists`` and ``status`` (``"continued"`` when found by continuation, or
-        the error met).
+        solution), ``exists`` and ``status`` (``escape._status.Status``: the solver's code,
+        ``CONTINUED`` when found by continuation, ``ERROR`` with the exception in ``detail``).
     """
-    from . import wkb
+    from .. import wkb
 
     chains = chain if isinstance(chain, Mapping) else ({} if chain is None else {"all": chain})
     params = wkb.WKBParams.from_problem(problem)
@@ -51,11 +52,12 @@ def wkb_actions(problem, chain=None) -> dict:
         try:
             r, continued = (chains.get(mode) or wkb.ActionChain(mode)).action(params)
             ok = bool(r.exists)
+            status = Status.CONTINUED if continued else Status.of_action(r.status)
             out[mode] = {"S": float(r.S) if ok else _NAN, "S_over_dU": float(r.S_over_dU) if ok else _NAN,
-                         "exists": ok, "status": "continued" if continued else str(getattr(r, "status", ""))}
+                         "exists": ok, "status": status}
         except Exception as exc:  # noqa: BLE001 - report, don't abort the whole analysis
             out[mode] = {"S": _NAN, "S_over_dU": _NAN, "exists": False,
-                         "status": f"error: {type(exc).__name__}: {exc}"}
+                         "status": Status.ERROR, "detail": f"{type(exc).__name__}: {exc}"}
     return out
 
 
@@ -91,7 +93,7 @@ def sweep_theory(sweep, order) -> dict:
     hit = _cache.load("sweep_theory", key)
     if hit is not None:
         return {gid: {int(s): v for s, v in d.items()} for gid, d in hit.items()}
-    from . import wkb  # only to solve (a hit loads no solver)
+    from .. import wkb  # only to solve (a hit loads no solver)
 
     chains: dict = {}
     out: dict = {}
@@ -102,7 +104,6 @@ def sweep_theory(sweep, order) -> dict:
                                    {m: wkb.ActionChain(m, end_at_failure=True) for m in MODES})
         out.setdefault(gid, {})[s] = wkb_actions(problem, ch)
     # a solver's exception may be transient: such a result is returned but not kept
-    statuses = [t["status"] for d in out.values() for th in d.values() for t in th.values()]
-    if not any(st.startswith("error") for st in statuses):
+    if all(t["status"] != Status.ERROR for d in out.values() for th in d.values() for t in th.values()):
         _cache.store("sweep_theory", key, {gid: {str(s): v for s, v in d.items()} for gid, d in out.items()})
     return out
