@@ -2,9 +2,10 @@
 
 ``draw_all(archive, out_dir)`` reads the analysis stored in the archive when it is current
 (``escape.analysis.stored_analysis``), else analyses it in memory (``escape.analysis.analyze``),
-computes the WKB theory curves (``escape.figures_theory.theory_curves``: read from
-``docs/data/theory_curves.json`` when its key matches, which ``scripts/theory_curves.py``
-writes, else solved and cached in ``out_dir/.theory-cache.json``) and draws
+takes the WKB theory curves from ``escape.analysis.result_theory`` (the curves shipped with the
+package when their key matches, else the user's cache, else solved and kept there) and the
+tabulated analysis from ``escape.analysis.ratio_data``/``poisson_data`` (``ScanData``), and
+draws (this module only draws)
 
 - ``fig1b``: Poisson distributions (``Lambda = 4.5``, ``dt = 1``) of the centred count, initial
   and flipped, and a Gaussian of the same variance (no data needed);
@@ -19,8 +20,7 @@ writes, else solved and cached in ``out_dir/.theory-cache.json``) and draws
 - ``fig5``: ``S_pm/DeltaU`` against ``1/I`` (pure Poisson), two panels: the data's range
   (the theory's without data) and ``1/I <= 10``;
 - ``fig6``: (a) ``1 + Gamma`` against ``1/I`` on a log axis (``Gamma`` comes close to ``-1``;
-  the range of Fig. 5(a)),
-  (b) ``(1 + Gamma_T^n)/(1 + Gamma_S^n) = Z_+/Z_-``;
+  the range of Fig. 5(a)), (b) ``Z_+/Z_- = (1 + Gamma_T^n)/(1 + Gamma_S^n)``;
 - ``slopes_fig2``, ``slopes_ratio``, ``slopes_poisson`` (``fig_slopes``): per group of the scan,
   the local slopes ``d log T / d(1/theta)`` against ``theta``, both in units of the
   all-cumulant action, with the straight line's action and, where the analysis has one, the
@@ -42,28 +42,33 @@ drawn on stdout, what was skipped on stderr).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
-from .analysis import SIGN_KEYS, GroupAnalysis, SweepAnalysis, analyze, stored_analysis
-from .figures_theory import (  # noqa: F401  (the names of the theory curves, re-exported)
-    CURVE_TOL,
-    END_TOL,
-    POISSON_TOP,
-    THEORY_FILE,
+from .analysis import (
+    SIGN_KEYS,
+    GroupAnalysis,
+    ScanData,
+    SweepAnalysis,
+    analyze,
+    barrier,
+    fig2_group,
+    fig2_zoom,
+    gauss_limit,
     on_common_grid,
-    poisson_grid,
-    theory_branch,
-    theory_curves,
-    theory_key,
+    poisson_data,
+    ratio_data,
+    ratio_lam_over_theta,
+    result_theory,
+    scan_theta_ref,
+    sign_slopes,
+    stored_analysis,
 )
-from .fit import log1p_gamma_S
+from .fit import log1p_gamma_S, z_ratio
 from .potential import Cubic, Washboard
 
-__all__ = ["draw_all", "draw_result", "theory_curves", "theory_branch", "result_theory", "fig1b", "fig1c",
-           "fig_slopes", "ScanData"]
+__all__ = ["draw_all", "draw_result", "fig1b", "fig1c", "fig2", "fig3_4", "fig5_6", "fig_slopes", "REJECT_P"]
 
 _STYLE = {1: dict(color="tab:blue", marker="o", label="+"), -1: dict(color="tab:red", marker="s", label="-")}
 _NAN = float("nan")
@@ -87,13 +92,6 @@ def _save(fig, out: Path, name: str, formats) -> list[str]:
     _plt().close(fig)
     return files
 
-
-# ==================================================================================== helpers
-
-
-def _fit_p(b) -> float:
-    """The straight line's chi-square p-value of a ``SignAnalysis`` (NaN without a line)."""
-    return _NAN if b is None or b.line is None else float(b.line.p_value)
 
 
 #: A fit whose chi-square p-value is below this is not an exponential (docs/results.md: the
@@ -251,40 +249,8 @@ def fig1c(out: Path, formats=("png", "pdf")) -> list[str]:
 
 
 # ==================================================================================== Fig. 2
-def _fig2_group(result: SweepAnalysis) -> GroupAnalysis | None:
-    gs = [g for g in result.of_scans(("fig2",)) if any(b.points is not None for _, b in g.signs())]
-    if gs:
-        return gs[0]
-    for g in result.of_scans(("ratio",)):
-        if math.isclose(g.ratio, 0.3, rel_tol=1e-9) and math.isclose(g.current, 0.015, rel_tol=1e-9):
-            if any(b.points is not None for _, b in g.signs()):
-                return g
-    return None
-
-
-def _fig2_zoom(g: GroupAnalysis) -> float:
-    """Upper end (in ``1/theta``) of Fig. 2(b): the large-``theta`` end, every unfitted point and
-    the first half of the fitted ones (at least four per sign where there are). Where that
-    leaves out less than a quarter of the ``1/theta`` range (few points: the quick run), the
-    lower half of the range instead, with at least two points of each sign."""
-    xs, fx = [], []
-    for _, b in g.signs():
-        if b.points is None:
-            continue
-        x = b.points.inv_theta
-        xs.append(np.sort(x))
-        fx.append(np.sort(x[b.points.fit]))
-    allx = np.concatenate(xs)
-    lo, span = float(allx.min()), float(np.ptp(allx))
-    fitted = [f for f in fx if f.size]
-    hi = max(float(f[min(len(f) - 1, max(3, (len(f) - 1) // 2))]) for f in fitted) if fitted else np.inf
-    if hi <= lo + 0.75 * span:
-        return hi
-    return max([lo + 0.5 * span] + [float(x[min(1, x.size - 1)]) for x in xs])
-
-
 def fig2(result: SweepAnalysis, out: Path, formats=("png", "pdf")):
-    g = _fig2_group(result)
+    g = fig2_group(result)
     if g is None:
         return None, "skipped: no Fig. 2 scan (r = 0.3, I = 0.015) in the archive"
     plt = _plt()
@@ -292,7 +258,7 @@ def fig2(result: SweepAnalysis, out: Path, formats=("png", "pdf")):
     fig, axes = plt.subplots(1, 2, figsize=(10.5, 4))
     fig.subplots_adjust(wspace=0.32)
     allx = np.concatenate([b.points.inv_theta for _, b in g.signs() if b.points is not None])
-    zoom_hi = _fig2_zoom(g)
+    zoom_hi = fig2_zoom(g)
     for ax, zoom in zip(axes, (False, True), strict=True):
         for s, b in g.signs():
             if b.points is None:
@@ -335,130 +301,26 @@ def fig2(result: SweepAnalysis, out: Path, formats=("png", "pdf")):
 
 
 # ==================================================================================== Figs. 3-4
-#: Fields of ``ScanData``.
-@dataclass(frozen=True, eq=False)
-class ScanData:
-    """One entry per group of a scan with a straight line, sorted by the scan variable ``x``
-    (ratio or ``1/I``); every field an array of shape ``(n,)``, NaN where missing.
-
-    ``S_plus, S_plus_err, S_minus, S_minus_err``: the straight-line ``S_pm/DeltaU``;
-    ``gamma_S_n, gamma_S_n_err, gamma_T_n, gamma_T_n_err, theta_ref``: the group's
-    ``Asymmetry``; ``p_plus, p_minus``: the lines' chi-square p-values; ``Sc_plus, Sc_plus_err,
-    Sc_minus, Sc_minus_err, pc_plus, pc_minus``: the same of the finite-barrier (corrected) fits.
-    """
-
-    x: np.ndarray
-    S_plus: np.ndarray  # noqa: N815
-    S_plus_err: np.ndarray  # noqa: N815
-    S_minus: np.ndarray  # noqa: N815
-    S_minus_err: np.ndarray  # noqa: N815
-    gamma_S_n: np.ndarray  # noqa: N815
-    gamma_S_n_err: np.ndarray  # noqa: N815
-    gamma_T_n: np.ndarray  # noqa: N815
-    gamma_T_n_err: np.ndarray  # noqa: N815
-    theta_ref: np.ndarray
-    p_plus: np.ndarray
-    p_minus: np.ndarray
-    Sc_plus: np.ndarray  # noqa: N815
-    Sc_plus_err: np.ndarray  # noqa: N815
-    Sc_minus: np.ndarray  # noqa: N815
-    Sc_minus_err: np.ndarray  # noqa: N815
-    pc_plus: np.ndarray
-    pc_minus: np.ndarray
-
-    def __len__(self) -> int:
-        return int(self.x.size)
-
-    @classmethod
-    def from_rows(cls, rows) -> ScanData:
-        """From tuples in the order of the fields."""
-        names = [f.name for f in fields(cls)]
-        a = np.array(rows, dtype=float).reshape(-1, len(names))
-        return cls(**{k: a[:, i] for i, k in enumerate(names)})
-
-    def actions(self, s: int) -> tuple:
-        """``(S, S_err, p, Sc, Sc_err, pc)`` of sign ``s``: straight line, then corrected fit."""
-        k = SIGN_KEYS[s]
-        return tuple(getattr(self, f) for f in (f"S_{k}", f"S_{k}_err", f"p_{k}", f"Sc_{k}", f"Sc_{k}_err",
-                                                  f"pc_{k}"))
-
-
-def _corr_value(b) -> tuple[float, float, float]:
-    """``(S/DeltaU, error, p-value)`` of a ``SignAnalysis``'s corrected fit; NaN without one."""
-    c = None if b is None else b.corrected
-    if c is None:
-        return _NAN, _NAN, _NAN
-    return float(c.S_over_dU), float(c.S_over_dU_err), float(c.p_value)
-
-
-def _scan_rows(result: SweepAnalysis, scans, x_key: str) -> ScanData:
-    """The ``ScanData`` of the groups of ``scans`` with a straight line; ``x = group.<x_key>``
-    (``ratio`` or ``inv_current``)."""
-    rows = []
-    for g in result.of_scans(scans):
-        (sp, ep), (sm, em) = (_NAN, _NAN), (_NAN, _NAN)
-        if g.plus is not None:
-            sp, ep = g.plus.line_S_over_dU()
-        if g.minus is not None:
-            sm, em = g.minus.line_S_over_dU()
-        cp, cm = _corr_value(g.plus), _corr_value(g.minus)
-        pp, pm = _fit_p(g.plus), _fit_p(g.minus)
-        if not math.isfinite(sp) and not math.isfinite(sm):
-            continue
-        gm = g.gamma
-        rows.append((getattr(g, x_key), sp, ep, sm, em, gm.gamma_S_n, gm.gamma_S_n_err, gm.gamma_T_n,
-                     gm.gamma_T_n_err, gm.theta_ref, pp, pm, cp[0], cp[1], cm[0], cm[1], cp[2], cm[2]))
-    rows.sort()
-    return ScanData.from_rows(rows)
-
-
-def _ratio_data(result: SweepAnalysis) -> ScanData:
-    return _scan_rows(result, ("ratio",), "ratio")
-
-
 def _gauss_points(ax, result: SweepAnalysis) -> int:
     """The groups of scan ``gauss`` (the Gaussian limit, sign-blind: one point each, whatever
     sign was simulated) in Fig. 3: a black star at their ratio from the more precise (smaller
     error) of their straight-line and finite-barrier actions; a cross where that fit is
     rejected (p < REJECT_P). Returns the number of points drawn."""
     n = 0
-    for g in result.of_scans(("gauss",)):
-        fits = []
-        for _, b in g.signs():
-            S, e = b.line_S_over_dU()  # noqa: N806
-            Sc, ec, pc = _corr_value(b)  # noqa: N806
-            fits += [(e, S, "straight-line fit", _fit_p(b)), (ec, Sc, "finite-barrier fit", pc)]
-        fits = [f for f in fits if math.isfinite(f[0]) and math.isfinite(f[1])]
-        if not fits:
-            continue
-        err, val, what, p = min(fits, key=lambda f: f[0])
+    for ratio, val, err, what, p in gauss_limit(result):
         bad = p < REJECT_P
-        ax.errorbar([g.ratio], [val], yerr=[err], ls="none", marker="x" if bad else "*", ms=11, mfc="none",
+        ax.errorbar([ratio], [val], yerr=[err], ls="none", marker="x" if bad else "*", ms=11, mfc="none",
                     color="k", capsize=2, zorder=3,
                     label=None if n else f"Gaussian limit, simulation ({what}{', rejected' if bad else ''})")
         n += 1
     return n
 
 
-def _lam_over_theta(result: SweepAnalysis, default=20.0):
-    """``lambda/theta`` of the ratio scan, to 12 digits: the groups' value is ``r/I`` in floating
-    point (20.000000000000004 for r = 0.3), and the theory cache is keyed by it."""
-    for g in result.of_scans(("ratio",)):
-        if g.ratio > 0:
-            return float(f"{g.lam_over_theta:.12g}")
-    return default
-
-
-def _dU(result: SweepAnalysis) -> float:  # noqa: N802
-    dU = result.delta_U or Cubic().delta_U
-    return dU if math.isfinite(dU) else Cubic().delta_U
-
-
 def fig3_4(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: float, formats=("png", "pdf")):
     plt = _plt()
-    data = _ratio_data(result)
-    lot = _lam_over_theta(result)
-    dU = _dU(result)
+    data = ratio_data(result)
+    lot = ratio_lam_over_theta(result)
+    dU = barrier(result)
     notes = {}
     for name in ("fig3", "fig4"):
         if curves is None and not len(data) and not (name == "fig3" and result.of_scans(("gauss",))):
@@ -496,10 +358,6 @@ def fig3_4(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: flo
 
 
 # ==================================================================================== Figs. 5-6
-def _poisson_data(result: SweepAnalysis) -> ScanData:
-    return _scan_rows(result, ("poisson",), "inv_current")
-
-
 def _fig5_ylim(ax, data: ScanData) -> tuple[float, float]:
     """The y-range of Fig. 5(a): the data with their error bars and the theory lines drawn,
     but at most 1.15 times the largest action measured (``S_-`` diverges at the end of its
@@ -516,8 +374,8 @@ def _fig5_ylim(ax, data: ScanData) -> tuple[float, float]:
 
 def fig5_6(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: float, formats=("png", "pdf")):
     plt = _plt()
-    data = _poisson_data(result)
-    dU = _dU(result)
+    data = poisson_data(result)
+    dU = barrier(result)
     notes = {}
     if curves is None and not len(data):
         return {n: "skipped: no pure-Poisson scan in the archive and no theory" for n in ("fig5", "fig6")}
@@ -556,9 +414,7 @@ def fig5_6(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: flo
     if len(data):
         _gamma_points(ax, data, log=True)
         bad = _gamma_rejected(data)
-        z = (1.0 + data.gamma_T_n) / (1.0 + data.gamma_S_n)
-        ze = z * np.hypot(data.gamma_T_n_err / (1.0 + data.gamma_T_n),
-                          data.gamma_S_n_err / (1.0 + data.gamma_S_n))
+        z, ze = z_ratio(data.gamma_T_n, data.gamma_T_n_err, data.gamma_S_n, data.gamma_S_n_err)
         ok = np.isfinite(z) & ~bad
         bx.errorbar(data.x[ok], z[ok], yerr=ze[ok], ls="none", marker="D", mfc="none", ms=5,
                     color="tab:green",
@@ -587,50 +443,17 @@ def fig5_6(result: SweepAnalysis, out: Path, curves: dict | None, theta_ref: flo
 
 
 # ==================================================================================== local slopes
-#: Neighbours closer than this in ``DeltaU/theta`` are not differenced (the reference point at
-#: a reference point next to a grid point would give a slope with a much larger error); the
-#: later one is dropped.
-SLOPE_MIN_STEP = 0.25
-
-
-def _sign_slopes(b, dU):  # noqa: N803
-    """``(theta, T, T_err, LocalSlopes, norm)`` of one ``SignAnalysis`` (``norm``: the
-    all-cumulant action, else the corrected one, else the straight line's), or None where
-    fewer than two points ``SLOPE_MIN_STEP`` apart in ``DeltaU/theta`` have a time."""
-    from .fit import local_slopes
-
-    p = b.points
-    th_all = b.theory.get("all")
-    norm = (th_all.S if th_all is not None and th_all.exists else b.corrected.S if b.corrected is not None
-            else b.line.S if b.line is not None else _NAN)
-    if p is None or not math.isfinite(norm):
-        return None
-    ok = np.isfinite(p.T) & (p.T_err > 0)
-    th, T, e = p.theta[ok], p.T[ok], p.T_err[ok]  # noqa: N806
-    keep, last = [], -np.inf
-    for i in np.argsort(1.0 / th):
-        if dU / th[i] - last >= SLOPE_MIN_STEP:
-            keep.append(i)
-            last = dU / th[i]
-    if len(keep) < 2:
-        return None
-    keep = np.array(keep)
-    return th, T, e, local_slopes(th[keep], T[keep], e[keep]), norm
-
-
 def _slope_panel(ax, g: GroupAnalysis) -> list | None:
     """One group: local slopes of both signs over ``S_all``, the fits' slopes, theory = 1.
     Returns why a sign has no finite-barrier fit (``"+: status"``), or None where no sign
     has a local slope (nothing drawn but the reference line)."""
-    from .fit import MODELS, fit_model
-
     dU = g.delta_U
     drawn, why = False, []
     for s, b in g.signs():
-        got = _sign_slopes(b, dU)
+        got = sign_slopes(b, dU)
         if got is None:
             continue
-        th, T, e, ls, norm = got  # noqa: N806
+        ls, norm = got
         c, st = b.corrected, _STYLE[s]
         inw = (ls.theta_a <= c.theta_max * (1 + 1e-9) if c is not None  # both ends in the window
                else np.ones(ls.slope.size, bool))
@@ -642,9 +465,8 @@ def _slope_panel(ax, g: GroupAnalysis) -> list | None:
             ax.plot(np.array([b.line.theta_min, b.line.theta_max]) / norm, [b.line.S / norm] * 2, "--",
                     color=st["color"], lw=1)
         if c is not None:
-            win = (th >= c.theta_min * (1 - 1e-9)) & (th <= c.theta_max * (1 + 1e-9))
-            if c.model in MODELS and win.sum() > 2 + len(MODELS[c.model]):
-                m = fit_model(th[win], T[win], e[win], c.model, theta_unit=dU)
+            m = c.chosen_model()  # the stored coefficients of the chosen model
+            if m is not None:
                 xx = np.linspace(0.0, float(c.theta_max), 60)[1:]  # the window only
                 ax.plot(np.r_[0.0, xx] / norm, np.r_[m.S, m.slope(xx)] / norm, "-", color=st["color"], lw=1)
             rejected = float(c.p_value) < REJECT_P  # not exponential: a cross, as in Figs. 2-6
@@ -689,7 +511,7 @@ def fig_slopes(result: SweepAnalysis, out: Path, scan: str, formats=("png", "pdf
           if (gid == "fig2" if scan == "fig2" else (g.scan in scans and gid != "fig2"))]
     if not gs:
         return None, f"skipped: no group of scan {scan!r} in the archive"
-    gs = [g for g in gs if any(_sign_slopes(b, g.delta_U) is not None for _, b in g.signs())]
+    gs = [g for g in gs if any(sign_slopes(b, g.delta_U) is not None for _, b in g.signs())]
     if not gs:
         return None, f"skipped: no group of scan {scan!r} has two points of a sign to difference"
     plt = _plt()
@@ -716,33 +538,6 @@ def fig_slopes(result: SweepAnalysis, out: Path, scan: str, formats=("png", "pdf
 
 
 # ==================================================================================== driver
-def _theta_ref(result: SweepAnalysis, scans, default: float = 0.00042) -> float:
-    for g in result.of_scans(scans):
-        t = g.theta_ref
-        if t is not None and math.isfinite(t):
-            return float(t)
-    return default
-
-
-def result_theory(result: SweepAnalysis, *, curve_points: int = 21, cache=None, stats=None,
-                  workers: int = 1) -> dict:
-    """The theory curves of Figs. 3-6 for an analysis result: ``{"ratio": curves, "poisson":
-    curves, "theta_ratio", "theta_poisson"}`` (``theory_curves``; ``r`` = 0..1 in
-    ``curve_points`` steps, ``1/I`` on ``poisson_grid`` up to ``max(POISSON_TOP, 1.1 max(1/I))``,
-    so that every sweep with the paper's ``theta_ref`` and ``alpha`` reads the same cached
-    curves)."""
-    alpha = next((g.alpha for g in result.groups.values()), 0.5)
-    th_r, th_p = _theta_ref(result, ("ratio",)), _theta_ref(result, ("poisson",))
-    rs = np.linspace(0.0, 1.0, max(curve_points, 2))
-    curves_r = theory_curves("ratio", rs, theta=th_r, alpha=alpha, lam_over_theta=_lam_over_theta(result),
-                             cache=cache, stats=stats, workers=workers)
-    data = _poisson_data(result)
-    top = max(POISSON_TOP, float(data.x.max()) * 1.1 if len(data) else POISSON_TOP)
-    curves_p = theory_curves("poisson", poisson_grid(top, curve_points), theta=th_p, alpha=alpha, cache=cache,
-                             stats=stats, workers=workers)
-    return {"ratio": curves_r, "poisson": curves_p, "theta_ratio": th_r, "theta_poisson": th_p}
-
-
 def draw_all(
     archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf"), curve_points: int = 21
 ) -> dict:
@@ -782,13 +577,12 @@ def draw_result(result: SweepAnalysis, out_dir, *, theory: bool = True, formats=
     report["fig1c"] = f"drawn ({', '.join(fig1c(out, formats))})"
     files, note = fig2(result, out, formats)
     report["fig2"] = note if files is None else f"{note} ({', '.join(files)})"
-    cache = out / ".theory-cache.json"
-    th = result_theory(result, curve_points=curve_points, cache=cache) if theory else {}
-    th_r = th.get("theta_ratio", _theta_ref(result, ("ratio",)))
-    for name, v in fig3_4(result, out, th.get("ratio"), th_r, formats).items():
-        report[name] = v if isinstance(v, str) else f"{v[1]} ({', '.join(v[0])})"
-    th_p = th.get("theta_poisson", _theta_ref(result, ("poisson",)))
-    for name, v in fig5_6(result, out, th.get("poisson"), th_p, formats).items():
+    th = result_theory(result, curve_points=curve_points) if theory else {}  # kept in the user's cache
+    th_r = th.get("theta_ratio", scan_theta_ref(result, ("ratio",)))
+    th_p = th.get("theta_poisson", scan_theta_ref(result, ("poisson",)))
+    notes = {**fig3_4(result, out, th.get("ratio"), th_r, formats),
+             **fig5_6(result, out, th.get("poisson"), th_p, formats)}
+    for name, v in notes.items():
         report[name] = v if isinstance(v, str) else f"{v[1]} ({', '.join(v[0])})"
     for scan in ("fig2", "ratio", "poisson"):
         files, note = fig_slopes(result, out, scan, formats)

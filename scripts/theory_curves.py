@@ -1,8 +1,8 @@
-"""Write the WKB theory curves of Figs. 3-6 for the paper's sweep to docs/data/theory_curves.json.
+"""Write the WKB theory curves of Figs. 3-6 for the paper's sweep to escape/data/theory_curves.json.
 
     python scripts/theory_curves.py scripts/paper.toml docs/data/paper_summaries_fig2_ratio.json \\
         docs/data/paper_summaries_poisson.json docs/data/paper_summaries_poisson_invI100_120.json \\
-        [--out docs/data/theory_curves.json] [--workers 2]
+        [--out escape/data/theory_curves.json] [--workers 2]
 
 The figures (``escape.figures.draw_result``, e.g. through ``scripts/analyze_summaries.py``) read
 this file when its key (scan, base grid, theta, alpha, potential, tolerances) matches what they
@@ -19,7 +19,7 @@ import json
 import sys
 import time
 
-from escape.figures import THEORY_FILE, result_theory
+from escape.analysis import THEORY_FILE, result_theory
 
 
 def main(argv=None) -> int:

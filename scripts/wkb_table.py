@@ -10,7 +10,7 @@ third-cumulant truncation) and Gamma_S along the paper's Fig. 3 and Fig. 5 scans
 Each curve is computed with the one continuation rule of the analysis and the figures,
 escape.wkb.ActionChain (each point solved alone, and where that finds no connection the last
 orbit of the curve continued to it), on a fine grid; where the third-cumulant s = -1
-connection ends, the end is located as the figures locate it (escape.figures.theory_branch:
+connection ends, the end is located as the figures locate it (escape.analysis.theory_branch:
 marched in steps of 0.1, then 0.01 in 1/I) and the grid points past it are not solved (each
 failing continuation costs minutes).
 """
@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from escape import wkb
-from escape.figures import theory_branch
+from escape.analysis import theory_branch
 from escape.fit import log1p_gamma_S
 from escape.potential import Cubic
 

@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from escape.analysis import analyze
-from escape.figures import _poisson_data, _ratio_data, theory_curves
+from escape.analysis import analyze, theory_curves
+from escape.analysis import poisson_data as _poisson_data
+from escape.analysis import ratio_data as _ratio_data
 from escape.sweep import parse_spec, run_sweep
 
 NAMES = ("fig1b", "fig1c", "fig2", "fig3", "fig4", "fig5", "fig6")
@@ -360,7 +361,7 @@ def _fake_chain(monkeypatch, end, solved):
 
 
 def test_theory_branch_locates_the_end_and_refines(monkeypatch):
-    from escape.figures import END_TOL, theory_branch
+    from escape.analysis import END_TOL, theory_branch
 
     solved = []
     _fake_chain(monkeypatch, 40.2813, solved)
@@ -387,7 +388,7 @@ def test_committed_theory_file_reaches_the_third_cumulant_end(monkeypatch):
     import json
 
     from escape import wkb
-    from escape.figures import THEORY_FILE
+    from escape.analysis import THEORY_FILE
 
     doc = json.loads(THEORY_FILE.read_text())
     entry = next(v for v in doc.values() if v["args"][0] == "poisson")

@@ -32,9 +32,36 @@ along the paper's scans that the figures draw, kept in the user's cache).
 
 from .._status import Status
 from ._compute import analyze, analyze_runs
+from ._curves import (
+    CURVE_TOL,
+    END_TOL,
+    THEORY_FILE,
+    on_common_grid,
+    poisson_grid,
+    ratio_lam_over_theta,
+    result_theory,
+    scan_theta_ref,
+    theory_branch,
+    theory_curves,
+    theory_key,
+)
 from ._export import precision_rows, write_precision_json
 from ._report import LEGEND, format_table
 from ._runs import brief, format_runs, runs_analysis, scan_key
+from ._scans import (
+    SLOPE_MIN_STEP,
+    ScanData,
+    barrier,
+    corrected_value,
+    fig2_group,
+    fig2_zoom,
+    gauss_limit,
+    line_p_value,
+    poisson_data,
+    ratio_data,
+    scan_data,
+    sign_slopes,
+)
 from ._store import ANALYSIS_NAME, load_sweep, store_analysis, stored_analysis
 from ._theory import MODES, THEORY_VERSION, sweep_theory, wkb_actions
 from ._types import (
@@ -52,7 +79,10 @@ from ._types import (
 
 __all__ = ["analyze", "analyze_runs", "stored_analysis", "store_analysis", "load_sweep", "wkb_actions",
            "sweep_theory", "format_table", "LEGEND", "precision_rows", "write_precision_json",
-           "SweepAnalysis",
-           "GroupAnalysis", "SignAnalysis", "Points", "CorrectedFit", "TheoryAction", "Asymmetry", "Status",
-           "ANALYSIS_NAME", "ANALYSIS_VERSION", "THEORY_VERSION", "SIGN_KEYS", "MODES", "FB_S_MIN", "brief",
-           "scan_key", "runs_analysis", "format_runs"]
+           "SweepAnalysis", "GroupAnalysis", "SignAnalysis", "Points", "CorrectedFit", "TheoryAction",
+           "Asymmetry", "Status", "ANALYSIS_NAME", "ANALYSIS_VERSION", "THEORY_VERSION", "SIGN_KEYS",
+           "MODES", "FB_S_MIN", "brief", "scan_key", "runs_analysis", "format_runs", "CURVE_TOL", "END_TOL",
+           "THEORY_FILE", "on_common_grid", "poisson_grid", "ratio_lam_over_theta", "result_theory",
+           "scan_theta_ref", "theory_branch", "theory_curves", "theory_key", "SLOPE_MIN_STEP", "ScanData",
+           "barrier", "corrected_value", "fig2_group", "fig2_zoom", "gauss_limit", "line_p_value",
+           "poisson_data", "ratio_data", "scan_data", "sign_slopes"]

@@ -11,25 +11,15 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..fit import fit_finite_barrier, fit_scaling, gamma_S, gamma_T, gamma_T_from_fits, pooled_model_weights
+from . import _types as rt  # the result types
 from ._store import _inputs_digest, load_sweep, store_analysis
 from ._theory import sweep_theory
-from ._types import (
-    _NAN,
-    FB_S_MIN,
-    SIGN_KEYS,
-    Asymmetry,
-    CorrectedFit,
-    GroupAnalysis,
-    Points,
-    SignAnalysis,
-    SweepAnalysis,
-    TheoryAction,
-)
+from ._types import _NAN, FB_S_MIN, SIGN_KEYS
 
 __all__ = ["analyze", "analyze_runs"]
 
 
-def _points(pts, runs, dU) -> Points:  # noqa: N803
+def _points(pts, runs, dU) -> rt.Points:  # noqa: N803
     """The ``Points`` of one sign, sorted by ``1/theta``."""
     theta = np.array([p.problem.theta for p in pts])
     order = np.argsort(1.0 / theta)
@@ -38,14 +28,14 @@ def _points(pts, runs, dU) -> Points:  # noqa: N803
     def col(k, dtype=float):
         return np.array([getattr(runs[p.id], k) for p in pts], dtype=dtype)
 
-    return Points(id=tuple(p.id for p in pts), theta=theta[order], T=col("mean_time"), T_err=col("stderr"),
+    return rt.Points(id=tuple(p.id for p in pts), theta=theta[order], T=col("mean_time"), T_err=col("stderr"),
                   naive_mean=col("naive_mean"), events=col("events", np.int64),
                   censored=col("censored", np.int64), particle_steps=col("particle_steps", np.int64),
                   wall_s=col("wall_s"), fit=np.array([p.fit for p in pts], dtype=bool), residual=None,
                   delta_U=float(dU))
 
 
-def _fit_sign(pts: Points):
+def _fit_sign(pts: rt.Points):
     """``(points with residuals, line, FiniteBarrierFit or None, status)`` of one sign."""
     theta, T, err = pts.theta, pts.T, pts.T_err  # noqa: N806
     ok = pts.fit & np.isfinite(T) & (err > 0)
@@ -74,7 +64,7 @@ def _pooled(fbs: list) -> list:
     return [fb.reweighted(w, sel) for fb in fbs]
 
 
-def analyze(archive_path, *, write: bool = True, theory: bool = True) -> SweepAnalysis:
+def analyze(archive_path, *, write: bool = True, theory: bool = True) -> rt.SweepAnalysis:
     """Fit every constrained scan of a sweep archive and compute the asymmetry factors.
 
     Parameters
@@ -108,7 +98,7 @@ def analyze(archive_path, *, write: bool = True, theory: bool = True) -> SweepAn
     return out
 
 
-def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "") -> SweepAnalysis:
+def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "") -> rt.SweepAnalysis:
     """The analysis of ``analyze`` from run summaries instead of an archive.
 
     ``runs`` maps point ids of ``sweep`` to objects with ``mean_time``, ``stderr``,
@@ -141,7 +131,7 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
                 continue
             spts = [p for p in sall if p.id in runs]
             part = list(_fit_sign(_points(spts, runs, ref.delta_U))) if spts else [None, None, None, ""]
-            th = {m: TheoryAction.from_dict(d) for m, d in theory_of.get(gid, {}).get(s, {}).items()}
+            th = {m: rt.TheoryAction.from_dict(d) for m, d in theory_of.get(gid, {}).get(s, {}).items()}
             signs[s] = part + [th]
         parts[gid] = (ref, g, signs, sum(p.id in runs for p in allpts), len(allpts))
     fb_keys = [(gid, s) for gid, (_, _, signs, *_) in parts.items() for s, part in signs.items()
@@ -154,28 +144,28 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
             continue
         ref, g, signs, done, total = parts[gid]
         dU = float(ref.delta_U)
-        blocks = {s: SignAnalysis(sign=s, delta_U=dU, points=pts, line=line,
-                                  corrected=None if fb is None else CorrectedFit.build(fb, pts),
-                                  corrected_status=status, theory=th)
+        blocks = {s: rt.SignAnalysis(sign=s, delta_U=dU, points=pts, line=line,
+                                     corrected=None if fb is None else rt.CorrectedFit.build(fb, pts),
+                                     corrected_status=status, theory=th)
                   for s, (pts, line, fb, status, th) in signs.items()}
         wg = ref.wkb_groups
-        groups[gid] = GroupAnalysis(
+        groups[gid] = rt.GroupAnalysis(
             id=gid, scan=g.scan, theta_ref=g.theta_ref if g.theta_ref is not None else _NAN,
             description=g.description, ratio=float(ref.ratio), current=float(ref.current),
             lam_over_theta=float(wg["lam_over_theta"]), gauss_share=float(wg["gauss_share"]),
             alpha=float(ref.alpha), delta_U=dU, points_total=total, points_done=done,
             plus=blocks.get(1), minus=blocks.get(-1), gamma=_asymmetry(blocks, g.theta_ref))
-    return SweepAnalysis(archive=source, sweep=sweep.name, missing=missing, groups=groups,
-                         delta_U=float(next(iter(dUs))) if len(dUs) == 1 else _NAN, theory=theory)
+    return rt.SweepAnalysis(archive=source, sweep=sweep.name, missing=missing, groups=groups,
+                            delta_U=float(next(iter(dUs))) if len(dUs) == 1 else _NAN, theory=theory)
 
 
-def _asymmetry(blocks: Mapping, theta_ref) -> Asymmetry:
+def _asymmetry(blocks: Mapping, theta_ref) -> rt.Asymmetry:
     """The ``Asymmetry`` of a group from its ``{sign: SignAnalysis}``."""
     if theta_ref is None:
-        return Asymmetry()
+        return rt.Asymmetry()
     gam: dict = {"theta_ref": float(theta_ref)}
     if 1 not in blocks or -1 not in blocks:
-        return Asymmetry(**gam)
+        return rt.Asymmetry(**gam)
     plus, minus = blocks[1], blocks[-1]
     if plus.line is not None and minus.line is not None:
         gam["gamma_S_n"], gam["gamma_S_n_err"] = gamma_S(plus.line.S, plus.line.S_err, minus.line.S,
@@ -198,4 +188,4 @@ def _asymmetry(blocks: Mapping, theta_ref) -> Asymmetry:
         tp, tm = plus.theory.get(mode), minus.theory.get(mode)
         if tp is not None and tm is not None and tp.exists and tm.exists:
             gam[key] = gamma_S(tp.S, 0.0, tm.S, 0.0, theta_ref)[0]
-    return Asymmetry(**gam)
+    return rt.Asymmetry(**gam)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._status import Status
-from ..fit import DEFAULT_S_MIN, ScalingFit, z_ratio
+from ..fit import DEFAULT_S_MIN, ModelFit, ScalingFit, z_ratio
 
 __all__ = ["SweepAnalysis", "GroupAnalysis", "SignAnalysis", "Points", "CorrectedFit", "TheoryAction",
            "Asymmetry", "ANALYSIS_VERSION", "SIGN_KEYS", "FB_S_MIN"]
@@ -215,6 +215,12 @@ class CorrectedFit(_Record):
     def S_over_theta_max(self) -> float:  # noqa: N802
         """The largest ``S/theta`` of the window."""
         return self.S / self.theta_min
+
+    def chosen_model(self) -> ModelFit | None:
+        """The chosen model's fit from its stored coefficients (``ModelFit.from_dict``: the same
+        ``log_T`` and ``slope`` as the fit itself), or None where ``models`` does not hold it."""
+        d = self.models.get(self.model)
+        return None if d is None else ModelFit.from_dict(d)
 
     @classmethod
     def build(cls, fb, points: Points) -> CorrectedFit:

@@ -1,21 +1,30 @@
 """The WKB theory curves of the figures: ``S/DeltaU`` along the ratio scan and the pure-Poisson
 scan, both signs, all cumulants and third cumulant, on adaptive grids (``theory_branch``,
-``theory_curves``), read from ``docs/data/theory_curves.json`` (``THEORY_FILE``, written by
-``scripts/theory_curves.py``) when its key matches, else solved and cached."""
+``theory_curves``; ``result_theory``: the curves of an analysis result).
+
+Where they come from, first found first: the curves shipped with the package
+(``escape/data/theory_curves.json``, ``THEORY_FILE``, package data that a wheel install holds
+too; ``scripts/theory_curves.py`` writes it) when its key matches; the user's cache
+(``escape._cache``, keyed by the curves' arguments and the theory's code); else they are solved
+and kept there."""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 
-from .analysis import SIGN_KEYS
-from .potential import Cubic
+from .. import _cache
+from ..paper import LAM_OVER_THETA0, POISSON_TOP, THETA0
+from ..potential import Cubic
+from ._types import SIGN_KEYS
 
 __all__ = ["CURVE_TOL", "END_TOL", "THEORY_FILE", "POISSON_TOP", "theory_branch", "theory_curves",
-           "theory_key", "poisson_grid", "on_common_grid"]
+           "theory_key", "poisson_grid", "on_common_grid", "result_theory", "scan_theta_ref",
+           "ratio_lam_over_theta"]
 
 _NAN = float("nan")
 
@@ -24,14 +33,14 @@ _NAN = float("nan")
 #: of a connection is located by bisection to ``END_TOL`` in the scan variable.
 CURVE_TOL = 2e-3
 END_TOL = 0.01
-#: The theory cache shipped with the repository (``scripts/theory_curves.py`` writes it); used
-#: when its key matches, so that the figures need no WKB solve.
-THEORY_FILE = Path(__file__).resolve().parents[1] / "docs" / "data" / "theory_curves.json"
+#: The theory curves shipped with the package (package data; ``scripts/theory_curves.py`` writes
+#: it); used when its key matches, so that the figures need no WKB solve.
+THEORY_FILE = Path(__file__).resolve().parents[1] / "data" / "theory_curves.json"
 
 
 def _params_of(kind, theta, alpha, potential, lam_over_theta):
-    from . import wkb
-    from .noise import Poisson
+    from .. import wkb
+    from ..noise import Poisson
 
     def make(x, s):
         if kind == "ratio":
@@ -64,7 +73,7 @@ def theory_branch(make, xs, sign: int, mode: str, *, tol: float = CURVE_TOL, end
         ``{"x": [...], "S": [...]}`` (``S/DeltaU``, NaN where no connection; sorted by ``x``),
         ``"end"``: ``[last x solved, first x unsolved]`` or None when the branch has no end.
     """
-    from . import wkb
+    from .. import wkb
 
     xs = sorted(float(x) for x in xs)
     pts: dict = {}  # x -> ActionResult (exists) or None (no connection)
@@ -118,7 +127,7 @@ def theory_curves(
     theta: float,
     alpha: float = 0.5,
     potential=None,
-    lam_over_theta: float = 20.0,
+    lam_over_theta: float = LAM_OVER_THETA0,
     cache: Path | None = None,
     tol: float = CURVE_TOL,
     end_tol: float = END_TOL,
@@ -131,9 +140,11 @@ def theory_curves(
     bends, the end of a connection bisected to ``end_tol``).
 
     Ratio scan: ``I = r / lam_over_theta`` (so ``lam/theta`` fixed). ``theta`` drops out of
-    ``S`` (it only has to be valid). ``cache``: a JSON file of earlier results keyed by
-    ``theory_key`` (read, then written with this one added); the repository's ``THEORY_FILE``
-    is read too. ``stats``: if given, ``stats["solved"]`` counts
+    ``S`` (it only has to be valid). The package's ``THEORY_FILE`` is read first; then
+    ``cache``: None (default) for the user's cache (``escape._cache``, keyed by ``theory_key``
+    and the theory's code), or a JSON file of earlier results keyed by the digest of
+    ``theory_key`` (read, then written with this one added: what ``scripts/theory_curves.py``
+    makes ``THEORY_FILE`` from). ``stats``: if given, ``stats["solved"]`` counts
     the curves computed here (0 when every curve came from a cache). ``workers``: processes
     for the four curves.
 
@@ -152,16 +163,16 @@ def theory_curves(
         stats.setdefault("solved", 0)
     store = {}
     for path in (THEORY_FILE, cache):
-        if path is None or not Path(path).is_file():
-            continue
-        try:
-            got = json.loads(Path(path).read_text())
-        except (OSError, ValueError):
-            continue
+        got = _read_json(path)
         if path == cache:
             store = got
         if digest in got:
             return _curves_from_json(got[digest], digest)
+    user_key = json.dumps({"curves": key, "code": _cache.code_digest()})
+    if cache is None:
+        hit = _cache.load("theory_curves", user_key)
+        if hit is not None:
+            return _curves_from_json(hit, digest)
     jobs = [(kind, theta, alpha, potential.to_dict(), lam_over_theta, xs, s, mode, tol, end_tol)
             for s in SIGN_KEYS for mode in ("all", "3")]
     if workers > 1:
@@ -174,13 +185,26 @@ def theory_curves(
     out: dict = {f"{SIGN_KEYS[j[6]]}_{j[7]}": b for j, b in zip(jobs, branches, strict=True)}
     if stats is not None:
         stats["solved"] += len(jobs)
-    if cache is not None:
+    if cache is None:
+        _cache.store("theory_curves", user_key, out)
+    else:
         store[digest] = dict(out, args=json.loads(key))
         try:
             Path(cache).write_text(json.dumps(store, allow_nan=True))
         except OSError:
             pass
     return _curves_from_json(out, digest)
+
+
+def _read_json(path) -> dict:
+    """The mapping in the JSON file ``path``; empty where there is none or it cannot be read."""
+    if path is None or not Path(path).is_file():
+        return {}
+    try:
+        got = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return {}
+    return got if isinstance(got, dict) else {}
 
 
 def theory_key(kind, xs, *, alpha, potential, lam_over_theta, tol, end_tol) -> str:
@@ -192,7 +216,7 @@ def theory_key(kind, xs, *, alpha, potential, lam_over_theta, tol, end_tol) -> s
 
 
 def _branch_job(job) -> dict:
-    from .potential import potential_from_dict
+    from ..potential import potential_from_dict
 
     kind, theta, alpha, pot, lot, xs, s, mode, tol, end_tol = job
     make = _params_of(kind, theta, alpha, potential_from_dict(pot), lot)
@@ -225,12 +249,53 @@ def on_common_grid(curves: dict, a: str, b: str):
     return x, interp(a), interp(b)
 
 
-#: The Poisson-scan theory runs to at least this ``1/I`` (1.1 times the paper's largest, 120).
-POISSON_TOP = 132.0
-
-
 def poisson_grid(top: float, curve_points: int = 21) -> np.ndarray:
     """Base grid of the Poisson-scan theory: ``1/I`` = 1..10 in steps of 1, then
     ``curve_points`` points up to ``top`` (refined by ``theory_branch``)."""
     xs = np.concatenate([np.arange(1.0, 10.0), np.linspace(10.0, top, max(curve_points, 4))])
     return np.unique(np.round(xs, 10))
+
+
+# ==================================================================================== of a result
+def scan_theta_ref(result, scans, default: float = THETA0) -> float:
+    """The first finite ``theta_ref`` of the groups of ``scans`` in an analysis result
+    (``SweepAnalysis``), else ``default`` (the paper's)."""
+    for g in result.of_scans(scans):
+        t = g.theta_ref
+        if t is not None and math.isfinite(t):
+            return float(t)
+    return default
+
+
+def ratio_lam_over_theta(result, default: float = LAM_OVER_THETA0) -> float:
+    """``lambda/theta`` of the ratio scan, to 12 digits: the groups' value is ``r/I`` in floating
+    point (20.000000000000004 for r = 0.3), and the theory cache is keyed by it."""
+    for g in result.of_scans(("ratio",)):
+        if g.ratio > 0:
+            return float(f"{g.lam_over_theta:.12g}")
+    return default
+
+
+def _poisson_inv_currents(result) -> list[float]:
+    """``1/I`` of the Poisson-scan groups with a straight line of either sign."""
+    return [g.inv_current for g in result.of_scans(("poisson",))
+            if any(math.isfinite(b.line_S_over_dU()[0]) for _, b in g.signs())]
+
+
+def result_theory(result, *, curve_points: int = 21, cache=None, stats=None, workers: int = 1) -> dict:
+    """The theory curves of Figs. 3-6 for an analysis result: ``{"ratio": curves, "poisson":
+    curves, "theta_ratio", "theta_poisson"}`` (``theory_curves``; ``r`` = 0..1 in
+    ``curve_points`` steps, ``1/I`` on ``poisson_grid`` up to ``max(POISSON_TOP, 1.1 max(1/I))``,
+    so that every sweep with the paper's ``theta_ref`` and ``alpha`` reads the same cached
+    curves)."""
+    alpha = next((g.alpha for g in result.groups.values()), 0.5)
+    th_r, th_p = scan_theta_ref(result, ("ratio",)), scan_theta_ref(result, ("poisson",))
+    rs = np.linspace(0.0, 1.0, max(curve_points, 2))
+    curves_r = theory_curves("ratio", rs, theta=th_r, alpha=alpha,
+                             lam_over_theta=ratio_lam_over_theta(result), cache=cache, stats=stats,
+                             workers=workers)
+    inv = _poisson_inv_currents(result)
+    top = max(POISSON_TOP, float(max(inv)) * 1.1 if inv else POISSON_TOP)
+    curves_p = theory_curves("poisson", poisson_grid(top, curve_points), theta=th_p, alpha=alpha, cache=cache,
+                             stats=stats, workers=workers)
+    return {"ratio": curves_r, "poisson": curves_p, "theta_ratio": th_r, "theta_poisson": th_p}
