@@ -39,11 +39,12 @@ import numpy as np
 from escape import wkb
 from escape.fit import log1p_gamma_S
 from escape.noise import LAWS, BiPoisson, Groups, Poisson
+from escape.paper import LAM_OVER_THETA0, THETA0
 
 ROOT = Path(__file__).resolve().parents[1]
-THETA = 0.00042  # the paper's theta_ref of Fig. 3
+THETA = THETA0  # the paper's theta_ref of Fig. 3
 ALPHA = 0.5
-LAM0_OVER_THETA = 20.0  # Poisson lam/theta of Fig. 3: I = r / 20
+LAM0_OVER_THETA = LAM_OVER_THETA0  # Poisson lam/theta of Fig. 3: I = r / 20
 MODES = ("all", "3")
 SIGNS = (1, -1)
 
@@ -306,7 +307,7 @@ def _g_panel(ax, d, xlab, pert=None):
         ax.plot(d["x"], pert["Gamma"], ":", color="k", lw=1, label="1st order in kappa_3")
     ax.axhline(0, color="0.6", lw=0.8)
     ax.set_xlabel(xlab)
-    ax.set_ylabel("Gamma_S  (theta = 0.00042)")
+    ax.set_ylabel(f"Gamma_S  (theta = {THETA:g})")
     ax.grid(alpha=0.3)
 
 

@@ -28,10 +28,11 @@ import numpy as np
 from escape import wkb
 from escape.analysis import theory_branch
 from escape.fit import log1p_gamma_S
+from escape.paper import LAM0, THETA0
 from escape.potential import Cubic
 
-THETA3 = 0.00042
-LAM3 = 0.0084
+THETA3 = THETA0  # Fig. 3: theta, and lambda so that lambda/theta = 20
+LAM3 = LAM0
 
 
 def fig3_rows():

@@ -26,16 +26,11 @@ from ..noise import (
     law_class,
     law_field,
 )
+from ..paper import FIG2_CURRENT, FIG2_RATIO, LAM0, THETA0
 from ..problem import DEFAULT_DT, Problem
 from ..timescales import DEFAULT_PARTICLES
 from ._cost import gpu_particles, run_cost, wkb_action
 from ._spec import _potential, _problem, build_spec
-
-#: The paper's reference intensity (Fig. 3: "theta = 0.00042 was used in theoretical
-#: estimations") and pulse amplitude of the ratio scan (lam = 0.0084 at theta0, so
-#: lam/theta = 20 and I = r theta0 / lam = r / 20).
-THETA0 = 0.00042
-LAM0 = 0.0084
 
 #: A scan point without an action (no WKB connection) gets ``FALLBACK_FACTOR`` times the last
 #: action found along its scan (same sign) for its ``theta`` grid. An over-estimate is the safe
@@ -325,8 +320,9 @@ class ScanPlan:
         return g, points
 
 
-def fig2_scan(*, events: int, exponents: Sequence[float], ratio: float = 0.3, current: float = 0.015,
-              theta_ref: float | None = THETA0, action: Action | None = None, **plan) -> tuple[dict, list]:
+def fig2_scan(*, events: int, exponents: Sequence[float], ratio: float = FIG2_RATIO,
+              current: float = FIG2_CURRENT, theta_ref: float | None = THETA0, action: Action | None = None,
+              **plan) -> tuple[dict, list]:
     """The Fig. 2 scan: ``T_pm`` against ``1/theta`` at ``r = 0.3``, ``I = 0.015``, both signs.
 
     ``plan``: further ``ScanPlan`` fields (particles, budget_factor, ...).
