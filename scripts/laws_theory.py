@@ -94,11 +94,9 @@ def chain_scan(xs, make) -> dict:
     raw: dict = {}
     for mode in MODES:
         for s in SIGNS:
-            chain = wkb.ActionChain(mode, end_at_failure=True)
             key = f"{'plus' if s > 0 else 'minus'}_{mode}"
             S, st, cont = [], [], []
-            for x in xs:
-                res, c = chain.action(make(x, s))
+            for res, c in wkb.along((make(x, s) for x in xs), mode, end_at_failure=True):
                 S.append(res.S if res.exists else math.nan)
                 st.append(int(res.status))
                 cont.append(bool(c))

@@ -58,8 +58,7 @@ def fig3_rows():
 
 def _chain(ps, cum):
     """Actions along ``ps`` in order by the one continuation rule (``wkb.ActionChain``)."""
-    ch = wkb.ActionChain(cum)
-    return [ch.action(p)[0] for p in ps]
+    return [r for r, _ in wkb.along(ps, cum)]
 
 
 def _missing(p):
@@ -86,10 +85,9 @@ def fig5_rows():
             solved = dict(zip(br["x"], br["S"], strict=True))
             lim = br["end"][0] if br["end"] else math.inf
             ch = wkb.ActionChain(cum)
-            res = []
-            for v, p in zip(grid, ps, strict=True):  # re-solved (cheap where it exists): status, T
-                res.append(ch.action(p)[0] if v <= lim else _missing(p))
-            curves[(cum, s)] = res
+            k = int(np.sum(grid <= lim))  # the grid increases: the points up to the end come first
+            # re-solved (cheap where it exists): status, T
+            curves[(cum, s)] = [r for r, _ in wkb.along(ps[:k], chain=ch)] + [_missing(p) for p in ps[k:]]
             if br["end"]:
                 g = ch.action(wkb.WKBParams.pure_poisson(1.0 / lim, sign=-1))[0]
                 end = {"inv_I_last": float(lim), "inv_I_first_missing": float(br["end"][1]),

@@ -84,8 +84,8 @@ def theory_branch(make, xs, sign: int, mode: str, *, tol: float = CURVE_TOL, end
 
     chain = wkb.ActionChain(mode, end_at_failure=True)
     end = None
-    for i, x in enumerate(xs):
-        r, _ = chain.action(make(x, sign))
+    base = wkb.along((make(x, sign) for x in xs), chain=chain)  # lazily: solved as the loop asks
+    for i, (x, (r, _)) in enumerate(zip(xs, base, strict=True)):
         pts[x] = r if r.exists else None
         if pts[x] is None and i > 0 and pts[xs[i - 1]] is not None:
             lo, hi = xs[i - 1], x

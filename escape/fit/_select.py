@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._status import Status
 from ._line import check_series, fit_scaling
 from ._models import MODELS, ModelFit, fit_model
 
@@ -25,6 +26,8 @@ DEFAULT_MODELS = ("theta", "theta2")
 DEFAULT_S_MIN = 4.0
 #: A model whose chi-square p-value is below this gets no weight (it does not describe the data).
 P_ACCEPT = 0.01
+# the status of a fit without an acceptable model states this bound (and archives store that text)
+assert Status.NO_ACCEPTABLE_MODEL == f"no model with p >= {P_ACCEPT:g}"
 #: Relative tolerance of the window ``S_ref/theta >= s_min``: grids laid out at integer
 #: ``S/theta`` of the theory keep their points when ``S_ref`` (a straight line) is ~1% low.
 WINDOW_TOL = 0.02

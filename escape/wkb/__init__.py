@@ -37,11 +37,12 @@ Modules (private; the public names are re-exported here): ``_params`` (:class:`W
 ``_result`` (:class:`ActionResult`, :data:`MESSAGES`, the orbit checks), ``_linear`` (the
 fixed points' eigen-subspaces), ``_orbits`` (the Gaussian escape path), ``_bvp``, ``_shoot``
 and ``_gmam`` (the three methods), ``_action`` (:func:`action`, :func:`gmam_action`) and
-``_continuation`` (:func:`action_scan`, :class:`ActionChain`, :func:`continue_by_halving`).
+``_continuation`` (:func:`action_scan`, :class:`ActionChain`, :func:`along`,
+:func:`continue_by_halving`).
 """
 
 from ._action import GMAM_H_TOL, action, gmam_action, gmam_levels
-from ._continuation import ActionChain, action_scan, continue_by_halving
+from ._continuation import ActionChain, action_scan, along, continue_by_halving
 from ._gmam import (
     BOUND_EPS,
     ORDER,
@@ -87,6 +88,7 @@ __all__ = [
     "gmam_levels",
     "action_scan",
     "ActionChain",
+    "along",
     "continue_by_halving",
     "gaussian_orbit",
     "perturbation_J",

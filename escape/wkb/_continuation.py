@@ -108,6 +108,33 @@ class ActionChain:
         return res, continued
 
 
+def along(params, cumulants="all", *, end_at_failure: bool = False, chain: ActionChain | None = None):
+    """The actions of ``params`` taken in order along one :class:`ActionChain`.
+
+    Yields ``(result, continued)`` per point, lazily: a caller that stops iterating solves no
+    further point (as the figures' theory curves stop at the end of a connection). The one
+    continuation loop of ``escape.analysis.theory_branch``, ``scripts/wkb_table.py`` and
+    ``scripts/laws_theory.py``; the analysis (``escape.analysis.sweep_theory``) and the scan
+    generator (``escape.sweep.ChainedAction``) keep an :class:`ActionChain` across calls instead,
+    one point per call.
+
+    Parameters
+    ----------
+    params : iterable of WKBParams
+        In scan order.
+    cumulants : {"all", "3"} or int
+    end_at_failure : bool
+        As :class:`ActionChain`.
+    chain : ActionChain, optional
+        A chain to go on with (its own cumulants and ``end_at_failure``; the two above are then
+        ignored).
+    """
+    if chain is None:
+        chain = ActionChain(cumulants, end_at_failure=end_at_failure)
+    for p in params:
+        yield chain.action(p)
+
+
 def continue_by_halving(last: ActionResult, target: WKBParams, *, cumulants="all", depth: int = 4,
                         **kwargs) -> ActionResult | None:
     """Continue the orbit ``last`` to ``target``, halving the step until solve_bvp follows.
