@@ -49,6 +49,7 @@ from ._export import precision_rows, write_precision_json
 from ._report import LEGEND, format_table
 from ._runs import brief, format_runs, runs_analysis, scan_key
 from ._scans import (
+    SCAN_COLUMNS,
     SLOPE_MIN_STEP,
     ScanData,
     barrier,
@@ -83,6 +84,6 @@ __all__ = ["analyze", "analyze_runs", "stored_analysis", "store_analysis", "load
            "Asymmetry", "Status", "ANALYSIS_NAME", "ANALYSIS_VERSION", "THEORY_VERSION", "SIGN_KEYS",
            "MODES", "FB_S_MIN", "brief", "scan_key", "runs_analysis", "format_runs", "CURVE_TOL", "END_TOL",
            "THEORY_FILE", "on_common_grid", "poisson_grid", "ratio_lam_over_theta", "result_theory",
-           "scan_theta_ref", "theory_branch", "theory_curves", "theory_key", "SLOPE_MIN_STEP", "ScanData",
-           "barrier", "corrected_value", "fig2_group", "fig2_zoom", "gauss_limit", "line_p_value",
-           "poisson_data", "ratio_data", "scan_data", "sign_slopes"]
+           "scan_theta_ref", "theory_branch", "theory_curves", "theory_key", "SLOPE_MIN_STEP",
+           "SCAN_COLUMNS", "ScanData", "barrier", "corrected_value", "fig2_group", "fig2_zoom",
+           "gauss_limit", "line_p_value", "poisson_data", "ratio_data", "scan_data", "sign_slopes"]

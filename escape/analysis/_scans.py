@@ -6,7 +6,7 @@ only draw these."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import fields, make_dataclass
 
 import numpy as np
 
@@ -15,8 +15,9 @@ from ..paper import FIG2_CURRENT, FIG2_RATIO
 from ..potential import Cubic
 from ._types import SIGN_KEYS, GroupAnalysis, SweepAnalysis
 
-__all__ = ["ScanData", "scan_data", "ratio_data", "poisson_data", "line_p_value", "corrected_value",
-           "fig2_group", "fig2_zoom", "gauss_limit", "sign_slopes", "SLOPE_MIN_STEP", "barrier"]
+__all__ = ["ScanData", "SCAN_COLUMNS", "scan_data", "ratio_data", "poisson_data", "line_p_value",
+           "corrected_value", "fig2_group", "fig2_zoom", "gauss_limit", "sign_slopes", "SLOPE_MIN_STEP",
+           "barrier"]
 
 _NAN = float("nan")
 
@@ -34,42 +35,24 @@ def corrected_value(b) -> tuple[float, float, float]:
     return float(c.S_over_dU), float(c.S_over_dU_err), float(c.p_value)
 
 
-@dataclass(frozen=True, eq=False)
-class ScanData:
-    """One entry per group of a scan with a straight line, sorted by the scan variable ``x``
-    (ratio or ``1/I``); every field an array of shape ``(n,)``, NaN where missing.
+#: The columns of ``ScanData``, in the order of ``ScanData.from_rows``: the scan variable ``x``
+#: (ratio or ``1/I``); the straight-line ``S_pm/DeltaU`` and errors; the group's ``Asymmetry``
+#: (``gamma_S_n``, ``gamma_T_n`` with errors, ``theta_ref``); the lines' chi-square p-values; the
+#: same actions and p-values of the finite-barrier (corrected) fits (``Sc_*``, ``pc_*``).
+SCAN_COLUMNS = ("x", "S_plus", "S_plus_err", "S_minus", "S_minus_err", "gamma_S_n", "gamma_S_n_err",
+                "gamma_T_n", "gamma_T_n_err", "theta_ref", "p_plus", "p_minus", "Sc_plus", "Sc_plus_err",
+                "Sc_minus", "Sc_minus_err", "pc_plus", "pc_minus")
 
-    ``S_plus, S_plus_err, S_minus, S_minus_err``: the straight-line ``S_pm/DeltaU``;
-    ``gamma_S_n, gamma_S_n_err, gamma_T_n, gamma_T_n_err, theta_ref``: the group's
-    ``Asymmetry``; ``p_plus, p_minus``: the lines' chi-square p-values; ``Sc_plus, Sc_plus_err,
-    Sc_minus, Sc_minus_err, pc_plus, pc_minus``: the same of the finite-barrier (corrected) fits.
-    """
 
-    x: np.ndarray
-    S_plus: np.ndarray  # noqa: N815
-    S_plus_err: np.ndarray  # noqa: N815
-    S_minus: np.ndarray  # noqa: N815
-    S_minus_err: np.ndarray  # noqa: N815
-    gamma_S_n: np.ndarray  # noqa: N815
-    gamma_S_n_err: np.ndarray  # noqa: N815
-    gamma_T_n: np.ndarray  # noqa: N815
-    gamma_T_n_err: np.ndarray  # noqa: N815
-    theta_ref: np.ndarray
-    p_plus: np.ndarray
-    p_minus: np.ndarray
-    Sc_plus: np.ndarray  # noqa: N815
-    Sc_plus_err: np.ndarray  # noqa: N815
-    Sc_minus: np.ndarray  # noqa: N815
-    Sc_minus_err: np.ndarray  # noqa: N815
-    pc_plus: np.ndarray
-    pc_minus: np.ndarray
+class _ScanRows:
+    """The methods of ``ScanData`` (its fields are ``SCAN_COLUMNS``)."""
 
     def __len__(self) -> int:
         return int(self.x.size)
 
     @classmethod
-    def from_rows(cls, rows) -> ScanData:
-        """From tuples in the order of the fields."""
+    def from_rows(cls, rows):
+        """From tuples in the order of ``SCAN_COLUMNS``."""
         names = [f.name for f in fields(cls)]
         a = np.array(rows, dtype=float).reshape(-1, len(names))
         return cls(**{k: a[:, i] for i, k in enumerate(names)})
@@ -79,6 +62,13 @@ class ScanData:
         k = SIGN_KEYS[s]
         return tuple(getattr(self, f) for f in (f"S_{k}", f"S_{k}_err", f"p_{k}", f"Sc_{k}", f"Sc_{k}_err",
                                                   f"pc_{k}"))
+
+
+ScanData = make_dataclass("ScanData", [(c, np.ndarray) for c in SCAN_COLUMNS], bases=(_ScanRows,),
+                          frozen=True, eq=False)
+ScanData.__module__ = __name__
+ScanData.__doc__ = """One entry per group of a scan with a straight line, sorted by the scan variable
+``x``; every field (``SCAN_COLUMNS``) an array of shape ``(n,)``, NaN where missing."""
 
 
 def scan_data(result: SweepAnalysis, scans, x_key: str) -> ScanData:
