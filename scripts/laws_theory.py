@@ -39,11 +39,12 @@ import numpy as np
 from escape import wkb
 from escape.fit import log1p_gamma_S
 from escape.noise import LAWS, BiPoisson, Groups, Poisson
+from escape.paper import LAM_OVER_THETA0, THETA0
 
 ROOT = Path(__file__).resolve().parents[1]
-THETA = 0.00042  # the paper's theta_ref of Fig. 3
+THETA = THETA0  # the paper's theta_ref of Fig. 3
 ALPHA = 0.5
-LAM0_OVER_THETA = 20.0  # Poisson lam/theta of Fig. 3: I = r / 20
+LAM0_OVER_THETA = LAM_OVER_THETA0  # Poisson lam/theta of Fig. 3: I = r / 20
 MODES = ("all", "3")
 SIGNS = (1, -1)
 
@@ -93,11 +94,9 @@ def chain_scan(xs, make) -> dict:
     raw: dict = {}
     for mode in MODES:
         for s in SIGNS:
-            chain = wkb.ActionChain(mode, end_at_failure=True)
             key = f"{'plus' if s > 0 else 'minus'}_{mode}"
             S, st, cont = [], [], []
-            for x in xs:
-                res, c = chain.action(make(x, s))
+            for res, c in wkb.along((make(x, s) for x in xs), mode, end_at_failure=True):
                 S.append(res.S if res.exists else math.nan)
                 st.append(int(res.status))
                 cont.append(bool(c))
@@ -306,7 +305,7 @@ def _g_panel(ax, d, xlab, pert=None):
         ax.plot(d["x"], pert["Gamma"], ":", color="k", lw=1, label="1st order in kappa_3")
     ax.axhline(0, color="0.6", lw=0.8)
     ax.set_xlabel(xlab)
-    ax.set_ylabel("Gamma_S  (theta = 0.00042)")
+    ax.set_ylabel(f"Gamma_S  (theta = {THETA:g})")
     ax.grid(alpha=0.3)
 
 

@@ -10,7 +10,7 @@ third-cumulant truncation) and Gamma_S along the paper's Fig. 3 and Fig. 5 scans
 Each curve is computed with the one continuation rule of the analysis and the figures,
 escape.wkb.ActionChain (each point solved alone, and where that finds no connection the last
 orbit of the curve continued to it), on a fine grid; where the third-cumulant s = -1
-connection ends, the end is located as the figures locate it (escape.figures.theory_branch:
+connection ends, the end is located as the figures locate it (escape.analysis.theory_branch:
 marched in steps of 0.1, then 0.01 in 1/I) and the grid points past it are not solved (each
 failing continuation costs minutes).
 """
@@ -26,12 +26,13 @@ import time
 import numpy as np
 
 from escape import wkb
-from escape.figures import theory_branch
+from escape.analysis import theory_branch
 from escape.fit import log1p_gamma_S
+from escape.paper import LAM0, THETA0
 from escape.potential import Cubic
 
-THETA3 = 0.00042
-LAM3 = 0.0084
+THETA3 = THETA0  # Fig. 3: theta, and lambda so that lambda/theta = 20
+LAM3 = LAM0
 
 
 def fig3_rows():
@@ -57,8 +58,7 @@ def fig3_rows():
 
 def _chain(ps, cum):
     """Actions along ``ps`` in order by the one continuation rule (``wkb.ActionChain``)."""
-    ch = wkb.ActionChain(cum)
-    return [ch.action(p)[0] for p in ps]
+    return [r for r, _ in wkb.along(ps, cum)]
 
 
 def _missing(p):
@@ -85,10 +85,9 @@ def fig5_rows():
             solved = dict(zip(br["x"], br["S"], strict=True))
             lim = br["end"][0] if br["end"] else math.inf
             ch = wkb.ActionChain(cum)
-            res = []
-            for v, p in zip(grid, ps, strict=True):  # re-solved (cheap where it exists): status, T
-                res.append(ch.action(p)[0] if v <= lim else _missing(p))
-            curves[(cum, s)] = res
+            k = int(np.sum(grid <= lim))  # the grid increases: the points up to the end come first
+            # re-solved (cheap where it exists): status, T
+            curves[(cum, s)] = [r for r, _ in wkb.along(ps[:k], chain=ch)] + [_missing(p) for p in ps[k:]]
             if br["end"]:
                 g = ch.action(wkb.WKBParams.pure_poisson(1.0 / lim, sign=-1))[0]
                 end = {"inv_I_last": float(lim), "inv_I_first_missing": float(br["end"][1]),
