@@ -232,10 +232,10 @@ class Inference:
         pos = self.n > 0
         free = [j for j in range(self.A.shape[1]) if self.prior_w[j] == 0]
         for model in self.models:
-            cols = [] if self.theta_known else [self.actions(model, 0.0) / self.theta]
+            lo, hi = self.shape_domain(model) if model != "gaussian" else (0.0, 0.0)
+            mid, h = 0.5 * (lo + hi), 1e-3 * (hi - lo)
+            cols = [] if self.theta_known else [self.actions(model, mid) / self.theta]
             if model != "gaussian":
-                lo, hi = self.shape_domain(model)
-                mid, h = 0.5 * (lo + hi), 1e-3 * (hi - lo)
                 dS = self.actions(model, mid + h) - self.actions(model, mid - h)
                 cols.append(dS / (2 * h * self.theta))
             cols += [self.A[:, j] for j in free]
