@@ -230,6 +230,34 @@ def test_junction_bias_scan_in_si_units_recovers_f3(tmp_path):
     assert abs(np.mean(vals) - 1.0) < 3 * np.std(vals) / math.sqrt(40)
 
 
+#: The end-to-end GPU run's points (one H200, 2026-12-23; scripts/infer_e2e.py, docs/inference.md):
+#: Poisson and binomial tau = 0.3 at ratio 0.6, current 0.05, DeltaU/theta = 4 .. 7 in steps of
+#: 0.5, both signs, 6e5-1.7e7 escapes a point. The shape is not in the files.
+E2E_GPU = ROOT / "docs" / "data" / "infer_e2e_gpu"
+
+
+@pytest.mark.parametrize("law, name, truth", [("poisson", "F3", 1.0), ("binomial", "tau", 0.3)])
+def test_gpu_end_to_end_needs_and_passes_with_the_barrier_term(law, name, truth):
+    """At 10^6-10^7 escapes a point the constant prefactor fails the data (deviance ~110-125 on
+    10 dof) and its interval misses the truth (F3 1.8% high, tau 1.5% low: 2-4 half-widths);
+    with a free finite-barrier term per sign (and the 0.03 prior on log(Z+/Z-)) the fit is good
+    and the 95% intervals hold the truth for both laws."""
+    from escape.infer import read_csv
+
+    pts = read_csv(E2E_GPU / f"infer_e2e_{law}.csv")
+    assert len(pts) == 14 and min(p.escapes for p in pts) > 5 * 10**5
+    res = {b: infer(pts, z_asym_err=0.03, barrier=b, models=("all",), cache=TableCache(TABLES))
+           for b in ("none", "per-sign")}
+    e = res["none"]["estimates"][name]
+    assert not e["lo"] <= truth <= e["hi"]
+    assert res["none"]["goodness_of_fit"]["p_value"] < 1e-10
+    e = res["per-sign"]["estimates"][name]
+    assert e["lo"] <= truth <= e["hi"]
+    assert res["per-sign"]["goodness_of_fit"]["p_value"] > 0.05
+    c2 = res["per-sign"]["estimates"]["theta_scale"]
+    assert c2["lo"] <= 1.0 <= c2["hi"]
+
+
 def test_one_theta_with_free_prefactor_is_not_identifiable(poisson_tables):
     tb, _ = poisson_tables
     with pytest.raises(ValueError, match="not identifiable"):
