@@ -105,8 +105,9 @@ def format_result(res: dict) -> str:
     extra = "".join(f"; {k} = {_fmt(v)}" for k, v in sy.items() if k.startswith("d"))
     lines.append(f"systematics: S/theta {sy['S_over_theta'][0]:.3g}-{sy['S_over_theta'][1]:.3g}{extra}; "
                  f"WKB error {100 * res['wkb_err']:g}% in theta_scale")
-    if "warning" in sy:
-        lines.append(f"warning: {sy['warning']}")
+    for k in ("warning", "warning_barrier"):
+        if k in sy:
+            lines.append(f"warning: {sy[k]}")
     return "\n".join(lines)
 
 

@@ -17,6 +17,11 @@ __all__ = ["infer", "draw", "asymmetry", "WKB_ERR", "S_THETA_MIN"]
 #: Default relative error of the WKB action at finite barriers: the common offset of the
 #: simulated actions from the all-cumulant WKB value, -0.9% (docs/results.md, item 1).
 WKB_ERR = 0.01
+#: From this median count of escapes a point on, ``infer`` without a finite-barrier term warns: the
+#: GPU end-to-end run (6e5-1.7e7 a point) misses the truth by 2-4 half-widths without it, while the
+#: sign dependence of the term (0.003-0.006 in log Z there) is below the statistical error of
+#: ~1e4 escapes (docs/inference.md).
+BARRIER_ESCAPES = 10**5
 #: Below this S/theta the escape time is not an exponential in 1/theta to the WKB error
 #: (docs/sweeps.md: the full fits start at S/theta = 4).
 S_THETA_MIN = 4.0
@@ -143,6 +148,12 @@ def _systematics(inf: Inference, fit):
                           "exponential (relaxation, the run to x_exit: ~25 time units of the cubic, 1.4% "
                           "of T at S/theta = 4) and the theta-dependence of Z bias the fit beyond the WKB "
                           "error (docs/sweeps.md)")
+    if inf.barrier == "none" and np.median(inf.n[inf.shot]) >= BARRIER_ESCAPES:
+        out["warning_barrier"] = (
+            f"{int(np.median(inf.n[inf.shot])):d} escapes a point (median): at this count the "
+            "theta-dependence of the prefactor, which differs between the signs, is larger than the "
+            "statistical error of the shape; fit it with --barrier per-sign (3+ theta a sign; "
+            "docs/inference.md: the GPU end-to-end run misses the truth without it)")
     if fit is None or fit.model == "gaussian":
         return out
     name, phi = fit.names[-1], fit.x[-1]
