@@ -23,7 +23,7 @@ generating function of the noise force per unit time, in units of ``theta``:
 ``kappa_n = s^n Lambda lam^n``. Truncating the sum at ``n = N`` gives the ``N``-cumulant
 Hamiltonian (``N = 3``: the paper's Eq. Ham_sys3).
 
-Other laws (:mod:`escape.noise`). A pulse train with generating function ``K_z(v) = rate
+Other laws (:mod:`escape.laws`). A pulse train with generating function ``K_z(v) = rate
 k(lam v)`` per unit time (``k`` the law's unit function, ``kappa_n = rate lam^n c_n``) enters
 the Fokker-Planck operator as ``K_z(-s d_y) P`` (for a jump ``s A`` of ``y``, ``P(y - s A) =
 exp(-s A d_y) P``; the binomial clock, uniform over its phase, gives the same to the order
@@ -63,7 +63,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .noise import LAWS
+from .laws import LAWS
 from .potential import Potential
 
 __all__ = ["NoiseTerm", "Hamiltonian", "parse_cumulants"]
@@ -99,7 +99,7 @@ class NoiseTerm:
     order : int or None
         ``None``: all cumulants; ``N >= 2``: the series of ``K`` truncated after ``p^N``.
     law : str
-        A name of :data:`escape.noise.LAWS` (the unit function ``k`` comes from there).
+        A name of :data:`escape.laws.LAWS` (the unit function ``k`` comes from there).
     shape : float
         The law's shape (bipoisson ``q``, binomial ``tau``; 0 for the others).
     """
@@ -117,7 +117,7 @@ class NoiseTerm:
         return LAWS[self.law]
 
     def _c(self, n: int) -> float:
-        return self._unit._c(n, self.shape)
+        return self._unit.unit_cumulant(n, self.shape)
 
     @property
     def q(self) -> float:
@@ -131,7 +131,7 @@ class NoiseTerm:
     def p_domain(self) -> tuple[float, float]:
         """Open interval of ``p`` where ``K`` is finite (a pole of the law's ``k`` at ``-s l p =
         u_pole``; the truncated series are finite everywhere)."""
-        u = self._unit._pole(self.shape)
+        u = self._unit.unit_pole(self.shape)
         if self.order is not None or not math.isfinite(u) or self.current * self.ell == 0.0:
             return (-math.inf, math.inf)
         return (-u / self.ell, math.inf) if self.sign > 0 else (-math.inf, u / self.ell)
@@ -160,7 +160,7 @@ class NoiseTerm:
         if self.order is not None:
             return self._poly(p, 0)
         z = -self.sign * self.ell * p
-        k2 = self._unit._k2(z, self.shape)
+        k2 = self._unit.unit_k2(z, self.shape)
         return 0.5 * self.g * p**2 + self.current * self.ell / self._c(1) * p**2 * k2
 
     def dK(self, p):  # noqa: N802
@@ -169,7 +169,7 @@ class NoiseTerm:
         if self.order is not None:
             return self._poly(p, 1)
         z = -self.sign * self.ell * p
-        return self.g * p - self.sign * (self.current / self._c(1)) * self._unit._dk(z, self.shape)
+        return self.g * p - self.sign * (self.current / self._c(1)) * self._unit.unit_dk(z, self.shape)
 
     def d2K(self, p):  # noqa: N802
         """``K''(p)``."""
@@ -177,7 +177,7 @@ class NoiseTerm:
         if self.order is not None:
             return self._poly(p, 2)
         z = -self.sign * self.ell * p
-        return self.g + self.current * self.ell / self._c(1) * self._unit._d2k(z, self.shape)
+        return self.g + self.current * self.ell / self._c(1) * self._unit.unit_d2k(z, self.shape)
 
     def dK_range(self) -> tuple[float, float]:  # noqa: N802
         """Open interval of values of ``K'`` on the convex branch of ``K`` through ``p = 0``.
@@ -193,7 +193,7 @@ class NoiseTerm:
         if self.order is None:
             if self.g > 0.0 or cur * ell == 0.0:
                 return (-math.inf, math.inf)
-            lo, hi = self._unit._dk_range(self.shape)
+            lo, hi = self._unit.unit_dk_range(self.shape)
             f = cur / self._c(1)  # K' = -s f (k' - c_1)
             return (f * lo, f * hi) if s < 0 else (-f * hi, -f * lo)
         if cur * ell == 0.0:
@@ -254,7 +254,7 @@ class NoiseTerm:
             out[ok] = t[ok] / self.g
             return out
         if self.order is None and self.g == 0.0:
-            out[ok] = -(s / ell) * self._unit._dk_inverse(-s * t[ok] * self._c(1) / cur, self.shape)
+            out[ok] = -(s / ell) * self._unit.unit_dk_inverse(-s * t[ok] * self._c(1) / cur, self.shape)
             return out
         tt = t[ok]
         if self.order is None and self.law != "poisson":

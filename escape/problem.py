@@ -10,9 +10,10 @@ Model (dimensionless, as in the paper)::
 
 The noise (its law, raw parameters ``D, lam, rate`` and the law's ``rate_back`` or
 ``transmission``, the map to and from the paper's groups ``theta, ratio, current`` and the law's
-shape, the cumulants) is described by :mod:`escape.noise`; other laws than Poisson change the
-pulses (``law``), never ``sign`` (which multiplies every amplitude) or the drift (which removes
-``kappa_1``).
+shape, the cumulants) is described by :mod:`escape.laws`; a ``Problem`` holds its law object
+(:attr:`Problem.noise`, built and validated once) and stores the law's raw fields, flat; other
+laws than Poisson change the pulses (``law``), never ``sign`` (which multiplies every amplitude) or
+the drift (which removes ``kappa_1``).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from ._checks import check_number as _check
-from .noise import LAWS, check_law_options, law_class, law_field, noise_from_options
+from .laws import check_law_options, law_class, law_field, noise_from_options
 from .potential import Cubic, Potential, potential_from_dict
 
 __all__ = ["Problem", "SCHEMES", "PRECISIONS", "DEFAULT_ALPHA", "DEFAULT_DT", "parse_sign"]
@@ -57,11 +58,6 @@ def step_kick(alpha: float, D: float, lam: float, rate: float, dt: float) -> flo
     overwhelming probability), ``rate`` the events per unit time."""
     mu = rate * dt
     return 10.0 * math.sqrt(alpha * D * dt) + lam * (2.0 * mu + 10.0 * math.sqrt(mu) + 1.0)
-
-
-#: Amplitude bound of one pulse in units of ``lam`` for :func:`step_kick` (exponential
-#: amplitudes exceed ``50 lam`` with probability ``e^-50``).
-_AMPLITUDE_BOUND = {"exponential": 50.0}
 
 
 def parse_sign(value) -> int:
@@ -104,7 +100,7 @@ class Problem:
     precision : {"float32", "float64"}
         Floating-point type of the particle state on the device.
     law : {"poisson", "bipoisson", "exponential", "binomial"}
-        The shot-noise law (:data:`escape.noise.LAWS`): ``lam`` is the pulse amplitude (the mean
+        The shot-noise law (:data:`escape.laws.LAWS`): ``lam`` is the pulse amplitude (the mean
         amplitude for ``exponential``), ``rate`` the pulse rate (the forward rate ``L_f`` for
         ``bipoisson``, the attempt frequency ``f`` for ``binomial``).
     rate_back : float
@@ -138,6 +134,7 @@ class Problem:
         noise = self._make_noise(cls)
         for name, v in noise.raw().items():
             s(self, name, v)
+        s(self, "_noise", noise)  # the law object, once (not a field: to_dict stays flat)
         s(self, "sign", parse_sign(self.sign))
         s(self, "dt", _check("dt", self.dt, lo=0.0, lo_open=True, hi=0.5))
         if not (math.isfinite(self.theta) and self.theta > 0.0):
@@ -156,7 +153,7 @@ class Problem:
         s(self, "x_exit", xe)
         if self.precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
-        kick = step_kick(self.alpha, self.D, self.lam * _AMPLITUDE_BOUND.get(self.law, 1.0),
+        kick = step_kick(self.alpha, self.D, self.lam * noise.amplitude_bound,
                          noise.pulse_rate, self.dt)
         if not kick <= MAX_KICK[self.precision]:
             raise ValueError(f"noise too strong for a {self.precision} state: one step's kick reaches "
@@ -171,7 +168,7 @@ class Problem:
         theta = self.theta
         ratio = self.ratio if theta > 0.0 else math.nan
         law = "" if self.law == "poisson" else f"law {self.law}, "
-        extra = "".join(f", {k} = {getattr(self, k):.3g}" for k in LAWS[self.law].extra_fields)
+        extra = "".join(f", {k} = {getattr(self, k):.3g}" for k in self._noise.extra_fields)
         return (f"{law}D = {self.D:.3g}, lam = {self.lam:.3g}, rate = {self.rate:.3g}{extra}: "
                 f"theta = {theta:.3g}, ratio = {ratio:.3g}, current = {self.current:.3g}")
 
@@ -181,7 +178,7 @@ class Problem:
     # ----------------------------------------------------------------- constructors
     @classmethod
     def from_noise(cls, noise, **kwargs) -> Problem:
-        """From a noise law (:mod:`escape.noise`: ``Poisson``, ``BiPoisson``, ``Exponential``,
+        """From a noise law (:mod:`escape.laws`: ``Poisson``, ``BiPoisson``, ``Exponential``,
         ``Binomial``); other keywords go to ``Problem``."""
         law = {} if noise.name == "poisson" else {"law": noise.name}
         return cls(**noise.raw(), **law, **kwargs)
@@ -191,7 +188,7 @@ class Problem:
                     law: str = "poisson", back_ratio: float | None = None,
                     transmission: float | None = None, **kwargs) -> Problem:
         """From the paper's groups: ``theta``, shot share ``ratio = kappa_2 / theta``, ``I =
-        kappa_1`` and the law's shape (the map is the law's ``from_groups`` in :mod:`escape.noise`).
+        kappa_1`` and the law's shape (the map is the law's ``from_groups`` in :mod:`escape.laws`).
 
         ``ratio = 0`` is pure Gaussian noise (``current`` is then ignored); ``ratio = 1`` is
         pure shot noise. ``back_ratio`` (``q = L_b/L_f`` in ``[0, 1)``) is the shape of
@@ -216,8 +213,9 @@ class Problem:
     # ----------------------------------------------------------------- derived
     @property
     def noise(self):
-        """The noise law (``Poisson``, ``BiPoisson``, ...) with this problem's raw fields."""
-        return self._make_noise(LAWS[self.law])
+        """The noise law (``Poisson``, ``BiPoisson``, ...: :mod:`escape.laws`) with this problem's
+        raw fields, built and validated once by the constructor."""
+        return self._noise
 
     @property
     def theta(self) -> float:
@@ -255,7 +253,7 @@ class Problem:
         """n-th cumulant rate of the total noise force ``sqrt(alpha D) xi + s eta``.
 
         ``kappa_1 = 0``, ``kappa_2 = theta``, ``kappa_n = s^n kappa_n(zeta)`` for n >= 3 (the law's
-        cumulants, :mod:`escape.noise`).
+        cumulants, :mod:`escape.laws`).
         """
         if n < 1 or int(n) != n:
             raise ValueError(f"n must be an integer >= 1, got {n!r}")

@@ -50,19 +50,27 @@ import numpy as np
 from ._stopping import Run, SimulationInterrupted, run_to_target
 from .fit import censored_exponential_mle
 from .kernels.cpu_lanes import LANES, LANES_LIBM, LANES_OFF, LANES_POLY
-from .kernels.params import (
-    LAWS,
-    SCHEMES,
-    SKELLAM_TABLE,
-    SKELLAM_WIDE,
-    STEP_PARAMS,
-    WIDE_THRESHOLDS,
-    EventBuffer,
-    kernel_params,
-)
+from .kernels.params import LAWS, SCHEMES, STEP_PARAMS, EventBuffer, kernel_params, step_params_fields
 from .kernels.potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD_RAMP
-from .kernels.rng import POISSON_PTRS_MIN
-from .noise import LAWS as NOISE_LAWS
+from .laws import LAWS as NOISE_LAWS
+from .laws import uses_ptrs
+from .laws.binomial import binomial_mode_pmfs, clock_regime  # noqa: F401 - re-exported
+from .laws.bipoisson import (  # noqa: F401 - re-exported
+    SKELLAM_WIDE_TAIL,
+    bipoisson_regime,
+    skellam_pmf,
+    skellam_table,
+    skellam_wide_table,
+)
+from .laws.exponential import (  # noqa: F401 - re-exported
+    EXPONENTIAL_MIN_WIDTH,
+    GAMMA2_INVERSION_COST,
+    exponential_constants,
+    exponential_regime,
+    exponential_word_bound,
+    gamma2_inversion_pays,
+)
+from .laws.poisson import poisson_thresholds
 from .problem import Problem
 from .result import SimulationResult
 from .timescales import DEFAULT_PARTICLES, TRANSIENT_FACTOR, default_min_time, transient_time
@@ -79,6 +87,7 @@ __all__ = [
     "MAX_EVENTS",
     "step_params",
     "make_step_params",
+    "law_step_params",
     "event_buffer",
     "poisson_thresholds",
     "skellam_pmf",
@@ -87,6 +96,9 @@ __all__ = [
     "bipoisson_regime",
     "exponential_regime",
     "exponential_constants",
+    "clock_regime",
+    "binomial_mode_pmfs",
+    "uses_ptrs",
     "TRANSIENT_FACTOR",
     "DEFAULT_PARTICLES",
 ]
@@ -194,282 +206,59 @@ def make_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: f
                      D: float, lam: float, rate: float, sign: int, dt: float, x_exit: float,  # noqa: N803
                      x_min: float, law: str = "poisson", rate_back: float = 0.0, transmission: float = 0.0):
     """The kernels' step parameters (a ``kernels.params.STEP_PARAMS[T]`` struct, ``T`` the
-    float type of ``precision``) from the model's numbers.
-
-    Every derived constant is computed here once, in float64, and rounded once to the field's
-    type (the fields: ``kernels.params.step_params_fields``). ``kind`` and ``(p0, p1)``: the
+    float type of ``precision``) from the model's numbers: ``law_step_params`` of the law of
+    ``law``, ``D``, ``lam``, ``rate``, ``rate_back``, ``transmission`` (as in ``Problem``: ``lam``
+    the pulse amplitude, the mean one for ``exponential``; ``rate`` the pulse rate, the forward
+    one ``Lf`` for ``bipoisson``, the attempt frequency ``f`` for ``binomial``; of ``rate_back``
+    and ``transmission`` only the law's own field is read). ``kind`` and ``(p0, p1)``: the
     potential (``Potential.kind``, ``Potential.params``; ``KIND_HARMONIC`` for the test
-    oscillator); ``D``, ``lam``, ``rate``, ``sign``, ``law``, ``rate_back``, ``transmission``: the
-    noise as in ``Problem`` (``lam``: the pulse amplitude, the mean one for ``exponential``;
-    ``rate``: the pulse rate, the forward one ``Lf`` for ``bipoisson``, the attempt frequency
-    ``f`` for ``binomial``). Use ``step_params`` for a ``Problem``.
+    oscillator). Use ``step_params`` for a ``Problem``.
     """
     if law not in LAWS:
         raise ValueError(f"law must be one of {sorted(LAWS)}, got {law!r}")
-    # the law's mean current kappa_1 (the drift removes it) and the events a step draws
-    # (pulses; binomial: clock attempts), from the one description of the law
-    cls = NOISE_LAWS[law]
-    given = {"rate_back": rate_back, "transmission": transmission}
-    noise = cls(D=D, lam=lam, rate=rate, **{k: given[k] for k in cls.extra_fields})
-    current, total = noise.current, noise.pulse_rate
-    mu = total * dt  # events per step (Poisson mean of the count scheme)
-    prm = STEP_PARAMS[_float_type(precision)]()
+    noise = NOISE_LAWS[law].from_raw(D, lam, rate, rate_back=rate_back, transmission=transmission)
+    return law_step_params(precision, scheme=scheme, kind=kind, p0=p0, p1=p1, alpha=alpha, noise=noise,
+                           sign=sign, dt=dt, x_exit=x_exit, x_min=x_min)
+
+
+def law_step_params(precision: str, *, scheme: str, kind: int, p0: float, p1: float, alpha: float, noise,
+                    sign: int, dt: float, x_exit: float, x_min: float):
+    """The kernels' step parameters for a noise law ``noise`` (an ``escape.laws.Law``).
+
+    Every derived constant is computed once, in float64, and rounded once to the field's type
+    (the fields: ``kernels.params.step_params_fields``): here the potential's, the integrator's
+    and the Gaussian part's (``g = sqrt(alpha D dt)``, ``alpha_D``), and the shot noise's from the
+    law (``noise.kernel_fields(dt, sign)``: its regime ``ptrs``, ``kick``, ``drift``, the count
+    thresholds, the law's own tables), whatever the law.
+    """
+    T = _float_type(precision)  # noqa: N806
+    prm = STEP_PARAMS[T]()
     prm.scheme = SCHEMES[scheme]
     prm.kind = int(kind)
-    prm.law = LAWS[law]
-    # integer inversion thresholds of a Poisson count (never exceeded where the law has none)
-    thr = poisson_thresholds(mu) if law in ("poisson", "exponential") else (_NEVER,) * 4
-    if law == "binomial":
-        prm.ptrs = clock_regime(rate, dt)
-    elif law == "bipoisson":
-        prm.ptrs = bipoisson_regime(rate * dt, rate_back * dt)
-    elif law == "exponential":
-        prm.ptrs = exponential_regime(mu, thr)
-    else:
-        prm.ptrs = uses_ptrs(mu)
+    prm.law = LAWS[noise.name]
     prm.p0, prm.p1, prm.alpha, prm.dt = p0, p1, alpha, dt
-    prm.g = math.sqrt(alpha * D * dt)  # Gaussian increment scale of a step
-    prm.kick = sign * lam  # velocity jump of one pulse
-    prm.drift = sign * current * dt  # bias removed per step
-    # shot-noise velocity increment of a count step with j = 1, 2, 3 pulses
-    prm.jump1, prm.jump2, prm.jump3 = (sign * (lam * j - current * dt) for j in (1, 2, 3))
+    prm.g = math.sqrt(alpha * noise.D * dt)  # Gaussian increment scale of a step
     prm.x_exit, prm.x_min = x_exit, x_min
-    prm.mu = mu
-    prm.emu = math.exp(-mu)
-    prm.thr0, prm.thr1, prm.thr2, prm.thr3 = thr
-    prm.alpha_D = alpha * D
-    prm.sdrift = sign * current
-    prm.rate = total
-    if law != "poisson":
-        _set_law_fields(prm, law=law, lam=lam, rate=rate, rate_back=rate_back, transmission=transmission,
-                        sign=sign, dt=dt, current=current, total=total)
+    prm.alpha_D = alpha * noise.D
+    types = step_params_fields(T)
+    state = np.float32 if precision == "float32" else float
+    for name, v in noise.kernel_fields(dt, sign, state=state).items():
+        setattr(prm, name, types[name](*v) if isinstance(v, tuple) else v)
     return prm
 
 
-_NEVER = (1 << 32) - 1
-
-
-def _word_threshold(p: float) -> int:
-    """The largest word ``w`` with ``(w + 1/2) 2^-32 <= p`` (clipped to ``[0, 2^32 - 1]``): a word
-    ``uw <= w`` has probability ``p`` (to 2^-32)."""
-    return max(0, min(int(math.floor(p * 2.0**32 - 0.5)), _NEVER))
-
-
-def skellam_pmf(m: int, mf: float, mb: float, emt: float) -> float:
-    """``P(n_f - n_b = m)`` for Poisson counts of means ``mf, mb`` (``emt = exp(-mf) exp(-mb)``):
-    the host twin of ``kernels.laws.skellam_pmf`` (the same series, the same order)."""
-    a, b, am = (mf, mb, m) if m >= 0 else (mb, mf, -m)
-    t = emt
-    for i in range(am):
-        t = t * a / float(i + 1)
-    s = t
-    ab = a * b
-    j = 1
-    while j < 1000 and t > 1.0e-17 * s:
-        t = t * ab / (float(j) * float(j + am))
-        s = s + t
-        j += 1
-    return s
-
-
-def skellam_table(mf: float, mb: float) -> tuple[tuple[int, ...], float]:
-    """Integer thresholds of the bipoisson 'count' scheme's net count ``m = n_f - n_b`` and the
-    CDF at the table's end.
-
-    The net counts in the order 0, +1, -1, ..., +6, -6 (``SKELLAM_TABLE`` of them,
-    ``kernels.laws.skellam_value``): a word ``uw`` gives position ``i`` when ``thr_{i-1} < uw <= thr_i``
-    (as ``poisson_thresholds``), and the device sums the CDF on from the returned ``cdf`` past the last.
-    """
-    emt = math.exp(-mf) * math.exp(-mb)
-    cdf = 0.0
-    thr = []
-    for i in range(SKELLAM_TABLE):
-        m = 0 if i == 0 else ((i + 1) // 2 if i % 2 else -((i + 1) // 2))
-        cdf = cdf + skellam_pmf(m, mf, mb, emt)
-        thr.append(min(int(math.floor(cdf * 2.0**32 - 0.5)), _NEVER))
-    return tuple(thr), cdf
-
-
-#: Largest probability per step that the net count of a bipoisson 'count' step falls outside
-#: the 13-entry table around 0 (``skellam_table``) before the kernel switches to the wide table
-#: around the mean (``bipoisson_regime``): beyond it the float64 series of the table's tail would
-#: run in a noticeable fraction of the warps (docs/laws.md, "Speed of the laws in these runs").
-SKELLAM_WIDE_TAIL = 1.0e-5
-
-
-def bipoisson_regime(mf: float, mb: float) -> int:
-    """The bipoisson law's count-scheme regime (its kernels' ``ptrs``) for means ``mf, mb`` per
-    step: 1 (both counts by their own draws) from ``POISSON_PTRS_MIN`` pulses per step, else 0
-    (the 13-entry table around 0) while it leaves at most ``SKELLAM_WIDE_TAIL`` outside, else 2
-    (the wide table around the mean, ``skellam_wide_table``)."""
-    if uses_ptrs(mf + mb):
-        return 1
-    return 0 if 1.0 - skellam_table(mf, mb)[1] <= SKELLAM_WIDE_TAIL else 2
-
-
-def skellam_wide_table(mf: float, mb: float) -> tuple[tuple[int, ...], int, float, float]:
-    """The bipoisson wide table: ``(thresholds, lo, F(lo), F(lo + SKELLAM_WIDE - 1))``.
-
-    ``F`` is the net count's CDF; the thresholds are the word bounds ``floor(F(m) 2^32 - 1/2)``
-    for ``m = lo, ..., lo + SKELLAM_WIDE - 1``, so that a word ``uw`` exceeding ``n`` of them
-    (``0 < n < SKELLAM_WIDE``) is the net count ``lo + n``, the natural-order inversion of its
-    uniform (``kernels.laws.skellam_wide``; ``n = 0``: ``m <= lo``, found by the series). ``lo`` is
-    ``round(mf - mb) - 17``, or above it the first ``m`` whose ``F(m)`` some word's uniform
-    reaches (``F(m) 2^32 >= 1/2``), so that no threshold stands for a CDF no word lies below.
-    ``F(lo)`` sums the series of ``skellam_pmf`` from far below (terms below 1e-30 of the first
-    are dropped)."""
-    emt = math.exp(-mf) * math.exp(-mb)
-    m0 = int(round(mf - mb)) - 17
-    # the left tail at m0, summed upwards from where its terms vanish
-    left, m = [], m0
-    while True:
-        t = skellam_pmf(m, mf, mb, emt)
-        left.append(t)
-        if t < 1.0e-300 or (len(left) > 1 and t < 1.0e-30 * left[0]):
-            break
-        m -= 1
-    cdf = math.fsum(reversed(left))
-    lo = m0
-    while cdf * 2.0**32 < 0.5:
-        lo += 1
-        cdf = cdf + skellam_pmf(lo, mf, mb, emt)
-    F = [cdf]  # noqa: N806
-    for j in range(1, SKELLAM_WIDE):
-        cdf = cdf + skellam_pmf(lo + j, mf, mb, emt)
-        F.append(cdf)
-    return tuple(_word_threshold(f) for f in F), lo, F[0], F[-1]
-
-
-def _set_law_fields(prm, *, law: str, lam: float, rate: float, rate_back: float, transmission: float,
-                    sign: int, dt: float, current: float, total: float) -> None:
-    """The fields of the laws beyond Poisson (``kernels/laws.py`` reads them) on ``prm``."""
-    prm.jm1, prm.jm2, prm.jm3 = (sign * (-lam * j - current * dt) for j in (1, 2, 3))
-    for i in range(SKELLAM_TABLE):
-        setattr(prm, f"lt{i}", _NEVER)
-    prm.thr_mark = _NEVER
-    prm.cdf_tab = 1.0
-    prm.mf, prm.mb = rate * dt, rate_back * dt
-    prm.emf, prm.emb = math.exp(-prm.mf), math.exp(-prm.mb)
-    prm.wlo, prm.wcdf_lo, prm.wcdf_hi = 0, 0.0, 1.0
-    prm.wt = WIDE_THRESHOLDS(*((_NEVER,) * SKELLAM_WIDE))
-    if law == "bipoisson":
-        if prm.ptrs == 0:
-            thr, prm.cdf_tab = skellam_table(rate * dt, rate_back * dt)
-            for i, w in enumerate(thr):
-                setattr(prm, f"lt{i}", w)
-        elif prm.ptrs == 2:
-            wt, prm.wlo, prm.wcdf_lo, prm.wcdf_hi = skellam_wide_table(rate * dt, rate_back * dt)
-            prm.wt = WIDE_THRESHOLDS(*wt)
-        # exact scheme: a pulse is backward when its mark word exceeds thr_mark
-        prm.thr_mark = _word_threshold(rate / total) if total > 0 else _NEVER
-    prm.period = 1.0 / rate if (law == "binomial" and rate > 0) else 1.0e300
-    prm.tprob = transmission
-    prm.bn0, prm.bp0, prm.bp1 = 0, 0.0, 0.0
-    if law == "binomial":
-        # an attempt fires when its word exceeds thr_mark (probability tau)
-        prm.thr_mark = _word_threshold(1.0 - transmission)
-        if prm.ptrs:
-            prm.bn0, prm.bp0, prm.bp1 = binomial_mode_pmfs(rate * dt, transmission)
-    (prm.ek, prm.ec1, prm.ec2, prm.ew0, prm.eh0, prm.ew2h, prm.eo1, prm.eo2, prm.e2w, prm.ethr,
-     prm.ethr1) = (exponential_constants(sign * lam, prm.thr0, prm.thr1, prm.thr2, float(prm.drift))
-                   if law == "exponential" else (0.0,) * 6 + (0, 0, 0, _NEVER, _NEVER))
-
-
-#: the fewest words of an interval whose position is a uniform for an exponential amplitude
-#: (``exponential_constants``): 24 bits, a float32 uniform's resolution
-EXPONENTIAL_MIN_WIDTH = 2**24
-
-#: the cost of ``kernels.laws.gamma2_survival_inverse`` relative to the fresh-word path of
-#: ``gamma_words`` (a Philox call: about 40-45 against 90 instructions, SASS sm_90 float32)
-GAMMA2_INVERSION_COST = 0.5
-
-
-def gamma2_inversion_pays(mu: float, warp: int = 32) -> bool:
-    """Whether the exponential 'count' kernel should invert ``Gamma(2)`` for ``N = 2`` beside a
-    partner step with pulses (``kernels.laws.gamma2_survival_inverse``) rather than draw fresh
-    words, at ``mu`` pulses per step. A branch costs a warp when any of its ``warp`` threads
-    takes it: per step the inversion is taken with ``a = 1 - (1 - p_i)^warp`` (``p_i = P(N = 2)
-    P(N >= 1)``), fresh words then still with ``b`` (``N >= 3`` alone), against ``c`` (either)
-    without it; the inversion pays when ``GAMMA2_INVERSION_COST a + b < c``, i.e. below about
-    0.59 pulses per step (at 0.18, issue 14's benchmark, ``0.06 < 0.09``; at 1, ``1.42 > 1.00``:
-    there nearly every warp holds an ``N >= 3`` as well, so the inversion would add to the
-    Philox call instead of replacing it). ``exponential_regime`` then picks the kernel regime
-    ``ptrs = 2`` (the inversion compiled in); measured on one H100 (docs/performance.md) the
-    inversion gains 5-11% at 0.29-0.58 pulses per step and loses 2% at 0.67, 14-15% at 1-2."""
-    if mu <= 0.0:
-        return False
-    p0 = math.exp(-mu)
-    pi = p0 * mu * mu / 2.0 * (1.0 - p0)
-    p3 = max(1.0 - p0 * (1.0 + mu + mu * mu / 2.0), 0.0)
-    a, b, c = (1.0 - (1.0 - p) ** warp for p in (pi, p3, pi + p3))
-    return GAMMA2_INVERSION_COST * a + b < c
-
-
-def exponential_word_bound(thr0: int, thr1: int, thr2: int) -> int:
-    """``ethr`` of ``exponential_constants``: the words up to which the exponential 'count' kernel
-    takes a pulse's uniforms from the words' positions in their intervals (``[0, thr0]``,
-    ``(thr0, thr1]``, ``(thr1, thr2]`` for ``N = 0, 1, 2``): ``thr2``, lowered to ``thr1`` unless
-    the ``N = 2`` and ``N = 0`` intervals hold ``EXPONENTIAL_MIN_WIDTH`` words each, and to
-    ``thr0`` unless the ``N = 1`` interval does."""
-    if thr1 - thr0 < EXPONENTIAL_MIN_WIDTH:
-        return thr0
-    return thr2 if min(thr0 + 1, thr2 - thr1) >= EXPONENTIAL_MIN_WIDTH else thr1
-
-
-def exponential_regime(mu: float, thr: tuple[int, ...]) -> int:
-    """The exponential law's count-scheme regime (its kernels' ``ptrs``) at ``mu`` pulses per step
-    with the Poisson thresholds ``thr`` (``poisson_thresholds(mu)``): 1 for the rejection sampler
-    (``uses_ptrs``); 2 where ``N = 2`` beside a partner step with pulses inverts ``Gamma(2)``
-    (``kernels.laws.gamma2_survival_inverse``): every interval holds a uniform's words
-    (``exponential_word_bound`` is ``thr2``) and ``gamma2_inversion_pays(mu)``; 0 otherwise."""
-    if uses_ptrs(mu):
-        return 1
-    return 2 if exponential_word_bound(*thr[:3]) == thr[2] and gamma2_inversion_pays(mu) else 0
-
-
-def exponential_constants(kick: float, thr0: int, thr1: int, thr2: int,
-                          drift: float = 0.0) -> tuple:
-    """The exponential law's 'count' constants ``(ek, ec1, ec2, ew0, eh0, ew2h, eo1, eo2, e2w, ethr,
-    ethr1)`` for a pulse ``kick``, the Poisson thresholds ``thr0..thr2`` (``poisson_thresholds``)
-    and the step's ``drift`` (``kernels.laws.exponential_jump``).
-
-    The words of ``N = 0, 1, 2`` pulses are ``[0, thr0]``, ``(thr0, thr1]``, ``(thr1, thr2]``, of
-    ``W_0, W_1, W_2`` words. A word ``d`` words into the ``N = 1`` interval (``1 <= d <= W_1``)
-    stands for the uniform ``u = (2d - 1)/(2 W_1)`` and the shot-noise part of its step ``kick (-ln
-    u) - drift = ek log2(2d - 1) + ec1`` with ``ek = -kick ln 2`` and ``ec1 = kick ln(2 W_1) -
-    drift``; the kernel forms ``2d - 1 = 2 uw + eo1`` in uint32 with ``eo1 = -(2 thr0 + 1) mod
-    2^32`` (exact: ``2 W_1 < 2^32``). ``N = 2`` beside a partner step without pulses: ``-ln(u_2
-    u_0)`` with ``u_2 = (2 d_2 - 1)/(2 W_2)`` (``eo2 = -(2 thr1 + 1) mod 2^32``, ``ec2 = kick ln(2
-    W_2) - drift``) and the partner's ``u_0 = (up + 1/2)/W_0 = up ew0 + eh0`` (``ew0 = 1/W_0``,
-    ``eh0 = ew0/2``). ``N = 2`` beside a partner with pulses: ``Gamma(2)`` by inverting its
-    survival function at ``u_2`` (``kernels.laws.gamma2_survival_inverse``), from ``ms = 2 d_2 - 1``
-    and ``e2w - ms`` with ``e2w = 2 W_2``, ``ew2h = 1/(2 W_2)``. ``ec1``, ``ec2`` are ``-drift``
-    (``ew2h`` 0) for an empty interval. ``ethr``
-    (``exponential_word_bound``): the words up to which the kernel takes a pulse's uniforms from
-    those positions (``N = 1`` from its own word, ``N = 2`` beside a partner step without pulses
-    from the two words); above ``ethr`` the amplitudes come from fresh words; ``ethr1 = min(thr1,
-    ethr)``. (``N = 2`` beside a partner with pulses inverts ``Gamma(2)`` in the kernel regime
-    ``ptrs = 2``, which ``exponential_regime`` picks.)"""
-    w0, w1, w2 = thr0 + 1, thr1 - thr0, thr2 - thr1
-    ethr = exponential_word_bound(thr0, thr1, thr2)
-    mod = 1 << 32
-    ec1, ec2 = ((kick * math.log(2.0 * w) if w > 0 else 0.0) - drift for w in (w1, w2))
-    return (-kick * math.log(2.0), ec1, ec2, 1.0 / w0, 0.5 / w0, 0.5 / w2 if w2 > 0 else 0.0,
-            -(2 * thr0 + 1) % mod, -(2 * thr1 + 1) % mod, (2 * w2) % mod, ethr, min(thr1, ethr))
-
-
 def step_params(problem: Problem, ramp: float | None = None):
-    """The kernels' step parameters for ``problem`` (``make_step_params``); ``ramp``: the switching
-    mode's tilt rate ``dtilt/dt`` (a washboard's kernel ``KIND_WASHBOARD_RAMP``, ``escape.switching``)."""
+    """The kernels' step parameters for ``problem`` (``law_step_params`` of its law); ``ramp``: the
+    switching mode's tilt rate ``dtilt/dt`` (a washboard's kernel ``KIND_WASHBOARD_RAMP``,
+    ``escape.switching``)."""
     pot = problem.potential
     p0, p1 = pot.params
     kind = pot.kind
     if ramp is not None:
         kind, p1 = KIND_WASHBOARD_RAMP, float(ramp)
-    return make_step_params(problem.precision, scheme=problem.scheme, kind=kind, p0=p0, p1=p1,
-                            alpha=problem.alpha, D=problem.D, lam=problem.lam, rate=problem.rate,
-                            sign=problem.sign, dt=problem.dt, x_exit=problem.x_exit, x_min=pot.x_min,
-                            law=problem.law, rate_back=problem.rate_back, transmission=problem.transmission)
+    return law_step_params(problem.precision, scheme=problem.scheme, kind=kind, p0=p0, p1=p1,
+                           alpha=problem.alpha, noise=problem.noise, sign=problem.sign, dt=problem.dt,
+                           x_exit=problem.x_exit, x_min=pot.x_min)
 
 
 def event_buffer(capacity: int, device: str, count=None) -> EventBuffer:
@@ -484,55 +273,6 @@ def event_buffer(capacity: int, device: str, count=None) -> EventBuffer:
     ev.capacity = int(capacity)
     return ev
 
-
-def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
-    """Integer inversion thresholds of the 'count' scheme for ``n ~ Poisson(mu)`` per step.
-
-    The kernel draws one 32-bit word ``uw``; float64 inversion of ``u = (uw + 1/2) 2^-32``
-    gives ``n <= j`` exactly when ``u <= F(j)``, i.e. ``uw <= floor(F(j) 2^32 - 1/2)``, with
-    the CDF ``F`` summed as the device's sequential inversion sums it. Returns those bounds
-    for ``j = 0..3`` as unsigned 32-bit values; ``(2^32 - 1,) * 4`` (never exceeded) when
-    ``mu = 0`` (no pulse ever) and for ``mu >= POISSON_PTRS_MIN``, where every count comes
-    from the rejection sampler and the thresholds are not used.
-    """
-    never = (1 << 32) - 1
-    if mu <= 0.0 or uses_ptrs(mu):
-        return (never,) * 4
-    p = cdf = math.exp(-mu)
-    out = []
-    for j in range(4):
-        if j:
-            p = p * mu / j
-            cdf = cdf + p
-        out.append(min(int(math.floor(cdf * 2.0**32 - 0.5)), never))
-    return tuple(out)
-
-
-def uses_ptrs(mu: float) -> int:
-    """1 when the count scheme's Poisson mean per step needs the rejection sampler, else 0."""
-    return int(mu >= float(POISSON_PTRS_MIN))
-
-
-def binomial_mode_pmfs(attempts: float, tau: float) -> tuple[int, float, float]:
-    """``(n0, P0, P1)`` for a binomial clock of ``attempts = f dt`` per step: a step holds ``n0``
-    or ``n0 + 1`` attempts (``n0 = ceil(f dt) - 1``: with the next attempt ``t`` in ``(0, 1/f]``
-    after the step's start, the attempts ``t + j/f < dt``), and ``P0``, ``P1`` are the
-    probabilities of the modes ``floor((n + 1) tau)`` of ``Binomial(n, tau)`` for ``n = n0, n0 + 1``,
-    where the kernel's inversion (``kernels.laws.binomial_inversion``) starts."""
-    n0 = max(int(math.ceil(attempts)) - 1, 0)
-
-    def mode_pmf(n: int) -> float:
-        m0 = min(int(math.floor(float(n + 1) * tau)), n)
-        return math.comb(n, m0) * tau**m0 * (1.0 - tau) ** (n - m0)
-
-    return n0, mode_pmf(n0), mode_pmf(n0 + 1)
-
-
-def clock_regime(rate: float, dt: float) -> int:
-    """The binomial law's count-scheme regime (its kernels' ``ptrs``): 0 when the clock's period
-    ``1/f`` exceeds the step (with a margin of 1e-9, so that ``floor((dt - tau) f)`` is 0 in
-    float64 as well), so that a step holds at most one attempt; 1 otherwise."""
-    return int(not (rate <= 0.0 or 1.0 / rate > dt * (1.0 + 1e-9)))
 
 
 def _default_chunks(device: str) -> int:
