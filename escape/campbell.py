@@ -66,7 +66,10 @@ def closed_forms_kappa(w2: float, alpha: float, D: float, kappa: tuple[float, fl
 def closed_forms(w2: float, alpha: float, D: float, lam: float, rate: float, sign: int) -> dict:  # noqa: N803
     """``closed_forms_kappa`` for Poisson pulses of amplitude ``lam`` at ``rate`` (``kappa_n =
     lam^n rate``)."""
-    return closed_forms_kappa(w2, alpha, D, tuple(lam**n * rate for n in (2, 3, 4)), sign)
+    from .laws import Poisson
+
+    pulses = Poisson(lam=lam, rate=rate)
+    return closed_forms_kappa(w2, alpha, D, tuple(pulses.kappa(n) for n in (2, 3, 4)), sign)
 
 
 def clock_cumulants(w2: float, alpha: float, D: float, lam: float, f: float, tau: float, sign: int,  # noqa: N803
@@ -97,13 +100,12 @@ def clock_cumulants(w2: float, alpha: float, D: float, lam: float, f: float, tau
     e1, e2 = np.exp(r1 * t), np.exp(r2 * t)
     hx = ((e1 - e2) / (r1 - r2)).real
     hy = ((r1 * e1 - r2 * e2) / (r1 - r2)).real
-    from .noise import Binomial
+    from .laws import Binomial
 
-    bern = Binomial(lam=1.0, rate=1.0, transmission=tau)
-    c = tuple(bern.kappa(n) for n in (1, 2, 3, 4))  # the Bernoulli cumulants c_n(tau)
+    c = tuple(Binomial.unit_cumulant(n, tau) for n in (1, 2, 3, 4))  # the Bernoulli cumulants c_n(tau)
     out = {}
     for name, h, int_h, int_h2 in (("x", hx, 1.0 / w2, 1.0 / (2 * a * w2)), ("y", hy, 0.0, 1.0 / (2 * a))):
-        k1 = sign * (tau * lam * h.sum(axis=1) - f * tau * lam * int_h)
+        k1 = sign * (c[0] * lam * h.sum(axis=1) - f * c[0] * lam * int_h)
         k2 = lam**2 * c[1] * (h**2).sum(axis=1) + a * D * int_h2
         k3 = sign * lam**3 * c[2] * (h**3).sum(axis=1)
         k4 = lam**4 * c[3] * (h**4).sum(axis=1)

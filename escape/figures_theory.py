@@ -31,7 +31,7 @@ THEORY_FILE = Path(__file__).resolve().parents[1] / "docs" / "data" / "theory_cu
 
 def _params_of(kind, theta, alpha, potential, lam_over_theta):
     from . import wkb
-    from .noise import Poisson
+    from .laws import Poisson
 
     def make(x, s):
         if kind == "ratio":

@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass, replace
 from scipy import constants
 
 from ._checks import check_number
-from .noise import LAWS, check_law_options, law_class, noise_from_options
+from .laws import LAWS, check_law_options, law_class, noise_from_options
 from .potential import Cubic, Potential, Washboard
 from .problem import Problem, parse_sign
 
@@ -63,7 +63,7 @@ def plasma_frequency(Ic: float, C: float) -> float:  # noqa: N803
 
 
 def _label(name: str) -> str:
-    """The junction's noise options as the user writes them (the law fields of escape.noise)."""
+    """The junction's noise options as the user writes them (the law fields of escape.laws)."""
     return name
 
 
@@ -89,7 +89,7 @@ class Junction:
     noise_current : float
         ``I_N`` (A), >= 0: the mean current of the noise source (0: no noise source).
     noise : str
-        Its law (:data:`escape.noise.LAWS`): ``poisson`` (a tunnel junction: electrons at
+        Its law (:data:`escape.laws.LAWS`): ``poisson`` (a tunnel junction: electrons at
         random, Fano factor ``charge``), ``bipoisson`` (pulses of both signs, ``back_ratio`` =
         backward/forward rate), ``exponential`` (charges exponentially distributed with mean
         ``charge``), ``binomial`` (a channel of transmission ``transmission``: attempts on a

@@ -45,10 +45,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .laws import LAWS as _ALL_LAWS
+
 __all__ = ["MFPTResult", "mfpt", "mfpt_grid", "Grid", "DEFAULT_N", "DEFAULT_K", "LAWS"]
 
-#: The laws whose backward equation is solved here (module docstring: why not the others).
-LAWS = ("poisson", "bipoisson")
+#: The laws whose backward equation is solved here: those whose pulses are trains of fixed
+#: amplitudes (``escape.laws.Law.pulse_trains``; the module docstring and each law's
+#: ``no_pulse_trains``: why not the others).
+LAWS = tuple(name for name, cls in _ALL_LAWS.items() if cls.no_pulse_trains is None)
 
 #: Grid points per thermal width of the three grids ``mfpt`` extrapolates from.
 DEFAULT_N = (24, 32, 48)
@@ -111,21 +115,15 @@ class MFPTResult:
 
 def _check_problem(problem) -> None:
     if problem.law not in LAWS:
-        why = {"exponential": "its pulse term integrates over every pulse size",
-               "binomial": "its escape time depends on the attempt clock's phase too"}.get(problem.law, "")
+        why = problem.noise.no_pulse_trains
         raise ValueError(f"mfpt solves the laws {', '.join(LAWS)} only (got law {problem.law!r}"
                          + (f": {why})" if why else ")"))
 
 
 def _pulses(problem) -> list[tuple[float, float]]:
-    """``(rate, jump in v)`` of each pulse train: ``s lam`` at ``rate``, and for ``bipoisson``
-    ``-s lam`` at ``rate_back``."""
-    if not (problem.rate > 0 and problem.lam > 0):
-        return []
-    out = [(problem.rate, problem.sign * problem.lam)]
-    if problem.law == "bipoisson" and problem.rate_back > 0:
-        out.append((problem.rate_back, -problem.sign * problem.lam))
-    return out
+    """``(rate, jump in v)`` of each pulse train (the law's ``pulse_trains``): ``s lam`` at
+    ``rate``, and for ``bipoisson`` ``-s lam`` at ``rate_back``."""
+    return problem.noise.pulse_trains(problem.sign)
 
 
 def _temperature(problem) -> float:

@@ -22,7 +22,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from ._checks import check_number as _check
-from .laws import check_law_options, law_class, law_field, noise_from_options
+from .laws import EXTRA_FIELDS, check_law_options, law_class, law_field, noise_from_options
 from .potential import Cubic, Potential, potential_from_dict
 
 __all__ = ["Problem", "SCHEMES", "PRECISIONS", "DEFAULT_ALPHA", "DEFAULT_DT", "parse_sign"]
@@ -129,8 +129,7 @@ class Problem:
         s = object.__setattr__
         s(self, "alpha", _check("alpha", self.alpha, lo=0.0, lo_open=True))
         cls = law_class(self.law, label=law_field)
-        check_law_options(cls.name, [k for k in ("rate_back", "transmission") if getattr(self, k) != 0.0],
-                          label=law_field)
+        check_law_options(cls.name, [k for k in EXTRA_FIELDS if getattr(self, k) != 0.0], label=law_field)
         noise = self._make_noise(cls)
         for name, v in noise.raw().items():
             s(self, name, v)

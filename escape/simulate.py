@@ -47,10 +47,11 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from ._chunk import _Chunk, event_buffer
 from ._stopping import Run, SimulationInterrupted, run_to_target
 from .fit import censored_exponential_mle
 from .kernels.cpu_lanes import LANES, LANES_LIBM, LANES_OFF, LANES_POLY
-from .kernels.params import LAWS, SCHEMES, STEP_PARAMS, EventBuffer, kernel_params, step_params_fields
+from .kernels.params import LAWS, SCHEMES, STEP_PARAMS, kernel_params, step_params_fields
 from .kernels.potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD_RAMP
 from .laws import LAWS as NOISE_LAWS
 from .laws import uses_ptrs
@@ -261,20 +262,6 @@ def step_params(problem: Problem, ramp: float | None = None):
                            x_exit=problem.x_exit, x_min=pot.x_min)
 
 
-def event_buffer(capacity: int, device: str, count=None) -> EventBuffer:
-    """An event buffer (``kernels.params.EventBuffer``) of ``capacity`` slots on ``device``, with
-    the counter ``count`` (a 1-element int32 array; default a new zeroed one)."""
-    import warp as wp
-
-    ev = EventBuffer()
-    ev.count = wp.zeros(1, dtype=wp.int32, device=device) if count is None else count
-    ev.pid = wp.empty(int(capacity), dtype=wp.int32, device=device)
-    ev.steps = wp.empty(int(capacity), dtype=wp.int64, device=device)
-    ev.capacity = int(capacity)
-    return ev
-
-
-
 def _default_chunks(device: str) -> int:
     if device != "cpu":
         return 1
@@ -284,70 +271,6 @@ def _default_chunks(device: str) -> int:
 
 
 # ----------------------------------------------------------------------------- driver
-
-
-class _Chunk:
-    """State and event buffer of particles ``pid0 .. pid0 + n - 1`` on one device."""
-
-    def __init__(self, wp, T, n: int, pid0: int, device: str, capacity: int):
-        self.n = n
-        self.pid0 = pid0
-        self.device = device
-        self.x = wp.empty(n, dtype=T, device=device)
-        self.y = wp.empty(n, dtype=T, device=device)
-        self.step = wp.zeros(n, dtype=wp.int64, device=device)
-        self.start = wp.zeros(n, dtype=wp.int64, device=device)  # step of the last (re)start
-        self.tau = wp.empty(n, dtype=wp.float64, device=device)
-        self.ev = event_buffer(capacity, device)
-        # Events accumulate on the host until drained, in buffers reused between launches and
-        # grown by doubling; on CUDA they are page-locked and filled by DMA straight from the
-        # device buffer (fresh host arrays per launch cost mostly page faults:
-        # docs/performance.md, version 6).
-        self.cuda = device != "cpu"
-        self.h_count = wp.zeros(1, dtype=wp.int32, device="cpu", pinned=self.cuda)
-        self.acc_n = 0
-        self.acc_pid = wp.empty(4096, dtype=wp.int32, device="cpu", pinned=self.cuda)
-        self.acc_steps = wp.empty(4096, dtype=wp.int64, device="cpu", pinned=self.cuda)
-
-    def grow_events(self, capacity: int) -> None:
-        """A larger event buffer (same counter), for the next launch."""
-        self.ev = event_buffer(capacity, self.device, count=self.ev.count)
-
-    def read_events(self, wp) -> int:
-        """Append the last launch's events (the first ``min(recorded, capacity)``) to the host
-        buffers; returns ``recorded`` (more than ``capacity``: some particles are parked).
-        Waits for the launch to finish."""
-        ev = self.ev
-        if self.cuda:
-            wp.copy(self.h_count, ev.count)
-            wp.synchronize_stream(ev.count.device.stream)
-            recorded = int(self.h_count.numpy()[0])
-        else:
-            recorded = int(ev.count.numpy()[0])
-        m = min(recorded, ev.capacity)
-        if m == 0:
-            return recorded
-        need = self.acc_n + m
-        if need > self.acc_pid.shape[0]:
-            size = max(need, 2 * self.acc_pid.shape[0])
-            for name, dtype in (("acc_pid", wp.int32), ("acc_steps", wp.int64)):
-                new = wp.empty(size, dtype=dtype, device="cpu", pinned=self.cuda)
-                new.numpy()[: self.acc_n] = getattr(self, name).numpy()[: self.acc_n]
-                setattr(self, name, new)
-        if self.cuda:
-            wp.copy(self.acc_pid, ev.pid, dest_offset=self.acc_n, count=m)
-            wp.copy(self.acc_steps, ev.steps, dest_offset=self.acc_n, count=m)
-            wp.synchronize_stream(ev.count.device.stream)
-        else:
-            self.acc_pid.numpy()[self.acc_n:need] = ev.pid.numpy()[:m]
-            self.acc_steps.numpy()[self.acc_n:need] = ev.steps.numpy()[:m]
-        self.acc_n = need
-        return recorded
-
-    def take_events(self) -> tuple[np.ndarray, np.ndarray]:
-        """Copies of the accumulated events, in the order recorded; empties the buffers."""
-        n, self.acc_n = self.acc_n, 0
-        return self.acc_pid.numpy()[:n].copy(), self.acc_steps.numpy()[:n].copy()
 
 
 class EscapeSimulation:

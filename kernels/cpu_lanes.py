@@ -27,6 +27,7 @@ import warp as wp
 
 from .params import POISSON_STEP_PARAMS, EventBuffer
 from .potentials import KIND_CUBIC
+from .rng import word_uniform_cpp
 
 #: Particles per thread of the lanes kernel (one AVX-512 register of float32).
 LANES = 16
@@ -62,9 +63,9 @@ for (int l = 0; l < L; ++l) {
     K[l] = on[l] ? step[i] : 0;
     P[l] = uint32_t(pid0 + i);
 }
-// the shot-noise jump of a step with n >= 4 pulses (rare), as kernels/escape_kernel.pulse_jump
+// the shot-noise jump of a step with n >= 4 pulses (rare), as kernels/laws/poisson.pulse_jump
 auto big_jump = [&](uint32_t uw) -> float {
-    const double u = ((double)(uw) + 0.5) * 2.3283064365386963e-10;
+    const double u = WORD_UNIFORM;
     double p = emu, cdf = emu;
     int n = 0;
     while (u > cdf && n < 200) { n = n + 1; p = p * mu / (double)(n); cdf = cdf + p; }
@@ -155,7 +156,7 @@ for (int j = 0; j < n_pairs; ++j) {
         }
         ZA[l] = rad * cs;
         ZB[l] = rad * sn;
-        // pulse jumps from the integer thresholds (escape_kernel.pulse_jump); n >= 4 below
+        // pulse jumps from the integer thresholds (laws/poisson.pulse_jump); n >= 4 below
         const uint32_t ua = c2[l], ub = c3[l];
         CA[l] = ua > thr2 ? jump3 : (ua > thr1 ? jump2 : (ua > thr0 ? jump1 : -drift));
         CB[l] = ub > thr2 ? jump3 : (ub > thr1 ? jump2 : (ub > thr0 ? jump1 : -drift));
@@ -212,7 +213,7 @@ for (int l = 0; l < L; ++l) {
     }
 }
 return blocked;
-"""
+""".replace("WORD_UNIFORM", word_uniform_cpp("uw"))  # rng.word_uniform, in C++
 
 
 @wp.func_native(_SNIPPET)

@@ -40,8 +40,7 @@ import warp as wp
 
 from . import cpu_lanes
 from .cpu_lanes import LANES_OFF
-from .integrator import exact_step, heun_at
-from .laws import advance_law
+from .laws import advance, advance_law, pulse_jump  # noqa: F401 - pulse_jump: re-exported
 from .params import (
     LAW_BINOMIAL,
     LAW_BIPOISSON,
@@ -54,13 +53,12 @@ from .params import (
     EventBuffer,
 )
 from .potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD, KIND_WASHBOARD_RAMP, potential_dU
-from .rng import (
+from .rng import (  # noqa: F401 - pulse_count: re-exported
     TAG_INIT,
     TAG_STEP,
     exponential,
     normal_pair,
-    poisson_inversion,
-    poisson_ptrs,
+    pulse_count,
     random_bits,
     stream_key,
     uniform_open,
@@ -90,77 +88,6 @@ def draw_pair(key: wp.vec3ui, m: wp.int64, like: Any):
     r = random_bits(key, m, TAG_STEP, wp.uint32(0))
     za, zb = normal_pair(r[0], r[1], like)
     return za, zb, r[2], r[3]
-
-
-@wp.func
-def pulse_count(uw: wp.uint32, prm: Any) -> wp.int32:
-    """Pulses in one step of the 'count' scheme, ``n ~ Poisson(mu)`` with ``mu < POISSON_PTRS_MIN``.
-
-    Inversion of the uniform word ``uw`` with integer thresholds: ``thr_j = floor(F(j) 2^32 -
-    1/2)`` for the Poisson CDF ``F`` (host side, ``escape.simulate.poisson_thresholds``), so
-    ``n = j`` exactly when ``thr_{j-1} < uw <= thr_j``, as the float64 inversion on ``(uw +
-    1/2) 2^-32`` would give. The common counts 0-3 cost four integer comparisons and no
-    branch; only ``uw > thr3`` (``n >= 4``, probability ~ mu^4/24) takes the float64
-    inversion loop. No shot noise: all thresholds ``2^32 - 1`` (never exceeded).
-    """
-    n = wp.int32(0)
-    if uw > prm.thr0:
-        n = n + 1
-    if uw > prm.thr1:
-        n = n + 1
-    if uw > prm.thr2:
-        n = n + 1
-    if uw > prm.thr3:
-        u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
-        n = poisson_inversion(u, prm.mu, prm.emu)
-    return n
-
-
-@wp.func
-def pulse_jump(uw: wp.uint32, prm: Any):
-    """Shot-noise part of a 'count' step's velocity increment, ``kick n - drift``, for the count
-    ``n = pulse_count(uw, prm)``.
-
-    ``jump_j = s lam j - s I dt`` (``j = 1, 2, 3``, rounded once from float64 on the host) are
-    selected by the same threshold comparisons as ``pulse_count`` (three selects, no
-    conversion or multiply); ``n >= 4`` computes ``kick n - drift``.
-    """
-    kick = prm.kick
-    c = -prm.drift
-    if uw > prm.thr0:
-        c = prm.jump1
-    if uw > prm.thr1:
-        c = prm.jump2
-    if uw > prm.thr2:
-        c = prm.jump3
-    if uw > prm.thr3:
-        u = wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
-        c = kick * type(kick)(poisson_inversion(u, prm.mu, prm.emu)) - prm.drift
-    return c
-
-
-@wp.func
-def advance(scheme: int, kind: int, ptrs: int, prm: Any, x: Any, y: Any, tau: wp.float64, z: Any,
-            uw: wp.uint32, key: wp.vec3ui, k: wp.int64):
-    """Step ``k`` of either scheme from ``(x, y, tau)``; returns the new ``(x, y, tau)``.
-
-    The one definition of a step, for every kernel: the escape kernels pass ``scheme``,
-    ``kind`` and ``ptrs`` as compile-time constants (the compiler drops the other branches),
-    the moments kernel the run-time copies in ``prm``. ``z``: the step's standard normal,
-    ``uw``: its uniform word (count scheme). ``ptrs = 1``: the count scheme's Poisson mean per
-    step is ``>= POISSON_PTRS_MIN`` and counts come from the rejection sampler.
-    """
-    if scheme == SCHEME_COUNT:
-        kick = prm.kick
-        c = -prm.drift
-        if ptrs == 1:
-            c = kick * type(kick)(poisson_ptrs(prm.mu, key, k)) - prm.drift
-        else:
-            c = pulse_jump(uw, prm)
-        xn, yn = heun_at(kind, prm, k, 0.0, x, y, prm.dt, prm.g * z + c)
-        return xn, yn, tau
-    xe, ye, te = exact_step(kind, prm, x, y, z, tau, key, k)
-    return xe, ye, te
 
 
 @wp.kernel(enable_backward=False)

@@ -3,7 +3,8 @@
 Both are Warp structs (``@wp.struct``), passed by value to the kernels and on to the
 ``@wp.func`` helpers (on CUDA they live in the kernel's parameter space, as flat scalar
 arguments do). They are filled on the host by one function, ``escape.simulate.step_params``
-(from a ``Problem``), and ``escape.simulate.event_buffer``.
+(from a ``Problem``; the shot-noise fields from its law's ``kernel_fields``), and
+``escape.simulate.event_buffer``.
 
 Warp structs are not generic, and the potential, time-step and exit fields have the float type
 of the state: ``STEP_PARAMS[wp.float32]`` and ``STEP_PARAMS[wp.float64]`` are two structs built
@@ -18,8 +19,9 @@ SCHEME_COUNT = wp.constant(0)
 SCHEME_EXACT = wp.constant(1)
 SCHEMES = {"count": SCHEME_COUNT, "exact": SCHEME_EXACT}
 
-#: Shot-noise laws (``Problem.law``; ``kernels/laws.py``). The escape kernels are built for one
-#: law (a compile-time constant, like the scheme); the Poisson law's kernels are today's.
+#: Shot-noise laws (``Problem.law``; ``kernels/laws/``, host side ``escape.laws``; the device
+#: half of the laws' registry). The escape kernels are built for one law (a compile-time
+#: constant, like the scheme); the Poisson law's kernels are today's.
 LAW_POISSON = wp.constant(0)
 LAW_BIPOISSON = wp.constant(1)
 LAW_EXPONENTIAL = wp.constant(2)
@@ -27,7 +29,7 @@ LAW_BINOMIAL = wp.constant(3)
 LAWS = {"poisson": LAW_POISSON, "bipoisson": LAW_BIPOISSON, "exponential": LAW_EXPONENTIAL,
         "binomial": LAW_BINOMIAL}
 
-#: Entries of the bipoisson count table (``lt0..lt12``, ``kernels.laws.bipoisson_jump``): net
+#: Entries of the bipoisson count table (``lt0..lt12``, ``kernels.laws.bipoisson.bipoisson_jump``): net
 #: counts 0, +1, -1, ..., +6, -6. The first seven select the count step's precomputed jumps; the
 #: other six (``|m| = 4..6``, rare) keep the series ``laws.skellam_tail`` (float64 loops,
 #: thousands of GPU instructions, in which a warp waits for any one of its threads) to below
@@ -35,9 +37,9 @@ LAWS = {"poisson": LAW_POISSON, "bipoisson": LAW_BIPOISSON, "exponential": LAW_E
 SKELLAM_TABLE = 13
 
 #: Thresholds of the bipoisson count's wide table (``wt``, kernel regime ``ptrs = 2``,
-#: ``kernels.laws.skellam_wide``): the word bounds of the net count's CDF at ``wlo .. wlo + 33``
+#: ``kernels.laws.bipoisson.skellam_wide``): the word bounds of the net count's CDF at ``wlo .. wlo + 33``
 #: in natural order, ``wlo = round(mean) - 17``, for the means per step at which the 13-entry
-#: table around 0 leaves more than ``escape.simulate.SKELLAM_WIDE_TAIL`` outside it (several
+#: table around 0 leaves more than ``escape.laws.bipoisson.SKELLAM_WIDE_TAIL`` outside it (several
 #: pulses per step, where ``skellam_tail`` would run in most warps). 32 net counts around the
 #: mean: beyond +-5 standard deviations below ``POISSON_PTRS_MIN`` pulses per step.
 SKELLAM_WIDE = 34
@@ -56,13 +58,13 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
     In float64: ``mu = Lambda dt`` (Poisson mean per step) and ``emu = exp(-mu)``,
     ``alpha_D = alpha D`` (Gaussian intensity; the exact scheme's sub-steps scale it by their
     length), ``sdrift = s I`` and ``rate = Lambda``. ``thr0..thr3`` (uint32): the count
-    scheme's integer inversion thresholds (``escape.simulate.poisson_thresholds``).
+    scheme's integer inversion thresholds (``escape.laws.poisson.poisson_thresholds``).
 
     Last, ``scheme`` (``SCHEME_*``), ``kind`` (``potentials.KIND_*``) and ``ptrs`` (1: the
     count scheme's Poisson mean per step is ``>= rng.POISSON_PTRS_MIN`` and every count comes
     from the rejection sampler; 0: from the integer thresholds; for the binomial law 1 when a
-    step may hold more than one clock attempt, ``escape.simulate.clock_regime``; for the
-    bipoisson law 2 when the wide table is used, ``escape.simulate.bipoisson_regime``): the
+    step may hold more than one clock attempt, ``escape.laws.binomial.clock_regime``; for the
+    bipoisson law 2 when the wide table is used, ``escape.laws.bipoisson.bipoisson_regime``): the
     escape kernels are built for one value of each (compile-time constants) and ignore these
     copies; the moments
     kernel branches on them at run time. The layout is not arbitrary: the CUDA compiler's
@@ -71,23 +73,23 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
     docs/performance.md).
 
     With ``laws`` (the default), after them, appended so that the Poisson law's fields keep
-    their layout, the fields of the other laws (``kernels/laws.py``; unused by the Poisson
+    their layout, the fields of the other laws (``kernels/laws/``; unused by the Poisson
     law): ``law`` (``LAW_*``; the escape kernels are built per law and ignore it, the init and
     moments kernels branch on it),
     ``jm1..jm3 = s (-lam j - I dt)`` (a count step's net ``-j`` pulses, bipoisson), the
     bipoisson count table ``lt0..lt12`` (integer thresholds of the net count in the order 0, +1,
-    -1, +2, -2, ..., +6, -6; ``escape.simulate.skellam_table``), ``thr_mark`` (uint32: a pulse's
+    -1, +2, -2, ..., +6, -6; ``escape.laws.bipoisson.skellam_table``), ``thr_mark`` (uint32: a pulse's
     mark is the second kind, a backward pulse or a binomial attempt that fires, when its word
     exceeds it), and in float64 ``mf, mb`` (forward and backward means per step), ``emf, emb``
     (their ``exp(-m)``), ``cdf_tab`` (the net-count CDF at the table's end), ``period = 1/f``
     (binomial clock) and ``tprob`` (binomial transmission ``tau``); last ``bn0`` (int: the fewer
     of the two attempt counts a binomial step of a clock faster than the step can hold) and in
     float64 ``bp0, bp1``, the probabilities of the modes of ``Binomial(bn0, tau)`` and
-    ``Binomial(bn0 + 1, tau)`` (``escape.simulate.binomial_mode_pmfs``); then the bipoisson
-    wide table (``ptrs = 2``; ``escape.simulate.skellam_wide_table``): ``wlo`` (int), the net
+    ``Binomial(bn0 + 1, tau)`` (``escape.laws.binomial.binomial_mode_pmfs``); then the bipoisson
+    wide table (``ptrs = 2``; ``escape.laws.bipoisson.skellam_wide_table``): ``wlo`` (int), the net
     counts' CDF ``wcdf_lo`` at ``wlo`` and ``wcdf_hi`` at ``wlo + SKELLAM_WIDE - 1`` (float64),
     and ``wt``, the ``SKELLAM_WIDE`` word bounds of the CDF at ``wlo, wlo + 1, ...``; last, in the
-    state type, the exponential law's count constants (``escape.simulate.exponential_constants``;
+    state type, the exponential law's count constants (``escape.laws.exponential.exponential_constants``;
     ``laws.exponential_jump``): ``ek = -kick ln 2``, ``ec1 = kick ln(2 W_1) - drift``, ``ec2 = kick
     ln(2 W_2) - drift`` (``W_1 = thr1 - thr0``, ``W_2 = thr2 - thr1``: the words of ``N = 1, 2``
     pulses), so that a step with a pulse ``d`` words into its interval moves by ``ek log2(2d - 1) +

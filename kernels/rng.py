@@ -57,7 +57,7 @@ TAG_STEP = wp.constant(wp.uint32(0))
 TAG_PULSE = wp.constant(wp.uint32(1))
 TAG_POISSON = wp.constant(wp.uint32(2))
 TAG_INIT = wp.constant(wp.uint32(3))
-#: Draws of the laws beyond Poisson (``kernels/laws.py``), apart from the Poisson law's tags:
+#: Draws of the laws beyond Poisson (``kernels/laws/``), apart from the Poisson law's tags:
 #: marks and amplitudes of a count step's pulses, and the large-mean counts of the bipoisson law.
 TAG_LAW = wp.constant(wp.uint32(4))
 TAG_LAW_F = wp.constant(wp.uint32(5))
@@ -151,10 +151,27 @@ def uniform_open(r: wp.uint32, like: wp.float32) -> wp.float32:
     return m * wp.float32(1.1920928955078125e-07) + wp.float32(5.9604644775390625e-08)
 
 
+#: ``2^-32``: a 32-bit word's uniform is ``(uw + 1/2) WORD_SCALE`` (``word_uniform``).
+WORD_SCALE = wp.constant(wp.float64(2.0**-32))
+
+
+def word_uniform_cpp(word: str) -> str:
+    """``word_uniform`` as a C++ expression of the ``uint32_t`` named ``word`` (the CPU lanes
+    kernel's native snippet, ``cpu_lanes.py``): the same operations in the same order."""
+    return f"((double)({word}) + 0.5) * {float(WORD_SCALE)!r}"
+
+
+@wp.func
+def word_uniform(uw: wp.uint32) -> wp.float64:
+    """``(uw + 1/2) 2^-32``, exact in float64: the uniform of a 32-bit word, which every inversion
+    of a word uses (the host's integer thresholds are its bounds: ``escape.laws.word_threshold``)."""
+    return wp.float64((wp.float64(uw) + wp.float64(0.5)) * WORD_SCALE)
+
+
 @wp.func
 def uniform_open(r: wp.uint32, like: wp.float64) -> wp.float64:  # noqa: F811 - Warp overload
-    """Uniform in (0, 1) from 32 random bits: ``(r + 1/2) 2^-32``, exact in float64."""
-    return wp.float64(r) * wp.float64(2.3283064365386963e-10) + wp.float64(1.1641532182693481e-10)
+    """Uniform in (0, 1) from 32 random bits: ``word_uniform``, ``(r + 1/2) 2^-32``, exact in float64."""
+    return word_uniform(r)
 
 
 @wp.func
@@ -269,8 +286,39 @@ def poisson_ptrs_tagged(mu: wp.float64, key: wp.vec3ui, k: wp.int64, tag: wp.uin
 
 
 @wp.func
-def poisson(u: wp.float64, mu: wp.float64, emu: wp.float64, key: wp.vec3ui, k: wp.int64) -> wp.int32:
-    """Poisson(mu) count for any mean: inversion on ``u`` below 10, PTRS (own draws) above."""
+def poisson_tagged(u: wp.float64, mu: wp.float64, emu: wp.float64, key: wp.vec3ui, k: wp.int64,
+                   tag: wp.uint32) -> wp.int32:
+    """Poisson(mu) count for any mean: inversion on ``u`` below ``POISSON_PTRS_MIN``, PTRS on the
+    counters ``(k, tag, j)`` above (independent counts at one step: the bipoisson law's)."""
     if mu < POISSON_PTRS_MIN:
         return poisson_inversion(u, mu, emu)
-    return poisson_ptrs(mu, key, k)
+    return poisson_ptrs_tagged(mu, key, k, tag)
+
+
+@wp.func
+def poisson(u: wp.float64, mu: wp.float64, emu: wp.float64, key: wp.vec3ui, k: wp.int64) -> wp.int32:
+    """Poisson(mu) count for any mean: inversion on ``u`` below 10, PTRS (own draws) above."""
+    return poisson_tagged(u, mu, emu, key, k, TAG_POISSON)
+
+
+@wp.func
+def pulse_count(uw: wp.uint32, prm: Any) -> wp.int32:
+    """Pulses in one step of the 'count' scheme, ``n ~ Poisson(mu)`` with ``mu < POISSON_PTRS_MIN``.
+
+    Inversion of the uniform word ``uw`` with integer thresholds: ``thr_j = floor(F(j) 2^32 -
+    1/2)`` for the Poisson CDF ``F`` (host side, ``escape.laws.poisson.poisson_thresholds``), so
+    ``n = j`` exactly when ``thr_{j-1} < uw <= thr_j``, as the float64 inversion on
+    ``word_uniform(uw)`` would give. The common counts 0-3 cost four integer comparisons and no
+    branch; only ``uw > thr3`` (``n >= 4``, probability ~ mu^4/24) takes the float64 inversion
+    loop. No shot noise: all thresholds ``2^32 - 1`` (never exceeded).
+    """
+    n = wp.int32(0)
+    if uw > prm.thr0:
+        n = n + 1
+    if uw > prm.thr1:
+        n = n + 1
+    if uw > prm.thr2:
+        n = n + 1
+    if uw > prm.thr3:
+        n = poisson_inversion(word_uniform(uw), prm.mu, prm.emu)
+    return n

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from ..noise import GROUP_FIELDS, LAW_FIELDS, LAW_NAMES, RAW_FIELDS, noise_from_options
+from ..laws import GROUP_FIELDS, LAW_FIELDS, LAW_NAMES, RAW_FIELDS, noise_from_options
 from ..potential import Cubic, Washboard
 from ..problem import DEFAULT_ALPHA, DEFAULT_DT, Problem, parse_sign
 

@@ -1,7 +1,7 @@
 """Measured escape data for the inverse problem: one :class:`Point` per measured rate.
 
 A point is what an experiment (or a simulation) knows: the sign of the noise current, the
-nominal noise groups ``theta, ratio, current`` of :mod:`escape.noise` (the shape of the law is
+nominal noise groups ``theta, ratio, current`` of :mod:`escape.laws` (the shape of the law is
 *not* part of it: it is what is inferred), the damping and the potential (the bias), and the
 counts: ``escapes`` seen in an observed ``total_time``. Read from a CSV file
 (:func:`read_csv`, format in ``docs/inference.md``) or from an ``escape`` archive
@@ -18,7 +18,7 @@ import csv
 import math
 from dataclasses import dataclass, field
 
-from ..noise import LAWS, Groups, noise_from_options
+from ..laws import LAWS, Groups, noise_from_options
 from ..potential import Cubic, Potential, Washboard
 from ..problem import DEFAULT_ALPHA, parse_sign
 
@@ -41,7 +41,7 @@ class Point:
     total_time : float
         Observed time (all particles together, model time units; > 0).
     law : str
-        The shot-noise law of the all-cumulant model (a name of :data:`escape.noise.LAWS`).
+        The shot-noise law of the all-cumulant model (a name of :data:`escape.laws.LAWS`).
     alpha : float
     potential : Potential
     log_Z, log_Z_err : float or None

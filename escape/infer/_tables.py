@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..noise import LAWS
+from ..laws import LAWS
 
 __all__ = ["ActionTable", "Setup", "TableCache", "SHAPE_GRIDS", "F3_MAX", "F3_NODES", "law_f3",
            "shape_name", "build_tables"]

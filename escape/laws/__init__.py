@@ -68,9 +68,9 @@ from .exponential import Exponential
 from .poisson import Poisson
 
 __all__ = ["Groups", "Law", "PulseLaw", "Poisson", "BiPoisson", "Exponential", "Binomial", "LAWS",
-           "LAW_NAMES", "SHAPE_OPTIONS", "LAW_OPTIONS", "RAW_FIELDS", "GROUP_FIELDS", "LAW_FIELDS",
-           "law_class", "law_field", "check_law_options", "noise_from_options", "NEVER", "word_threshold",
-           "uses_ptrs"]
+           "LAW_NAMES", "SHAPE_OPTIONS", "LAW_OPTIONS", "EXTRA_FIELDS", "RAW_FIELDS", "GROUP_FIELDS",
+           "LAW_FIELDS", "law_class", "law_field", "check_law_options", "noise_from_options", "NEVER",
+           "word_threshold", "uses_ptrs"]
 
 #: The registry: the laws by name, in the order of the kernels' law constants
 #: (``kernels.params.LAWS``).
@@ -81,3 +81,5 @@ LAW_NAMES = tuple(LAWS)
 SHAPE_OPTIONS = {c.shape_option: c.name for c in LAWS.values() if c.shape_option}
 #: Every option that only one law takes (its shape; bipoisson's raw ``rate_back``) and that law.
 LAW_OPTIONS = law_options(LAWS)
+#: The raw fields of the laws beyond ``D, lam, rate`` (each a field of ``escape.problem.Problem``).
+EXTRA_FIELDS = tuple(dict.fromkeys(f for c in LAWS.values() for f in c.extra_fields))

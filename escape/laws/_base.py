@@ -111,8 +111,9 @@ class Law:
     name: ClassVar[str] = ""
     #: The name of the shape option (``None``: the law has none).
     shape_option: ClassVar[str | None] = None
-    #: The interval of the shape option, as messages write it.
+    #: The interval of the shape option, as messages write it, and as ``check_number`` takes it.
     shape_range: ClassVar[str] = ""
+    shape_bounds: ClassVar[dict] = {}
     #: Raw fields beyond ``D``, ``lam``, ``rate`` (the :class:`escape.problem.Problem` fields).
     extra_fields: ClassVar[tuple] = ()
     #: A raw option that gives the shape instead of the shape option (bipoisson: ``rate_back``).
@@ -180,12 +181,16 @@ class Law:
 
     @classmethod
     def check_shape(cls, shape) -> float:
-        """The shape, validated (a law without a shape accepts 0 only)."""
+        """The shape, validated: inside :attr:`shape_bounds` (the keywords of ``check_number``); a
+        law without a shape accepts 0 only."""
         if cls.shape_option is None:
             if shape not in (None, 0, 0.0):
                 raise ValueError(f"the {cls.name} law has no shape parameter, got {shape!r}")
             return 0.0
-        return float(shape)
+        if shape is None:
+            raise ValueError(f"{cls.shape_option} must be given for the {cls.name} law "
+                             f"(in {cls.shape_range})")
+        return check_number(cls.shape_option, shape, **cls.shape_bounds)
 
     @classmethod
     def from_raw(cls, D: float = 0.0, lam: float = 0.0, rate: float = 0.0, **extra) -> Law:  # noqa: N803

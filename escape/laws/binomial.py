@@ -9,7 +9,6 @@ from typing import ClassVar
 
 import numpy as np
 
-from .._checks import check_number
 from ._base import PulseLaw, word_threshold
 
 __all__ = ["Binomial", "binomial_mode_pmfs", "clock_regime", "bernoulli_cumulants"]
@@ -77,6 +76,7 @@ class Binomial(PulseLaw):
     name: ClassVar[str] = "binomial"
     shape_option: ClassVar[str | None] = "transmission"
     shape_range: ClassVar[str] = "(0, 1)"
+    shape_bounds: ClassVar[dict] = {"lo": 0.0, "lo_open": True, "hi": 1.0, "hi_open": True}
     extra_fields: ClassVar[tuple] = ("transmission",)
     no_pulse_trains: ClassVar[str | None] = "its escape time depends on the attempt clock's phase too"
 
@@ -88,12 +88,6 @@ class Binomial(PulseLaw):
     def shape(self) -> float:
         """Transmission ``tau``."""
         return self.transmission
-
-    @classmethod
-    def check_shape(cls, shape):
-        if shape is None:
-            raise ValueError("transmission must be given for the binomial law (in (0, 1))")
-        return check_number("transmission", shape, lo=0.0, lo_open=True, hi=1.0, hi_open=True)
 
     @classmethod
     def raw_shape(cls, shape, rate):

@@ -114,11 +114,9 @@ class BiPoisson(PulseLaw):
     ----------
     D, lam : float
         As in :class:`~escape.laws.Poisson`.
-    rate : float
-        Forward rate ``L_f`` (>= 0).
-    rate_back : float
-        Backward rate ``L_b = q L_f`` with the back ratio ``q`` in ``[0, 1)`` (the mean current
-        ``I = lam (L_f - L_b)`` is positive).
+    rate, rate_back : float
+        The forward rate ``L_f`` (>= 0) and the backward rate ``L_b = q L_f``, with the back ratio
+        ``q`` in ``[0, 1)`` (the mean current ``I = lam (L_f - L_b)`` is positive).
 
     Notes
     -----
@@ -130,6 +128,7 @@ class BiPoisson(PulseLaw):
     name: ClassVar[str] = "bipoisson"
     shape_option: ClassVar[str | None] = "back_ratio"
     shape_range: ClassVar[str] = "[0, 1)"
+    shape_bounds: ClassVar[dict] = {"lo": 0.0, "hi": 1.0, "hi_open": True}
     extra_fields: ClassVar[tuple] = ("rate_back",)
     raw_shape_field: ClassVar[str | None] = "rate_back"
 
@@ -148,12 +147,6 @@ class BiPoisson(PulseLaw):
     @property
     def pulse_rate(self) -> float:
         return self.rate + self.rate_back
-
-    @classmethod
-    def check_shape(cls, shape):
-        if shape is None:
-            raise ValueError("back_ratio must be given for the bipoisson law (in [0, 1))")
-        return check_number("back_ratio", shape, lo=0.0, hi=1.0, hi_open=True)
 
     @classmethod
     def raw_shape(cls, shape, rate):

@@ -26,7 +26,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from ..junction import POTENTIALS, Junction
-from ..noise import GROUP_FIELDS, LAW_FIELDS, RAW_FIELDS
+from ..laws import GROUP_FIELDS, LAW_FIELDS, RAW_FIELDS
 from ..problem import Problem, parse_sign
 
 __all__ = ["JUNCTION", "JUNCTION_FIELDS", "merge_junction", "junction_problem"]

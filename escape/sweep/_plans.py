@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..noise import (
+from ..laws import (
     GROUP_FIELDS,
     LAW_FIELDS,
     RAW_FIELDS,
@@ -107,7 +107,7 @@ class ScanPlan:
     Poisson: along it ``alpha D = (1 - r) theta``, ``lam = (r/I) theta``, ``Lambda = I^2 / (r
     theta)``: the paper's constants ``alpha D/theta``, ``lam Lambda``, ``lam/theta``, ``theta
     Lambda`` stay fixed (its Eqs. 21-22) and only ``theta`` varies. Another law maps the same
-    groups through its own cumulants (``escape.noise``: ``lam/theta = r c_1 / (I c_2)``).
+    groups through its own cumulants (``escape.laws``: ``lam/theta = r c_1 / (I c_2)``).
     ``generate`` writes the group.
 
     Attributes
@@ -154,7 +154,7 @@ class ScanPlan:
         Stored in the group's ``meta`` table.
     description : str
     law : str, optional
-        The shot-noise law, a name of ``escape.noise.LAWS`` (default ``"poisson"``). Another
+        The shot-noise law, a name of ``escape.laws.LAWS`` (default ``"poisson"``). Another
         law is written into every point table as ``noise`` with its shape, and into the
         group's ``meta`` (``law`` and the shape); a Poisson plan writes neither.
     back_ratio : float, optional

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..noise import GROUP_FIELDS, LAW_FIELDS, LAWS, RAW_FIELDS, noise_from_options
+from ..laws import EXTRA_FIELDS, GROUP_FIELDS, LAW_FIELDS, LAWS, RAW_FIELDS, noise_from_options
 from ..potential import Cubic, Potential, potential_from_dict
 from ..problem import DEFAULT_ALPHA, Problem, parse_sign
 from ._junction_spec import JUNCTION, junction_problem, merge_junction
@@ -494,7 +494,7 @@ def to_toml(spec, *, header: str = "", comments: Mapping[str, str] | None = None
                 pd["group"] = p.group
             prob = p.problem.to_dict()
             law = prob.pop("law", None)  # a Problem's law fields in the spec's spelling
-            extra = {k: prob.pop(k, 0.0) for k in ("rate_back", "transmission")}
+            extra = {k: prob.pop(k, 0.0) for k in EXTRA_FIELDS}
             pd.update(prob)
             if law is not None:
                 pd["noise"] = law

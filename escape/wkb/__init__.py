@@ -1,7 +1,7 @@
 """WKB action of the escape: the heteroclinic orbit of the 4-D Hamiltonian system.
 
 The Hamiltonian, Hamilton's equations, their Jacobian and the Lagrangian ``p . q'`` live in
-:mod:`escape.hamiltonian`; the noise groups in :mod:`escape.noise`. This package finds the
+:mod:`escape.hamiltonian`; the noise groups in :mod:`escape.laws`. This package finds the
 connection from the well bottom ``(x_min, 0, 0, 0)`` (``t -> -inf``) to the barrier top
 ``(x_max, 0, 0, 0)`` (``t -> +inf``) and its action ``S = -integral p . dq > 0``, the barrier
 in ``T = Z exp(S/theta)`` (Gaussian limit: ``S = 2 alpha DeltaU``).

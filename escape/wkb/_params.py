@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from ..hamiltonian import Hamiltonian, NoiseTerm, parse_cumulants
-from ..noise import LAWS, Groups, law_class, law_field
+from ..laws import LAWS, Groups, law_class, law_field
 from ..potential import Cubic, Potential
 from ..problem import parse_sign
 
@@ -38,7 +38,7 @@ class WKBParams:
     sign : int
         +1: pulses towards the barrier; -1: away from it.
     law : str
-        The shot-noise law (a name of :data:`escape.noise.LAWS`).
+        The shot-noise law (a name of :data:`escape.laws.LAWS`).
     shape : float
         The law's shape (bipoisson: back ratio ``q``; binomial: transmission ``tau``; else 0).
 
@@ -106,7 +106,7 @@ class WKBParams:
                     alpha: float = 0.5, potential: Potential | None = None, law: str = "poisson",
                     shape: float | None = None) -> WKBParams:
         """From ``(theta, ratio = kappa_2/theta, I)`` and the law's shape: ``g = 1 - r``, ``l = r
-        c_1/(I c_2)`` (the law's ``wkb_groups_from`` in :mod:`escape.noise`; Poisson ``l = r/I``).
+        c_1/(I c_2)`` (the law's ``wkb_groups_from`` in :mod:`escape.laws`; Poisson ``l = r/I``).
 
         ``theta`` drops out of ``S`` (it is checked only); ``ratio = 0`` is Gaussian noise and
         sets the shot parameters to zero (``current`` is then ignored).

@@ -1,0 +1,88 @@
+"""The particles of one chunk on one device: their state arrays and event buffer, and the host
+buffers into which a launch's escapes are drained (``escape.simulate.EscapeSimulation`` launches
+one chunk per host thread; ``escape.batch`` shares the event buffer builder)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kernels.params import EventBuffer
+
+__all__ = ["event_buffer"]
+
+
+def event_buffer(capacity: int, device: str, count=None) -> EventBuffer:
+    """An event buffer (``kernels.params.EventBuffer``) of ``capacity`` slots on ``device``, with
+    the counter ``count`` (a 1-element int32 array; default a new zeroed one)."""
+    import warp as wp
+
+    ev = EventBuffer()
+    ev.count = wp.zeros(1, dtype=wp.int32, device=device) if count is None else count
+    ev.pid = wp.empty(int(capacity), dtype=wp.int32, device=device)
+    ev.steps = wp.empty(int(capacity), dtype=wp.int64, device=device)
+    ev.capacity = int(capacity)
+    return ev
+
+
+class _Chunk:
+    """State and event buffer of particles ``pid0 .. pid0 + n - 1`` on one device."""
+
+    def __init__(self, wp, T, n: int, pid0: int, device: str, capacity: int):
+        self.n = n
+        self.pid0 = pid0
+        self.device = device
+        self.x = wp.empty(n, dtype=T, device=device)
+        self.y = wp.empty(n, dtype=T, device=device)
+        self.step = wp.zeros(n, dtype=wp.int64, device=device)
+        self.start = wp.zeros(n, dtype=wp.int64, device=device)  # step of the last (re)start
+        self.tau = wp.empty(n, dtype=wp.float64, device=device)
+        self.ev = event_buffer(capacity, device)
+        # Events accumulate on the host until drained, in buffers reused between launches and
+        # grown by doubling; on CUDA they are page-locked and filled by DMA straight from the
+        # device buffer (fresh host arrays per launch cost mostly page faults:
+        # docs/performance.md, version 6).
+        self.cuda = device != "cpu"
+        self.h_count = wp.zeros(1, dtype=wp.int32, device="cpu", pinned=self.cuda)
+        self.acc_n = 0
+        self.acc_pid = wp.empty(4096, dtype=wp.int32, device="cpu", pinned=self.cuda)
+        self.acc_steps = wp.empty(4096, dtype=wp.int64, device="cpu", pinned=self.cuda)
+
+    def grow_events(self, capacity: int) -> None:
+        """A larger event buffer (same counter), for the next launch."""
+        self.ev = event_buffer(capacity, self.device, count=self.ev.count)
+
+    def read_events(self, wp) -> int:
+        """Append the last launch's events (the first ``min(recorded, capacity)``) to the host
+        buffers; returns ``recorded`` (more than ``capacity``: some particles are parked).
+        Waits for the launch to finish."""
+        ev = self.ev
+        if self.cuda:
+            wp.copy(self.h_count, ev.count)
+            wp.synchronize_stream(ev.count.device.stream)
+            recorded = int(self.h_count.numpy()[0])
+        else:
+            recorded = int(ev.count.numpy()[0])
+        m = min(recorded, ev.capacity)
+        if m == 0:
+            return recorded
+        need = self.acc_n + m
+        if need > self.acc_pid.shape[0]:
+            size = max(need, 2 * self.acc_pid.shape[0])
+            for name, dtype in (("acc_pid", wp.int32), ("acc_steps", wp.int64)):
+                new = wp.empty(size, dtype=dtype, device="cpu", pinned=self.cuda)
+                new.numpy()[: self.acc_n] = getattr(self, name).numpy()[: self.acc_n]
+                setattr(self, name, new)
+        if self.cuda:
+            wp.copy(self.acc_pid, ev.pid, dest_offset=self.acc_n, count=m)
+            wp.copy(self.acc_steps, ev.steps, dest_offset=self.acc_n, count=m)
+            wp.synchronize_stream(ev.count.device.stream)
+        else:
+            self.acc_pid.numpy()[self.acc_n:need] = ev.pid.numpy()[:m]
+            self.acc_steps.numpy()[self.acc_n:need] = ev.steps.numpy()[:m]
+        self.acc_n = need
+        return recorded
+
+    def take_events(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the accumulated events, in the order recorded; empties the buffers."""
+        n, self.acc_n = self.acc_n, 0
+        return self.acc_pid.numpy()[:n].copy(), self.acc_steps.numpy()[:n].copy()
