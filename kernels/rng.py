@@ -152,26 +152,29 @@ def uniform_open(r: wp.uint32, like: wp.float32) -> wp.float32:
 
 
 #: ``2^-32``: a 32-bit word's uniform is ``(uw + 1/2) WORD_SCALE`` (``word_uniform``).
-WORD_SCALE = wp.constant(wp.float64(2.0**-32))
+WORD_SCALE = 2.0**-32
 
 
 def word_uniform_cpp(word: str) -> str:
     """``word_uniform`` as a C++ expression of the ``uint32_t`` named ``word`` (the CPU lanes
     kernel's native snippet, ``cpu_lanes.py``): the same operations in the same order."""
-    return f"((double)({word}) + 0.5) * {float(WORD_SCALE)!r}"
+    return f"((double)({word}) + 0.5) * {WORD_SCALE!r}"
 
 
 @wp.func
 def word_uniform(uw: wp.uint32) -> wp.float64:
     """``(uw + 1/2) 2^-32``, exact in float64: the uniform of a 32-bit word, which every inversion
-    of a word uses (the host's integer thresholds are its bounds: ``escape.laws.word_threshold``)."""
-    return wp.float64((wp.float64(uw) + wp.float64(0.5)) * WORD_SCALE)
+    of a word uses (the host's integer thresholds are its bounds: ``escape.laws.word_threshold``).
+    The literal is ``WORD_SCALE`` (a ``wp.constant`` would be loaded, not an immediate: other
+    SASS for the Poisson count kernel)."""
+    return wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
 
 
 @wp.func
 def uniform_open(r: wp.uint32, like: wp.float64) -> wp.float64:  # noqa: F811 - Warp overload
-    """Uniform in (0, 1) from 32 random bits: ``word_uniform``, ``(r + 1/2) 2^-32``, exact in float64."""
-    return word_uniform(r)
+    """Uniform in (0, 1) from 32 random bits: ``(r + 1/2) 2^-32``, exact in float64, the number of
+    ``word_uniform``, written ``r 2^-32 + 2^-33`` (one DFMA: the samplers' form)."""
+    return wp.float64(r) * wp.float64(2.3283064365386963e-10) + wp.float64(1.1641532182693481e-10)
 
 
 @wp.func

@@ -22,10 +22,11 @@ from ..rng import (
     TAG_POISSON,
     exponential,
     normal_pair,
+    poisson_inversion,
     poisson_ptrs_tagged,
-    pulse_count,
     random_bits,
     uniform_open,
+    word_uniform,
 )
 
 
@@ -213,11 +214,19 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
             c = kick * gamma2_survival_inverse(ms, prm.e2w - ms, prm, kick) - prm.drift
         else:
             # the rest (N >= 3, N = 2 beside a partner with pulses outside ptrs = 2, intervals of
-            # fewer than 2^24 words: ethr, escape.laws.exponential.exponential_constants): N >= 1
-            # (uw > ethr1 >= thr0) from the Poisson law's count (rng.pulse_count: integer
-            # thresholds up to 3, the float64 inversion beyond), the amplitude from the fresh
-            # words of gamma_words
-            c = kick * gamma_words(pulse_count(uw, prm), key, k, kick) - prm.drift
+            # fewer than 2^24 words: ethr, escape.laws.exponential.exponential_constants): N from the
+            # Poisson law's integer thresholds up to 3 (each the word bound of the CDF that
+            # poisson_inversion sums), the float64 inversion beyond, the amplitude from the fresh
+            # words of gamma_words. (rng.pulse_count gives the same N here, uw > ethr1 >= thr0,
+            # but its flat form costs the float32 kernel 64 bytes more stack, SASS sm_90.)
+            n = wp.int32(1)
+            if uw > prm.thr1:
+                n = wp.int32(2)
+                if uw > prm.thr2:
+                    n = wp.int32(3)
+                    if uw > prm.thr3:
+                        n = poisson_inversion(word_uniform(uw), prm.mu, prm.emu)
+            c = kick * gamma_words(n, key, k, kick) - prm.drift
     return c
 
 
