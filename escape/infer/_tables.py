@@ -54,7 +54,7 @@ def law_f3(law: str, shape: float = 0.0) -> float:
     3/2, binomial ``(1 - 2 tau)/(1 - tau)``, bipoisson ``((1 - q)/(1 + q))^2``)."""
     cls = LAWS[law]
     shape = cls.check_shape(shape) if cls.shape_option else 0.0
-    return cls._c(1, shape) * cls._c(3, shape) / cls._c(2, shape) ** 2
+    return cls.unit_cumulant(1, shape) * cls.unit_cumulant(3, shape) / cls.unit_cumulant(2, shape) ** 2
 
 
 def shape_name(law: str) -> str:
@@ -88,7 +88,7 @@ class Setup:
         if kind in ("third", "all") and (kind == "third" or self.law in ("poisson", "exponential")):
             law = "poisson" if kind == "third" else self.law
             cls = LAWS[law]
-            c1, c2 = cls._c(1, 0.0), cls._c(2, 0.0)
+            c1, c2 = cls.unit_cumulant(1, 0.0), cls.unit_cumulant(2, 0.0)
             f = abs(value) / law_f3(law)
             s = 1 if value > 0 else -1
             return WKBParams(self.potential, self.alpha, 1.0 - r, r * c1 / (i * c2) * f, i / f, s,
