@@ -10,22 +10,37 @@ work) only the registers and the loop size are meaningful.
 
     python benchmarks/sass_report.py [--arch 90] [--case count,float32,0,0[,LAW]] [--sass]
 
+It needs ``cuobjdump`` and ``nvdisasm`` on the PATH (``pip install --target DIR
+nvidia-cuda-cuobjdump nvidia-cuda-nvdisasm``; the binaries are in ``DIR/nvidia/cu*/bin``).
+
 ``LAW`` (``poisson``, the default, ``bipoisson``, ``exponential``, ``binomial``) picks the
 shot-noise law's kernel; for the laws the hot path takes every block that holds no call, atomic
 or float64 math, so it counts the pulse paths as if every warp took them.
 
 Prints one line per case: registers, spill stack, static loop size, hot-path instructions per
-pair of steps (one loop iteration = two steps).
+pair of steps (one loop iteration = two steps), and the ``sass`` digest of the module's code (both
+float types; the SHA-256 of the SASS without addresses and without the hashes Warp puts in the
+names): a refactor that should leave the CUDA code alone leaves it unchanged.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
 import re
 import shutil
 import subprocess
 import tempfile
+
+
+def sass_digest(sass: str) -> str:
+    """The first 16 hex digits of the SHA-256 of ``sass`` (every function, in name order) without
+    instruction addresses and without the module hashes in the names."""
+    text = re.sub(r"_[0-9a-f]{8}_", "_", re.sub(r"/\*[0-9a-f]{4,}\*/", "", sass))
+    funcs = ["\n".join(ln.strip() for ln in f.splitlines() if ln.strip())
+             for f in text.split("Function : ")[1:]]
+    return hashlib.sha256("\n".join(sorted(funcs)).encode()).hexdigest()[:16]
 
 
 def hot_path(sass: str) -> tuple[int, int, list[str]]:
@@ -102,7 +117,8 @@ def main(argv=None) -> int:
         chosen = (fsrc.split("Function : ")[1].split()[0], *hot_path(fsrc))
         name, static, hot, path = chosen
         print(f"{law} {scheme:5s} {prec} kind {kind} ptrs {ptrs} max_registers {ek.MAX_REGISTERS or 'auto'}: "
-              f"{usage.get(name, '?')}  loop {static} instr, hot path {hot} instr per pair of steps")
+              f"{usage.get(name, '?')}  loop {static} instr, hot path {hot} instr per pair of steps, "
+              f"sass {sass_digest(sass)}")
         if a.sass:
             print("\n".join(path))
     return 0
