@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
@@ -87,10 +86,6 @@ def test_bad_archive_path_exit_2_before_simulating(tmp_path, capsys, kind):
     assert (out.read_bytes() if out.exists() else None) == before
 
 
-_HAVE_SIMULATE = importlib.util.find_spec("escape.simulate") is not None
-
-
-@pytest.mark.skipif(not _HAVE_SIMULATE, reason="escape.simulate not available")
 def test_end_to_end_json_and_archive(tmp_path):
     out = tmp_path / "run.h5"
     argv = ["simulate", "--potential", "cubic", "--a", "1", "--b", "1", "--alpha", "0.5", "--D", "0.7",

@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from escape.potential import Cubic, Washboard
-from escape.problem import MAX_KICK, Problem, step_kick
+from escape.problem import MAX_KICK, Problem, parse_sign, step_kick
 from escape.sweep import parse_spec, spec_from_dict
 
 CLI = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())"]
@@ -78,6 +78,29 @@ def test_problem_accepts_or_names_the_bad_field(field, value):
     assert p.alpha > 0 and 0 < p.dt <= 0.5 and p.x_exit > p.x_max and p.theta > 0
     assert p.sign in (1, -1) and p.scheme in ("count", "exact") and p.precision in ("float32", "float64")
     assert Problem.from_dict(p.to_dict()) == p
+    # and it holds the value given, not a replacement for junk (None: x_exit's default)
+    _assert_holds(p, field, value)
+
+
+def _assert_holds(obj, field: str, value) -> None:
+    """``obj.field`` is ``value`` as given: a number (not a bool) for the numeric fields, one of
+    the allowed words for the others; ``None`` only where the field has a default. An accepted
+    junk value (a bool taken for 1, a list, a replaced value) fails here."""
+    got = getattr(obj, field)
+    if value is None:
+        assert field in ("x_exit", "particles", "max_steps", "current", "group"), (field, got)
+    elif field in ("scheme", "precision", "id", "group", "name", "description"):
+        assert isinstance(value, str) and got == value, (field, value, got)
+    elif field == "sign":
+        assert got == parse_sign(value), (value, got)
+    elif field == "fit":
+        assert value is got, (value, got)
+    elif field in ("events", "particles", "max_steps", "seed"):
+        assert type(value) is int and got == value, (field, value, got)
+    else:  # a float field: a number or a numeric string (escape._checks.check_number), no bool
+        assert not isinstance(value, bool), (field, value)
+        # theta, ratio and current go through the raw map and back: a few roundings
+        assert math.isclose(got, float(value), rel_tol=1e-12, abs_tol=1e-300), (field, value, got)
 
 
 @settings(max_examples=300, deadline=None)
@@ -108,6 +131,7 @@ def test_potentials_accept_or_name_the_parameter(a, b, tilt):
             assert names(field, str(exc)), str(exc)
             continue
         assert math.isfinite(pot.delta_U) and pot.delta_U > 0 and pot.x_max > pot.x_min
+        _assert_holds(pot, field, {"a": a, "b": b, "tilt": tilt}[field])
         if field == "tilt":
             assert 0 < tilt < 1
 
@@ -116,10 +140,10 @@ def test_potentials_accept_or_name_the_parameter(a, b, tilt):
 @given(value=st.one_of(st.text(min_size=1, max_size=4).filter(lambda s: not _is_number(s)),
                        st.lists(st.integers(), max_size=2)))
 def test_potential_wrong_types_name_the_parameter(value):
-    try:
+    # a non-numeric string or a list is never a parameter: refused, not converted
+    with pytest.raises(ValueError) as exc:
         Cubic(a=value)
-    except ValueError as exc:
-        assert names("a", str(exc)), str(exc)
+    assert names("a", str(exc.value)), str(exc.value)
 
 
 def _is_number(s: str) -> bool:
@@ -231,6 +255,21 @@ def test_spec_accepts_or_names_the_field(where, field, value, pot):
     for pt in sw.points:
         assert pt.events >= 1 and 0 <= pt.seed < 2**32
         assert pt.particles is None or pt.particles >= 1
+    # The point the value reaches holds it (point 'a' sets its id, group, sign and theta itself,
+    # so a default of those does not reach it).
+    pt = sw.point(value if field == "id" else ("b" if where == "point" else "a"))
+    if where == "point" or field not in ("id", "group", "sign", "theta"):
+        if field == "potential":  # a table, a bare name, or none (the paper's cubic)
+            if value is None or isinstance(value, str):
+                value = {"name": "cubic" if value is None else value}
+            assert isinstance(value, dict) and pt.problem.potential.name == value["name"], value
+            for k, v in value.items():
+                if k != "name":
+                    _assert_holds(pt.problem.potential, k, v)
+        elif field in ("events", "particles", "max_steps", "group", "fit", "id"):
+            _assert_holds(pt, field, value)
+        else:
+            _assert_holds(pt.problem, field, value)
 
 
 @settings(max_examples=200, deadline=None)
@@ -245,6 +284,7 @@ def test_spec_raw_noise_accepts_or_names_the_field(field, value):
         assert f"'{field}'" in msg or names(field, msg) or names("theta", msg), msg
         return
     assert math.isfinite(sw.point("b").problem.theta)
+    _assert_holds(sw.point("b").problem, field, value)
 
 
 @settings(max_examples=100, deadline=None)
@@ -256,9 +296,14 @@ def test_spec_top_level_accepts_or_names_the_field(field, value):
     else:
         d["sweep"][field] = value
     try:
-        spec_from_dict(d)
+        sw = spec_from_dict(d)
     except ValueError as exc:
         assert f"'{field}'" in str(exc) or names(field, str(exc)), str(exc)
+        return
+    if field == "format":  # the one format there is, as an integer
+        assert type(value) is int and value == 1, value
+    else:
+        _assert_holds(sw, field, value)
 
 
 GOOD_TEXT = """format = 1

@@ -311,7 +311,7 @@ def spec_from_dict(d: Mapping, *, text: str | None = None, source: str = "<strin
     if unknown:
         raise _err(source, "top level", f"unknown key(s) {sorted(unknown)} (allowed: {sorted(_TOP_FIELDS)})")
     fmt = d.get("format", SPEC_FORMAT)
-    if fmt != SPEC_FORMAT:
+    if isinstance(fmt, bool) or not isinstance(fmt, int) or fmt != SPEC_FORMAT:  # not true, not 1.0
         raise _err(source, "top level", f"format must be {SPEC_FORMAT}, got {fmt!r}")
     sw = d.get("sweep", {})
     _check_table(source, "[sweep]", sw, _SWEEP_FIELDS)
