@@ -235,30 +235,6 @@ def test_options_pick_the_law():
                               alpha=0.5) == Binomial(0.0, 0.1, 3.0, 0.2)
 
 
-def _flag(k):
-    return "--" + k.replace("_", "-")
-
-
-@pytest.mark.parametrize("opts, text", [
-    ({"back_ratio": 0.5}, "--back-ratio belongs to --noise bipoisson (got --noise poisson)"),
-    ({"transmission": 0.5, "noise": "bipoisson", "back_ratio": 0.1},
-     "--transmission belongs to --noise binomial (got --noise bipoisson)"),
-    ({"rate_back": 0.5, "noise": "exponential"},
-     "--rate-back belongs to --noise bipoisson (got --noise exponential)"),
-    ({"noise": "binomial"}, "--noise binomial needs --transmission in (0, 1)"),
-    ({"noise": "bipoisson"},
-     "--noise bipoisson needs --back-ratio in [0, 1) (or --rate-back with the raw form)"),
-    ({"noise": "cauchy"}, "--noise must be one of poisson, bipoisson, exponential, binomial, got 'cauchy'"),
-    ({"noise": "binomial", "transmission": 1.0}, "--transmission must be finite and in (0, 1), got 1.0"),
-    ({"noise": "bipoisson", "back_ratio": 1.0}, "--back-ratio must be finite and in [0, 1), got 1.0"),
-])
-def test_options_law_messages(opts, text):
-    grp = {"theta": 0.00042, "ratio": 0.3, "current": 0.015}
-    with pytest.raises(ValueError) as exc:
-        noise_from_options({**grp, **opts}, alpha=0.5, label=_flag)
-    assert str(exc.value) == text
-
-
 def test_laws_check_script_compares_each_law_with_poisson(tmp_path):
     """scripts/laws_check.py: rel = (S_fit/S_all) / (S_fit/S_all)_Poisson at the same ratio and sign,
     rel_3 the value the third-cumulant truncation would give, errors in quadrature."""

@@ -39,19 +39,15 @@ def test_derivatives_match_finite_differences():
                                    atol=1e-8)
 
 
-def test_from_groups_inverts_the_mapping():
-    p = Problem.from_groups(0.00042, 0.3, 0.015, sign=-1)
-    assert p.theta == pytest.approx(0.00042, rel=1e-14)
-    assert p.ratio == pytest.approx(0.3, rel=1e-14)
-    assert p.current == pytest.approx(0.015, rel=1e-14)
-    assert p.alpha * p.D == pytest.approx(0.7 * 0.00042, rel=1e-14)
-    assert p.lam / p.theta == pytest.approx(0.3 / 0.015, rel=1e-14)
-    assert p.cumulant(3) == pytest.approx(-p.rate * p.lam**3)
-    assert p.cumulant(4) == pytest.approx(p.rate * p.lam**4)
+def test_pure_poisson_and_gaussian_problems():
+    # The groups' round trip of every law, Poisson included, is tests/test_laws.py's
+    # test_groups_round_trip_every_law; the closed forms of the map, test_problem_noise.py's.
+    # Here the two limits of the Problem's constructors: no Gaussian part, no shot noise.
     q = Problem.pure_poisson(0.0004, 0.01)
     assert q.D == 0 and q.ratio == pytest.approx(1.0) and q.lam == pytest.approx(0.04)
     g = Problem.from_groups(0.001, 0.0)
     assert g.lam == 0 and g.rate == 0 and g.alpha * g.D == pytest.approx(0.001)
+    assert g.current == 0.0 and g.cumulant(3) == 0.0
 
 
 def test_round_trip_dict():

@@ -1,6 +1,7 @@
 """escape.noise: the one map between raw noise, the paper's groups and the WKB groups."""
 
 import math
+import re
 
 import pytest
 
@@ -8,15 +9,13 @@ from escape.noise import Groups, Poisson, noise_from_options
 from escape.problem import Problem
 
 
-def test_groups_round_trip():
-    # theta = alpha D + lam^2 Lambda, ratio = lam^2 Lambda / theta, I = lam Lambda: closed forms
+def test_groups_map_closed_forms():
+    # theta = alpha D + lam^2 Lambda, ratio = lam^2 Lambda / theta, I = lam Lambda solved for the
+    # raw fields (the round trip back to the groups is test_laws.py's, for every law)
     n = Poisson.from_groups(Groups(0.00042, 0.3, 0.015), alpha=0.5)
     assert n.D == pytest.approx(0.7 * 0.00042 / 0.5, rel=1e-15)
     assert n.lam == pytest.approx(0.3 * 0.00042 / 0.015, rel=1e-15)
     assert n.rate == pytest.approx(0.015**2 / (0.3 * 0.00042), rel=1e-15)
-    g = n.to_groups(0.5)
-    # a few roundings of a product/quotient each: 1e-15 relative
-    assert (g.theta, g.ratio, g.current) == pytest.approx((0.00042, 0.3, 0.015), rel=1e-15)
     assert n.kappa(1) == pytest.approx(0.015, rel=1e-15) and n.kappa(3) == n.rate * n.lam**3
 
 
@@ -75,20 +74,48 @@ def test_options_raw_or_grouped():
     assert noise_from_options({"lam": 0.1, "rate": 3}, alpha=0.5) == Poisson(0.0, 0.1, 3.0)
 
 
+def _flag(k):
+    return "--" + k.replace("_", "-")
+
+
+def _bare(text):
+    """The message in a spec's spelling: ``--back-ratio`` -> ``back_ratio``."""
+    return re.sub(r"--([A-Za-z][a-z-]*)", lambda m: m.group(1).replace("-", "_"), text)
+
+
+_GRP = {"theta": 0.00042, "ratio": 0.3, "current": 0.015}
+
+
 @pytest.mark.parametrize("opts, text", [
     ({"D": 0.7, "theta": 0.1, "ratio": 0.5},
      "give the noise either as --D/--lam/--rate or as --theta/--ratio/--current, not both "
      "(got ['--D', '--ratio', '--theta'])"),
     ({}, "no noise given: use --D/--lam/--rate or --theta/--ratio/--current"),
     ({"theta": 0.1, "current": 0.5}, "--theta and --ratio are both needed (and --current when ratio > 0)"),
+    # the laws' options (escape.noise.check_law_options, law_class)
+    ({**_GRP, "back_ratio": 0.5}, "--back-ratio belongs to --noise bipoisson (got --noise poisson)"),
+    ({**_GRP, "transmission": 0.5, "noise": "bipoisson", "back_ratio": 0.1},
+     "--transmission belongs to --noise binomial (got --noise bipoisson)"),
+    ({**_GRP, "rate_back": 0.5, "noise": "exponential"},
+     "--rate-back belongs to --noise bipoisson (got --noise exponential)"),
+    ({**_GRP, "noise": "binomial"}, "--noise binomial needs --transmission in (0, 1)"),
+    ({**_GRP, "noise": "bipoisson"},
+     "--noise bipoisson needs --back-ratio in [0, 1) (or --rate-back with the raw form)"),
+    ({**_GRP, "noise": "cauchy"},
+     "--noise must be one of poisson, bipoisson, exponential, binomial, got 'cauchy'"),
+    ({**_GRP, "noise": "binomial", "transmission": 1.0},
+     "--transmission must be finite and in (0, 1), got 1.0"),
+    ({**_GRP, "noise": "bipoisson", "back_ratio": 1.0}, "--back-ratio must be finite and in [0, 1), got 1.0"),
 ])
 def test_options_messages_use_the_callers_spelling(opts, text):
+    """Every message of ``noise_from_options`` (the groups and the laws' options) in the command
+    line's spelling and, without a label, in a spec's bare field names."""
     with pytest.raises(ValueError) as exc:
-        noise_from_options(opts, alpha=0.5, label=lambda k: f"--{k}")
+        noise_from_options(opts, alpha=0.5, label=_flag)
     assert str(exc.value) == text
     with pytest.raises(ValueError) as exc:  # a spec's fields: the bare names
         noise_from_options(opts, alpha=0.5)
-    assert str(exc.value) == text.replace("--", "")
+    assert str(exc.value) == _bare(text)
 
 
 @pytest.mark.parametrize("options, check", [
