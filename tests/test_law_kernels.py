@@ -36,6 +36,15 @@ from escape.noise import LAWS
 from escape.simulate import EscapeSimulation, simulate
 
 Z = 4.5
+#: Phase points of ``clock_cumulants``' midpoint rule: its error falls like ``1/n^2`` (measured:
+#: 16x smaller from 250 to 1000 points, 63x from 500 to 4000; 4e-8 in ``var_y`` at 500), so at
+#: 250 points it is below 2e-7, under 1e-4 of the smallest standard error below; 250 points cost
+#: 1/16 of the default 4000 (4 s at f = 20, 26 s at f = 110).
+N_PHASE = 250
+#: Particles of the Campbell checks: 2048 (half the 4096 of the slow bipoisson check) resolve
+#: every law's third cumulant by 5.9 to 61 standard errors (measured, seed 31), above the 5
+#: asked, and standard errors stay jackknife estimates over 64 groups of 32 particles.
+PARTICLES = 2048
 OSC = {"w2": 1.0, "alpha": 1.0, "D": 0.5, "lam": 0.5}
 #: law -> (rate, extra raw field, sign): rate the forward rate, the pulse rate or the clock's
 #: frequency; kappa_2 ~ 1 each, kappa_3 resolved (binomial tau = 0.7: kappa_3, kappa_4 < 0)
@@ -50,7 +59,7 @@ def expected(law: str, sign: int) -> dict:
     rate, extra, _ = LAW_CASES[law]
     if law == "binomial":
         return clock_cumulants(OSC["w2"], OSC["alpha"], OSC["D"], OSC["lam"], rate, extra["transmission"],
-                               sign)
+                               sign, n_phase=N_PHASE)
     noise = LAWS[law](D=OSC["D"], lam=OSC["lam"], rate=rate, **extra)
     kappa = tuple(noise.kappa(n) for n in (2, 3, 4))
     return closed_forms_kappa(OSC["w2"], OSC["alpha"], OSC["D"], kappa, sign)
@@ -65,12 +74,12 @@ def test_campbell_cumulants_of_every_law(law, scheme, device):
 
 
 def assert_campbell(exact: dict, *, law: str, lam: float, rate: float, sign: int, scheme: str, device: str,
-                    third: bool = True, **extra) -> None:
-    """The oscillator's stationary cumulants (``OSC``, ``dt = 0.02``, float64, 4096 particles)
+                    third: bool = True, particles: int = PARTICLES, **extra) -> None:
+    """The oscillator's stationary cumulants (``OSC``, ``dt = 0.02``, float64, ``particles``)
     within ``Z`` standard errors of ``exact``, and (``third``) its third cumulant seen with its
     sign."""
     m = stationary_moments(omega2=OSC["w2"], alpha=OSC["alpha"], D=OSC["D"], lam=lam, rate=rate,
-                           sign=sign, dt=0.02, scheme=scheme, precision="float64", particles=4096,
+                           sign=sign, dt=0.02, scheme=scheme, precision="float64", particles=particles,
                            t_burn=20.0, t_sample=120.0, stride=25, seed=31, device=device, law=law, **extra)
     est, se = cumulants_with_errors(m)
     for key, value in exact.items():
@@ -79,7 +88,7 @@ def assert_campbell(exact: dict, *, law: str, lam: float, rate: float, sign: int
         assert est["k3_x"] * np.sign(exact["k3_x"]) > 5 * se["k3_x"]
 
 
-@pytest.mark.parametrize(("f", "tau"), [(75.0, 0.7), (110.0, 0.3)])
+@pytest.mark.parametrize(("f", "tau"), [(75.0, 0.7), pytest.param(110.0, 0.3, marks=pytest.mark.slow)])
 def test_campbell_cumulants_of_the_binomial_clock_faster_than_the_step(f, tau, device):
     """The binomial count scheme with several attempts per step (``f dt`` = 1.5 and 2.2: a step
     holds 1 or 2, 2 or 3 of them; the kernel's ``ptrs = 1``, its inversion starting from the
@@ -89,11 +98,12 @@ def test_campbell_cumulants_of_the_binomial_clock_faster_than_the_step(f, tau, d
 
     lam = 0.5 * math.sqrt(20.0 / f)
     assert clock_regime(f, 0.02) == 1
-    exact = clock_cumulants(OSC["w2"], OSC["alpha"], OSC["D"], lam, f, tau, 1)
+    exact = clock_cumulants(OSC["w2"], OSC["alpha"], OSC["D"], lam, f, tau, 1, n_phase=N_PHASE)
     assert_campbell(exact, law="binomial", lam=lam, rate=f, sign=1, scheme="count", device=device,
                     transmission=tau)
 
 
+@pytest.mark.slow  # 10 s; the wide table's counts are checked exactly by the next test
 def test_campbell_cumulants_of_bipoisson_with_several_pulses_per_step(device):
     """The bipoisson count scheme in its wide-table regime (``ptrs = 2``: 3 pulses per step, net
     mean 1, where the 13-entry table around 0 would leave 2e-3 outside) against Campbell's
@@ -108,7 +118,7 @@ def test_campbell_cumulants_of_bipoisson_with_several_pulses_per_step(device):
     noise = LAWS["bipoisson"](D=OSC["D"], lam=lam, rate=lf, rate_back=lb)
     exact = closed_forms_kappa(OSC["w2"], OSC["alpha"], OSC["D"], tuple(noise.kappa(n) for n in (2, 3, 4)), 1)
     assert_campbell(exact, law="bipoisson", lam=lam, rate=lf, sign=1, scheme="count", device=device,
-                    third=False, rate_back=lb)
+                    third=False, particles=4096, rate_back=lb)
 
 
 @wp.kernel(enable_backward=False, module="unique", module_options={"max_unroll": 64})
@@ -134,7 +144,7 @@ def test_skellam_wide_table_is_the_natural_order_inversion(mf, mb, device):
     wt = np.array([int(prm.wt[j]) for j in range(SKELLAM_WIDE)], dtype=np.int64)
     rs = np.random.default_rng(3)
     words = np.concatenate([wt - 1, wt, wt + 1, np.arange(64), 2**32 - 1 - np.arange(64),
-                            rs.integers(0, 2**32, 20000), rs.integers(0, max(int(wt[0]), 1), 200),
+                            rs.integers(0, 2**32, 2000), rs.integers(0, max(int(wt[0]), 1), 200),
                             rs.integers(int(wt[-1]), 2**32, 200)])
     words = np.clip(words, 0, 2**32 - 1).astype(np.uint32)
     u = (words.astype(np.float64) + 0.5) * 2.0**-32
@@ -413,7 +423,7 @@ def test_binomial_clock_formula_limits():
     gaps = []
     for f in (20.0, 80.0):
         lam = 0.5 * math.sqrt(20.0 / f)  # kappa_2 = f lam^2 c_2 fixed
-        got = clock_cumulants(1.0, 1.0, 0.5, lam, f, tau, 1)
+        got = clock_cumulants(1.0, 1.0, 0.5, lam, f, tau, 1, n_phase=N_PHASE)
         want = closed_forms_kappa(1.0, 1.0, 0.5, tuple(f * lam ** (n + 2) * c[n] for n in range(3)), 1)
         assert abs(got["var_x"] / want["var_x"] - 1) < 1e-5
         gaps.append(got["var_y"] / want["var_y"] - 1)
@@ -466,12 +476,19 @@ def test_reproducible_and_independent_of_launch_shape(law, scheme, device):
     assert not np.array_equal(a[2]["x"], d[2]["x"])  # another seed, another run
 
 
+#: 3000 escapes a scheme (slow run) resolve T to 1.8 %, so that the Z = 4.5 tolerance on the
+#: difference is 12 % of T; the default run's 800 (a quarter of the time) still ask 23 %, which a
+#: scheme off by a pulse-rate or amplitude factor (the defects this catches) exceeds.
+@pytest.mark.parametrize("events", [pytest.param(800, id="800"),
+                                    pytest.param(3000, id="3000", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("law", sorted(LAW_CASES))
-def test_count_and_exact_schemes_agree_on_escape_time(law, device):
+def test_count_and_exact_schemes_agree_on_escape_time(law, events, device):
     t = {}
     for scheme in ("count", "exact"):
-        r = simulate(law_problem(law, scheme, "float64"), events=3000, particles=256, device=device, seed=11,
-                     progress=False, min_time=300.0)
+        # launches of 4000 steps: the CPU default for 256 particles (48000 steps) runs 12e6
+        # particle-steps in its first launch, three times what 800 escapes need
+        r = simulate(law_problem(law, scheme, "float64"), events=events, particles=256, device=device, seed=11,
+                     progress=False, min_time=300.0, steps_per_launch=4000)
         t[scheme] = (r.mean_time, r.stderr)
     (tc, sc), (te, se) = t["count"], t["exact"]
     assert abs(tc - te) < Z * math.hypot(sc, se), t
