@@ -31,9 +31,13 @@ CACHE = os.environ.get("WARP_CACHE_PATH", "/tmp/warpcache-exec")
 DU = 4.0 / 3.0  # Cubic(a=1, b=1)
 
 
-def spec_text(n: int, particles: int = 256, events: int = 300, big: int | None = None) -> str:
+def spec_text(n: int, particles: int = 32, events: int = 300, big: int | None = None) -> str:
     """``n`` points on Cubic(a=1, b=1), DeltaU/theta from 1.5 to 2, both signs; every third
-    point (from the third) with ``big`` particles (a few seconds on the CPU) if given."""
+    point (from the third) with ``big`` particles (a few seconds on the CPU) if given.
+
+    A point runs until every particle has run the start-up rule's minimum time (13,400 time
+    units here), not only until its 300 escapes: with 32 particles that is 9.7e6 particle-steps,
+    18,000 escapes and 94 kB of archive (0.4 s on the CPU); with 256 it was 8.9e7 (3.5 s)."""
     head = textwrap.dedent(f"""\
         format = 1
         [sweep]
@@ -108,7 +112,7 @@ def test_random_sigkills_then_resume(tmp_path):
     rng = random.Random(20240606)
     # 10 points of ~1 s and 20 of ~0.2 s on 2 cores (so that kills also land in writes).
     n_points = 30
-    text = spec_text(n_points, big=1536)
+    text = spec_text(n_points, particles=256, big=1536)
     spec = tmp_path / "crash.toml"
     spec.write_text(text)
     ref_path = tmp_path / "ref.h5"
@@ -200,7 +204,7 @@ def test_full_disk_from_the_start_is_one_line_and_writes_nothing(tmp_path):
     spec.write_text(spec_text(2))
     out = tmp_path / "a.h5"
     r = subprocess.run(sweep_cmd(spec, out), capture_output=True, text=True, timeout=120,
-                       preexec_fn=_limit_fsize(256 * 1024))
+                       preexec_fn=_limit_fsize(32 * 1024))  # a point's runs take ~94 kB
     err = _one_line_error(r, out)
     assert r.returncode == 1 and "file-size limit" in err and "nothing written" in err
     assert not out.exists() or out.stat().st_size == 0
@@ -213,10 +217,11 @@ _FILL_AFTER_FIRST = textwrap.dedent("""
     orig = archive.append_run
     def append_then_fill(path, *a, **kw):
         rid = orig(path, *a, **kw)
-        # The disk fills up after the first point: no file may grow by more than 100 kB.
+        # The disk fills up after the first point: no file may grow by more than 20 kB (a
+        # point's runs take ~94 kB).
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         size = os.path.getsize(path)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (size + 100_000, resource.RLIM_INFINITY))
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size + 20_000, resource.RLIM_INFINITY))
         return rid
     archive.append_run = append_then_fill
     from escape.cli import main

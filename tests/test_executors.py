@@ -25,7 +25,9 @@ from escape.sweep import parse_spec, run_sweep
 CLI = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())"]
 CACHE = os.environ.get("WARP_CACHE_PATH", "/tmp/warpcache-exec")
 
-#: Cubic(a=1, b=1): x_min = -1, x_max = 1, DeltaU = 4/3; DeltaU/theta = 1.5 and 2.
+#: Cubic(a=1, b=1): x_min = -1, x_max = 1, DeltaU = 4/3; DeltaU/theta = 1.5 and 2. 32 particles:
+#: a point runs until each has run the start-up rule's minimum time (~13,400 time units), not
+#: only to its 300 escapes, so its cost is proportional to the particles (0.4 s; 3.5 s at 256).
 DU = 4.0 / 3.0
 SPEC = f"""format = 1
 [sweep]
@@ -36,7 +38,7 @@ potential = {{name = "cubic", a = 1.0, b = 1.0}}
 alpha = 0.5
 ratio = 0.5
 current = 0.5
-particles = 256
+particles = 32
 events = 300
 [[points]]
 id = "p0"
@@ -140,22 +142,31 @@ def _cuda() -> bool:
 
 
 # ------------------------------------------------------------------------------ identical results
-def test_same_escape_times_inline_processes_and_dask(tmp_path):
-    pytest.importorskip("dask.distributed")
-    from dask.distributed import Client, LocalCluster
-
+@pytest.fixture(scope="module")
+def inline_runs(tmp_path_factory):
+    """The spec run in-process: the reference of every executor."""
     sw = parse_spec(SPEC, source="exec.toml")
-    inline = tmp_path / "inline.h5"
+    inline = tmp_path_factory.mktemp("inline") / "inline.h5"
     rep = run_sweep(sw, inline, device="cpu", progress=False)
     assert rep.ran == ["p0", "p1", "p2"]
-    ref = _runs(inline)
+    return sw, inline, _runs(inline)
 
+
+def test_same_escape_times_inline_and_processes(tmp_path, inline_runs):
+    sw, _, ref = inline_runs
     spawned = tmp_path / "spawned.h5"
     with make_executor("processes", workers=2) as ex:
         rep = run_sweep(sw, spawned, device="cpu", progress=False, executor=ex)
     assert sorted(rep.ran) == ["p0", "p1", "p2"]
     _assert_same(ref, _runs(spawned))
 
+
+@pytest.mark.slow  # a LocalCluster of two workers: 12 s; the CLI test below runs Dask by default
+def test_same_escape_times_inline_and_dask(tmp_path, inline_runs):
+    pytest.importorskip("dask.distributed")
+    from dask.distributed import Client, LocalCluster
+
+    sw, inline, ref = inline_runs
     dask = tmp_path / "dask.h5"
     executors.warm_kernel_cache("cpu")
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
@@ -172,14 +183,11 @@ def test_same_escape_times_inline_processes_and_dask(tmp_path):
         assert a["runs/p1"].attrs["sweep.point"] == b["runs/p1"].attrs["sweep.point"] == "p1"
 
 
-def test_make_executor_dask_local_cluster_through_the_cli(tmp_path):
+def test_make_executor_dask_local_cluster_through_the_cli(tmp_path, inline_runs):
     """``escape sweep --executor dask --workers 2`` (a LocalCluster) gives the inline times."""
     pytest.importorskip("dask.distributed")
     spec = tmp_path / "exec.toml"
     spec.write_text(SPEC)
-    sw = parse_spec(SPEC)
-    ref = tmp_path / "ref.h5"
-    run_sweep(sw.subset(["p1"]), ref, device="cpu", progress=False)
     out = tmp_path / "cli.h5"
     cmd = [*CLI, "sweep", str(spec), "--out", str(out), "--device", "cpu", "--no-progress",
            "--executor", "dask", "--workers", "2"]
@@ -187,8 +195,7 @@ def test_make_executor_dask_local_cluster_through_the_cli(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     assert "3 point(s) run" in r.stdout
     assert archive.list_runs(out) == ["p0", "p1", "p2"]
-    with h5py.File(ref, "r") as a, h5py.File(out, "r") as b:
-        assert a["runs/p1/escape_time"][()].tobytes() == b["runs/p1/escape_time"][()].tobytes()
+    _assert_same(inline_runs[2], _runs(out))  # every point bit-identical to the inline run
 
 
 # ------------------------------------------------------------------------------ shards after a crash
