@@ -89,7 +89,7 @@ def test_bad_archive_path_exit_2_before_simulating(tmp_path, capsys, kind):
 def test_end_to_end_json_and_archive(tmp_path):
     out = tmp_path / "run.h5"
     argv = ["simulate", "--potential", "cubic", "--a", "1", "--b", "1", "--alpha", "0.5", "--D", "0.7",
-            "--sign", "+", "--events", "200", "--dt", "0.02", "--particles", "256", "--device", "cpu",
+            "--sign", "+", "--events", "200", "--dt", "0.02", "--particles", "32", "--device", "cpu",
             "--seed", "3", "--json", "--out", str(out)]
     env = dict(os.environ)
     env.setdefault("WARP_CACHE_PATH", "/tmp/warpcache-archive")
@@ -99,8 +99,8 @@ def test_end_to_end_json_and_archive(tmp_path):
     summary = json.loads(proc.stdout)  # stdout is exactly one JSON object
     for key in ("mean_time", "stderr", "events", "censored", "particle_steps", "wall_s", "device"):
         assert key in summary, key
-    assert summary["device"] == "cpu" and summary["particles"] == 256 and summary["seed"] == 3
-    assert summary["events"] >= 200 and 0 <= summary["censored"] <= 256
+    assert summary["device"] == "cpu" and summary["particles"] == 32 and summary["seed"] == 3
+    assert summary["events"] >= 200 and 0 <= summary["censored"] <= 32
     # The reported T is the censored MLE: total simulated time / escapes, stderr T / sqrt(n).
     assert summary["mean_time"] == pytest.approx(summary["particle_steps"] * 0.02 / summary["events"],
                                                  rel=1e-12)

@@ -381,6 +381,7 @@ def test_theory_branch_locates_the_end_and_refines(monkeypatch):
     assert np.all(np.abs(1.0 / np.sqrt(40.2813 - xm[dense]) - chord[dense]) <= 2e-3 * 1.01)
 
 
+@pytest.mark.data
 def test_committed_theory_file_reaches_the_third_cumulant_end(monkeypatch):
     """docs/data/theory_curves.json: the s = -1 third-cumulant curve to 1/I = 40.28 (+- 0.01),
     the all-cumulant one past 100; read without any WKB solve."""

@@ -303,6 +303,7 @@ def test_laws_check_markdown_tables_weigh_each_law_by_its_errors(tmp_path):
     assert "| poisson | 1 | +0.00 +- 0.33% | 0.0/1 | 1.0/1 |" in text
 
 
+@pytest.mark.data
 def test_committed_gpu_summaries_fit_every_law_on_one_window(tmp_path, capsys):
     """scripts/analyze_summaries.py on the two committed GPU exports of scripts/laws_gpu.toml (every
     run is a point of the spec: same problem and seed), with ``--exclude`` of the S/theta = 12, 13
@@ -321,6 +322,7 @@ def test_committed_gpu_summaries_fit_every_law_on_one_window(tmp_path, capsys):
     assert "matches no run" in capsys.readouterr().err
 
 
+@pytest.mark.data
 def test_version_14_exponential_reruns_replace_the_earlier_runs_and_agree_with_the_theory(tmp_path, capsys):
     """The exponential law's 48 points of scripts/laws_gpu.toml rerun with kernel version 14: read
     after the two earlier exports they are refused (a run read twice) unless ``--replace``; with it
@@ -343,6 +345,7 @@ def test_version_14_exponential_reruns_replace_the_earlier_runs_and_agree_with_t
         assert abs(r["S_over_dU"] - r["S_over_dU_3"]) > 5 * r["S_over_dU_err"]
 
 
+@pytest.mark.data
 def test_laws_rest2_spec_is_what_the_committed_gpu_runs_left():
     """scripts/laws_gpu_rest2.toml holds exactly the points of scripts/laws_gpu.toml that no
     committed GPU export has (the two runs of 2026-12-22 and the version-14 exponential reruns),

@@ -93,6 +93,7 @@ def test_discretization_is_second_order_on_a_manufactured_solution(problem):
     assert 3.0 < e1 / e2 < 4.7  # 4 for second order (a first-order term would give 2)
 
 
+@pytest.mark.data
 def test_gaussian_point_matches_the_committed_simulation():
     """The 2-core CPU runs of docs/results.md at DeltaU/theta = 3 (precision.toml, dt = 0.05,
     float32, about 640,000 escapes each) and 4 (the dt ladder's four runs, 240,000 escapes
@@ -119,6 +120,7 @@ def test_gaussian_point_matches_the_committed_simulation():
     assert checked >= 6
 
 
+@pytest.mark.data
 def test_gaussian_point_at_s10_matches_the_committed_exact_time():
     """The CPU run at DeltaU/theta = 10 (precision_dt.toml's dt = 0.05 point, 60,000 escapes,
     docs/results.md) against the committed exact T of the same problem (mfpt_gauss.json, n = 24,
@@ -171,6 +173,7 @@ def test_gaussian_limit_is_kramers():
     assert 0.1 < c1 < 0.3  # measured 0.175: a correction of the size of theta/DeltaU
 
 
+@pytest.mark.data
 @pytest.mark.slow
 @pytest.mark.parametrize("rid", ["ratio-r1.000-p00", "ratio-r1.000-m00"])
 def test_pure_poisson_point_matches_the_committed_simulation(rid):
@@ -283,6 +286,7 @@ def test_bipoisson_operator_is_consistent(monkeypatch):
     assert (Aq != Ap).nnz == 0 and np.array_equal(rq, rp)
 
 
+@pytest.mark.data
 @pytest.mark.slow
 @pytest.mark.parametrize("rid", ["lawscpu-bipoisson-q0.5-r1.0-p00", "lawscpu-bipoisson-q0.5-r1.0-m00"])
 def test_bipoisson_point_matches_the_committed_simulation(rid):
@@ -298,6 +302,7 @@ def test_bipoisson_point_matches_the_committed_simulation(rid):
     assert abs(dev) < 3.0 * math.hypot(r["stderr"], m.T_err) / m.T, dev
 
 
+@pytest.mark.data
 def test_committed_r03_exact_times_to_s12_have_the_all_cumulant_exponent():
     """docs/results.md, "r = 0.3": on the committed exact T at S/theta = 4..12, both signs, the
     theta model on the window 4-12 returns the fraction of S_all that it returns of DeltaU on the
@@ -323,6 +328,7 @@ def test_committed_r03_exact_times_to_s12_have_the_all_cumulant_exponent():
         assert e["S_wkb3_over_S_wkb"] - 1.0 > 10.0 * max(abs(diff), 1e-4)
 
 
+@pytest.mark.data
 @pytest.mark.parametrize("name, tol", [("mfpt_r03.json", 3e-4), ("mfpt_r06.json", 3e-4),
                                        ("mfpt_r1.json", 5e-4), ("mfpt_invI60.json", 5e-4)])
 def test_committed_exact_times_have_the_all_cumulant_exponent(name, tol):

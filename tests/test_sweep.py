@@ -182,6 +182,7 @@ def test_chained_action_continues_the_orbit_where_the_single_point_solve_fails()
     assert s100 / du2 == pytest.approx(3.86, rel=0.02)
 
 
+@pytest.mark.data
 def test_paper_specs_on_disk_match_generators_and_cost():
     root = Path(__file__).resolve().parents[1] / "scripts"
     full, quick = load_spec(root / "paper.toml"), load_spec(root / "paper_quick.toml")
@@ -196,6 +197,7 @@ def test_paper_specs_on_disk_match_generators_and_cost():
     assert estimate_cost(quick)["total"] < 600 * 1e7
 
 
+@pytest.mark.data
 def test_transition_spec_on_disk_is_its_generator_and_matches_the_committed_runs():
     import importlib.util
 
@@ -217,6 +219,7 @@ def test_transition_spec_on_disk_is_its_generator_and_matches_the_committed_runs
     assert dU_theta == pytest.approx([0.8, 0.9, 1.0, 1.1, 1.2, 1.3], rel=1e-6)
 
 
+@pytest.mark.data
 @pytest.mark.parametrize(("parent", "summaries"), [("precision", "precision_gpu_summaries.json"),
                                                    ("precision_dt", "precision_dt_gpu_summaries.json"),
                                                    ("laws_gpu", "laws_gpu_summaries.json")])
@@ -237,6 +240,7 @@ def test_rest_specs_are_the_points_their_gpu_run_missed(parent, summaries):
     assert {g for g in rest.groups} <= set(full.groups)
 
 
+@pytest.mark.data
 def test_laws_core_spec_is_the_cheap_part_of_the_laws_spec():
     """scripts/laws_gpu_core.toml is scripts/laws_gpu.toml's reference points and S/theta <= 11
     (indices 00-08 of each sign), unchanged, r = 0.6 first; the indices it leaves out are the two
@@ -259,6 +263,7 @@ def test_laws_core_spec_is_the_cheap_part_of_the_laws_spec():
     assert estimate_cost(full)["total"] > 3 * estimate_cost(core)["total"]
 
 
+@pytest.mark.data
 @pytest.mark.parametrize("name", ["precision", "precision_dt", "transition_s_minus_gpu", "laws_gpu",
                                   "laws_cpu"])
 def test_gpu_specs_on_disk_are_their_generators(name):
