@@ -158,7 +158,8 @@ def test_hamiltonian_conserved_on_orbits(name, cumulants):
         assert r.H_max == pytest.approx(np.max(np.abs(H)), rel=1e-12)
 
 
-@pytest.mark.parametrize("name", ["bipoisson", "exponential", "binomial"])
+@pytest.mark.parametrize("name", ["bipoisson", pytest.param("exponential", marks=pytest.mark.slow),
+                                  pytest.param("binomial", marks=pytest.mark.slow)])  # gMAM: 17-22 s each
 def test_three_methods_agree_every_law(name):
     p = wkb.WKBParams.from_groups(1.0, 0.3, LAWS[name].current_from(0.3, 20.0, SHAPES[name] or None),
                                   sign=-1, law=name, shape=SHAPES[name] or None)

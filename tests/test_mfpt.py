@@ -94,6 +94,7 @@ def test_discretization_is_second_order_on_a_manufactured_solution(problem):
 
 
 @pytest.mark.data
+@pytest.mark.slow  # 27-41 s (exact T on a fine grid)
 def test_gaussian_point_matches_the_committed_simulation():
     """The 2-core CPU runs of docs/results.md at DeltaU/theta = 3 (precision.toml, dt = 0.05,
     float32, about 640,000 escapes each) and 4 (the dt ladder's four runs, 240,000 escapes
@@ -121,6 +122,7 @@ def test_gaussian_point_matches_the_committed_simulation():
 
 
 @pytest.mark.data
+@pytest.mark.slow  # 27-41 s (exact T on a fine grid)
 def test_gaussian_point_at_s10_matches_the_committed_exact_time():
     """The CPU run at DeltaU/theta = 10 (precision_dt.toml's dt = 0.05 point, 60,000 escapes,
     docs/results.md) against the committed exact T of the same problem (mfpt_gauss.json, n = 24,

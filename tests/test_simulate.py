@@ -104,6 +104,24 @@ def test_kramers_reference_numbers():
     assert ref["r_od"] == pytest.approx(1.060, abs=1e-3)
 
 
+def test_kramers_rate_4kT(device):  # noqa: N802
+    """The default run's Kramers check (the 6 and 8 kT ones take 40 s and more: -m slow): Gaussian
+    escape over a 4 kT barrier within the corrected band, with ``Z`` standard errors.
+
+    Measured (CPU, 256 particles, 3000 escapes asked, ~11,900 run by the start-up rule, seeds 6
+    and 7): T = 312.7 and 311.1 +- 2.9 against the band [311.4, 328.2], T_K = 289.2: a rate off
+    by more than ~4 % (Z se) fails; 6 s.
+    """
+    p = gaussian(4.0, dt=0.01, precision="float32")
+    r = simulate(p, events=3000, particles=256, device=device, seed=6, progress=False)
+    ref = kramers_reference(p)
+    assert r.status == "complete"
+    assert ref["lo"] - Z * r.stderr < r.mean_time < ref["hi"] + Z * r.stderr, (r.mean_time, r.stderr, ref)
+    # and the bare asymptotic formula is within its O(kT/DeltaU) = 25 % reach
+    assert abs(r.mean_time / ref["T_K"] - 1) < 0.15
+
+
+@pytest.mark.slow  # 37 s on the 2-core machine; test_kramers_rate_4kT is the default run's
 def test_kramers_rate_6kT(device):  # noqa: N802
     """Gaussian escape over a 6 kT barrier vs Kramers (with the corrections above).
 
@@ -131,13 +149,14 @@ def test_kramers_rate_8kT(device):  # noqa: N802
 
 
 def test_mean_time_independent_of_particle_count(device):
-    """Same escape target with 10^2, 10^2.5, 10^3 particles (default min_time rule).
+    """Same escape target with 10^1.5, 10^2, 10^2.5 particles (default min_time rule).
 
-    dt = 0.02 (w0 dt = 0.03) halves the cost; the 10^3 run is dominated by min_time.
+    dt = 0.02 (w0 dt = 0.03) halves the cost; a run's cost is set by min_time from ~300
+    particles on (10^3 particles took 15 of this test's 23 s: it is the 10^5 test's job).
     """
     p = gaussian(4.0, dt=0.02)
     runs = [simulate(p, events=2000, particles=n, device=device, seed=100 + i, progress=False)
-            for i, n in enumerate((100, 316, 1000))]
+            for i, n in enumerate((32, 100, 316))]
     for r in runs:
         assert r.info["min_particle_time"] >= default_min_time(p) - p.dt
     for a in runs:
