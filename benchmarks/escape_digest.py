@@ -6,7 +6,7 @@ the SHA-256 of the escape times. Two builds that do the same arithmetic print th
 
     python benchmarks/escape_digest.py --device cuda > digest.txt
 
-(On the CPU, tests/test_kernel_digest.py pins such digests for the kernels themselves.)
+(On the CPU, tests/kernels/test_kernel_digest.py pins such digests for the kernels themselves.)
 """
 
 from __future__ import annotations

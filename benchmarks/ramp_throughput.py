@@ -11,7 +11,7 @@ launches after a warm-up of each (``--reps`` timed launches each). It prints the
 particle-steps/s of both and their ratio (the target: ramp >= 0.8 fixed).
 
 ``--experiment`` also times a whole switching run (``escape.switching.switching``, a ramp from
-tilt 0.85 at ``ds/dt = 3e-4`` under Gaussian noise ``D = 0.05``: tests/test_switching.py's FD
+tilt 0.85 at ``ds/dt = 3e-4`` under Gaussian noise ``D = 0.05``: tests/junction/test_switching.py's FD
 problem) and reports its particle-steps (the steps of particles not yet switched) per wall
 second against the fixed-bias kernel's: on a GPU the threads of switched particles idle until
 their warp's launch ends, which this ratio includes.

@@ -23,8 +23,8 @@ if has tests; then
 fi
 if has batch-tests; then
   stamp batch-tests
-  timeout 420 python3 -m pytest -q -m cuda -p no:cacheprovider tests/test_batch.py tests/test_kernel_digest.py \
-    tests/test_simulate.py > "$out/cuda_batch_tests.log" 2>&1
+  timeout 420 python3 -m pytest -q -m cuda -p no:cacheprovider tests/sweep/test_batch.py tests/kernels/test_kernel_digest.py \
+    tests/kernels/test_simulate.py > "$out/cuda_batch_tests.log" 2>&1
   tail -4 "$out/cuda_batch_tests.log"
 fi
 if has ramp; then

@@ -14,7 +14,7 @@ on one H100), then the same archives with a free prefactor per sign::
     python scripts/infer_e2e.py --reuse --prefactor per-sign --dU-over-theta 4,5,6,7 \\
         --out-dir /tmp/infer_e2e > docs/data/infer_e2e_gpu_per_sign.json
 
-CPU (the slow test, tests/test_infer_e2e.py; ~2-4 minutes on 2 cores)::
+CPU (the slow test, tests/infer/test_infer_e2e.py; ~2-4 minutes on 2 cores)::
 
     python scripts/infer_e2e.py --device cpu --events 3000 --dU-over-theta 4,5 --particles 128 \\
         --out-dir /tmp/infer_e2e_cpu

@@ -10,8 +10,8 @@
   transform of the same random words (closer than ``rng.normal_pair`` through libm).
 - The driver picks it exactly for the cases it covers.
 
-The physics tests on the CPU (tests/test_simulate.py, the quick reproduction in
-tests/test_sweep.py) run through it, since it is the CPU default for the count scheme in float32.
+The physics tests on the CPU (tests/kernels/test_simulate.py, the quick reproduction in
+tests/sweep/test_sweep.py) run through it, since it is the CPU default for the count scheme in float32.
 """
 
 from __future__ import annotations

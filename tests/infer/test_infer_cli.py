@@ -11,7 +11,7 @@ import pytest
 
 from escape.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "docs" / "data" / "infer_example.csv"
 TABLES = ROOT / "docs" / "data" / "infer_tables.json"
 

@@ -10,7 +10,7 @@ exactly ``f int h^n``, so the cumulants are those of ``kappa_n = f lam^n c_n(tau
 spread over the phase, which here (``f = 20``, memory ``2/alpha = 2``) moves ``var y`` by 1.3 %
 and ``kappa_3(y)`` by 10 % (several standard errors), ``x`` by less than 1e-6: the tests compare
 with the exact phase mixture, ``escape.campbell.clock_cumulants``. Tolerance as in
-tests/test_integrator.py: ``|estimate - exact| < 4.5`` jackknife standard errors (64 groups of
+tests/kernels/test_integrator.py: ``|estimate - exact| < 4.5`` jackknife standard errors (64 groups of
 independent particles); the time step's weak error at ``dt = 0.02`` is below one standard
 error there (docs/dt_study.md; the same holds here, the test is that they pass).
 

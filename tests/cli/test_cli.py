@@ -168,8 +168,8 @@ def test_archive_os_error_is_one_line_exit_1(tmp_path, capsys, fake_simulate, mo
 
 
 # ============================================================================ issue 33, item 5 and 7
-ROOT = Path(__file__).resolve().parents[1]
-QUICK_SUMMARIES = Path(__file__).parent / "data" / "quick_summaries.json"
+ROOT = Path(__file__).resolve().parents[2]
+QUICK_SUMMARIES = Path(__file__).resolve().parents[1] / "data" / "quick_summaries.json"
 
 
 def quick_archive(path, groups=None) -> dict:

@@ -40,7 +40,7 @@ def test_derivatives_match_finite_differences():
 
 
 def test_pure_poisson_and_gaussian_problems():
-    # The groups' round trip of every law, Poisson included, is tests/test_laws.py's
+    # The groups' round trip of every law, Poisson included, is tests/laws/test_laws.py's
     # test_groups_round_trip_every_law; the closed forms of the map, test_problem_noise.py's.
     # Here the two limits of the Problem's constructors: no Gaussian part, no shot noise.
     q = Problem.pure_poisson(0.0004, 0.01)

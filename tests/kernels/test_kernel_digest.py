@@ -1,7 +1,7 @@
 """Escape times and final states are bit-identical to the ones recorded before a refactor.
 
 The digests below were recorded on commit 5a95eff (main before the kernels took their
-parameters as Warp structs, issue 15), with ``python tests/test_kernel_digest.py``: each is the
+parameters as Warp structs, issue 15), with ``python tests/kernels/test_kernel_digest.py``: each is the
 first 16 hex digits of the SHA-256 of every escape drained in order (particle id int32, steps
 since restart int64) and the final per-particle state (``x, y, step, start, tau``) after a fixed
 sequence of launches, plus the escape count and the sum of the escape steps (readable, so that a

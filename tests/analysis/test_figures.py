@@ -144,7 +144,7 @@ def _quick_like_analysis(theory_actions: bool = True):
     from escape.analysis import TheoryAction, analyze_runs
     from escape.sweep import load_spec
 
-    sw = load_spec(Path(__file__).resolve().parents[1] / "scripts" / "paper_quick.toml")
+    sw = load_spec(Path(__file__).resolve().parents[2] / "scripts" / "paper_quick.toml")
     rng = np.random.default_rng(3)
 
     def action(gid, sign):

@@ -184,7 +184,7 @@ def test_chained_action_continues_the_orbit_where_the_single_point_solve_fails()
 
 @pytest.mark.data
 def test_paper_specs_on_disk_match_generators_and_cost():
-    root = Path(__file__).resolve().parents[1] / "scripts"
+    root = Path(__file__).resolve().parents[2] / "scripts"
     full, quick = load_spec(root / "paper.toml"), load_spec(root / "paper_quick.toml")
     assert min(p.events for p in full.points) >= 20000
     assert {g.scan for g in full.groups.values()} == {"fig2", "ratio", "poisson"}
@@ -201,7 +201,7 @@ def test_paper_specs_on_disk_match_generators_and_cost():
 def test_transition_spec_on_disk_is_its_generator_and_matches_the_committed_runs():
     import importlib.util
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     mod_spec = importlib.util.spec_from_file_location("make_specs", root / "scripts" / "make_specs.py")
     make_specs = importlib.util.module_from_spec(mod_spec)
     mod_spec.loader.exec_module(make_specs)
@@ -229,7 +229,7 @@ def test_rest_specs_are_the_points_their_gpu_run_missed(parent, summaries):
     seeds, problems, targets, budgets: the runs are the ones the full spec would have made), and
     with the committed summaries it covers the spec (true also once the rest's summaries are
     merged into them)."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     full = load_spec(root / "scripts" / f"{parent}.toml")
     rest = load_spec(root / "scripts" / f"{parent}_rest.toml")
     done = set(json.loads((root / "docs" / "data" / summaries).read_text())["runs"])
@@ -249,7 +249,7 @@ def test_laws_core_spec_is_the_cheap_part_of_the_laws_spec():
 
     from escape.sweep import estimate_cost
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     full = load_spec(root / "scripts" / "laws_gpu.toml")
     core = load_spec(root / "scripts" / "laws_gpu_core.toml")
     by_id = {p.id: p for p in full.points}
@@ -271,7 +271,7 @@ def test_gpu_specs_on_disk_are_their_generators(name):
     (ids, problems, seeds, escape targets, particles, budgets), and their windows are as stated."""
     import importlib.util
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     mod_spec = importlib.util.spec_from_file_location("make_specs", root / "scripts" / "make_specs.py")
     make_specs = importlib.util.module_from_spec(mod_spec)
     mod_spec.loader.exec_module(make_specs)
@@ -779,7 +779,7 @@ def test_quick_reproduction_gaussian_action_equals_2_alpha_dU():
     +- 0.010). Tolerance 2 standard errors (95 %); the error bar itself must be below 2 % of
     DeltaU, else the test would not test anything.
     """
-    path = Path(__file__).resolve().parents[1] / "scripts" / "paper_quick.toml"
+    path = Path(__file__).resolve().parents[2] / "scripts" / "paper_quick.toml"
     sw = load_spec(path)
     gauss = sw.subset([p.id for p in sw.points if p.group == "gauss"])
     import tempfile
@@ -838,7 +838,7 @@ def test_writing_and_costing_a_spec_loads_no_warp():
             "print(len(sw), len(pts), 'warp' in sys.modules, "
             "sorted(m for m in sys.modules if m.startswith(('escape.simulate', 'escape.kernels', "
             "'escape.archive', 'h5py'))))")
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "53 4 False []"

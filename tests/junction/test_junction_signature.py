@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-_PATH = Path(__file__).resolve().parents[1] / "scripts" / "junction_signature.py"
+_PATH = Path(__file__).resolve().parents[2] / "scripts" / "junction_signature.py"
 _spec = importlib.util.spec_from_file_location("junction_signature", _PATH)
 js = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(js)

@@ -72,7 +72,7 @@ def test_a_stale_or_other_stored_analysis_is_not_used(analysed, tmp_path):
 
 
 def test_corrected_fit_round_trip(tmp_path):
-    """A Gaussian scan with finite-barrier curvature (as tests/test_fit_model.py): the corrected
+    """A Gaussian scan with finite-barrier curvature (as tests/analysis/test_fit_model.py): the corrected
     fits, their models and weights read back equal."""
     sweep, runs = curved_gauss_scan(wall_s=0.5)
     res = analyze_runs(sweep, runs, theory=False)

@@ -25,7 +25,7 @@ LAW_CASES = [Poisson(0.0, 0.7, 5.0), BiPoisson(0.0, 0.7, 5.0, 2.0), Exponential(
              Binomial(0.0, 0.7, 8.0, 0.3)]
 IDS = [n.name for n in LAW_CASES]
 SHAPES = {"poisson": None, "bipoisson": 0.4, "exponential": None, "binomial": 0.3}
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 #: the two committed GPU exports of scripts/laws_gpu.toml (docs/laws.md, "GPU simulations")
 GPU_EXPORTS = [ROOT / "docs" / "data" / n for n in ("laws_gpu_summaries.json",
                                                     "laws_gpu_rest_summaries_h100_2026-12-22.json")]

@@ -13,7 +13,7 @@ from escape import wkb
 from escape.infer import Inference, Point, Setup, TableCache, asymmetry, build_tables, draw, infer, law_f3
 from escape.potential import Cubic
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 #: The committed tables of the example's setups (ratio 0.6, current 0.05, cubic, alpha 0.5):
 #: the default tests need no WKB solve for them.
 TABLES = ROOT / "docs" / "data" / "infer_tables.json"

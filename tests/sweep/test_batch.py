@@ -205,7 +205,7 @@ def test_sweep_killed_mid_batch_resumes_to_the_same_archive(tmp_path):
     """SIGKILL once the batch's first point is archived (the others in flight): the archive holds
     the finished points, --resume runs the rest (batched), and every run equals the
     uninterrupted one-point-at-a-time sweep's. (~10 s alone on 2 cores: slow. In the default
-    suite tests/test_sweep.py's kill-and-resume test runs its four points in one batch.)"""
+    suite tests/sweep/test_sweep.py's kill-and-resume test runs its four points in one batch.)"""
     # q00 finishes in a fraction of the others' launches
     text = spec_text(CASES["poisson-count-f32"], particles=(8, 32, 32, 32), events=(40, 20000, 20000, 20000),
                      exponents=(1.5, 2.0, 2.0, 1.8))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _readme_commands() -> list[str]:
@@ -45,7 +45,7 @@ def test_test_extra_declares_what_the_tests_import():
     reqs = cfg["project"]["optional-dependencies"]["test"]
     extra = {re.split(r"[\[<>=!~; ]", r, maxsplit=1)[0].lower() for r in reqs}
     imported = set()
-    for f in (ROOT / "tests").glob("*.py"):
+    for f in (ROOT / "tests").rglob("*.py"):
         pattern = r"^\s*(?:import|from) (sympy|psutil|hypothesis|dask|pytest)\b"
         imported |= set(re.findall(pattern, f.read_text(), flags=re.M))
     assert imported <= extra, imported - extra

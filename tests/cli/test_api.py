@@ -16,7 +16,7 @@ from pathlib import Path
 
 import escape
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _fresh(code: str) -> dict:

@@ -270,7 +270,7 @@ def test_precision_json_from_a_sweep_with_known_curvature(tmp_path):
 
 def _exact_gaussian_curve():
     """The exact ``T(theta)`` of the Gaussian control (``escape.mfpt``, docs/data/mfpt_gauss.json)."""
-    doc = json.loads((Path(__file__).resolve().parents[1] / "docs" / "data" / "mfpt_gauss.json").read_text())
+    doc = json.loads((Path(__file__).resolve().parents[2] / "docs" / "data" / "mfpt_gauss.json").read_text())
     pts = [p for p in doc["points"] if p["sign"] == "+"]
     th = np.array([p["theta"] for p in pts])
     return th, np.array([p["T"] for p in pts]), pts[0]["delta_U"]

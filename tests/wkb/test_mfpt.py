@@ -14,7 +14,7 @@ from escape.mfpt import ORDER_BAND, backward_matrix, make_grid, mfpt, mfpt_grid
 from escape.problem import Problem
 from escape.timescales import kramers_prefactor
 
-DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
+DATA = Path(__file__).resolve().parents[2] / "docs" / "data"
 THETA3 = Problem(D=1.0).delta_U / 3.0  # DeltaU/theta = 3 for the paper's cubic
 
 
@@ -208,7 +208,7 @@ def test_pulse_spans_whole_cells():
 def _mfpt_check():
     import importlib.util
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "mfpt_check.py"
+    path = Path(__file__).resolve().parents[2] / "scripts" / "mfpt_check.py"
     spec = importlib.util.spec_from_file_location("mfpt_check", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -348,7 +348,7 @@ def test_committed_exact_times_have_the_all_cumulant_exponent(name, tol):
     mod = _mfpt_check()
     rows = json.loads((DATA / name).read_text())["points"]
     gauss = json.loads((DATA / "mfpt_gauss.json").read_text())["points"]
-    spec = Path(__file__).resolve().parents[1] / "scripts" / "precision.toml"
+    spec = Path(__file__).resolve().parents[2] / "scripts" / "precision.toml"
     points = {p.id: p.problem for p in load_spec(spec).points}
     for sign in "+-":
         mine, ref = _on_grid(rows, sign, 8), _on_grid(gauss, sign, 8)
