@@ -487,8 +487,8 @@ def test_count_and_exact_schemes_agree_on_escape_time(law, events, device):
     for scheme in ("count", "exact"):
         # launches of 4000 steps: the CPU default for 256 particles (48000 steps) runs 12e6
         # particle-steps in its first launch, three times what 800 escapes need
-        r = simulate(law_problem(law, scheme, "float64"), events=events, particles=256, device=device, seed=11,
-                     progress=False, min_time=300.0, steps_per_launch=4000)
+        r = simulate(law_problem(law, scheme, "float64"), events=events, particles=256, device=device,
+                     seed=11, progress=False, min_time=300.0, steps_per_launch=4000)
         t[scheme] = (r.mean_time, r.stderr)
     (tc, sc), (te, se) = t["count"], t["exact"]
     assert abs(tc - te) < Z * math.hypot(sc, se), t
