@@ -9,9 +9,9 @@ For the binomial law's regular clock with a uniform random phase, the phase aver
 clock's Riemann sums is exactly ``f int h^n``, so ``K_n`` has the same form with ``kappa_n = f
 lam^n c_n(tau)``, plus the phase's own spread (the mean of ``y`` given the phase is a sawtooth of
 amplitude ``tau lam``): corrections of relative order ``alpha tau / (f c_2)`` for ``y`` and far
-smaller for ``x`` (tests/test_law_kernels.py). ``closed_forms_kappa`` gives the ``K_n`` for
+smaller for ``x`` (tests/kernels/test_law_kernels.py). ``closed_forms_kappa`` gives the ``K_n`` for
 given ``kappa_n`` in closed form, ``closed_forms`` for the Poisson law (derived with sympy in
-``tests/test_integrator.py``); ``pooled_cumulants``
+``tests/kernels/test_integrator.py``); ``pooled_cumulants``
 and ``cumulants_with_errors`` estimate them from per-particle averages of power sums (the
 columns of ``escape.moments.stationary_moments``), with jackknife errors over groups of
 particles. Used by the integrator tests and ``benchmarks/dt_study.py``.

@@ -3,7 +3,7 @@
 ``stationary_moments`` drives ``kernels.escape_kernel.moments_kernel``: every particle runs
 the harmonic test potential (``KIND_HARMONIC``, no exit) with the same ``advance`` as the
 escape kernels, and accumulates power sums of ``x`` and ``y`` on a time grid. The Campbell-
-theorem tests of the integrator (tests/test_integrator.py, ``escape.campbell``) and the dt
+theorem tests of the integrator (tests/kernels/test_integrator.py, ``escape.campbell``) and the dt
 study (benchmarks/dt_study.py) compare them with closed forms. Not used by ``simulate``.
 """
 

@@ -10,7 +10,7 @@ integer thresholds.
 It computes what ``escape_kernel`` computes, with one difference: the logarithm, sine and
 cosine of the Box-Muller transform are polynomials instead of libm calls: the normals are
 within 3 float32 ulps of the exact transform of the same random words, closer than libm's
-path (tests/test_cpu_lanes.py; the measured errors: docs/performance.md). Everything else is
+path (tests/kernels/test_cpu_lanes.py; the measured errors: docs/performance.md). Everything else is
 the same arithmetic in the same order, with floating-point contraction off (no FMA), so it
 matches the scalar kernel bit for bit when given the same normals: the random words,
 uniforms, pulse counts and jumps, the Heun step, the exit test (one branch per pair, the

@@ -308,7 +308,7 @@ def gamma2_survival_inverse(ms: wp.uint32, mv: wp.uint32, prm: Any, like: Any):
     ``x - ln(1 + x) = s^2/2`` to ``s^14`` (both truncations below 1e-13 at ``v = 1/8``). Otherwise
     Newton on ``x - ln(1 + x) = L = -ln u`` from ``L + ln(1 + sqrt(2L) + 2L/3)``
     (``gamma2_refine``). The series' coefficients are written as float64 literals (Warp rounds
-    a quotient of literals to float32). Errors (``tests/test_law_kernels.py``): float64 1e-13,
+    a quotient of literals to float32). Errors (``tests/kernels/test_law_kernels.py``): float64 1e-13,
     float32 a few 1e-7 relative in ``u`` or ``1 - u``, whichever is smaller, where ``1 - u > 1/8``
     (a logarithm's rounding), 1e-6 where ``u`` is small (``L`` near 20, rounded to 2^-19)."""
     one = type(like)(1.0)
@@ -378,7 +378,7 @@ def exponential_jump(uw: wp.uint32, up: wp.uint32, prm: Any, key: wp.vec3ui, k: 
     pulses outside ``ptrs = 2``) the fresh words of ``gamma_words``; ``ethr1 = min(thr1, ethr)``
     is the one bound that sends a word to ``N = 2`` or there. In float32 the logarithm of ``2d -
     1`` (up to 31 bits, so about 30) and ``ec`` carry rounding errors of about ``10^-6 kick``
-    (``tests/test_law_kernels.py``)."""
+    (``tests/kernels/test_law_kernels.py``)."""
     kick = prm.kick
     c = -prm.drift
     if ptrs == 1:

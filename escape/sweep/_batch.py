@@ -16,7 +16,7 @@ def batch_default() -> bool:
     """Whether an inline sweep goes through the batch engine by default: only with
     ``ESCAPE_BATCH=1`` (or ``escape sweep --batch``), on any device. It is opt-in because on
     one H100 (2026-12-23) batched runs of the count scheme in float32 were not bit-identical to
-    their runs alone (tests/test_batch.py under ``-m cuda``: 3 of 29 failed; float64 and the
+    their runs alone (tests/sweep/test_batch.py under ``-m cuda``: 3 of 29 failed; float64 and the
     exact scheme passed), and on the CPU it measured 1.3x faster on the quick spec but 1.5x
     slower on an escape-heavy one, starting every point of a variant at once, so that a kill
     loses them all (docs/sweeps.md)."""

@@ -219,7 +219,7 @@ def _check_table(source: str, where: str, value, allowed) -> None:
 
 
 #: Largest particle count and escape target of a point: the simulator's ``MAX_PARTICLES`` and
-#: ``MAX_EVENTS`` (Warp arrays use 32-bit indices; tests/test_cli_robust.py checks they agree),
+#: ``MAX_EVENTS`` (Warp arrays use 32-bit indices; tests/cli/test_cli_robust.py checks they agree),
 #: not imported from ``escape.simulate`` because spec work loads no Warp.
 INDEX_MAX = 2**31 - 1
 
