@@ -24,8 +24,8 @@ if has tests; then
 fi
 if has batch-tests; then
   stamp batch-tests
-  timeout 420 python3 -m pytest -q -m cuda -p no:cacheprovider tests/test_batch.py tests/test_kernel_digest.py \
-    tests/test_simulate.py > "$out/cuda_batch_tests.log" 2>&1
+  timeout 420 python3 -m pytest -q -m cuda -p no:cacheprovider tests/sweep/test_batch.py tests/kernels/test_kernel_digest.py \
+    tests/kernels/test_simulate.py > "$out/cuda_batch_tests.log" 2>&1
   tail -4 "$out/cuda_batch_tests.log"
 fi
 if has ramp; then
@@ -66,7 +66,7 @@ if has fma-diag; then
   stamp fma-diag
   for fm in 1 0; do
     ESCAPE_FAST_MATH=$fm timeout 240 python3 -m pytest -q -m cuda --runxfail -p no:cacheprovider \
-      tests/test_batch.py -k "count-f32" > "$out/fma_diag_fast_math_$fm.log" 2>&1
+      tests/sweep/test_batch.py -k "count-f32" > "$out/fma_diag_fast_math_$fm.log" 2>&1
     echo "ESCAPE_FAST_MATH=$fm: $(tail -1 "$out/fma_diag_fast_math_$fm.log")"
   done
 fi

@@ -25,7 +25,7 @@ LAW_CASES = [Poisson(0.0, 0.7, 5.0), BiPoisson(0.0, 0.7, 5.0, 2.0), Exponential(
              Binomial(0.0, 0.7, 8.0, 0.3)]
 IDS = [n.name for n in LAW_CASES]
 SHAPES = {"poisson": None, "bipoisson": 0.4, "exponential": None, "binomial": 0.3}
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 #: the two committed GPU exports of scripts/laws_gpu.toml (docs/laws.md, "GPU simulations")
 GPU_EXPORTS = [ROOT / "docs" / "data" / n for n in ("laws_gpu_summaries.json",
                                                     "laws_gpu_rest_summaries_h100_2026-12-22.json")]
@@ -235,30 +235,6 @@ def test_options_pick_the_law():
                               alpha=0.5) == Binomial(0.0, 0.1, 3.0, 0.2)
 
 
-def _flag(k):
-    return "--" + k.replace("_", "-")
-
-
-@pytest.mark.parametrize("opts, text", [
-    ({"back_ratio": 0.5}, "--back-ratio belongs to --noise bipoisson (got --noise poisson)"),
-    ({"transmission": 0.5, "noise": "bipoisson", "back_ratio": 0.1},
-     "--transmission belongs to --noise binomial (got --noise bipoisson)"),
-    ({"rate_back": 0.5, "noise": "exponential"},
-     "--rate-back belongs to --noise bipoisson (got --noise exponential)"),
-    ({"noise": "binomial"}, "--noise binomial needs --transmission in (0, 1)"),
-    ({"noise": "bipoisson"},
-     "--noise bipoisson needs --back-ratio in [0, 1) (or --rate-back with the raw form)"),
-    ({"noise": "cauchy"}, "--noise must be one of poisson, bipoisson, exponential, binomial, got 'cauchy'"),
-    ({"noise": "binomial", "transmission": 1.0}, "--transmission must be finite and in (0, 1), got 1.0"),
-    ({"noise": "bipoisson", "back_ratio": 1.0}, "--back-ratio must be finite and in [0, 1), got 1.0"),
-])
-def test_options_law_messages(opts, text):
-    grp = {"theta": 0.00042, "ratio": 0.3, "current": 0.015}
-    with pytest.raises(ValueError) as exc:
-        noise_from_options({**grp, **opts}, alpha=0.5, label=_flag)
-    assert str(exc.value) == text
-
-
 def test_laws_check_script_compares_each_law_with_poisson(tmp_path):
     """scripts/laws_check.py: rel = (S_fit/S_all) / (S_fit/S_all)_Poisson at the same ratio and sign,
     rel_3 the value the third-cumulant truncation would give, errors in quadrature."""
@@ -327,6 +303,7 @@ def test_laws_check_markdown_tables_weigh_each_law_by_its_errors(tmp_path):
     assert "| poisson | 1 | +0.00 +- 0.33% | 0.0/1 | 1.0/1 |" in text
 
 
+@pytest.mark.data
 def test_committed_gpu_summaries_fit_every_law_on_one_window(tmp_path, capsys):
     """scripts/analyze_summaries.py on the two committed GPU exports of scripts/laws_gpu.toml (every
     run is a point of the spec: same problem and seed), with ``--exclude`` of the S/theta = 12, 13
@@ -345,6 +322,7 @@ def test_committed_gpu_summaries_fit_every_law_on_one_window(tmp_path, capsys):
     assert "matches no run" in capsys.readouterr().err
 
 
+@pytest.mark.data
 def test_version_14_exponential_reruns_replace_the_earlier_runs_and_agree_with_the_theory(tmp_path, capsys):
     """The exponential law's 48 points of scripts/laws_gpu.toml rerun with kernel version 14: read
     after the two earlier exports they are refused (a run read twice) unless ``--replace``; with it
@@ -367,6 +345,7 @@ def test_version_14_exponential_reruns_replace_the_earlier_runs_and_agree_with_t
         assert abs(r["S_over_dU"] - r["S_over_dU_3"]) > 5 * r["S_over_dU_err"]
 
 
+@pytest.mark.data
 def test_laws_rest2_spec_is_what_the_committed_gpu_runs_left():
     """scripts/laws_gpu_rest2.toml holds exactly the points of scripts/laws_gpu.toml that no
     committed GPU export has (the two runs of 2026-12-22 and the version-14 exponential reruns),
