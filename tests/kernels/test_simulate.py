@@ -387,6 +387,19 @@ def test_washboard_matches_cubic(device):
 
 
 # ----------------------------------------------------------------------------- Ctrl-C, sizing
+@pytest.fixture
+def default_sigint():
+    """Python's default SIGINT handler for the test, restored after: a process that a
+    non-interactive shell starts in the background ignores SIGINT (POSIX), and the simulator
+    then leaves SIGINT alone (``escape._stopping.deferred_sigint``), so the signals these tests
+    send would be lost."""
+    import signal
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
 def _sigint_after(monkeypatch, launch: int, times: int = 1) -> list:
     """Make ``EscapeSimulation.step`` send this process ``times`` SIGINTs after launch ``launch``."""
     import os
@@ -406,7 +419,7 @@ def _sigint_after(monkeypatch, launch: int, times: int = 1) -> list:
     return calls
 
 
-def test_ctrl_c_stops_at_the_launch_and_keeps_the_run(monkeypatch):
+def test_ctrl_c_stops_at_the_launch_and_keeps_the_run(monkeypatch, default_sigint):
     """The first SIGINT stops the run at the end of the launch in progress: SimulationInterrupted
     (a KeyboardInterrupt) holds every escape of the launches run and their time."""
     import pickle
@@ -431,13 +444,14 @@ def test_ctrl_c_stops_at_the_launch_and_keeps_the_run(monkeypatch):
     assert pickle.loads(pickle.dumps(info.value)).result.events == r.events
 
 
-def test_a_second_ctrl_c_aborts_at_once(monkeypatch):
+def test_a_second_ctrl_c_aborts_at_once(monkeypatch, default_sigint):
     from escape.simulate import SimulationInterrupted
 
     _sigint_after(monkeypatch, 1, times=2)
     with pytest.raises(KeyboardInterrupt) as info:
+        # a step budget of 100 launches: a lost signal ends the run (and fails the test), no hang
         simulate(gaussian(3.0, dt=0.02), events=10**7, particles=64, device="cpu", progress=False,
-                 steps_per_launch=1000)
+                 steps_per_launch=1000, max_steps=64 * 1000 * 100)
     assert not isinstance(info.value, SimulationInterrupted)
 
 

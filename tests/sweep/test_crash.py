@@ -327,8 +327,11 @@ def test_archive_of_another_format_version_is_one_line_and_untouched(finished):
 # ------------------------------------------------------------------------------ Ctrl-C
 # ``escape simulate`` with a marker file touched after every launch, so that SIGINT lands in a
 # run that has recorded escapes (and the test waits for that, not for a guessed delay).
+# The child takes Python's default SIGINT handler first: a pytest that a non-interactive shell
+# started in the background ignores SIGINT, and an ignored signal is inherited across exec.
 _MARK_LAUNCHES = textwrap.dedent("""
-    import importlib, os, sys
+    import importlib, os, signal, sys
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     sim = importlib.import_module("escape.simulate")
     step = sim.EscapeSimulation.step
     def marked(self, *a, **kw):
