@@ -148,9 +148,10 @@ def _systematics(inf: Inference, fit):
                           "exponential (relaxation, the run to x_exit: ~25 time units of the cubic, 1.4% "
                           "of T at S/theta = 4) and the theta-dependence of Z bias the fit beyond the WKB "
                           "error (docs/sweeps.md)")
-    if inf.barrier == "none" and np.median(inf.n[inf.shot]) >= BARRIER_ESCAPES:
+    median = int(np.median(inf.n[inf.shot]))
+    if inf.barrier == "none" and median >= BARRIER_ESCAPES:
         out["warning_barrier"] = (
-            f"{int(np.median(inf.n[inf.shot])):d} escapes a point (median): at this count the "
+            f"{median:d} escapes a point (median): at this count the "
             "theta-dependence of the prefactor, which differs between the signs, is larger than the "
             "statistical error of the shape; fit it with --barrier per-sign (3+ theta a sign; "
             "docs/inference.md: the GPU end-to-end run misses the truth without it)")

@@ -207,7 +207,7 @@ class Inference:
     def _check_identifiable(self):
         """``ValueError`` naming what the data cannot tell apart."""
         # distinct Gaussian S/theta (a bias scan at one theta varies S)
-        x = np.array([2.0 * q.alpha * q.potential.delta_U / q.theta for q in self.points])
+        x = self.actions("gaussian", 0.0) / self.theta
         thetas = {round(float(v), 12) for v in x[self.n > 0]}
         if not self.theta_known and self.prefactor != "given" and len(thetas) < 2:
             raise ValueError("not identifiable: with one theta the effective temperature (theta_scale) "
