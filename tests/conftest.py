@@ -3,6 +3,10 @@
 A test that takes the ``device`` fixture is collected twice, ``[cpu]`` and ``[cuda:0]``; the
 CUDA copy carries the ``cuda`` marker and is skipped when no CUDA device is available. Warp is
 imported only when such a test runs, so theory-only test modules never load it.
+
+Subprocesses (the CLI tests), spawned workers and Dask workers inherit the environment, so they
+use the test process's Warp kernel cache (Warp's default, or ``WARP_CACHE_PATH`` where it is
+set): the kernels that ``.ci/run`` warms or a first test compiles are not compiled again.
 """
 
 from __future__ import annotations

@@ -109,6 +109,7 @@ def _figure_data(monkeypatch, path, out):
     return got
 
 
+@pytest.mark.slow  # 3.5 s; the stored-analysis round trip stays in the default run
 def test_figures_from_the_stored_analysis_equal_a_fresh_one(analysed, tmp_path, monkeypatch):
     import escape.figures as F  # noqa: N812
     from escape import wkb

@@ -100,6 +100,7 @@ def test_empty_panel_detector_sees_an_empty_panel():
     plt.close(fig)
 
 
+@pytest.mark.slow  # 13 s: every figure drawn
 def test_figures_command_writes_every_file(small_archive, tmp_path, monkeypatch, capsys):
     """``escape figures`` on a small archive: every file named, each figure with data in every
     panel; a figure with nothing to draw is not written and said so on stderr."""
@@ -277,6 +278,7 @@ def test_rejected_fits_are_drawn_as_crosses_not_as_actions():
     plt.close(fig)
 
 
+@pytest.mark.slow  # 12 s: the theory-only figures
 def test_theory_only_when_scans_are_absent(tmp_path, monkeypatch):
     """An archive with only a Fig. 2 group: Figs. 3-6 are theory only, and say so."""
     from escape.figures import draw_all
@@ -303,6 +305,7 @@ def test_theory_only_when_scans_are_absent(tmp_path, monkeypatch):
     assert rep["fig3"].startswith("skipped")
 
 
+@pytest.mark.slow  # 3.4 s: WKB continuations
 def test_theory_curves_gaussian_end_and_cache(tmp_path, monkeypatch):
     from escape import wkb
 

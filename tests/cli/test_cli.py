@@ -439,6 +439,7 @@ def test_progress_bars_only_where_stderr_is_a_terminal(monkeypatch, capsys, fake
     assert run_cli(["simulate", *GOOD, "--json"]) == 0 and seen[-1] is False  # JSON: never a bar
 
 
+@pytest.mark.slow  # 2.4 s: a simulation in a subprocess
 def test_a_redirected_log_gets_no_bar(tmp_path):
     """The real thing: ``escape simulate`` with stderr into a file writes no tqdm line there."""
     log = tmp_path / "log"

@@ -10,6 +10,7 @@ import re
 import time
 
 import pytest
+from helpers import spec_toml
 
 from escape.cli import main
 
@@ -70,6 +71,7 @@ def test_action_at_too_weak_damping_is_refused_at_once(capsys, alpha):
     assert status == 2 and "alpha" in line and time.perf_counter() - t0 < 5
 
 
+@pytest.mark.slow  # 5 s: two WKB solves in subprocesses
 def test_action_solver_failure_exits_1_and_no_connection_exits_0(capsys):
     """A solver failure (alpha = 5: a node at the well bottom, solve_bvp does not converge) is not
     a physical 'no connection' and must be told apart by the exit status."""
@@ -130,20 +132,10 @@ def test_figures_out_onto_a_file_is_refused(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------------- nothing written on failure
-SPEC = """format = 1
-[sweep]
-name = "t"
-seed = 3
-[defaults]
-events = 100
-ratio = 0.3
-current = 0.015
-[[points]]
-id = "a"
-sign = "+"
-theta = {theta}
-{extra}
-"""
+def one_point_spec(extra: str = "", theta: float = 0.0006) -> str:
+    """A spec of one point of the paper's Fig. 2 groups; ``extra``: TOML lines of that point."""
+    point = {"id": "a", "sign": "+", "theta": theta}
+    return spec_toml("t", 3, {"events": 100, "ratio": 0.3, "current": 0.015}, [point]) + extra + "\n"
 
 
 @pytest.mark.parametrize("case", ["cuda", "particles", "cost"])
@@ -152,15 +144,15 @@ def test_sweep_that_cannot_run_writes_no_archive(tmp_path, capsys, case):
 
     if case == "cuda" and cuda_available():
         pytest.skip("needs a machine without CUDA")
-    theta, extra, device = "0.0006", "", "cpu"
+    theta, extra, device = 0.0006, "", "cpu"
     if case == "cuda":
         device = "cuda"
     elif case == "particles":
         extra = "particles = 100000000000000"
     else:  # theta = 1e-5: DeltaU/theta = 170, an estimated 1e78 particle-steps
-        theta = "1e-5"
+        theta = 1e-5
     spec = tmp_path / "s.toml"
-    spec.write_text(SPEC.format(theta=theta, extra=extra))
+    spec.write_text(one_point_spec(extra, theta))
     out = tmp_path / "o.h5"
     t0 = time.perf_counter()
     status = run_cli(["sweep", str(spec), "--out", str(out), "--device", device, "--no-progress"])
@@ -177,7 +169,7 @@ def test_spec_particles_beyond_the_index_range_name_the_file(tmp_path, capsys, v
     """Issue 33: ``particles = 1e11`` named no file (the bound was the simulator's, checked once
     the device was known). Now the spec refuses it, for ``--cost`` too, naming file and point."""
     spec = tmp_path / "s.toml"
-    spec.write_text(SPEC.format(theta="0.0006", extra=f"particles = {value}"))
+    spec.write_text(one_point_spec(f"particles = {value}"))
     assert run_cli(["sweep", str(spec), "--cost"]) == 2
     line = one_error_line(capsys.readouterr().err)
     assert line.startswith(f"escape: error: {spec}: point 'a' (#1): field 'particles' must be an integer")
@@ -195,7 +187,7 @@ def test_memory_refusal_of_a_point_names_the_spec(tmp_path, capsys):
     """2^31 - 1 particles pass the spec but not the CPU's memory (96 bytes each: 206 GB): the
     refusal names the spec file and the point, like the spec's own errors."""
     spec = tmp_path / "s.toml"
-    spec.write_text(SPEC.format(theta="0.0006", extra="particles = 2147483647"))
+    spec.write_text(one_point_spec("particles = 2147483647"))
     out = tmp_path / "o.h5"
     assert run_cli(["sweep", str(spec), "--out", str(out), "--device", "cpu"]) == 2
     line = one_error_line(capsys.readouterr().err)
@@ -227,7 +219,7 @@ def test_check_feasible_force_and_the_day_bound():
 
 def test_sweep_cost_needs_no_archive_and_a_run_needs_one(tmp_path, capsys):
     spec = tmp_path / "s.toml"
-    spec.write_text(SPEC.format(theta="0.0006", extra=""))
+    spec.write_text(one_point_spec())
     assert run_cli(["sweep", str(spec), "--cost"]) == 0
     assert "particle-steps (1 points)" in capsys.readouterr().out
     assert run_cli(["sweep", str(spec)]) == 2

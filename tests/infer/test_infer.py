@@ -141,6 +141,7 @@ def test_infer_recovers_and_compares_models(poisson_tables):
     assert res["goodness_of_fit"]["dof"] == 3 and res["goodness_of_fit"]["p_value"] > 1e-3
 
 
+@pytest.mark.slow  # 4.6 s: 40 synthetic seeds
 def test_barrier_term_per_sign_removes_the_bias_of_sign_dependent_prefactors(poisson_tables):
     """Data whose log Z carries c_s theta/DeltaU with c_+ = 0.6, c_- = 0.3 (a sign-dependent
     finite-barrier prefactor: 0.04-0.15 in log Z at DeltaU/theta = 4-7), 10^6 escapes per point.
@@ -192,6 +193,7 @@ JUNCTION = {"Ic": 1e-6, "C": 1e-12, "T": 0.02, "Q": 5, "noise_current": 5e-8, "c
 BIASES = (0.96, 0.965, 0.97)
 
 
+@pytest.mark.slow  # 2.4 s: 40 seeds
 def test_junction_bias_scan_in_si_units_recovers_f3(tmp_path):
     """Counts in seconds at three biases and both signs, drawn from the forward model (F3 = 1,
     theta_scale = 1; log Z of each bias from the turnover prefactor plus one offset), written
@@ -237,6 +239,7 @@ E2E_GPU = ROOT / "docs" / "data" / "infer_e2e_gpu"
 
 
 @pytest.mark.parametrize("law, name, truth", [("poisson", "F3", 1.0), ("binomial", "tau", 0.3)])
+@pytest.mark.slow  # 6 s: WKB tables of 28 points
 def test_gpu_end_to_end_needs_and_passes_with_the_barrier_term(law, name, truth):
     """At 10^6-10^7 escapes a point the constant prefactor fails the data (deviance ~110-125 on
     10 dof) and its interval misses the truth (F3 1.8% high, tau 1.5% low: 2-4 half-widths);

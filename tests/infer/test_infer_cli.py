@@ -101,6 +101,7 @@ def test_bad_options(capsys, tmp_path, tables):
     assert rc == 2 and "log_Z" in err
 
 
+@pytest.mark.slow  # 3.2 s: WKB tables in a subprocess
 def test_given_prefactor_identifies_theta_at_one_theta(capsys, tmp_path, tables):
     """With log Z from a simulation fit (columns log_Z, log_Z_err) one theta suffices; the
     prefactor's error widens theta_scale (it enters log T as log Z does)."""

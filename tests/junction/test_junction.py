@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 
 import numpy as np
 import pytest
@@ -255,19 +256,17 @@ def test_cli_plain_output(capsys):
 
 
 # ----------------------------------------------------------------------------- specs
-SPEC = """
-[sweep]
-name = "bias"
-seed = 1
+def _documented_example() -> str:
+    """The spec example of ``escape.sweep._junction_spec``'s docstring (the block after ``::``)."""
+    from escape.sweep import _junction_spec
 
-[defaults]
-sign = "+"
-events = 100
-junction = {Ic = 1e-6, C = 1e-12, R = 100.0, T = 0.05, noise_current = 1e-7}
+    block = _junction_spec.__doc__.split("::\n\n", 1)[1].split("\n\n\n", 1)[0]
+    block = block.split("\n\nThe problem's", 1)[0]
+    return textwrap.dedent(block)
 
-[[points]]
-id = "s0.90"
-junction.bias = 0.90
+
+#: The documented example (bias 0.90), then a point that changes the sign, the law and the potential.
+SPEC = '[sweep]\nname = "bias"\nseed = 1\n\n' + _documented_example() + """
 
 [[points]]
 id = "s0.92-minus"

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 import warp as wp
 from escape.kernels import rng
+from helpers import launch_and_drain
 
 from escape.potential import Washboard
 from escape.problem import Problem
@@ -45,13 +46,7 @@ def _problem(case, **kw):
 def _run(problem, lanes, *, particles=37, chunks=1, capacity=None):
     sim = EscapeSimulation(problem, particles=particles, device="cpu", seed=5, steps_per_launch=1000,
                            chunks=chunks, capacity=capacity, lanes=lanes)
-    pids, steps = [], []
-    for n in LAUNCHES:
-        sim.step(n)
-        p, s = sim.drain()
-        pids.append(p)
-        steps.append(s)
-    pids, steps = np.concatenate(pids), np.concatenate(steps)
+    pids, steps = launch_and_drain(sim, LAUNCHES)
     order = np.lexsort((steps, pids))
     return sim, pids[order], steps[order]
 

@@ -108,7 +108,7 @@ def test_device_dU_matches_host(device, precision):  # noqa: N802
 OSC = {"w2": 1.0, "alpha": 1.0, "D": 0.5, "lam": 0.5, "rate": 4.0}
 
 
-@pytest.mark.parametrize("scheme", ["count", "exact"])
+@pytest.mark.parametrize("scheme", ["count", pytest.param("exact", marks=pytest.mark.slow)])  # exact: 4 s
 @pytest.mark.parametrize("sign", [1, -1])
 def test_linear_oscillator_cumulants(device, scheme, sign):
     m = stationary_moments(omega2=OSC["w2"], alpha=OSC["alpha"], D=OSC["D"], lam=OSC["lam"],
@@ -136,6 +136,7 @@ def test_linear_oscillator_gaussian_only(device, precision):
 
 
 @pytest.mark.parametrize("scheme", ["count", "exact"])
+@pytest.mark.slow  # 20 s: three dt of many particles
 def test_weak_convergence_in_dt(device, scheme):
     """The dt error of both schemes shrinks as dt does (dt = 0.4, 0.2, 0.1 at w = 1).
 
@@ -164,7 +165,7 @@ def test_weak_convergence_in_dt(device, scheme):
     assert math.log2(abs(e2) / abs(e1)) > 0.8
 
 
-@pytest.mark.parametrize("scheme", ["count", "exact"])
+@pytest.mark.parametrize("scheme", ["count", pytest.param("exact", marks=pytest.mark.slow)])  # exact: 12 s
 def test_linear_oscillator_many_pulses_per_step(device, scheme):
     """Lambda dt = 12: the count scheme takes its large-mean Poisson branch (PTRS), the exact
     scheme splits each step at ~12 pulse times. Same closed forms, same tolerance."""

@@ -27,6 +27,7 @@ import pytest
 import warp as wp
 from escape.kernels import laws, rng
 from escape.kernels.params import SKELLAM_WIDE, STEP_PARAMS
+from helpers import launch_and_drain
 from scipy import stats
 
 from escape import Cubic, Problem
@@ -445,16 +446,10 @@ def run_launches(problem: Problem, launches, device: str, seed: int = 5):
     sim = EscapeSimulation(problem, particles=37, device=device, seed=seed, steps_per_launch=1000, chunks=2)
     try:
         assert sim.params.law != 0 and sim.lanes == 0  # the law's own (scalar) kernel
-        pids, steps = [], []
-        for k in launches:
-            sim.step(k)
-            p, s = sim.drain()
-            pids.append(p)
-            steps.append(s)
+        pids, steps = launch_and_drain(sim, launches)
         st = sim.state()
     finally:
         sim.close()
-    pids, steps = np.concatenate(pids), np.concatenate(steps)
     order = np.argsort(pids, kind="stable")
     return pids[order], steps[order], st
 
@@ -482,6 +477,7 @@ def test_reproducible_and_independent_of_launch_shape(law, scheme, device):
 @pytest.mark.parametrize("events", [pytest.param(800, id="800"),
                                     pytest.param(3000, id="3000", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("law", sorted(LAW_CASES))
+@pytest.mark.slow  # 11 s at 800 escapes: escape runs of every law, both schemes
 def test_count_and_exact_schemes_agree_on_escape_time(law, events, device):
     t = {}
     for scheme in ("count", "exact"):

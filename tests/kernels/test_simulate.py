@@ -104,50 +104,36 @@ def test_kramers_reference_numbers():
     assert ref["r_od"] == pytest.approx(1.060, abs=1e-3)
 
 
-def test_kramers_rate_4kT(device):  # noqa: N802
-    """The default run's Kramers check (the 6 and 8 kT ones take 40 s and more: -m slow): Gaussian
-    escape over a 4 kT barrier within the corrected band, with ``Z`` standard errors.
+#: The Kramers checks: barrier DeltaU/theta, escapes asked, particles, seed, and the reach of the bare
+#: asymptotic T_K, O(theta/DeltaU). Measured (CPU, float32, dt 0.01):
+#: - 4 kT (256 particles, ~11,900 escapes run by the start-up rule, seeds 6 and 7): T = 312.7 and
+#:   311.1 +- 2.9 against the band [311.4, 328.2], T_K = 289.2: a rate off by more than ~4 % (Z se)
+#:   fails; 6 s (10 s on a loaded machine);
+#: - 6 kT (8090 escapes, seed 42): T = 2240 +- 25 against T_K = 2137, band [2227, 2291]; T / T_K =
+#:   1.048 +- 0.012; 37 s on the 2-core machine;
+#: - 8 kT: longer still.
+KRAMERS = [pytest.param(4.0, 3000, 256, 6, 0.15, id="4kT", marks=pytest.mark.slow),
+           pytest.param(6.0, 3000, 1000, 6, 0.12, id="6kT", marks=pytest.mark.slow),
+           pytest.param(8.0, 4000, 2000, 8, None, id="8kT", marks=pytest.mark.slow)]
 
-    Measured (CPU, 256 particles, 3000 escapes asked, ~11,900 run by the start-up rule, seeds 6
-    and 7): T = 312.7 and 311.1 +- 2.9 against the band [311.4, 328.2], T_K = 289.2: a rate off
-    by more than ~4 % (Z se) fails; 6 s.
-    """
-    p = gaussian(4.0, dt=0.01, precision="float32")
-    r = simulate(p, events=3000, particles=256, device=device, seed=6, progress=False)
+
+@pytest.mark.parametrize("barrier, events, particles, seed, reach", KRAMERS)
+def test_kramers_rate(device, barrier, events, particles, seed, reach):
+    """Gaussian escape over a ``barrier`` kT barrier within the corrected Kramers band (with ``Z``
+    standard errors), and the bare asymptotic formula within its reach."""
+    p = gaussian(barrier, dt=0.01, precision="float32")
+    r = simulate(p, events=events, particles=particles, device=device, seed=seed, progress=False)
     ref = kramers_reference(p)
     assert r.status == "complete"
     assert ref["lo"] - Z * r.stderr < r.mean_time < ref["hi"] + Z * r.stderr, (r.mean_time, r.stderr, ref)
-    # and the bare asymptotic formula is within its O(kT/DeltaU) = 25 % reach
-    assert abs(r.mean_time / ref["T_K"] - 1) < 0.15
-
-
-@pytest.mark.slow  # 37 s on the 2-core machine; test_kramers_rate_4kT is the default run's
-def test_kramers_rate_6kT(device):  # noqa: N802
-    """Gaussian escape over a 6 kT barrier vs Kramers (with the corrections above).
-
-    Measured (CPU, 8090 escapes, seed 42): T = 2240 +/- 25 against T_K = 2137, band
-    [2227, 2291]; T / T_K = 1.048 +/- 0.012.
-    """
-    p = gaussian(6.0, dt=0.01, precision="float32")
-    r = simulate(p, events=3000, particles=1000, device=device, seed=6, progress=False)
-    ref = kramers_reference(p)
-    assert r.status == "complete"
-    assert ref["lo"] - Z * r.stderr < r.mean_time < ref["hi"] + Z * r.stderr, (r.mean_time, r.stderr, ref)
-    # and the bare asymptotic formula is within its O(kT/DeltaU) = 17 % reach
-    assert abs(r.mean_time / ref["T_K"] - 1) < 0.12
-
-
-@pytest.mark.slow
-def test_kramers_rate_8kT(device):  # noqa: N802
-    p = gaussian(8.0, dt=0.01, precision="float32")
-    r = simulate(p, events=4000, particles=2000, device=device, seed=8, progress=False)
-    ref = kramers_reference(p)
-    assert ref["lo"] - Z * r.stderr < r.mean_time < ref["hi"] + Z * r.stderr, (r.mean_time, r.stderr, ref)
+    if reach is not None:
+        assert abs(r.mean_time / ref["T_K"] - 1) < reach
 
 
 # ----------------------------------------------------------------------------- invariances
 
 
+@pytest.mark.slow  # 7.5 s
 def test_mean_time_independent_of_particle_count(device):
     """Same escape target with 10^1.5, 10^2, 10^2.5 particles (default min_time rule).
 
@@ -191,6 +177,7 @@ def test_mean_time_independent_of_particle_count_1e5(device):
     assert agree(big, small)
 
 
+@pytest.mark.slow  # 7.3 s
 def test_mean_time_independent_of_x_exit(device):
     """x_exit = 2, 3 (default), 5: the run from past the barrier adds only a few time units."""
     runs = [simulate(gaussian(4.0, dt=0.01, x_exit=xe), events=2000, particles=500, device=device,
@@ -202,6 +189,7 @@ def test_mean_time_independent_of_x_exit(device):
 
 
 @pytest.mark.parametrize("scheme", ["count", "exact"])
+@pytest.mark.slow  # 17 s: escape runs in both precisions
 def test_float32_agrees_with_float64(device, scheme):
     """Mixed Gaussian + shot noise, both precisions, independent seeds."""
     base = Problem.from_groups(POT.delta_U / 3.5, 0.6, 0.5, potential=POT, dt=0.01, scheme=scheme)
@@ -212,6 +200,7 @@ def test_float32_agrees_with_float64(device, scheme):
     assert agree(r32, r64), (r32.mean_time, r32.stderr, r64.mean_time, r64.stderr)
 
 
+@pytest.mark.slow  # 11 s
 def test_schemes_agree_and_sign_matters(device):
     """count and exact give the same T for both signs; pulses towards the barrier (s = +1)
     escape faster than s = -1 (the asymmetry the project measures)."""
@@ -373,6 +362,7 @@ def test_transient_time_estimate():
     assert default_min_time(Problem(D=0.001)) == pytest.approx(1000 * 27.4, rel=0.02)
 
 
+@pytest.mark.slow  # 9.4 s
 def test_washboard_matches_cubic(device):
     """The paper replaces one well of the washboard by the cubic (same w0, wb, DeltaU to
     <0.1 %); at DeltaU/theta = 3 their mean escape times agree within the statistics."""

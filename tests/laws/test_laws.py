@@ -304,6 +304,7 @@ def test_laws_check_markdown_tables_weigh_each_law_by_its_errors(tmp_path):
 
 
 @pytest.mark.data
+@pytest.mark.slow  # 8 s: fits of the committed GPU summaries
 def test_committed_gpu_summaries_fit_every_law_on_one_window(tmp_path, capsys):
     """scripts/analyze_summaries.py on the two committed GPU exports of scripts/laws_gpu.toml (every
     run is a point of the spec: same problem and seed), with ``--exclude`` of the S/theta = 12, 13

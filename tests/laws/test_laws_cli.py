@@ -6,6 +6,7 @@ import json
 import os
 
 import pytest
+from helpers import spec_toml
 
 from escape import wkb
 from escape.cli import main
@@ -65,31 +66,11 @@ def test_bad_law_input_exit_2_one_line_nothing_written(tmp_path, capsys, extra, 
     assert cap.out == "" and os.listdir(tmp_path) == []
 
 
-SPEC = """format = 1
-[sweep]
-name = "laws"
-seed = 3
-[defaults]
-events = 100
-ratio = 0.3
-current = 0.015
-[[points]]
-id = "b"
-sign = "+"
-theta = 0.0017
-noise = "bipoisson"
-back_ratio = 0.5
-[[points]]
-id = "t"
-sign = "-"
-theta = 0.0012
-noise = "binomial"
-transmission = 0.3
-[[points]]
-id = "p"
-sign = "-"
-theta = 0.0012
-"""
+SPEC = spec_toml("laws", 3, {"events": 100, "ratio": 0.3, "current": 0.015}, [
+    {"id": "b", "sign": "+", "theta": 0.0017, "noise": "bipoisson", "back_ratio": 0.5},
+    {"id": "t", "sign": "-", "theta": 0.0012, "noise": "binomial", "transmission": 0.3},
+    {"id": "p", "sign": "-", "theta": 0.0012},
+])
 
 
 def test_spec_law_fields_round_trip():

@@ -24,9 +24,12 @@ CASES = [
     ("binomial", {"transmission": 0.3}),
     ("binomial", {"transmission": 0.7}),
 ]
+#: The Poisson case (2.6 s) runs by default; the other laws' (6-7 s each) under -m slow.
+PARAMS = [pytest.param(law, shape, id=f"{law}{list(shape.values())}",
+                       marks=() if law == "poisson" else pytest.mark.slow) for law, shape in CASES]
 
 
-@pytest.mark.parametrize("law, shape", CASES, ids=[f"{law}{list(kw.values())}" for law, kw in CASES])
+@pytest.mark.parametrize("law, shape", PARAMS)
 def test_escape_times_follow_the_wkb_ordering(law, shape, device):
     dU = Problem.from_groups(0.001, 0.5, 0.05, sign=1).delta_U  # noqa: N806 - the cubic's barrier
     theta = dU / 3.0

@@ -160,6 +160,7 @@ def test_hamiltonian_conserved_on_orbits(name, cumulants):
 
 @pytest.mark.parametrize("name", ["bipoisson", pytest.param("exponential", marks=pytest.mark.slow),
                                   pytest.param("binomial", marks=pytest.mark.slow)])  # gMAM: 17-22 s each
+@pytest.mark.slow  # bipoisson 15 s
 def test_three_methods_agree_every_law(name):
     p = wkb.WKBParams.from_groups(1.0, 0.3, LAWS[name].current_from(0.3, 20.0, SHAPES[name] or None),
                                   sign=-1, law=name, shape=SHAPES[name] or None)
@@ -171,6 +172,7 @@ def test_three_methods_agree_every_law(name):
     assert rg.S == pytest.approx(rb.S, rel=max(3 * rg.info["err_N"] / rb.S, 1e-6))
 
 
+@pytest.mark.slow  # 21 s: continuation to the pole
 def test_exponential_pole_has_a_status():
     """Pure exponential-amplitude noise towards the barrier at lam/theta = 40: many orbits of the
     unstable manifold run into the pole of K (-s l p_y = 1) and end there. Shooting alone finds

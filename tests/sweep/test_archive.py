@@ -272,6 +272,7 @@ _FSIZE_CHILD = textwrap.dedent("""
 
 
 @pytest.mark.parametrize("bypass", [False, True])
+@pytest.mark.slow  # 7 s: a real full file system
 def test_real_file_size_limit(tmp_path, bypass):
     # A real OS-level write failure (EFBIG from RLIMIT_FSIZE, the same code path as ENOSPC).
     # Normally the reservation refuses the run before the file is touched; with it bypassed

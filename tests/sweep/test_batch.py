@@ -13,47 +13,24 @@ alone differ, ``simulate``'s ``seed``: those runs are left out of the comparison
 from __future__ import annotations
 
 import json
-import os
 import subprocess
-import textwrap
 
 import h5py
 import numpy as np
 import pytest
-from helpers import ESCAPE_CMD, kill_once_a_run_is_archived
+from helpers import CUBIC_DEFAULTS, ESCAPE_CMD, cubic_point, kill_once_a_run_is_archived, spec_toml
 
 from escape import archive
 from escape.sweep import parse_spec, run_sweep
 
-DU = 4.0 / 3.0  # Cubic(a=1, b=1)
 
-
-@pytest.fixture(autouse=True)
-def _warp_cache(monkeypatch):
-    monkeypatch.setenv("WARP_CACHE_PATH", os.environ.get("WARP_CACHE_PATH", "/tmp/warpcache-sweep"))
-
-
-def spec_text(defaults: str = "", *, particles=(16, 37, 64, 24), events=(60, 150, 300, 90),
+def spec_text(defaults: dict | None = None, *, particles=(16, 37, 64, 24), events=(60, 150, 300, 90),
               exponents=(1.5, 1.75, 2.0, 1.2), max_steps=(None, None, None, None), name="b") -> str:
-    """Points on Cubic(a=1, b=1) at DeltaU/theta = ``exponents``, alternating signs; each with its
-    own particle count (partial lane groups and chunks), escape target and budget."""
-    head = textwrap.dedent(f"""\
-        format = 1
-        [sweep]
-        name = "{name}"
-        seed = 5
-        [defaults]
-        potential = {{name = "cubic", a = 1.0, b = 1.0}}
-        alpha = 0.5
-        ratio = 0.5
-        current = 0.5
-        """) + textwrap.dedent(defaults)
-    pts = []
-    for k, (n, ev, e, ms) in enumerate(zip(particles, events, exponents, max_steps, strict=True)):
-        extra = f"max_steps = {ms}\n" if ms else ""
-        pts.append(f'[[points]]\nid = "q{k:02d}"\nsign = "{"+-"[k % 2]}"\ntheta = {DU / e!r}\n'
-                   f"particles = {n}\nevents = {ev}\n{extra}")
-    return head + "\n".join(pts)
+    """Points on the cubic at DeltaU/theta = ``exponents``, alternating signs; each with its own
+    particle count (partial lane groups and chunks), escape target and budget."""
+    pts = [cubic_point(f"q{k:02d}", k, e, particles=n, events=ev, **({"max_steps": ms} if ms else {}))
+           for k, (n, ev, e, ms) in enumerate(zip(particles, events, exponents, max_steps, strict=True))]
+    return spec_toml(name, 5, {**CUBIC_DEFAULTS, **(defaults or {})}, pts)
 
 
 #: DeltaU/theta of the four points. On CUDA (one chunk per run) the barriers are higher, so that
@@ -79,14 +56,14 @@ def _same(a, b) -> None:
     assert _info(a) == _info(b)
 
 
-# law, scheme, precision and shape of each case (a spec's [defaults] lines)
+# law, scheme, precision and shape of each case (a spec's [defaults])
 CASES = {
-    "poisson-count-f32": 'scheme = "count"\nprecision = "float32"\n',  # the CPU lanes kernel
-    "poisson-count-f64": 'scheme = "count"\nprecision = "float64"\n',
-    "poisson-exact-f32": 'scheme = "exact"\nprecision = "float32"\n',
-    "bipoisson-count-f32": 'scheme = "count"\nnoise = "bipoisson"\nback_ratio = 0.5\n',
-    "exponential-count-f64": 'scheme = "count"\nprecision = "float64"\nnoise = "exponential"\n',
-    "binomial-exact-f32": 'scheme = "exact"\nnoise = "binomial"\ntransmission = 0.3\n',
+    "poisson-count-f32": {"scheme": "count", "precision": "float32"},  # the CPU lanes kernel
+    "poisson-count-f64": {"scheme": "count", "precision": "float64"},
+    "poisson-exact-f32": {"scheme": "exact", "precision": "float32"},
+    "bipoisson-count-f32": {"scheme": "count", "noise": "bipoisson", "back_ratio": 0.5},
+    "exponential-count-f64": {"scheme": "count", "precision": "float64", "noise": "exponential"},
+    "binomial-exact-f32": {"scheme": "exact", "noise": "binomial", "transmission": 0.3},
 }
 
 
@@ -111,8 +88,10 @@ def test_batched_runs_equal_runs_alone(request, device, case):
 
     # q03 stops on its step budget; on the CPU DeltaU/theta = 1.2 with 24 particles overflows a
     # chunk's buffer of 1024 slots in a launch of 10^5 steps (checked below)
-    sw = parse_spec(spec_text(CASES[case], max_steps=(None, None, None, 3_000_000),
-                              exponents=_exponents(device)))
+    # dt = 0.1 and few particles (8 and 24: partial lane groups; 21, 34: partial chunks) keep the
+    # runs short: their start-up rule (min_time) is most of their steps
+    sw = parse_spec(spec_text({**CASES[case], "dt": 0.1}, particles=(8, 21, 34, 24),
+                              max_steps=(None, None, None, 3_000_000), exponents=_exponents(device)))
     reqs = [RunRequest(p.problem, p.events, p.particles, p.max_steps, p.seed) for p in sw.points]
     finished = []
     batched = run_batched(reqs, device, on_done=lambda i, r: finished.append(i))

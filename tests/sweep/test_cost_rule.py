@@ -8,6 +8,7 @@ import dataclasses
 import math
 
 import pytest
+from helpers import spec_toml
 
 from escape.cli import main
 from escape.potential import Cubic
@@ -139,32 +140,20 @@ def test_no_escape_expected_is_said_in_words(capsys):
     assert out.startswith("no escape expected within a day on cpu: estimated T ~10^740") and "inf" not in out
 
 
-SWEEP = """
-format = 1
-[sweep]
-name = "rule"
-seed = 1
-[defaults]
-potential = {{name = "cubic", a = 0.0093101, b = 0.4965}}
-alpha = 0.5
-dt = 0.01
-x_exit = 0.4
-events = 2000
-[[points]]
-id = "p"
-sign = "+"
-theta = 0.00042496252863773653
-ratio = 0
-{extra}
-"""
+def sweep(particles: int):
+    """One Poisson-free point of the paper's cubic at theta = 0.000425 with ``particles``."""
+    return parse_spec(spec_toml("rule", 1, {"potential": {"name": "cubic", "a": 0.0093101, "b": 0.4965},
+                                            "alpha": 0.5, "dt": 0.01, "x_exit": 0.4, "events": 2000},
+                                [{"id": "p", "sign": "+", "theta": 0.00042496252863773653, "ratio": 0,
+                                  "particles": particles}]))
 
 
 def test_sweep_points_obey_the_same_rule(capsys):
-    big = parse_spec(SWEEP.format(extra="particles = 20000"))
+    big = sweep(20000)
     with pytest.raises(ValueError, match=r"^point p: 20000 particles x min_time .* 153x .*particles = 144"):
         check_sweep(big, "cpu")
     assert check_sweep(big, "cpu", force=True)[-1].startswith("estimated wall time ~")
-    assert check_sweep(parse_spec(SWEEP.format(extra="particles = 144")), "cpu") == []
+    assert check_sweep(sweep(144), "cpu") == []
     lines_ = cost_lines(big, "cpu")
     assert lines_[-1].startswith("total") and "5.469e+10 particle-steps (1 points)" in lines_[-1]
     assert lines_[-1].endswith("s on cpu")

@@ -22,13 +22,12 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from helpers import CUBIC_DEFAULTS, ESCAPE_CMD, cubic_point, spec_toml
 
 from escape import archive
 from escape.sweep import parse_spec, run_sweep
 
-CLI = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())"]
-CACHE = os.environ.get("WARP_CACHE_PATH", "/tmp/warpcache-exec")
-DU = 4.0 / 3.0  # Cubic(a=1, b=1)
+CLI = ESCAPE_CMD
 
 
 def spec_text(n: int, particles: int = 32, events: int = 300, big: int | None = None) -> str:
@@ -38,30 +37,9 @@ def spec_text(n: int, particles: int = 32, events: int = 300, big: int | None = 
     A point runs until every particle has run the start-up rule's minimum time (13,400 time
     units here), not only until its 300 escapes: with 32 particles that is 9.7e6 particle-steps,
     18,000 escapes and 94 kB of archive (0.4 s on the CPU); with 256 it was 8.9e7 (3.5 s)."""
-    head = textwrap.dedent(f"""\
-        format = 1
-        [sweep]
-        name = "crash"
-        seed = 99
-        [defaults]
-        potential = {{name = "cubic", a = 1.0, b = 1.0}}
-        alpha = 0.5
-        ratio = 0.5
-        current = 0.5
-        particles = {particles}
-        events = {events}
-        """)
-    pts = []
-    for k in range(n):
-        e = 1.5 + 0.5 * k / max(1, n - 1)
-        extra = f"particles = {big}\n" if big and k % 3 == 2 else ""
-        pts.append(f'[[points]]\nid = "q{k:02d}"\nsign = "{"+-"[k % 2]}"\ntheta = {DU / e!r}\n{extra}')
-    return head + "\n".join(pts)
-
-
-@pytest.fixture(autouse=True)
-def _warp_cache(monkeypatch):
-    monkeypatch.setenv("WARP_CACHE_PATH", CACHE)
+    pts = [cubic_point(f"q{k:02d}", k, 1.5 + 0.5 * k / max(1, n - 1),
+                       **({"particles": big} if big and k % 3 == 2 else {})) for k in range(n)]
+    return spec_toml("crash", 99, {**CUBIC_DEFAULTS, "particles": particles, "events": events}, pts)
 
 
 def snapshot(path) -> dict:
@@ -199,6 +177,7 @@ def _one_line_error(r, path) -> str:
     return err
 
 
+@pytest.mark.slow  # 4.6 s
 def test_full_disk_from_the_start_is_one_line_and_writes_nothing(tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text(spec_text(2))
@@ -231,6 +210,7 @@ _FILL_AFTER_FIRST = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow  # 21 s: a sweep on a small file system, resumed
 def test_disk_full_mid_sweep_keeps_finished_points_and_resumes(tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text(spec_text(3))
@@ -344,6 +324,7 @@ _MARK_LAUNCHES = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow  # 7 s: a subprocess run to interrupt
 def test_ctrl_c_keeps_the_run_of_escape_simulate(tmp_path):
     """SIGINT during ``escape simulate --out``: exit 130, one line saying what was kept, and the
     archive holds the run (status interrupted) whose escapes and censored time give T. Its escape

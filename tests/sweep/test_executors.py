@@ -17,48 +17,19 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from helpers import CUBIC_DEFAULTS, cubic_point, spec_toml
 
 from escape import archive, executors
 from escape.executors import gpu_devices, make_executor, pinned_pool, worker_device
 from escape.sweep import parse_spec, run_sweep
 
 CLI = [sys.executable, "-c", "import sys; from escape.cli import main; sys.exit(main())"]
-CACHE = os.environ.get("WARP_CACHE_PATH", "/tmp/warpcache-exec")
 
 #: Cubic(a=1, b=1): x_min = -1, x_max = 1, DeltaU = 4/3; DeltaU/theta = 1.5 and 2. 32 particles:
 #: a point runs until each has run the start-up rule's minimum time (~13,400 time units), not
 #: only to its 300 escapes, so its cost is proportional to the particles (0.4 s; 3.5 s at 256).
-DU = 4.0 / 3.0
-SPEC = f"""format = 1
-[sweep]
-name = "exec"
-seed = 7
-[defaults]
-potential = {{name = "cubic", a = 1.0, b = 1.0}}
-alpha = 0.5
-ratio = 0.5
-current = 0.5
-particles = 32
-events = 300
-[[points]]
-id = "p0"
-sign = "+"
-theta = {DU / 1.5!r}
-[[points]]
-id = "p1"
-sign = "-"
-theta = {DU / 2.0!r}
-[[points]]
-id = "p2"
-sign = "+"
-theta = {DU / 2.0!r}
-"""
-
-
-@pytest.fixture(autouse=True)
-def _warp_cache(monkeypatch):
-    # Spawned workers and Dask workers inherit the environment: one cache, warmed by the driver.
-    monkeypatch.setenv("WARP_CACHE_PATH", CACHE)
+SPEC = spec_toml("exec", 7, {**CUBIC_DEFAULTS, "particles": 32, "events": 300},
+                 [cubic_point("p0", 0, 1.5), cubic_point("p1", 1, 2.0), cubic_point("p2", 2, 2.0)])
 
 
 def _runs(path) -> dict:
@@ -101,6 +72,7 @@ def _probe(delay: float):
     return worker_device("requested"), os.getpid()
 
 
+@pytest.mark.slow  # 5.7 s: a process pool
 def test_pinned_pool_spawns_one_worker_per_device_each_pinned():
     assert worker_device("cpu") == "cpu"  # not pinned in the driver
     devices = ["fake:0", "fake:1"]
@@ -152,6 +124,7 @@ def inline_runs(tmp_path_factory):
     return sw, inline, _runs(inline)
 
 
+@pytest.mark.slow  # 11 s: a process pool
 def test_same_escape_times_inline_and_processes(tmp_path, inline_runs):
     sw, _, ref = inline_runs
     spawned = tmp_path / "spawned.h5"
@@ -183,6 +156,7 @@ def test_same_escape_times_inline_and_dask(tmp_path, inline_runs):
         assert a["runs/p1"].attrs["sweep.point"] == b["runs/p1"].attrs["sweep.point"] == "p1"
 
 
+@pytest.mark.slow  # 30 s: a Dask LocalCluster
 def test_make_executor_dask_local_cluster_through_the_cli(tmp_path, inline_runs):
     """``escape sweep --executor dask --workers 2`` (a LocalCluster) gives the inline times."""
     pytest.importorskip("dask.distributed")

@@ -2,7 +2,6 @@
 
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -164,6 +163,7 @@ def test_large_action_grid_moves_to_keep_the_fit_window_below_theta_dU():
         assert min(fitted) == pytest.approx(1.5 if sign < 0 else 4.0 / 0.9, rel=1e-12)
 
 
+@pytest.mark.slow  # 23 s: a WKB continuation
 def test_chained_action_continues_the_orbit_where_the_single_point_solve_fails():
     # s = -1, pure Poisson: the single-point WKB solve finds no connection at 1/I = 100; the
     # chained action continues the 1/I = 90 orbit there. Its S/(2 alpha dU) = 3.82 lies within
@@ -266,6 +266,7 @@ def test_laws_core_spec_is_the_cheap_part_of_the_laws_spec():
 @pytest.mark.data
 @pytest.mark.parametrize("name", ["precision", "precision_dt", "transition_s_minus_gpu", "laws_gpu",
                                   "laws_cpu"])
+@pytest.mark.slow  # 17 s: each spec's generator with its WKB actions
 def test_gpu_specs_on_disk_are_their_generators(name):
     """The GPU specs of the precision and transition issues are what scripts/make_specs.py writes
     (ids, problems, seeds, escape targets, particles, budgets), and their windows are as stated."""
@@ -598,11 +599,6 @@ def _times(path, run_id):
         return g["escape_time"][()], g.attrs["uuid"]
 
 
-@pytest.fixture(autouse=True)
-def _warp_cache(monkeypatch):
-    monkeypatch.setenv("WARP_CACHE_PATH", os.environ.get("WARP_CACHE_PATH", "/tmp/warpcache-sweep"))
-
-
 def test_tiny_sweep_into_archive(tmp_path):
     text = _tiny()
     sw = parse_spec(text, source="tiny.toml")
@@ -663,6 +659,7 @@ def test_executor_runs_points_through_shards(tmp_path):
     np.testing.assert_array_equal(_times(out, "pt1")[0], _times(serial, "pt1")[0])
 
 
+@pytest.mark.slow  # 21 s; test_batch's kill-mid-batch resume stays in the default run
 def test_killed_sweep_resumes_to_complete_archive_with_finished_points_unchanged(tmp_path):
     """SIGKILL after the first point is archived; --resume completes; finished runs are untouched."""
     spec = tmp_path / "k.toml"
@@ -686,6 +683,7 @@ def test_killed_sweep_resumes_to_complete_archive_with_finished_points_unchanged
         assert t2.dtype == times.dtype and t2.tobytes() == times.tobytes()  # bit-identical
 
 
+@pytest.mark.slow  # 12 s
 def test_time_limit_leaves_the_points_that_would_not_finish(tmp_path):
     """--time-limit: the first point runs; the second, predicted from the first's rate to need
     thousands of times its time, is left; the third, like the first, runs; exit 3, one line,
@@ -794,6 +792,7 @@ def test_quick_reproduction_gaussian_action_equals_2_alpha_dU():
     assert abs(f["S"] - target) < 2 * f["S_err"], (f["S"] / target, f["S_err"] / target)
 
 
+@pytest.mark.slow  # 16 s
 def test_cli_sweep_only_runs_the_chosen_groups_with_the_full_sweeps_seeds(tmp_path):
     """``--only`` keeps the points of the matching groups, each as it runs in the full sweep."""
     text = _tiny(events=(60, 60, 60)).replace("{points}", "")

@@ -45,6 +45,7 @@ def test_dK_inverse_solves_the_inner_problem(noise):  # noqa: N802
         assert np.isnan(noise.dK_inverse(np.array([hi + 1e-3]))).all()
 
 
+@pytest.mark.slow  # 13 s: gMAM at two resolutions
 def test_gaussian_exact_and_second_order():
     p = wkb.WKBParams()
     ham = p.hamiltonian()
@@ -90,6 +91,7 @@ def test_linear_flow_and_the_join_to_the_well_bottom():
 
 
 @pytest.mark.parametrize("sign", [1, -1])
+@pytest.mark.slow  # 25 s: gMAM of two points
 def test_fig3_point_matches_bvp_and_table(sign):
     p = fig3(sign)
     g = wkb.action(p, method="gmam")
@@ -149,6 +151,7 @@ def test_action_stopping_rule():
     assert not r["ok"] and "not converged after 4" in r["why"] and "last change 0.0e" not in r["why"]
 
 
+@pytest.mark.slow  # 11.5 s: gMAM in a subprocess
 def test_cli_action_gmam_json(capsys):
     args = ["action", "--theta", "0.00042", "--ratio", "0.3", "--current", "0.015", "--sign", "+"]
     assert main(args + ["--json"]) == 0

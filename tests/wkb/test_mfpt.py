@@ -88,6 +88,7 @@ def _residual(problem, n):
     pytest.param(Problem.from_groups(THETA3, 1.0, 0.05, sign=1, law="bipoisson", back_ratio=0.3),
                  marks=pytest.mark.slow),
 ], ids=["gauss", "r0.5-minus", "r1-plus", "bipoisson-r0.5-minus", "bipoisson-r1-plus"])
+@pytest.mark.slow  # 6 s for the Gaussian case
 def test_discretization_is_second_order_on_a_manufactured_solution(problem):
     e1, e2 = _manufactured_error(problem, 12), _manufactured_error(problem, 24)
     assert 3.0 < e1 / e2 < 4.7  # 4 for second order (a first-order term would give 2)
@@ -333,6 +334,7 @@ def test_committed_r03_exact_times_to_s12_have_the_all_cumulant_exponent():
 @pytest.mark.data
 @pytest.mark.parametrize("name, tol", [("mfpt_r03.json", 3e-4), ("mfpt_r06.json", 3e-4),
                                        ("mfpt_r1.json", 5e-4), ("mfpt_invI60.json", 5e-4)])
+@pytest.mark.slow  # 23 s: backward-equation solves of the committed files
 def test_committed_exact_times_have_the_all_cumulant_exponent(name, tol):
     """docs/results.md, "Exact escape times with shot noise": on the committed exact T of mixed
     and pure shot noise (S/theta = 4..8, both signs) the theta model returns the fraction of

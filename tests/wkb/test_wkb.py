@@ -132,6 +132,7 @@ def test_gaussian_orbit_relation():
     pytest.param(wkb.WKBParams.pure_poisson(1 / 50, sign=1), "all", marks=pytest.mark.slow),
     pytest.param(wkb.WKBParams.pure_poisson(1 / 10, sign=-1), "all", marks=pytest.mark.slow),
 ])
+@pytest.mark.slow  # 20 s for the default case
 def test_two_methods_agree(params, cum):
     rb = wkb.action(params, cumulants=cum, method="bvp")
     rs = wkb.action(params, cumulants=cum, method="shoot")
@@ -180,6 +181,7 @@ def test_perturbation_theory_third_cumulant():
     assert 1e-5 < Jabs / J - 1 < 1e-4
 
 
+@pytest.mark.slow  # 3.5 s
 def test_truncation_error_scaling():
     """Full vs third cumulant at fixed shot share r as l = lam/theta -> 0.
 
@@ -214,6 +216,7 @@ def test_cubic_vs_washboard_at_paper_parameters():
         assert 0.8e-4 < abs(w.S_over_dU / c.S_over_dU - 1) < 1.4e-4
 
 
+@pytest.mark.slow  # 20 s
 def test_third_cumulant_minus_connection_ends():
     """Pure Poisson, s = -1, third cumulant: the connection exists at 1/I = 40 and not at
     1/I = 42 (the paper: ends near 1/I = 32; we find 40.3, see docs/wkb.md). A missing
@@ -298,6 +301,7 @@ def test_cli_action_json(capsys):
     assert d["S"] > 0 and d["H_max"] < 1e-10
 
 
+@pytest.mark.slow  # 20 s
 def test_cli_action_no_connection(capsys):
     rc = main(["action", "--D", "0", "--lam", str(1e-3 * 45), "--rate", str(1 / 45 / (1e-3 * 45)),
                "--sign", "-", "--cumulants", "3", "--json"])

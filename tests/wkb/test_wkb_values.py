@@ -28,6 +28,7 @@ def test_fig3_actions_unchanged(key):
     assert res.S == pytest.approx(FIG3[key], rel=1e-12)
 
 
+@pytest.mark.slow  # 23 s: the Fig. 2 actions
 def test_fig2_from_a_problem_unchanged():
     """The Fig. 2 point through Problem.wkb_groups (raw D, lam, rate -> WKB groups, equal to the
     direct map to the last bits) and by shooting."""
