@@ -8,7 +8,8 @@
 # PHASES (comma-separated): tests, batch-tests, ramp, throughput, infer, cost, sweep-rate,
 # sweep-rate-ab (a subset of the paper spec batched and one point after the other),
 # sweep-rate-precision, junction, infer2 (the inference with the finite-barrier term, and pairs),
-# fma-diag (the batched CUDA count float32 runs with and without fast math).
+# fma-diag (the batched CUDA count float32 runs with and without fast math), fm-throughput (the
+# kernel rate with and without fast math), cuda-core-tests (-m cuda of tests/kernels, tests/laws, test_batch).
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
 # Needs warp-lang importable (PYTHONPATH=$HOME/site from ../shared/tools/warp-wheel-parts).
 set -u
@@ -69,6 +70,25 @@ if has fma-diag; then
       tests/sweep/test_batch.py -k "count-f32" > "$out/fma_diag_fast_math_$fm.log" 2>&1
     echo "ESCAPE_FAST_MATH=$fm: $(tail -1 "$out/fma_diag_fast_math_$fm.log")"
   done
+fi
+if has fm-throughput; then
+  # the kernel rate with and without CUDA fast math (float32, both schemes, 2^23 particles,
+  # no baselines), alternated twice so that clock drift shows
+  stamp fm-throughput
+  for rep in 1 2; do
+    for fm in 1 0; do
+      ESCAPE_FAST_MATH=$fm timeout 200 python3 benchmarks/throughput.py --device cuda --reps 5 \
+        --precisions float32 --skip-baselines --out "$out/throughput_fast_math_${fm}_rep$rep.json" \
+        > "$out/throughput_fast_math_${fm}_rep$rep.log" 2>&1
+      echo "ESCAPE_FAST_MATH=$fm rep $rep:"; tail -4 "$out/throughput_fast_math_${fm}_rep$rep.log"
+    done
+  done
+fi
+if has cuda-core-tests; then
+  stamp cuda-core-tests
+  timeout 400 python3 -m pytest -q -m cuda -p no:cacheprovider tests/kernels tests/laws tests/sweep/test_batch.py \
+    > "$out/cuda_core_tests.log" 2>&1
+  tail -6 "$out/cuda_core_tests.log"
 fi
 if has cost; then
   stamp cost
