@@ -1,7 +1,11 @@
 """``escape action``: the WKB action S in T = Z exp(S/theta).
 
-Exit status: 0 when a connection is found or shown not to exist (status 1, a physical
-result); 1 when a solver failed (status 2-5: nothing is known); 2 for bad input.
+The WKB action S of T = Z exp(S/theta): the heteroclinic orbit of the 4-D Hamiltonian system from
+the well bottom to the barrier top, with all cumulants of the shot noise or their third-cumulant
+truncation. S depends on alpha, alpha D/theta, lam/theta and I only; theta sets the scale (the
+groups --theta --ratio --current, or --D --lam --rate). Prints S and S/DeltaU (DeltaU = U(x_max) -
+U(x_min)); exit 0 for a connection or for none (a physical result), 1 when the solver failed, 2 for
+bad input.
 """
 
 from __future__ import annotations
@@ -9,19 +13,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_problem_args, print_json, problem_from_args, say
+from .common import add_command, add_problem_args, print_json, problem_from_args, say
 
 
 def register(sub) -> None:
-    a = sub.add_parser(
-        "action", help="WKB action S of the escape (T ~ Z exp(S/theta))",
-        description="The WKB action S of T = Z exp(S/theta): the heteroclinic orbit of the 4-D "
-                    "Hamiltonian system from the well bottom to the barrier top, with all cumulants "
-                    "of the shot noise or their third-cumulant truncation. S depends on alpha, "
-                    "alpha D/theta, lam/theta and I only; theta sets the scale (the groups --theta "
-                    "--ratio --current, or --D --lam --rate). Prints S and S/DeltaU (DeltaU = "
-                    "U(x_max) - U(x_min)); exit 0 for a connection or for none (a physical "
-                    "result), 1 when the solver failed, 2 for bad input.")
+    a = add_command(sub, "action", "WKB action S of the escape (T ~ Z exp(S/theta))", __doc__, run)
     add_problem_args(a, integrator=False)
     a.add_argument("--cumulants", choices=("all", "3"), default="all",
                    help="all cumulants of the shot noise, or the third-cumulant truncation "
@@ -32,7 +28,6 @@ def register(sub) -> None:
     a.add_argument("--nodes", type=int, default=200,
                    help="gmam: path segments N, even >= 20 (default %(default)s)")
     a.add_argument("--json", action="store_true", help="print one JSON object")
-    a.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,27 +1,27 @@
 """``escape analyze ARCHIVE.h5``: scaling fits, asymmetry factors and WKB actions of a sweep;
-for an archive of ``escape simulate --out`` runs, each run's ``T`` beside its WKB action."""
+for an archive of ``escape simulate --out`` runs, each run's ``T`` beside its WKB action.
+
+For each constrained scan of a sweep archive, fit log T = log Z + S/theta (the straight line on the
+spec's fit window, and the finite-barrier fit that models log Z(theta)), compute the asymmetry
+factors Gamma_T and Gamma_S at theta_ref, and the WKB actions (all cumulants and third-cumulant
+truncation) for comparison. Actions are printed as S/DeltaU; T in model time units. An archive
+without a sweep spec (written by 'escape simulate --out') gets one line per run instead: T +- err
+beside the WKB action of its problem and the prefactor Z = T exp(-S/theta) that action implies, and
+a straight line only over runs that differ in theta alone (nothing is stored in such an archive).
+"""
 
 from __future__ import annotations
 
 import argparse
 import math
 
-from .common import print_json, say
+from .common import add_command, print_json, say
 
 
 def register(sub) -> None:
-    a = sub.add_parser(
-        "analyze",
-        help="fit S and log Z per scan, Gamma factors, WKB theory; stores /analysis in the archive",
-        description="For each constrained scan of a sweep archive, fit log T = log Z + S/theta (the "
-                    "straight line on the spec's fit window, and the finite-barrier fit that models "
-                    "log Z(theta)), compute the asymmetry factors Gamma_T and Gamma_S at theta_ref, and "
-                    "the WKB actions (all cumulants and third-cumulant truncation) for comparison. "
-                    "Actions are printed as S/DeltaU; T in model time units. An archive without a "
-                    "sweep spec (written by 'escape simulate --out') gets one line per run instead: "
-                    "T +- err beside the WKB action of its problem and the prefactor Z = T "
-                    "exp(-S/theta) that action implies, and a straight line only over runs that "
-                    "differ in theta alone (nothing is stored in such an archive).")
+    a = add_command(sub, "analyze",
+                    "fit S and log Z per scan, Gamma factors, WKB theory; stores /analysis in the archive",
+                    __doc__, run)
     a.add_argument("archive", help="archive written by 'escape sweep' or 'escape simulate --out'")
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.add_argument("--no-theory", action="store_true", help="skip the WKB actions")
@@ -29,7 +29,6 @@ def register(sub) -> None:
     a.add_argument("--precision-json", default=None, metavar="PATH",
                    help="also write one row per group and sign (corrected and straight-line actions) "
                         "here (sweep archives)")
-    a.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

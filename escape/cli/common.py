@@ -9,8 +9,8 @@ from ..laws import GROUP_FIELDS, LAW_FIELDS, LAW_NAMES, RAW_FIELDS, noise_from_o
 from ..potential import Cubic, Washboard
 from ..problem import DEFAULT_ALPHA, DEFAULT_DT, Problem, parse_sign
 
-__all__ = ["add_problem_args", "add_law_args", "problem_from_args", "positive_int", "print_json", "say",
-           "results_to", "quiet_warp", "progress_bars", "one_line_errors"]
+__all__ = ["add_command", "add_problem_args", "add_law_args", "problem_from_args", "positive_int",
+           "print_json", "say", "results_to", "quiet_warp", "progress_bars", "one_line_errors"]
 
 #: Where results go: the process's stdout while ``escape.cli.main`` sends everything else
 #: (Warp's banner and module-load lines, library prints) to stderr.
@@ -59,6 +59,17 @@ def one_line_errors(parser: argparse.ArgumentParser) -> None:
         parser.exit(2, f"{parser.prog}: error: {text}\n")
 
     parser.error = error
+
+
+def add_command(sub, name: str, help: str, doc: str, run, **fields) -> argparse.ArgumentParser:
+    """Add the subcommand ``name`` to the subparsers ``sub`` and return its parser: ``help`` is its
+    line in ``escape --help``, ``run`` its handler ``(args) -> int``, and its description (``escape
+    NAME --help``) is its module's docstring ``doc`` after the first paragraph (that paragraph, the
+    command's headline, is for readers of the code), with ``str.format`` fields from ``fields``."""
+    description = doc.split("\n\n", 1)[1]
+    p = sub.add_parser(name, help=help, description=description.format(**fields) if fields else description)
+    p.set_defaults(func=run)
+    return p
 
 
 def say(*parts) -> None:

@@ -1,4 +1,21 @@
-"""``escape exact``: the exact mean escape time from the backward equation (``escape.mfpt``)."""
+"""``escape exact``: the exact mean escape time from the backward equation (``escape.mfpt``).
+
+The mean escape time T(x_min, 0) of a renewal run (the simulation's T in the limit dt -> 0, without
+sampling noise), from the backward (Pontryagin) equation of x'' + alpha x' + U'(x) = sqrt(alpha D)
+xi + s (zeta - I) solved on three phase-space grids of --n points per thermal width and extrapolated
+to zero spacing (second order, Richardson); T_err is the extrapolation's spread, widened where the
+grids do not show second order. Range of validity: the poisson and bipoisson laws only (the
+exponential law's pulse integral and the binomial law's attempt clock do not fit the grid). It
+converges where the noise diffuses or the pulses are short against the thermal width sqrt(theta/(2
+alpha)): mixed noise and moderate pulses, solved to DeltaU/theta = 13 (Gaussian), 12 (r = 0.3) and 8
+(pure shot noise) in docs/results.md. Pure shot noise whose pulses span several thermal widths (s =
+-, 1/I >= 90) did not converge on any grid that fits in 23 GB: there the order reported leaves
+1.8-2.7 and T_err is wide. The cost grows like n^2 times the well's width in thermal widths; on a
+2-core CPU at DeltaU/theta = 3 (Gaussian) --n 6,8,12 takes seconds (T to 0.1%), the default n 2-3
+minutes (451,066 unknowns, T to 1e-5), and DeltaU/theta = 8 tens of minutes and 12-15 GB; a finest
+grid of more than {max_unknowns:,} unknowns is refused unless --force. The integrator options of
+'escape simulate' (--dt, --scheme, --precision) do not enter. T in model time units.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +24,7 @@ import math
 import sys
 import time
 
-from .common import add_problem_args, print_json, problem_from_args, say
+from .common import add_command, add_problem_args, print_json, problem_from_args, say
 
 #: The finest grid solved without --force: docs/results.md measured 663,366 unknowns at 12.2 GB
 #: and 525 s on the 2-core CPU (the sparse LU's fill grows faster than the grid).
@@ -17,27 +34,9 @@ MAX_UNKNOWNS = 700_000
 def register(sub) -> None:
     from ..mfpt import DEFAULT_K, DEFAULT_N
 
-    e = sub.add_parser(
-        "exact", help="exact mean escape time T from the backward equation (no time step, no sampling)",
-        description="The mean escape time T(x_min, 0) of a renewal run (the simulation's T in the "
-                    "limit dt -> 0, without sampling noise), from the backward (Pontryagin) equation "
-                    "of x'' + alpha x' + U'(x) = sqrt(alpha D) xi + s (zeta - I) solved on three "
-                    "phase-space grids of --n points per thermal width and extrapolated to zero "
-                    "spacing (second order, Richardson); T_err is the extrapolation's spread, widened "
-                    "where the grids do not show second order. Range of validity: the poisson and "
-                    "bipoisson laws only (the exponential law's pulse integral and the binomial "
-                    "law's attempt clock do not fit the grid). It converges where the noise diffuses "
-                    "or the pulses are short against the thermal width sqrt(theta/(2 alpha)): mixed "
-                    "noise and moderate pulses, solved to DeltaU/theta = 13 (Gaussian), 12 (r = 0.3) "
-                    "and 8 (pure shot noise) in docs/results.md. Pure shot noise whose pulses span "
-                    "several thermal widths (s = -, 1/I >= 90) did not converge on any grid that fits "
-                    "in 23 GB: there the order reported leaves 1.8-2.7 and T_err is wide. The cost "
-                    "grows like n^2 times the well's width in thermal widths; on a 2-core CPU at "
-                    "DeltaU/theta = 3 (Gaussian) --n 6,8,12 takes seconds (T to 0.1%), the default n "
-                    "2-3 minutes (451,066 unknowns, T to 1e-5), and DeltaU/theta = 8 tens of minutes "
-                    f"and 12-15 GB; a finest grid of more than {MAX_UNKNOWNS:,} unknowns is refused "
-                    "unless --force. The integrator options of 'escape simulate' (--dt, --scheme, "
-                    "--precision) do not enter. T in model time units.")
+    e = add_command(sub, "exact",
+                    "exact mean escape time T from the backward equation (no time step, no sampling)",
+                    __doc__, run, max_unknowns=MAX_UNKNOWNS)
     add_problem_args(e, integrator=False, exit_point=True)
     g = e.add_argument_group("grids")
     g.add_argument("--n", default=",".join(map(str, DEFAULT_N)), metavar="N1,N2,N3",
@@ -48,7 +47,6 @@ def register(sub) -> None:
     g.add_argument("--force", action="store_true",
                    help=f"solve even where the finest grid exceeds {MAX_UNKNOWNS:,} unknowns")
     e.add_argument("--json", action="store_true", help="print one JSON object")
-    e.set_defaults(func=run)
 
 
 def _grid_points(text: str) -> tuple[int, int, int]:

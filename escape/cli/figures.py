@@ -1,22 +1,21 @@
-"""``escape figures ARCHIVE.h5 --out DIR``: the paper's Figs. 1(b, c) and 2-6 as PNG and PDF."""
+"""``escape figures ARCHIVE.h5 --out DIR``: the paper's Figs. 1(b, c) and 2-6 as PNG and PDF.
+
+Draw the paper's Figs. 1(b, c) and 2-6 from a sweep archive into a folder, as PNG and PDF: from the
+analysis 'escape analyze' stored in it when that is current, else analysed on the fly.
+"""
 
 from __future__ import annotations
 
 import argparse
 
-from .common import say
+from .common import add_command, say
 
 
 def register(sub) -> None:
-    f = sub.add_parser(
-        "figures", help="draw Figs. 1b, 1c, 2-6 (PNG and PDF) from a sweep archive",
-        description="Draw the paper's Figs. 1(b, c) and 2-6 from a sweep archive into a folder, as PNG "
-                    "and PDF: from the analysis 'escape analyze' stored in it when that is current, "
-                    "else analysed on the fly.")
+    f = add_command(sub, "figures", "draw Figs. 1b, 1c, 2-6 (PNG and PDF) from a sweep archive", __doc__, run)
     f.add_argument("archive", help="archive written by 'escape sweep' (and 'escape analyze')")
     f.add_argument("--out", required=True, help="output directory (created if missing)")
     f.add_argument("--no-theory", action="store_true", help="draw no WKB lines (faster)")
-    f.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,5 +1,12 @@
 """``escape infer DATA``: the noise's cumulants from measured escape rates (``escape.infer``).
 
+Fit measured escape counts (escapes in an observed time, both signs of the noise current) with T = Z
+exp(S/(theta_scale theta)): the Poisson likelihood of the counts, WKB actions S of three noise
+models (gaussian; third: the third-cumulant truncation with a free F3 = kappa_1 kappa_3/kappa_2^2;
+all: every cumulant of the law, its shape q or tau, or F3 for poisson and exponential), the
+prefactors Z profiled out. Prints the estimates with 95% profile-likelihood intervals, the model
+comparison (likelihood ratio, AIC) and the goodness of fit. DATA: a CSV file (format in
+docs/inference.md) or an escape archive. The WKB tables take ~10 s per setup; --tables keeps them.
 Exit status: 0 with the estimates; 2 for bad input (a missing column, negative counts, one sign
 only, a setup that cannot identify a parameter), with one line and nothing written.
 """
@@ -10,21 +17,13 @@ import argparse
 import math
 from pathlib import Path
 
-from .common import print_json, say
+from .common import add_command, print_json, say
 
 
 def register(sub) -> None:
-    a = sub.add_parser(
-        "infer", help="the noise's 2nd and 3rd cumulants (or its law's shape) from measured escape rates",
-        description="Fit measured escape counts (escapes in an observed time, both signs of the noise "
-                    "current) with T = Z exp(S/(theta_scale theta)): the Poisson likelihood of the counts, "
-                    "WKB actions S of three noise models (gaussian; third: the third-cumulant truncation "
-                    "with a free F3 = kappa_1 kappa_3/kappa_2^2; all: every cumulant of the law, its shape "
-                    "q or tau, or F3 for poisson and exponential), the prefactors Z profiled out. Prints "
-                    "the estimates with 95%% profile-likelihood intervals, the model comparison "
-                    "(likelihood ratio, AIC) and the goodness of fit. DATA: a CSV file (format in "
-                    "docs/inference.md) or an escape archive. The WKB tables take ~10 s per setup; "
-                    "--tables keeps them.")
+    a = add_command(sub, "infer",
+                    "the noise's 2nd and 3rd cumulants (or its law's shape) from measured escape rates",
+                    __doc__, run)
     a.add_argument("data", help="CSV file (docs/inference.md) or archive written by 'escape sweep'")
     a.add_argument("--prefactor", choices=("common", "per-sign", "given"), default="common",
                    help="common: one free log Z for every point (default); per-sign: one per sign (the "
@@ -49,7 +48,6 @@ def register(sub) -> None:
     a.add_argument("--plot", default=None, metavar="OUT.png", help="figure of the data against the fits")
     a.add_argument("--json", action="store_true",
                    help="print one JSON object: estimates, model_comparison, goodness_of_fit, models, ...")
-    a.set_defaults(func=run)
 
 
 def _read(path: str):

@@ -1,25 +1,25 @@
-"""``escape info ARCHIVE.h5``: the runs an archive holds, one line each."""
+"""``escape info ARCHIVE.h5``: the runs an archive holds, one line each.
+
+List the complete runs of an archive written by 'escape sweep' or 'escape simulate --out', one line
+each: the run id, its problem in brief (defaults left out: the paper's cubic, alpha 0.5, dt 0.05),
+the escapes recorded, the mean escape time T with its standard error (model time units), the run's
+status (complete, or budget when its step budget ran out first), the device it ran on and the escape
+version (and git commit) that wrote it. Runs whose write did not finish are counted, not read. Reads
+only; the archive is not changed.
+"""
 
 from __future__ import annotations
 
 import argparse
 
-from .common import print_json, say
+from .common import add_command, print_json, say
 
 
 def register(sub) -> None:
-    i = sub.add_parser(
-        "info", help="list the runs of an archive: problem, escapes, T, status, device, version",
-        description="List the complete runs of an archive written by 'escape sweep' or 'escape simulate "
-                    "--out', one line each: the run id, its problem in brief (defaults left out: the "
-                    "paper's cubic, alpha 0.5, dt 0.05), the escapes recorded, the mean escape time T "
-                    "with its standard error (model time units), the run's status (complete, or budget "
-                    "when its step budget ran out first), the device it ran on and the escape version "
-                    "(and git commit) that wrote it. Runs whose write did not finish are counted, not "
-                    "read. Reads only; the archive is not changed.")
+    i = add_command(sub, "info", "list the runs of an archive: problem, escapes, T, status, device, version",
+                    __doc__, run)
     i.add_argument("archive", help="archive written by 'escape sweep' or 'escape simulate --out'")
     i.add_argument("--json", action="store_true", help="print one JSON object")
-    i.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,9 +1,14 @@
-"""``escape junction``: a junction in SI units, its dimensionless problem and its theory rates.
+"""``escape junction``: a junction in SI units, its dimensionless problem and its theory rates
+(:mod:`escape.junction_theory`).
 
-Prints the scales (plasma frequency, quality factor, E_J/k_B), the barrier over kT, the
-dimensionless problem as the options of ``escape simulate``, the escape rate in s^-1 (WKB
-action, Mel'nikov-Meshkov prefactor: :mod:`escape.junction_theory`) and the mean and width of
-the switching-current histogram of a bias ramp (Fulton-Dunkleberger).
+Map a current-biased Josephson junction (RCSJ: critical current Ic, capacitance C, shunt R or
+quality factor Q0 = omega_p0 R C, temperature T, bias s = I_b/Ic) and a noise source (mean current
+I_N, its law and sign) to the dimensionless problem that escape simulate and escape action take (the
+washboard U = sin x - s x, time in units of 1/omega_p0, energy in E_J = hbar Ic/2e;
+docs/junction.md), and print the theory: the escape rate in s^-1 for +I_N and -I_N (WKB action with
+the Mel'nikov-Meshkov prefactor) and the mean switching current and histogram width of a bias ramp
+(Fulton-Dunkleberger). The bias s is the whole mean current through the junction over Ic, the noise
+source's included.
 """
 
 from __future__ import annotations
@@ -11,22 +16,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_law_args, print_json, say
+from .common import add_command, add_law_args, print_json, say
 
 
 def register(sub) -> None:
-    j = sub.add_parser(
-        "junction", help="a current-biased Josephson junction in SI units: its problem and rates",
-        description="Map a current-biased Josephson junction (RCSJ: critical current Ic, capacitance C, "
-                    "shunt R or quality factor Q0 = omega_p0 R C, temperature T, bias s = I_b/Ic) and a "
-                    "noise source (mean current I_N, its law and sign) to the dimensionless problem "
-                    "that escape simulate and escape action take (the washboard U = sin x - s x, time "
-                    "in units of 1/omega_p0, energy in E_J = hbar Ic/2e; docs/junction.md), and print "
-                    "the theory: the escape rate in s^-1 for +I_N and -I_N (WKB action with the "
-                    "Mel'nikov-Meshkov prefactor) and the mean switching current and histogram width "
-                    "of a bias ramp (Fulton-Dunkleberger). The bias s is the whole mean current "
-                    "through the junction over Ic, the noise source's included.")
-    j.error = _one_line_error(j)
+    j = add_command(sub, "junction", "a current-biased Josephson junction in SI units: its problem and rates",
+                    __doc__, run)
     g = j.add_argument_group("junction (SI units)")
     g.add_argument("--Ic", type=float, required=True, help="critical current (A)")
     g.add_argument("--C", type=float, required=True, help="capacitance (F)")
@@ -54,14 +49,6 @@ def register(sub) -> None:
     t.add_argument("--wkb-nodes", type=int, default=3,
                    help="WKB solves per sign across the histogram's window (default %(default)s)")
     j.add_argument("--json", action="store_true", help="print one JSON object")
-    j.set_defaults(func=run)
-
-
-def _one_line_error(parser: argparse.ArgumentParser):
-    def error(message: str):
-        parser.exit(2, f"{parser.prog}: error: {' '.join(str(message).split())}\n")
-
-    return error
 
 
 def junction_from_args(args: argparse.Namespace):

@@ -1,4 +1,11 @@
-"""``escape simulate``: one run; prints T (or one JSON object) and appends it to an archive."""
+"""``escape simulate``: one run; prints T (or one JSON object) and appends it to an archive.
+
+Simulate independent particles of x'' + alpha x' + U'(x) = sqrt(alpha D) xi + s (zeta - I) from the
+well bottom until each has crossed x_exit, restart them there, and stop once the escape target is
+met and every particle has run past the start-up transient. Prints the mean escape time T (model
+time units; the censoring-aware estimate: total simulated time / escapes) with its standard error;
+--out appends the run, with every escape time, to an HDF5 archive.
+"""
 
 from __future__ import annotations
 
@@ -6,19 +13,19 @@ import argparse
 import math
 import sys
 
-from .common import add_problem_args, positive_int, print_json, problem_from_args, quiet_warp, say
+from .common import (
+    add_command,
+    add_problem_args,
+    positive_int,
+    print_json,
+    problem_from_args,
+    quiet_warp,
+    say,
+)
 
 
 def register(sub) -> None:
-    s = sub.add_parser(
-        "simulate", help="simulate escapes; print T and optionally archive them",
-        description="Simulate independent particles of x'' + alpha x' + U'(x) = sqrt(alpha D) xi + "
-                    "s (zeta - I) from the well bottom until each has crossed x_exit, restart them "
-                    "there, and stop once the escape target is met and every particle has run past "
-                    "the start-up transient. Prints the mean escape time T (model time units; the "
-                    "censoring-aware estimate: total simulated time / escapes) with its standard "
-                    "error; --out appends the run, with every escape time, to an HDF5 archive.")
-    s.error = _one_line_error(s)
+    s = add_command(sub, "simulate", "simulate escapes; print T and optionally archive them", __doc__, run)
     add_problem_args(s, integrator=True)
     r = s.add_argument_group("run")
     r.add_argument("--events", type=int, required=True,
@@ -47,16 +54,6 @@ def register(sub) -> None:
     r.add_argument("--force", action="store_true",
                    help="run even when the estimated cost exceeds a day on the device, or when the "
                         "particles' min_time costs many times the escape target's work")
-    s.set_defaults(func=run)
-
-
-def _one_line_error(parser: argparse.ArgumentParser):
-    """``parser.error`` that prints one line (no usage block) and exits with status 2."""
-
-    def error(message: str):
-        parser.exit(2, f"{parser.prog}: error: {' '.join(str(message).split())}\n")
-
-    return error
 
 
 def run(args: argparse.Namespace) -> int:

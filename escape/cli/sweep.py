@@ -1,22 +1,22 @@
-"""``escape sweep SPEC.toml --out ARCHIVE.h5``: run every point of a sweep spec into one archive."""
+"""``escape sweep SPEC.toml --out ARCHIVE.h5``: run every point of a sweep spec into one archive.
+
+Validate a sweep spec (every point, before anything runs), then simulate each point into one HDF5
+archive (a group per point, each with its own seed derived from the sweep's). The spec is stored in
+the archive, so 'escape analyze' and 'escape figures' need nothing else. Interrupted sweeps keep
+their finished points (--resume completes them). Runs estimated at more than a day on the device are
+refused unless --force.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from .common import progress_bars, say
+from .common import add_command, progress_bars, say
 
 
 def register(sub) -> None:
-    s = sub.add_parser(
-        "sweep", help="run a TOML sweep spec (many points) into one HDF5 archive",
-        description="Validate a sweep spec (every point, before anything runs), then simulate each "
-                    "point into one HDF5 archive (a group per point, each with its own seed derived "
-                    "from the sweep's). The spec is stored in the archive, so 'escape analyze' and "
-                    "'escape figures' need nothing else. Interrupted sweeps keep their finished "
-                    "points (--resume completes them). Runs estimated at more than a day on the "
-                    "device are refused unless --force.")
+    s = add_command(sub, "sweep", "run a TOML sweep spec (many points) into one HDF5 archive", __doc__, run)
     s.add_argument("spec", help="sweep spec (TOML; format in docs/sweeps.md)")
     s.add_argument("--out", default=None,
                    help="HDF5 archive to write (one group per point); needed unless --cost")
@@ -59,7 +59,6 @@ def register(sub) -> None:
     s.add_argument("--force", action="store_true",
                    help="run even points (or a sweep) estimated to take more than a day, or points whose "
                         "particles' min_time costs many times their escape target's work")
-    s.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
