@@ -13,11 +13,12 @@ GPU sweep (docs/sweeps.md).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
 import time
+
+from _common import write_json
 
 FILTERS = {
     "gzip4+shuffle (the archive's)": {"compression": "gzip", "compression_opts": 4, "shuffle": True},
@@ -61,9 +62,7 @@ def main(argv=None) -> int:
             os.remove(path)
     for r in rows:
         print(f"{r['filter']:30s} {r['write_s']:7.3f} s  {r['size_MB']:7.1f} MB of {r['raw_MB']:.0f}")
-    if a.out:
-        with open(a.out, "w") as fh:
-            json.dump(rows, fh, indent=1)
+    write_json(a.out, rows)
     return 0
 
 

@@ -16,6 +16,8 @@ import sys
 import time
 from dataclasses import replace
 
+from _common import write_json
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -49,9 +51,7 @@ def main(argv=None) -> int:
               f"  T(dt={a.dt:g}) = {r.mean_time:.5g} +- {r.stderr:.2g}"
               f"  T(dt={p.problem.dt:g}) = {g['mean_time']:.5g} +- {g['stderr']:.2g}"
               f"  ratio - 1 = {r.mean_time / g['mean_time'] - 1:+.4f}", flush=True)
-    if a.out:
-        with open(a.out, "w") as f:
-            json.dump(out, f, indent=1)
+    write_json(a.out, out)
     return 0
 
 

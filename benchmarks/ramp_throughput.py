@@ -22,11 +22,12 @@ Prints a table and writes JSON (``--out``).
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import statistics
 import sys
 import time
+
+from _common import add_launch_args, launch_shape, write_json
 
 from escape import Problem
 from escape.potential import Washboard
@@ -80,12 +81,15 @@ def bench_pair(problem: Problem, device: str, particles: int, steps: int, reps: 
 
 
 def experiment(device: str, particles: int, fixed_rate: float) -> dict:
+    """Time a whole switching run (module docstring) and print its line; its numbers as a dict."""
     from escape import switching as sw
 
     prob = Problem(potential=Washboard(0.85), alpha=1.0, D=0.05, dt=0.05)
     sw.switching(prob, rate=3e-4, tilt_end=1.05, particles=min(particles, 1024), device=device)  # warm-up
     res = sw.switching(prob, rate=3e-4, tilt_end=1.05, particles=particles, device=device, seed=3)
     rate = res.particle_steps / res.wall_s
+    print(f"switching run: {res.particle_steps:.3e} particle-steps in {res.wall_s:.2f} s = "
+          f"{rate:.3e}/s, {rate / fixed_rate:.3f} of the fixed-bias kernel's")
     return {"particles": particles, "particle_steps": res.particle_steps, "wall_s": res.wall_s,
             "steps_per_s": rate, "ratio_to_fixed": rate / fixed_rate, "censored": res.censored,
             "mean_tilt": float(res.tilts.mean()), "steps_run": res.info["steps_run"]}
@@ -93,10 +97,7 @@ def experiment(device: str, particles: int, fixed_rate: float) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--device", default="auto")
-    ap.add_argument("--particles", type=int, default=None, help="default: 2^23 CUDA, 2^14 CPU")
-    ap.add_argument("--steps", type=int, default=None, help="steps per launch (default 2000 CUDA, 400 CPU)")
-    ap.add_argument("--reps", type=int, default=5)
+    add_launch_args(ap)
     ap.add_argument("--schemes", default="count,exact")
     ap.add_argument("--precisions", default="float32,float64")
     ap.add_argument("--laws", default="gaussian,poisson",
@@ -107,12 +108,7 @@ def main(argv=None) -> int:
 
     import warp as wp
 
-    from escape.simulate import resolve_device
-
-    dev = resolve_device(args.device)
-    cuda = dev != "cpu"
-    particles = args.particles or (1 << 23 if cuda else 1 << 14)
-    steps = args.steps or (2000 if cuda else 400)
+    dev, particles, steps = launch_shape(args)
     rows = []
     print(f"{'case':34s} {'fixed steps/s':>14s} {'ramp steps/s':>14s} {'ratio':>6s}")
     for law in args.laws.split(","):
@@ -130,14 +126,8 @@ def main(argv=None) -> int:
         base = next((r for r in rows if r["case"] == "gaussian-count-float32"), None)
         if base is None:
             base = bench_pair(case_problem("count", "float32", "gaussian"), dev, particles, steps, args.reps)
-        fixed = base["fixed"]["steps_per_s"]
-        e = experiment(dev, particles, fixed)
-        out["experiment"] = e
-        print(f"switching run: {e['particle_steps']:.3e} particle-steps in {e['wall_s']:.2f} s = "
-              f"{e['steps_per_s']:.3e}/s, {e['ratio_to_fixed']:.3f} of the fixed-bias kernel's")
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(out, f, indent=1)
+        out["experiment"] = experiment(dev, particles, base["fixed"]["steps_per_s"])
+    write_json(args.out, out)
     return 0
 
 

@@ -74,10 +74,10 @@ def _wrap(owner, name: str, timers: _Timers, key: str):
 
 def standard_rate(device: str) -> dict:
     """The standard benchmark's count float32 rate on ``device`` (``throughput.bench_warp``)."""
+    from _common import CPU_SHAPE, CUDA_SHAPE
     from throughput import bench_warp, fig2_problem
 
-    cuda = device != "cpu"
-    n, steps = (1 << 23, 2000) if cuda else (1 << 14, 400)
+    n, steps = CUDA_SHAPE if device != "cpu" else CPU_SHAPE
     r = bench_warp(fig2_problem("count", "float32"), device, n, steps, 5)
     return {"particles": n, "steps_per_launch": steps, "particle_steps_per_s": r["steps_per_s"],
             "min": r["steps_per_s_min"], "max": r["steps_per_s_max"]}

@@ -22,7 +22,6 @@ Prints a table and writes JSON (``--out``).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -31,6 +30,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(__file__))
 
+from _common import add_launch_args, launch_shape, write_json  # noqa: E402
 from baselines import numpy_run, torch_run  # noqa: E402
 
 from escape import Problem  # noqa: E402
@@ -49,12 +49,7 @@ def laws(args) -> int:
     """Each law at r = 0.3 side by side with the Poisson law, per scheme and precision."""
     import warp as wp
 
-    from escape.simulate import resolve_device
-
-    dev = resolve_device(args.device)
-    cuda = dev != "cpu"
-    particles = args.particles or (1 << 23 if cuda else 1 << 14)
-    steps = args.steps or (2000 if cuda else 400)
+    dev, particles, steps = launch_shape(args)
     names = args.laws.split(",")
     if "poisson" not in names:
         names = ["poisson"] + names
@@ -78,10 +73,8 @@ def laws(args) -> int:
     for r in rows:
         print(f"{r['law']:12s} {r['scheme']:6s} {r['precision']:9s} {r['steps_per_s']:10.3e} "
               f"{r['steps_per_s_min']:10.3e} {r['steps_per_s_max']:10.3e} {r['relative_to_poisson']:9.3f}")
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump({"device": device_description(dev), "warp": wp.config.version,
-                       "max_registers": _max_registers(), "laws": rows}, f, indent=1)
+    write_json(args.out, {"device": device_description(dev), "warp": wp.config.version,
+                          "max_registers": _max_registers(), "laws": rows})
     return 0
 
 
@@ -172,11 +165,8 @@ def scaling(args) -> int:
             rows.append({"particles": n, "steps_per_launch": k, "steps_per_s": r["steps_per_s"],
                          "steps_per_s_min": r["steps_per_s_min"], "steps_per_s_max": r["steps_per_s_max"]})
             print(f"particles {n:>9d}  steps/launch {k:>6d}  {r['steps_per_s']:.3e} steps/s")
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump({"device": device_description(dev), "numpy": np.__version__,
-                       "max_registers": _max_registers(), "scaling": rows}, f,
-                      indent=1)
+    write_json(args.out, {"device": device_description(dev), "numpy": np.__version__,
+                          "max_registers": _max_registers(), "scaling": rows})
     return 0
 
 
@@ -199,10 +189,7 @@ def device_description(device: str) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--device", default="auto")
-    ap.add_argument("--particles", type=int, default=None, help="default: 2^23 CUDA, 2^14 CPU")
-    ap.add_argument("--steps", type=int, default=None, help="steps per launch (default 2000 CUDA, 400 CPU)")
-    ap.add_argument("--reps", type=int, default=5)
+    add_launch_args(ap)
     ap.add_argument("--chunks", type=int, default=None, help="CPU threads (default: cores)")
     ap.add_argument("--schemes", default="count,exact")
     ap.add_argument("--precisions", default="float32,float64")
@@ -227,12 +214,8 @@ def main(argv=None) -> int:
     import numpy as np
     import warp as wp
 
-    from escape.simulate import resolve_device
-
-    dev = resolve_device(args.device)
+    dev, particles, steps = launch_shape(args)
     cuda = dev != "cpu"
-    particles = args.particles or (1 << 23 if cuda else 1 << 14)
-    steps = args.steps or (2000 if cuda else 400)
     report = {
         "device": device_description(dev),
         "warp": wp.config.version,
@@ -278,9 +261,7 @@ def main(argv=None) -> int:
     for name, r in rows:
         print(f"{name:34s} {r['steps_per_s']:17.3e} {r['steps_per_s_min']:10.3e} "
               f"{r['steps_per_s_max']:10.3e} {r['escapes_per_s']:10.3e}")
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(report, f, indent=1)
+    write_json(args.out, report)
     return 0
 
 

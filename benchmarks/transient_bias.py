@@ -17,12 +17,12 @@ needs far fewer escapes, so ``--escapes 4e5 --device cpu`` measures it on a CPU.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
 
 import numpy as np
+from _common import write_json
 
 
 def main(argv=None) -> int:
@@ -82,9 +82,7 @@ def main(argv=None) -> int:
            "direct": {"c": c, "c_err": c_err, "mu": m, "escapes": int(x.size),
                       "bias_default": c / (TRANSIENT_FACTOR * tt),
                       "bias_default_err": c_err / (TRANSIENT_FACTOR * tt)}}
-    if a.out:
-        with open(a.out, "w") as f:
-            json.dump(out, f, indent=1)
+    write_json(a.out, out)
     return 0
 
 
