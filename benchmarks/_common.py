@@ -1,12 +1,11 @@
-"""Pieces the benchmark scripts share: the launch shape of a kernel benchmark and the JSON report.
+"""Pieces the kernel benchmarks share: the launch options and their per-device defaults (their JSON
+report: ``escape._json.write_json``).
 
 The scripts run as ``python benchmarks/NAME.py``, so this folder is on ``sys.path`` and they
 import this module as ``_common``.
 """
 
 from __future__ import annotations
-
-import json
 
 #: Particles and steps per launch of a kernel benchmark where none are given: enough to fill an
 #: H100 (2^23 particles, 2000 steps a launch), or a few seconds a launch on a 2-core CPU.
@@ -32,8 +31,3 @@ def launch_shape(args) -> tuple[str, int, int]:
     return dev, args.particles or particles, args.steps or steps
 
 
-def write_json(path: str | None, obj) -> None:
-    """Write the report ``obj`` as indented JSON to ``path``; nothing where ``path`` is None."""
-    if path:
-        with open(path, "w") as f:
-            json.dump(obj, f, indent=1)

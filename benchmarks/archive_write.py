@@ -18,7 +18,7 @@ import sys
 import tempfile
 import time
 
-from _common import write_json
+from escape._json import write_json
 
 FILTERS = {
     "gzip4+shuffle (the archive's)": {"compression": "gzip", "compression_opts": 4, "shuffle": True},

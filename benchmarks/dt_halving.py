@@ -16,7 +16,7 @@ import sys
 import time
 from dataclasses import replace
 
-from _common import write_json
+from escape._json import write_json
 
 
 def main(argv=None) -> int:

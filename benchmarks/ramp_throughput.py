@@ -27,9 +27,10 @@ import statistics
 import sys
 import time
 
-from _common import add_launch_args, launch_shape, write_json
+from _common import add_launch_args, launch_shape
 
 from escape import Problem
+from escape._json import write_json
 from escape.potential import Washboard
 
 TILT = 0.9

@@ -30,10 +30,11 @@ import time
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-from _common import add_launch_args, launch_shape, write_json  # noqa: E402
+from _common import add_launch_args, launch_shape  # noqa: E402
 from baselines import numpy_run, torch_run  # noqa: E402
 
 from escape import Problem  # noqa: E402
+from escape._json import write_json  # noqa: E402
 from escape.potential import Cubic  # noqa: E402
 
 

@@ -22,7 +22,8 @@ import sys
 import time
 
 import numpy as np
-from _common import write_json
+
+from escape._json import write_json
 
 
 def main(argv=None) -> int:

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["jsonable"]
+__all__ = ["jsonable", "write_json"]
 
 
 def jsonable(o, *, nonfinite_as_null: bool = False):
@@ -45,3 +45,13 @@ def jsonable(o, *, nonfinite_as_null: bool = False):
     if isinstance(o, (str, int, float, bool)) or o is None:
         return o
     return repr(o)
+
+
+def write_json(path, obj) -> None:
+    """Write ``obj`` as indented JSON to the file ``path``; nothing where ``path`` is None or empty
+    (a script's optional ``--out``/``--json`` report: the benchmarks and scripts)."""
+    if path:
+        import json
+
+        with open(path, "w") as f:
+            json.dump(obj, f, indent=1)

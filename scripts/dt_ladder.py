@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from escape._json import write_json
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -95,9 +97,7 @@ def main(argv=None) -> int:
         print(f"{r['ratio']:4.1f} {r['sign']:>2} {r['S_over_theta']:5.1f}  {g('0.05/float32')} "
               f"{g('0.025/float32')} {g('0.0125/float32')} {r.get('T0', float('nan')):10.5g}  {bias:>16} "
               f"{r.get('chi2', float('nan')):5.2f}/{r.get('dof', 0)}  {f64:>16}")
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump({"spec": a.spec, "summaries": a.summaries, "rows": rows}, f, indent=1)
+    write_json(a.json, {"spec": a.spec, "summaries": a.summaries, "rows": rows})
     return 0
 
 

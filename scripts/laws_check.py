@@ -35,6 +35,8 @@ import json
 import math
 import sys
 
+from escape._json import write_json
+
 
 def _key(row: dict) -> tuple:
     """Rows compared with each other: the same ratio, current and sign."""
@@ -155,9 +157,7 @@ def main(argv=None) -> int:
               f"{r['S_over_dU_3']:.4f}    {dev}   {rel}    {r['rel_3']:.4f}    {z}")
     print("rel = (S_fit/S_all) / (S_fit/S_all of the Poisson group at the same ratio, current, sign); "
           "rel if 3rd: its value were the third-cumulant truncation right; z: standard errors from each")
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump({"spec": a.spec, "analysis": a.analysis, "rows": rows}, f, indent=1)
+    write_json(a.json, {"spec": a.spec, "analysis": a.analysis, "rows": rows})
     return 0
 
 
