@@ -5,18 +5,8 @@ A point (or ``[defaults]``) may carry a table ``junction`` with the fields of
 I_b/Ic, ``noise_current`` A, ``noise``, ``charge`` e, ``back_ratio``, ``transmission``) and
 ``potential`` (``"washboard"``, the default, or ``"cubic"``); the point's ``sign`` is the noise
 source's sign. A point's table is merged key by key over the defaults' one, so that a sweep of
-the bias or of ``I_N`` writes only what changes::
-
-    [defaults]
-    sign = "+"
-    events = 2000
-    junction = {Ic = 1e-6, C = 1e-12, R = 100.0, T = 0.05, noise_current = 1e-7}
-
-    [[points]]
-    id = "s0.90"
-    junction.bias = 0.90
-
-The problem's noise, potential and damping then come from the junction: a point with a
+the bias or of ``I_N`` writes only what changes (the example spec: docs/junction.md, "Sweep
+specs"). The problem's noise, potential and damping then come from the junction: a point with a
 junction may not set them (``potential``, ``alpha``, the noise fields) itself. Its integrator
 fields (``dt``, ``x_exit``, ``scheme``, ``precision``) are the point's, as for any point.
 """
