@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import secrets
 import subprocess
 import uuid
 from collections.abc import Mapping
@@ -208,6 +209,13 @@ def _write_group(parent: h5py.Group, name: str, attrs: Mapping, summary: Mapping
     for k, v in summary.items():
         s.attrs[k] = _attr_value(v)
     return g
+
+
+def _partial_name(base: str) -> str:
+    """The temporary name a group is written under before it is moved to ``base`` (readers skip
+    it, ``_next_id`` reads ``base`` back): ``PARTIAL_PREFIX``, ``base``, this process's id and a
+    random tag."""
+    return f"{PARTIAL_PREFIX}{base}-{os.getpid()}-{secrets.token_hex(4)}"
 
 
 def _next_id(runs: h5py.Group) -> str:

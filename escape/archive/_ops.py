@@ -1,10 +1,12 @@
-"""The operations on an archive: runs, parameters, analyses and shards."""
+"""The operations on an archive: runs, parameters, analyses and shards.
+
+``path`` is the archive file (``str`` or ``os.PathLike``) in every function here.
+"""
 
 from __future__ import annotations
 
 import json
 import os
-import secrets
 from collections.abc import Mapping
 
 import numpy as np
@@ -22,6 +24,7 @@ from ._layout import (
     _initialise,
     _mapping_bytes,
     _next_id,
+    _partial_name,
     _read_mapping,
     _result_payload,
     _run_bytes,
@@ -30,6 +33,19 @@ from ._layout import (
     _write_group,
     _write_mapping,
 )
+
+
+def _open_for_write(path, top: str):
+    """``(file, group)``: ``path`` opened for appending (laid out if new, its format checked) and
+    its top-level group ``top`` (created if missing); the file is closed again if a check fails."""
+    f = _open(path, "a")
+    try:
+        _initialise(f)
+        _check_format(f, path)
+        return f, f.require_group(top)
+    except BaseException as exc:
+        _abandon(f, None, None, exc)  # closes it (its own errors do not hide this one)
+        raise
 
 
 def _store(path, attrs: Mapping, summary: Mapping, times: np.ndarray, run_id: str | None,
@@ -43,10 +59,7 @@ def _store(path, attrs: Mapping, summary: Mapping, times: np.ndarray, run_id: st
     f = None
     runs = None
     try:
-        f = _open(path, "a")
-        _initialise(f)
-        _check_format(f, path)
-        runs = f.require_group("runs")
+        f, runs = _open_for_write(path, "runs")
         if run_id is None:
             run_id = _next_id(runs)
         if run_id in runs:
@@ -58,7 +71,7 @@ def _store(path, attrs: Mapping, summary: Mapping, times: np.ndarray, run_id: st
                 return run_id
             if not replace:
                 raise ValueError(f"{path}: run {run_id!r} exists already (pass replace=True to overwrite)")
-        tmp = f"{PARTIAL_PREFIX}{run_id}-{os.getpid()}-{secrets.token_hex(4)}"
+        tmp = _partial_name(run_id)
         _write_group(runs, tmp, attrs, summary, times)
         f.flush()
         if run_id in runs:
@@ -85,8 +98,6 @@ def append_run(path, result: SimulationResult, *, run_id: str | None = None,
 
     Parameters
     ----------
-    path : str or os.PathLike
-        Archive file.
     result : SimulationResult
         The run; every field is stored (``read_run`` gives it back).
     run_id : str, optional
@@ -117,20 +128,9 @@ def append_run(path, result: SimulationResult, *, run_id: str | None = None,
 
 
 def list_runs(path, *, complete_only: bool = True) -> list[str]:
-    """Run ids in ``path``, sorted by name.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Archive file.
-    complete_only : bool
-        Only runs marked complete (the default); otherwise every group under ``/runs``,
-        temporary ``.partial-*`` groups of interrupted writes included.
-
-    Returns
-    -------
-    list of str
-    """
+    """Run ids in ``path``, sorted by name: the runs marked complete (``complete_only``, the
+    default), else every group under ``/runs``, temporary ``.partial-*`` groups of interrupted
+    writes included."""
     with _open(path, "r") as f:
         _check_format(f, path)
         if "runs" not in f:
@@ -143,46 +143,18 @@ def list_runs(path, *, complete_only: bool = True) -> list[str]:
 
 
 def run_attrs(path, run_id: str) -> dict:
-    """Attributes of ``/runs/<run_id>`` as plain Python values (``status`` included).
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Archive file.
-    run_id : str
-        Group name under ``/runs`` (complete or not).
-
-    Returns
-    -------
-    dict
-        Attribute name to value (str, int, float, bool or ndarray).
-    """
+    """Attributes of ``/runs/<run_id>`` (complete or not) as plain Python values, ``status``
+    included: ``{name: str, int, float, bool or ndarray}``."""
     with _open(path, "r") as f:
         _check_format(f, path)
         return {k: _py(v) for k, v in _run_group(f, path, run_id, complete=False).attrs.items()}
 
 
 def read_run(path, run_id: str) -> SimulationResult:
-    """Read ``/runs/<run_id>`` back as the ``SimulationResult`` that was appended.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Archive file.
-    run_id : str
-        Group name under ``/runs``.
-
-    Returns
-    -------
-    SimulationResult
-        Every field equal to the one given to ``append_run``; ``escape_times`` float64 of shape
-        ``(events,)``; ``info`` as JSON gives it back (tuples become lists).
-
-    Raises
-    ------
-    ValueError
-        No such run, or the run is not marked complete, or the file has another format version.
-    """
+    """Read ``/runs/<run_id>`` back as the ``SimulationResult`` that was appended: every field
+    equal to the one given to ``append_run``, ``escape_times`` float64 of shape ``(events,)``,
+    ``info`` as JSON gives it back (tuples become lists). ``ValueError`` where there is no such
+    run, the run is not marked complete, or the file has another format version."""
     with _open(path, "r") as f:
         _check_format(f, path)
         return _result_of(_run_group(f, path, run_id), times=True)
@@ -193,8 +165,6 @@ def read_runs(path, run_ids=None, *, times: bool = True) -> dict:
 
     Parameters
     ----------
-    path : str or os.PathLike
-        Archive file.
     run_ids : iterable of str, optional
         Runs to read (each must be complete, as ``read_run``); default every complete run.
     times : bool
@@ -239,12 +209,11 @@ def _result_of(g, *, times: bool) -> SimulationResult:
 
 
 def set_parameters(path, mapping: Mapping) -> None:
-    """Set attributes of ``/parameters`` (sweep spec verbatim, seed entropy, ...).
+    """Set attributes of ``/parameters`` (sweep spec verbatim, seed entropy, ...) of ``path``
+    (created if missing).
 
     Parameters
     ----------
-    path : str or os.PathLike
-        Archive file (created if missing).
     mapping : mapping
         Attribute name to value. Existing keys are overwritten, others kept. Strings, numbers,
         booleans and numeric arrays are stored as they are; mappings, None, mixed lists and
@@ -275,18 +244,8 @@ def set_parameters(path, mapping: Mapping) -> None:
 
 
 def get_parameters(path) -> dict:
-    """Attributes of ``/parameters`` as plain Python values.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Archive file.
-
-    Returns
-    -------
-    dict
-        Versions, git commit, creation time and whatever ``set_parameters`` stored.
-    """
+    """Attributes of ``/parameters`` as plain Python values: versions, git commit, creation time
+    and whatever ``set_parameters`` stored."""
     with _open(path, "r") as f:
         _check_format(f, path)
         return {k: _py(v) for k, v in f["parameters"].attrs.items()}
@@ -301,8 +260,6 @@ def write_analysis(path, name: str, mapping: Mapping) -> None:
 
     Parameters
     ----------
-    path : str or os.PathLike
-        Archive file.
     name : str
         Group name under ``/analysis`` (``"a/b"`` nests).
     mapping : mapping
@@ -315,11 +272,8 @@ def write_analysis(path, name: str, mapping: Mapping) -> None:
     tmp = None
     ana = None
     try:
-        f = _open(path, "a")
-        _initialise(f)
-        _check_format(f, path)
-        ana = f.require_group("analysis")
-        tmp = f"{PARTIAL_PREFIX}{name.replace('/', '.')}-{os.getpid()}-{secrets.token_hex(4)}"
+        f, ana = _open_for_write(path, "analysis")
+        tmp = _partial_name(name.replace("/", "."))
         _write_mapping(ana.create_group(tmp), mapping, name)
         f.flush()
         if name in ana:
@@ -340,21 +294,8 @@ def write_analysis(path, name: str, mapping: Mapping) -> None:
 
 
 def read_analysis(path, name: str) -> dict:
-    """Contents of ``/analysis/<name>`` as written by ``write_analysis``.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Archive file.
-    name : str
-        Group name under ``/analysis``.
-
-    Returns
-    -------
-    dict
-        Datasets as ndarrays, attributes as Python scalars, strings or lists of strings,
-        subgroups as nested dicts.
-    """
+    """Contents of ``/analysis/<name>`` as ``write_analysis`` wrote them: datasets as ndarrays,
+    attributes as Python scalars, strings or lists of strings, subgroups as nested dicts."""
     name = _analysis_name(name)
     with _open(path, "r") as f:
         _check_format(f, path)
