@@ -3,8 +3,9 @@
 Every input is validated (into a ``Problem`` or a sweep spec) before anything runs or is
 written; a bad value prints one line ``escape: error: ...`` and exits with status 2. A
 failure of the file system that no check could foresee prints one line and exits with 1.
-Each subcommand module provides ``register(subparsers)`` that adds its parser and sets
-``func`` to a handler ``(args) -> int``.
+Each subcommand module provides ``register(subparsers)`` that adds its parser with
+``common.add_command`` (its ``--help`` description: the module docstring after its headline) and
+sets ``func`` to a handler ``(args) -> int``.
 """
 
 from __future__ import annotations

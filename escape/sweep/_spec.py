@@ -86,35 +86,24 @@ class ScanGroup:
 
 @dataclass(frozen=True)
 class SweepPoint:
-    """One point of a sweep: a validated problem, the run settings and the scan metadata.
+    """One point of a sweep: a validated problem, the run settings and the scan metadata (each
+    field's meaning in the comment above it)."""
 
-    Attributes
-    ----------
-    id : str
-        Unique id; the archive group is ``/runs/<id>``.
-    problem : Problem
-    events : int
-        Escapes wanted.
-    particles, max_steps : int or None
-        Parallel particles and particle-step budget (``None``: the simulator's defaults).
-    seed : int
-        ``point_seed(sweep seed, id)``.
-    group : str or None
-        The constrained scan it belongs to (``None``: not part of a fit).
-    fit : bool
-        Whether it enters its group's scaling fit.
-    index : int
-        Position in the spec (0-based).
-    """
-
+    #: Unique id; the archive group is ``/runs/<id>``.
     id: str
     problem: Problem
+    #: Escapes wanted.
     events: int
+    #: Parallel particles and particle-step budget (``None``: the simulator's defaults).
     particles: int | None
     max_steps: int | None
+    #: ``point_seed(sweep seed, id)``.
     seed: int
+    #: The constrained scan it belongs to (``None``: not part of a fit).
     group: str | None = None
+    #: Whether it enters its group's scaling fit.
     fit: bool = True
+    #: Position in the spec (0-based).
     index: int = 0
 
     def canonical(self) -> dict:
