@@ -21,16 +21,16 @@ index it gives the particle's id within its run, as ``pid0 + tid`` alone), ``seg
   ``cpu_lanes.LANES`` slots listed in ``groups`` (``g_base``, ``g_n`` valid slots, ``g_seg``);
   the groups of a segment start at its first slot, as the lanes kernel's threads do in a
   chunk, and it handles its regular particles through ``cpu_lanes.advance_lanes`` and the
-  others through ``run_particle``, as ``escape_kernel``'s lanes kernel.
+  others through ``run_particle``: ``escape_kernel.make_run_lanes``, the body of
+  ``escape_kernel``'s lanes kernel too.
 """
 
 from typing import Any
 
 import warp as wp
 
-from . import cpu_lanes
 from .cpu_lanes import LANES_OFF
-from .escape_kernel import FAST_MATH, MAX_REGISTERS, make_escape_kernel
+from .escape_kernel import FAST_MATH, MAX_REGISTERS, make_escape_kernel, make_run_lanes
 from .params import LAW_BIPOISSON, LAW_POISSON, POISSON_STEP_PARAMS, SCHEME_COUNT, STEP_PARAMS, EventBuffer
 
 _BATCH_KERNELS: dict = {}
@@ -60,7 +60,7 @@ def _make_batch_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int, LAW: int)
 
 def _make_batch_lanes_kernel(KIND: int, LANES: int):  # noqa: N803
     run_particle = make_escape_kernel(SCHEME_COUNT, KIND, 0, 0, LANES_OFF, LAW_POISSON).run_particle
-    NL, KD = cpu_lanes.LANES, KIND  # noqa: N806
+    run_lanes = make_run_lanes(run_particle, KIND, LANES)
 
     @wp.kernel(enable_backward=False, module="unique")
     def batch_lanes_kernel(x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
@@ -74,31 +74,10 @@ def _make_batch_lanes_kernel(KIND: int, LANES: int):  # noqa: N803
                            evs: wp.array(dtype=EventBuffer)):
         """The lanes kernel's thread for group ``groups[tid]`` (CPU)."""
         g = groups[wp.tid()]
-        base = g_base[g]
-        nv = g_n[g]
         s = g_seg[g]
         p = seg_point[s]
-        ns = n_steps[p]
-        pid0 = seg_pid0[s]
-        seed = seeds[p]
-        prm = prms[p]
-        ev = evs[s]
-        mask = int(0)  # noqa: UP018 - a dynamic int (Warp: mutated below)
-        for lane in range(wp.static(NL)):
-            i = base + lane
-            if lane < nv:
-                if ns >= wp.int64(2) and (step[i] & wp.int64(1)) == wp.int64(0) and x[i] < prm.x_exit:
-                    mask = mask | (1 << lane)
-                else:
-                    run_particle(i, x, y, step, start, tau, ns, pid0, seed, prm, ev)
-        if mask != 0:
-            n_pairs = int(ns >> wp.int64(1))
-            parked = cpu_lanes.advance_lanes(x, y, step, start, base, mask, n_pairs, pid0, seed,
-                                             wp.static(KD), wp.static(LANES), prm, ev)
-            if (ns & wp.int64(1)) == wp.int64(1):
-                for lane in range(wp.static(NL)):
-                    if ((mask >> lane) & 1) == 1 and ((parked >> lane) & 1) == 0:
-                        run_particle(base + lane, x, y, step, start, tau, wp.int64(1), pid0, seed, prm, ev)
+        run_lanes(g_base[g], g_n[g], x, y, step, start, tau, n_steps[p], seg_pid0[s], seeds[p], prms[p],
+                  evs[s])
 
     return batch_lanes_kernel
 

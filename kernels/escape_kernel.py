@@ -80,6 +80,8 @@ MAX_REGISTERS = int(os.environ.get("ESCAPE_MAX_REGISTERS", "64"))
 #: Number of power sums accumulated by ``moments_kernel``:
 #: x, x^2, x^3, x^4, y, y^2, y^3, y^4, x*y.
 N_SUMS = 9
+#: One particle's power sums in ``moments_kernel`` (float64, in the order of ``sums``).
+PowerSums = wp.types.vector(length=N_SUMS, dtype=wp.float64)
 
 
 @wp.func
@@ -296,6 +298,7 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
     if SC != SCHEME_COUNT or PT != 0 or KD not in (KIND_CUBIC, KIND_HARMONIC):
         raise ValueError("the lanes kernel covers the count scheme, cubic or harmonic, PTRS = 0")
     NL = cpu_lanes.LANES  # noqa: N806
+    run_lanes = make_run_lanes(run_particle, KD, LANES)
 
     @wp.kernel(enable_backward=False, module="unique")
     def lanes_kernel(x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
@@ -304,11 +307,28 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
                      prm: POISSON_STEP_PARAMS[wp.float32], ev: EventBuffer):
         """``escape_kernel`` for the particles ``NL tid .. NL tid + NL - 1`` (CPU)."""
         base = wp.tid() * wp.static(NL)
-        n = x.shape[0]
+        run_lanes(base, x.shape[0] - base, x, y, step, start, tau, n_steps, pid0, seed, prm, ev)
+
+    return lanes_kernel
+
+
+def make_run_lanes(run_particle, KD: int, LANES: int):  # noqa: N803
+    """The body of a lanes kernel's thread (CPU; ``kernels.cpu_lanes``), for the particles ``base ..
+    base + min(nv, NL) - 1`` of one run (``run_particle``: that run's per-particle body; potential
+    ``KD``, lanes variant ``LANES``): a particle with an even step count, two or more steps to go
+    and no exit pending goes into the vectorised pairs of steps, the others run one by one. Shared
+    by ``escape_kernel``'s lanes kernel and the batched one (``kernels/batch_kernel.py``)."""
+    NL = cpu_lanes.LANES  # noqa: N806
+
+    @wp.func
+    def run_lanes(base: int, nv: int, x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
+                  step: wp.array(dtype=wp.int64), start: wp.array(dtype=wp.int64),
+                  tau: wp.array(dtype=wp.float64), n_steps: wp.int64, pid0: int, seed: wp.uint32,
+                  prm: POISSON_STEP_PARAMS[wp.float32], ev: EventBuffer):
         mask = int(0)  # noqa: UP018 - a dynamic int (Warp: mutated below)
         for lane in range(wp.static(NL)):
             i = base + lane
-            if i < n:
+            if lane < nv:
                 if n_steps >= wp.int64(2) and (step[i] & wp.int64(1)) == wp.int64(0) and x[i] < prm.x_exit:
                     mask = mask | (1 << lane)
                 else:
@@ -322,7 +342,7 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
                     if ((mask >> lane) & 1) == 1 and ((parked >> lane) & 1) == 0:
                         run_particle(base + lane, x, y, step, start, tau, wp.int64(1), pid0, seed, prm, ev)
 
-    return lanes_kernel
+    return run_lanes
 
 
 @wp.kernel(enable_backward=False)
@@ -350,15 +370,7 @@ def moments_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.arra
     ua = wp.uint32(0)
     ub = wp.uint32(0)
     fresh = wp.int32(1)
-    s1 = wp.float64(0.0)
-    s2 = wp.float64(0.0)
-    s3 = wp.float64(0.0)
-    s4 = wp.float64(0.0)
-    q1 = wp.float64(0.0)
-    q2 = wp.float64(0.0)
-    q3 = wp.float64(0.0)
-    q4 = wp.float64(0.0)
-    sxy = wp.float64(0.0)
+    acc = PowerSums()  # zeros
     while k < k_end:
         odd = (k & wp.int64(1)) == wp.int64(1)
         if fresh == 1 or not odd:
@@ -380,28 +392,14 @@ def moments_kernel(x: wp.array(dtype=Any), y: wp.array(dtype=Any), step: wp.arra
         if k > k_begin and (k - k_begin) % stride == wp.int64(0):
             xd = wp.float64(xi)
             yd = wp.float64(yi)
-            s1 = s1 + xd
-            s2 = s2 + xd * xd
-            s3 = s3 + xd * xd * xd
-            s4 = s4 + xd * xd * xd * xd
-            q1 = q1 + yd
-            q2 = q2 + yd * yd
-            q3 = q3 + yd * yd * yd
-            q4 = q4 + yd * yd * yd * yd
-            sxy = sxy + xd * yd
+            acc = acc + PowerSums(xd, xd * xd, xd * xd * xd, xd * xd * xd * xd,
+                                  yd, yd * yd, yd * yd * yd, yd * yd * yd * yd, xd * yd)
     x[tid] = xi
     y[tid] = yi
     step[tid] = k
     tau[tid] = tc
-    sums[tid, 0] = sums[tid, 0] + s1
-    sums[tid, 1] = sums[tid, 1] + s2
-    sums[tid, 2] = sums[tid, 2] + s3
-    sums[tid, 3] = sums[tid, 3] + s4
-    sums[tid, 4] = sums[tid, 4] + q1
-    sums[tid, 5] = sums[tid, 5] + q2
-    sums[tid, 6] = sums[tid, 6] + q3
-    sums[tid, 7] = sums[tid, 7] + q4
-    sums[tid, 8] = sums[tid, 8] + sxy
+    for j in range(wp.static(N_SUMS)):
+        sums[tid, j] = sums[tid, j] + acc[j]
 
 
 @wp.kernel(enable_backward=False)

@@ -48,20 +48,16 @@ from typing import Any
 
 import warp as wp
 
-PHILOX_M0 = wp.constant(wp.uint32(0xD2511F53))
-PHILOX_M1 = wp.constant(wp.uint32(0xCD9E8D57))
-PHILOX_W0 = wp.constant(wp.uint32(0x9E3779B9))
-PHILOX_W1 = wp.constant(wp.uint32(0xBB67AE85))
+#: Philox4x32's round multipliers M0, M1 and Weyl key increments W0, W1 (Salmon et al.).
+PHILOX_M0, PHILOX_M1, PHILOX_W0, PHILOX_W1 = (
+    wp.constant(wp.uint32(v)) for v in (0xD2511F53, 0xCD9E8D57, 0x9E3779B9, 0xBB67AE85))
 
-TAG_STEP = wp.constant(wp.uint32(0))
-TAG_PULSE = wp.constant(wp.uint32(1))
-TAG_POISSON = wp.constant(wp.uint32(2))
-TAG_INIT = wp.constant(wp.uint32(3))
-#: Draws of the laws beyond Poisson (``kernels/laws/``), apart from the Poisson law's tags:
-#: marks and amplitudes of a count step's pulses, and the large-mean counts of the bipoisson law.
-TAG_LAW = wp.constant(wp.uint32(4))
-TAG_LAW_F = wp.constant(wp.uint32(5))
-TAG_LAW_B = wp.constant(wp.uint32(6))
+#: The kinds of draw in a counter's last word (module docstring), numbered 0, 1, 2, ...: a step's
+#: pair of normals and words, an 'exact' pulse, a large-mean Poisson count, the initial waiting
+#: time; then the draws of the laws beyond Poisson (``kernels/laws/``): marks and amplitudes of a
+#: count step's pulses (``TAG_LAW``), and the bipoisson law's large-mean counts forward and back.
+TAG_STEP, TAG_PULSE, TAG_POISSON, TAG_INIT, TAG_LAW, TAG_LAW_F, TAG_LAW_B = (
+    wp.constant(wp.uint32(tag)) for tag in range(7))
 
 #: Means below this use inversion (one uniform); at or above, PTRS rejection (Hoermann 1993).
 POISSON_PTRS_MIN = wp.constant(wp.float64(10.0))
@@ -168,6 +164,23 @@ def word_uniform(uw: wp.uint32) -> wp.float64:
     The literal is ``WORD_SCALE`` (a ``wp.constant`` would be loaded, not an immediate: other
     SASS for the Poisson count kernel)."""
     return wp.float64((wp.float64(uw) + wp.float64(0.5)) * wp.float64(2.3283064365386963e-10))
+
+
+@wp.func
+def word_select(uw: wp.uint32, t0: wp.uint32, t1: wp.uint32, t2: wp.uint32, v0: Any, v1: Any, v2: Any,
+                v3: Any):
+    """``v_j`` for the uniform word ``uw`` in ``(t_{j-1}, t_j]`` of the increasing integer thresholds
+    ``t0 <= t1 <= t2`` (``v3`` above ``t2``): three comparisons and selects, no branch. The common
+    entries of a count law's inversion table (the Poisson law's ``pulse_jump``, the bipoisson
+    law's ``bipoisson_jump``); Warp inlines it."""
+    v = v0
+    if uw > t0:
+        v = v1
+    if uw > t1:
+        v = v2
+    if uw > t2:
+        v = v3
+    return v
 
 
 @wp.func

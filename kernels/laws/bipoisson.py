@@ -17,7 +17,16 @@ from typing import Any
 import warp as wp
 
 from ..params import SKELLAM_TABLE, SKELLAM_WIDE
-from ..rng import TAG_LAW, TAG_LAW_B, TAG_LAW_F, poisson_tagged, random_bits, uniform_open, word_uniform
+from ..rng import (
+    TAG_LAW,
+    TAG_LAW_B,
+    TAG_LAW_F,
+    poisson_tagged,
+    random_bits,
+    uniform_open,
+    word_select,
+    word_uniform,
+)
 
 
 @wp.func
@@ -125,19 +134,9 @@ def bipoisson_jump(uw: wp.uint32, prm: Any, key: wp.vec3ui, k: wp.int64, ptrs: i
         nf = poisson_tagged(uniform_open(r[0], wp.float64(0.0)), prm.mf, prm.emf, key, k, TAG_LAW_F)
         nb = poisson_tagged(uniform_open(r[1], wp.float64(0.0)), prm.mb, prm.emb, key, k, TAG_LAW_B)
         return kick * type(kick)(nf - nb) - prm.drift
-    c = -prm.drift
-    if uw > prm.lt0:
-        c = prm.jump1
-    if uw > prm.lt1:
-        c = prm.jm1
-    if uw > prm.lt2:
-        c = prm.jump2
-    if uw > prm.lt3:
-        c = prm.jm2
-    if uw > prm.lt4:
-        c = prm.jump3
-    if uw > prm.lt5:
-        c = prm.jm3
+    # net counts 0, +1, -1, +2 and -2, +3, -3 (the table's order): two of the selects' triples
+    c = word_select(uw, prm.lt0, prm.lt1, prm.lt2, -prm.drift, prm.jump1, prm.jm1, prm.jump2)
+    c = word_select(uw, prm.lt3, prm.lt4, prm.lt5, c, prm.jm2, prm.jump3, prm.jm3)
     if uw > prm.lt6:
         # |m| >= 4: the table's integer thresholds to |m| = 6 (the same inversion as the series:
         # a threshold is the word bound of the CDF the series sums), then the series

@@ -14,7 +14,7 @@ import warp as wp
 
 from ..integrator import exact_step, heun_at
 from ..params import SCHEME_COUNT
-from ..rng import poisson_inversion, poisson_ptrs, word_uniform
+from ..rng import poisson_inversion, poisson_ptrs, word_select, word_uniform
 
 
 @wp.func
@@ -23,17 +23,11 @@ def pulse_jump(uw: wp.uint32, prm: Any):
     ``n = pulse_count(uw, prm)``.
 
     ``jump_j = s lam j - s I dt`` (``j = 1, 2, 3``, rounded once from float64 on the host) are
-    selected by the same threshold comparisons as ``pulse_count`` (three selects, no
-    conversion or multiply); ``n >= 4`` computes ``kick n - drift``.
+    selected by the same threshold comparisons as ``pulse_count`` (``rng.word_select``: three
+    selects, no conversion or multiply); ``n >= 4`` computes ``kick n - drift``.
     """
     kick = prm.kick
-    c = -prm.drift
-    if uw > prm.thr0:
-        c = prm.jump1
-    if uw > prm.thr1:
-        c = prm.jump2
-    if uw > prm.thr2:
-        c = prm.jump3
+    c = word_select(uw, prm.thr0, prm.thr1, prm.thr2, -prm.drift, prm.jump1, prm.jump2, prm.jump3)
     if uw > prm.thr3:
         c = kick * type(kick)(poisson_inversion(word_uniform(uw), prm.mu, prm.emu)) - prm.drift
     return c
