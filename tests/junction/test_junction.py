@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -257,11 +258,9 @@ def test_cli_plain_output(capsys):
 
 # ----------------------------------------------------------------------------- specs
 def _documented_example() -> str:
-    """The spec example of ``escape.sweep._junction_spec``'s docstring (the block after ``::``)."""
-    from escape.sweep import _junction_spec
-
-    block = _junction_spec.__doc__.split("::\n\n", 1)[1].split("\n\n\n", 1)[0]
-    block = block.split("\n\nThe problem's", 1)[0]
+    """The example spec of docs/junction.md ("Sweep specs"): its indented block."""
+    text = (Path(__file__).resolve().parents[2] / "docs" / "junction.md").read_text()
+    block = text.split("\n## Sweep specs\n", 1)[1].split(":\n\n", 1)[1].split("\n\nA point with", 1)[0]
     return textwrap.dedent(block)
 
 
