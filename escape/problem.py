@@ -72,6 +72,25 @@ def parse_sign(value) -> int:
     raise ValueError(f"sign must be +1 or -1 ('+' or '-'), got {value!r}")
 
 
+class _LawGroup:
+    """A read-only group of a ``Problem`` that its noise law computes: ``problem.noise.<name>``,
+    called with the problem's ``alpha`` where the group depends on the Gaussian part
+    (``with_alpha``). One definition for ``theta``, ``current``, ``ratio`` and ``shape``."""
+
+    def __init__(self, doc: str, *, with_alpha: bool = False):
+        self.__doc__ = doc
+        self.with_alpha = with_alpha
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, obj, objtype=None) -> float:
+        if obj is None:
+            return self
+        value = getattr(obj.noise, self.name)
+        return value(obj.alpha) if self.with_alpha else value
+
+
 @dataclass(frozen=True)
 class Problem:
     """One simulation: potential, damping, noise, integrator settings.
@@ -216,25 +235,10 @@ class Problem:
         raw fields, built and validated once by the constructor."""
         return self._noise
 
-    @property
-    def theta(self) -> float:
-        """Effective intensity ``alpha D + kappa_2``."""
-        return self.noise.theta(self.alpha)
-
-    @property
-    def current(self) -> float:
-        """Bias ``I = kappa_1`` removed from the pulse train."""
-        return self.noise.current
-
-    @property
-    def ratio(self) -> float:
-        """Shot-noise share ``kappa_2 / theta`` in [0, 1]."""
-        return self.noise.ratio(self.alpha)
-
-    @property
-    def shape(self) -> float:
-        """The law's shape: ``q = rate_back/rate`` (bipoisson), ``tau`` (binomial), else 0."""
-        return self.noise.shape
+    theta = _LawGroup("Effective intensity ``alpha D + kappa_2``.", with_alpha=True)
+    current = _LawGroup("Bias ``I = kappa_1`` removed from the pulse train.")
+    ratio = _LawGroup("Shot-noise share ``kappa_2 / theta`` in [0, 1].", with_alpha=True)
+    shape = _LawGroup("The law's shape: ``q = rate_back/rate`` (bipoisson), ``tau`` (binomial), else 0.")
 
     @property
     def x_min(self) -> float:

@@ -204,40 +204,36 @@ def _round_particles(want: float, kind: str, default: int) -> int:
     return int(min(default, max(MIN_PARTICLES[kind], n)))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RunSize:
     """The estimated size of one run (``size_run``): what it costs and what the start-up rule
-    makes of its particle count.
+    makes of its particle count. Fields: what the run asks for, then what is estimated of it,
+    then the particle counts (their meanings at each field)."""
 
-    Attributes
-    ----------
-    particles : int
-        The count to run: ``requested``, or the default (lowered where the rule says so).
-    requested : int or None
-        The count asked for (None: the device kind's default ``default``).
-    T : float
-        Estimated mean escape time (``estimate_T``; ``inf`` far beyond any run).
-    min_time : float
-        Time per particle of the start-up rule as the simulator applies it (the default rule
-        relaxes to ``TRANSIENT_FACTOR * T / 2`` where ``T`` is short).
-    fitted : int
-        The count at which ``particles * min_time`` is about the target's work
-        (``_round_particles``).
-    """
-
+    #: The device kind, ``"cpu"`` or ``"cuda"``.
     kind: str
     problem: Problem
+    #: The escape target.
     events: int
-    particles: int
-    requested: int | None
-    default: int
-    T: float
-    log10_T: float
-    min_time: float
-    fitted: int
+    #: The run's step budget (None: none).
     max_steps: int | None = None
+    #: ``run_rate``'s ``lanes`` and ``threads`` for the CPU (None: its defaults).
     lanes: bool | None = None
     threads: int | None = None
+    #: Estimated mean escape time (``estimate_T``; ``inf`` far beyond any run) and its log10
+    #: (``log10_T``: finite where ``T`` overflows).
+    T: float
+    log10_T: float
+    #: Time per particle of the start-up rule as the simulator applies it (the default rule
+    #: relaxes to ``TRANSIENT_FACTOR * T / 2`` where ``T`` is short).
+    min_time: float
+    #: The count asked for (None: the device kind's default ``default``).
+    requested: int | None
+    default: int
+    #: The count at which ``particles * min_time`` is about the target's work (``_round_particles``).
+    fitted: int
+    #: The count to run: ``requested``, or the default (lowered where the rule says so).
+    particles: int
 
     @property
     def target_work(self) -> float:
