@@ -26,11 +26,11 @@ a chunk's particles claim buffer slots is that of the run alone. On CUDA that or
 alone either (``simulate``'s ``seed``).
 
 Batches: runs are grouped by kernel variant (float type, scheme, potential kind, Poisson
-regime, lanes mode, law; ``variant``), one batch per variant. On the CPU all its runs start at
-once; on CUDA the batch is a pool of ``fill`` particle slots (default four times the device's
-resident threads at the kernels' register cap) that admits the variant's runs longest first
-(estimated work, ``sweep._cost.run_cost``), each as soon as slots are free, so that the device
-stays full until the last runs.
+regime, lanes mode, law; ``variant``), one batch per variant. The batch is a pool of ``fill``
+particle slots (on CUDA four times the device's resident threads at the kernels' register cap,
+on the CPU ``CPU_FILL``) that admits the variant's runs longest first (estimated work,
+``sweep._cost.run_cost``), each as soon as slots are free, so that the device stays full until
+the last runs and the runs finish one after the other.
 """
 
 from __future__ import annotations
@@ -51,6 +51,10 @@ __all__ = ["RunRequest", "run_batched", "variant"]
 _RESIDENT_PER_SM = 1024
 #: A CUDA batch holds up to this many times the device's resident threads.
 _FILL_FACTOR = 4
+#: A CPU batch holds up to this many particle slots: four CPU runs of the default 1024 particles.
+#: A cap, so that a CPU sweep's runs finish (and are archived) one after the other as on CUDA,
+#: instead of all at the end, and a kill loses at most the runs in flight.
+CPU_FILL = 4096
 
 
 @dataclass
@@ -134,20 +138,21 @@ def variant(problem: Problem, device: str) -> tuple:
 
 
 def _fill(dev: str) -> int:
+    if dev == "cpu":
+        return CPU_FILL
     import warp as wp
 
     return _FILL_FACTOR * _RESIDENT_PER_SM * int(wp.get_device(dev).sm_count)
 
 
 def _batches(plans: list[_Plan], dev: str, fill: int | None) -> list[tuple[list[_Plan], int | None]]:
-    """The batches, ``(runs in order of admission, slot capacity)``: per variant, all its runs at
-    once (CPU, ``fill`` None: capacity None), or a pool of ``fill`` particle slots (CUDA) that
-    admits the variant's runs longest first (``sweep._cost.run_cost``) as others finish."""
+    """The batches, ``(runs in order of admission, slot capacity)``: per variant, a pool of
+    ``fill`` particle slots (default ``CPU_FILL`` on the CPU, ``_FILL_FACTOR`` times the resident
+    threads on CUDA) that admits the variant's runs longest first (``sweep._cost.run_cost``) as
+    others finish; a run larger than the pool runs alone in it."""
     by_key: dict = {}
     for p in plans:
         by_key.setdefault(p.key, []).append(p)
-    if dev == "cpu" and fill is None:
-        return [(group, None) for group in by_key.values()]
     from .sweep._cost import run_cost
 
     fill = _fill(dev) if fill is None else int(fill)
