@@ -207,7 +207,7 @@ class _Batch:
         from . import simulate as sm
         from .kernels import batch_kernel as bk
         from .kernels.cpu_lanes import LANES
-        from .kernels.params import LAW_POISSON, POISSON_STEP_PARAMS, STEP_PARAMS, kernel_params
+        from .kernels.params import kernel_params, kernel_structs
 
         t0 = time.perf_counter()
         self.wp, self.dev, self.plans = wp, dev, plans
@@ -251,8 +251,10 @@ class _Batch:
             self.evlist = list(self.placeholder)
             self.seg_point = wp.array(np.array(seg_point, np.int32), dtype=wp.int32)
             self.seeds = wp.array(np.array([p.req.seed for p in plans], np.uint32), dtype=wp.uint32)
-            structs = POISSON_STEP_PARAMS if law == LAW_POISSON else STEP_PARAMS
-            self.prms = wp.array([kernel_params(p.prm) for p in plans], dtype=structs[T])
+            # kept: a wide-table struct (Poisson, ptrs = 2) holds its run's table array, whose
+            # address the array of structs copies
+            self.kparams = [kernel_params(p.prm, dev) for p in plans]
+            self.prms = wp.array(self.kparams, dtype=kernel_structs(law, scheme, ptrs)[T])
             self.n_steps_host = np.zeros(len(plans), np.int64)
             self.n_steps = wp.zeros(len(plans), dtype=wp.int64)
         self.seg_of_host = np.full(cap, -1, np.int32)

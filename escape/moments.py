@@ -13,6 +13,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from .kernels.params import LAW_POISSON, POISSON_TABLE
 from .kernels.potentials import KIND_HARMONIC
 from .simulate import _default_chunks, _float_type, make_step_params, resolve_device
 
@@ -66,6 +67,10 @@ def stationary_moments(*, omega2: float, alpha: float, D: float, lam: float, rat
     prm = make_step_params(precision, scheme=scheme, kind=KIND_HARMONIC, p0=omega2, p1=0.0, alpha=alpha, D=D,
                            lam=lam, rate=rate, sign=sign, dt=dt, x_exit=float("inf"), x_min=0.0, law=law,
                            rate_back=rate_back, transmission=transmission)
+    if prm.law == LAW_POISSON and prm.ptrs == POISSON_TABLE:
+        # the moments kernel's struct (every law's fields, the regime at run time) has no wide
+        # table: its counts at these means come from PTRS, the same law on other draws
+        prm.ptrs = 1
     n_burn = int(round(t_burn / dt))
     n_sample = int(round(t_sample / dt)) // stride * stride
     nchunks = (_default_chunks(dev) if chunks is None else int(chunks)) if dev == "cpu" else 1

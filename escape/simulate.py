@@ -330,7 +330,7 @@ class EscapeSimulation:
         self.overflows = 0
         self.lanes = cpu_lanes_mode(problem, device, lanes)
         self._escape_kernel = ek.escape_kernel(T, prm.scheme, prm.kind, prm.ptrs, self.lanes, prm.law)
-        self._kernel_params = kernel_params(prm)  # the struct of the escape kernel's law
+        self._kernel_params = kernel_params(prm, device)  # the struct of the escape kernel's law
         # load (compile) it here, not concurrently from the launch threads
         wp.load_module(self._escape_kernel.module, device=device)
         with wp.ScopedDevice(device):

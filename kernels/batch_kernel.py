@@ -31,7 +31,7 @@ import warp as wp
 from . import cpu_lanes
 from .cpu_lanes import LANES_OFF
 from .escape_kernel import FAST_MATH, MAX_REGISTERS, make_escape_kernel
-from .params import LAW_BIPOISSON, LAW_POISSON, POISSON_STEP_PARAMS, SCHEME_COUNT, STEP_PARAMS, EventBuffer
+from .params import LAW_BIPOISSON, LAW_POISSON, POISSON_STEP_PARAMS, SCHEME_COUNT, EventBuffer, kernel_structs
 
 _BATCH_KERNELS: dict = {}
 
@@ -117,7 +117,7 @@ def batch_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = LANES_OF
             _BATCH_KERNELS[key] = {wp.float32: _make_batch_lanes_kernel(int(kind), int(lanes))}
         else:
             kern = _make_batch_kernel(key[0], key[1], ptrs, MAX_REGISTERS, int(law))
-            structs = POISSON_STEP_PARAMS if int(law) == LAW_POISSON else STEP_PARAMS
+            structs = kernel_structs(int(law), key[0], ptrs)
             # both float types at once (the module hash must not depend on the order of use)
             _BATCH_KERNELS[key] = {
                 F: wp.overload(kern, {"x": wp.array(dtype=F), "y": wp.array(dtype=F),

@@ -40,17 +40,19 @@ import warp as wp
 
 from . import cpu_lanes
 from .cpu_lanes import LANES_OFF
-from .laws import advance, advance_law, pulse_jump  # noqa: F401 - pulse_jump: re-exported
+from .laws import advance, advance_law, advance_table, pulse_jump  # noqa: F401 - pulse_jump: re-exported
 from .params import (
     LAW_BINOMIAL,
     LAW_BIPOISSON,
     LAW_POISSON,
     LAWS,
     POISSON_STEP_PARAMS,
+    POISSON_TABLE,
     SCHEME_COUNT,
     SCHEME_EXACT,
     STEP_PARAMS,
     EventBuffer,
+    kernel_structs,
 )
 from .potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD, KIND_WASHBOARD_RAMP, potential_dU
 from .rng import (  # noqa: F401 - pulse_count: re-exported
@@ -173,7 +175,14 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
                 return xi, yi, wp.int32(1)
             return xi, yi, wp.int32(0)
 
-    if LW == LAW_POISSON:
+    if LW == LAW_POISSON and SC == SCHEME_COUNT and PT == POISSON_TABLE:
+        @wp.func
+        def advance_case(xi: Any, yi: Any, tc: wp.float64, z: Any, uw: wp.uint32, up: wp.uint32,
+                         key: wp.vec3ui, k: wp.int64, prm: Any):
+            """The Poisson wide-table count step (``laws.advance_table``; ``prm``: a
+            ``POISSON_TABLE_PARAMS`` struct)."""
+            return advance_table(wp.static(KD), prm, xi, yi, tc, z, uw, k)
+    elif LW == LAW_POISSON:
         @wp.func
         def advance_case(xi: Any, yi: Any, tc: wp.float64, z: Any, uw: wp.uint32, up: wp.uint32,
                          key: wp.vec3ui, k: wp.int64, prm: Any):
@@ -452,7 +461,7 @@ def escape_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = LANES_O
             return kern
         # both float types at once: the module's hash (its kernel-cache entry) depends on the
         # overloads registered when it is loaded, so it must not depend on the order of use
-        structs = POISSON_STEP_PARAMS if int(law) == LAW_POISSON else STEP_PARAMS  # params.kernel_params
+        structs = kernel_structs(int(law), key[0], ptrs)  # params.kernel_params
         _ESCAPE_KERNELS[key] = {
             F: wp.overload(kern, {"x": wp.array(dtype=F), "y": wp.array(dtype=F), "prm": structs[F]})
             for F in (wp.float32, wp.float64)

@@ -141,15 +141,57 @@ POISSON_STEP_PARAMS = {
 }
 
 
-def kernel_params(prm):
+#: The Poisson law's count regime of the wide table (``ptrs = 2``: means per step from
+#: ``rng.POISSON_PTRS_MIN`` to ``escape.laws.poisson.POISSON_TABLE_MAX_MU``;
+#: ``kernels.poisson_table``), and the most entries its table may have.
+POISSON_TABLE = 2
+POISSON_TABLE_MAX = 1024
+
+#: ``POISSON_TABLE_PARAMS[T]``: the struct of the Poisson law's ``ptrs = 2`` kernels, the Poisson
+#: fields (``POISSON_STEP_PARAMS``, same order) and after them the wide table
+#: (``escape.laws.poisson.poisson_wide_table``): ``ptab``, its word thresholds (a uint32 array of
+#: a power-of-two length ``pwidth``, one per run: in the batched kernel each element of the array
+#: of structs points to its run's), ``plo`` (the count of the first entry) and in float64 the
+#: CDF ``pcdf_lo``, ``pcdf_hi`` and pmf ``ppmf_lo``, ``ppmf_hi`` at the first and last entries.
+#: A struct of its own, so that the other kernels' structs (and their code) stay as they are.
+POISSON_TABLE_PARAMS = {
+    T: _struct(f"PoissonTableParams{bits}",
+               {**step_params_fields(T, laws=False), "ptab": wp.array(dtype=wp.uint32), "pwidth": int,
+                "plo": int, "pcdf_lo": wp.float64, "pcdf_hi": wp.float64, "ppmf_lo": wp.float64,
+                "ppmf_hi": wp.float64},
+               f"Poisson wide-table step parameters of a float{bits} state (``POISSON_TABLE_PARAMS``).")
+    for T, bits in ((wp.float32, 32), (wp.float64, 64))
+}
+
+
+def kernel_structs(law: int, scheme: int = 0, ptrs: int = 0) -> dict:
+    """``{float type: struct}`` of the escape kernels of ``law``, ``scheme`` and regime ``ptrs``
+    (the structs ``kernel_params`` returns)."""
+    if int(law) != LAW_POISSON:
+        return STEP_PARAMS
+    if int(scheme) == SCHEME_COUNT and int(ptrs) == POISSON_TABLE:
+        return POISSON_TABLE_PARAMS
+    return POISSON_STEP_PARAMS
+
+
+def kernel_params(prm, device=None):
     """The struct the escape kernel of ``prm``'s law takes: for the Poisson law a
-    ``POISSON_STEP_PARAMS`` copy of ``prm`` (a ``STEP_PARAMS`` struct), else ``prm`` itself."""
+    ``POISSON_STEP_PARAMS`` copy of ``prm`` (a ``STEP_PARAMS`` struct), or in the count scheme's
+    wide-table regime (``ptrs = POISSON_TABLE``) a ``POISSON_TABLE_PARAMS`` copy with the table
+    of ``prm.mu`` in an array on ``device`` (default: Warp's current device); else ``prm`` itself."""
     if prm.law != LAW_POISSON:
         return prm
     T = next(t for t, cls in STEP_PARAMS.items() if isinstance(prm, cls.cls))  # noqa: N806
-    out = POISSON_STEP_PARAMS[T]()
+    table = prm.scheme == SCHEME_COUNT and prm.ptrs == POISSON_TABLE
+    out = (POISSON_TABLE_PARAMS if table else POISSON_STEP_PARAMS)[T]()
     for name in step_params_fields(T, laws=False):
         setattr(out, name, getattr(prm, name))
+    if table:
+        from ..laws.poisson import poisson_wide_table  # escape.laws (this package is escape.kernels)
+
+        thr, out.plo, out.pcdf_lo, out.pcdf_hi, out.ppmf_lo, out.ppmf_hi = poisson_wide_table(float(prm.mu))
+        out.ptab = wp.array(thr, dtype=wp.uint32, device=device)
+        out.pwidth = len(thr)
     return out
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -10,7 +11,24 @@ import numpy as np
 
 from ._base import NEVER, Law, phi2, uses_ptrs, word_threshold
 
-__all__ = ["Poisson", "poisson_thresholds"]
+__all__ = ["Poisson", "poisson_thresholds", "poisson_regime", "poisson_wide_table", "poisson_table_count",
+           "POISSON_TABLE_TAIL", "POISSON_TABLE_MAX_MU"]
+
+#: Largest probability per step that a count of the Poisson law's wide table (count regime
+#: ``ptrs = 2``, ``poisson_wide_table``) falls beyond either end of the table, where the kernel
+#: sums the CDF on in float64 (``kernels.poisson_table.poisson_table_count``): with 64 steps per
+#: warp and pair of steps, a warp takes that branch about once in 10^5 of its iterations.
+POISSON_TABLE_TAIL = 1.0e-7
+
+#: Largest Poisson mean per step of the wide table (``ptrs = 2``); beyond it the count scheme keeps
+#: the rejection sampler PTRS (``ptrs = 1``). At this mean the table has 1024 entries
+#: (``kernels.params.POISSON_TABLE_MAX``; about ``10.4 sqrt(mu)`` counts are needed).
+POISSON_TABLE_MAX_MU = 8192.0
+
+#: ``ESCAPE_POISSON_TABLE=0`` turns the wide table off: every count of a mean per step at or above
+#: ``POISSON_PTRS_MIN`` from PTRS, as before the table (for A/B benchmarks, ``benchmarks/point_rate.py
+#: --ptrs``; read by ``poisson_regime`` at each call, so a process may switch it).
+POISSON_TABLE = os.environ.get("ESCAPE_POISSON_TABLE", "1") != "0"
 
 
 def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
@@ -33,6 +51,98 @@ def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
             cdf = cdf + p
         out.append(word_threshold(cdf))
     return tuple(out)
+
+
+def poisson_regime(mu: float) -> int:
+    """The Poisson law's count-scheme regime (its kernels' ``ptrs``) at ``mu`` pulses per step: 0
+    (the integer thresholds of ``poisson_thresholds``) below ``POISSON_PTRS_MIN``, 2 (the wide
+    table, ``poisson_wide_table``) up to ``POISSON_TABLE_MAX_MU``, 1 (PTRS rejection) beyond it
+    or with ``POISSON_TABLE`` off."""
+    if not uses_ptrs(mu):
+        return 0
+    return 2 if (POISSON_TABLE and mu <= POISSON_TABLE_MAX_MU) else 1
+
+
+def poisson_wide_table(mu: float) -> tuple[np.ndarray, int, float, float, float, float]:
+    """The wide table of the Poisson count at mean ``mu`` per step (``ptrs = 2``): ``(thr, lo,
+    F(lo), F(hi), p(lo), p(hi))``, ``hi = lo + len(thr) - 1``.
+
+    ``thr`` (uint32, a power-of-two length ``W <= kernels.params.POISSON_TABLE_MAX``) holds the word
+    bounds ``thr_j = word_threshold(F(lo + j))`` of the CDF ``F`` at ``lo, lo + 1, ..., hi``, so a
+    word ``uw`` exceeding ``c`` of them (``0 < c < W``) is the count ``lo + c``, the exact
+    quantile ``F^{-1}(u)`` of its uniform ``u = (uw + 1/2) 2^-32`` (``kernels.poisson_table``;
+    ``c = 0``: the count is ``<= lo``, ``c = W``: ``> hi``, found by summing the CDF on from
+    ``F(lo)`` down or ``F(hi)`` up with the pmf's recurrence from ``p(lo)``, ``p(hi)``:
+    ``poisson_table_count`` is that inversion on the host).
+
+    ``F`` is SciPy's ``pdtr`` (the regularized incomplete gamma function) and ``p`` its
+    ``poisson.pmf``, each rounded once to float64, so within the table the count is SciPy's
+    ``poisson.ppf(u, mu)`` exactly; beyond it the float64 sums of the recurrence stand for ``F``
+    (rounding of about 1e-16 against ``pdtr``; the device's sums are the same operations, in IEEE
+    float64 on CPU and CUDA). The ends: ``F(lo) <= POISSON_TABLE_TAIL`` (or ``lo = 0``) and ``1 -
+    F(hi) <= POISSON_TABLE_TAIL``, the spare entries of the power of two shared out on both sides,
+    and ``lo`` no lower than the first count whose ``F`` some word's uniform reaches (``F 2^32 >=
+    1/2``, so that no threshold is clipped to 0 and breaks ``uw <= thr_j <=> u <= F(lo + j)``).
+    """
+    from scipy.special import pdtr
+    from scipy.stats import poisson
+
+    from ..kernels.params import POISSON_TABLE_MAX
+
+    if not (mu > 0.0 and math.isfinite(mu)):
+        raise ValueError(f"the Poisson wide table needs a finite mean > 0, got {mu!r}")
+    tail = POISSON_TABLE_TAIL
+    a = int(poisson.ppf(tail, mu))  # F(a - 1) < tail
+    b = int(poisson.ppf(1.0 - tail, mu))  # 1 - F(b) <= tail
+    need = b - a + 2  # lo = a - 1 .. hi = b
+    width = 1 << (need - 1).bit_length()
+    if width > POISSON_TABLE_MAX:
+        raise ValueError(f"the Poisson wide table at mean {mu!r} per step needs {width} entries "
+                         f"(at most {POISSON_TABLE_MAX}: POISSON_TABLE_MAX_MU)")
+    floor_ = 0  # the first count whose CDF a word's uniform reaches
+    if pdtr(0, mu) * 2.0**32 < 0.5:
+        floor_ = int(poisson.ppf(2.0**-33, mu))
+        while pdtr(floor_, mu) * 2.0**32 < 0.5:
+            floor_ += 1
+        while floor_ > 0 and pdtr(floor_ - 1, mu) * 2.0**32 >= 0.5:
+            floor_ -= 1
+    lo = max(a - 1 - (width - need) // 2, floor_, 0)
+    ms = np.arange(lo, lo + width)
+    F = pdtr(ms, mu)  # noqa: N806
+    thr = np.array([word_threshold(float(f)) for f in F], dtype=np.uint32)
+    pmf = poisson.pmf([lo, lo + width - 1], mu)
+    return thr, int(lo), float(F[0]), float(F[-1]), float(pmf[0]), float(pmf[1])
+
+
+def poisson_table_count(uw: int, mu: float, table) -> int:
+    """The count of word ``uw`` by the wide ``table`` (``poisson_wide_table(mu)``): the host twin of
+    ``kernels.poisson_table.poisson_table_count`` (the same comparisons, the same float64 sums)."""
+    thr, lo, cdf_lo, cdf_hi, p_lo, p_hi = table
+    width = len(thr)
+    c = int(np.searchsorted(thr, np.uint32(uw), side="left"))  # thresholds below uw
+    if 0 < c < width:
+        return lo + c
+    u = (float(uw) + 0.5) * 2.0**-32
+    if c == 0:
+        # u <= F(lo): the largest m with F(m - 1) < u, going down
+        m, cdf, p = lo, cdf_lo, p_lo
+        while m > 0:
+            below = cdf - p
+            if u > below:
+                break
+            cdf = below
+            p = p * float(m) / mu
+            m -= 1
+        return m
+    # u > F(hi): the first m with u <= F(m), going up
+    m, cdf, p = lo + width - 1, cdf_hi, p_hi
+    for _ in range(100000):
+        m += 1
+        p = p * mu / float(m)
+        cdf = cdf + p
+        if u <= cdf:
+            break
+    return m
 
 
 @dataclass(frozen=True)
@@ -84,6 +194,9 @@ class Poisson(Law):
     @classmethod
     def unit_dk_inverse(cls, w, shape):
         return np.log1p(w)
+
+    def regime(self, dt):
+        return poisson_regime(self.pulse_rate * dt)
 
     def count_thresholds(self, dt):
         return poisson_thresholds(self.pulse_rate * dt)

@@ -44,4 +44,4 @@ from .exponential import (  # noqa: F401
     gamma_int,
     gamma_words,
 )
-from .poisson import advance, pulse_jump  # noqa: F401
+from .poisson import advance, advance_table, pulse_jump  # noqa: F401

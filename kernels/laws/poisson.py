@@ -4,7 +4,8 @@ of a Poisson step for every kernel (the escape kernels of ``escape_kernel.make_e
 the CPU lanes kernel's scalar fallback, the moments kernel).
 
 'count': the step's pulses by the integer thresholds of its uniform word (``rng.pulse_count``,
-here fused with the jump: ``pulse_jump``), or from the rejection sampler at ``ptrs = 1``; 'exact':
+here fused with the jump: ``pulse_jump``), from the wide table at ``ptrs = 2`` (``advance_table``,
+``kernels/poisson_table.py``) or from the rejection sampler at ``ptrs = 1``; 'exact':
 ``integrator.exact_step`` (pulse times at ``Lambda``).
 """
 
@@ -14,6 +15,7 @@ import warp as wp
 
 from ..integrator import exact_step, heun_at
 from ..params import SCHEME_COUNT
+from ..poisson_table import poisson_table_count
 from ..rng import poisson_inversion, poisson_ptrs, word_uniform
 
 
@@ -61,3 +63,14 @@ def advance(scheme: int, kind: int, ptrs: int, prm: Any, x: Any, y: Any, tau: wp
         return xn, yn, tau
     xe, ye, te = exact_step(kind, prm, x, y, z, tau, key, k)
     return xe, ye, te
+
+
+@wp.func
+def advance_table(kind: int, prm: Any, x: Any, y: Any, tau: wp.float64, z: Any, uw: wp.uint32, k: wp.int64):
+    """A 'count' step of the Poisson law in the wide-table regime (``ptrs = params.POISSON_TABLE``;
+    ``prm``: a ``params.POISSON_TABLE_PARAMS`` struct): ``advance``'s step with the count of
+    ``poisson_table.poisson_table_count`` on the step's uniform word ``uw``."""
+    kick = prm.kick
+    c = kick * type(kick)(poisson_table_count(uw, prm)) - prm.drift
+    xn, yn = heun_at(kind, prm, k, 0.0, x, y, prm.dt, prm.g * z + c)
+    return xn, yn, tau
