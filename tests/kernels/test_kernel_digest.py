@@ -7,7 +7,8 @@ since restart int64) and the final per-particle state (``x, y, step, start, tau`
 sequence of launches, plus the escape count and the sum of the escape steps (readable, so that a
 mismatch shows whether the count or only the bits changed). The cases cover both schemes, both
 precisions, the cubic and the washboard, both signs, the scalar kernel and the lanes kernel
-(both Box-Muller modes), the rejection sampler (Poisson mean per step >= 10), a full event
+(both Box-Muller modes), the Poisson wide table and the rejection sampler (Poisson mean per step
+>= 10, the table switched off for the latter: ``TABLE_OFF``), a full event
 buffer (parking) and the moments kernel. Nothing here is statistical: any change in the
 arithmetic of a step changes a digest, so the tolerance is zero.
 """
@@ -37,7 +38,13 @@ CASES = {
     "exact-f64-cubic-scalar-full": ("exact", "float64", "cubic", 1, 0, 2, False),
     "count-f32-cubic-ptrs": ("count", "float32", "cubic", 1, 0, None, True),
     "count-f64-wash-ptrs": ("count", "float64", "washboard", -1, 0, None, True),
+    "count-f32-cubic-ptrs-rejection": ("count", "float32", "cubic", 1, 0, None, True),
+    "count-f64-wash-ptrs-rejection": ("count", "float64", "washboard", -1, 0, None, True),
 }
+
+#: The cases run with the Poisson wide table off (``escape.laws.poisson.POISSON_TABLE``): the
+#: rejection sampler PTRS (``ptrs = 1``), which the count scheme used at these means before the table.
+TABLE_OFF = ("count-f32-cubic-ptrs-rejection", "count-f64-wash-ptrs-rejection")
 
 #: The laws beyond Poisson (issue 14; recorded on 2791753, before the binomial kernel's
 #: single-attempt regime): name -> (law, shape, scheme, precision, sign, I). At ``ratio = 0.6``,
@@ -74,8 +81,13 @@ EXPECTED = {
     "count-f32-cubic-lanes-libm": (13, 17300, "ff65d26a2ca4b3c9"),
     "count-f32-cubic-lanes-full": (10, 19438, "5126555248d25cd4"),
     "exact-f64-cubic-scalar-full": (12, 18349, "3765c8550361dfba"),
-    "count-f32-cubic-ptrs": (9, 19256, "e736502b8bd94ef9"),
-    "count-f64-wash-ptrs": (6, 8366, "46e8d7127f23b57c"),
+    # the two cases of 61 pulses per step again when those means moved from PTRS to the wide table
+    # (``ptrs = 2``, the exact quantile of the step's own word: other draws, the same law); their
+    # digests of 5a95eff stay pinned with the table off (PTRS unchanged)
+    "count-f32-cubic-ptrs": (8, 14143, "61fb329b1b7d2132"),
+    "count-f64-wash-ptrs": (9, 13528, "d7c852e0697687f0"),
+    "count-f32-cubic-ptrs-rejection": (9, 19256, "e736502b8bd94ef9"),
+    "count-f64-wash-ptrs-rejection": (6, 8366, "46e8d7127f23b57c"),
 }
 
 #: name -> (escapes, sum of escape steps, digest) of ``LAW_CASES``, recorded on 2791753; the
@@ -130,7 +142,7 @@ def _problem(case):
     scheme, precision, pot, sign, _, _, big = CASES[case]
     potential = Cubic() if pot == "cubic" else Washboard()
     theta = potential.delta_U / 2.5
-    if big:  # Poisson mean per step >= 10: every count from the rejection sampler
+    if big:  # Poisson mean per step >= 10: the wide table (or PTRS, TABLE_OFF)
         return Problem.from_groups(theta, 0.3, 0.5, sign=sign, scheme=scheme,
                                    precision=precision, potential=potential)
     return Problem.from_groups(theta, 0.6, 0.12, sign=sign, scheme=scheme,
@@ -138,6 +150,16 @@ def _problem(case):
 
 
 def run_case(case) -> tuple[int, int, str]:
+    import escape.laws.poisson as poisson_law
+
+    table, poisson_law.POISSON_TABLE = poisson_law.POISSON_TABLE, case not in TABLE_OFF
+    try:
+        return _run_case(case)
+    finally:
+        poisson_law.POISSON_TABLE = table
+
+
+def _run_case(case) -> tuple[int, int, str]:
     from escape.simulate import EscapeSimulation
 
     lanes, capacity = CASES[case][4:6] if case in CASES else (0, None)  # the laws: scalar kernel
