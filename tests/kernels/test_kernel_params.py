@@ -68,7 +68,7 @@ def test_both_structs_have_the_same_fields_and_the_state_type_where_it_belongs()
 def test_washboard_and_a_large_mean_select_their_kernel_case():
     p = Problem.from_groups(0.0017 / 2.5, 0.3, 0.5, potential=Washboard())
     prm = step_params(p)
-    assert prm.kind == KIND_WASHBOARD and prm.ptrs == 1  # mean per step >= 10: rejection sampler
+    assert prm.kind == KIND_WASHBOARD and prm.ptrs == 2  # mean per step 61 (>= 10): the wide table
     assert (prm.thr0, prm.thr1, prm.thr2, prm.thr3) == (2**32 - 1,) * 4  # unused there: never exceeded
 
 

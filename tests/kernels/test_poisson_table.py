@@ -84,6 +84,21 @@ def test_regimes_and_the_largest_table():
     assert len(poisson_wide_table(POISSON_TABLE_MAX_MU)[0]) <= POISSON_TABLE_MAX
 
 
+def test_the_table_regime_has_its_own_struct():
+    """Only the wide-table kernel takes ``POISSON_TABLE_PARAMS``; the Poisson kernels of the other
+    regimes keep ``POISSON_STEP_PARAMS`` (whose layout the CUDA float32 count kernel's code depends
+    on), and the table struct begins with its fields in their order."""
+    from escape.kernels.params import POISSON_STEP_PARAMS, SCHEME_COUNT, step_params_fields
+
+    cases = ((0, POISSON_STEP_PARAMS), (1, POISSON_STEP_PARAMS), (POISSON_TABLE, POISSON_TABLE_PARAMS))
+    for ptrs, structs in cases:
+        kern = ek.escape_kernel(wp.float32, SCHEME_COUNT, KIND_HARMONIC, ptrs)
+        (arg,) = [a for a in kern.adj.args if a.label == "prm"]
+        assert arg.type is structs[wp.float32]
+    short = list(step_params_fields(wp.float32, laws=False))
+    assert list(POISSON_TABLE_PARAMS[wp.float32].vars)[: len(short)] == short
+
+
 @wp.kernel(enable_backward=False)
 def _count_kernel(uw: wp.array(dtype=wp.uint32), prm: POISSON_TABLE_PARAMS[wp.float64],
                   out: wp.array(dtype=wp.int32)):
