@@ -15,6 +15,7 @@ import numpy as np
 
 from .kernels.params import LAW_POISSON, POISSON_TABLE
 from .kernels.potentials import KIND_HARMONIC
+from .laws import uses_ptrs
 from .simulate import _default_chunks, _float_type, make_step_params, resolve_device
 
 __all__ = ["stationary_moments"]
@@ -69,8 +70,9 @@ def stationary_moments(*, omega2: float, alpha: float, D: float, lam: float, rat
                            rate_back=rate_back, transmission=transmission)
     if prm.law == LAW_POISSON and prm.ptrs == POISSON_TABLE:
         # the moments kernel's struct (every law's fields, the regime at run time) has no wide
-        # table: its counts at these means come from PTRS, the same law on other draws
-        prm.ptrs = 1
+        # table: its counts come from the regimes of before the table (PTRS from
+        # POISSON_PTRS_MIN, the thresholds below), the same law on other draws
+        prm.ptrs = uses_ptrs(float(prm.mu))
     n_burn = int(round(t_burn / dt))
     n_sample = int(round(t_sample / dt)) // stride * stride
     nchunks = (_default_chunks(dev) if chunks is None else int(chunks)) if dev == "cpu" else 1

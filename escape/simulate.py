@@ -123,7 +123,7 @@ def cpu_lanes_mode(problem: Problem, device: str, mode: int | None = None) -> in
     ok = (device == "cpu" and problem.scheme == "count" and problem.precision == "float32"
           and problem.law == "poisson"
           and problem.potential.kind in (KIND_CUBIC, KIND_HARMONIC)
-          and not uses_ptrs(problem.rate * problem.dt))
+          and problem.noise.regime(problem.dt) == 0)
     return mode if ok else LANES_OFF
 
 

@@ -26,9 +26,16 @@ POISSON_TABLE_TAIL = 1.0e-7
 POISSON_TABLE_MAX_MU = 8192.0
 
 #: ``ESCAPE_POISSON_TABLE=0`` turns the wide table off: every count of a mean per step at or above
-#: ``POISSON_PTRS_MIN`` from PTRS, as before the table (for A/B benchmarks, ``benchmarks/point_rate.py
-#: --ptrs``; read by ``poisson_regime`` at each call, so a process may switch it).
+#: ``POISSON_PTRS_MIN`` from PTRS, as before the table (for A/B benchmarks,
+#: ``benchmarks/point_rate.py --compare-table``; read by ``poisson_regime`` at each call, so a
+#: process may switch it).
 POISSON_TABLE = os.environ.get("ESCAPE_POISSON_TABLE", "1") != "0"
+
+#: Smallest Poisson mean per step of the wide table: ``POISSON_PTRS_MIN`` (10), where PTRS took
+#: over. ``ESCAPE_POISSON_TABLE_MIN`` lowers it, for A/B benchmarks of the means below 10 whose
+#: counts of 4 and more take the float64 inversion loop (``rng.pulse_count``; e.g. the paper's
+#: ``poisson-invI5`` group, 2.3-9.6 pulses per step); read at each call, as ``POISSON_TABLE``.
+POISSON_TABLE_MIN_MU = float(os.environ.get("ESCAPE_POISSON_TABLE_MIN", "10.0"))
 
 
 def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
@@ -54,13 +61,13 @@ def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
 
 
 def poisson_regime(mu: float) -> int:
-    """The Poisson law's count-scheme regime (its kernels' ``ptrs``) at ``mu`` pulses per step: 0
-    (the integer thresholds of ``poisson_thresholds``) below ``POISSON_PTRS_MIN``, 2 (the wide
-    table, ``poisson_wide_table``) up to ``POISSON_TABLE_MAX_MU``, 1 (PTRS rejection) beyond it
-    or with ``POISSON_TABLE`` off."""
-    if not uses_ptrs(mu):
-        return 0
-    return 2 if (POISSON_TABLE and mu <= POISSON_TABLE_MAX_MU) else 1
+    """The Poisson law's count-scheme regime (its kernels' ``ptrs``) at ``mu`` pulses per step: 2
+    (the wide table, ``poisson_wide_table``) from ``POISSON_TABLE_MIN_MU`` (``POISSON_PTRS_MIN``)
+    to ``POISSON_TABLE_MAX_MU`` while ``POISSON_TABLE`` is on; else 0 (the integer thresholds of
+    ``poisson_thresholds``) below ``POISSON_PTRS_MIN`` and 1 (PTRS rejection) from it."""
+    if POISSON_TABLE and 0.0 < mu and POISSON_TABLE_MIN_MU <= mu <= POISSON_TABLE_MAX_MU:
+        return 2
+    return uses_ptrs(mu)
 
 
 def poisson_wide_table(mu: float) -> tuple[np.ndarray, int, float, float, float, float]:

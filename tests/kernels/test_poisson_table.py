@@ -34,7 +34,7 @@ from escape.laws.poisson import (
 )
 from escape.simulate import event_buffer, make_step_params
 
-MUS = (10.0, 23.7, 100.0, 400.0, 1000.0)
+MUS = (2.5, 10.0, 23.7, 100.0, 400.0, 1000.0)  # 2.5: the table's code below its default range
 
 
 def _words(table, n_random: int = 2000, seed: int = 3) -> np.ndarray:
@@ -76,12 +76,26 @@ def test_host_table_is_scipy_quantile(mu):
         assert got.max() > lo + width - 1
 
 
-def test_regimes_and_the_largest_table():
-    assert poisson_regime(9.99) == 0
+def test_regimes_and_the_largest_table(monkeypatch):
+    import escape.laws.poisson as law
+    from escape.potential import Cubic
+    from escape.problem import Problem
+    from escape.simulate import LANES_OFF, cpu_lanes_mode
+
+    assert poisson_regime(0.0) == poisson_regime(9.99) == 0
     assert poisson_regime(float(rng.POISSON_PTRS_MIN)) == POISSON_TABLE
     assert poisson_regime(POISSON_TABLE_MAX_MU) == POISSON_TABLE
     assert poisson_regime(POISSON_TABLE_MAX_MU * 1.01) == 1  # PTRS beyond the table's design limit
     assert len(poisson_wide_table(POISSON_TABLE_MAX_MU)[0]) <= POISSON_TABLE_MAX
+    monkeypatch.setattr(law, "POISSON_TABLE", False)  # ESCAPE_POISSON_TABLE=0: PTRS as before
+    assert poisson_regime(10.0) == poisson_regime(POISSON_TABLE_MAX_MU) == 1 and poisson_regime(9.99) == 0
+    monkeypatch.setattr(law, "POISSON_TABLE", True)
+    monkeypatch.setattr(law, "POISSON_TABLE_MIN_MU", 2.0)  # ESCAPE_POISSON_TABLE_MIN=2
+    assert poisson_regime(1.99) == 0 and poisson_regime(5.0) == POISSON_TABLE
+    # 5 pulses per step on the table: the CPU takes the scalar kernel (the lanes kernel has no table)
+    pr = Problem.from_groups(0.05, 1.0, math.sqrt(5.0), scheme="count", potential=Cubic())  # rate 100
+    assert abs(pr.rate * pr.dt - 5.0) < 1e-9 and pr.noise.regime(pr.dt) == POISSON_TABLE
+    assert cpu_lanes_mode(pr, "cpu", 1) == LANES_OFF
 
 
 def test_the_table_regime_has_its_own_struct():
@@ -111,6 +125,8 @@ def _table_params(mu: float, precision: str = "float64", *, lam: float = 1.0, dt
     potential (``U = 0``, ``alpha = 0``): a count step moves ``y`` by ``lam n - lam mu`` exactly."""
     prm = make_step_params(precision, scheme="count", kind=KIND_HARMONIC, p0=0.0, p1=0.0, alpha=0.0, D=0.0,
                            lam=lam, rate=mu / dt, sign=1, dt=dt, x_exit=1e30, x_min=0.0)
+    if mu < float(rng.POISSON_PTRS_MIN):  # below the table's default range (ESCAPE_POISSON_TABLE_MIN)
+        prm.ptrs = POISSON_TABLE
     assert prm.ptrs == POISSON_TABLE
     return prm, kernel_params(prm, device)
 
