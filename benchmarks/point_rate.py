@@ -1,7 +1,7 @@
 """Particle-steps per second of the escape kernel on given points of a sweep spec.
 
     python benchmarks/point_rate.py SPEC ID[,ID...] [--device cpu] [--particles N]
-        [--steps-per-launch S] [--launches L] [--out OUT.json]
+        [--steps-per-launch S] [--launches L] [--compare-table] [--standard] [--out OUT.json]
 
 Each point's problem (its law, shape, ``theta``, scheme and precision as the spec has them) runs
 ``L`` timed launches of ``N`` particles x ``S`` steps after one untimed launch (compilation,
@@ -9,15 +9,43 @@ start-up), with the point's seed; the rate is ``N S L`` over the timed launches'
 (escapes restart their particles, as in a run). For the regimes in which a law's rates per step
 differ from ``benchmarks/throughput.py``'s one point (docs/laws.md, "Speed of the laws in these
 runs"). Defaults: 2^23 particles x 2000 steps x 5 launches on CUDA, 2^14 x 4000 x 3 on the CPU.
+
+``--compare-table``: a Poisson 'count' point also runs in the Poisson count's other regime, in the
+same call on the same device: at means per step from ``POISSON_PTRS_MIN`` (10) the rejection
+sampler PTRS (``ptrs = 1``, the wide table off: row ``ID@ptrs``) beside the default wide table
+(``ptrs = 2``), below 10 the wide table (row ``ID@table``, ``escape.laws.poisson.POISSON_TABLE_MIN_MU``
+lowered) beside the default integer thresholds (``ptrs = 0``). ``--standard``: also the standard
+benchmark's count float32 rate (``benchmarks/throughput.py``'s Fig. 2 point at 2^23 particles on
+CUDA, ``sweep_rate.standard_rate``), key ``standard``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+@contextlib.contextmanager
+def poisson_regime(variant: str):
+    """The Poisson count regimes of a ``--compare-table`` row: ``""`` (the defaults), ``"ptrs"``
+    (the wide table off) or ``"table"`` (the wide table from any mean per step)."""
+    import escape.laws.poisson as law
+
+    saved = law.POISSON_TABLE, law.POISSON_TABLE_MIN_MU
+    if variant == "ptrs":
+        law.POISSON_TABLE = False
+    elif variant == "table":
+        law.POISSON_TABLE, law.POISSON_TABLE_MIN_MU = True, 0.0
+    try:
+        yield
+    finally:
+        law.POISSON_TABLE, law.POISSON_TABLE_MIN_MU = saved
 
 
 def main(argv=None) -> int:
@@ -28,6 +56,10 @@ def main(argv=None) -> int:
     ap.add_argument("--particles", type=int, default=None)
     ap.add_argument("--steps-per-launch", type=int, default=None)
     ap.add_argument("--launches", type=int, default=None)
+    ap.add_argument("--compare-table", action="store_true",
+                    help="Poisson count points also in their other regime (PTRS or the table)")
+    ap.add_argument("--standard", action="store_true",
+                    help="also the standard benchmark's count float32 rate")
     ap.add_argument("--out", default=None, help="write JSON here")
     a = ap.parse_args(argv)
     from escape.simulate import EscapeSimulation, resolve_device
@@ -49,9 +81,25 @@ def main(argv=None) -> int:
         return 2
     out = {"spec": a.spec, "device": device, "particles": n, "steps_per_launch": spl, "launches": launches,
            "points": {}}
+    from escape.kernels.rng import POISSON_PTRS_MIN
+
+    if a.standard:
+        from sweep_rate import standard_rate
+
+        out["standard"] = std = standard_rate(device)
+        print(f"standard (throughput.py Fig. 2 point, count float32, {std['particles']} particles): "
+              f"{std['particle_steps_per_s']:.3e} particle-steps/s", flush=True)
+    runs = []
     for p in points:
+        runs.append((p, ""))
+        if a.compare_table and p.problem.law == "poisson" and p.problem.scheme == "count":
+            mu = p.problem.rate * p.problem.dt
+            runs.append((p, "ptrs" if mu >= float(POISSON_PTRS_MIN) else "table"))
+    for p, variant in runs:
         pr = p.problem
-        sim = EscapeSimulation(pr, particles=n, device=device, seed=p.seed, steps_per_launch=spl)
+        name = f"{p.id}@{variant}" if variant else p.id
+        with poisson_regime(variant):
+            sim = EscapeSimulation(pr, particles=n, device=device, seed=p.seed, steps_per_launch=spl)
         try:
             sim.step()
             sim.drain()
@@ -67,8 +115,8 @@ def main(argv=None) -> int:
         row = {"law": pr.law, "precision": pr.precision, "scheme": pr.scheme, "theta": pr.theta,
                "events_per_step": sim.params.rate * pr.dt, "kernel_ptrs": int(sim.params.ptrs),
                "particle_steps_per_s": rate, "escapes": escapes, "wall_s": wall}
-        out["points"][p.id] = row
-        print(f"{p.id}: {pr.law} {pr.scheme} {pr.precision}, events per step {row['events_per_step']:.3f}, "
+        out["points"][name] = row
+        print(f"{name}: {pr.law} {pr.scheme} {pr.precision}, events per step {row['events_per_step']:.3f}, "
               f"ptrs {row['kernel_ptrs']}: {rate:.3e} particle-steps/s", flush=True)
     if a.out:
         Path(a.out).write_text(json.dumps(out, indent=1))
