@@ -120,9 +120,10 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
 
     ``SCHEME`` (``SCHEME_*``), ``KIND`` (the potential, ``potentials.KIND_*``) and ``PTRS`` (1:
     the count scheme's mean per step is ``>= POISSON_PTRS_MIN``, every count comes from the
-    rejection sampler; 0: integer inversion thresholds) are fixed when the kernel is built, so
-    only the code of that case is compiled in: fewer instructions per step and fewer registers
-    per thread (higher occupancy). The kernel ignores ``prm.scheme``, ``prm.kind`` and
+    rejection sampler; 0: integer inversion thresholds; Poisson 2, ``POISSON_TABLE``: the wide
+    table, ``laws.advance_table``, on a ``POISSON_TABLE_PARAMS`` struct) are fixed when the
+    kernel is built, so only the code of that case is compiled in: fewer instructions per step
+    and fewer registers per thread (higher occupancy). The kernel ignores ``prm.scheme``, ``prm.kind`` and
     ``prm.ptrs``; the host picks the kernel from them (``escape_kernel``).
 
     The step loop is unrolled by two: one Philox call gives the normals and uniform words of

@@ -62,7 +62,10 @@ def step_params_fields(T, *, laws: bool = True) -> dict:
 
     Last, ``scheme`` (``SCHEME_*``), ``kind`` (``potentials.KIND_*``) and ``ptrs`` (1: the
     count scheme's Poisson mean per step is ``>= rng.POISSON_PTRS_MIN`` and every count comes
-    from the rejection sampler; 0: from the integer thresholds; for the binomial law 1 when a
+    from the rejection sampler; 0: from the integer thresholds; for the Poisson law 2
+    (``POISSON_TABLE``) from the wide table, at means from ``POISSON_PTRS_MIN`` to
+    ``escape.laws.poisson.POISSON_TABLE_MAX_MU``, whose kernels take ``POISSON_TABLE_PARAMS``
+    and leave PTRS to the means beyond; for the binomial law 1 when a
     step may hold more than one clock attempt, ``escape.laws.binomial.clock_regime``; for the
     bipoisson law 2 when the wide table is used, ``escape.laws.bipoisson.bipoisson_regime``): the
     escape kernels are built for one value of each (compile-time constants) and ignore these
