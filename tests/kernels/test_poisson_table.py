@@ -200,3 +200,26 @@ def test_escape_kernel_counts_are_the_quantiles_of_its_words(device):
     p2 = counts[2].astype(np.float64)
     assert abs(p2.mean() - 2 * mu) < 5 * math.sqrt(2 * mu / n)
     assert abs(p2.var(ddof=1) - 2 * mu) < 5 * math.sqrt((2 * mu + 8 * mu**2) / n)
+
+
+@pytest.mark.slow
+def test_escape_times_agree_with_ptrs(monkeypatch):
+    """Two exact samplers of one law: the mean escape time at 21 pulses per step (pure shot noise
+    on the cubic, DeltaU/theta = 1.4, sign +) from the wide table equals PTRS's (the table off)
+    within 4 combined standard errors (independent runs: different seeds; about 47,000 escapes
+    each, the start-up rule's, so a standard error of 0.5%)."""
+    import escape.laws.poisson as law
+    from escape.potential import Cubic
+    from escape.problem import Problem
+    from escape.simulate import simulate, step_params
+
+    pr = Problem.from_groups(4.0 / 3.0 / 1.4, 1.0, 20.0, sign=1, scheme="count",
+                             potential=Cubic(a=1.0, b=1.0))
+    assert abs(pr.rate * pr.dt - 21.0) < 1e-9
+    res = {}
+    for on, seed in ((True, 1), (False, 2)):
+        monkeypatch.setattr(law, "POISSON_TABLE", on)
+        assert step_params(pr).ptrs == (POISSON_TABLE if on else 1)
+        res[on] = simulate(pr, events=4000, particles=64, seed=seed, device="cpu", progress=False)
+    a, b = res[True], res[False]
+    assert abs(a.mean_time - b.mean_time) < 4 * math.hypot(a.stderr, b.stderr), (a.mean_time, b.mean_time)
