@@ -31,10 +31,14 @@ def test_batched_wide_table_runs_equal_runs_alone(device, precision):
 
     if device != "cpu" and precision == "float32":
         pytest.skip("CUDA: batched count float32 is not bit-identical to alone (test_batch.CUDA_F32_COUNT)")
-    # pure shot noise, I = 20: mu = I^2 dt / theta = 18, 21 and 24 pulses per step; the third run
-    # stops on its step budget
+    # pure shot noise, I = 20: mu = I^2 dt / theta = 15 DeltaU/theta pulses per step (18, 21, 24 on
+    # the CPU; on CUDA, as in test_batch.py, higher barriers, 52-67 per step, so that no run's
+    # buffer of 1024 slots overflows in a launch: an overflow makes even two CUDA runs alone
+    # differ); the third run stops on its step budget
+    exponents = (1.2, 1.4, 1.6) if device == "cpu" else (3.5, 4.0, 4.5)
     reqs = []
-    for k, (e, n, ev, ms) in enumerate(((1.2, 8, 20, None), (1.4, 13, 40, None), (1.6, 8, 30, 100_000))):
+    for k, (e, n, ev, ms) in enumerate(zip(exponents, (8, 13, 8), (20, 40, 30), (None, None, 100_000),
+                                           strict=True)):
         pr = Problem.from_groups(DU / e, 1.0, 20.0, sign="+-"[k % 2], scheme="count", precision=precision,
                                  potential=Cubic(a=1.0, b=1.0))
         reqs.append(RunRequest(pr, ev, n, ms, 5 + k))
@@ -47,6 +51,7 @@ def test_batched_wide_table_runs_equal_runs_alone(device, precision):
                       device=device, progress=False) for r in reqs]
     assert alone[2].status == "budget" and alone[0].status == "complete"
     for a, b in zip(alone, batched, strict=True):
+        assert device == "cpu" or not a.info["buffer_overflows"]
         assert a.escape_times.tobytes() == b.escape_times.tobytes()
         for key in ("events", "censored", "particle_steps", "status", "mean_time", "seed", "particles"):
             assert getattr(a, key) == getattr(b, key), key
