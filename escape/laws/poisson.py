@@ -115,7 +115,7 @@ def poisson_wide_table(mu: float) -> tuple[np.ndarray, int, float, float, float,
             floor_ -= 1
     lo = max(a - 1 - (width - need) // 2, floor_, 0)
     ms = np.arange(lo, lo + width)
-    F = pdtr(ms, mu)  # noqa: N806
+    F = np.maximum.accumulate(pdtr(ms, mu))  # noqa: N806 - a CDF (guards against pdtr's rounding)
     thr = np.array([word_threshold(float(f)) for f in F], dtype=np.uint32)
     pmf = poisson.pmf([lo, lo + width - 1], mu)
     return thr, int(lo), float(F[0]), float(F[-1]), float(pmf[0]), float(pmf[1])

@@ -76,6 +76,23 @@ def test_host_table_is_scipy_quantile(mu):
         assert got.max() > lo + width - 1
 
 
+def test_table_ends_over_the_regime():
+    """At 40 means from 10 to 8192 per step: a power-of-two width of at most ``POISSON_TABLE_MAX``,
+    sorted thresholds, at most ``POISSON_TABLE_TAIL`` beyond either end (below: or ``lo`` at the
+    first count whose CDF a word reaches, ``F(lo - 1) 2^32 < 1/2``), no threshold clipped to 0."""
+    from scipy.special import pdtr
+
+    for mu in np.geomspace(10.0, POISSON_TABLE_MAX_MU, 40):
+        thr, lo, cdf_lo, cdf_hi, p_lo, p_hi = poisson_wide_table(float(mu))
+        w = len(thr)
+        assert w & (w - 1) == 0 and w <= POISSON_TABLE_MAX
+        assert np.all(np.diff(thr.astype(np.int64)) >= 0)
+        assert cdf_lo * 2.0**32 >= 0.5
+        assert cdf_lo <= POISSON_TABLE_TAIL or lo == 0 or pdtr(lo - 1, mu) * 2.0**32 < 0.5
+        assert 1.0 - cdf_hi <= POISSON_TABLE_TAIL
+        np.testing.assert_allclose([p_lo, p_hi], stats.poisson.pmf([lo, lo + w - 1], mu), rtol=1e-12)
+
+
 def test_regimes_and_the_largest_table(monkeypatch):
     import escape.laws.poisson as law
     from escape.potential import Cubic
