@@ -1,4 +1,7 @@
-"""The Poisson law: pulses ``+lam`` at ``rate`` (device side: ``kernels/laws/poisson.py``)."""
+"""The Poisson law: pulses ``+lam`` at ``rate`` (device side: ``kernels/laws/poisson.py``), and its
+count scheme's tables: the integer thresholds of the counts 0-3 (``poisson_thresholds``) and, from
+``POISSON_PTRS_MIN`` pulses per step, the wide table (``poisson_wide_table``, ``poisson_regime``;
+device side ``kernels/poisson_table.py``)."""
 
 from __future__ import annotations
 
