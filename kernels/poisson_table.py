@@ -21,6 +21,18 @@ import warp as wp
 
 from .rng import word_uniform
 
+_TABLE_WORD = """
+return tab.data[i];
+"""
+
+
+@wp.func_native(_TABLE_WORD)
+def table_word(tab: wp.array(dtype=wp.uint32), i: wp.int32) -> wp.uint32:
+    """``tab[i]`` for ``0 <= i < len(tab)`` of a contiguous array, loaded from its data pointer:
+    Warp's indexing also handles negative indices and strides, which in the binary search's
+    dependent chain cost a select and a 64-bit stride multiply per step of the search."""
+    ...
+
 
 @wp.func
 def poisson_table_count(uw: wp.uint32, prm: Any) -> wp.int32:
@@ -33,10 +45,10 @@ def poisson_table_count(uw: wp.uint32, prm: Any) -> wp.int32:
     c = wp.int32(0)
     h = prm.pwidth >> 1
     while h > 0:
-        if uw > tab[c + h - 1]:
+        if uw > table_word(tab, c + h - 1):
             c = c + h
         h = h >> 1
-    if uw > tab[c]:
+    if uw > table_word(tab, c):
         c = c + 1
     n = prm.plo + c
     if c == 0 or c == prm.pwidth:
