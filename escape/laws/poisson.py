@@ -20,7 +20,7 @@ __all__ = ["Poisson", "poisson_thresholds", "poisson_regime", "poisson_wide_tabl
 #: Largest probability per step that a count of the Poisson law's wide table (count regime
 #: ``ptrs = 2``, ``poisson_wide_table``) falls beyond either end of the table, where the kernel
 #: sums the CDF on in float64 (``kernels.poisson_table.poisson_table_count``): with 64 steps per
-#: warp and pair of steps, a warp takes that branch about once in 10^5 of its iterations.
+#: warp and pair of steps, a warp takes that branch at most about once in 8 10^4 of its iterations.
 POISSON_TABLE_TAIL = 1.0e-7
 
 #: Largest Poisson mean per step of the wide table (``ptrs = 2``); beyond it the count scheme keeps
