@@ -123,7 +123,7 @@ def cpu_lanes_mode(problem: Problem, device: str, mode: int | None = None) -> in
     ok = (device == "cpu" and problem.scheme == "count" and problem.precision == "float32"
           and problem.law == "poisson"
           and problem.potential.kind in (KIND_CUBIC, KIND_HARMONIC)
-          and not uses_ptrs(problem.rate * problem.dt))
+          and problem.noise.regime(problem.dt) == 0)
     return mode if ok else LANES_OFF
 
 
@@ -330,7 +330,7 @@ class EscapeSimulation:
         self.overflows = 0
         self.lanes = cpu_lanes_mode(problem, device, lanes)
         self._escape_kernel = ek.escape_kernel(T, prm.scheme, prm.kind, prm.ptrs, self.lanes, prm.law)
-        self._kernel_params = kernel_params(prm)  # the struct of the escape kernel's law
+        self._kernel_params = kernel_params(prm, device)  # the struct of the escape kernel's law
         # load (compile) it here, not concurrently from the launch threads
         wp.load_module(self._escape_kernel.module, device=device)
         with wp.ScopedDevice(device):
