@@ -18,13 +18,13 @@ import math
 import numpy as np
 import pytest
 import warp as wp
-from scipy import stats
-
 from escape.kernels import escape_kernel as ek
 from escape.kernels import rng
 from escape.kernels.params import POISSON_TABLE, POISSON_TABLE_MAX, POISSON_TABLE_PARAMS, kernel_params
 from escape.kernels.poisson_table import poisson_table_count as device_count
 from escape.kernels.potentials import KIND_HARMONIC
+from scipy import stats
+
 from escape.laws.poisson import (
     POISSON_TABLE_MAX_MU,
     POISSON_TABLE_TAIL,
