@@ -9,7 +9,8 @@
 # sweep-rate-ab (a subset of the paper spec batched and one point after the other),
 # sweep-rate-precision, junction, infer2 (the inference with the finite-barrier term, and pairs),
 # fma-diag (the batched CUDA count float32 runs with and without fast math), fm-throughput (the
-# kernel rate with and without fast math), cuda-core-tests (-m cuda of tests/kernels, tests/laws, test_batch).
+# kernel rate with and without fast math), cuda-core-tests (-m cuda of tests/kernels, tests/laws, test_batch*),
+# point-rate-table (the Poisson wide table against PTRS and the thresholds).
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
 # Needs warp-lang importable (PYTHONPATH=$HOME/site from ../shared/tools/warp-wheel-parts).
 set -u
@@ -87,8 +88,17 @@ fi
 if has cuda-core-tests; then
   stamp cuda-core-tests
   timeout 400 python3 -m pytest -q -m cuda -p no:cacheprovider tests/kernels tests/laws tests/sweep/test_batch.py \
-    > "$out/cuda_core_tests.log" 2>&1
+    tests/sweep/test_batch_poisson_table.py > "$out/cuda_core_tests.log" 2>&1
   tail -6 "$out/cuda_core_tests.log"
+fi
+if has point-rate-table; then
+  # the Poisson count's wide table against PTRS (>= 10 pulses per step) and against the
+  # thresholds (below 10), same card, same call, with the standard count float32 rate
+  stamp point-rate-table
+  timeout 300 python3 benchmarks/point_rate.py scripts/paper.toml \
+    poisson-invI1-p00,poisson-invI1-p06,poisson-invI2-p00,poisson-invI3-p06,poisson-invI5-p00,poisson-invI5-p06 \
+    --device cuda --compare-table --standard --out "$out/point_rate_table.json" > "$out/point_rate_table.log" 2>&1
+  tail -16 "$out/point_rate_table.log"
 fi
 if has cost; then
   stamp cost
