@@ -59,7 +59,10 @@ PHILOX_M0, PHILOX_M1, PHILOX_W0, PHILOX_W1 = (
 TAG_STEP, TAG_PULSE, TAG_POISSON, TAG_INIT, TAG_LAW, TAG_LAW_F, TAG_LAW_B = (
     wp.constant(wp.uint32(tag)) for tag in range(7))
 
-#: Means below this use inversion (one uniform); at or above, PTRS rejection (Hoermann 1993).
+#: Means below this use inversion (one uniform); at or above, PTRS rejection (Hoermann 1993) in
+#: ``poisson_tagged`` (the bipoisson law's counts, the moments kernel). The Poisson law's count
+#: scheme takes its wide table there instead (``kernels/poisson_table.py``, ``ptrs = 2``, up to
+#: ``escape.laws.poisson`` 's table limit) and PTRS only beyond it.
 POISSON_PTRS_MIN = wp.constant(wp.float64(10.0))
 
 TWO_PI = wp.constant(6.283185307179586)
