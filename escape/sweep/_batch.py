@@ -30,15 +30,26 @@ PROFILE: dict | None = None
 
 def run_points(sweep, todo, archive_path: str, device: str, stale: set, report, bar) -> None:
     """Run the points ``todo`` of ``sweep`` batched, appending each finished point to the
-    archive (``replace`` for the ``stale`` ids) and to ``report.ran``; ``bar``: tqdm or None."""
+    archive (``replace`` for the ``stale`` ids) and to ``report.ran``; ``bar``: tqdm or None.
+
+    The archive writes (gzip of every escape time) run on one writer thread, in the order the
+    points finish, while the batch's launches go on: the main thread waits for the device inside
+    Warp (a foreign call that releases the GIL), the writer compresses then. A write that fails
+    stops the batch at the next finished point and its error is raised; on any exit the writes
+    already queued are completed first, so a finished point is never lost to a later one's error
+    or to Ctrl-C (a SIGKILL loses the queued writes: ``--resume`` runs those points again)."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from .. import archive as ar
     from ..batch import RunRequest, run_batched
 
     reqs = [RunRequest(p.problem, p.events, p.particles, p.max_steps, p.seed) for p in todo]
     timers: dict = {}
     profile = PROFILE
+    writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="escape-archive")
+    pending: list = []
 
-    def done(i: int, result) -> None:
+    def write(i: int, result) -> None:
         p = todo[i]
         t0 = time.perf_counter()
         ar.append_run(archive_path, result, run_id=p.id, extra_attrs=p.archive_attrs(sweep),
@@ -54,7 +65,20 @@ def run_points(sweep, todo, archive_path: str, device: str, stale: set, report, 
             bar.set_postfix_str(p.id)
             bar.update(1)
 
-    run_batched(reqs, device, on_done=done, timers=timers)
+    def raise_failed() -> None:
+        for f in pending:
+            if f.done() and f.exception() is not None:
+                raise f.exception()
+
+    def done(i: int, result) -> None:
+        raise_failed()
+        pending.append(writer.submit(write, i, result))
+
+    try:
+        run_batched(reqs, device, on_done=done, timers=timers)
+    finally:
+        writer.shutdown(wait=True)  # the queued writes complete, whatever ended the batch
+    raise_failed()
     # the spec's order, as the one-point-at-a-time path reports it
     ran = set(report.ran)
     report.ran[:] = [p for p in (q.id for q in sweep.points) if p in ran]

@@ -179,12 +179,44 @@ def test_batched_sweep_archive_equals_the_one_point_path(request, tmp_path, devi
     assert archive.get_parameters(one)["sweep_digest"] == archive.get_parameters(many)["sweep_digest"]
 
 
+def test_a_failed_archive_write_stops_the_batch_and_keeps_the_points_written(tmp_path, monkeypatch):
+    """The batched sweep writes on a writer thread: the write of the second finished point fails
+    (a full disk, say); the error reaches the caller, the batch stops at the next finished point,
+    and the archive holds the points whose writes completed, each equal to the one-point-at-a-time
+    sweep's run, and not the failed one."""
+    from escape import archive as ar
+
+    sw = parse_spec(spec_text(CASES["poisson-count-f64"], particles=(8, 8, 8, 8), events=(20, 40, 30, 10),
+                              exponents=(1.5, 1.6, 1.7, 1.2)))
+    ref = tmp_path / "ref.h5"
+    run_sweep(sw, ref, device="cpu", progress=False, batch=False)
+    real, calls = ar.append_run, []
+
+    def failing(path, result, **kw):
+        calls.append(kw["run_id"])
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device")
+        return real(path, result, **kw)
+
+    monkeypatch.setattr(ar, "append_run", failing)
+    out = tmp_path / "b.h5"
+    with pytest.raises(OSError, match="No space left"):
+        run_sweep(sw, out, device="cpu", progress=False, batch=True)
+    monkeypatch.setattr(ar, "append_run", real)
+    kept, want = _snapshot(out), _snapshot(ref)
+    # the failed point is not there; every other write that was queued completed (finished
+    # points are kept), each equal to the one-point path's run
+    assert calls[1] not in kept and calls[0] in kept and sorted(kept) == sorted(set(calls) - {calls[1]})
+    for rid in kept:
+        assert kept[rid] == want[rid], rid
+
+
 @pytest.mark.slow
 def test_sweep_killed_mid_batch_resumes_to_the_same_archive(tmp_path):
     """SIGKILL once the batch's first point is archived (the others in flight): the archive holds
     the finished points, --resume runs the rest (batched), and every run equals the
-    uninterrupted one-point-at-a-time sweep's. (~10 s alone on 2 cores: slow. In the default
-    suite tests/sweep/test_sweep.py's kill-and-resume test runs its four points in one batch.)"""
+    uninterrupted one-point-at-a-time sweep's. (~10 s alone on 2 cores: slow, as
+    tests/sweep/test_sweep.py's kill-and-resume test of the one-point path.)"""
     # q00 finishes in a fraction of the others' launches
     text = spec_text(CASES["poisson-count-f32"], particles=(8, 32, 32, 32), events=(40, 20000, 20000, 20000),
                      exponents=(1.5, 2.0, 2.0, 1.8))
