@@ -88,11 +88,14 @@ def analyze(archive_path, *, write: bool = True, theory: bool = True) -> rt.Swee
     from .. import archive
 
     sweep = load_sweep(archive_path)
-    complete = set(archive.list_runs(archive_path))
-    runs = archive.read_runs(archive_path, [p.id for p in sweep.points if p.id in complete],
-                             times=False)  # the summaries alone: no escape times read
+    # the uuid and summary numbers of every complete run, in one opening (no escape times, none
+    # of the other attributes: archive.read_summaries)
+    summaries = archive.read_summaries(archive_path)
+    runs = {p.id: summaries[p.id] for p in sweep.points if p.id in summaries}
+    digest = _inputs_digest(archive_path, {rid: s.uuid for rid, s in summaries.items()},
+                            sweep.text if sweep.text is not None else None)
     out = dataclasses.replace(analyze_runs(sweep, runs, theory=theory, source=str(archive_path)),
-                              inputs=_inputs_digest(archive_path))
+                              inputs=digest)
     if write:
         store_analysis(archive_path, out)
     return out

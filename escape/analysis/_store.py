@@ -33,16 +33,20 @@ def load_sweep(archive_path):
     return parse_spec(text, source=f"{archive_path}:/parameters/sweep_spec")
 
 
-def _inputs_digest(archive_path) -> str:
+def _inputs_digest(archive_path, uuids: Mapping | None = None, spec: str | None = None) -> str:
     """Digest of what an analysis of ``archive_path`` depends on: the stored spec text and the
-    uuids of the complete runs (a run rewritten or added changes it)."""
+    uuids of the complete runs (a run rewritten or added changes it). ``uuids`` (``{run id:
+    uuid}`` of every complete run) and ``spec`` (the text of ``/parameters/sweep_spec``), where
+    the caller has read them already, spare reading them again."""
     from .. import archive
 
-    try:
-        spec = archive.get_parameters(archive_path).get("sweep_spec", "")
-    except KeyError:
-        spec = ""
-    body = json.dumps({"spec": spec, "runs": archive.run_uuids(archive_path)}, sort_keys=True)
+    if spec is None:
+        try:
+            spec = archive.get_parameters(archive_path).get("sweep_spec", "")
+        except KeyError:
+            spec = ""
+    runs = archive.run_uuids(archive_path) if uuids is None else dict(sorted(uuids.items()))
+    body = json.dumps({"spec": spec, "runs": runs}, sort_keys=True)
     return hashlib.sha256(body.encode()).hexdigest()[:32]
 
 

@@ -23,7 +23,9 @@ moved into place with ``os.replace``) that a single writer merges (``merge_shard
 Times are in the model's dimensionless time units (those of ``Problem.dt``).
 
 Modules: ``_layout`` (what each group holds), ``_files`` (reservation, locking, checks,
-repair), ``_codec`` (the JSON codec and attribute values), ``_ops`` (the operations above).
+repair), ``_codec`` (the JSON codec and attribute values), ``_ops`` (the operations above),
+``_summaries`` (``read_summaries``: the uuid and summary numbers of every complete run, the
+least an analysis reads).
 """
 
 from .._json import jsonable
@@ -43,6 +45,7 @@ from ._ops import (
     write_analysis,
     write_shard,
 )
+from ._summaries import RunSummary, read_summaries
 
 __all__ = [
     "FORMAT_VERSION",
@@ -57,6 +60,8 @@ __all__ = [
     "append_run",
     "read_run",
     "read_runs",
+    "read_summaries",
+    "RunSummary",
     "list_runs",
     "run_attrs",
     "run_uuids",
