@@ -24,7 +24,8 @@ the nested mapping stored in the archive (layout: ``docs/archive.md``). Statuses
 
 Modules (private; the public names are re-exported here): ``_types`` (the result types),
 ``_store`` (the spec an archive holds, the stored analysis and its staleness), ``_theory`` (the
-WKB actions of a sweep, kept in the user's cache), ``_compute`` (``analyze``, ``analyze_runs``),
+WKB actions of a sweep: shipped with the package for the paper's specs, else kept in the user's
+cache), ``_compute`` (``analyze``, ``analyze_runs``),
 ``_export`` (the precision rows and their JSON), ``_report`` (the text table), ``_runs`` (an
 archive without a sweep spec: its runs beside their actions) and ``_curves`` (the theory curves
 along the paper's scans that the figures draw, kept in the user's cache).
@@ -64,7 +65,7 @@ from ._scans import (
     sign_slopes,
 )
 from ._store import ANALYSIS_NAME, load_sweep, store_analysis, stored_analysis
-from ._theory import MODES, THEORY_VERSION, sweep_theory, wkb_actions
+from ._theory import MODES, SWEEP_THEORY_FILE, THEORY_VERSION, sweep_theory, walk_order, wkb_actions
 from ._types import (
     ANALYSIS_VERSION,
     FB_S_MIN,
@@ -82,7 +83,8 @@ __all__ = ["analyze", "analyze_runs", "stored_analysis", "store_analysis", "load
            "sweep_theory", "format_table", "LEGEND", "precision_rows", "write_precision_json",
            "SweepAnalysis", "GroupAnalysis", "SignAnalysis", "Points", "CorrectedFit", "TheoryAction",
            "Asymmetry", "Status", "ANALYSIS_NAME", "ANALYSIS_VERSION", "THEORY_VERSION", "SIGN_KEYS",
-           "MODES", "FB_S_MIN", "brief", "scan_key", "runs_analysis", "format_runs", "CURVE_TOL", "END_TOL",
+           "MODES", "SWEEP_THEORY_FILE", "walk_order", "FB_S_MIN",
+           "brief", "scan_key", "runs_analysis", "format_runs", "CURVE_TOL", "END_TOL",
            "THEORY_FILE", "on_common_grid", "poisson_grid", "ratio_lam_over_theta", "result_theory",
            "scan_theta_ref", "theory_branch", "theory_curves", "theory_key", "SLOPE_MIN_STEP",
            "SCAN_COLUMNS", "ScanData", "barrier", "corrected_value", "fig2_group", "fig2_zoom",

@@ -13,7 +13,7 @@ import numpy as np
 from ..fit import fit_finite_barrier, fit_scaling, gamma_S, gamma_T, gamma_T_from_fits, pooled_model_weights
 from . import _types as rt  # the result types
 from ._store import _inputs_digest, load_sweep, store_analysis
-from ._theory import sweep_theory
+from ._theory import sweep_theory, walk_order
 from ._types import _NAN, FB_S_MIN, SIGN_KEYS
 
 __all__ = ["analyze", "analyze_runs"]
@@ -113,13 +113,7 @@ def analyze_runs(sweep, runs: Mapping, *, theory: bool = True, source: str = "")
     dUs = {p.problem.delta_U for p in sweep.points}
     parts: dict = {}  # gid -> (ref, group, {sign: [points, line, fb, status, theory]})
 
-    def order(item):  # the Poisson scan in increasing 1/I, so that continuation follows it
-        gid, g = item
-        ref = next((p.problem for p in sweep.points if p.group == gid), None)
-        return (g.scan != "poisson", 1.0 / ref.current if ref is not None and ref.current > 0 else 0.0)
-
-    walk = [(gid, g) for gid, g in sorted(sweep.groups.items(), key=order)
-            if any(p.group == gid for p in sweep.points)]
+    walk = [(gid, sweep.groups[gid]) for gid in walk_order(sweep)]  # the Poisson scan in increasing 1/I
     # the WKB actions of every group and sign, once (kept in the user's cache: _theory)
     theory_of = sweep_theory(sweep, [gid for gid, _ in walk]) if theory else {}
     for gid, g in walk:

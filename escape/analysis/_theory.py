@@ -6,24 +6,34 @@ group and sign of a sweep, in the order the analysis walks the groups (the Poiss
 increasing ``1/I``, so that continuation follows it). The result of ``sweep_theory`` depends on
 the spec's problems and on the theory's code alone, not on any run, so it is kept in the user's
 cache (``escape._cache``, keyed by both): a second analysis of the same spec, of this archive or
-of another one, solves nothing.
+of another one, solves nothing. The theory of the paper's specs (``scripts/paper.toml``,
+``paper_quick.toml``, ``precision.toml``) is shipped with the package (``SWEEP_THEORY_FILE``,
+written by ``scripts/sweep_theory.py``), so that the first analysis on a fresh machine or a wheel
+install solves nothing either. ``walk_order(sweep)`` is the order of the groups.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import json
 from collections.abc import Mapping
+from pathlib import Path
 
 from .. import _cache
 from .._status import Status
 
-__all__ = ["MODES", "sweep_theory", "wkb_actions"]
+__all__ = ["MODES", "SWEEP_THEORY_FILE", "shipped_entry", "shipped_key", "sweep_theory", "walk_order",
+           "wkb_actions"]
 
 #: Cumulant modes of the theory: all cumulants, and the third-cumulant truncation.
 MODES = ("all", "3")
 _NAN = float("nan")
 #: Bump when what ``sweep_theory`` returns changes shape or meaning (a cache key part).
 THEORY_VERSION = 1
+#: The theory of the paper's sweep specs, shipped with the package (package data, as a wheel
+#: install holds it too; ``scripts/sweep_theory.py`` writes it): read first, by ``shipped_key``.
+SWEEP_THEORY_FILE = Path(__file__).resolve().parents[1] / "data" / "sweep_theory.json"
 
 
 def wkb_actions(problem, chain=None) -> dict:
@@ -61,6 +71,21 @@ def wkb_actions(problem, chain=None) -> dict:
     return out
 
 
+def walk_order(sweep) -> list[str]:
+    """The ids of the groups of ``sweep`` that have points, in the order the analysis walks
+    them: the Poisson scan's groups first, then the others, each in increasing ``1/I`` of their
+    first point (``I = 0`` first; ties in the spec's order), so that continuation along the
+    Poisson scan follows it."""
+
+    def order(item):
+        gid, g = item
+        ref = next((p.problem for p in sweep.points if p.group == gid), None)
+        return (g.scan != "poisson", 1.0 / ref.current if ref is not None and ref.current > 0 else 0.0)
+
+    return [gid for gid, _ in sorted(sweep.groups.items(), key=order)
+            if any(p.group == gid for p in sweep.points)]
+
+
 def _entries(sweep, order) -> list:
     """``(group id, sign, problem, scan)`` of every group and sign, in ``order``."""
     out = []
@@ -73,26 +98,47 @@ def _entries(sweep, order) -> list:
     return out
 
 
-def _key(entries) -> str:
+def _rows(entries) -> list:
     # what WKBParams.from_problem takes (the potential and the WKB groups), without importing the
-    # solvers: a cache hit loads no SciPy integrator
-    rows = [[gid, s, scan, pr.potential.to_dict(), pr.wkb_groups] for gid, s, pr, scan in entries]
-    return json.dumps({"v": THEORY_VERSION, "code": _cache.code_digest(), "rows": rows}, sort_keys=True,
-                      default=repr)
+    # solvers: a hit loads no SciPy integrator
+    return [[gid, s, scan, pr.potential.to_dict(), pr.wkb_groups] for gid, s, pr, scan in entries]
 
 
-def sweep_theory(sweep, order) -> dict:
-    """``{group id: {sign: wkb_actions(...)}}`` of every group of ``order`` (ids of ``sweep``).
+def _key(entries) -> str:
+    """The user cache's key: the problems and the theory's code (``escape._cache.code_digest``)."""
+    return json.dumps({"v": THEORY_VERSION, "code": _cache.code_digest(), "rows": _rows(entries)},
+                      sort_keys=True, default=repr)
 
-    Each group and sign is solved at its first point of that sign; the groups of ``scan =
-    "poisson"`` share one ``ActionChain`` per mode and (potential, alpha), walked in ``order``.
-    Taken from the user's cache when the same problems were solved by the same code before.
-    """
-    entries = _entries(sweep, order)
-    key = _key(entries)
-    hit = _cache.load("sweep_theory", key)
-    if hit is not None:
-        return {gid: {int(s): v for s, v in d.items()} for gid, d in hit.items()}
+
+def shipped_key(entries) -> str:
+    """The key of ``SWEEP_THEORY_FILE``: the problems alone (the file is regenerated, by
+    ``scripts/sweep_theory.py``, when the theory's code changes what it holds; a slow test
+    compares it with a fresh solve)."""
+    return json.dumps({"v": THEORY_VERSION, "rows": _rows(entries)}, sort_keys=True, default=repr)
+
+
+def _digest(key: str) -> str:
+    return hashlib.sha256(key.encode()).hexdigest()[:16]
+
+
+@functools.cache
+def _shipped_file() -> dict:
+    try:
+        got = json.loads(SWEEP_THEORY_FILE.read_text())
+    except (OSError, ValueError):
+        return {}
+    return got if isinstance(got, dict) else {}
+
+
+def _from_json(d: Mapping) -> dict:
+    return {gid: {int(s): v for s, v in th.items()} for gid, th in d.items()}
+
+
+def _to_json(theory: Mapping) -> dict:
+    return {gid: {str(s): v for s, v in th.items()} for gid, th in theory.items()}
+
+
+def _solve(entries) -> dict:
     from .. import wkb  # only to solve (a hit loads no solver)
 
     chains: dict = {}
@@ -103,7 +149,43 @@ def sweep_theory(sweep, order) -> dict:
             ch = chains.setdefault((repr(problem.potential), problem.alpha),
                                    {m: wkb.ActionChain(m, end_at_failure=True) for m in MODES})
         out.setdefault(gid, {})[s] = wkb_actions(problem, ch)
-    # a solver's exception may be transient: such a result is returned but not kept
-    if all(t["status"] != Status.ERROR for d in out.values() for th in d.values() for t in th.values()):
-        _cache.store("sweep_theory", key, {gid: {str(s): v for s, v in d.items()} for gid, d in out.items()})
     return out
+
+
+def sweep_theory(sweep, order, *, shipped: bool = True, cache: bool = True) -> dict:
+    """``{group id: {sign: wkb_actions(...)}}`` of every group of ``order`` (ids of ``sweep``).
+
+    Each group and sign is solved at its first point of that sign; the groups of ``scan =
+    "poisson"`` share one ``ActionChain`` per mode and (potential, alpha), walked in ``order``.
+    Taken, first found first, from the theory shipped with the package (``SWEEP_THEORY_FILE``:
+    the paper's specs, so that a fresh install solves nothing for them; ``shipped``), from the
+    user's cache (``cache``) when the same problems were solved by the same code before, else
+    solved (and kept in the user's cache).
+    """
+    entries = _entries(sweep, order)
+    if shipped:
+        skey = shipped_key(entries)
+        hit = _shipped_file().get(_digest(skey))
+        if isinstance(hit, Mapping) and hit.get("key") == skey:
+            return _from_json(hit["theory"])
+    key = _key(entries)
+    hit = _cache.load("sweep_theory", key) if cache else None
+    if hit is not None:
+        return _from_json(hit)
+    out = _solve(entries)
+    # a solver's exception may be transient: such a result is returned but not kept
+    ok = all(t["status"] != Status.ERROR for d in out.values() for th in d.values() for t in th.values())
+    if cache and ok:
+        _cache.store("sweep_theory", key, _to_json(out))
+    return out
+
+
+def shipped_entry(sweep, order) -> tuple[str, dict]:
+    """``(digest, entry)`` of ``sweep``'s theory for ``SWEEP_THEORY_FILE``, solved here (what
+    ``scripts/sweep_theory.py`` writes): ``{"key": shipped_key, "sweep": name, "code": the
+    theory's code digest, "theory": {group id: {"1"/"-1": wkb_actions}}}``."""
+    entries = _entries(sweep, order)
+    skey = shipped_key(entries)
+    theory = _solve(entries)
+    return _digest(skey), {"key": skey, "sweep": sweep.name, "code": _cache.code_digest(),
+                           "theory": json.loads(json.dumps(_to_json(theory), allow_nan=True))}
