@@ -93,7 +93,6 @@ def _save(fig, out: Path, name: str, formats) -> list[str]:
     return files
 
 
-
 #: A fit whose chi-square p-value is below this is not an exponential (docs/results.md: the
 #: ``s = -1`` end of the Poisson scan); its slope is drawn with a cross, not as a measured action.
 REJECT_P = 1e-4
@@ -538,9 +537,8 @@ def fig_slopes(result: SweepAnalysis, out: Path, scan: str, formats=("png", "pdf
 
 
 # ==================================================================================== driver
-def draw_all(
-    archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf"), curve_points: int = 21
-) -> dict:
+def draw_all(archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf"), curve_points: int = 21,
+             workers: int | None = None) -> dict:
     """Draw every figure of the paper from a sweep archive into ``out_dir``.
 
     Parameters
@@ -557,6 +555,9 @@ def draw_all(
         File types (matplotlib names).
     curve_points : int
         Points per theory curve (the ratio curve; the 1/I curve gets about 1.5 times as many).
+    workers : int, optional
+        Processes drawing the figures at once (``escape._jobs.run_jobs``; default: every core
+        this process may use; 1: one after the other, here). The same files either way.
 
     Returns
     -------
@@ -564,27 +565,36 @@ def draw_all(
         Figure name -> what was drawn (the data used, "theory only: ...", or "skipped: ...").
     """
     result = stored_analysis(archive_path, theory=theory) or analyze(archive_path, write=False, theory=theory)
-    return draw_result(result, out_dir, theory=theory, formats=formats, curve_points=curve_points)
+    return draw_result(result, out_dir, theory=theory, formats=formats, curve_points=curve_points,
+                       workers=workers)
+
+
+def _joined(files, note="drawn") -> str:
+    return note if files is None else f"{note} ({', '.join(files)})"
 
 
 def draw_result(result: SweepAnalysis, out_dir, *, theory: bool = True, formats=("png", "pdf"),
-                curve_points: int = 21) -> dict:
+                curve_points: int = 21, workers: int | None = None) -> dict:
     """``draw_all`` from an analysis result (``escape.analysis.analyze`` or ``analyze_runs``)."""
+    from ._jobs import run_jobs
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    report = {}
-    report["fig1b"] = f"drawn ({', '.join(fig1b(out, formats))})"
-    report["fig1c"] = f"drawn ({', '.join(fig1c(out, formats))})"
-    files, note = fig2(result, out, formats)
-    report["fig2"] = note if files is None else f"{note} ({', '.join(files)})"
     th = result_theory(result, curve_points=curve_points) if theory else {}  # kept in the user's cache
     th_r = th.get("theta_ratio", scan_theta_ref(result, ("ratio",)))
     th_p = th.get("theta_poisson", scan_theta_ref(result, ("poisson",)))
-    notes = {**fig3_4(result, out, th.get("ratio"), th_r, formats),
-             **fig5_6(result, out, th.get("poisson"), th_p, formats)}
-    for name, v in notes.items():
-        report[name] = v if isinstance(v, str) else f"{v[1]} ({', '.join(v[0])})"
+    _plt()  # matplotlib imported once, before the workers fork
+    # every figure is independent of the others: drawn at once, the slowest first
+    jobs = {"fig5_6": (fig5_6, (result, out, th.get("poisson"), th_p, formats)),
+            **{f"slopes_{scan}": (fig_slopes, (result, out, scan, formats))
+               for scan in ("ratio", "poisson", "fig2")},
+            "fig3_4": (fig3_4, (result, out, th.get("ratio"), th_r, formats)),
+            "fig2": (fig2, (result, out, formats)), "fig1b": (fig1b, (out, formats)),
+            "fig1c": (fig1c, (out, formats))}
+    done = dict(zip(jobs, run_jobs(list(jobs.values()), workers), strict=True))
+    report = {"fig1b": _joined(done["fig1b"]), "fig1c": _joined(done["fig1c"]), "fig2": _joined(*done["fig2"])}
+    for name, v in {**done["fig3_4"], **done["fig5_6"]}.items():
+        report[name] = v if isinstance(v, str) else _joined(v[0], v[1])
     for scan in ("fig2", "ratio", "poisson"):
-        files, note = fig_slopes(result, out, scan, formats)
-        report[f"slopes_{scan}"] = note if files is None else f"{note} ({', '.join(files)})"
+        report[f"slopes_{scan}"] = _joined(*done[f"slopes_{scan}"])
     return report
