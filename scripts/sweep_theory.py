@@ -1,7 +1,7 @@
 """Write the WKB theory of sweep specs' groups to escape/data/sweep_theory.json (package data).
 
     python scripts/sweep_theory.py scripts/paper.toml scripts/paper_quick.toml scripts/precision.toml \\
-        [--out escape/data/sweep_theory.json]
+        [--out escape/data/sweep_theory.json] [--workers N]
 
 ``escape analyze`` (``escape.analysis.sweep_theory``) reads this file first, by the key of a
 spec's problems (``shipped_key``: every group's first problem of each sign, its potential and WKB
@@ -27,6 +27,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("specs", nargs="+")
     ap.add_argument("--out", default=str(SWEEP_THEORY_FILE))
+    ap.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
     a = ap.parse_args(argv)
     try:
         doc = json.load(open(a.out))
@@ -35,7 +36,7 @@ def main(argv=None) -> int:
     for path in a.specs:
         sweep = load_spec(path)
         t0 = time.perf_counter()
-        digest, entry = shipped_entry(sweep, walk_order(sweep))
+        digest, entry = shipped_entry(sweep, walk_order(sweep), a.workers)
         doc = {k: v for k, v in doc.items() if v.get("sweep") != sweep.name}
         doc[digest] = entry
         print(f"{path}: {len(entry['theory'])} groups solved in {time.perf_counter() - t0:.0f} s")

@@ -36,7 +36,7 @@ THEORY_VERSION = 1
 SWEEP_THEORY_FILE = Path(__file__).resolve().parents[1] / "data" / "sweep_theory.json"
 
 
-def wkb_actions(problem, chain=None) -> dict:
+def wkb_actions(problem, chain=None, modes=MODES) -> dict:
     """WKB actions of ``problem`` for both cumulant modes, as plain dicts.
 
     ``chain``: the ``escape.wkb.ActionChain`` (all cumulants) the caller keeps along a scan of
@@ -46,10 +46,12 @@ def wkb_actions(problem, chain=None) -> dict:
     single-point solve finds no connection, the last orbit of the chain with that sign is
     continued (docs/wkb.md: where that finds the ``s = -1`` branch the solve alone misses).
 
+    ``modes``: the cumulant modes to solve (default both, ``MODES``).
+
     Returns
     -------
     dict
-        ``{"all": {...}, "3": {...}}``, each with ``S``, ``S_over_dU`` (NaN without a
+        ``{"all": {...}, "3": {...}}`` (the modes asked), each with ``S``, ``S_over_dU`` (NaN without a
         solution), ``exists`` and ``status`` (``escape._status.Status``: the solver's code,
         ``CONTINUED`` when found by continuation, ``ERROR`` with the exception in ``detail``).
     """
@@ -58,7 +60,7 @@ def wkb_actions(problem, chain=None) -> dict:
     chains = chain if isinstance(chain, Mapping) else ({} if chain is None else {"all": chain})
     params = wkb.WKBParams.from_problem(problem)
     out = {}
-    for mode in MODES:
+    for mode in modes:
         try:
             r, continued = (chains.get(mode) or wkb.ActionChain(mode)).action(params)
             ok = bool(r.exists)
@@ -138,21 +140,57 @@ def _to_json(theory: Mapping) -> dict:
     return {gid: {str(s): v for s, v in th.items()} for gid, th in theory.items()}
 
 
-def _solve(entries) -> dict:
-    from .. import wkb  # only to solve (a hit loads no solver)
+def _one(problem, mode) -> dict:
+    """The action of one problem and mode, alone (a fresh chain: what ``_solve`` does outside the
+    Poisson scan)."""
+    return wkb_actions(problem, None, (mode,))[mode]
 
-    chains: dict = {}
-    out: dict = {}
+
+def _chain(problems, mode) -> list:
+    """The actions of ``problems`` (one sign of the Poisson scan, in the analysis's order) along one
+    ``ActionChain`` of ``mode`` with ``end_at_failure``."""
+    from .. import wkb
+
+    ch = {mode: wkb.ActionChain(mode, end_at_failure=True)}
+    return [wkb_actions(p, ch, (mode,))[mode] for p in problems]
+
+
+def _solve(entries, workers: int | None = 1) -> dict:
+    """The theory of ``entries``, solved: each group and sign alone, but along the Poisson scan
+    one ``ActionChain`` per mode and (potential, alpha), walked in the entries' order.
+
+    A chain continues a sign from that sign's last orbit only (``ActionChain.last`` and
+    ``ended`` are per sign), so each (chain, mode, sign) is a job of its own, and so is each
+    other (group, sign, mode): ``workers`` processes solve them at once (``escape._jobs``; 1
+    here, one after the other) with the same results.
+    """
+    from .._jobs import run_jobs
+
+    chains: dict = {}  # (potential, alpha, mode, sign) -> [(gid, problem)]
+    singles = []
     for gid, s, problem, scan in entries:
-        ch = {}
         if scan == "poisson":
-            ch = chains.setdefault((repr(problem.potential), problem.alpha),
-                                   {m: wkb.ActionChain(m, end_at_failure=True) for m in MODES})
-        out.setdefault(gid, {})[s] = wkb_actions(problem, ch)
+            for m in MODES:
+                chains.setdefault((repr(problem.potential), problem.alpha, m, s), []).append((gid, problem))
+        else:
+            singles += [(gid, s, m, problem) for m in MODES]
+    jobs = [(_chain, ([p for _, p in rows], k[2])) for k, rows in chains.items()]  # the long ones first
+    jobs += [(_one, (p, m)) for _, _, m, p in singles]
+    res = run_jobs(jobs, workers)
+    got: dict = {}
+    for (k, rows), results in zip(chains.items(), res[:len(chains)], strict=True):
+        for (gid, _), r in zip(rows, results, strict=True):
+            got[gid, k[3], k[2]] = r
+    for (gid, s, m, _), r in zip(singles, res[len(chains):], strict=True):
+        got[gid, s, m] = r
+    out: dict = {}
+    for gid, s, _, _ in entries:
+        out.setdefault(gid, {})[s] = {m: got[gid, s, m] for m in MODES}
     return out
 
 
-def sweep_theory(sweep, order, *, shipped: bool = True, cache: bool = True) -> dict:
+def sweep_theory(sweep, order, *, shipped: bool = True, cache: bool = True,
+                 workers: int | None = None) -> dict:
     """``{group id: {sign: wkb_actions(...)}}`` of every group of ``order`` (ids of ``sweep``).
 
     Each group and sign is solved at its first point of that sign; the groups of ``scan =
@@ -160,7 +198,8 @@ def sweep_theory(sweep, order, *, shipped: bool = True, cache: bool = True) -> d
     Taken, first found first, from the theory shipped with the package (``SWEEP_THEORY_FILE``:
     the paper's specs, so that a fresh install solves nothing for them; ``shipped``), from the
     user's cache (``cache``) when the same problems were solved by the same code before, else
-    solved (and kept in the user's cache).
+    solved (and kept in the user's cache) by ``workers`` processes (default: every core this
+    process may use; ``_solve``).
     """
     entries = _entries(sweep, order)
     if shipped:
@@ -172,7 +211,7 @@ def sweep_theory(sweep, order, *, shipped: bool = True, cache: bool = True) -> d
     hit = _cache.load("sweep_theory", key) if cache else None
     if hit is not None:
         return _from_json(hit)
-    out = _solve(entries)
+    out = _solve(entries, workers)
     # a solver's exception may be transient: such a result is returned but not kept
     ok = all(t["status"] != Status.ERROR for d in out.values() for th in d.values() for t in th.values())
     if cache and ok:
@@ -180,12 +219,12 @@ def sweep_theory(sweep, order, *, shipped: bool = True, cache: bool = True) -> d
     return out
 
 
-def shipped_entry(sweep, order) -> tuple[str, dict]:
+def shipped_entry(sweep, order, workers: int | None = None) -> tuple[str, dict]:
     """``(digest, entry)`` of ``sweep``'s theory for ``SWEEP_THEORY_FILE``, solved here (what
     ``scripts/sweep_theory.py`` writes): ``{"key": shipped_key, "sweep": name, "code": the
     theory's code digest, "theory": {group id: {"1"/"-1": wkb_actions}}}``."""
     entries = _entries(sweep, order)
     skey = shipped_key(entries)
-    theory = _solve(entries)
+    theory = _solve(entries, workers)
     return _digest(skey), {"key": skey, "sweep": sweep.name, "code": _cache.code_digest(),
                            "theory": json.loads(json.dumps(_to_json(theory), allow_nan=True))}
