@@ -190,7 +190,7 @@ def test_quick_figures_show_what_the_data_support(captured, tmp_path, monkeypatc
 
     monkeypatch.setattr(wkb.ActionChain, "action", boom)
     res = _quick_like_analysis()
-    rep = draw_result(res, tmp_path)
+    rep = draw_result(res, tmp_path, workers=1)  # here: the captured figures are this process's
     drawn = {k for k, v in rep.items() if not v.startswith("skipped")}
     assert drawn == set(captured) == {*NAMES, "slopes_ratio", "slopes_poisson"}, rep
     assert rep["slopes_fig2"].startswith("skipped")
