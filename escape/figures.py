@@ -538,7 +538,7 @@ def fig_slopes(result: SweepAnalysis, out: Path, scan: str, formats=("png", "pdf
 
 # ==================================================================================== driver
 def draw_all(archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf"), curve_points: int = 21,
-             workers: int | None = None) -> dict:
+             workers: int | None = 1) -> dict:
     """Draw every figure of the paper from a sweep archive into ``out_dir``.
 
     Parameters
@@ -556,8 +556,8 @@ def draw_all(archive_path, out_dir, *, theory: bool = True, formats=("png", "pdf
     curve_points : int
         Points per theory curve (the ratio curve; the 1/I curve gets about 1.5 times as many).
     workers : int, optional
-        Processes drawing the figures at once (``escape._jobs.run_jobs``; default: every core
-        this process may use; 1: one after the other, here). The same files either way.
+        Processes drawing the figures at once (``escape._jobs.run_jobs``; None: every core this
+        process may use, as ``escape figures``; 1: one after the other, here). Same files.
 
     Returns
     -------
@@ -574,7 +574,7 @@ def _joined(files, note="drawn") -> str:
 
 
 def draw_result(result: SweepAnalysis, out_dir, *, theory: bool = True, formats=("png", "pdf"),
-                curve_points: int = 21, workers: int | None = None) -> dict:
+                curve_points: int = 21, workers: int | None = 1) -> dict:
     """``draw_all`` from an analysis result (``escape.analysis.analyze`` or ``analyze_runs``)."""
     from ._jobs import run_jobs
 
@@ -583,8 +583,7 @@ def draw_result(result: SweepAnalysis, out_dir, *, theory: bool = True, formats=
     th = result_theory(result, curve_points=curve_points) if theory else {}  # kept in the user's cache
     th_r = th.get("theta_ratio", scan_theta_ref(result, ("ratio",)))
     th_p = th.get("theta_poisson", scan_theta_ref(result, ("poisson",)))
-    _plt()  # matplotlib imported once, before the workers fork
-    # every figure is independent of the others: drawn at once, the slowest first
+    _plt()  # matplotlib imported once, before the workers fork; the figures (independent) slowest first
     jobs = {"fig5_6": (fig5_6, (result, out, th.get("poisson"), th_p, formats)),
             **{f"slopes_{scan}": (fig_slopes, (result, out, scan, formats))
                for scan in ("ratio", "poisson", "fig2")},
@@ -592,7 +591,8 @@ def draw_result(result: SweepAnalysis, out_dir, *, theory: bool = True, formats=
             "fig2": (fig2, (result, out, formats)), "fig1b": (fig1b, (out, formats)),
             "fig1c": (fig1c, (out, formats))}
     done = dict(zip(jobs, run_jobs(list(jobs.values()), workers), strict=True))
-    report = {"fig1b": _joined(done["fig1b"]), "fig1c": _joined(done["fig1c"]), "fig2": _joined(*done["fig2"])}
+    report = {"fig1b": _joined(done["fig1b"]), "fig1c": _joined(done["fig1c"]),
+              "fig2": _joined(*done["fig2"])}
     for name, v in {**done["fig3_4"], **done["fig5_6"]}.items():
         report[name] = v if isinstance(v, str) else _joined(v[0], v[1])
     for scan in ("fig2", "ratio", "poisson"):

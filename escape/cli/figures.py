@@ -28,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_readable(args.archive)
     _check_out_dir(Path(args.out))
-    report = draw_all(args.archive, args.out, theory=not args.no_theory)
+    report = draw_all(args.archive, args.out, theory=not args.no_theory, workers=None)  # on every core
     for name, note in report.items():  # what was drawn on stdout; what was not (no file) on stderr
         if note.startswith("skipped"):
             print(f"escape figures: {name}: {note}", file=sys.stderr)
