@@ -5,7 +5,8 @@ writes its own files, so they can be drawn at once on a machine with several cor
 draws on one core; a paper-size set of figures takes tens of seconds on one). The workers are
 forked (Linux), so they start in milliseconds with what the parent imported already (matplotlib,
 the result); where fork is not the platform's way, or one worker is all there is, the jobs run
-here, one after the other. Each job's result is the same either way (the same function on the
+here, one after the other (and so in a daemonic process, a pool's worker, which may have no
+children). Each job's result is the same either way (the same function on the
 same inputs); a job's exception is raised here as it would be in a serial run.
 """
 
@@ -47,10 +48,12 @@ def run_jobs(jobs: Sequence[tuple[Callable, tuple]], workers: int | None = None)
     list
         The results in the order of ``jobs``.
     """
-    n = min(len(jobs), available_cores() if workers is None else max(1, int(workers)))
-    if n <= 1 or not sys.platform.startswith("linux"):
-        return [_call(j) for j in jobs]
     import multiprocessing
+
+    n = min(len(jobs), available_cores() if workers is None else max(1, int(workers)))
+    # a daemonic process (a pool's worker) may not have children: there, one after the other
+    if n <= 1 or not sys.platform.startswith("linux") or multiprocessing.current_process().daemon:
+        return [_call(j) for j in jobs]
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork")) as pool:

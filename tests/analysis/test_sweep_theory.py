@@ -111,6 +111,18 @@ def test_run_jobs_keeps_the_order_and_raises_a_jobs_error():
         run_jobs([(_double, (1,)), (_fail, (2,))], 2)
 
 
+def _nested(n):
+    return run_jobs([(_double, (i,)) for i in range(n)], 2)
+
+
+def test_run_jobs_inside_a_pool_worker_runs_serially():
+    """A worker of a process pool (daemonic: no children allowed) gets its results too."""
+    import multiprocessing
+
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        assert pool.apply(_nested, (3,)) == [0, 2, 4]
+
+
 def _tiny_figure(out):
     """A small figure through the figures' own save (PNG), with mathtext as theirs have."""
     import escape.figures as F  # noqa: N812
