@@ -133,7 +133,12 @@ def _shipped_file() -> dict:
 
 
 def _from_json(d: Mapping) -> dict:
-    return {gid: {int(s): v for s, v in th.items()} for gid, th in d.items()}
+    """From the JSON of ``_to_json``, in the order a solve gives: signs ``+1`` then ``-1``, modes
+    as ``MODES`` (the order of the analysis's output), whatever the order of the file."""
+    def modes(t):
+        return {m: t[m] for m in sorted(t, key=lambda m: MODES.index(m) if m in MODES else len(MODES))}
+
+    return {gid: {int(s): modes(th[s]) for s in sorted(th, key=lambda k: -int(k))} for gid, th in d.items()}
 
 
 def _to_json(theory: Mapping) -> dict:

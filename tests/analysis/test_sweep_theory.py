@@ -12,7 +12,15 @@ import pytest
 from escape import _cache, archive
 from escape._jobs import run_jobs
 from escape.analysis import sweep_theory, walk_order, wkb_actions
-from escape.analysis._theory import _entries, _shipped_file, _solve, shipped_entry, shipped_key
+from escape.analysis._theory import (
+    _entries,
+    _from_json,
+    _shipped_file,
+    _solve,
+    _to_json,
+    shipped_entry,
+    shipped_key,
+)
 from escape.sweep import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -52,6 +60,8 @@ def test_shipped_file_holds_the_committed_specs(name):
         signs = {int(s) for s in th}
         assert signs == {p.problem.sign for p in sweep.points if p.group == gid}, gid
         assert all(sorted(t) == ["3", "all"] for t in th.values())
+    # in the order a solve gives (signs + then -, modes all then 3): the analysis's output order
+    assert json.dumps(_to_json(_from_json(hits[0]["theory"]))) == json.dumps(hits[0]["theory"])
 
 
 def test_shipped_theory_is_read_without_solving_and_equals_a_fresh_solve(no_solver, monkeypatch):
