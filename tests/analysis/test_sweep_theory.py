@@ -55,7 +55,7 @@ def test_shipped_file_holds_the_committed_specs(name):
     key = shipped_key(_entries(sweep, order))
     hits = [e for e in _shipped_file().values() if e["key"] == key]
     assert len(hits) == 1, f"{name}: rerun python scripts/sweep_theory.py scripts/{name}"
-    assert sorted(hits[0]["theory"]) == sorted(order)
+    assert list(hits[0]["theory"]) == order  # in the analysis's order, as solved
     for gid, th in hits[0]["theory"].items():
         signs = {int(s) for s in th}
         assert signs == {p.problem.sign for p in sweep.points if p.group == gid}, gid
