@@ -38,6 +38,11 @@ CHUNK = 131072
 
 #: Prefix of temporary group names; readers skip every name that starts with it.
 PARTIAL_PREFIX = ".partial-"
+#: The numbers of a run's ``summary`` group that are ``SimulationResult`` fields, with their types
+#: (the writer, ``read_run`` and ``read_summaries`` take them from here); the group also holds
+#: ``total_time``, ``result_status`` and ``info``.
+SUMMARY_NUMBERS = {"mean_time": float, "stderr": float, "naive_mean": float, "events": int, "censored": int,
+                   "particle_steps": int, "wall_s": float}
 
 
 _RUN_RESERVED = {
@@ -170,18 +175,9 @@ def _result_payload(result: SimulationResult, extra_attrs: Mapping | None):
         if k in _RUN_RESERVED or k.startswith(("problem.", "derived.")):
             raise ValueError(f"extra_attrs: {k!r} is a reserved run attribute")
         attrs[str(k)] = v
-    summary = {
-        "mean_time": float(result.mean_time),
-        "stderr": float(result.stderr),
-        "naive_mean": float(result.naive_mean),
-        "events": int(result.events),
-        "censored": int(result.censored),
-        "particle_steps": int(result.particle_steps),
-        "total_time": float(result.particle_steps * prob.dt),
-        "wall_s": float(result.wall_s),
-        "result_status": str(result.status),
-        "info": json.dumps(jsonable(result.info), sort_keys=True),
-    }
+    summary = {k: t(getattr(result, k)) for k, t in SUMMARY_NUMBERS.items()}
+    summary.update(total_time=float(result.particle_steps * prob.dt), result_status=str(result.status),
+                   info=json.dumps(jsonable(result.info), sort_keys=True))
     times = np.ascontiguousarray(result.escape_times, dtype=np.float64).reshape(-1)
     return attrs, summary, times
 

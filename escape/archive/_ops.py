@@ -18,6 +18,7 @@ from ._files import ArchiveError, _abandon, _io_error, _one_line, _open, _reserv
 from ._layout import (
     METADATA_MARGIN,
     PARTIAL_PREFIX,
+    SUMMARY_NUMBERS,
     _analysis_name,
     _check_format,
     _complete,
@@ -193,13 +194,7 @@ def _result_of(g, *, times: bool) -> SimulationResult:
     return SimulationResult(
         problem=Problem.from_dict(json.loads(a["problem"])),
         escape_times=escape_times,
-        mean_time=float(s["mean_time"]),
-        stderr=float(s["stderr"]),
-        naive_mean=float(s["naive_mean"]),
-        events=int(s["events"]),
-        censored=int(s["censored"]),
-        particle_steps=int(s["particle_steps"]),
-        wall_s=float(s["wall_s"]),
+        **{k: t(s[k]) for k, t in SUMMARY_NUMBERS.items()},
         device=str(a["device"]),
         seed=int(a["seed"]),
         particles=int(a["particles"]),

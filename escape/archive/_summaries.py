@@ -10,42 +10,21 @@ same conversions).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import make_dataclass
 
 from ._codec import _py
 from ._files import _open
-from ._layout import FORMAT_VERSION, PARTIAL_PREFIX, _check_format
+from ._layout import FORMAT_VERSION, PARTIAL_PREFIX, SUMMARY_NUMBERS, _check_format
 
 __all__ = ["RunSummary", "read_summaries"]
 
 
-@dataclass(frozen=True)
-class RunSummary:
-    """One complete run's ``uuid`` and summary numbers (as ``SimulationResult``'s fields).
-
-    Attributes
-    ----------
-    uuid : str
-        Drawn when the run was written (``run_uuids``).
-    mean_time, stderr, naive_mean : float
-        Mean escape time (censored MLE), its standard error and the mean of the recorded times
-        (model time units).
-    events, censored, particle_steps : int
-    wall_s : float
-    """
-
-    uuid: str
-    mean_time: float
-    stderr: float
-    naive_mean: float
-    events: int
-    censored: int
-    particle_steps: int
-    wall_s: float
-
-
-_FLOATS = ("mean_time", "stderr", "naive_mean", "wall_s")
-_INTS = ("events", "censored", "particle_steps")
+#: One complete run's ``uuid`` and summary numbers (``SUMMARY_NUMBERS``: ``mean_time``, ``stderr``,
+#: ``naive_mean`` in model time units, ``events``, ``censored``, ``particle_steps``, ``wall_s``), as
+#: ``SimulationResult``'s fields of those names.
+RunSummary = make_dataclass("RunSummary", [("uuid", str), *SUMMARY_NUMBERS.items()], frozen=True)
+RunSummary.__module__ = __name__
+RunSummary.__doc__ = "One complete run's ``uuid`` and summary numbers (``SUMMARY_NUMBERS``)."
 
 
 def read_summaries(path) -> dict[str, RunSummary]:
@@ -70,6 +49,5 @@ def read_summaries(path) -> dict[str, RunSummary]:
                 continue
             s = g["summary"].attrs
             out[name] = RunSummary(uuid=str(_py(a.get("uuid", ""))),
-                                   **{k: float(_py(s[k])) for k in _FLOATS},
-                                   **{k: int(_py(s[k])) for k in _INTS})
+                                   **{k: t(_py(s[k])) for k, t in SUMMARY_NUMBERS.items()})
     return out
