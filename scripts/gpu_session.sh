@@ -10,7 +10,8 @@
 # sweep-rate-precision, junction, infer2 (the inference with the finite-barrier term, and pairs),
 # fma-diag (the batched CUDA count float32 runs with and without fast math), fm-throughput (the
 # kernel rate with and without fast math), cuda-core-tests (-m cuda of tests/kernels, tests/laws, test_batch*),
-# point-rate-table (the Poisson wide table against PTRS and the thresholds).
+# point-rate-table (the Poisson wide table against PTRS and the thresholds), cuda-tests-fast
+# (-m "cuda and not slow"). FM_REPS: repetitions of fm-throughput (default 2).
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
 # Needs warp-lang importable (PYTHONPATH=$HOME/site from ../shared/tools/warp-wheel-parts).
 set -u
@@ -76,7 +77,7 @@ if has fm-throughput; then
   # the kernel rate with and without CUDA fast math (float32, both schemes, 2^23 particles,
   # no baselines), alternated twice so that clock drift shows
   stamp fm-throughput
-  for rep in 1 2; do
+  for rep in $(seq 1 "${FM_REPS:-2}"); do
     for fm in 1 0; do
       ESCAPE_FAST_MATH=$fm timeout 200 python3 benchmarks/throughput.py --device cuda --reps 5 \
         --precisions float32 --skip-baselines --out "$out/throughput_fast_math_${fm}_rep$rep.json" \
@@ -84,6 +85,12 @@ if has fm-throughput; then
       echo "ESCAPE_FAST_MATH=$fm rep $rep:"; tail -4 "$out/throughput_fast_math_${fm}_rep$rep.log"
     done
   done
+fi
+if has cuda-tests-fast; then
+  # every CUDA copy of the default run's device tests (-m "cuda and not slow")
+  stamp cuda-tests-fast
+  timeout 330 python3 -m pytest -q -m "cuda and not slow" -p no:cacheprovider > "$out/cuda_tests_fast.log" 2>&1
+  tail -8 "$out/cuda_tests_fast.log"
 fi
 if has cuda-core-tests; then
   stamp cuda-core-tests
