@@ -145,7 +145,7 @@ def _fill(dev: str) -> int:
     return _FILL_FACTOR * _RESIDENT_PER_SM * int(wp.get_device(dev).sm_count)
 
 
-def _batches(plans: list[_Plan], dev: str, fill: int | None) -> list[tuple[list[_Plan], int | None]]:
+def _batches(plans: list[_Plan], dev: str, fill: int | None) -> list[tuple[list[_Plan], int]]:
     """The batches, ``(runs in order of admission, slot capacity)``: per variant, a pool of
     ``fill`` particle slots (default ``CPU_FILL`` on the CPU, ``_FILL_FACTOR`` times the resident
     threads on CUDA) that admits the variant's runs longest first (``sweep._cost.run_cost``) as
@@ -206,7 +206,7 @@ class _Batch:
     """The runs of one variant on one device: a pool of particle slots, the segments (chunks)
     of the runs admitted to it, their event buffers, the launches."""
 
-    def __init__(self, plans: list[_Plan], dev: str, capacity: int | None):
+    def __init__(self, plans: list[_Plan], dev: str, capacity: int):
         import warp as wp
 
         from . import simulate as sm
@@ -239,7 +239,7 @@ class _Batch:
         self.seg_local = np.array(seg_pid, np.int64)  # a chunk's first particle id in its run
         self.seg_off = np.zeros(nseg, np.int64)
         need = max(p.block for p in plans)
-        cap = sum(p.block for p in plans) if capacity is None else max(int(capacity), need)
+        cap = max(int(capacity), need)
         if cap >= 2**31:
             raise ValueError(f"a batch of {cap} particle slots exceeds Warp's 32-bit indices")
         self.free = [(0, cap)]  # free slot ranges (start, length), sorted

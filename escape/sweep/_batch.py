@@ -17,9 +17,9 @@ def batch_default() -> bool:
     ``ESCAPE_BATCH=1`` (or ``escape sweep --batch``), on any device. It is opt-in because on
     one H100 (2026-12-23) batched runs of the count scheme in float32 were not bit-identical to
     their runs alone (tests/sweep/test_batch.py under ``-m cuda``: 3 of 29 failed; float64 and the
-    exact scheme passed), and on the CPU it measured 1.3x faster on the quick spec but 1.5x
-    slower on an escape-heavy one, starting every point of a variant at once, so that a kill
-    loses them all (docs/sweeps.md)."""
+    exact scheme passed), and on the CPU (2026-12-24) it measured 1.10x faster than the
+    one-point path on the quick spec but 1.7x slower on an escape-heavy one, for reasons not yet
+    profiled (docs/sweeps.md)."""
     return os.environ.get("ESCAPE_BATCH", "").strip() == "1"
 
 
