@@ -2,10 +2,14 @@
 
 Warp's CPU code runs one thread (one particle) after the other, each step a dependent chain,
 and the Box-Muller transform goes through scalar libm calls: the core waits on latency
-(docs/performance.md). ``advance_lanes`` advances 16 particles at once in plain loops over the
-lanes that the compiler turns into SIMD code (AVX2/AVX-512 with Warp's ``-march=native``):
-Philox4x32-10, Box-Muller and the Heun step of the 'count' scheme with the pulse jump from the
-integer thresholds.
+(docs/performance.md). ``advance_lanes`` advances 16 particles at once as clang vector types
+(``ext_vector_type``), which the compiler lowers to SIMD code whatever the target (AVX2 or
+AVX-512 with Warp's ``-march=native``). Plain loops over the lanes, as before 2026-12-24, came
+out of Warp 1.20's clang as scalar code (``objdump``: ``vmulss``, ``imul``; its library carries
+``-fno-vectorize -fno-slp-vectorize`` beside ``-march=native``), which left an AVX2 core at 2x
+the scalar kernel. Vectorised: Philox4x32-10, Box-Muller and the Heun step of the 'count' scheme
+with the pulse jump from the integer thresholds; the rare per-lane work (exits, four or more
+pulses, libm's Box-Muller) loops over the lanes.
 
 It computes what ``escape_kernel`` computes, with one difference: the logarithm, sine and
 cosine of the Box-Muller transform are polynomials instead of libm calls: the normals are
@@ -43,6 +47,12 @@ constexpr int L = {LANES};
 constexpr int kind_cubic = {int(KIND_CUBIC)};
 const int libm = mode == {LANES_LIBM}, probe = mode == {LANES_PROBE};
 """ + r"""
+// the lanes as clang vector types: SIMD code whatever Warp's clang vectorisers do (module docstring)
+typedef float vf __attribute__((ext_vector_type(L)));
+typedef int32_t vi __attribute__((ext_vector_type(L)));
+typedef uint32_t vu __attribute__((ext_vector_type(L)));
+typedef int64_t vk __attribute__((ext_vector_type(L)));
+typedef uint64_t vq __attribute__((ext_vector_type(L)));
 // the step parameters as local constants (no aliasing with the arrays written below)
 const float p0 = prm.p0, p1 = prm.p1, alpha = prm.alpha, dt = prm.dt, g = prm.g, kick = prm.kick;
 const float drift = prm.drift, jump1 = prm.jump1, jump2 = prm.jump2, jump3 = prm.jump3;
@@ -51,16 +61,17 @@ const double mu = prm.mu, emu = prm.emu;
 const uint32_t thr0 = prm.thr0, thr1 = prm.thr1, thr2 = prm.thr2, thr3 = prm.thr3;
 const int capacity = ev.capacity;
 const uint32_t M0 = 0xD2511F53u, M1 = 0xCD9E8D57u, W0 = 0x9E3779B9u, W1 = 0xBB67AE85u;
-float X[L], Y[L];
-int64_t K[L];
-uint32_t P[L];
-int on[L];
+vf X, Y;
+vk K;
+vu P;
+vi on;  // -1: the lane advances, 0: not
 for (int l = 0; l < L; ++l) {
-    on[l] = (mask >> l) & 1;
     const int i = base + l;
-    X[l] = on[l] ? x[i] : x_min;
-    Y[l] = on[l] ? y[i] : 0.0f;
-    K[l] = on[l] ? step[i] : 0;
+    const int o = (mask >> l) & 1;
+    on[l] = -o;
+    X[l] = o ? x[i] : x_min;
+    Y[l] = o ? y[i] : 0.0f;
+    K[l] = o ? step[i] : 0;
     P[l] = uint32_t(pid0 + i);
 }
 // the shot-noise jump of a step with n >= 4 pulses (rare), as kernels/laws/poisson.pulse_jump
@@ -85,124 +96,117 @@ auto exited = [&](int l, float& xv, float& yv, int64_t k) -> int {
     }
     return 1;
 };
-// the Heun step (kernels/integrator.heun, same operations in the same order)
+// the Heun step (kernels/integrator.heun, same operations in the same order), on a lane's
+// floats or on the vectors of all lanes
 #define ESCAPE_DU(xv) (kind == kind_cubic ? p0 - p1 * (xv) * (xv) : p0 * (xv))
 #define ESCAPE_HEUN(xv, yv, dn) do { \
-    const float f0_ = -alpha * (yv) - ESCAPE_DU(xv); \
-    const float xp_ = (xv) + (yv) * dt; \
-    const float yp_ = (yv) + f0_ * dt + (dn); \
-    const float f1_ = -alpha * yp_ - ESCAPE_DU(xp_); \
+    const auto f0_ = -alpha * (yv) - ESCAPE_DU(xv); \
+    const auto xp_ = (xv) + (yv) * dt; \
+    const auto yp_ = (yv) + f0_ * dt + (dn); \
+    const auto f1_ = -alpha * yp_ - ESCAPE_DU(xp_); \
     const float hh_ = 0.5f * dt; \
     (xv) = (xv) + ((yv) + yp_) * hh_; \
     (yv) = yp_ + (f1_ - f0_) * hh_; \
 } while (0)
 int blocked = 0;
 for (int j = 0; j < n_pairs; ++j) {
-    uint32_t c0[L], c1[L], c2[L], c3[L];
-    for (int l = 0; l < L; ++l) {
-        const uint64_t m = uint64_t(K[l] >> 1);
-        c0[l] = uint32_t(m); c1[l] = uint32_t(m >> 32); c2[l] = P[l]; c3[l] = 0u;
-    }
+    // Philox4x32-10 of the counter (m, m >> 32, pid, 0), m = step / 2 (rng.philox)
+    const vq m = __builtin_convertvector(K >> 1, vq);
+    vu c0 = __builtin_convertvector(m, vu), c1 = __builtin_convertvector(m >> 32, vu), c2 = P, c3 = 0u;
     uint32_t k0 = seed, k1 = 0u;
     for (int r = 0; r < 10; ++r) {
-        for (int l = 0; l < L; ++l) {
-            const uint64_t q0 = uint64_t(c0[l]) * M0;
-            const uint64_t q1 = uint64_t(c2[l]) * M1;
-            const uint32_t n0 = uint32_t(q1 >> 32) ^ c1[l] ^ k0;
-            const uint32_t n2 = uint32_t(q0 >> 32) ^ c3[l] ^ k1;
-            c1[l] = uint32_t(q1); c3[l] = uint32_t(q0); c0[l] = n0; c2[l] = n2;
-        }
+        const vq q0 = __builtin_convertvector(c0, vq) * (uint64_t)(M0);
+        const vq q1 = __builtin_convertvector(c2, vq) * (uint64_t)(M1);
+        const vu n0 = __builtin_convertvector(q1 >> 32, vu) ^ c1 ^ k0;
+        const vu n2 = __builtin_convertvector(q0 >> 32, vu) ^ c3 ^ k1;
+        c1 = __builtin_convertvector(q1, vu); c3 = __builtin_convertvector(q0, vu); c0 = n0; c2 = n2;
         k0 += W0; k1 += W1;
     }
-    float ZA[L], ZB[L], CA[L], CB[L];
-    int anybig = 0;
-    for (int l = 0; l < L; ++l) {
-        // Box-Muller on u1, u2 = (m + 1/2) 2^-23, m the top 23 bits (rng.uniform_open)
-        const float u1 = (float)(c0[l] >> 9) * 1.1920928955078125e-07f + 5.9604644775390625e-08f;
-        const float u2 = (float)(c1[l] >> 9) * 1.1920928955078125e-07f + 5.9604644775390625e-08f;
-        float rad, cs, sn;
-        if (libm) {
-            // rng.normal_pair as compiled for the CPU (for the bit-for-bit tests)
-            rad = wp::sqrt((float)(-1.3862943611198906) * wp::log2(u1));
-            const float phi = (float)(6.283185307179586) * (u2 - 0.5f);
-            cs = wp::cos(phi);
-            sn = wp::sin(phi);
-        } else {
-            // ln u1 = e ln 2 + ln m, m in [sqrt(1/2), sqrt(2)): 2 atanh((m - 1)/(m + 1)) series
-            int32_t b; __builtin_memcpy(&b, &u1, 4);
-            int e = ((b >> 23) & 0xff) - 127;
-            const int32_t mb = (b & 0x007fffff) | 0x3f800000;
-            float mf; __builtin_memcpy(&mf, &mb, 4);
-            const int up = mf > 1.41421356f;
-            mf = up ? 0.5f * mf : mf;
-            e = e + up;
-            const float t = (mf - 1.0f) / (mf + 1.0f);
-            const float t2 = t * t;
-            const float lnm = 2.0f * t * (1.0f + t2 * (0.33333334f + t2 * (0.2f + t2 * (0.14285715f
-                              + t2 * 0.11111111f))));
-            rad = __builtin_sqrtf(-2.0f * ((float)(e) * 0.6931472f + lnm));
-            // angle 2 pi (u2 - 1/2) = q pi/2 + w: q the integer nearest 4 (u2 - 1/2), |w| <= pi/4
-            const float h = u2 - 0.5f;
-            const float qf = __builtin_rintf(4.0f * h);
-            const float w = (h - 0.25f * qf) * 6.2831855f;
-            const float w2 = w * w;
-            const float sw = w * (1.0f + w2 * (-0.16666667f + w2 * (0.008333334f + w2 * (-1.984127e-04f
-                             + w2 * 2.7557319e-06f))));
-            const float cw = 1.0f + w2 * (-0.5f + w2 * (0.041666668f + w2 * (-0.0013888889f
-                             + w2 * (2.4801588e-05f + w2 * -2.7557319e-07f))));
-            const int qi = (int)(qf) & 3;
-            cs = qi == 0 ? cw : (qi == 1 ? -sw : (qi == 2 ? -cw : sw));
-            sn = qi == 0 ? sw : (qi == 1 ? cw : (qi == 2 ? -sw : -cw));
+    // Box-Muller on u1, u2 = (m + 1/2) 2^-23, m the top 23 bits (rng.uniform_open); the
+    // conversions are exact (m < 2^23), signed or not
+    const float ulp = 1.1920928955078125e-07f, half = 5.9604644775390625e-08f;
+    const vf u1 = __builtin_convertvector((vi)(c0 >> 9), vf) * ulp + half;
+    const vf u2 = __builtin_convertvector((vi)(c1 >> 9), vf) * ulp + half;
+    vf ZA, ZB;
+    if (libm) {
+        // rng.normal_pair as compiled for the CPU (for the bit-for-bit tests)
+        for (int l = 0; l < L; ++l) {
+            const float rad = wp::sqrt((float)(-1.3862943611198906) * wp::log2(u1[l]));
+            const float phi = (float)(6.283185307179586) * (u2[l] - 0.5f);
+            ZA[l] = rad * wp::cos(phi);
+            ZB[l] = rad * wp::sin(phi);
         }
-        ZA[l] = rad * cs;
-        ZB[l] = rad * sn;
-        // pulse jumps from the integer thresholds (laws/poisson.pulse_jump); n >= 4 below
-        const uint32_t ua = c2[l], ub = c3[l];
-        CA[l] = ua > thr2 ? jump3 : (ua > thr1 ? jump2 : (ua > thr0 ? jump1 : -drift));
-        CB[l] = ub > thr2 ? jump3 : (ub > thr1 ? jump2 : (ub > thr0 ? jump1 : -drift));
-        anybig |= (ua > thr3) | (ub > thr3);
+    } else {
+        // ln u1 = e ln 2 + ln m, m in [sqrt(1/2), sqrt(2)): 2 atanh((m - 1)/(m + 1)) series
+        const vi b = (vi)(u1);
+        const vi mb = (b & 0x007fffff) | 0x3f800000;
+        const vf m1 = (vf)(mb);
+        const vi up = m1 > 1.41421356f;  // -1 where m is halved (and the exponent raised)
+        const vf mf = up ? 0.5f * m1 : m1;
+        const vi e = ((b >> 23) & 0xff) - 127 - up;
+        const vf t = (mf - 1.0f) / (mf + 1.0f);
+        const vf t2 = t * t;
+        const vf lnm = 2.0f * t * (1.0f + t2 * (0.33333334f + t2 * (0.2f + t2 * (0.14285715f
+                       + t2 * 0.11111111f))));
+        const vf ef = __builtin_convertvector(e, vf);
+        const vf rad = __builtin_elementwise_sqrt(-2.0f * (ef * 0.6931472f + lnm));
+        // angle 2 pi (u2 - 1/2) = q pi/2 + w: q the integer nearest 4 (u2 - 1/2), |w| <= pi/4
+        const vf h = u2 - 0.5f;
+        const vf qf = __builtin_elementwise_rint(4.0f * h);
+        const vf w = (h - 0.25f * qf) * 6.2831855f;
+        const vf w2 = w * w;
+        const vf sw = w * (1.0f + w2 * (-0.16666667f + w2 * (0.008333334f + w2 * (-1.984127e-04f
+                      + w2 * 2.7557319e-06f))));
+        const vf cw = 1.0f + w2 * (-0.5f + w2 * (0.041666668f + w2 * (-0.0013888889f
+                      + w2 * (2.4801588e-05f + w2 * -2.7557319e-07f))));
+        const vi qi = __builtin_convertvector(qf, vi) & 3;
+        const vf cs = qi == 0 ? cw : (qi == 1 ? -sw : (qi == 2 ? -cw : sw));
+        const vf sn = qi == 0 ? sw : (qi == 1 ? cw : (qi == 2 ? -sw : -cw));
+        ZA = rad * cs;
+        ZB = rad * sn;
     }
+    // pulse jumps from the integer thresholds (laws/poisson.pulse_jump); n >= 4 below
+    vf CA = c2 > thr2 ? jump3 : (c2 > thr1 ? jump2 : (c2 > thr0 ? jump1 : -drift));
+    vf CB = c3 > thr2 ? jump3 : (c3 > thr1 ? jump2 : (c3 > thr0 ? jump1 : -drift));
     if (probe) {
         // diagnostic (tests): the first pair's normals in place of the state, nothing advanced
-        for (int l = 0; l < L; ++l) { X[l] = ZA[l]; Y[l] = ZB[l]; }
+        X = ZA; Y = ZB;
         break;
     }
-    if (anybig) {
+    if (__builtin_reduce_or((c2 > thr3) | (c3 > thr3))) {
         for (int l = 0; l < L; ++l) {
             if (c2[l] > thr3) CA[l] = big_jump(c2[l]);
             if (c3[l] > thr3) CB[l] = big_jump(c3[l]);
         }
     }
-    float XA[L], YA[L], XB[L], YB[L];
-    int any = 0;
-    for (int l = 0; l < L; ++l) {
-        float xa = X[l], ya = Y[l];
-        ESCAPE_HEUN(xa, ya, g * ZA[l] + CA[l]);
-        float xb = xa, yb = ya;
-        ESCAPE_HEUN(xb, yb, g * ZB[l] + CB[l]);
-        XA[l] = xa; YA[l] = ya; XB[l] = xb; YB[l] = yb;
-        any |= on[l] & ((xa >= x_exit) | (xb >= x_exit));
-    }
-    if (any) {
+    vf XA = X, YA = Y;
+    ESCAPE_HEUN(XA, YA, g * ZA + CA);
+    vf XB = XA, YB = YA;
+    ESCAPE_HEUN(XB, YB, g * ZB + CB);
+    const vi out = on & ((XA >= x_exit) | (XB >= x_exit));
+    if (__builtin_reduce_or(out)) {
         // rare: the pair's exit tests in order, lane by lane (as run_particle)
         for (int l = 0; l < L; ++l) {
-            if (!on[l] || !((XA[l] >= x_exit) | (XB[l] >= x_exit))) continue;
-            if (XA[l] >= x_exit) {
-                if (exited(l, XA[l], YA[l], K[l] + 1)) {
-                    X[l] = XA[l]; Y[l] = YA[l]; K[l] = K[l] + 1; on[l] = 0; blocked |= 1 << l;
+            if (!out[l]) continue;
+            float xa = XA[l], ya = YA[l], xb = XB[l], yb = YB[l];
+            if (xa >= x_exit) {
+                if (exited(l, xa, ya, K[l] + 1)) {
+                    X[l] = xa; Y[l] = ya; K[l] = K[l] + 1; on[l] = 0; blocked |= 1 << l;
                     continue;
                 }
-                XB[l] = XA[l]; YB[l] = YA[l];
-                ESCAPE_HEUN(XB[l], YB[l], g * ZB[l] + CB[l]);
+                xb = xa; yb = ya;
+                ESCAPE_HEUN(xb, yb, g * ZB[l] + CB[l]);
             }
-            if (XB[l] >= x_exit && exited(l, XB[l], YB[l], K[l] + 2)) {
-                X[l] = XB[l]; Y[l] = YB[l]; K[l] = K[l] + 2; on[l] = 0; blocked |= 1 << l;
+            if (xb >= x_exit && exited(l, xb, yb, K[l] + 2)) {
+                X[l] = xb; Y[l] = yb; K[l] = K[l] + 2; on[l] = 0; blocked |= 1 << l;
+                continue;
             }
+            XB[l] = xb; YB[l] = yb;
         }
     }
-    for (int l = 0; l < L; ++l) {
-        if (on[l]) { X[l] = XB[l]; Y[l] = YB[l]; K[l] = K[l] + 2; }
-    }
+    X = on ? XB : X;
+    Y = on ? YB : Y;
+    K = K + (__builtin_convertvector(on, vk) & 2);
 }
 #undef ESCAPE_HEUN
 #undef ESCAPE_DU
