@@ -50,7 +50,7 @@ import numpy as np
 from ._chunk import _Chunk, event_buffer
 from ._stopping import Run, SimulationInterrupted, run_to_target
 from .fit import censored_exponential_mle
-from .kernels.cpu_lanes import LANES, LANES_LIBM, LANES_OFF, LANES_POLY
+from .kernels.cpu_lanes import LANES, LANES_LIBM, LANES_OFF, LANES_POLY, LANES_REGIMES
 from .kernels.params import LAWS, SCHEMES, STEP_PARAMS, kernel_params, step_params_fields
 from .kernels.potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD_RAMP
 from .laws import LAWS as NOISE_LAWS
@@ -110,9 +110,10 @@ __all__ = [
 _STEPS_PER_LAUNCH_TARGET = {"cpu": 1 << 24, "cuda": 1 << 34}
 
 #: CPU lanes kernel (``kernels/cpu_lanes.py``: 16 particles per thread, vectorised) for the
-#: cases it covers ('count', float32, cubic or harmonic potential, Poisson mean per step below
-#: 10): ``ESCAPE_CPU_LANES=0`` turns it off (the scalar kernel, as on CUDA), ``2`` selects its
-#: libm Box-Muller (bit for bit the scalar kernel; for tests and A/B benchmarks).
+#: cases it covers ('count', float32, cubic or harmonic potential, the Poisson count's integer
+#: thresholds below 10 pulses per step or its wide table above, ``cpu_lanes.LANES_REGIMES``):
+#: ``ESCAPE_CPU_LANES=0`` turns it off (the scalar kernel, as on CUDA), ``2`` selects its libm
+#: Box-Muller (bit for bit the scalar kernel; for tests and A/B benchmarks).
 CPU_LANES = int(os.environ.get("ESCAPE_CPU_LANES", "1"))
 
 
@@ -123,7 +124,7 @@ def cpu_lanes_mode(problem: Problem, device: str, mode: int | None = None) -> in
     ok = (device == "cpu" and problem.scheme == "count" and problem.precision == "float32"
           and problem.law == "poisson"
           and problem.potential.kind in (KIND_CUBIC, KIND_HARMONIC)
-          and problem.noise.regime(problem.dt) == 0)
+          and problem.noise.regime(problem.dt) in LANES_REGIMES)
     return mode if ok else LANES_OFF
 
 

@@ -17,7 +17,7 @@ index it gives the particle's id within its run, as ``pid0 + tid`` alone), ``seg
 
 - ``batch_kernel(T, scheme, kind, ptrs, law)``: one thread per slot listed in ``slots``
   (the particles of the runs launched now; finished runs are left out).
-- ``batch_lanes_kernel(kind, mode)`` (CPU, the lanes kernel's cases): one thread per group of
+- ``batch_lanes_kernel(kind, mode, ptrs)`` (CPU, the lanes kernel's cases): one thread per group of
   ``cpu_lanes.LANES`` slots listed in ``groups`` (``g_base``, ``g_n`` valid slots, ``g_seg``);
   the groups of a segment start at its first slot, as the lanes kernel's threads do in a
   chunk, and it handles its regular particles through ``cpu_lanes.advance_lanes`` and the
@@ -30,11 +30,10 @@ from typing import Any
 import warp as wp
 
 from .cpu_lanes import LANES_OFF
-from .escape_kernel import FAST_MATH, MAX_REGISTERS, make_escape_kernel, make_run_lanes
+from .escape_kernel import FAST_MATH, LANES_REGIMES, MAX_REGISTERS, make_escape_kernel, make_run_lanes
 from .params import (
     LAW_BIPOISSON,
     LAW_POISSON,
-    POISSON_STEP_PARAMS,
     SCHEME_COUNT,
     EventBuffer,
     kernel_structs,
@@ -65,9 +64,9 @@ def _make_batch_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int, LAW: int)
     return batch_kernel
 
 
-def _make_batch_lanes_kernel(KIND: int, LANES: int):  # noqa: N803
-    run_particle = make_escape_kernel(SCHEME_COUNT, KIND, 0, 0, LANES_OFF, LAW_POISSON).run_particle
-    run_lanes = make_run_lanes(run_particle, KIND, LANES)
+def _make_batch_lanes_kernel(KIND: int, LANES: int, PTRS: int):  # noqa: N803
+    run_particle = make_escape_kernel(SCHEME_COUNT, KIND, PTRS, 0, LANES_OFF, LAW_POISSON).run_particle
+    run_lanes = make_run_lanes(run_particle, KIND, LANES, PTRS)
 
     @wp.kernel(enable_backward=False, module="unique")
     def batch_lanes_kernel(x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
@@ -77,7 +76,7 @@ def _make_batch_lanes_kernel(KIND: int, LANES: int):  # noqa: N803
                            g_seg: wp.array(dtype=wp.int32), seg_pid0: wp.array(dtype=wp.int32),
                            seg_point: wp.array(dtype=wp.int32), n_steps: wp.array(dtype=wp.int64),
                            seeds: wp.array(dtype=wp.uint32),
-                           prms: wp.array(dtype=POISSON_STEP_PARAMS[wp.float32]),
+                           prms: wp.array(dtype=LANES_REGIMES[PTRS]),
                            evs: wp.array(dtype=EventBuffer)):
         """The lanes kernel's thread for group ``groups[tid]`` (CPU)."""
         g = groups[wp.tid()]
@@ -98,9 +97,10 @@ def batch_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = LANES_OF
     key = (int(scheme), int(kind), ptrs, MAX_REGISTERS, int(lanes), int(law))
     if key not in _BATCH_KERNELS:
         if lanes:
-            if int(law) != LAW_POISSON or key[0] != SCHEME_COUNT or ptrs != 0:
-                raise ValueError("the lanes kernel covers the Poisson law's count scheme, PTRS = 0")
-            _BATCH_KERNELS[key] = {wp.float32: _make_batch_lanes_kernel(int(kind), int(lanes))}
+            if int(law) != LAW_POISSON or key[0] != SCHEME_COUNT or ptrs not in LANES_REGIMES:
+                raise ValueError("the lanes kernel covers the Poisson law's count scheme, the integer "
+                                 "thresholds or the wide table")
+            _BATCH_KERNELS[key] = {wp.float32: _make_batch_lanes_kernel(int(kind), int(lanes), ptrs)}
         else:
             kern = _make_batch_kernel(key[0], key[1], ptrs, MAX_REGISTERS, int(law))
             structs = kernel_structs(int(law), key[0], ptrs)

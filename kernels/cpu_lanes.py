@@ -29,7 +29,7 @@ step index, odd last step), to the scalar code of ``run_particle``.
 
 import warp as wp
 
-from .params import POISSON_STEP_PARAMS, EventBuffer
+from .params import POISSON_STEP_PARAMS, POISSON_TABLE, POISSON_TABLE_PARAMS, EventBuffer
 from .potentials import KIND_CUBIC
 from .rng import word_uniform_cpp
 
@@ -41,7 +41,12 @@ LANES = 16
 #: (tests: store the first pair's normals instead of advancing).
 LANES_OFF, LANES_POLY, LANES_LIBM, LANES_PROBE = 0, 1, 2, 3
 
-_SNIPPET = f"""
+#: The Poisson count regimes (``ptrs``) the lanes kernel covers, and the struct each takes: the
+#: integer thresholds (0, ``advance_lanes``) and the wide table (``POISSON_TABLE``,
+#: ``advance_lanes_table``).
+LANES_REGIMES = {0: POISSON_STEP_PARAMS[wp.float32], POISSON_TABLE: POISSON_TABLE_PARAMS[wp.float32]}
+
+_TEMPLATE = f"""
 #pragma clang fp contract(off)
 constexpr int L = {LANES};
 constexpr int kind_cubic = {int(KIND_CUBIC)};
@@ -74,14 +79,7 @@ for (int l = 0; l < L; ++l) {
     K[l] = o ? step[i] : 0;
     P[l] = uint32_t(pid0 + i);
 }
-// the shot-noise jump of a step with n >= 4 pulses (rare), as kernels/laws/poisson.pulse_jump
-auto big_jump = [&](uint32_t uw) -> float {
-    const double u = WORD_UNIFORM;
-    double p = emu, cdf = emu;
-    int n = 0;
-    while (u > cdf && n < 200) { n = n + 1; p = p * mu / (double)(n); cdf = cdf + p; }
-    return kick * (float)(n) - drift;
-};
+COUNT_FUNCS
 // escape at step k of lane l: record and restart (returns 0), or park on a full buffer (1)
 auto exited = [&](int l, float& xv, float& yv, int64_t k) -> int {
     const int i = base + l;
@@ -165,20 +163,12 @@ for (int j = 0; j < n_pairs; ++j) {
         ZA = rad * cs;
         ZB = rad * sn;
     }
-    // pulse jumps from the integer thresholds (laws/poisson.pulse_jump); n >= 4 below
-    vf CA = c2 > thr2 ? jump3 : (c2 > thr1 ? jump2 : (c2 > thr0 ? jump1 : -drift));
-    vf CB = c3 > thr2 ? jump3 : (c3 > thr1 ? jump2 : (c3 > thr0 ? jump1 : -drift));
     if (probe) {
         // diagnostic (tests): the first pair's normals in place of the state, nothing advanced
         X = ZA; Y = ZB;
         break;
     }
-    if (__builtin_reduce_or((c2 > thr3) | (c3 > thr3))) {
-        for (int l = 0; l < L; ++l) {
-            if (c2[l] > thr3) CA[l] = big_jump(c2[l]);
-            if (c3[l] > thr3) CB[l] = big_jump(c3[l]);
-        }
-    }
+    PULSE_JUMPS
     vf XA = X, YA = Y;
     ESCAPE_HEUN(XA, YA, g * ZA + CA);
     vf XB = XA, YB = YA;
@@ -217,10 +207,99 @@ for (int l = 0; l < L; ++l) {
     }
 }
 return blocked;
-""".replace("WORD_UNIFORM", word_uniform_cpp("uw"))  # rng.word_uniform, in C++
+"""
 
 
-@wp.func_native(_SNIPPET)
+# the Poisson count of the small means: integer thresholds, n >= 4 by the float64 inversion
+_THRESHOLDS = (r"""
+// the shot-noise jump of a step with n >= 4 pulses (rare), as kernels/laws/poisson.pulse_jump
+auto big_jump = [&](uint32_t uw) -> float {
+    const double u = WORD_UNIFORM;
+    double p = emu, cdf = emu;
+    int n = 0;
+    while (u > cdf && n < 200) { n = n + 1; p = p * mu / (double)(n); cdf = cdf + p; }
+    return kick * (float)(n) - drift;
+};
+""", r"""
+    // pulse jumps from the integer thresholds (laws/poisson.pulse_jump); n >= 4 below
+    vf CA = c2 > thr2 ? jump3 : (c2 > thr1 ? jump2 : (c2 > thr0 ? jump1 : -drift));
+    vf CB = c3 > thr2 ? jump3 : (c3 > thr1 ? jump2 : (c3 > thr0 ? jump1 : -drift));
+    if (__builtin_reduce_or((c2 > thr3) | (c3 > thr3))) {
+        for (int l = 0; l < L; ++l) {
+            if (c2[l] > thr3) CA[l] = big_jump(c2[l]);
+            if (c3[l] > thr3) CB[l] = big_jump(c3[l]);
+        }
+    }
+""")
+
+# the Poisson count of the wide table (ptrs = 2, kernels/poisson_table.poisson_table_count)
+_TABLE = (r"""
+const uint32_t* const tab = prm.ptab.data;
+const int pwidth = prm.pwidth, plo = prm.plo;
+// c = #{j : tab[j] < uw}: the branch-free binary search, the same halvings for every lane
+auto table_index = [&](const vu uw) -> vi {
+    vi c = 0;
+    for (int h = pwidth >> 1; h > 0; h >>= 1) {
+        vu t;
+        for (int l = 0; l < L; ++l) t[l] = tab[c[l] + h - 1];
+        c = c + ((uw > t) & h);
+    }
+    vu t;
+    for (int l = 0; l < L; ++l) t[l] = tab[c[l]];
+    return c - (uw > t);  // a true comparison is -1
+};
+// beyond the table's ends (c = 0 or pwidth, rare): the float64 inversion from its end
+auto table_tail = [&](uint32_t uw, int c) -> int {
+    const double u = WORD_UNIFORM;
+    int n = plo + c;
+    if (c == 0) {
+        double cdf = prm.pcdf_lo, p = prm.ppmf_lo;
+        while (n > 0) {
+            const double below = cdf - p;
+            if (u > below) break;
+            cdf = below;
+            p = p * (double)(n) / mu;
+            n = n - 1;
+        }
+    } else {
+        n = n - 1;
+        double cdf = prm.pcdf_hi, p = prm.ppmf_hi;
+        int it = 0;
+        while (it < 100000) {
+            n = n + 1;
+            p = p * mu / (double)(n);
+            cdf = cdf + p;
+            it = it + 1;
+            if (u <= cdf) break;
+        }
+    }
+    return n;
+};
+""", r"""
+    // pulse jumps kick n - drift, n = plo + c from the wide table
+    vi NA = table_index(c2), NB = table_index(c3);
+    if (__builtin_reduce_or((NA == 0) | (NA == pwidth) | (NB == 0) | (NB == pwidth))) {
+        for (int l = 0; l < L; ++l) {
+            NA[l] = (NA[l] == 0 || NA[l] == pwidth) ? table_tail(c2[l], NA[l]) : plo + NA[l];
+            NB[l] = (NB[l] == 0 || NB[l] == pwidth) ? table_tail(c3[l], NB[l]) : plo + NB[l];
+        }
+    } else {
+        NA = NA + plo;
+        NB = NB + plo;
+    }
+    const vf CA = kick * __builtin_convertvector(NA, vf) - drift;
+    const vf CB = kick * __builtin_convertvector(NB, vf) - drift;
+""")
+
+
+def _snippet(count: tuple[str, str]) -> str:
+    """The lanes kernel's C++ with the Poisson count ``count`` (its preamble, its pair's jumps
+    ``CA``, ``CB``)."""
+    return (_TEMPLATE.replace("COUNT_FUNCS", count[0]).replace("PULSE_JUMPS", count[1].strip())
+            .replace("WORD_UNIFORM", word_uniform_cpp("uw")))  # rng.word_uniform, in C++
+
+
+@wp.func_native(_snippet(_THRESHOLDS))
 def advance_lanes(x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
                   step: wp.array(dtype=wp.int64), start: wp.array(dtype=wp.int64), base: int, mask: int,
                   n_pairs: int, pid0: int, seed: wp.uint32, kind: int, mode: int,
@@ -231,4 +310,15 @@ def advance_lanes(x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
     polynomials; ``LANES_LIBM``, through Warp's ``log2``, ``cos``, ``sin`` (``rng.normal_pair``'s
     values, for the bit-for-bit tests); ``LANES_PROBE`` (tests), store the first pair's normals
     ``(z_2m, z_2m+1)`` in ``x, y`` instead of advancing."""
+    ...
+
+
+@wp.func_native(_snippet(_TABLE))
+def advance_lanes_table(x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
+                        step: wp.array(dtype=wp.int64), start: wp.array(dtype=wp.int64), base: int, mask: int,
+                        n_pairs: int, pid0: int, seed: wp.uint32, kind: int, mode: int,
+                        prm: POISSON_TABLE_PARAMS[wp.float32], ev: EventBuffer) -> int:
+    """``advance_lanes`` in the Poisson count's wide-table regime (``ptrs = params.POISSON_TABLE``):
+    each step's count from the table of ``prm`` (``poisson_table.poisson_table_count``'s search on
+    the same word, its float64 tails beyond the table lane by lane)."""
     ...

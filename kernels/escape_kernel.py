@@ -39,14 +39,13 @@ from typing import Any
 import warp as wp
 
 from . import cpu_lanes
-from .cpu_lanes import LANES_OFF
+from .cpu_lanes import LANES_OFF, LANES_REGIMES
 from .laws import advance, advance_law, advance_table, pulse_jump  # noqa: F401 - pulse_jump: re-exported
 from .params import (
     LAW_BINOMIAL,
     LAW_BIPOISSON,
     LAW_POISSON,
     LAWS,
-    POISSON_STEP_PARAMS,
     POISSON_TABLE,
     SCHEME_COUNT,
     SCHEME_EXACT,
@@ -305,16 +304,17 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
     escape_kernel.run_particle = run_particle
     if not LANES:
         return escape_kernel
-    if SC != SCHEME_COUNT or PT != 0 or KD not in (KIND_CUBIC, KIND_HARMONIC):
-        raise ValueError("the lanes kernel covers the count scheme, cubic or harmonic, PTRS = 0")
+    if SC != SCHEME_COUNT or PT not in LANES_REGIMES or KD not in (KIND_CUBIC, KIND_HARMONIC):
+        raise ValueError("the lanes kernel covers the count scheme, cubic or harmonic, the integer "
+                         "thresholds or the wide table")
     NL = cpu_lanes.LANES  # noqa: N806
-    run_lanes = make_run_lanes(run_particle, KD, LANES)
+    run_lanes = make_run_lanes(run_particle, KD, LANES, PT)
 
     @wp.kernel(enable_backward=False, module="unique")
     def lanes_kernel(x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
                      step: wp.array(dtype=wp.int64), start: wp.array(dtype=wp.int64),
                      tau: wp.array(dtype=wp.float64), n_steps: wp.int64, pid0: int, seed: wp.uint32,
-                     prm: POISSON_STEP_PARAMS[wp.float32], ev: EventBuffer):
+                     prm: LANES_REGIMES[PT], ev: EventBuffer):
         """``escape_kernel`` for the particles ``NL tid .. NL tid + NL - 1`` (CPU)."""
         base = wp.tid() * wp.static(NL)
         run_lanes(base, x.shape[0] - base, x, y, step, start, tau, n_steps, pid0, seed, prm, ev)
@@ -322,19 +322,21 @@ def make_escape_kernel(SCHEME: int, KIND: int, PTRS: int, MAXREG: int = 0, LANES
     return lanes_kernel
 
 
-def make_run_lanes(run_particle, KD: int, LANES: int):  # noqa: N803
+def make_run_lanes(run_particle, KD: int, LANES: int, PT: int = 0):  # noqa: N803
     """The body of a lanes kernel's thread (CPU; ``kernels.cpu_lanes``), for the particles ``base ..
     base + min(nv, NL) - 1`` of one run (``run_particle``: that run's per-particle body; potential
-    ``KD``, lanes variant ``LANES``): a particle with an even step count, two or more steps to go
-    and no exit pending goes into the vectorised pairs of steps, the others run one by one. Shared
+    ``KD``, lanes variant ``LANES``, Poisson regime ``PT``, a key of ``cpu_lanes.LANES_REGIMES``): a
+    particle with an even step count, two or more steps to go and no exit pending goes into the
+    vectorised pairs of steps, the others run one by one. Shared
     by ``escape_kernel``'s lanes kernel and the batched one (``kernels/batch_kernel.py``)."""
     NL = cpu_lanes.LANES  # noqa: N806
+    advance = cpu_lanes.advance_lanes_table if PT == POISSON_TABLE else cpu_lanes.advance_lanes
 
     @wp.func
     def run_lanes(base: int, nv: int, x: wp.array(dtype=wp.float32), y: wp.array(dtype=wp.float32),
                   step: wp.array(dtype=wp.int64), start: wp.array(dtype=wp.int64),
                   tau: wp.array(dtype=wp.float64), n_steps: wp.int64, pid0: int, seed: wp.uint32,
-                  prm: POISSON_STEP_PARAMS[wp.float32], ev: EventBuffer):
+                  prm: LANES_REGIMES[PT], ev: EventBuffer):
         mask = int(0)  # noqa: UP018 - a dynamic int (Warp: mutated below)
         for lane in range(wp.static(NL)):
             i = base + lane
@@ -344,8 +346,8 @@ def make_run_lanes(run_particle, KD: int, LANES: int):  # noqa: N803
                 else:
                     run_particle(i, x, y, step, start, tau, n_steps, pid0, seed, prm, ev)
         if mask != 0:
-            parked = cpu_lanes.advance_lanes(x, y, step, start, base, mask, int(n_steps >> wp.int64(1)), pid0,
-                                             seed, wp.static(KD), wp.static(LANES), prm, ev)
+            parked = wp.static(advance)(x, y, step, start, base, mask, int(n_steps >> wp.int64(1)), pid0,
+                                        seed, wp.static(KD), wp.static(LANES), prm, ev)
             if (n_steps & wp.int64(1)) == wp.int64(1):
                 # the odd last step of the vectorised particles, one by one
                 for lane in range(wp.static(NL)):

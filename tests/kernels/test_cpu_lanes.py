@@ -8,6 +8,7 @@
   sequence of escape times is a prefix of the other kernel's.
 - Its polynomial Box-Muller (mode 1, the default) is within 3 float32 ulps of the exact
   transform of the same random words (closer than ``rng.normal_pair`` through libm).
+- In the wide-table regime (ptrs = 2) too, its tails beyond the table included.
 - The driver picks it exactly for the cases it covers.
 
 The physics tests on the CPU (tests/kernels/test_simulate.py, the quick reproduction in
@@ -34,6 +35,8 @@ CASES = {
     "gauss": dict(ratio=0.0, current=None, sign=1),
     # Lambda dt = 1.76: counts of 4 and more in 10 % of the steps (the float64 inversion)
     "many-pulses": dict(ratio=0.6, current=0.12, sign=-1),
+    # Lambda dt = 18.4: the wide table (ptrs = 2, advance_lanes_table)
+    "wide-table": dict(ratio=1.0, current=0.5, sign=-1),
 }
 LAUNCHES = (1001, 999, 1, 2, 3000, 0, 777)
 
@@ -70,6 +73,32 @@ def test_lanes_with_libm_box_muller_is_the_scalar_kernel_bit_for_bit(case, chunk
     for k in ("x", "y", "step", "start"):
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
     assert a["step"].min() == sum(LAUNCHES)
+
+
+def test_wide_table_tails_are_the_scalar_kernel_bit_for_bit(monkeypatch):
+    """The wide table's float64 inversion beyond its ends, lane by lane: with its tails widened
+    (``POISSON_TABLE_TAIL`` 0.1, 16 entries; 1e-7 by default, too rare to reach here) about 8 % of
+    the counts come from it, and the lanes kernel (libm's Box-Muller) is still the scalar kernel
+    bit for bit; the narrow table changes no count (the same quantile of each word), so the runs
+    also equal the default table's."""
+    from escape.kernels.params import POISSON_TABLE
+
+    import escape.laws.poisson as law
+
+    prob = _problem("wide-table")
+    mu = prob.rate * prob.dt
+    _, dp, ds = _run(prob, 2)
+    monkeypatch.setattr(law, "POISSON_TABLE_TAIL", 0.1)
+    thr, lo, cdf_lo, cdf_hi, _, _ = law.poisson_wide_table(mu)
+    assert len(thr) == 16 and cdf_lo > 0.03 and 1.0 - cdf_hi > 0.03  # the tails are reached often
+    ref, rp, rs = _run(prob, 0)
+    got, gp, gs = _run(prob, 2)
+    assert ref.params.ptrs == POISSON_TABLE and got.lanes == 2
+    assert len(rp) >= 15
+    assert _per_particle(gp, gs) == _per_particle(rp, rs) == _per_particle(dp, ds)
+    a, b = ref.state(), got.state()
+    for k in ("x", "y", "step", "start"):
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
 def test_many_pulses_case_draws_counts_of_four_and_more():
@@ -147,7 +176,16 @@ def test_driver_uses_lanes_exactly_where_they_apply(kw, lanes):
 
         r = simulate(prob, events=2, particles=16, device="cpu", progress=False, min_time=0)
         assert r.info["kernel"] == "lanes"
-    # a Poisson mean per step of 10 or more (rejection sampler): scalar kernel
+    # a Poisson mean per step of 10 or more: the lanes kernel on the wide table, the scalar
+    # kernel on the rejection sampler PTRS (the table off, or beyond its largest mean)
     big = Problem.from_groups(0.0017 / 2.5, 0.3, 0.5)
     assert big.rate * big.dt >= 10
-    assert EscapeSimulation(big, particles=4, device="cpu").lanes == 0
+    assert EscapeSimulation(big, particles=4, device="cpu").lanes == 1
+    import escape.laws.poisson as law
+
+    saved = law.POISSON_TABLE
+    law.POISSON_TABLE = False
+    try:
+        assert EscapeSimulation(big, particles=4, device="cpu").lanes == 0
+    finally:
+        law.POISSON_TABLE = saved

@@ -13,6 +13,7 @@ words, 2000 random words) are compared with SciPy too.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -109,10 +110,16 @@ def test_regimes_and_the_largest_table(monkeypatch):
     monkeypatch.setattr(law, "POISSON_TABLE", True)
     monkeypatch.setattr(law, "POISSON_TABLE_MIN_MU", 2.0)  # ESCAPE_POISSON_TABLE_MIN=2
     assert poisson_regime(1.99) == 0 and poisson_regime(5.0) == POISSON_TABLE
-    # 5 pulses per step on the table: the CPU takes the scalar kernel (the lanes kernel has no table)
+    # 5 pulses per step on the table: the CPU's lanes kernel has the table too (float32); PTRS and
+    # float64 take the scalar kernel
     pr = Problem.from_groups(0.05, 1.0, math.sqrt(5.0), scheme="count", potential=Cubic())  # rate 100
     assert abs(pr.rate * pr.dt - 5.0) < 1e-9 and pr.noise.regime(pr.dt) == POISSON_TABLE
-    assert cpu_lanes_mode(pr, "cpu", 1) == LANES_OFF
+    assert cpu_lanes_mode(pr, "cpu", 1) == 1
+    assert cpu_lanes_mode(dataclasses.replace(pr, precision="float64"), "cpu", 1) == LANES_OFF
+    monkeypatch.setattr(law, "POISSON_TABLE", False)
+    assert pr.noise.regime(pr.dt) == 0 and cpu_lanes_mode(pr, "cpu", 1) == 1  # 5 < POISSON_PTRS_MIN
+    pr10 = Problem.from_groups(0.05, 1.0, math.sqrt(10.0), scheme="count", potential=Cubic())
+    assert pr10.noise.regime(pr10.dt) == 1 and cpu_lanes_mode(pr10, "cpu", 1) == LANES_OFF
 
 
 def test_the_table_regime_has_its_own_struct():
