@@ -58,6 +58,16 @@ typedef int32_t vi __attribute__((ext_vector_type(L)));
 typedef uint32_t vu __attribute__((ext_vector_type(L)));
 typedef int64_t vk __attribute__((ext_vector_type(L)));
 typedef uint64_t vq __attribute__((ext_vector_type(L)));
+typedef uint64_t vq2 __attribute__((ext_vector_type(L / 2)));
+// the high and low words of the 32 x 32 -> 64-bit products a M, on the 64-bit view of the lanes
+// (lanes 2i, 2i + 1 the low and high half of word i): two even-lane multiplies (pmuludq on x86)
+// and no widening of the lanes
+auto mulhilo = [](const vu a, const uint64_t m, vu& hi, vu& lo) {
+    const vq2 w = (vq2)(a);
+    const vq2 pe = (w & 0xffffffffull) * m, po = (w >> 32) * m;
+    hi = (vu)((pe >> 32) | (po & 0xffffffff00000000ull));
+    lo = (vu)((pe & 0xffffffffull) | (po << 32));
+};
 // the step parameters as local constants (no aliasing with the arrays written below)
 const float p0 = prm.p0, p1 = prm.p1, alpha = prm.alpha, dt = prm.dt, g = prm.g, kick = prm.kick;
 const float drift = prm.drift, jump1 = prm.jump1, jump2 = prm.jump2, jump3 = prm.jump3;
@@ -113,11 +123,12 @@ for (int j = 0; j < n_pairs; ++j) {
     vu c0 = __builtin_convertvector(m, vu), c1 = __builtin_convertvector(m >> 32, vu), c2 = P, c3 = 0u;
     uint32_t k0 = seed, k1 = 0u;
     for (int r = 0; r < 10; ++r) {
-        const vq q0 = __builtin_convertvector(c0, vq) * (uint64_t)(M0);
-        const vq q1 = __builtin_convertvector(c2, vq) * (uint64_t)(M1);
-        const vu n0 = __builtin_convertvector(q1 >> 32, vu) ^ c1 ^ k0;
-        const vu n2 = __builtin_convertvector(q0 >> 32, vu) ^ c3 ^ k1;
-        c1 = __builtin_convertvector(q1, vu); c3 = __builtin_convertvector(q0, vu); c0 = n0; c2 = n2;
+        vu h0, l0, h1, l1;
+        mulhilo(c0, M0, h0, l0);
+        mulhilo(c2, M1, h1, l1);
+        const vu n0 = h1 ^ c1 ^ k0;
+        const vu n2 = h0 ^ c3 ^ k1;
+        c1 = l1; c3 = l0; c0 = n0; c2 = n2;
         k0 += W0; k1 += W1;
     }
     // Box-Muller on u1, u2 = (m + 1/2) 2^-23, m the top 23 bits (rng.uniform_open); the
