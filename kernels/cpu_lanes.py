@@ -236,10 +236,16 @@ auto big_jump = [&](uint32_t uw) -> float {
     vf CA = c2 > thr2 ? jump3 : (c2 > thr1 ? jump2 : (c2 > thr0 ? jump1 : -drift));
     vf CB = c3 > thr2 ? jump3 : (c3 > thr1 ? jump2 : (c3 > thr0 ? jump1 : -drift));
     if (__builtin_reduce_or((c2 > thr3) | (c3 > thr3))) {
+        // lane by lane on arrays (element access of the vectors in this loop cost 20 %)
+        float ca[L], cb[L];
+        uint32_t wa[L], wb[L];
+        __builtin_memcpy(ca, &CA, sizeof ca); __builtin_memcpy(cb, &CB, sizeof cb);
+        __builtin_memcpy(wa, &c2, sizeof wa); __builtin_memcpy(wb, &c3, sizeof wb);
         for (int l = 0; l < L; ++l) {
-            if (c2[l] > thr3) CA[l] = big_jump(c2[l]);
-            if (c3[l] > thr3) CB[l] = big_jump(c3[l]);
+            if (wa[l] > thr3) ca[l] = big_jump(wa[l]);
+            if (wb[l] > thr3) cb[l] = big_jump(wb[l]);
         }
+        __builtin_memcpy(&CA, ca, sizeof ca); __builtin_memcpy(&CB, cb, sizeof cb);
     }
 """)
 
