@@ -11,7 +11,7 @@
 # fma-diag (the batched CUDA count float32 runs with and without fast math), fm-throughput (the
 # kernel rate with and without fast math), cuda-core-tests (-m cuda of tests/kernels, tests/laws, test_batch*),
 # point-rate-table (the Poisson wide table against PTRS and the thresholds), cuda-tests-fast
-# (-m "cuda and not slow"). FM_REPS: repetitions of fm-throughput (default 2).
+# (-m "cuda and not slow"), moments-bits (the moments kernel's CUDA bits against c68fb57). FM_REPS: repetitions of fm-throughput (default 2).
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
 # Needs warp-lang importable (PYTHONPATH=$HOME/site from ../shared/tools/warp-wheel-parts).
 set -u
@@ -91,6 +91,20 @@ if has cuda-tests-fast; then
   stamp cuda-tests-fast
   timeout 330 python3 -m pytest -q -m "cuda and not slow" -p no:cacheprovider > "$out/cuda_tests_fast.log" 2>&1
   tail -8 "$out/cuda_tests_fast.log"
+fi
+if has moments-bits; then
+  # the moments kernel on CUDA: this tree against c68fb57 (before issue 34's kernel refactors),
+  # the same call; needs .device-wheels/c68.tar (git archive -o .device-wheels/c68.tar c68fb57
+  # escape kernels) carried
+  stamp moments-bits
+  rm -rf /tmp/c68 && mkdir -p /tmp/c68 && tar -xf .device-wheels/c68.tar -C /tmp/c68 && ln -sfn ../kernels /tmp/c68/escape/kernels
+  for tree in "$PWD" /tmp/c68; do
+    (cd "$tree" && PYTHONPATH="$tree:${PYTHONPATH}" python3 -c "
+import hashlib, escape.moments as m
+a = m.stationary_moments(omega2=1.3, alpha=0.5, D=0.02, lam=0.4, rate=0.6, sign=-1, dt=0.05, scheme='count',
+                         precision='float32', particles=4096, t_burn=20, t_sample=40, stride=3, seed=9, device='cuda')
+print(m.__file__, hashlib.sha256(a.tobytes()).hexdigest())") 2>&1 | tail -1
+  done | tee "$out/moments_bits.txt"
 fi
 if has cuda-core-tests; then
   stamp cuda-core-tests
