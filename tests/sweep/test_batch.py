@@ -88,9 +88,13 @@ def test_batched_runs_equal_runs_alone(request, device, case):
 
     # q03 stops on its step budget; on the CPU DeltaU/theta = 1.2 with 24 particles overflows a
     # chunk's buffer of 1024 slots in a launch of 10^5 steps (checked below)
-    # dt = 0.1 and few particles (8 and 24: partial lane groups; 21, 34: partial chunks) keep the
-    # runs short: their start-up rule (min_time) is most of their steps
-    sw = parse_spec(spec_text({**CASES[case], "dt": 0.1}, particles=(8, 21, 34, 24),
+    # on the CPU dt = 0.1 and few particles (8 and 24: partial lane groups; 21, 34: partial
+    # chunks) keep the runs short: their start-up rule (min_time) is most of their steps. On CUDA
+    # (2^34 particle-steps a launch) such runs all end in their first launch (H200, 2026-12-24),
+    # so there the spec's own dt and 16-64 particles, whose runs end at different launches
+    short = device == "cpu"
+    sw = parse_spec(spec_text({**CASES[case], **({"dt": 0.1} if short else {})},
+                              particles=(8, 21, 34, 24) if short else (16, 37, 64, 24),
                               max_steps=(None, None, None, 3_000_000), exponents=_exponents(device)))
     reqs = [RunRequest(p.problem, p.events, p.particles, p.max_steps, p.seed) for p in sw.points]
     finished = []
