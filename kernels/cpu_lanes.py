@@ -295,7 +295,9 @@ auto table_tail = [&](uint32_t uw, int c) -> int {
 """, r"""
     // pulse jumps kick n - drift, n = plo + c from the wide table
     vi NA = table_index(c2), NB = table_index(c3);
-    if (__builtin_reduce_or((NA == 0) | (NA == pwidth) | (NB == 0) | (NB == pwidth))) {
+    // c = 0 with plo = 0 is the count 0 itself (the tail's loop would not run)
+    const int low = plo > 0 ? 0 : -1;
+    if (__builtin_reduce_or((NA == low) | (NA == pwidth) | (NB == low) | (NB == pwidth))) {
         for (int l = 0; l < L; ++l) {
             NA[l] = (NA[l] == 0 || NA[l] == pwidth) ? table_tail(c2[l], NA[l]) : plo + NA[l];
             NB[l] = (NB[l] == 0 || NB[l] == pwidth) ? table_tail(c3[l], NB[l]) : plo + NB[l];

@@ -101,6 +101,26 @@ def test_wide_table_tails_are_the_scalar_kernel_bit_for_bit(monkeypatch):
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
+def test_wide_table_from_the_count_zero_is_the_scalar_kernel_bit_for_bit(monkeypatch):
+    """The table at 1.76 pulses per step (``POISSON_TABLE_MIN_MU`` lowered): its first entry is the
+    count 0 (``plo = 0``), which the lanes take without the tail; libm mode is still the scalar
+    kernel bit for bit."""
+    from escape.kernels.params import POISSON_TABLE
+
+    import escape.laws.poisson as law
+
+    monkeypatch.setattr(law, "POISSON_TABLE_MIN_MU", 0.0)
+    prob = _problem("many-pulses")
+    assert law.poisson_wide_table(prob.rate * prob.dt)[1] == 0
+    ref, rp, rs = _run(prob, 0)
+    got, gp, gs = _run(prob, 2)
+    assert ref.params.ptrs == POISSON_TABLE and got.lanes == 2 and len(rp) >= 15
+    assert _per_particle(gp, gs) == _per_particle(rp, rs)
+    a, b = ref.state(), got.state()
+    for k in ("x", "y", "step", "start"):
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
 def test_many_pulses_case_draws_counts_of_four_and_more():
     from escape.simulate import poisson_thresholds
 
