@@ -299,8 +299,8 @@ auto table_tail = [&](uint32_t uw, int c) -> int {
     const int low = plo > 0 ? 0 : -1;
     if (__builtin_reduce_or((NA == low) | (NA == pwidth) | (NB == low) | (NB == pwidth))) {
         for (int l = 0; l < L; ++l) {
-            NA[l] = (NA[l] == 0 || NA[l] == pwidth) ? table_tail(c2[l], NA[l]) : plo + NA[l];
-            NB[l] = (NB[l] == 0 || NB[l] == pwidth) ? table_tail(c3[l], NB[l]) : plo + NB[l];
+            NA[l] = (NA[l] == low || NA[l] == pwidth) ? table_tail(c2[l], NA[l]) : plo + NA[l];
+            NB[l] = (NB[l] == low || NB[l] == pwidth) ? table_tail(c3[l], NB[l]) : plo + NB[l];
         }
     } else {
         NA = NA + plo;

@@ -59,20 +59,25 @@ def _per_particle(pids, steps):
     return {int(p): list(steps[pids == p]) for p in np.unique(pids)}
 
 
+def _assert_same_run(ref, got) -> None:
+    """Two ``_run`` results equal: every particle's escapes in order, at least 15 of them, and
+    the final states."""
+    (rs, rp, rt), (gs, gp, gt) = ref, got
+    assert len(rp) >= 15  # escapes happened
+    assert _per_particle(gp, gt) == _per_particle(rp, rt)
+    a, b = rs.state(), gs.state()
+    for k in ("x", "y", "step", "start"):
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
 @pytest.mark.parametrize("chunks", [1, 2])
 def test_lanes_with_libm_box_muller_is_the_scalar_kernel_bit_for_bit(case, chunks):
     prob = _problem(case)
-    ref, rp, rs = _run(prob, 0, chunks=chunks)
-    got, gp, gs = _run(prob, 2, chunks=chunks)
-    assert ref.lanes == 0 and got.lanes == 2
-    assert len(rp) >= 15  # escapes happened
-    # every particle's escapes, in the order they happened (drain order within a particle)
-    assert _per_particle(gp, gs) == _per_particle(rp, rs)
-    a, b = ref.state(), got.state()
-    for k in ("x", "y", "step", "start"):
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
-    assert a["step"].min() == sum(LAUNCHES)
+    ref, got = _run(prob, 0, chunks=chunks), _run(prob, 2, chunks=chunks)
+    assert ref[0].lanes == 0 and got[0].lanes == 2
+    _assert_same_run(ref, got)
+    assert ref[0].state()["step"].min() == sum(LAUNCHES)
 
 
 def test_wide_table_tails_are_the_scalar_kernel_bit_for_bit(monkeypatch):
@@ -87,18 +92,14 @@ def test_wide_table_tails_are_the_scalar_kernel_bit_for_bit(monkeypatch):
 
     prob = _problem("wide-table")
     mu = prob.rate * prob.dt
-    _, dp, ds = _run(prob, 2)
+    default = _run(prob, 2)
     monkeypatch.setattr(law, "POISSON_TABLE_TAIL", 0.1)
     thr, lo, cdf_lo, cdf_hi, _, _ = law.poisson_wide_table(mu)
     assert len(thr) == 16 and cdf_lo > 0.03 and 1.0 - cdf_hi > 0.03  # the tails are reached often
-    ref, rp, rs = _run(prob, 0)
-    got, gp, gs = _run(prob, 2)
-    assert ref.params.ptrs == POISSON_TABLE and got.lanes == 2
-    assert len(rp) >= 15
-    assert _per_particle(gp, gs) == _per_particle(rp, rs) == _per_particle(dp, ds)
-    a, b = ref.state(), got.state()
-    for k in ("x", "y", "step", "start"):
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    ref, got = _run(prob, 0), _run(prob, 2)
+    assert ref[0].params.ptrs == POISSON_TABLE and got[0].lanes == 2
+    _assert_same_run(ref, got)
+    _assert_same_run(ref, default)
 
 
 def test_wide_table_from_the_count_zero_is_the_scalar_kernel_bit_for_bit(monkeypatch):
@@ -112,13 +113,9 @@ def test_wide_table_from_the_count_zero_is_the_scalar_kernel_bit_for_bit(monkeyp
     monkeypatch.setattr(law, "POISSON_TABLE_MIN_MU", 0.0)
     prob = _problem("many-pulses")
     assert law.poisson_wide_table(prob.rate * prob.dt)[1] == 0
-    ref, rp, rs = _run(prob, 0)
-    got, gp, gs = _run(prob, 2)
-    assert ref.params.ptrs == POISSON_TABLE and got.lanes == 2 and len(rp) >= 15
-    assert _per_particle(gp, gs) == _per_particle(rp, rs)
-    a, b = ref.state(), got.state()
-    for k in ("x", "y", "step", "start"):
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    ref, got = _run(prob, 0), _run(prob, 2)
+    assert ref[0].params.ptrs == POISSON_TABLE and got[0].lanes == 2
+    _assert_same_run(ref, got)
 
 
 def test_many_pulses_case_draws_counts_of_four_and_more():
@@ -187,7 +184,7 @@ def test_polynomial_box_muller_is_within_three_ulps_of_the_exact_transform():
     ({"scheme": "exact"}, 0),
     ({"potential": Washboard()}, 0),
 ])
-def test_driver_uses_lanes_exactly_where_they_apply(kw, lanes):
+def test_driver_uses_lanes_exactly_where_they_apply(monkeypatch, kw, lanes):
     prob = _problem("fig2", **kw) if "potential" not in kw else Problem.from_groups(
         0.05, 0.3, 0.015, potential=kw["potential"])
     assert EscapeSimulation(prob, particles=4, device="cpu").lanes == lanes
@@ -203,9 +200,5 @@ def test_driver_uses_lanes_exactly_where_they_apply(kw, lanes):
     assert EscapeSimulation(big, particles=4, device="cpu").lanes == 1
     import escape.laws.poisson as law
 
-    saved = law.POISSON_TABLE
-    law.POISSON_TABLE = False
-    try:
-        assert EscapeSimulation(big, particles=4, device="cpu").lanes == 0
-    finally:
-        law.POISSON_TABLE = saved
+    monkeypatch.setattr(law, "POISSON_TABLE", False)
+    assert EscapeSimulation(big, particles=4, device="cpu").lanes == 0
