@@ -17,9 +17,11 @@ def batch_default() -> bool:
     ``ESCAPE_BATCH=1`` (or ``escape sweep --batch``), on any device. It is opt-in because on
     one H100 (2026-12-23) batched runs of the count scheme in float32 were not bit-identical to
     their runs alone (tests/sweep/test_batch.py under ``-m cuda``: 3 of 29 failed; float64 and the
-    exact scheme passed), and on the CPU (2026-12-24) it measured 1.10x faster than the
-    one-point path on the quick spec but 1.7x slower on an escape-heavy one, for reasons not yet
-    profiled (docs/sweeps.md)."""
+    exact scheme passed), and on the CPU it is not faster: on the 2-core AMD EPYC of 2026-12-24
+    the quick spec took 37.5 s and 34.9 s batched against 37.2 s and 38.3 s one point after the
+    other (docs/sweeps.md), and an escape-heavy spec (tests/sweep/test_crash.py's ``spec_text(12,
+    particles=256, big=1536)``) 57.8 s against 45.6 s (``/usr/bin/time escape sweep``, one run
+    each), for reasons not yet profiled."""
     return os.environ.get("ESCAPE_BATCH", "").strip() == "1"
 
 
