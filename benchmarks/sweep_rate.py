@@ -26,7 +26,8 @@ Phases, all in this one call on one device:
 JSON keys: ``spec``, ``device_name``, ``engine`` (``batch`` or ``one-point``), ``points``,
 ``particle_steps``, ``wall_s``, ``kernel_bound_s``, ``standard_rate``, ``wall_over_bound``,
 ``analyze_s``, ``figures_s``, ``breakdown`` (the per-point sums), ``per_point`` (one row per point),
-``point_rates``.
+``point_rates``, and ``interrupted`` (true where a SIGINT or SIGTERM, e.g. ``timeout``, ended the
+sweep: the report then holds the points finished so far and no analysis).
 A failed phase (an ``escape`` command's exit status) is reported with its status and stderr
 tail, and the script exits 1 after writing what it has.
 """
@@ -36,6 +37,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -84,8 +86,10 @@ def standard_rate(device: str) -> dict:
 
 
 def timed_sweep(spec_path: str, archive: str, device: str, only: str | None,
-                batch: bool = True) -> tuple[dict, float]:
-    """Run the sweep with per-point timers; ``(rows by point id, wall seconds of run_sweep)``.
+                batch: bool = True) -> tuple[dict, float, bool]:
+    """Run the sweep with per-point timers; ``(rows by point id, wall seconds of run_sweep,
+    interrupted)``. A SIGINT or SIGTERM (``timeout``) ends the sweep early: the rows are then those
+    of the points finished so far and ``interrupted`` is true.
 
     ``batch``: through the batch engine (``escape.batch``, the inline default), whose per-point
     rows are each point's share of its batch's start-up, launches and event reads
@@ -123,11 +127,14 @@ def timed_sweep(spec_path: str, archive: str, device: str, only: str | None,
     _runner._simulate = point
     profile: dict = {}
     _batch.PROFILE = profile
+    interrupted = False
+    t0 = time.perf_counter()
     try:
-        t0 = time.perf_counter()
         _runner.run_sweep(sweep, archive, device=device, progress=False, batch=batch)
-        wall = time.perf_counter() - t0
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
+        wall = time.perf_counter() - t0
         _runner._simulate = orig_simulate
         _batch.PROFILE = None
         for owner, name, orig in saved:
@@ -136,7 +143,13 @@ def timed_sweep(spec_path: str, archive: str, device: str, only: str | None,
     for r in timers.rows.values():
         parts = sum(r.get(k, 0.0) for k in ("startup_s", "launch_s", "drain_s"))
         r["other_s"] = max(0.0, r.get("point_s", 0.0) - parts)
-    return timers.rows, wall
+    if interrupted:  # rows of points that had started but not finished carry no counts
+        timers.rows = {k: r for k, r in timers.rows.items() if "particle_steps" in r}
+    return timers.rows, wall, interrupted
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def _escape_cli(args: list[str]) -> tuple[float, int, str]:
@@ -204,7 +217,12 @@ def main(argv=None) -> int:
     try:
         report["standard"] = std = standard_rate(device)
         report["engine"] = "one-point" if a.no_batch else "batch"
-        rows, wall = timed_sweep(a.spec, archive, device, a.only, batch=not a.no_batch)
+        signal.signal(signal.SIGTERM, _terminate)
+        rows, wall, interrupted = timed_sweep(a.spec, archive, device, a.only, batch=not a.no_batch)
+        if interrupted:
+            failed = True
+            report["interrupted"] = True
+            print(f"sweep interrupted after {wall:.1f} s: {len(rows)} points finished", flush=True)
         steps = sum(r.get("particle_steps", 0) for r in rows.values())
         rate = std["particle_steps_per_s"]
         for r in rows.values():
@@ -218,7 +236,7 @@ def main(argv=None) -> int:
         print(f"{len(rows)} points, {steps:.3e} particle-steps: wall {wall:.1f} s, kernel bound "
               f"{bound:.1f} s at {rate:.3e} particle-steps/s ({wall / bound:.1f}x)", flush=True)
         print("breakdown: " + ", ".join(f"{k} {v:.1f}" for k, v in report["breakdown"].items()), flush=True)
-        if not a.skip_analysis:
+        if not a.skip_analysis and not interrupted:
             t, rc, err = _escape_cli(["analyze", archive])
             report["analyze_s"] = t
             report["analyze_rc"] = rc
@@ -229,7 +247,7 @@ def main(argv=None) -> int:
                 failed = True
                 report["analysis_stderr"] = (err + err2)[-2000:]
             print(f"analyze {t:.1f} s (exit {rc}), figures {t2:.1f} s (exit {rc2})", flush=True)
-        if a.point_rates:
+        if a.point_rates and not interrupted:
             report["point_rates"] = point_rates(a.spec, a.point_rates, device,
                                                 {k: r["particles"] for k, r in rows.items()})
     finally:
