@@ -95,9 +95,15 @@ def warm_kernel_cache(device: str = "cpu") -> str:
 
     dev = resolve_device(device)
     wp.load_module(ek, device=dev)
+    from .simulate import CUDA_ALONE_BATCHED
+
+    if dev != "cpu" and CUDA_ALONE_BATCHED:  # a run alone on CUDA is a batch of one run
+        from .kernels.batch_kernel import batch_kernel as kernel
+    else:
+        kernel = ek.escape_kernel
     for scheme in (SCHEME_COUNT, SCHEME_EXACT):
         for kind in (KIND_CUBIC, KIND_WASHBOARD):
-            wp.load_module(ek.escape_kernel(wp.float32, scheme, kind, 0).module, device=dev)
+            wp.load_module(kernel(wp.float32, scheme, kind, 0).module, device=dev)
     if dev == "cpu":
         from .simulate import CPU_LANES
 

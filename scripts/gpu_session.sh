@@ -11,7 +11,8 @@
 # fma-diag (the batched CUDA count float32 runs with and without fast math), fm-throughput (the
 # kernel rate with and without fast math), cuda-core-tests (-m cuda of tests/kernels, tests/laws, test_batch*),
 # point-rate-table (the Poisson wide table against PTRS and the thresholds), cuda-tests-fast
-# (-m "cuda and not slow"), moments-bits (the moments kernel's CUDA bits against c68fb57). FM_REPS: repetitions of fm-throughput (default 2).
+# (-m "cuda and not slow"), kernel-ab (the kernel rate of a run alone as a batch of one, the escape
+# kernel, and without fast math), moments-bits (the moments kernel's CUDA bits against c68fb57). FM_REPS: repetitions of fm-throughput (default 2).
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
 # Needs warp-lang importable (PYTHONPATH=$HOME/site from ../shared/tools/warp-wheel-parts).
 set -u
@@ -83,6 +84,21 @@ if has fm-throughput; then
         --precisions float32 --skip-baselines --out "$out/throughput_fast_math_${fm}_rep$rep.json" \
         > "$out/throughput_fast_math_${fm}_rep$rep.log" 2>&1
       echo "ESCAPE_FAST_MATH=$fm rep $rep:"; tail -4 "$out/throughput_fast_math_${fm}_rep$rep.log"
+    done
+  done
+fi
+if has kernel-ab; then
+  # the standard kernel rate (float32, both schemes, 2^23 particles, no baselines) of a run alone
+  # as a batch of one run (the default), through the escape kernel itself, and as a batch of one
+  # without fast math; alternated FM_REPS times so that clock drift shows
+  stamp kernel-ab
+  for rep in $(seq 1 "${FM_REPS:-2}"); do
+    for cfg in batched:1 kernel:1 batched:0; do
+      alone=${cfg%:*} fm=${cfg#*:}
+      ESCAPE_CUDA_ALONE=$alone ESCAPE_FAST_MATH=$fm timeout 200 python3 benchmarks/throughput.py --device cuda \
+        --reps 5 --precisions float32 --skip-baselines --out "$out/throughput_${alone}_fm${fm}_rep$rep.json" \
+        > "$out/throughput_${alone}_fm${fm}_rep$rep.log" 2>&1
+      echo "ESCAPE_CUDA_ALONE=$alone ESCAPE_FAST_MATH=$fm rep $rep:"; tail -4 "$out/throughput_${alone}_fm${fm}_rep$rep.log"
     done
   done
 fi

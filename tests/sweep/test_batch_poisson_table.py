@@ -27,10 +27,11 @@ def test_batched_wide_table_runs_equal_runs_alone(device, precision):
     from escape.batch import RunRequest, run_batched
     from escape.laws.poisson import poisson_wide_table
     from escape.problem import Problem
-    from escape.simulate import simulate, step_params
+    from escape.simulate import CUDA_ALONE_BATCHED, simulate, step_params
 
-    if device != "cpu" and precision == "float32":
-        pytest.skip("CUDA: batched count float32 is not bit-identical to alone (test_batch.CUDA_F32_COUNT)")
+    if device != "cpu" and precision == "float32" and not CUDA_ALONE_BATCHED:
+        pytest.skip("ESCAPE_CUDA_ALONE=kernel: batched count float32 is not bit-identical to the escape kernel "
+                    "on CUDA (test_batch.CUDA_F32_COUNT)")
     # pure shot noise, I = 20: mu = I^2 dt / theta = 15 DeltaU/theta pulses per step (18, 21, 24 on
     # the CPU; on CUDA, as in test_batch.py, higher barriers, 52-67 per step, so that no run's
     # buffer of 1024 slots overflows in a launch: an overflow makes even two CUDA runs alone
