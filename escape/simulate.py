@@ -384,8 +384,8 @@ class EscapeSimulation:
             from .kernels.batch_kernel import batch_kernel
 
             self._escape_kernel = batch_kernel(T, prm.scheme, prm.kind, prm.ptrs, LANES_OFF, prm.law)
-            self._prms = wp.array([self._kernel_params], dtype=kernel_structs(prm.law, prm.scheme, prm.ptrs)[T],
-                                  device=device)
+            struct = kernel_structs(prm.law, prm.scheme, prm.ptrs)[T]
+            self._prms = wp.array([self._kernel_params], dtype=struct, device=device)
         else:
             self._escape_kernel = ek.escape_kernel(T, prm.scheme, prm.kind, prm.ptrs, self.lanes, prm.law)
         # load (compile) it here, not concurrently from the launch threads

@@ -80,7 +80,7 @@ def _known_cuda_defect(request, device: str, case: str) -> None:
 
     if device != "cpu" and case in CUDA_F32_COUNT and not CUDA_ALONE_BATCHED:
         request.applymarker(pytest.mark.xfail(
-            strict=True, reason="CUDA escape kernel: batched count float32 not bit-identical to it (docs/sweeps.md)"))
+            strict=True, reason="CUDA escape kernel: batched count float32 differs from it (docs/sweeps.md)"))
 
 
 @pytest.mark.parametrize("case", sorted(CASES))

@@ -30,8 +30,8 @@ def test_batched_wide_table_runs_equal_runs_alone(device, precision):
     from escape.simulate import CUDA_ALONE_BATCHED, simulate, step_params
 
     if device != "cpu" and precision == "float32" and not CUDA_ALONE_BATCHED:
-        pytest.skip("ESCAPE_CUDA_ALONE=kernel: batched count float32 is not bit-identical to the escape kernel "
-                    "on CUDA (test_batch.CUDA_F32_COUNT)")
+        pytest.skip("ESCAPE_CUDA_ALONE=kernel: batched count float32 is not bit-identical to the escape "
+                    "kernel on CUDA (test_batch.CUDA_F32_COUNT)")
     # pure shot noise, I = 20: mu = I^2 dt / theta = 15 DeltaU/theta pulses per step (18, 21, 24 on
     # the CPU; on CUDA, as in test_batch.py, higher barriers, 52-67 per step, so that no run's
     # buffer of 1024 slots overflows in a launch: an overflow makes even two CUDA runs alone
