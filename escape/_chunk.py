@@ -1,14 +1,27 @@
 """The particles of one chunk on one device: their state arrays and event buffer, and the host
 buffers into which a launch's escapes are drained (``escape.simulate.EscapeSimulation`` launches
-one chunk per host thread; ``escape.batch`` shares the event buffer builder)."""
+one chunk per host thread; ``escape.batch`` shares the event buffer builder), and a chunk's tables
+for the batched kernel as a batch of one run (``_AloneRun``, the CUDA default)."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
-from .kernels.params import EventBuffer
+from .kernels.params import EventBuffer, kernel_structs
 
-__all__ = ["event_buffer"]
+__all__ = ["event_buffer", "CUDA_ALONE_BATCHED"]
+
+#: On CUDA a run alone is a batch of one run: ``EscapeSimulation`` launches the batched kernel
+#: (``kernels/batch_kernel.py``) with one run's tables instead of the escape kernel, so that a
+#: sweep's batched runs (``escape.batch``) are its runs alone by construction, the same machine
+#: code. The two kernels' float32 arithmetic differed under CUDA fast math (the step parameters
+#: from a global array against kernel arguments: docs/sweeps.md). ``ESCAPE_CUDA_ALONE=kernel``
+#: launches the escape kernel itself (A/B benchmarks; batched runs then differ from it in some
+#: count-scheme float32 escape times). The CPU always runs the escape (or lanes) kernel, whose
+#: runs the batched CPU kernels equal bit for bit.
+CUDA_ALONE_BATCHED = os.environ.get("ESCAPE_CUDA_ALONE", "batched").strip() != "kernel"
 
 
 def event_buffer(capacity: int, device: str, count=None) -> EventBuffer:
@@ -86,3 +99,44 @@ class _Chunk:
         """Copies of the accumulated events, in the order recorded; empties the buffers."""
         n, self.acc_n = self.acc_n, 0
         return self.acc_pid.numpy()[:n].copy(), self.acc_steps.numpy()[:n].copy()
+
+
+class _AloneRun:
+    """A chunk's tables for the batched kernel as a batch of one run (``escape.simulate.CUDA_ALONE_BATCHED``):
+    every slot is the chunk's particle ``pid0 + slot`` of run 0, which has one segment."""
+
+    def __init__(self, wp, ch: _Chunk, seed: int):
+        self.wp = wp
+        with wp.ScopedDevice(ch.device):
+            self.slots = wp.array(np.arange(ch.n, dtype=np.int32), dtype=wp.int32)
+            self.seg_of = wp.zeros(ch.n, dtype=wp.int32)
+            self.seg_pid0 = wp.array(np.array([ch.pid0], np.int32), dtype=wp.int32)
+            self.seg_point = wp.zeros(1, dtype=wp.int32)
+            self.seeds = wp.array(np.array([seed], np.uint32), dtype=wp.uint32)
+            self.n_steps = wp.zeros(1, dtype=wp.int64)
+        self._n = 0
+        self._ev = self._evs = None
+
+    @staticmethod
+    def kernel(wp, T, prm, kparams, device: str):
+        """The batched kernel of ``prm``'s variant (float type ``T``) and the array of one struct
+        ``kparams`` (``params.kernel_params(prm)``, kept alive by the caller)."""
+        from .kernels.batch_kernel import batch_kernel
+        from .kernels.cpu_lanes import LANES_OFF
+
+        kern = batch_kernel(T, prm.scheme, prm.kind, prm.ptrs, LANES_OFF, prm.law)
+        struct = kernel_structs(prm.law, prm.scheme, prm.ptrs)[T]
+        return kern, wp.array([kparams], dtype=struct, device=device)
+
+    def inputs(self, ch: _Chunk, n_steps: int, prms) -> list:
+        """The batched kernel's inputs advancing the chunk ``ch`` by ``n_steps``: the steps as a
+        device array of one (refilled when they change), the chunk's event buffer as an array of
+        one (renewed when it grows)."""
+        if n_steps != self._n:
+            self.n_steps.fill_(int(n_steps))
+            self._n = n_steps
+        if ch.ev is not self._ev:
+            self._evs = self.wp.array([ch.ev], dtype=EventBuffer, device=ch.ev.count.device)
+            self._ev = ch.ev
+        return [ch.x, ch.y, ch.step, ch.start, ch.tau, self.slots, self.seg_of, self.seg_pid0, self.seg_point,
+                self.n_steps, self.seeds, prms, self._evs]

@@ -47,11 +47,11 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ._chunk import _Chunk, event_buffer
+from ._chunk import CUDA_ALONE_BATCHED, _AloneRun, _Chunk, event_buffer
 from ._stopping import Run, SimulationInterrupted, run_to_target
 from .fit import censored_exponential_mle
 from .kernels.cpu_lanes import LANES, LANES_LIBM, LANES_OFF, LANES_POLY, LANES_REGIMES
-from .kernels.params import LAWS, SCHEMES, STEP_PARAMS, kernel_params, kernel_structs, step_params_fields
+from .kernels.params import LAWS, SCHEMES, STEP_PARAMS, kernel_params, step_params_fields
 from .kernels.potentials import KIND_CUBIC, KIND_HARMONIC, KIND_WASHBOARD_RAMP
 from .laws import LAWS as NOISE_LAWS
 from .laws import uses_ptrs
@@ -115,16 +115,6 @@ _STEPS_PER_LAUNCH_TARGET = {"cpu": 1 << 24, "cuda": 1 << 34}
 #: ``ESCAPE_CPU_LANES=0`` turns it off (the scalar kernel, as on CUDA), ``2`` selects its libm
 #: Box-Muller (bit for bit the scalar kernel; for tests and A/B benchmarks).
 CPU_LANES = int(os.environ.get("ESCAPE_CPU_LANES", "1"))
-
-#: On CUDA a run alone is a batch of one run: ``EscapeSimulation`` launches the batched kernel
-#: (``kernels/batch_kernel.py``) with one run's tables instead of the escape kernel, so that a
-#: sweep's batched runs (``escape.batch``) are its runs alone by construction, the same machine
-#: code. The two kernels' float32 arithmetic differed under CUDA fast math (the step parameters
-#: from a global array against kernel arguments: docs/sweeps.md). ``ESCAPE_CUDA_ALONE=kernel``
-#: launches the escape kernel itself (A/B benchmarks; batched runs then differ from it in some
-#: count-scheme float32 escape times). The CPU always runs the escape (or lanes) kernel, whose
-#: runs the batched CPU kernels equal bit for bit.
-CUDA_ALONE_BATCHED = os.environ.get("ESCAPE_CUDA_ALONE", "batched").strip() != "kernel"
 
 
 def cpu_lanes_mode(problem: Problem, device: str, mode: int | None = None) -> int:
@@ -284,39 +274,6 @@ def _default_chunks(device: str) -> int:
 # ----------------------------------------------------------------------------- driver
 
 
-class _AloneRun:
-    """A chunk's tables for the batched kernel as a batch of one run (``CUDA_ALONE_BATCHED``):
-    every slot is the chunk's particle ``pid0 + slot`` of run 0, which has one segment."""
-
-    def __init__(self, wp, ch: _Chunk, seed: int):
-        from .kernels.params import EventBuffer
-
-        self.wp, self.EventBuffer = wp, EventBuffer
-        with wp.ScopedDevice(ch.device):
-            self.slots = wp.array(np.arange(ch.n, dtype=np.int32), dtype=wp.int32)
-            self.seg_of = wp.zeros(ch.n, dtype=wp.int32)
-            self.seg_pid0 = wp.array(np.array([ch.pid0], np.int32), dtype=wp.int32)
-            self.seg_point = wp.zeros(1, dtype=wp.int32)
-            self.seeds = wp.array(np.array([seed], np.uint32), dtype=wp.uint32)
-            self.n_steps = wp.zeros(1, dtype=wp.int64)
-        self._n = 0
-        self._ev = self._evs = None
-
-    def n_steps_for(self, n: int):
-        """The run's steps for this launch (a device array of one)."""
-        if n != self._n:
-            self.n_steps.fill_(int(n))
-            self._n = n
-        return self.n_steps
-
-    def evs_for(self, ev):
-        """The segment's event buffer ``ev`` (the chunk's, renewed when it grows) as an array of one."""
-        if ev is not self._ev:
-            self._evs = self.wp.array([ev], dtype=self.EventBuffer, device=ev.count.device)
-            self._ev = ev
-        return self._evs
-
-
 class EscapeSimulation:
     """Particles of one ``Problem`` on one Warp device, advanced launch by launch.
 
@@ -341,9 +298,7 @@ class EscapeSimulation:
         CPU lanes kernel mode (``kernels.cpu_lanes.LANES_*``; default ``CPU_LANES``) where the
         lanes kernel applies (``cpu_lanes_mode``); ``LANES_OFF``: the scalar kernel.
     batched : bool or None
-        Launch the batched kernel as a batch of one run (``_AloneRun``) instead of the escape
-        kernel: default on CUDA (``CUDA_ALONE_BATCHED``), not on the CPU; ``True`` on the CPU
-        (tests) runs the scalar kernel's batched twin, no lanes.
+        A batch of one run (``_AloneRun``): default on CUDA (``CUDA_ALONE_BATCHED``); CPU tests.
 
     The step parameters of the kernels are in ``params`` (``step_params(problem)``). After
     ``step()``, ``drain()`` returns the escapes recorded since the last drain as
@@ -380,14 +335,9 @@ class EscapeSimulation:
         self._batched = (device != "cpu" and CUDA_ALONE_BATCHED) if batched is None else bool(batched)
         self.lanes = LANES_OFF if self._batched else cpu_lanes_mode(problem, device, lanes)
         self._kernel_params = kernel_params(prm, device)  # the struct of the escape kernel's law
-        if self._batched:  # a batch of one run (CUDA_ALONE_BATCHED)
-            from .kernels.batch_kernel import batch_kernel
-
-            self._escape_kernel = batch_kernel(T, prm.scheme, prm.kind, prm.ptrs, LANES_OFF, prm.law)
-            struct = kernel_structs(prm.law, prm.scheme, prm.ptrs)[T]
-            self._prms = wp.array([self._kernel_params], dtype=struct, device=device)
-        else:
-            self._escape_kernel = ek.escape_kernel(T, prm.scheme, prm.kind, prm.ptrs, self.lanes, prm.law)
+        self._escape_kernel, self._prms = (  # a batch of one run (CUDA_ALONE_BATCHED), or the escape kernel
+            _AloneRun.kernel(wp, T, prm, self._kernel_params, device) if self._batched
+            else (ek.escape_kernel(T, prm.scheme, prm.kind, prm.ptrs, self.lanes, prm.law), None))
         # load (compile) it here, not concurrently from the launch threads
         wp.load_module(self._escape_kernel.module, device=device)
         with wp.ScopedDevice(device):
@@ -396,8 +346,7 @@ class EscapeSimulation:
                 n = int(bounds[c + 1] - bounds[c])
                 cap = max(1024, 2 * n) if capacity is None else max(1, int(capacity))
                 ch = _Chunk(wp, T, n, int(bounds[c]), device, cap)
-                if self._batched:
-                    ch.alone = _AloneRun(wp, ch, self.seed)
+                ch.alone = _AloneRun(wp, ch, self.seed) if self._batched else None
                 wp.launch(ek.OVERLOADS[T]["init"], dim=n,
                           inputs=[ch.x, ch.y, ch.step, ch.tau, prm, ch.pid0, wp.uint32(self.seed)])
                 self.chunks.append(ch)
@@ -409,10 +358,7 @@ class EscapeSimulation:
         wp = self.wp
         with wp.ScopedDevice(self.device):
             if self._batched:
-                t = ch.alone
-                wp.launch(self._escape_kernel, dim=ch.n, inputs=[
-                    ch.x, ch.y, ch.step, ch.start, ch.tau, t.slots, t.seg_of, t.seg_pid0, t.seg_point,
-                    t.n_steps_for(n_steps), t.seeds, self._prms, t.evs_for(ch.ev)])
+                wp.launch(self._escape_kernel, dim=ch.n, inputs=ch.alone.inputs(ch, n_steps, self._prms))
             else:
                 dim = -(-ch.n // LANES) if self.lanes else ch.n
                 wp.launch(self._escape_kernel, dim=dim, inputs=[

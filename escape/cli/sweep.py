@@ -29,15 +29,15 @@ def register(sub) -> None:
                    help="no progress bars (there are none anyway where stderr is not a terminal)")
     b = s.add_mutually_exclusive_group()
     b.add_argument("--batch", action="store_true",
-                   help="inline executor: many points per launch (escape.batch; opt-in: on CUDA the "
-                        "count scheme in float32 is not yet bit-identical to one point after the "
-                        "other; also ESCAPE_BATCH=1)")
+                   help="inline executor: many points per launch, each point bit-identical to its "
+                        "run alone (escape.batch; the default on CUDA; also ESCAPE_BATCH=1)")
     b.add_argument("--no-batch", action="store_true",
-                   help="inline executor: one point after the other (the default)")
+                   help="inline executor: one point after the other (the default on the CPU; also "
+                        "ESCAPE_BATCH=0)")
     x = s.add_argument_group("executors (where the points run; README: Sweeps on a cluster)")
     x.add_argument("--executor", choices=("inline", "processes", "gpus", "dask"), default=None,
-                   help="inline: in this process (default; one point after the other, many per "
-                        "launch with --batch); processes: --workers "
+                   help="inline: in this process (default; many points per launch on CUDA, one "
+                        "after the other on the CPU unless --batch); processes: --workers "
                         "spawned CPU processes; gpus: one process per visible GPU; dask: a "
                         "dask.distributed cluster (--scheduler, else a local one)")
     x.add_argument("--workers", type=int, default=None,

@@ -34,11 +34,16 @@ POISSON_TABLE_MAX_MU = 8192.0
 #: process may switch it).
 POISSON_TABLE = os.environ.get("ESCAPE_POISSON_TABLE", "1") != "0"
 
-#: Smallest Poisson mean per step of the wide table: ``POISSON_PTRS_MIN`` (10), where PTRS took
-#: over. ``ESCAPE_POISSON_TABLE_MIN`` lowers it, for A/B benchmarks of the means below 10 whose
-#: counts of 4 and more take the float64 inversion loop (``rng.pulse_count``; e.g. the paper's
-#: ``poisson-invI5`` group, 2.3-9.6 pulses per step); read at each call, as ``POISSON_TABLE``.
-POISSON_TABLE_MIN_MU = float(os.environ.get("ESCAPE_POISSON_TABLE_MIN", "10.0"))
+#: Smallest Poisson mean per step of the wide table (2, since 2026-12-24; 10, ``POISSON_PTRS_MIN``,
+#: before). Below 10 the table replaces the integer thresholds, whose counts of 4 and more take
+#: the float64 inversion loop (``rng.pulse_count``), where that loop costs more than the table's
+#: binary search: ``benchmarks/point_rate.py scripts/paper.toml ... --compare-table``, thresholds
+#: against the table, particle-steps/s, on one H200 (2026-12-24) 7.59e10 vs 1.26e11 at 2.41 pulses
+#: per step and 4.39e10 vs 1.81e11 at 9.64; on the 2-core CPU (lanes kernel) 8.39e7 vs 6.68e7 at
+#: 1.73, 5.71e7 vs 8.01e7 at 2.39, 2.70e7 vs 8.29e7 at 3.82 (docs/performance.md). Other draws
+#: than the thresholds, the same law (the exact quantile of the step's word). ``ESCAPE_POISSON_TABLE_MIN``
+#: moves it (A/B benchmarks); read at each call, as ``POISSON_TABLE``.
+POISSON_TABLE_MIN_MU = float(os.environ.get("ESCAPE_POISSON_TABLE_MIN", "2.0"))
 
 
 def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
@@ -65,8 +70,8 @@ def poisson_thresholds(mu: float) -> tuple[int, int, int, int]:
 
 def poisson_regime(mu: float) -> int:
     """The Poisson law's count-scheme regime (its kernels' ``ptrs``) at ``mu`` pulses per step: 2
-    (the wide table, ``poisson_wide_table``) from ``POISSON_TABLE_MIN_MU`` (``POISSON_PTRS_MIN``)
-    to ``POISSON_TABLE_MAX_MU`` while ``POISSON_TABLE`` is on; else 0 (the integer thresholds of
+    (the wide table, ``poisson_wide_table``) from ``POISSON_TABLE_MIN_MU`` (2) to
+    ``POISSON_TABLE_MAX_MU`` while ``POISSON_TABLE`` is on; else 0 (the integer thresholds of
     ``poisson_thresholds``) below ``POISSON_PTRS_MIN`` and 1 (PTRS rejection) from it."""
     if POISSON_TABLE and 0.0 < mu and POISSON_TABLE_MIN_MU <= mu <= POISSON_TABLE_MAX_MU:
         return 2

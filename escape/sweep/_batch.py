@@ -3,7 +3,8 @@ advanced by the same launches, each written to the archive as soon as it finishe
 
 Each point's run is bit-identical to its run alone (``escape.batch``), so the archive is the
 one the one-point-at-a-time path writes, but for wall times and the order in which the runs
-were written. Opt-in (``batch_default``): ``escape sweep --batch`` or ``ESCAPE_BATCH=1``.
+were written. The default on CUDA (``batch_default``); on the CPU ``escape sweep --batch`` or
+``ESCAPE_BATCH=1``.
 """
 
 from __future__ import annotations
@@ -12,17 +13,23 @@ import os
 import time
 
 
-def batch_default() -> bool:
-    """Whether an inline sweep goes through the batch engine by default: only with
-    ``ESCAPE_BATCH=1`` (or ``escape sweep --batch``), on any device. It is opt-in because on
-    one H100 (2026-12-23) batched runs of the count scheme in float32 were not bit-identical to
-    their runs alone (tests/sweep/test_batch.py under ``-m cuda``: 3 of 29 failed; float64 and the
-    exact scheme passed), and on the CPU it is not faster: on the 2-core AMD EPYC of 2026-12-24
-    the quick spec took 37.5 s and 34.9 s batched against 37.2 s and 38.3 s one point after the
-    other (docs/sweeps.md), and an escape-heavy spec (tests/sweep/test_crash.py's ``spec_text(12,
-    particles=256, big=1536)``) 57.8 s against 45.6 s (``/usr/bin/time escape sweep``, one run
-    each), for reasons not yet profiled."""
-    return os.environ.get("ESCAPE_BATCH", "").strip() == "1"
+def batch_default(device: str) -> bool:
+    """Whether an inline sweep on the Warp device ``device`` goes through the batch engine by
+    default: on CUDA yes, on the CPU no; ``ESCAPE_BATCH=1`` or ``0`` (``escape sweep --batch`` or
+    ``--no-batch``) decides for both.
+
+    On CUDA a run alone is a batch of one run (``escape.simulate.CUDA_ALONE_BATCHED``), so batched
+    runs are their runs alone bit for bit (``-m cuda`` of tests/sweep/test_batch.py: 101 CUDA tests
+    passed on one H200, 2026-12-24), and the paper spec's 478 points took 235.0 s against a kernel
+    bound of 128.0 s (``benchmarks/sweep_rate.py``, docs/sweeps.md). On the CPU it is not faster:
+    on the 2-core AMD EPYC of 2026-12-24 the quick spec took 37.5 s and 34.9 s batched against 37.2 s
+    and 38.3 s one point after the other (docs/sweeps.md), and an escape-heavy spec
+    (tests/sweep/test_crash.py's ``spec_text(12, particles=256, big=1536)``) 57.8 s against 45.6 s
+    (``/usr/bin/time escape sweep``, one run each), for reasons not yet profiled."""
+    env = os.environ.get("ESCAPE_BATCH", "").strip()
+    if env in ("0", "1"):
+        return env == "1"
+    return device != "cpu"
 
 
 #: benchmarks/sweep_rate.py sets a dict here: it receives, per point id, the point's share of

@@ -161,8 +161,8 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
     batch : bool, optional
         Inline runs: advance many points per launch (``escape.batch``; each point's escape
         times are bit-identical to its run alone, and each is archived as it finishes) instead
-        of one point after the other. Default: off unless ``ESCAPE_BATCH=1``
-        (``_batch.batch_default``: on CUDA batched count-float32 runs are not yet bit-identical). A
+        of one point after the other. Default (``_batch.batch_default``): on CUDA, not on the
+        CPU (where it is not faster); ``ESCAPE_BATCH=1`` or ``0`` decides for both. A
         ``time_limit`` runs one point after the other.
 
     Returns
@@ -203,7 +203,11 @@ def run_sweep(spec, archive_path, *, device: str = "auto", resume: bool = False,
                    unit="point", position=0)
     try:
         inline = executor is None and time_limit is None
-        if inline and (_batch.batch_default() if batch is None else batch):
+        if inline and batch is None:
+            from ..simulate import resolve_device
+
+            batch = _batch.batch_default(resolve_device(device))
+        if inline and batch:
             _batch.run_points(sweep, todo, archive_path, device, stale, report, bar)
         elif executor is None:
             for p in todo:

@@ -100,7 +100,8 @@ def test_regimes_and_the_largest_table(monkeypatch):
     from escape.problem import Problem
     from escape.simulate import LANES_OFF, cpu_lanes_mode
 
-    assert poisson_regime(0.0) == poisson_regime(9.99) == 0
+    assert poisson_regime(0.0) == poisson_regime(1.99) == 0  # the integer thresholds below 2
+    assert poisson_regime(2.0) == poisson_regime(9.99) == POISSON_TABLE  # the table from 2 (was 10)
     assert poisson_regime(float(rng.POISSON_PTRS_MIN)) == POISSON_TABLE
     assert poisson_regime(POISSON_TABLE_MAX_MU) == POISSON_TABLE
     assert poisson_regime(POISSON_TABLE_MAX_MU * 1.01) == 1  # PTRS beyond the table's design limit
@@ -108,8 +109,9 @@ def test_regimes_and_the_largest_table(monkeypatch):
     monkeypatch.setattr(law, "POISSON_TABLE", False)  # ESCAPE_POISSON_TABLE=0: PTRS as before
     assert poisson_regime(10.0) == poisson_regime(POISSON_TABLE_MAX_MU) == 1 and poisson_regime(9.99) == 0
     monkeypatch.setattr(law, "POISSON_TABLE", True)
-    monkeypatch.setattr(law, "POISSON_TABLE_MIN_MU", 2.0)  # ESCAPE_POISSON_TABLE_MIN=2
-    assert poisson_regime(1.99) == 0 and poisson_regime(5.0) == POISSON_TABLE
+    monkeypatch.setattr(law, "POISSON_TABLE_MIN_MU", 10.0)  # ESCAPE_POISSON_TABLE_MIN=10: as before
+    assert poisson_regime(9.99) == 0 and poisson_regime(10.0) == POISSON_TABLE
+    monkeypatch.setattr(law, "POISSON_TABLE_MIN_MU", 2.0)
     # 5 pulses per step on the table: the CPU's lanes kernel has the table too (float32); PTRS and
     # float64 take the scalar kernel
     pr = Problem.from_groups(0.05, 1.0, math.sqrt(5.0), scheme="count", potential=Cubic())  # rate 100
@@ -149,7 +151,7 @@ def _table_params(mu: float, precision: str = "float64", *, lam: float = 1.0, dt
     potential (``U = 0``, ``alpha = 0``): a count step moves ``y`` by ``lam n - lam mu`` exactly."""
     prm = make_step_params(precision, scheme="count", kind=KIND_HARMONIC, p0=0.0, p1=0.0, alpha=0.0, D=0.0,
                            lam=lam, rate=mu / dt, sign=1, dt=dt, x_exit=1e30, x_min=0.0)
-    if mu < float(rng.POISSON_PTRS_MIN):  # below the table's default range (ESCAPE_POISSON_TABLE_MIN)
+    if mu < 2.0:  # below the table's default range (POISSON_TABLE_MIN_MU)
         prm.ptrs = POISSON_TABLE
     assert prm.ptrs == POISSON_TABLE
     return prm, kernel_params(prm, device)

@@ -187,6 +187,17 @@ def test_batched_sweep_archive_equals_the_one_point_path(request, tmp_path, devi
     assert archive.get_parameters(one)["sweep_digest"] == archive.get_parameters(many)["sweep_digest"]
 
 
+def test_the_batch_engine_is_the_default_on_cuda_and_escape_batch_decides(monkeypatch):
+    from escape.sweep._batch import batch_default
+
+    monkeypatch.delenv("ESCAPE_BATCH", raising=False)
+    assert (batch_default("cpu"), batch_default("cuda:0")) == (False, True)
+    monkeypatch.setenv("ESCAPE_BATCH", "1")
+    assert (batch_default("cpu"), batch_default("cuda:0")) == (True, True)
+    monkeypatch.setenv("ESCAPE_BATCH", "0")
+    assert (batch_default("cpu"), batch_default("cuda:0")) == (False, False)
+
+
 def test_a_failed_archive_write_stops_the_batch_and_keeps_the_points_written(tmp_path, monkeypatch):
     """The batched sweep writes on a writer thread: the write of the second finished point fails
     (a full disk, say); the error reaches the caller, the batch stops at the next finished point,
