@@ -11,10 +11,11 @@ differ from ``benchmarks/throughput.py``'s one point (docs/laws.md, "Speed of th
 runs"). Defaults: 2^23 particles x 2000 steps x 5 launches on CUDA, 2^14 x 4000 x 3 on the CPU.
 
 ``--compare-table``: a Poisson 'count' point also runs in the Poisson count's other regime, in the
-same call on the same device: at means per step from ``POISSON_PTRS_MIN`` (10) the rejection
-sampler PTRS (``ptrs = 1``, the wide table off: row ``ID@ptrs``) beside the default wide table
-(``ptrs = 2``), below 10 the wide table (row ``ID@table``, ``escape.laws.poisson.POISSON_TABLE_MIN_MU``
-lowered) beside the default integer thresholds (``ptrs = 0``). ``--standard``: also the standard
+same call on the same device: where the default is the wide table (``ptrs = 2``, from
+``escape.laws.poisson.POISSON_TABLE_MIN_MU`` = 2 pulses per step), the table off: the rejection
+sampler PTRS from ``POISSON_PTRS_MIN`` (10; ``ptrs = 1``, row ``ID@ptrs``), the integer thresholds
+below (``ptrs = 0``, row ``ID@thresholds``); below 2 the wide table (row ``ID@table``,
+``POISSON_TABLE_MIN_MU`` lowered) beside the default thresholds. ``--standard``: also the standard
 benchmark's count float32 rate (``benchmarks/throughput.py``'s Fig. 2 point at 2^23 particles on
 CUDA, ``sweep_rate.standard_rate``), key ``standard``.
 """
@@ -34,11 +35,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 @contextlib.contextmanager
 def poisson_regime(variant: str):
     """The Poisson count regimes of a ``--compare-table`` row: ``""`` (the defaults), ``"ptrs"``
-    (the wide table off) or ``"table"`` (the wide table from any mean per step)."""
+    (the wide table off), ``"thresholds"`` (the same, below 10 pulses per step) or ``"table"`` (the
+    wide table from any mean per step)."""
     import escape.laws.poisson as law
 
     saved = law.POISSON_TABLE, law.POISSON_TABLE_MIN_MU
-    if variant == "ptrs":
+    if variant in ("ptrs", "thresholds"):
         law.POISSON_TABLE = False
     elif variant == "table":
         law.POISSON_TABLE, law.POISSON_TABLE_MIN_MU = True, 0.0
@@ -81,7 +83,10 @@ def main(argv=None) -> int:
         return 2
     out = {"spec": a.spec, "device": device, "particles": n, "steps_per_launch": spl, "launches": launches,
            "points": {}}
+    from escape.kernels.params import POISSON_TABLE
     from escape.kernels.rng import POISSON_PTRS_MIN
+
+    from escape.laws.poisson import poisson_regime as poisson_regime_of
 
     if a.standard:
         from sweep_rate import standard_rate
@@ -94,7 +99,10 @@ def main(argv=None) -> int:
         runs.append((p, ""))
         if a.compare_table and p.problem.law == "poisson" and p.problem.scheme == "count":
             mu = p.problem.rate * p.problem.dt
-            runs.append((p, "ptrs" if mu >= float(POISSON_PTRS_MIN) else "table"))
+            if poisson_regime_of(mu) == POISSON_TABLE:
+                runs.append((p, "ptrs" if mu >= float(POISSON_PTRS_MIN) else "thresholds"))
+            else:
+                runs.append((p, "table"))
     for p, variant in runs:
         pr = p.problem
         name = f"{p.id}@{variant}" if variant else p.id

@@ -111,7 +111,7 @@ _STEPS_PER_LAUNCH_TARGET = {"cpu": 1 << 24, "cuda": 1 << 34}
 
 #: CPU lanes kernel (``kernels/cpu_lanes.py``: 16 particles per thread, vectorised) for the
 #: cases it covers ('count', float32, cubic or harmonic potential, the Poisson count's integer
-#: thresholds below 10 pulses per step or its wide table above, ``cpu_lanes.LANES_REGIMES``):
+#: thresholds below 2 pulses per step or its wide table above, ``cpu_lanes.LANES_REGIMES``):
 #: ``ESCAPE_CPU_LANES=0`` turns it off (the scalar kernel, as on CUDA), ``2`` selects its libm
 #: Box-Muller (bit for bit the scalar kernel; for tests and A/B benchmarks).
 CPU_LANES = int(os.environ.get("ESCAPE_CPU_LANES", "1"))

@@ -10,7 +10,8 @@
 # sweep-rate-precision, junction, infer2 (the inference with the finite-barrier term, and pairs),
 # fma-diag (the batched CUDA count float32 runs with and without fast math), fm-throughput (the
 # kernel rate with and without fast math), cuda-core-tests (-m cuda of tests/kernels, tests/laws, test_batch*),
-# point-rate-table (the Poisson wide table against PTRS and the thresholds), cuda-tests-fast
+# point-rate-table (the Poisson wide table against PTRS and the thresholds), precision-batched
+# (scripts/precision.toml through the batch engine, resumable: PRECISION_LIMIT seconds a call), cuda-tests-fast
 # (-m "cuda and not slow"), kernel-ab (the kernel rate of a run alone as a batch of one, the escape
 # kernel, and without fast math), moments-bits (the moments kernel's CUDA bits against c68fb57). FM_REPS: repetitions of fm-throughput (default 2).
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
@@ -130,10 +131,11 @@ if has cuda-core-tests; then
 fi
 if has point-rate-table; then
   # the Poisson count's wide table against PTRS (>= 10 pulses per step) and against the
-  # thresholds (below 10), same card, same call, with the standard count float32 rate
+  # thresholds (below 10; the crossover near 2, where the table starts), same card, same call,
+  # with the standard count float32 rate
   stamp point-rate-table
   timeout 300 python3 benchmarks/point_rate.py scripts/paper.toml \
-    poisson-invI1-p00,poisson-invI1-p06,poisson-invI2-p00,poisson-invI3-p06,poisson-invI5-p00,poisson-invI5-p06 \
+    poisson-invI1-p00,poisson-invI2-p00,poisson-invI5-p00,poisson-invI5-p06,poisson-invI8-p00,poisson-invI8-p03,poisson-invI12-p06,poisson-invI16-p06 \
     --device cuda --compare-table --standard --out "$out/point_rate_table.json" > "$out/point_rate_table.log" 2>&1
   tail -16 "$out/point_rate_table.log"
 fi
@@ -190,5 +192,20 @@ if has sweep-rate-precision; then
   timeout 560 python3 benchmarks/sweep_rate.py scripts/precision.toml --device cuda \
     --out "$out/sweep_rate_precision.json" > "$out/sweep_rate_precision.log" 2>&1
   tail -6 "$out/sweep_rate_precision.log"
+fi
+if has precision-batched; then
+  # scripts/precision.toml through the batch engine (the CUDA default) into $HOME/precision_batched.h5,
+  # resumed if there; stopped by SIGINT before the call's limit (finished points are kept, points in
+  # flight start again next time); the summaries exported for scripts/analyze_summaries.py
+  stamp precision-batched
+  a=$HOME/precision_batched.h5
+  resume=$([ -f "$a" ] && echo --resume)
+  ( time timeout -s INT "${PRECISION_LIMIT:-540}" python3 -m escape sweep scripts/precision.toml --out "$a" \
+      --device cuda --no-progress $resume ) > "$out/precision_batched.log" 2>&1
+  echo "exit status $?" >> "$out/precision_batched.log"
+  python3 scripts/analyze_summaries.py --export "$a" "$out/summaries_precision_batched.json" \
+    >> "$out/precision_batched.log" 2>&1
+  python3 -m escape info "$a" 2>&1 | tail -3 >> "$out/precision_batched.log"
+  tail -8 "$out/precision_batched.log"
 fi
 stamp done

@@ -128,7 +128,12 @@ class ScanPlan:
         exponent exceeds ``REF_EXPONENT_MAX`` (recorded as ``meta.ref_skipped_plus/minus``).
     particles : int or "gpu", optional
         Parallel particles of every point; ``"gpu"``: per point, ``gpu_particles`` (the power
-        of two nearest to ``events * T_est / min_time`` within ``[2^14, 2^20]``).
+        of two nearest to ``events * T_est / min_time`` within ``[2^particles_min_log2, 2^20]``).
+    particles_min_log2 : int, optional
+        The floor of ``"gpu"`` (default 14). Below ``events * T_est / min_time`` particles the
+        start-up rule makes every particle run ``min_time``: the work is ``particles * min_time``,
+        more escapes than asked for. A batched sweep (the CUDA default) fills the GPU with many
+        points at once, so its points need no floor of their own (``paper_spec``: 12).
     max_steps : int, optional
         Particle-step budget of every point.
     budget_factor : float, optional
@@ -169,6 +174,7 @@ class ScanPlan:
     signs: tuple[int, ...] = (1, -1)
     theta_ref: float | None = None
     particles: int | str | None = None
+    particles_min_log2: int = 14
     max_steps: int | None = None
     budget_factor: float | None = None
     min_dU_over_theta: float | None = None
@@ -242,7 +248,8 @@ class ScanPlan:
         d.update(self.noise_fields)
         d["events"] = int(self.events)
         prob = self._problem(theta, sign)
-        n = gpu_particles(prob, self.events, S) if self.particles == "gpu" else self.particles
+        n = (gpu_particles(prob, self.events, S, min_log2=self.particles_min_log2) if self.particles == "gpu"
+             else self.particles)
         if n is not None:
             d["particles"] = int(n)
         budget = self.max_steps
@@ -409,12 +416,14 @@ def paper_spec(*, events: int = 20000, seed: int = 20120417, action: Action | No
     ``S_s/theta`` = 2, 3, ..., 8 for every group and sign (Fig. 2: 1 to 8 in steps of 0.5),
     fitted from 4 (the points below show where the scaling ends: docs/sweeps.md), a point of
     each sign at ``theta_ref = THETA0``, ``events`` escapes per point, particles sized for a GPU
-    and a step budget of 20 times the estimated cost per point. Where ``S_s/dU > 8/3`` the
+    (from 2^12: the batch engine keeps the GPU full with many points at once; a floor of 2^14
+    made the paper's sweep 1.16e13 particle-steps instead of 9.5e12, from the mean escape times
+    measured on one H200, 2026-12-24, docs/sweeps.md) and a step budget of 20 times the estimated cost per point. Where ``S_s/dU > 8/3`` the
     sign's grid moves to larger exponents, so that its fitted points keep ``dU/theta >= 1.5``
     (``ScanPlan.min_dU_over_theta``).
     """
-    kw = {"action": action, "particles": "gpu", "budget_factor": 20.0, "min_dU_over_theta": 1.5,
-          "fit_from": 4.0}
+    kw = {"action": action, "particles": "gpu", "particles_min_log2": 12, "budget_factor": 20.0,
+          "min_dU_over_theta": 1.5, "fit_from": 4.0}
     grid = (2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
     fig2 = fig2_scan(events=events, exponents=tuple(np.arange(1.0, 8.01, 0.5)), **kw)
     ratio = ratio_scan(events=events, exponents=grid, **kw)

@@ -187,6 +187,7 @@ def test_paper_specs_on_disk_match_generators_and_cost():
     root = Path(__file__).resolve().parents[2] / "scripts"
     full, quick = load_spec(root / "paper.toml"), load_spec(root / "paper_quick.toml")
     assert min(p.events for p in full.points) >= 20000
+    assert min(p.particles for p in full.points) == 2**12  # paper_spec's floor (batched on a GPU)
     assert {g.scan for g in full.groups.values()} == {"fig2", "ratio", "poisson"}
     assert "gauss" in {g.scan for g in quick.groups.values()}
     # All seeds distinct (uint32 collisions among ~400 ids would have probability ~2e-5).
@@ -469,6 +470,11 @@ def test_gpu_particles_is_the_nearest_power_of_two_within_bounds():
     assert gpu_particles(p, 2000, min_log2=0) == 64
     assert gpu_particles(p, 2000) == 2**14  # the lower bound
     assert gpu_particles(p, 2000 * 2**20) == 2**20  # the upper bound
+    # a scan's floor: the paper spec's 2^12 (ScanPlan.particles_min_log2), the default 2^14
+    for floor, want_n in ((12, 2**12), (14, 2**14)):
+        plan = ScanPlan("g", "ratio", 0.0, None, (3.0,), 2000, signs=(1,), particles="gpu",
+                        particles_min_log2=floor)
+        assert plan.generate(action=lambda q: q.delta_U)[1][0]["particles"] == want_n
 
 
 def test_generators_are_deterministic():
