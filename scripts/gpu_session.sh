@@ -156,9 +156,10 @@ if has cost; then
 fi
 if has sweep-rate; then
   stamp sweep-rate
-  timeout 560 python3 benchmarks/sweep_rate.py scripts/paper.toml --device cuda \
-    --point-rates fig2-p00,ratio-r1.000-m03,poisson-invI1-p00,poisson-invI5-p05,poisson-invI20-p01,poisson-invI120-m00 \
-    --out "$out/sweep_rate_paper.json" > "$out/sweep_rate.log" 2>&1
+  # SWEEP_RATE_POINTS: the points of --point-rates (default six; "none": no point rates)
+  pr=${SWEEP_RATE_POINTS:-fig2-p00,ratio-r1.000-m03,poisson-invI1-p00,poisson-invI5-p05,poisson-invI20-p01,poisson-invI120-m00}
+  timeout "${SWEEP_RATE_LIMIT:-560}" python3 benchmarks/sweep_rate.py scripts/paper.toml --device cuda \
+    $([ "$pr" = none ] || echo "--point-rates $pr") --out "$out/sweep_rate_paper.json" > "$out/sweep_rate.log" 2>&1
   tail -6 "$out/sweep_rate.log"
 fi
 if has sweep-rate-ab; then
