@@ -26,7 +26,9 @@ Phases, all in this one call on one device:
 JSON keys: ``spec``, ``device_name``, ``engine`` (``batch`` or ``one-point``), ``points``,
 ``particle_steps``, ``wall_s``, ``kernel_bound_s``, ``standard_rate``, ``wall_over_bound``,
 ``analyze_s``, ``figures_s``, ``breakdown`` (the per-point sums), ``per_point`` (one row per point),
-``point_rates``, and ``interrupted`` (true where a SIGINT or SIGTERM, e.g. ``timeout``, ended the
+``point_rates``, ``rounds`` (each launch round of the batch engine: ``escape.batch.ROUNDS``) and
+``rounds_summary`` (per kernel variant: rounds, seconds, particle-steps, fraction of the standard
+rate), and ``interrupted`` (true where a SIGINT or SIGTERM, e.g. ``timeout``, ended the
 sweep: the report then holds the points finished so far and no analysis).
 A failed phase (an ``escape`` command's exit status) is reported with its status and stderr
 tail, and the script exits 1 after writing what it has.
@@ -86,10 +88,11 @@ def standard_rate(device: str) -> dict:
 
 
 def timed_sweep(spec_path: str, archive: str, device: str, only: str | None,
-                batch: bool = True) -> tuple[dict, float, bool]:
+                batch: bool = True) -> tuple[dict, float, bool, list]:
     """Run the sweep with per-point timers; ``(rows by point id, wall seconds of run_sweep,
-    interrupted)``. A SIGINT or SIGTERM (``timeout``) ends the sweep early: the rows are then those
-    of the points finished so far and ``interrupted`` is true.
+    interrupted, the batch engine's launch rounds)`` (``escape.batch.ROUNDS``). A SIGINT or
+    SIGTERM (``timeout``) ends the sweep early: the rows are then those of the points finished so
+    far and ``interrupted`` is true.
 
     ``batch``: through the batch engine (``escape.batch``, the inline default), whose per-point
     rows are each point's share of its batch's start-up, launches and event reads
@@ -127,6 +130,10 @@ def timed_sweep(spec_path: str, archive: str, device: str, only: str | None,
     _runner._simulate = point
     profile: dict = {}
     _batch.PROFILE = profile
+    from escape import batch as batch_mod
+
+    rounds: list = []
+    batch_mod.ROUNDS = rounds
     interrupted = False
     t0 = time.perf_counter()
     try:
@@ -137,6 +144,7 @@ def timed_sweep(spec_path: str, archive: str, device: str, only: str | None,
         wall = time.perf_counter() - t0
         _runner._simulate = orig_simulate
         _batch.PROFILE = None
+        batch_mod.ROUNDS = None
         for owner, name, orig in saved:
             setattr(owner, name, orig)
     timers.rows.update(profile)
@@ -145,7 +153,22 @@ def timed_sweep(spec_path: str, archive: str, device: str, only: str | None,
         r["other_s"] = max(0.0, r.get("point_s", 0.0) - parts)
     if interrupted:  # rows of points that had started but not finished carry no counts
         timers.rows = {k: r for k, r in timers.rows.items() if "particle_steps" in r}
-    return timers.rows, wall, interrupted
+    return timers.rows, wall, interrupted, rounds
+
+
+def _rounds_summary(rounds: list, rate: float) -> dict:
+    """Per kernel variant: launch rounds, their wall seconds, particle-steps and the fraction of
+    the standard rate they reached (a round lasts as long as its longest run's threads)."""
+    out: dict = {}
+    for r in rounds:
+        key = ",".join(str(x) for x in r["variant"])
+        v = out.setdefault(key, {"rounds": 0, "wall_s": 0.0, "particle_steps": 0})
+        v["rounds"] += 1
+        v["wall_s"] += r["wall_s"]
+        v["particle_steps"] += r["particle_steps"]
+    for v in out.values():
+        v["of_standard_rate"] = v["particle_steps"] / v["wall_s"] / rate if v["wall_s"] > 0 else None
+    return out
 
 
 def _terminate(signum, frame):
@@ -218,7 +241,9 @@ def main(argv=None) -> int:
         report["standard"] = std = standard_rate(device)
         report["engine"] = "one-point" if a.no_batch else "batch"
         signal.signal(signal.SIGTERM, _terminate)
-        rows, wall, interrupted = timed_sweep(a.spec, archive, device, a.only, batch=not a.no_batch)
+        rows, wall, interrupted, rounds = timed_sweep(a.spec, archive, device, a.only, batch=not a.no_batch)
+        report["rounds"] = rounds
+        report["rounds_summary"] = _rounds_summary(rounds, std["particle_steps_per_s"])
         if interrupted:
             failed = True
             report["interrupted"] = True
