@@ -104,9 +104,8 @@ __all__ = [
     "DEFAULT_PARTICLES",
 ]
 
-#: Target particle-steps per launch (all chunks; about a second or less per launch on the CPU
-#: and on one GPU). The default steps per launch depends only on this and the particle count,
-#: so a seed gives the same run on any machine of the same device type.
+#: Target particle-steps per launch (all chunks; about a second or less per launch on the CPU and
+#: on one GPU); with the particle count it sets the default steps per launch (one per device type).
 _STEPS_PER_LAUNCH_TARGET = {"cpu": 1 << 24, "cuda": 1 << 34}
 
 #: CPU lanes kernel (``kernels/cpu_lanes.py``: 16 particles per thread, vectorised) for the
@@ -128,7 +127,8 @@ def cpu_lanes_mode(problem: Problem, device: str, mode: int | None = None) -> in
     return mode if ok else LANES_OFF
 
 
-_MAX_STEPS_PER_LAUNCH = 100_000
+#: Most steps per launch by default (CUDA 2^14: equal for all runs of a batch up to 2^20 particles)
+_MAX_STEPS_PER_LAUNCH = {"cpu": 100_000, "cuda": 1 << 14}
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -432,7 +432,7 @@ class EscapeSimulation:
 def _default_steps_per_launch(device: str, particles: int) -> int:
     kind = "cpu" if device == "cpu" else "cuda"
     spl = _STEPS_PER_LAUNCH_TARGET[kind] // max(1, particles)
-    return int(min(max(spl, 100), _MAX_STEPS_PER_LAUNCH))
+    return int(min(max(spl, 100), _MAX_STEPS_PER_LAUNCH[kind]))
 
 
 def simulate(

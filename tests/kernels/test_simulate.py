@@ -156,7 +156,7 @@ def test_transient_bias_without_min_time(device):
     Measured: 10^4 particles, L = 84: +7 % (t_lag / L with t_lag ~ 6); L ~ 25: ~ +20 %.
     """
     p = gaussian(4.0, dt=0.02)
-    # steps_per_launch fixed: the default on CUDA (10^5 steps = 2000 time units) would let
+    # steps_per_launch fixed: the default on CUDA (2^14 steps = 330 time units) would let
     # every particle run far past the transient before the escape target is checked
     short = simulate(p, events=2000, particles=30_000, device=device, seed=1, progress=False, min_time=0,
                      steps_per_launch=500)

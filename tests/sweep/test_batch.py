@@ -198,6 +198,16 @@ def test_the_batch_engine_is_the_default_on_cuda_and_escape_batch_decides(monkey
     assert (batch_default("cpu"), batch_default("cuda:0")) == (False, False)
 
 
+def test_cuda_runs_of_up_to_2_20_particles_take_equal_steps_per_launch():
+    """So that a launch of a CUDA batch does not wait on a few runs' threads (the steps a run
+    takes per launch are those of its run alone)."""
+    from escape.simulate import _default_steps_per_launch as spl
+
+    assert {spl("cuda:0", n) for n in (1, 16, 4096, 2**14, 2**17, 2**20)} == {2**14}
+    assert spl("cuda:0", 2**22) == 2**12 and spl("cuda:0", 2**30) == 100  # 2^34 particle-steps, at least 100
+    assert (spl("cpu", 16), spl("cpu", 1024), spl("cpu", 2**20)) == (100_000, 2**14, 100)
+
+
 def test_a_failed_archive_write_stops_the_batch_and_keeps_the_points_written(tmp_path, monkeypatch):
     """The batched sweep writes on a writer thread: the write of the second finished point fails
     (a full disk, say); the error reaches the caller, the batch stops at the next finished point,
