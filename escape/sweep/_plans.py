@@ -417,9 +417,9 @@ def paper_spec(*, events: int = 20000, seed: int = 20120417, action: Action | No
     fitted from 4 (the points below show where the scaling ends: docs/sweeps.md), a point of
     each sign at ``theta_ref = THETA0``, ``events`` escapes per point, particles sized for a GPU
     (from 2^12: the batch engine keeps the GPU full with many points at once; a floor of 2^14
-    made the paper's sweep 1.16e13 particle-steps instead of 9.5e12, from the mean escape times
-    measured on one H200, 2026-12-24, docs/sweeps.md) and a step budget of 20 times the estimated
-    cost per point. Where ``S_s/dU > 8/3`` the sign's grid moves to larger exponents, so that its
+    makes the paper's sweep 1.18e13 particle-steps instead of 9.6e12 by the mean escape times
+    measured on one H200, 2026-12-24: benchmarks/sweep_work_model.py, docs/sweeps.md) and a
+    step budget of 20 times the estimated cost per point. Where ``S_s/dU > 8/3`` the sign's grid moves to larger exponents, so that its
     fitted points keep ``dU/theta >= 1.5`` (``ScanPlan.min_dU_over_theta``).
     """
     kw = {"action": action, "particles": "gpu", "particles_min_log2": 12, "budget_factor": 20.0,
