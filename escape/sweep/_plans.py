@@ -420,7 +420,8 @@ def paper_spec(*, events: int = 20000, seed: int = 20120417, action: Action | No
     makes the paper's sweep 1.18e13 particle-steps instead of 9.6e12 by the mean escape times
     measured on one H200, 2026-12-24: benchmarks/sweep_work_model.py, docs/sweeps.md) and a
     step budget of 20 times the estimated cost per point. Where ``S_s/dU > 8/3`` the sign's grid
-    moves to larger exponents, so that its fitted points keep ``dU/theta >= 1.5`` (``ScanPlan.min_dU_over_theta``).
+    moves to larger exponents, so that its fitted points keep ``dU/theta >= 1.5``
+    (``ScanPlan.min_dU_over_theta``).
     """
     kw = {"action": action, "particles": "gpu", "particles_min_log2": 12, "budget_factor": 20.0,
           "min_dU_over_theta": 1.5, "fit_from": 4.0}
