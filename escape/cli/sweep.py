@@ -28,12 +28,10 @@ def register(sub) -> None:
     s.add_argument("--no-progress", action="store_true",
                    help="no progress bars (there are none anyway where stderr is not a terminal)")
     b = s.add_mutually_exclusive_group()
-    b.add_argument("--batch", action="store_true",
-                   help="inline executor: many points per launch, each point bit-identical to its "
-                        "run alone (escape.batch; the default on CUDA; also ESCAPE_BATCH=1)")
-    b.add_argument("--no-batch", action="store_true",
-                   help="inline executor: one point after the other (the default on the CPU; also "
-                        "ESCAPE_BATCH=0)")
+    b.add_argument("--batch", action="store_true", help="inline executor: many points per launch, each "
+                   "bit-identical to its run alone (escape.batch; the default on CUDA; also ESCAPE_BATCH=1)")
+    b.add_argument("--no-batch", action="store_true", help="inline executor: one point after the other "
+                   "(the default on the CPU; also ESCAPE_BATCH=0)")
     x = s.add_argument_group("executors (where the points run; README: Sweeps on a cluster)")
     x.add_argument("--executor", choices=("inline", "processes", "gpus", "dask"), default=None,
                    help="inline: in this process (default; many points per launch on CUDA, one "
