@@ -11,7 +11,8 @@ COMMITTED = ROOT / "docs" / "data" / "precision_analysis.json"
 
 
 def _compare():
-    spec = importlib.util.spec_from_file_location("compare_precision", ROOT / "scripts" / "compare_precision.py")
+    path = ROOT / "scripts" / "compare_precision.py"
+    spec = importlib.util.spec_from_file_location("compare_precision", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod.main
