@@ -174,7 +174,9 @@ def run_batched(requests, device: str = "auto", *, on_done=None, chunks: int | N
     requests : sequence of RunRequest
     device : {"auto", "cpu", "cuda", "cuda:N"}
     on_done : callable, optional
-        ``on_done(index, result)`` as each run finishes (before the others of its batch).
+        ``on_done(index, result)`` as each run finishes (before the others of its batch), called
+        from the thread that builds the results (one, in the order the runs finish); an exception
+        it raises stops the batch at the next finished run and is raised here.
     chunks : int, optional
         Chunks per run, as ``simulate``'s (default: the CPU's cores, 1 on CUDA).
     fill : int, optional
@@ -193,17 +195,36 @@ def run_batched(requests, device: str = "auto", *, on_done=None, chunks: int | N
     dev = resolve_device(device)
     plans = [_plan(i, r, dev, chunks) for i, r in enumerate(requests)]
     results: list = [None] * len(plans)
-    for group, capacity in _batches(plans, dev, fill):
-        batch = _Batch(group, dev, capacity)
-        try:
-            for p, res in batch.run():
-                results[p.index] = res
-                if timers is not None:
-                    timers[p.index] = batch.timers[p.index]
-                if on_done is not None:
-                    on_done(p.index, res)
-        finally:
-            batch.close()
+
+    def deliver(p: _Plan, batch: _Batch, res) -> None:
+        results[p.index] = res
+        if timers is not None:
+            timers[p.index] = batch.timers[p.index]
+        if on_done is not None:
+            on_done(p.index, res)
+
+    # a finished run's result (its escape times sorted per particle: most of the host's work
+    # at many escapes) is built on the finisher thread while the launches go on
+    finisher = ThreadPoolExecutor(max_workers=1, thread_name_prefix="escape-finish")
+    pending: list = []
+
+    def raise_failed(wait: bool = False) -> None:
+        for f in pending:
+            if (wait or f.done()) and f.exception() is not None:
+                raise f.exception()
+
+    try:
+        for group, capacity in _batches(plans, dev, fill):
+            batch = _Batch(group, dev, capacity)
+            try:
+                for p, build in batch.run():
+                    raise_failed()
+                    pending.append(finisher.submit(lambda p=p, b=batch, f=build: deliver(p, b, f())))
+            finally:
+                batch.close()
+    finally:
+        finisher.shutdown(wait=True)  # the runs finished so far are delivered, whatever ended the loop
+    raise_failed(wait=True)
     return results
 
 
@@ -465,7 +486,8 @@ class _Batch:
         return np.concatenate([arr[self.seg_off[s]:self.seg_off[s] + self.seg_n[s]] for s in p.segs])
 
     def run(self):
-        """Launch until every run is done; yields ``(plan, result)`` as runs finish."""
+        """Launch until every run is done; yields ``(plan, build)`` as runs finish, ``build()``
+        making the run's result (``_finish``)."""
         while self.active or self.queue:
             step = self.step.numpy()
             runs, steps = [], []
@@ -473,9 +495,9 @@ class _Batch:
                 counts = self._slots(p, step)
                 n = p.rule.next_steps(int(counts.sum()), int(counts.min()))
                 if n is None:
-                    res = self._finish(p, step)
+                    build = self._finish(p, step)
                     self._release(p)
-                    yield p, res
+                    yield p, build
                 else:
                     runs.append(p)
                     steps.append(n)
@@ -491,6 +513,8 @@ class _Batch:
                 over = self._round(over, [0] * len(over))
 
     def _finish(self, p: _Plan, step: np.ndarray):
+        """What a finished run leaves (its step counts, events, launch facts; read here, before its
+        slots are released), and a function that builds its result from them (on another thread)."""
         from types import SimpleNamespace
 
         from ._stopping import Run as _Run
@@ -500,17 +524,22 @@ class _Batch:
         counts = self._slots(p, step)
         start = self._slots(p, self.start.numpy())
         rule = p.rule
-        run = _Run(pids=np.concatenate(p.pids) if p.pids else np.zeros(0, np.int32),
-                   steps=np.concatenate(p.steps) if p.steps else np.zeros(0, np.int64),
-                   events=rule.n_events, particle_steps=rule.particle_steps, status=rule.status,
-                   min_steps=rule.min_steps, censored=int(np.count_nonzero(counts > start)),
-                   step_counts=counts.astype(np.int64))
+        pids, steps = p.pids, p.steps
         p.pids, p.steps = [], []
         view = SimpleNamespace(problem=p.req.problem, steps_per_launch=p.steps_per_launch,
                                launches=p.launches, chunks=p.segs, overflows=p.overflows, lanes=p.lanes,
                                device=self.dev, seed=int(p.req.seed), particles=p.particles)
+        censored = int(np.count_nonzero(counts > start))
         p.wall += time.perf_counter() - t0
-        return _result(view, run, min_time=p.min_time, wall=p.wall, sizing=p.sizing)
+
+        def build():
+            run = _Run(pids=np.concatenate(pids) if pids else np.zeros(0, np.int32),
+                       steps=np.concatenate(steps) if steps else np.zeros(0, np.int64),
+                       events=rule.n_events, particle_steps=rule.particle_steps, status=rule.status,
+                       min_steps=rule.min_steps, censored=censored, step_counts=counts.astype(np.int64))
+            return _result(view, run, min_time=p.min_time, wall=p.wall, sizing=p.sizing)
+
+        return build
 
     def close(self) -> None:
         if self._pool is not None:
