@@ -36,6 +36,7 @@ the last runs and the runs finish one after the other.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -289,6 +290,8 @@ class _Batch:
             self.n_steps_host = np.zeros(len(plans), np.int64)
             self.n_steps = wp.zeros(len(plans), dtype=wp.int64)
         self.seg_of_host = np.full(cap, -1, np.int32)
+        self._slots_cache: dict = {}
+        self._slots_lock = threading.Lock()
         self.nthreads = sm._default_chunks(dev) if dev == "cpu" else 1
         self._pool = ThreadPoolExecutor(max_workers=self.nthreads) if self.nthreads > 1 else None
         self._setup_s = time.perf_counter() - t0
@@ -412,14 +415,29 @@ class _Batch:
                     self.g_base, self.g_n, self.g_seg, self.seg_pid0, self.seg_point, self.n_steps,
                     self.seeds, self.prms, self.evs])
             else:
-                off, n = self.seg_off, self.seg_n
-                idx = np.concatenate([np.arange(off[s], off[s] + n[s], dtype=np.int32) for s in segs])
-                wp.launch(self.kernel, dim=len(idx), inputs=[
-                    self.x, self.y, self.step, self.start, self.tau, wp.array(idx, dtype=wp.int32),
+                slots = self._slot_list(segs)
+                wp.launch(self.kernel, dim=slots.shape[0], inputs=[
+                    self.x, self.y, self.step, self.start, self.tau, slots,
                     self.seg_of, self.seg_pid0, self.seg_point, self.n_steps, self.seeds, self.prms,
                     self.evs])
             if self.dev != "cpu":
                 wp.synchronize_device(self.dev)
+
+    def _slot_list(self, segs: list[int]):
+        """The slots of the segments ``segs``, on the device, kept for the next launches (a
+        segment's slots do not change while its run is in the batch, and successive launches
+        mostly launch the same runs); the CPU's host threads each ask for their own piece."""
+        key = tuple(segs)
+        arr = self._slots_cache.get(key)
+        if arr is None:
+            off, n = self.seg_off, self.seg_n
+            idx = np.concatenate([np.arange(off[s], off[s] + n[s], dtype=np.int32) for s in segs])
+            arr = self.wp.array(idx, dtype=self.wp.int32, device=self.dev)
+            with self._slots_lock:
+                if len(self._slots_cache) >= 4 * self.nthreads:  # lists of launches gone by
+                    self._slots_cache.clear()
+                self._slots_cache[key] = arr
+        return arr
 
     def _round(self, runs: list[_Plan], steps: list[int]) -> list[_Plan]:
         """One launch of ``runs``, run ``j`` by ``steps[j]`` steps: record the events, grow
