@@ -35,7 +35,7 @@ from escape.laws.poisson import (
 )
 from escape.simulate import event_buffer, make_step_params
 
-MUS = (2.5, 10.0, 23.7, 100.0, 400.0, 1000.0)  # 2.5: near the bottom of its default range (from 2), the count 0 in the table
+MUS = (2.5, 10.0, 23.7, 100.0, 400.0, 1000.0)  # 2.5: near the bottom of the default range (from 2)
 
 
 def _words(table, n_random: int = 2000, seed: int = 3) -> np.ndarray:
