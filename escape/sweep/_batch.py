@@ -24,8 +24,10 @@ def batch_default(device: str) -> bool:
     bound of 128.0 s (``benchmarks/sweep_rate.py``, docs/sweeps.md). On the CPU it is not faster:
     on the 2-core AMD EPYC of 2026-12-24 the quick spec took 37.5 s and 34.9 s batched against 37.2 s
     and 38.3 s one point after the other (docs/sweeps.md), and an escape-heavy spec
-    (tests/sweep/test_crash.py's ``spec_text(12, particles=256, big=1536)``) 57.8 s against 45.6 s
-    (``/usr/bin/time escape sweep``, one run each), for reasons not yet profiled."""
+    (tests/sweep/test_crash.py's ``spec_text(12, particles=256, big=1536)``) 44.6 s and 44.7 s
+    against 43.3 s and 42.9 s (``/usr/bin/time escape sweep``, interleaved;
+    docs/data/bench/heavy_spec_cpu_batch_ab_2026-12-24.txt; 57.8 s against 45.6 s before the
+    results were built on a thread of their own)."""
     env = os.environ.get("ESCAPE_BATCH", "").strip()
     if env in ("0", "1"):
         return env == "1"
