@@ -198,6 +198,24 @@ def test_the_batch_engine_is_the_default_on_cuda_and_escape_batch_decides(monkey
     assert (batch_default("cpu"), batch_default("cuda:0")) == (False, False)
 
 
+def test_the_rounds_hook_accounts_for_every_particle_step(monkeypatch):
+    """``escape.batch.ROUNDS`` (benchmarks/sweep_rate.py): the rounds' particle-steps add up to the
+    runs' (no buffer overflows here: each particle takes all its launched steps)."""
+    from escape import batch
+    from escape.batch import RunRequest, run_batched
+
+    rounds: list = []
+    monkeypatch.setattr(batch, "ROUNDS", rounds)
+    sw = parse_spec(spec_text(CASES["poisson-count-f64"], particles=(8, 8, 8, 8), events=(20, 40, 30, 10),
+                              exponents=EXPONENTS["cuda"]))
+    reqs = [RunRequest(p.problem, p.events, p.particles, p.max_steps, p.seed) for p in sw.points]
+    res = run_batched(reqs, "cpu")
+    assert not any(r.info["buffer_overflows"] for r in res)
+    assert sum(r["particle_steps"] for r in rounds) == sum(r.particle_steps for r in res)
+    assert max(r["runs"] for r in rounds) == 4 and min(r["runs"] for r in rounds) >= 1
+    assert len(rounds) == max(r.info["launches"] for r in res)  # one batch: a round per launch of the longest
+
+
 def test_cuda_runs_of_up_to_2_20_particles_take_equal_steps_per_launch():
     """So that a launch of a CUDA batch does not wait on a few runs' threads (the steps a run
     takes per launch are those of its run alone)."""
