@@ -229,6 +229,12 @@ def run_batched(requests, device: str = "auto", *, on_done=None, chunks: int | N
     return results
 
 
+def _host_copy(arr) -> np.ndarray:
+    """A host array of the device array ``arr`` that later launches leave alone: CUDA's
+    ``numpy()`` is a copy already, the CPU's a view of the reused buffer."""
+    return arr.numpy() if arr.device.is_cuda else arr.numpy().copy()
+
+
 class _Batch:
     """The runs of one variant on one device: a pool of particle slots, the segments (chunks)
     of the runs admitted to it, their event buffers, the launches."""
@@ -472,8 +478,8 @@ class _Batch:
                     continue
                 ev = self.evlist[s]
                 m = min(rec, ev.capacity)
-                p.pids.append(ev.pid[:m].numpy().copy())
-                p.steps.append(ev.steps[:m].numpy().copy())
+                p.pids.append(_host_copy(ev.pid[:m]))
+                p.steps.append(_host_copy(ev.steps[:m]))
                 p.rule.add_events(m)
                 if rec > ev.capacity:
                     # parked particles record at the zero-step relaunch, into a larger buffer
