@@ -9,9 +9,10 @@ import os
 
 import numpy as np
 
-from .kernels.params import EventBuffer, kernel_structs
+from .kernels.cpu_lanes import LANES_OFF
+from .kernels.params import LAW_POISSON, EventBuffer, kernel_structs
 
-__all__ = ["event_buffer", "CUDA_ALONE_BATCHED"]
+__all__ = ["event_buffer", "CUDA_ALONE_BATCHED", "alone_batched", "alone_kernel"]
 
 #: On CUDA a run alone is a batch of one run: ``EscapeSimulation`` launches the batched kernel
 #: (``kernels/batch_kernel.py``) with one run's tables instead of the escape kernel, so that a
@@ -22,6 +23,25 @@ __all__ = ["event_buffer", "CUDA_ALONE_BATCHED"]
 #: count-scheme float32 escape times). The CPU always runs the escape (or lanes) kernel, whose
 #: runs the batched CPU kernels equal bit for bit.
 CUDA_ALONE_BATCHED = os.environ.get("ESCAPE_CUDA_ALONE", "batched").strip() != "kernel"
+
+
+def alone_batched(device: str, batched: bool | None = None) -> bool:
+    """Whether a run alone on the Warp device ``device`` is a batch of one run: on CUDA, unless
+    ``ESCAPE_CUDA_ALONE=kernel`` (``CUDA_ALONE_BATCHED``); ``batched`` overrides (CPU tests)."""
+    return (device != "cpu" and CUDA_ALONE_BATCHED) if batched is None else bool(batched)
+
+
+def alone_kernel(T, scheme: int, kind: int, ptrs: int = 0, lanes: int = LANES_OFF, law: int = LAW_POISSON, *,
+                 batched: bool = False):
+    """The kernel a run alone launches: the batched kernel (no lanes) where ``batched``
+    (``alone_batched``), else the escape kernel (``lanes``: the CPU lanes mode); the arguments
+    are those of ``kernels.escape_kernel.escape_kernel``."""
+    from .kernels import escape_kernel as ek
+    from .kernels.batch_kernel import batch_kernel
+
+    if batched:
+        return batch_kernel(T, scheme, kind, ptrs, LANES_OFF, law)
+    return ek.escape_kernel(T, scheme, kind, ptrs, lanes, law)
 
 
 def event_buffer(capacity: int, device: str, count=None) -> EventBuffer:
@@ -118,15 +138,11 @@ class _AloneRun:
         self._ev = self._evs = None
 
     @staticmethod
-    def kernel(wp, T, prm, kparams, device: str):
-        """The batched kernel of ``prm``'s variant (float type ``T``) and the array of one struct
-        ``kparams`` (``params.kernel_params(prm)``, kept alive by the caller)."""
-        from .kernels.batch_kernel import batch_kernel
-        from .kernels.cpu_lanes import LANES_OFF
-
-        kern = batch_kernel(T, prm.scheme, prm.kind, prm.ptrs, LANES_OFF, prm.law)
+    def params(wp, T, prm, kparams, device: str):
+        """The batched kernel's array of one struct ``kparams`` (``params.kernel_params(prm)`` of
+        float type ``T``, kept alive by the caller)."""
         struct = kernel_structs(prm.law, prm.scheme, prm.ptrs)[T]
-        return kern, wp.array([kparams], dtype=struct, device=device)
+        return wp.array([kparams], dtype=struct, device=device)
 
     def inputs(self, ch: _Chunk, n_steps: int, prms) -> list:
         """The batched kernel's inputs advancing the chunk ``ch`` by ``n_steps``: the steps as a

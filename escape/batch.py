@@ -209,24 +209,27 @@ def run_batched(requests, device: str = "auto", *, on_done=None, chunks: int | N
     finisher = ThreadPoolExecutor(max_workers=1, thread_name_prefix="escape-finish")
     pending: list = []
 
-    def raise_failed(wait: bool = False) -> None:
-        for f in pending:
-            if (wait or f.done()) and f.exception() is not None:
-                raise f.exception()
-
     try:
         for group, capacity in _batches(plans, dev, fill):
             batch = _Batch(group, dev, capacity)
             try:
                 for p, build in batch.run():
-                    raise_failed()
+                    raise_failed(pending)
                     pending.append(finisher.submit(lambda p=p, b=batch, f=build: deliver(p, b, f())))
             finally:
                 batch.close()
     finally:
         finisher.shutdown(wait=True)  # the runs finished so far are delivered, whatever ended the loop
-    raise_failed(wait=True)
+    raise_failed(pending)  # all done now
     return results
+
+
+def raise_failed(futures) -> None:
+    """Raise the error of the first of ``futures`` that is done and failed (the background
+    threads of a batch: results built, archive writes)."""
+    for f in futures:
+        if f.done() and f.exception() is not None:
+            raise f.exception()
 
 
 def _host_copy(arr) -> np.ndarray:

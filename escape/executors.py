@@ -95,15 +95,12 @@ def warm_kernel_cache(device: str = "cpu") -> str:
 
     dev = resolve_device(device)
     wp.load_module(ek, device=dev)
-    from .simulate import CUDA_ALONE_BATCHED
+    from ._chunk import alone_batched, alone_kernel
 
-    if dev != "cpu" and CUDA_ALONE_BATCHED:  # a run alone on CUDA is a batch of one run
-        from .kernels.batch_kernel import batch_kernel as kernel
-    else:
-        kernel = ek.escape_kernel
     for scheme in (SCHEME_COUNT, SCHEME_EXACT):
-        for kind in (KIND_CUBIC, KIND_WASHBOARD):
-            wp.load_module(kernel(wp.float32, scheme, kind, 0).module, device=dev)
+        for kind in (KIND_CUBIC, KIND_WASHBOARD):  # the kernels a run alone launches here
+            kern = alone_kernel(wp.float32, scheme, kind, batched=alone_batched(dev))
+            wp.load_module(kern.module, device=dev)
     if dev == "cpu":
         from .simulate import CPU_LANES
 

@@ -47,7 +47,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ._chunk import CUDA_ALONE_BATCHED, _AloneRun, _Chunk, event_buffer
+from ._chunk import CUDA_ALONE_BATCHED, _AloneRun, _Chunk, alone_batched, alone_kernel, event_buffer
 from ._stopping import Run, SimulationInterrupted, run_to_target
 from .fit import censored_exponential_mle
 from .kernels.cpu_lanes import LANES, LANES_LIBM, LANES_OFF, LANES_POLY, LANES_REGIMES
@@ -89,7 +89,7 @@ __all__ = [
     "step_params",
     "make_step_params",
     "law_step_params",
-    "event_buffer",
+    "event_buffer", "CUDA_ALONE_BATCHED",
     "poisson_thresholds",
     "skellam_pmf",
     "skellam_table",
@@ -332,12 +332,11 @@ class EscapeSimulation:
         bounds = np.linspace(0, self.particles, nchunks + 1).astype(np.int64)
         self.launches = 0
         self.overflows = 0
-        self._batched = (device != "cpu" and CUDA_ALONE_BATCHED) if batched is None else bool(batched)
-        self.lanes = LANES_OFF if self._batched else cpu_lanes_mode(problem, device, lanes)
+        self._batched = b = alone_batched(device, batched)  # a batch of one run (CUDA_ALONE_BATCHED)
+        self.lanes = LANES_OFF if b else cpu_lanes_mode(problem, device, lanes)
         self._kernel_params = kernel_params(prm, device)  # the struct of the escape kernel's law
-        self._escape_kernel, self._prms = (  # a batch of one run (CUDA_ALONE_BATCHED), or the escape kernel
-            _AloneRun.kernel(wp, T, prm, self._kernel_params, device) if self._batched
-            else (ek.escape_kernel(T, prm.scheme, prm.kind, prm.ptrs, self.lanes, prm.law), None))
+        self._escape_kernel = alone_kernel(T, prm.scheme, prm.kind, prm.ptrs, self.lanes, prm.law, batched=b)
+        self._prms = _AloneRun.params(wp, T, prm, self._kernel_params, device) if b else None
         # load (compile) it here, not concurrently from the launch threads
         wp.load_module(self._escape_kernel.module, device=device)
         with wp.ScopedDevice(device):

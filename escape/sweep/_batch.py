@@ -52,7 +52,7 @@ def run_points(sweep, todo, archive_path: str, device: str, stale: set, report, 
     from concurrent.futures import ThreadPoolExecutor
 
     from .. import archive as ar
-    from ..batch import RunRequest, run_batched
+    from ..batch import RunRequest, raise_failed, run_batched
 
     reqs = [RunRequest(p.problem, p.events, p.particles, p.max_steps, p.seed) for p in todo]
     timers: dict = {}
@@ -76,20 +76,15 @@ def run_points(sweep, todo, archive_path: str, device: str, stale: set, report, 
             bar.set_postfix_str(p.id)
             bar.update(1)
 
-    def raise_failed() -> None:
-        for f in pending:
-            if f.done() and f.exception() is not None:
-                raise f.exception()
-
     def done(i: int, result) -> None:
-        raise_failed()
+        raise_failed(pending)
         pending.append(writer.submit(write, i, result))
 
     try:
         run_batched(reqs, device, on_done=done, timers=timers)
     finally:
         writer.shutdown(wait=True)  # the queued writes complete, whatever ended the batch
-    raise_failed()
+    raise_failed(pending)
     # the spec's order, as the one-point-at-a-time path reports it
     ran = set(report.ran)
     report.ran[:] = [p for p in (q.id for q in sweep.points) if p in ran]
