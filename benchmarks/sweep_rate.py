@@ -28,7 +28,8 @@ JSON keys: ``spec``, ``device_name``, ``engine`` (``batch`` or ``one-point``), `
 ``analyze_s``, ``figures_s``, ``breakdown`` (the per-point sums), ``per_point`` (one row per point),
 ``point_rates``, ``rounds`` (each launch round of the batch engine: ``escape.batch.ROUNDS``) and
 ``rounds_summary`` (per kernel variant: rounds, seconds, particle-steps, fraction of the standard
-rate), and ``interrupted`` (true where a SIGINT or SIGTERM, e.g. ``timeout``, ended the
+rate), ``rounds_timeline`` (the wall time in rounds, before the first, between and after the
+last), and ``interrupted`` (true where a SIGINT or SIGTERM, e.g. ``timeout``, ended the
 sweep: the report then holds the points finished so far and no analysis).
 A failed phase (an ``escape`` command's exit status) is reported with its status and stderr
 tail, and the script exits 1 after writing what it has.
@@ -88,9 +89,10 @@ def standard_rate(device: str) -> dict:
 
 
 def timed_sweep(spec_path: str, archive: str, device: str, only: str | None,
-                batch: bool = True) -> tuple[dict, float, bool, list]:
+                batch: bool = True) -> tuple[dict, float, bool, list, float]:
     """Run the sweep with per-point timers; ``(rows by point id, wall seconds of run_sweep,
-    interrupted, the batch engine's launch rounds)`` (``escape.batch.ROUNDS``). A SIGINT or
+    interrupted, the batch engine's launch rounds, the sweep's start)`` (``escape.batch.ROUNDS``,
+    ``time.perf_counter()``). A SIGINT or
     SIGTERM (``timeout``) ends the sweep early: the rows are then those of the points finished so
     far and ``interrupted`` is true.
 
@@ -153,7 +155,22 @@ def timed_sweep(spec_path: str, archive: str, device: str, only: str | None,
         r["other_s"] = max(0.0, r.get("point_s", 0.0) - parts)
     if interrupted:  # rows of points that had started but not finished carry no counts
         timers.rows = {k: r for k, r in timers.rows.items() if "particle_steps" in r}
-    return timers.rows, wall, interrupted, rounds
+    return timers.rows, wall, interrupted, rounds, t0
+
+
+def _rounds_timeline(rounds: list, t_start: float, wall: float) -> dict:
+    """Where the sweep's wall time went between launch rounds: ``rounds_s`` (the rounds
+    themselves: launches and event reads), ``before_s`` (from the sweep's start to the first
+    round: specs, plans, the first batch's set-up), ``between_s`` (between rounds: the stopping
+    rule's step-count reads, admissions, batch set-ups) and ``after_s`` (from the last round to
+    the sweep's end: the last results built and archive writes waited for)."""
+    if not rounds:
+        return {"rounds_s": 0.0, "before_s": wall, "between_s": 0.0, "after_s": 0.0}
+    rs = sorted(rounds, key=lambda r: r["t0"])
+    inside = sum(r["wall_s"] for r in rs)
+    first, last_end = rs[0]["t0"], rs[-1]["t0"] + rs[-1]["wall_s"]
+    return {"rounds_s": inside, "before_s": first - t_start,
+            "between_s": (last_end - first) - inside, "after_s": t_start + wall - last_end}
 
 
 def _rounds_summary(rounds: list, rate: float) -> dict:
@@ -241,9 +258,12 @@ def main(argv=None) -> int:
         report["standard"] = std = standard_rate(device)
         report["engine"] = "one-point" if a.no_batch else "batch"
         signal.signal(signal.SIGTERM, _terminate)
-        rows, wall, interrupted, rounds = timed_sweep(a.spec, archive, device, a.only, batch=not a.no_batch)
+        rows, wall, interrupted, rounds, t_start = timed_sweep(a.spec, archive, device, a.only,
+                                                               batch=not a.no_batch)
         report["rounds"] = rounds
         report["rounds_summary"] = _rounds_summary(rounds, std["particle_steps_per_s"])
+        report["rounds_timeline"] = tl = _rounds_timeline(rounds, t_start, wall)
+        print("timeline: " + ", ".join(f"{k} {v:.1f}" for k, v in tl.items()), flush=True)
         if interrupted:
             failed = True
             report["interrupted"] = True

@@ -58,7 +58,7 @@ _FILL_FACTOR = 4
 CPU_FILL = 4096
 
 #: benchmarks/sweep_rate.py sets a list here: each launch round of every batch appends its
-#: ``variant``, wall and drain seconds, runs, particles and particle-steps launched, and the most
+#: ``variant``, start (``time.perf_counter()``), wall and drain seconds, runs, particles and particle-steps launched, and the most
 #: steps a run took (the round lasts as long as its longest run's threads).
 ROUNDS: list | None = None
 
@@ -498,7 +498,7 @@ class _Batch:
         work = np.array([max(n, 1) * p.particles for p, n in zip(runs, steps, strict=True)], np.float64)
         if ROUNDS is not None:
             launched = int(sum(n * p.particles for p, n in zip(runs, steps, strict=True)))
-            ROUNDS.append({"variant": list(runs[0].key), "wall_s": t2 - t0, "drain_s": t2 - t1,
+            ROUNDS.append({"variant": list(runs[0].key), "t0": t0, "wall_s": t2 - t0, "drain_s": t2 - t1,
                            "runs": len(runs), "particles": int(sum(p.particles for p in runs)),
                            "particle_steps": launched, "max_steps": int(max(steps))})
         for p, f in zip(runs, work / work.sum(), strict=True):

@@ -214,6 +214,9 @@ def test_the_rounds_hook_accounts_for_every_particle_step(monkeypatch):
     assert sum(r["particle_steps"] for r in rounds) == sum(r.particle_steps for r in res)
     assert max(r["runs"] for r in rounds) == 4 and min(r["runs"] for r in rounds) >= 1
     assert len(rounds) == max(r.info["launches"] for r in res)  # one batch: a round per launch of the longest
+    # rounds follow each other on the one thread that launches: each starts after the last ended
+    ends = [r["t0"] + r["wall_s"] for r in rounds]
+    assert all(b["t0"] >= e for b, e in zip(rounds[1:], ends, strict=False))
 
 
 def test_cuda_runs_of_up_to_2_20_particles_take_equal_steps_per_launch():
