@@ -58,8 +58,9 @@ _FILL_FACTOR = 4
 CPU_FILL = 4096
 
 #: benchmarks/sweep_rate.py sets a list here: each launch round of every batch appends its
-#: ``variant``, start (``time.perf_counter()``), wall and drain seconds, runs, particles and particle-steps launched, and the most
-#: steps a run took (the round lasts as long as its longest run's threads).
+#: ``variant``, start (``time.perf_counter()``), wall and drain seconds, runs, particles and
+#: particle-steps launched, and the most steps a run took (the round lasts as long as its
+#: longest run's threads).
 ROUNDS: list | None = None
 
 
