@@ -160,17 +160,20 @@ def timed_sweep(spec_path: str, archive: str, device: str, only: str | None,
 
 def _rounds_timeline(rounds: list, t_start: float, wall: float) -> dict:
     """Where the sweep's wall time went between launch rounds: ``rounds_s`` (the rounds
-    themselves: launches and event reads), ``before_s`` (from the sweep's start to the first
+    themselves: launches and event reads), ``rounds_gpu_s`` (their launches' GPU time, CUDA
+    events; None on the CPU), ``before_s`` (from the sweep's start to the first
     round: specs, plans, the first batch's set-up), ``between_s`` (between rounds: the stopping
     rule's step-count reads, admissions, batch set-ups) and ``after_s`` (from the last round to
     the sweep's end: the last results built and archive writes waited for)."""
     if not rounds:
-        return {"rounds_s": 0.0, "before_s": wall, "between_s": 0.0, "after_s": 0.0}
+        return {"rounds_s": 0.0, "rounds_gpu_s": None, "before_s": wall, "between_s": 0.0, "after_s": 0.0}
     rs = sorted(rounds, key=lambda r: r["t0"])
     inside = sum(r["wall_s"] for r in rs)
+    gpu = [r.get("gpu_s") for r in rs]
     first, last_end = rs[0]["t0"], rs[-1]["t0"] + rs[-1]["wall_s"]
-    return {"rounds_s": inside, "before_s": first - t_start,
-            "between_s": (last_end - first) - inside, "after_s": t_start + wall - last_end}
+    return {"rounds_s": inside, "rounds_gpu_s": sum(gpu) if None not in gpu else None,
+            "before_s": first - t_start, "between_s": (last_end - first) - inside,
+            "after_s": t_start + wall - last_end}
 
 
 def _rounds_summary(rounds: list, rate: float) -> dict:
@@ -179,12 +182,14 @@ def _rounds_summary(rounds: list, rate: float) -> dict:
     out: dict = {}
     for r in rounds:
         key = ",".join(str(x) for x in r["variant"])
-        v = out.setdefault(key, {"rounds": 0, "wall_s": 0.0, "particle_steps": 0})
+        v = out.setdefault(key, {"rounds": 0, "wall_s": 0.0, "gpu_s": 0.0, "particle_steps": 0})
         v["rounds"] += 1
         v["wall_s"] += r["wall_s"]
+        v["gpu_s"] = None if v["gpu_s"] is None or r.get("gpu_s") is None else v["gpu_s"] + r["gpu_s"]
         v["particle_steps"] += r["particle_steps"]
     for v in out.values():
         v["of_standard_rate"] = v["particle_steps"] / v["wall_s"] / rate if v["wall_s"] > 0 else None
+        v["gpu_of_standard_rate"] = v["particle_steps"] / v["gpu_s"] / rate if v["gpu_s"] else None
     return out
 
 
@@ -263,7 +268,7 @@ def main(argv=None) -> int:
         report["rounds"] = rounds
         report["rounds_summary"] = _rounds_summary(rounds, std["particle_steps_per_s"])
         report["rounds_timeline"] = tl = _rounds_timeline(rounds, t_start, wall)
-        print("timeline: " + ", ".join(f"{k} {v:.1f}" for k, v in tl.items()), flush=True)
+        print("timeline: " + ", ".join(f"{k} {v:.1f}" for k, v in tl.items() if v is not None), flush=True)
         if interrupted:
             failed = True
             report["interrupted"] = True

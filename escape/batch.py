@@ -58,9 +58,9 @@ _FILL_FACTOR = 4
 CPU_FILL = 4096
 
 #: benchmarks/sweep_rate.py sets a list here: each launch round of every batch appends its
-#: ``variant``, start (``time.perf_counter()``), wall and drain seconds, runs, particles and
-#: particle-steps launched, and the most steps a run took (the round lasts as long as its
-#: longest run's threads).
+#: ``variant``, start (``time.perf_counter()``), wall and drain seconds, the launch's GPU seconds
+#: (CUDA events; None on the CPU), runs, particles and particle-steps launched, and the most steps
+#: a run took (the round lasts as long as its longest run's threads).
 ROUNDS: list | None = None
 
 
@@ -301,6 +301,7 @@ class _Batch:
             self.n_steps = wp.zeros(len(plans), dtype=wp.int64)
         self.seg_of_host = np.full(cap, -1, np.int32)
         self._slots_cache: dict = {}
+        self._gpu_timer = None  # CUDA events timing a round's launch, while ROUNDS is set
         self._slots_lock = threading.Lock()
         self.nthreads = sm._default_chunks(dev) if dev == "cpu" else 1
         self._pool = ThreadPoolExecutor(max_workers=self.nthreads) if self.nthreads > 1 else None
@@ -431,6 +432,8 @@ class _Batch:
                     self.seg_of, self.seg_pid0, self.seg_point, self.n_steps, self.seeds, self.prms,
                     self.evs])
             if self.dev != "cpu":
+                if self._gpu_timer is not None:
+                    wp.record_event(self._gpu_timer[1])
                 wp.synchronize_device(self.dev)
 
     def _slot_list(self, segs: list[int]):
@@ -466,6 +469,12 @@ class _Batch:
                 cost.append(max(n, 1) * int(self.seg_n[s]))
         self.n_steps.assign(self.n_steps_host)
         pieces = self._pieces(segs, np.array(cost, np.float64))
+        timing = ROUNDS is not None and self.dev != "cpu"
+        if timing:  # the round's GPU time, from CUDA events around its launch
+            if self._gpu_timer is None:
+                self._gpu_timer = tuple(wp.Event(self.dev, enable_timing=True) for _ in range(2))
+            with wp.ScopedDevice(self.dev):
+                wp.record_event(self._gpu_timer[0])
         if self._pool is not None and len(pieces) > 1:
             list(self._pool.map(self._launch_piece, pieces))
         else:
@@ -499,8 +508,9 @@ class _Batch:
         work = np.array([max(n, 1) * p.particles for p, n in zip(runs, steps, strict=True)], np.float64)
         if ROUNDS is not None:
             launched = int(sum(n * p.particles for p, n in zip(runs, steps, strict=True)))
+            gpu = wp.get_event_elapsed_time(*self._gpu_timer) / 1e3 if timing else None
             ROUNDS.append({"variant": list(runs[0].key), "t0": t0, "wall_s": t2 - t0, "drain_s": t2 - t1,
-                           "runs": len(runs), "particles": int(sum(p.particles for p in runs)),
+                           "gpu_s": gpu, "runs": len(runs), "particles": int(sum(p.particles for p in runs)),
                            "particle_steps": launched, "max_steps": int(max(steps))})
         for p, f in zip(runs, work / work.sum(), strict=True):
             tm = self.timers[p.index]
