@@ -13,7 +13,7 @@
 # point-rate-table (the Poisson wide table against PTRS and the thresholds), precision-batched
 # (scripts/precision.toml through the batch engine, resumable: PRECISION_LIMIT seconds a call), cuda-tests-fast
 # (-m "cuda and not slow"), kernel-ab (the kernel rate of a run alone as a batch of one, the escape
-# kernel, and without fast math), moments-bits (the moments kernel's CUDA bits against c68fb57). FM_REPS: repetitions of fm-throughput (default 2).
+# kernel, and without fast math), sweep-ab (escape sweep against sweep_rate.py: benchmarks/sweep_ab.py), moments-bits (the moments kernel's CUDA bits against c68fb57). FM_REPS: repetitions of fm-throughput (default 2).
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
 # Needs warp-lang importable (PYTHONPATH=$HOME/site from ../shared/tools/warp-wheel-parts).
 set -u
@@ -193,6 +193,17 @@ if has sweep-rate-precision; then
   timeout 560 python3 benchmarks/sweep_rate.py scripts/precision.toml --device cuda \
     --out "$out/sweep_rate_precision.json" > "$out/sweep_rate_precision.log" 2>&1
   tail -6 "$out/sweep_rate_precision.log"
+fi
+if has sweep-ab; then
+  # escape sweep against sweep_rate.py on the same spec, each in a fresh process (plain, with the
+  # rounds recorded, after the standard benchmark, sweep_rate.py itself): run_sweep seconds, user
+  # and system CPU seconds, the frames the threads were in; SWEEP_AB_ONLY (default ratio-*),
+  # SWEEP_AB_LIMIT seconds a variant (default 150), SWEEP_AB_VARIANTS (default all four)
+  stamp sweep-ab
+  python3 benchmarks/sweep_ab.py scripts/paper.toml --device cuda --out "$out/sweep_ab" \
+    --only "${SWEEP_AB_ONLY:-ratio-*}" --limit "${SWEEP_AB_LIMIT:-150}" \
+    --variants "${SWEEP_AB_VARIANTS:-plain,rounds,warm,rate}" > "$out/sweep_ab.log" 2>&1
+  grep -E "^(plain|rounds|warm|rate) " "$out/sweep_ab.log"
 fi
 if has precision-batched; then
   # scripts/precision.toml through the batch engine (the CUDA default) into $HOME/precision_batched.h5,
