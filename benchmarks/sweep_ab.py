@@ -19,8 +19,9 @@ a fresh process on this machine, one after the other:
 Each child writes the CLI's own ``run_sweep`` seconds (from its report line), its wall time, its
 user and system CPU seconds (``resource.getrusage``), the round timeline where rounds were
 recorded, and, every ``--sample`` seconds, the frames all its threads are in (``_Sampler``), of
-which the most frequent per thread are kept. A child past ``--limit`` seconds
-gets SIGINT (the sweep stops, its report is still written). JSON: ``DIR/sweep_ab.json``.
+which the most frequent per thread are kept, and every Warp module load over 2 ms. A child past
+``--limit`` seconds gets SIGINT (the sweep stops, its report is still written). JSON:
+``DIR/sweep_ab.json``.
 """
 
 from __future__ import annotations
@@ -86,9 +87,33 @@ class _Sampler:
                                 "escape": self.ours[k].most_common(top)} for k in sorted(self.inner)}}
 
 
+def _watch_module_loads() -> list:
+    """Record each Warp ``Module.load`` call that takes over 2 ms (a build, or a load from the
+    kernel cache: a module loaded once per process is expected, one reloaded per point is not):
+    ``[(module name, milliseconds), ...]``, appended as they happen."""
+    import warp
+
+    ctx = getattr(getattr(warp, "_src", None), "context", None) or warp.context
+    loads: list = []
+    orig = ctx.Module.load
+
+    def load(self, *args, **kw):
+        t0 = time.perf_counter()
+        try:
+            return orig(self, *args, **kw)
+        finally:
+            ms = (time.perf_counter() - t0) * 1e3
+            if ms > 2.0:
+                loads.append((str(getattr(self, "name", "?")), round(ms, 1)))
+
+    ctx.Module.load = load
+    return loads
+
+
 def child(a) -> int:
     """One variant in this process: the sweep as ``escape sweep`` runs it (or ``sweep_rate.py``)."""
     out: dict = {}
+    loads = _watch_module_loads()
     sampler = _Sampler(a.sample)
     t0 = time.perf_counter()
     archive = os.path.join(a.tmp, f"{a.child}.h5")
@@ -134,7 +159,9 @@ def child(a) -> int:
             out["rounds"] = len(rounds)
     ru = resource.getrusage(resource.RUSAGE_SELF)
     out.update(variant=a.child, rc=rc, wall_s=time.perf_counter() - t0, user_s=ru.ru_utime, sys_s=ru.ru_stime,
-               stacks=sampler.summary())
+               stacks=sampler.summary(), module_loads=len(loads),
+               module_load_s=sum(ms for _, ms in loads) / 1e3,
+               module_loads_by_name=collections.Counter(n for n, _ in loads).most_common(10))
     Path(a.child_out).write_text(json.dumps(out, indent=1))
     return 0
 
@@ -186,6 +213,7 @@ def main(argv=None) -> int:
             rs = r.get("run_sweep_s")
             print(f"{v:7s} run_sweep {rs if rs is None else round(rs, 1)} s, process {r['process_s']:.1f} s, "
                   f"user {r.get('user_s', float('nan')):.1f} s, sys {r.get('sys_s', float('nan')):.1f} s, "
+                  f"{r.get('module_loads')} module loads ({r.get('module_load_s', float('nan')):.1f} s), "
                   f"exit {proc.returncode}" + (" (limit)" if r["limited"] else ""), flush=True)
             for p2 in Path(tmp).glob("*.h5"):
                 p2.unlink()

@@ -37,3 +37,13 @@ def test_agreement_within_errors_passes_and_a_shift_fails(tmp_path, capsys):
     assert "p = 1.43e-10" in capsys.readouterr().out
     # 1 sigma everywhere is agreement (sum z^2 = 6 over 24)
     assert main([str(COMMITTED), _shifted(tmp_path, "S_over_dU", 1.0)]) == 0
+
+
+def test_the_precision_spec_through_the_batch_engine_agrees(capsys):
+    """The precision spec re-run through the batch engine (one H200, 2026-12-24: its summaries
+    analysed into docs/data/precision_analysis_batched_h200_2026-12-24.json) reproduces the committed
+    analysis within its errors (issue 30), every slope within 0.5 sigma (the same seeds' noise)."""
+    batched = ROOT / "docs" / "data" / "precision_analysis_batched_h200_2026-12-24.json"
+    assert _compare()([str(COMMITTED), str(batched)]) == 0
+    out = capsys.readouterr().out
+    assert "largest |z| 0.33" in out and len(json.loads(batched.read_text())["groups"]) == 12
