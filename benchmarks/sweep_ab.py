@@ -3,11 +3,11 @@
     python benchmarks/sweep_ab.py SPEC --device cuda --out DIR
         [--only GROUPS] [--variants plain,rounds,warm,rate] [--limit S] [--sample S]
 
-On one H200 on 2026-12-24 (tree 0f92ccb), ``sweep_rate.py scripts/paper.toml`` timed the sweep
+On one H200 on 2026-12-24 (tree fab43a1), ``sweep_rate.py scripts/paper.toml`` timed the sweep
 (``run_sweep``, batch engine) at 42.5 s, while ``escape sweep scripts/paper.toml`` on the same warm
 machine, minutes later, reported 172.5 s for the same ``run_sweep`` (user 71 s, sys 179 s), and a
-bare ``run_sweep`` call did not finish in 90 s. This runs the same sweep once per variant, each in
-a fresh process on this machine, one after the other:
+bare ``run_sweep`` call was still running when ``timeout 95`` stopped its process. This runs the
+same sweep once per variant, each in a fresh process on this machine, one after the other:
 
 - ``plain``: ``escape sweep SPEC --out A.h5 --device D --no-progress`` as a user types it;
 - ``rounds``: the same, with ``escape.batch.ROUNDS`` set (each launch round recorded, its GPU
