@@ -14,6 +14,8 @@ same sweep once per variant, each in a fresh process on this machine, one after 
   time from CUDA events, as ``sweep_rate.py`` does);
 - ``warm``: the same, after ``sweep_rate.py``'s standard benchmark in that process (CUDA context,
   memory pool and the count float32 kernel warmed);
+- ``pool``: the same, with the CUDA memory pool's release threshold at half the card's memory
+  (CUDA's default, 0, returns freed pool memory to the driver at every synchronisation);
 - ``rate``: ``sweep_rate.py SPEC --skip-analysis`` itself.
 
 Each child writes the CLI's own ``run_sweep`` seconds (from its report line), its wall time, its
@@ -39,7 +41,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-VARIANTS = ("plain", "rounds", "warm", "rate")
+VARIANTS = ("plain", "rounds", "warm", "pool", "rate")
 
 
 class _Sampler:
@@ -132,6 +134,15 @@ def child(a) -> int:
             from sweep_rate import standard_rate
 
             out["standard"] = standard_rate(a.device)
+        if a.child == "pool":
+            import warp as wp
+
+            from escape.simulate import resolve_device
+
+            dev = resolve_device(a.device)
+            if dev != "cpu":
+                wp.set_mempool_release_threshold(dev, 0.5)
+                out["mempool_release_threshold"] = wp.get_mempool_release_threshold(dev)
         if a.child == "rounds":
             from escape import batch
 

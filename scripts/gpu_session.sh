@@ -196,14 +196,14 @@ if has sweep-rate-precision; then
 fi
 if has sweep-ab; then
   # escape sweep against sweep_rate.py on the same spec, each in a fresh process (plain, with the
-  # rounds recorded, after the standard benchmark, sweep_rate.py itself): run_sweep seconds, user
+  # rounds recorded, after the standard benchmark, with the memory pool kept, sweep_rate.py itself): run_sweep seconds, user
   # and system CPU seconds, the frames the threads were in; SWEEP_AB_ONLY (default ratio-*),
   # SWEEP_AB_LIMIT seconds a variant (default 150), SWEEP_AB_VARIANTS (default all four)
   stamp sweep-ab
   python3 benchmarks/sweep_ab.py scripts/paper.toml --device cuda --out "$out/sweep_ab" \
     --only "${SWEEP_AB_ONLY:-ratio-*}" --limit "${SWEEP_AB_LIMIT:-150}" \
-    --variants "${SWEEP_AB_VARIANTS:-plain,rounds,warm,rate}" > "$out/sweep_ab.log" 2>&1
-  grep -E "^(plain|rounds|warm|rate) " "$out/sweep_ab.log"
+    --variants "${SWEEP_AB_VARIANTS:-plain,rounds,warm,pool,rate}" > "$out/sweep_ab.log" 2>&1
+  grep -E "^(plain|rounds|warm|pool|rate) " "$out/sweep_ab.log"
 fi
 if has precision-batched; then
   # scripts/precision.toml through the batch engine (the CUDA default) into $HOME/precision_batched.h5,
