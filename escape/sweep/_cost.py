@@ -400,7 +400,11 @@ def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | N
     Returns
     -------
     dict
-        ``{"points": {id: steps}, "groups": {group: steps}, "total": steps}``.
+        ``{"points": {id: steps}, "groups": {group: steps}, "total": steps, "fallback_points":
+        [id, ...]}``, the last the points whose group recorded a fallback action
+        (``meta.S_grid_plus/minus_source = "fallback"``: where the WKB action was not found, the
+        generator placed the grid with an over-estimate, ``escape.sweep._plans``), whose cost is
+        then over-estimated too.
     """
     return _estimate(sweep, action, default_particles, kind)[0]
 
@@ -408,6 +412,7 @@ def estimate_cost(sweep: Sweep, *, action: Callable[[Problem], float | None] | N
 def _estimate(sweep: Sweep, action, default_particles, kind) -> tuple[dict, dict, dict]:
     """``estimate_cost``'s dict, and per point its ``RunSize`` and estimated wall time (s)."""
     cache: dict = {}
+    fallback: set = set()  # (group, sign) whose recorded action is a generator's over-estimate
     if action is None:
         # The generators record the action they built each grid from (meta.S_grid_plus/minus).
         for gid, g in sweep.groups.items():
@@ -415,11 +420,13 @@ def _estimate(sweep: Sweep, action, default_particles, kind) -> tuple[dict, dict
                 v = g.meta.get(k)
                 if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
                     cache[(gid, s)] = float(v)
+                    if g.meta.get(f"{k}_source") == "fallback":
+                        fallback.add((gid, s))
     action = action or wkb_action
     if kind is None:
         kind = "cuda" if default_particles == DEFAULT_PARTICLES["cuda"] else "cpu"
     default_particles = default_particles or DEFAULT_PARTICLES[kind]
-    out: dict = {"points": {}, "groups": {}, "total": 0.0}
+    out: dict = {"points": {}, "groups": {}, "total": 0.0, "fallback_points": []}
     sizes: dict = {}
     seconds: dict = {}
     for p in sweep.points:
@@ -433,6 +440,8 @@ def _estimate(sweep: Sweep, action, default_particles, kind) -> tuple[dict, dict
         out["points"][p.id] = steps
         out["groups"][p.group] = out["groups"].get(p.group, 0.0) + steps
         out["total"] += steps
+        if key in fallback:
+            out["fallback_points"].append(p.id)
         sizes[p.id] = size
         seconds[p.id] = steps / size.rate(n)
     return out, sizes, seconds
@@ -460,8 +469,15 @@ def check_sweep(sweep: Sweep, kind: str, *, force: bool = False,
                      f"{DEFAULT_PARTICLES[kind]} (start-up rule: every particle runs min_time): "
                      f"{', '.join(lowered[:5])}{', ...' if len(lowered) > 5 else ''}")
     if secs > NOTICE_SECONDS:
+        fb = cost["fallback_points"]
+        fb_secs = sum(seconds[pid] for pid in fb)
+        over = ""
+        if fb and fb_secs > 0.1 * secs:
+            groups = sorted({sweep.point(pid).group for pid in fb})
+            over = (f"; ~{fb_secs:.3g} s of it from {len(fb)} point(s) of {', '.join(groups)}, whose grid "
+                    "action is a fallback over-estimate (no WKB action found), so likely much less")
         notes.append(f"estimated wall time ~{secs:.3g} s on {kind} ({cost['total']:.3g} particle-steps, "
-                     f"{len(sweep)} points)")
+                     f"{len(sweep)} points){over}")
     return notes
 
 

@@ -157,3 +157,39 @@ def test_sweep_points_obey_the_same_rule(capsys):
     lines_ = cost_lines(big, "cpu")
     assert lines_[-1].startswith("total") and "5.469e+10 particle-steps (1 points)" in lines_[-1]
     assert lines_[-1].endswith("s on cpu")
+
+
+@pytest.mark.data
+def test_the_paper_spec_estimate_against_its_measured_particle_steps():
+    """The cost model against the paper spec's run on one H200 (2026-12-24,
+    docs/data/bench/sweep_rate_paper_h200_2026-12-24.json): within 12% at every group whose grid
+    action is the WKB one; the points of a fallback action (poisson-invI120, minus: no WKB
+    action found) are over-estimated, 20x in all, and the wall-time line says so."""
+    import json
+    from pathlib import Path
+
+    from escape.sweep import load_spec
+    from escape.sweep._cost import estimate_cost
+
+    root = Path(__file__).resolve().parents[2]
+    sw = load_spec(root / "scripts" / "paper.toml")
+    measured = json.loads((root / "docs" / "data" / "bench" / "sweep_rate_paper_h200_2026-12-24.json")
+                          .read_text())["per_point"]
+    est = estimate_cost(sw, kind="cuda")
+    fb = set(est["fallback_points"])
+    assert fb and {sw.point(p).group for p in fb} == {"poisson-invI120"}
+    assert all(sw.point(p).problem.sign == -1 for p in fb)
+    by_group: dict = {}
+    for p in sw.points:
+        if p.id not in fb:
+            e, m = by_group.get(p.group, (0.0, 0.0))
+            by_group[p.group] = (e + est["points"][p.id], m + measured[p.id]["particle_steps"])
+    assert len(by_group) == len(sw.groups)
+    # the runs take whole launches of 2^14 steps, so a little more than the model's max(events T,
+    # particles min_time): 0.90-1.005 of the measured particle-steps, per group
+    assert all(0.88 < e / m < 1.02 for e, m in by_group.values()), by_group
+    over = sum(est["points"][p] for p in fb) / sum(measured[p]["particle_steps"] for p in fb)
+    assert over > 20
+    note = check_sweep(sw, "cuda", default_particles=2**14)[-1]
+    assert note.startswith("estimated wall time ~")
+    assert "poisson-invI120, whose grid action is a fallback" in note
