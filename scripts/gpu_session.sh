@@ -13,7 +13,8 @@
 # point-rate-table (the Poisson wide table against PTRS and the thresholds), precision-batched
 # (scripts/precision.toml through the batch engine, resumable: PRECISION_LIMIT seconds a call), cuda-tests-fast
 # (-m "cuda and not slow"), kernel-ab (the kernel rate of a run alone as a batch of one, the escape
-# kernel, and without fast math), sweep-ab (escape sweep against sweep_rate.py: benchmarks/sweep_ab.py), moments-bits (the moments kernel's CUDA bits against c68fb57). FM_REPS: repetitions of fm-throughput (default 2).
+# kernel, and without fast math), sweep-ab (escape sweep against sweep_rate.py: benchmarks/sweep_ab.py), repro-cli
+# (escape sweep, analyze and figures of the paper spec as a user runs them; REPRO_COLD=1: empty kernel cache), moments-bits (the moments kernel's CUDA bits against c68fb57). FM_REPS: repetitions of fm-throughput (default 2).
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
 # Needs warp-lang importable (PYTHONPATH=$HOME/site from ../shared/tools/warp-wheel-parts).
 set -u
@@ -204,6 +205,22 @@ if has sweep-ab; then
     --only "${SWEEP_AB_ONLY:-ratio-*}" --limit "${SWEEP_AB_LIMIT:-150}" \
     --variants "${SWEEP_AB_VARIANTS:-plain,rounds,warm,pool,rate}" > "$out/sweep_ab.log" 2>&1
   grep -E "^(plain|rounds|warm|pool|rate) " "$out/sweep_ab.log"
+fi
+if has repro-cli; then
+  # the whole reproduction as a user types it: escape sweep, analyze, figures of scripts/paper.toml
+  # (REPRO_COLD=1: the Warp kernel cache emptied first, as on a fresh machine), each timed
+  stamp repro-cli
+  [ "${REPRO_COLD:-0}" = 1 ] && rm -rf "$HOME/.cache/warp"
+  rm -rf /tmp/repro.h5 /tmp/repro_figs
+  S0=$SECONDS
+  ( time timeout 400 python3 -m escape sweep scripts/paper.toml --out /tmp/repro.h5 --device cuda --no-progress ) \
+    > "$out/repro_sweep.log" 2>&1; rc1=$?; S1=$SECONDS
+  ( time python3 -m escape analyze /tmp/repro.h5 ) > "$out/repro_analyze.log" 2>&1; rc2=$?; S2=$SECONDS
+  ( time python3 -m escape figures /tmp/repro.h5 --out /tmp/repro_figs ) > "$out/repro_figures.log" 2>&1; rc3=$?
+  S3=$SECONDS
+  echo "sweep $((S1-S0)) s (exit $rc1), analyze $((S2-S1)) s (exit $rc2), figures $((S3-S2)) s (exit $rc3)," \
+    "whole $((S3-S0)) s (REPRO_COLD=${REPRO_COLD:-0})" | tee "$out/repro_summary.txt"
+  tail -5 "$out/repro_sweep.log"
 fi
 if has precision-batched; then
   # scripts/precision.toml through the batch engine (the CUDA default) into $HOME/precision_batched.h5,
