@@ -18,7 +18,9 @@ same sweep once per variant, each in a fresh process on this machine, one after 
   (CUDA's default, 0, returns freed pool memory to the driver at every synchronisation);
 - ``rate``: ``sweep_rate.py SPEC --skip-analysis`` itself.
 
-Each child writes the CLI's own ``run_sweep`` seconds (from its report line), its wall time, its
+Each child writes the CLI's own ``run_sweep`` seconds (from its report line; the CLI's seconds
+before and after ``run_sweep`` from a wrapper of it), its wall time (``process_s`` in the parent:
+interpreter start and exit included), its
 user and system CPU seconds (``resource.getrusage``), the round timeline where rounds were
 recorded, and, every ``--sample`` seconds, the frames all its threads are in (``_Sampler``), of
 which the most frequent per thread are kept, and every Warp module load over 2 ms. A child past
@@ -150,8 +152,20 @@ def child(a) -> int:
         import contextlib
         import io
 
+        import escape.sweep as sweep_pkg
         from escape.cli import main as cli
 
+        span: dict = {}
+        inner = sweep_pkg.run_sweep
+
+        def timed_run_sweep(*args, **kw):  # the CLI imports run_sweep from escape.sweep when it runs
+            span["start"] = time.perf_counter()
+            try:
+                return inner(*args, **kw)
+            finally:
+                span["end"] = time.perf_counter()
+
+        sweep_pkg.run_sweep = timed_run_sweep
         err = io.StringIO()
         t1 = time.perf_counter()
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(err):
@@ -160,13 +174,15 @@ def child(a) -> int:
         out["cli_s"] = time.perf_counter() - t1
         m = re.search(r"point\(s\) run, \d+ already complete, ([0-9.]+) s", err.getvalue())
         out.update(run_sweep_s=float(m.group(1)) if m else None, output_tail=err.getvalue()[-600:])
+        if "start" in span and "end" in span:  # the CLI's time before and after run_sweep
+            out.update(before_run_sweep_s=span["start"] - t1,
+                       after_run_sweep_s=t1 + out["cli_s"] - span["end"])
         print(err.getvalue()[-600:], end="", flush=True)
-        if rounds:
+        if rounds and "start" in span:
             sys.path.insert(0, str(HERE))
             from sweep_rate import _rounds_timeline
 
-            first = min(r["t0"] for r in rounds)
-            out["rounds_timeline"] = _rounds_timeline(rounds, first, out["run_sweep_s"] or 0.0)
+            out["rounds_timeline"] = _rounds_timeline(rounds, span["start"], span["end"] - span["start"])
             out["rounds"] = len(rounds)
     ru = resource.getrusage(resource.RUSAGE_SELF)
     out.update(variant=a.child, rc=rc, wall_s=time.perf_counter() - t0, user_s=ru.ru_utime, sys_s=ru.ru_stime,
