@@ -43,6 +43,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))  # sweep_rate.py, as it finds its own neighbours
 VARIANTS = ("plain", "rounds", "warm", "pool", "rate")
 
 
@@ -123,7 +124,6 @@ def child(a) -> int:
     archive = os.path.join(a.tmp, f"{a.child}.h5")
     rounds = None
     if a.child == "rate":
-        sys.path.insert(0, str(HERE))
         import sweep_rate
 
         rc = sweep_rate.main([a.spec, "--device", a.device, "--skip-analysis", "--archive", archive,
@@ -132,7 +132,6 @@ def child(a) -> int:
         out.update(run_sweep_s=rep.get("wall_s"), rounds_timeline=rep.get("rounds_timeline"))
     else:
         if a.child == "warm":
-            sys.path.insert(0, str(HERE))
             from sweep_rate import standard_rate
 
             out["standard"] = standard_rate(a.device)
@@ -179,7 +178,6 @@ def child(a) -> int:
                        after_run_sweep_s=t1 + out["cli_s"] - span["end"])
         print(err.getvalue()[-600:], end="", flush=True)
         if rounds and "start" in span:
-            sys.path.insert(0, str(HERE))
             from sweep_rate import _rounds_timeline
 
             out["rounds_timeline"] = _rounds_timeline(rounds, span["start"], span["end"] - span["start"])

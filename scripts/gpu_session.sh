@@ -197,9 +197,10 @@ if has sweep-rate-precision; then
 fi
 if has sweep-ab; then
   # escape sweep against sweep_rate.py on the same spec, each in a fresh process (plain, with the
-  # rounds recorded, after the standard benchmark, with the memory pool kept, sweep_rate.py itself): run_sweep seconds, user
-  # and system CPU seconds, the frames the threads were in; SWEEP_AB_ONLY (default ratio-*),
-  # SWEEP_AB_LIMIT seconds a variant (default 150), SWEEP_AB_VARIANTS (default all four)
+  # rounds recorded, after the standard benchmark, with the memory pool kept, sweep_rate.py
+  # itself): run_sweep seconds, user and system CPU seconds, slow module loads, the frames the
+  # threads were in; SWEEP_AB_ONLY (default ratio-*), SWEEP_AB_LIMIT seconds a variant (default
+  # 150), SWEEP_AB_VARIANTS (default all five)
   stamp sweep-ab
   python3 benchmarks/sweep_ab.py scripts/paper.toml --device cuda --out "$out/sweep_ab" \
     --only "${SWEEP_AB_ONLY:-ratio-*}" --limit "${SWEEP_AB_LIMIT:-150}" \
