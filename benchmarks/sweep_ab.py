@@ -20,9 +20,9 @@ same sweep once per variant, each in a fresh process on this machine, one after 
 
 Each child writes the CLI's own ``run_sweep`` seconds (from its report line; the CLI's seconds
 before and after ``run_sweep`` from a wrapper of it), its wall time (``process_s`` in the parent:
-interpreter start and exit included), its
-user and system CPU seconds (``resource.getrusage``), the round timeline where rounds were
-recorded, and, every ``--sample`` seconds, the frames all its threads are in (``_Sampler``), of
+interpreter start and exit included), its user and system CPU seconds, page faults and context
+switches (``resource.getrusage``), the round timeline where rounds were recorded, and, every
+``--sample`` seconds, the frames all its threads are in (``_Sampler``), of
 which the most frequent per thread are kept, and every Warp module load over 2 ms. A child past
 ``--limit`` seconds gets SIGINT (the sweep stops, its report is still written). JSON:
 ``DIR/sweep_ab.json``.
@@ -184,7 +184,8 @@ def child(a) -> int:
             out["rounds"] = len(rounds)
     ru = resource.getrusage(resource.RUSAGE_SELF)
     out.update(variant=a.child, rc=rc, wall_s=time.perf_counter() - t0, user_s=ru.ru_utime, sys_s=ru.ru_stime,
-               stacks=sampler.summary(), module_loads=len(loads),
+               minor_faults=ru.ru_minflt, major_faults=ru.ru_majflt, voluntary_switches=ru.ru_nvcsw,
+               involuntary_switches=ru.ru_nivcsw, stacks=sampler.summary(), module_loads=len(loads),
                module_load_s=sum(ms for _, ms in loads) / 1e3,
                module_loads_by_name=collections.Counter(n for n, _ in loads).most_common(10))
     Path(a.child_out).write_text(json.dumps(out, indent=1))
@@ -239,7 +240,9 @@ def main(argv=None) -> int:
             print(f"{v:7s} run_sweep {rs if rs is None else round(rs, 1)} s, process {r['process_s']:.1f} s, "
                   f"user {r.get('user_s', float('nan')):.1f} s, sys {r.get('sys_s', float('nan')):.1f} s, "
                   f"{r.get('module_loads')} module loads ({r.get('module_load_s', float('nan')):.1f} s), "
-                  f"exit {proc.returncode}" + (" (limit)" if r["limited"] else ""), flush=True)
+                  f"faults {r.get('minor_faults')}, switches {r.get('voluntary_switches')}/"
+                  f"{r.get('involuntary_switches')}, exit {proc.returncode}"
+                  + (" (limit)" if r["limited"] else ""), flush=True)
             for p2 in Path(tmp).glob("*.h5"):
                 p2.unlink()
     Path(a.out, "sweep_ab.json").write_text(json.dumps({"spec": a.spec, "device": a.device, "only": a.only,
