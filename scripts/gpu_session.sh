@@ -13,7 +13,8 @@
 # point-rate-table (the Poisson wide table against PTRS and the thresholds), precision-batched
 # (scripts/precision.toml through the batch engine, resumable: PRECISION_LIMIT seconds a call), cuda-tests-fast
 # (-m "cuda and not slow"), kernel-ab (the kernel rate of a run alone as a batch of one, the escape
-# kernel, and without fast math), sweep-ab (escape sweep against sweep_rate.py: benchmarks/sweep_ab.py), repro-cli
+# kernel, and without fast math), sweep-ab (escape sweep against sweep_rate.py: benchmarks/sweep_ab.py), thread-cpu (the user
+# and system seconds of each thread of escape sweep, and their system calls: benchmarks/thread_cpu.py), repro-cli
 # (escape sweep, analyze and figures of the paper spec as a user runs them; REPRO_COLD=1: empty kernel cache), moments-bits (the moments kernel's CUDA bits against c68fb57). FM_REPS: repetitions of fm-throughput (default 2).
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
 # Needs warp-lang importable (PYTHONPATH=$HOME/site from ../shared/tools/warp-wheel-parts).
@@ -206,6 +207,18 @@ if has sweep-ab; then
     --only "${SWEEP_AB_ONLY:-ratio-*}" --limit "${SWEEP_AB_LIMIT:-150}" \
     --variants "${SWEEP_AB_VARIANTS:-plain,rounds,warm,pool,rate}" > "$out/sweep_ab.log" 2>&1
   grep -E "^(plain|rounds|warm|pool|rate) " "$out/sweep_ab.log"
+fi
+if has thread-cpu; then
+  # the CPU seconds of each thread of escape sweep (user, system) and the system calls they sit in
+  # (benchmarks/thread_cpu.py: /proc sampled, no tracer); THREAD_CPU_ONLY (default ratio-*),
+  # THREAD_CPU_LIMIT seconds (default 90)
+  stamp thread-cpu
+  rm -f /tmp/thread_cpu.h5
+  python3 benchmarks/thread_cpu.py --out "$out/thread_cpu.json" --limit "${THREAD_CPU_LIMIT:-90}" -- \
+    python3 -m escape sweep scripts/paper.toml --only "${THREAD_CPU_ONLY:-ratio-*}" --out /tmp/thread_cpu.h5 \
+    --device cuda --no-progress > "$out/thread_cpu.log" 2>&1
+  rm -f /tmp/thread_cpu.h5
+  tail -8 "$out/thread_cpu.log"
 fi
 if has repro-cli; then
   # the whole reproduction as a user types it: escape sweep, analyze, figures of scripts/paper.toml
