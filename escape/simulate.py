@@ -25,9 +25,8 @@ t_lag/mu``, so ``T_hat = L / N`` is biased high by about ``t_lag / L``. The defa
 ``min_time`` is ``TRANSIENT_FACTOR * transient_time(problem)`` with ``TRANSIENT_FACTOR = 1000``:
 a bias below 0.1 % (``t_lag / min_time`` with ``t_lag < transient_time``; the measured residual
 is in docs/results.md, "Systematics"). ``transient_time`` is a deliberately generous estimate
-(see its docstring). Only points
-with few escapes per particle pay for the rule; where ``events * T / particles`` exceeds
-``min_time`` it costs nothing.
+(see its docstring). Only points with few escapes per particle pay for the rule; where
+``events * T / particles`` exceeds ``min_time`` it costs nothing.
 
 CPU parallelism
 ---------------
@@ -40,6 +39,7 @@ or ``steps_per_launch``.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -130,7 +130,6 @@ def cpu_lanes_mode(problem: Problem, device: str, mode: int | None = None) -> in
 #: Most steps per launch by default (CUDA 2^14: equal for all runs of a batch up to 2^20 particles)
 _MAX_STEPS_PER_LAUNCH = {"cpu": 100_000, "cuda": 1 << 14}
 
-
 # ----------------------------------------------------------------------------- helpers
 
 
@@ -166,13 +165,15 @@ def resolve_device(device: str = "auto") -> str:
 #: Largest particle count and escape target: Warp indexes arrays with 32-bit integers.
 MAX_PARTICLES = 2**31 - 1
 MAX_EVENTS = 2**31 - 1
-#: Bytes per particle (state, counters, event buffers on the device and the host): for the
-#: memory check.
+#: Bytes per particle (state, counters, event buffers on the device and the host): memory check.
 _BYTES_PER_PARTICLE = 96
 
 
+@functools.cache
 def _device_memory(device: str) -> float:
-    """Memory of a Warp device in bytes (CPU: the host's physical memory)."""
+    """Memory of a Warp device in bytes (CPU: the host's physical memory), asked once per device and
+    process: on one H200 (Warp 1.19) a CUDA query took ~0.2 s of system time while no array held
+    the context, and a sweep asks for every point, thrice (docs/performance.md)."""
     import warp as wp
 
     if device == "cpu":

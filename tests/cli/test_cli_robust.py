@@ -194,6 +194,38 @@ def test_memory_refusal_of_a_point_names_the_spec(tmp_path, capsys):
     assert line.startswith(f"escape: error: {spec}: point a: ") and "GiB" in line and not out.exists()
 
 
+def test_the_memory_check_asks_the_device_once(monkeypatch):
+    """``check_run_size`` runs for every point of a sweep, thrice; the device's memory is asked
+    once per process (a CUDA query cost ~0.2 s while no array held the context: docs/performance.md),
+    and the refusal still uses the device's real size."""
+    import os
+
+    from escape import simulate as sm
+
+    calls = []
+    real = os.sysconf
+
+    def counted(name):
+        calls.append(name)
+        return real(name)
+
+    sm._device_memory.cache_clear()
+    monkeypatch.setattr(os, "sysconf", counted)
+    try:
+        have = real("SC_PAGE_SIZE") * real("SC_PHYS_PAGES")
+        fits = int(0.7 * have / sm._BYTES_PER_PARTICLE)
+        for _ in range(50):
+            sm.check_run_size(min(fits, sm.MAX_PARTICLES), 10, "cpu")
+        too_many = int(0.9 * have / sm._BYTES_PER_PARTICLE)
+        if too_many <= sm.MAX_PARTICLES:
+            with pytest.raises(ValueError, match="use fewer particles"):
+                sm.check_run_size(too_many, 10, "cpu")
+        assert sorted(calls) == ["SC_PAGE_SIZE", "SC_PHYS_PAGES"]
+        assert sm._device_memory("cpu") == float(have)
+    finally:
+        sm._device_memory.cache_clear()
+
+
 def test_simulate_refuses_what_cannot_finish(capsys):
     status = run_cli(["simulate", "--theta", "1e-5", "--ratio", "0", "--sign", "+", "--events", "100",
                       "--device", "cpu"])
