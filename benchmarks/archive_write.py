@@ -5,7 +5,9 @@
 Writes one run's two datasets as ``escape.archive`` lays them out (``escape_time`` float64 and
 its ``event`` index int64, chunks of ``escape.archive._layout.CHUNK``) with the archive's filter
 (gzip 4 with shuffle) and the alternatives (gzip 1, lzf, none), into a temporary file each, and
-prints the seconds and the file size. The times are exponential (mean 650) and rounded to the
+prints the seconds and the file size; then the archive's own writer (``_layout._write_group``),
+with the escape times through HDF5's pipeline and on ``_chunks``' thread pool (best of three).
+The times are exponential (mean 650) and rounded to the
 step ``dt = 0.05``, as a run's are. For issue 30: archive writes took 8.7 s of a 24.7 s batched
 GPU sweep (docs/sweeps.md).
 """
@@ -60,8 +62,31 @@ def main(argv=None) -> int:
             rows.append({"filter": name, "escapes": n, "write_s": dt, "size_MB": os.path.getsize(path) / 1e6,
                          "raw_MB": 16 * n / 1e6})
             os.remove(path)
+        # the archive's own writer (escape.archive._layout._write_group, gzip 4 + shuffle): the
+        # event index from kept chunks, the times on a thread pool from 4 cores (_chunks), each
+        # the best of three into a new file; the first call also fills the kept chunks
+        from escape.archive import _chunks, _layout
+
+        for label, par in (("archive writer (HDF5 pipeline for the times)", False),
+                           ("archive writer (times on the thread pool)", True)):
+            saved = _chunks.PARALLEL_FROM_CORES
+            _chunks.PARALLEL_FROM_CORES = 1 if par else 10**9
+            best = float("inf")
+            try:
+                for rep in range(3):
+                    path = os.path.join(tmp, f"a{rep}.h5")
+                    t0 = time.perf_counter()
+                    with h5py.File(path, "w") as h:
+                        _layout._write_group(h, "run", {}, {}, times)
+                    best = min(best, time.perf_counter() - t0)
+                    size = os.path.getsize(path) / 1e6
+                    os.remove(path)
+            finally:
+                _chunks.PARALLEL_FROM_CORES = saved
+            rows.append({"filter": label, "escapes": n, "write_s": best, "size_MB": size,
+                         "raw_MB": 16 * n / 1e6, "cores": _chunks.cores()})
     for r in rows:
-        print(f"{r['filter']:30s} {r['write_s']:7.3f} s  {r['size_MB']:7.1f} MB of {r['raw_MB']:.0f}")
+        print(f"{r['filter']:46s} {r['write_s']:7.3f} s  {r['size_MB']:7.1f} MB of {r['raw_MB']:.0f}")
     write_json(a.out, rows)
     return 0
 

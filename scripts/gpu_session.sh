@@ -13,7 +13,7 @@
 # point-rate-table (the Poisson wide table against PTRS and the thresholds), precision-batched
 # (scripts/precision.toml through the batch engine, resumable: PRECISION_LIMIT seconds a call), cuda-tests-fast
 # (-m "cuda and not slow"), kernel-ab (the kernel rate of a run alone as a batch of one, the escape
-# kernel, and without fast math), sweep-ab (escape sweep against sweep_rate.py: benchmarks/sweep_ab.py), thread-cpu (the user
+# kernel, and without fast math), sweep-ab (escape sweep against sweep_rate.py: benchmarks/sweep_ab.py), archive-write (benchmarks/archive_write.py), thread-cpu (the user
 # and system seconds of each thread of escape sweep, and their system calls: benchmarks/thread_cpu.py), repro-cli
 # (escape sweep, analyze and figures of the paper spec as a user runs them; REPRO_COLD=1: empty kernel cache), moments-bits (the moments kernel's CUDA bits against c68fb57). FM_REPS: repetitions of fm-throughput (default 2).
 # Writes OUTDIR/<phase>.log and the JSON files named below; each phase's last lines go to stdout.
@@ -207,6 +207,13 @@ if has sweep-ab; then
     --only "${SWEEP_AB_ONLY:-ratio-*}" --limit "${SWEEP_AB_LIMIT:-150}" \
     --variants "${SWEEP_AB_VARIANTS:-plain,rounds,warm,pool,rate}" > "$out/sweep_ab.log" 2>&1
   grep -E "^(plain|rounds|warm|pool|rate) " "$out/sweep_ab.log"
+fi
+if has archive-write; then
+  # one run's archive write (2*10^6 escapes) by filter, and the archive's own writer with the times
+  # through HDF5's pipeline and on escape.archive._chunks' thread pool
+  stamp archive-write
+  timeout 200 python3 benchmarks/archive_write.py --out "$out/archive_write.json" > "$out/archive_write.log" 2>&1
+  tail -7 "$out/archive_write.log"
 fi
 if has thread-cpu; then
   # the CPU seconds of each thread of escape sweep (user, system) and the system calls they sit in

@@ -22,6 +22,7 @@ import numpy as np
 
 from .._json import jsonable
 from ..result import SimulationResult
+from ._chunks import write_index, write_values
 from ._codec import _attr_value, _py
 
 #: Version of this layout; readers refuse other versions, writers refuse to append to them.
@@ -34,6 +35,8 @@ H5MD_VERSION = (1, 1)
 
 #: Elements per chunk of ``escape_time`` (and ``event``): 131072 * 8 bytes = 1 MiB.
 CHUNK = 131072
+#: Deflate level of both datasets (with HDF5's shuffle filter before it).
+GZIP_LEVEL = 4
 
 
 #: Prefix of temporary group names; readers skip every name that starts with it.
@@ -191,13 +194,14 @@ def _write_group(parent: h5py.Group, name: str, attrs: Mapping, summary: Mapping
         if k != "status":
             g.attrs[k] = _attr_value(v)
     n = int(times.size)
-    kw = dict(maxshape=(None,), chunks=(CHUNK,), compression="gzip", compression_opts=4, shuffle=True)
+    kw = dict(maxshape=(None,), chunks=(CHUNK,), compression="gzip", compression_opts=GZIP_LEVEL,
+              shuffle=True)
     ds = g.create_dataset("escape_time", shape=(n,), dtype=np.float64, **kw)
-    for i in range(0, n, CHUNK):
-        ds[i:i + CHUNK] = times[i:i + CHUNK]
+    write_values(ds, times, CHUNK, GZIP_LEVEL)  # _chunks: on a thread pool where that is faster
     ds.attrs["units"] = "model time units (dimensionless, as Problem.dt)"
     ds.attrs["long_name"] = "first-passage time from (x_min, 0) to x_exit"
-    ev = g.create_dataset("event", data=np.arange(n, dtype=np.int64), **kw)
+    ev = g.create_dataset("event", shape=(n,), dtype=np.int64, **kw)
+    write_index(ev, n, CHUNK, GZIP_LEVEL)  # its full chunks filtered once per process
     ev.attrs["long_name"] = "index of the escape event in the run (sorted by particle, then time)"
     ev.make_scale("event")
     ds.dims[0].attach_scale(ev)
