@@ -69,14 +69,19 @@ def index_chunk(k: int, chunk: int, level: int) -> bytes:
     return filtered_chunk(np.arange(k * chunk, (k + 1) * chunk, dtype=np.int64), chunk, level)
 
 
+def put_chunk(ds, start: int, blob: bytes) -> None:
+    """Store the filtered chunk ``blob`` at element ``start`` of ``ds`` (every filter applied)."""
+    ds.id.write_direct_chunk((start,), blob, 0)
+
+
 def write_index(ds, n: int, chunk: int, level: int) -> None:
     """``ds[:] = arange(n)`` (int64, chunks of ``chunk``, shuffle + deflate ``level``)."""
     for k in range(n // chunk):
-        ds.id.write_direct_chunk((k * chunk,), index_chunk(k, chunk, level), 0)
+        put_chunk(ds, k * chunk, index_chunk(k, chunk, level))
     if n % chunk:
         k = n // chunk
         tail = np.arange(k * chunk, n, dtype=np.int64)
-        ds.id.write_direct_chunk((k * chunk,), filtered_chunk(tail, chunk, level), 0)
+        put_chunk(ds, k * chunk, filtered_chunk(tail, chunk, level))
 
 
 def write_parallel(ds, values: np.ndarray, chunk: int, level: int) -> None:
@@ -86,7 +91,7 @@ def write_parallel(ds, values: np.ndarray, chunk: int, level: int) -> None:
     starts = range(0, int(values.size), chunk)
     blobs = _pool().map(lambda i: filtered_chunk(values[i:i + chunk], chunk, level), starts)
     for i, blob in zip(starts, blobs, strict=True):
-        ds.id.write_direct_chunk((i,), blob, 0)
+        put_chunk(ds, i, blob)
 
 
 def write_values(ds, values: np.ndarray, chunk: int, level: int) -> None:

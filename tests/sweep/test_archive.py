@@ -181,24 +181,46 @@ def test_append_leaves_every_other_object_bit_identical(tmp_path):
 
 # ------------------------------------------------------------------------------------ interruption
 def _fail_on_second_write(monkeypatch, exc):
-    orig = h5py.Dataset.__setitem__
+    """The second chunk write of ``escape_time`` raises ``exc``: through HDF5's pipeline
+    (``Dataset.__setitem__``) or filtered here (``_chunks.put_chunk``, hosts of 4+ cores)."""
+    from escape.archive import _chunks
+
+    orig, orig_put = h5py.Dataset.__setitem__, _chunks.put_chunk
     calls = {"n": 0}
 
-    def patched(self, key, value):
-        if self.name.endswith("/escape_time"):
+    def count(ds):
+        if ds.name.endswith("/escape_time"):
             calls["n"] += 1
             if calls["n"] == 2:
                 raise exc
+
+    def patched(self, key, value):
+        count(self)
         return orig(self, key, value)
 
+    def put(ds, start, blob):
+        count(ds)
+        return orig_put(ds, start, blob)
+
     monkeypatch.setattr(h5py.Dataset, "__setitem__", patched)
+    monkeypatch.setattr(_chunks, "put_chunk", put)
     return calls
+
+
+@pytest.fixture(params=["hdf5", "threads"])
+def times_path(request, monkeypatch):
+    """The escape times written through HDF5's pipeline, or filtered on _chunks' thread pool (the
+    path of hosts of 4+ cores), whatever this host's cores."""
+    from escape.archive import _chunks
+
+    monkeypatch.setattr(_chunks, "PARALLEL_FROM_CORES", 10**9 if request.param == "hdf5" else 1)
+    return request.param
 
 
 @pytest.mark.parametrize("exc", [OSError(28, "No space left on device"),
                                  RuntimeError("Unable to flush file's cached information"),
                                  KeyboardInterrupt()])
-def test_exception_mid_write_leaves_no_run(tmp_path, monkeypatch, exc):
+def test_exception_mid_write_leaves_no_run(tmp_path, monkeypatch, exc, times_path):
     path = tmp_path / "a.h5"
     first = make_result(0)
     archive.append_run(path, first)
@@ -311,15 +333,24 @@ _CHILD = textwrap.dedent("""
         h5py.h5f.flush(objid)
         os.kill(os.getpid(), signal.SIGKILL)
 
-    if where == "data":  # between two chunks of escape_time
-        orig = h5py.Dataset.__setitem__
+    from escape.archive import _chunks
+    _chunks.PARALLEL_FROM_CORES = {from_cores!r}
+    if where == "data":  # between two chunks of escape_time (HDF5's pipeline or _chunks')
+        orig, orig_put = h5py.Dataset.__setitem__, _chunks.put_chunk
         n = [0]
+        def count(ds):
+            if ds.name.endswith("/escape_time"):
+                n[0] += 1
+                if n[0] == 2:
+                    die(ds.id)
         def patched(self, key, value):
-            n[0] += 1
-            if n[0] == 2:
-                die(self.id)
+            count(self)
             return orig(self, key, value)
+        def put(ds, start, blob):
+            count(ds)
+            return orig_put(ds, start, blob)
         h5py.Dataset.__setitem__ = patched
+        _chunks.put_chunk = put
     elif where == "rename":  # data flushed, group not yet renamed
         h5py.Group.move = lambda self, a, b: die(self.id)
     elif where == "status":  # renamed, status not yet "complete"
@@ -334,12 +365,13 @@ _CHILD = textwrap.dedent("""
 """)
 
 
-@pytest.mark.parametrize("where", ["data", "rename", "status"])
-def test_sigkill_mid_write_leaves_no_complete_group(tmp_path, where):
+@pytest.mark.parametrize("where,from_cores", [("data", 10**9), ("data", 1), ("rename", 1), ("status", 1)])
+def test_sigkill_mid_write_leaves_no_complete_group(tmp_path, where, from_cores):
+    """``from_cores``: the escape times through HDF5's pipeline (10^9) or _chunks' threads (1)."""
     path = tmp_path / "a.h5"
     first = make_result(0)
     archive.append_run(path, first)
-    code = _CHILD.format(tests=os.path.dirname(__file__), where=where, path=str(path))
+    code = _CHILD.format(tests=os.path.dirname(__file__), where=where, path=str(path), from_cores=from_cores)
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == -signal.SIGKILL, proc.stderr
     assert archive.list_runs(path) == ["run-0000"]
@@ -502,7 +534,7 @@ def test_merge_is_idempotent_and_refuses_a_different_run_of_the_same_id(tmp_path
     assert_same_result(r, archive.read_run(main, "p"))
 
 
-def test_failed_shard_write_leaves_no_files(tmp_path, monkeypatch):
+def test_failed_shard_write_leaves_no_files(tmp_path, monkeypatch, times_path):
     shard = tmp_path / "s.h5"
     _fail_on_second_write(monkeypatch, OSError(28, "No space left on device"))
     with pytest.raises(archive.ArchiveError, match="No space left"):
