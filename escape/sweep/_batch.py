@@ -20,9 +20,9 @@ def batch_default(device: str) -> bool:
 
     On CUDA a run alone is a batch of one run (``escape.simulate.CUDA_ALONE_BATCHED``), so batched
     runs are their runs alone bit for bit (``-m cuda`` of tests/sweep/test_batch.py: 101 CUDA tests
-    passed on one H200, 2026-12-24), and the paper spec's 478 points took 42.5 s against a kernel
-    bound of 30.5 s (``benchmarks/sweep_rate.py``, one H200; ``escape sweep`` of it reported 172.5 s
-    on that machine, not yet explained: docs/sweeps.md). On the CPU it is not faster:
+    passed on one H200, 2026-12-24), and the paper spec's 478 points took 51.9 s against a kernel
+    bound of 30.8 s (``benchmarks/sweep_rate.py``, one H200; ``escape sweep`` of it 54 s on that
+    machine, its kernels compiled in it: docs/sweeps.md). On the CPU it is not faster:
     on the 2-core AMD EPYC of 2026-12-24 the quick spec took 37.5 s and 34.9 s batched against 37.2 s
     and 38.3 s one point after the other (docs/sweeps.md), and an escape-heavy spec
     (tests/sweep/test_crash.py's ``spec_text(12, particles=256, big=1536)``) 44.6 s and 44.7 s
