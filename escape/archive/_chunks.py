@@ -43,6 +43,16 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
+def _forget_pool() -> None:
+    """In a forked child: the parent's pool threads do not exist there, so make a new pool."""
+    global _POOL, _POOL_LOCK
+    _POOL, _POOL_LOCK = None, threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
+
+
 def _pool() -> ThreadPoolExecutor:
     global _POOL
     with _POOL_LOCK:

@@ -69,3 +69,30 @@ def test_a_chunk_is_shuffled_then_deflated():
     assert len(raw) == 4 * 8
     planes = np.frombuffer(raw, np.uint8).reshape(8, 4)
     assert list(planes[0]) == [0x08, 0x18, 0, 0] and list(planes[7]) == [0x01, 0x11, 0, 0]
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+@pytest.mark.filterwarnings("ignore:This process .* is multi-threaded:DeprecationWarning")
+def test_a_forked_child_filters_on_a_pool_of_its_own(tmp_path):
+    """A child forked after the pool started (the user's own multiprocessing with fork) would wait
+    forever on the parent's pool threads, which it does not have; it gets a new pool."""
+    import multiprocessing as mp
+
+    n = 2 * CHUNK + 7
+    with h5py.File(tmp_path / "p.h5", "w") as f:  # the parent's pool, started
+        _chunks.write_parallel(_dataset(f, "t", n, np.float64), np.arange(n, dtype=np.float64), CHUNK, 1)
+    ctx = mp.get_context("fork")
+    proc = ctx.Process(target=_child_writes, args=(str(tmp_path / "c.h5"), n))
+    proc.start()
+    proc.join(60)
+    alive = proc.is_alive()
+    if alive:
+        proc.kill()
+    assert not alive and proc.exitcode == 0
+    with h5py.File(tmp_path / "c.h5", "r") as f:
+        np.testing.assert_array_equal(f["t"][()], np.arange(n, dtype=np.float64))
+
+
+def _child_writes(path, n):
+    with h5py.File(path, "w") as f:
+        _chunks.write_parallel(_dataset(f, "t", n, np.float64), np.arange(n, dtype=np.float64), CHUNK, 1)
