@@ -10,9 +10,10 @@ writes are done here instead, chunk by chunk with ``write_direct_chunk`` and a f
 - ``event`` is ``0 .. n-1``: its full chunks are the same in every run, so each is filtered once
   per process and kept (``index_chunk``);
 - ``escape_time`` on a host of four or more cores: each chunk is shuffled (numpy) and deflated
-  (``zlib``, which releases the GIL) on a thread pool (``write_parallel``). With fewer cores
-  HDF5's own pipeline is faster (one 2-core AMD EPYC, 2026-12-24: 0.53 s against 1.28 s for
-  2*10^6 escapes), and it writes them.
+  (``zlib``, which releases the GIL) on a thread pool (``write_parallel``): the archive's writer
+  took 0.079 s against 0.516 s for 2*10^6 escapes on the 16-core Xeon of a GPU machine
+  (``benchmarks/archive_write.py``, 2026-12-24). With fewer cores the pool gains nothing (one
+  2-core AMD EPYC: 0.708 s against 0.701 s), and HDF5's own pipeline writes them.
 
 Either way the file is the one HDF5's pipeline writes: the same dataset creation properties, each
 chunk the same shuffle of the full chunk (a partial last chunk zero-padded, as HDF5 pads it with
