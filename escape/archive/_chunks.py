@@ -69,8 +69,8 @@ def filtered_chunk(values: np.ndarray, chunk: int, level: int) -> bytes:
     size = values.dtype.itemsize
     buf = np.zeros(chunk, dtype=values.dtype)
     buf[:values.size] = values
-    planes = np.ascontiguousarray(buf.view(np.uint8).reshape(chunk, size).T)
-    return zlib.compress(planes.tobytes(), level)
+    # tobytes of the transposed view is C order: the byte planes one after the other
+    return zlib.compress(buf.view(np.uint8).reshape(chunk, size).T.tobytes(), level)
 
 
 @lru_cache(maxsize=4096)
